@@ -1,0 +1,32 @@
+# Newcomer commands: `make demo` and `make test`. Both create .venv/ and install from nothing.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+# DDS stays on this machine; each make invocation gets its own domain unless one is given.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
+
+.PHONY: install demo test bench clean
+
+install: $(STAMP)
+
+$(STAMP): setup.py requirements-ros.txt requirements-dev.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements-ros.txt -r requirements-dev.txt -e .
+	touch $(STAMP)
+
+demo: install
+	$(VENV)/bin/evarobot demo --out $(OUT)/demo
+
+test: install
+	$(PY) -m pytest -q test
+
+bench: install
+	$(PY) bench/run.py
+
+clean:
+	rm -rf $(VENV) $(OUT) build *.egg-info

@@ -1,0 +1,74 @@
+# Every parameter of evarobot_lowlevel with its default. The same file serves the ROS 2 nodes
+# (--params-file) and the offline simulator (evarobot sim --params). SI units, names say them.
+/**:
+  ros__parameters:
+    motor:
+      torque_constant_nm_per_a: 0.018349  # K_t, Table I
+      back_emf_constant_v_s_per_rad: 0.018344  # K_b = 1.921 mV/rpm, Table I
+      rotor_inertia_kg_m2: 1.218271e-05  # J_m, Table I
+      viscous_friction_nm_s_per_rad: 0.0001  # b_m, Table I
+      resistance_ohm: 0.621532  # R_a, Table I
+      inductance_h: 0.00072  # L_a, Table I
+      gear_ratio: 14.0  # eta, motor turns per wheel turn
+      supply_voltage_v: 12.0  # armature voltage is clamped to +-supply
+      current_limit_a: 0.0  # driver current limit, 0 = none
+    robot:
+      wheel_separation_m: 0.3175  # L
+      wheel_radius_m: 0.086  # r
+      mass_kg: 13.402  # m_r
+      inertia_kg_m2: 0.29172  # J_r about the robot CoM
+      com_x_m: 0.0  # robot CoM x in the body frame
+    payload:
+      mass_kg: 0.0  # m_pl
+      com_x_m: -0.05  # payload CoM x in the body frame (negative = behind P)
+      inertia_kg_m2: 0.0  # payload inertia about its own CoM (0 = point mass)
+    disturbance:
+      std_nm: 0.05  # standard deviation of each held sample, 0 = off
+      noise_power_nm2_s: 0.0  # Simulink noise power; > 0 overrides std_nm
+      sample_time_s: 0.01  # each sample is held this long
+      seed: 0  # random seed; the wheels get independent streams
+    encoder:
+      counts_per_rev: 0  # counts per wheel revolution, 0 = ideal
+    controller:
+      kp_right_v_s_per_rad: 14.7  # K_P right, eq. (28a)
+      ki_right_v_per_rad: 70.25  # K_I right, eq. (28a)
+      kp_left_v_s_per_rad: 14.7  # K_P left, eq. (28b)
+      ki_left_v_per_rad: 70.25  # K_I left, eq. (28b)
+      anti_windup: back_calculation  # integrator protection at the supply limit
+      tracking_time_s: 0.0  # back-calculation time constant, 0 = K_P/K_I
+    limits:
+      linear_has_velocity_limits: true  # clamp v
+      linear_max_velocity_mps: 2.0  # v upper limit
+      linear_min_velocity_mps: -2.0  # v lower limit
+      linear_has_acceleration_limits: true  # rate-limit v
+      linear_max_acceleration_mps2: 2.0  # dv/dt upper limit
+      linear_min_acceleration_mps2: -2.0  # dv/dt lower limit (deceleration)
+      angular_has_velocity_limits: true  # clamp w
+      angular_max_velocity_radps: 3.0  # w upper limit
+      angular_min_velocity_radps: -3.0  # w lower limit
+      angular_has_acceleration_limits: true  # rate-limit w
+      angular_max_acceleration_radps2: 6.0  # dw/dt upper limit
+      angular_min_acceleration_radps2: -6.0  # dw/dt lower limit
+    trajectory:
+      kind: eight  # reference shape
+      x0_m: 1.0  # start x (paper: 1 m)
+      y0_m: 1.0  # start y (paper: 1 m)
+      amplitude_m: 6.0  # eight: A (NOTES.md: 6 m)
+      period_s: 60.0  # eight: T (NOTES.md: 60 s)
+      radius_m: 3.0  # circle: radius
+      speed_mps: 1.0  # circle and line: speed
+      heading_rad: 0.0  # circle and line: initial heading
+    estimator:
+      mode: robust  # paper = RLS of eq. (20)-(26); robust = instrumental variables
+      forgetting_factor: 0.999  # paper mode: gamma per sample (Sec. V)
+      initial_covariance: 1.0  # paper mode: rho_0 in P(0) = rho_0 I
+      block_s: 0.02  # robust mode: equations are summed over blocks this long
+      memory_s: 120.0  # robust mode: forgetting time constant
+      prior_blocks: 5.0  # robust mode: weight of the nominal-robot prior, in blocks
+      change_threshold: 30.0  # robust mode: chi-square of the score test, 0 = off
+      change_window_s: 1.0  # robust mode: window of the change test
+      change_discount: 0.02  # robust mode: weight kept of old data after a change
+      publish_rate_hz: 50.0  # estimate topics rate (node and bags)
+    sim:
+      control_period_s: 0.001  # controller and plant period (paper: 1 ms)
+      duration_s: 60.0  # length of the run (paper: 60 s)

@@ -1,0 +1,71 @@
+"""The `evarobot` command line. Each subcommand lives in `commands/<name>.py` and is imported lazily,
+so `evarobot sim` and the bag tools never import rclpy."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from evarobot_lowlevel.errors import EvarobotError
+
+# name -> one-line help; the module evarobot_lowlevel.commands.<name> implements it.
+COMMANDS = {
+    'sim': 'offline simulation of the paper scenario (no ROS needed)',
+    'demo': "the paper's two cases (0 kg, 10 kg): bags, figures and metrics",
+    'run': 'the live ROS 2 graph (plant, controller, estimator, trajectory, recorder)',
+    'info': 'topics, types, counts, rates and duration of a bag',
+    'analyze': 'metrics.json and figures from one or more bags',
+    'estimate': 'run an estimator over a recorded bag',
+    'play': 'republish a bag onto live ROS 2 topics',
+    'recover': 'make a bag readable after its writer was killed',
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in one line with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print `evarobot: error: ...` and exit 2."""
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+def available() -> dict[str, object]:
+    """Subcommand modules that exist in this install."""
+    found = {}
+    for name in COMMANDS:
+        try:
+            found[name] = importlib.import_module(f'evarobot_lowlevel.commands.{name}')
+        except ModuleNotFoundError as err:
+            if err.name != f'evarobot_lowlevel.commands.{name}':
+                raise
+    return found
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Parser with every available subcommand."""
+    parser = _Parser(prog='evarobot', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    for name, module in available().items():
+        cmd = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])
+        module.add_arguments(cmd)  # type: ignore[attr-defined]
+        cmd.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse, run, turn our errors into one line on stderr and exit code 2."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._module.run(args) or 0)
+    except EvarobotError as err:
+        print(f'evarobot {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'evarobot {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""Parameter sets of the controller and its command limits."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from evarobot_lowlevel.parameters import Parameters, param
+
+
+@dataclasses.dataclass(frozen=True)
+class PIParams(Parameters):
+    """Per-wheel PI on wheel speed, eq. (27), gains of eq. (28)."""
+
+    section = 'controller'
+    kp_right_v_s_per_rad: float = param(14.70, 0.0, 1e4, 'K_P right, eq. (28a)')
+    ki_right_v_per_rad: float = param(70.25, 0.0, 1e6, 'K_I right, eq. (28a)')
+    kp_left_v_s_per_rad: float = param(14.70, 0.0, 1e4, 'K_P left, eq. (28b)')
+    ki_left_v_per_rad: float = param(70.25, 0.0, 1e6, 'K_I left, eq. (28b)')
+    anti_windup: str = param('back_calculation', doc='integrator protection at the supply limit',
+                             choices=('back_calculation', 'conditional'))
+    tracking_time_s: float = param(0.0, 0.0, 100.0, 'back-calculation time constant, 0 = K_P/K_I')
+
+
+@dataclasses.dataclass(frozen=True)
+class LimitParams(Parameters):
+    """Limits on the commanded v and w and their rates, as diff_drive_controller has them."""
+
+    section = 'limits'
+    linear_has_velocity_limits: bool = param(True, doc='clamp v')
+    linear_max_velocity_mps: float = param(2.0, -100.0, 100.0, 'v upper limit')
+    linear_min_velocity_mps: float = param(-2.0, -100.0, 100.0, 'v lower limit')
+    linear_has_acceleration_limits: bool = param(True, doc='rate-limit v')
+    linear_max_acceleration_mps2: float = param(2.0, 0.0, 1e3, 'dv/dt upper limit')
+    linear_min_acceleration_mps2: float = param(-2.0, -1e3, 0.0, 'dv/dt lower limit (deceleration)')
+    angular_has_velocity_limits: bool = param(True, doc='clamp w')
+    angular_max_velocity_radps: float = param(3.0, -100.0, 100.0, 'w upper limit')
+    angular_min_velocity_radps: float = param(-3.0, -100.0, 100.0, 'w lower limit')
+    angular_has_acceleration_limits: bool = param(True, doc='rate-limit w')
+    angular_max_acceleration_radps2: float = param(6.0, 0.0, 1e3, 'dw/dt upper limit')
+    angular_min_acceleration_radps2: float = param(-6.0, -1e3, 0.0, 'dw/dt lower limit')
+
+    def __post_init__(self) -> None:
+        """Also check that each minimum lies below its maximum."""
+        super().__post_init__()
+        from evarobot_lowlevel.errors import ParameterError
+
+        for axis, unit in (('linear', 'mps'), ('angular', 'radps')):
+            low = getattr(self, f'{axis}_min_velocity_{unit}')
+            high = getattr(self, f'{axis}_max_velocity_{unit}')
+            if low > high:
+                raise ParameterError(
+                    f'limits.{axis}_min_velocity_{unit} = {low} is invalid: must be <= '
+                    f'limits.{axis}_max_velocity_{unit} ({high})'
+                )

@@ -1,0 +1,124 @@
+"""Physical parameters from the estimators' coefficients, corrected for the reflected rotor (NOTES.md).
+
+Vectorised: every function takes arrays of coefficient rows and returns arrays, so the simulator
+can extract a whole run at once and the node one sample at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.estimation.model import EstimatorModel
+
+Array = NDArray[np.float64]
+TINY = 1e-12
+
+
+@dataclasses.dataclass
+class Physical:
+    """Physical estimates (arrays of equal shape); std is NaN where the mode gives none."""
+
+    mass_kg: Array
+    payload_kg: Array
+    d_m: Array
+    inertia_kg_m2: Array
+    inertia_with_d_kg_m2: Array
+    mass_std_kg: Array
+    d_std_m: Array
+    inertia_std_kg_m2: Array
+
+
+def _physical(model: EstimatorModel, c_m: Array, c_d: Array, c_t: Array, c_j: Array,
+              var_m: Array, var_d: Array, var_t: Array) -> Physical:
+    """Common part: c_m = 1/(r m_eff), c_d = m d/m_eff, c_t = L/(2 r J_eff), c_j = m d/J_eff."""
+    r, sep = model.wheel_radius_m, model.wheel_separation_m
+    with np.errstate(divide='ignore', invalid='ignore'):
+        m_eff = 1.0 / (r * c_m)
+        mass = m_eff - model.extra_mass_kg
+        d = c_d * m_eff / mass
+        j_eff = sep / (2.0 * r * c_t)
+        inertia = j_eff - model.extra_inertia_kg_m2
+        inertia_d = mass * d / c_j - model.extra_inertia_kg_m2
+        mass_std = np.sqrt(np.maximum(var_m, 0.0)) / (r * c_m * c_m)
+        d_std = np.sqrt(np.maximum(var_d, 0.0)) * m_eff / mass
+        inertia_std = np.sqrt(np.maximum(var_t, 0.0)) * sep / (2.0 * r * c_t * c_t)
+    return Physical(mass, mass - model.robot_mass_kg, d, inertia, inertia_d, mass_std, d_std, inertia_std)
+
+
+def from_paper(model: EstimatorModel, theta: Array, p_diag: Array, sse: Array, count: Array,
+               gamma: float) -> Physical:
+    """Paper mode: theta rows of 12 (Theta 6x2 row-major), eq. (26) and the extraction after it.
+
+    Standard deviations are the textbook RLS ones, sigma_e^2 * diag(P), with sigma_e^2 the
+    forgetting-weighted mean squared prediction error: honest only for white equation errors.
+    """
+    h = model.period_s
+    theta = np.asarray(theta).reshape(-1, 12)
+    weight = (1.0 - gamma**np.maximum(count, 1.0)) / (1.0 - gamma) if gamma < 1.0 else np.maximum(count, 1.0)
+    s2_v = np.asarray(sse)[..., 0] / weight
+    s2_w = np.asarray(sse)[..., 1] / weight
+    p_diag = np.asarray(p_diag).reshape(-1, 6)
+    return _physical(
+        model,
+        c_m=theta[:, 4] / h,  # Theta_31 = t_s/(m r)
+        c_d=theta[:, 2] / h,  # Theta_21 = t_s d (m / m_eff here)
+        c_t=theta[:, 11] / h,  # Theta_62 = L t_s / (2 r J_t)
+        c_j=theta[:, 9] / h,  # Theta_52 = d m t_s / J_t
+        var_m=s2_v * p_diag[:, 2] / h**2,
+        var_d=s2_v * p_diag[:, 1] / h**2,
+        var_t=s2_w * p_diag[:, 5] / h**2,
+    )
+
+
+def from_robust(model: EstimatorModel, theta_v: Array, theta_w: Array, cov_v: Array, cov_w: Array) -> Physical:
+    """Robust mode: theta_v = (c_v, c_d, c_m), theta_w = (c_w, c_j, c_t); cov rows of 9 (3x3)."""
+    tv = np.asarray(theta_v).reshape(-1, 3)
+    tw = np.asarray(theta_w).reshape(-1, 3)
+    cv = np.asarray(cov_v).reshape(-1, 9)
+    cw = np.asarray(cov_w).reshape(-1, 9)
+    return _physical(model, c_m=tv[:, 2], c_d=tv[:, 1], c_t=tw[:, 2], c_j=tw[:, 1],
+                     var_m=cv[:, 8], var_d=cv[:, 4], var_t=cw[:, 8])
+
+
+def sanitise(current: Physical, last_good: Physical | None, model: EstimatorModel) -> tuple[Physical, bool]:
+    """Replace non-finite or non-physical rows by the last good value; never a negative mass.
+
+    Returns the cleaned estimate and whether anything had to be replaced.
+    """
+    ok = (
+        np.isfinite(current.mass_kg) & (current.mass_kg > TINY)
+        & np.isfinite(current.inertia_kg_m2) & (current.inertia_kg_m2 > TINY)
+        & np.isfinite(current.d_m)
+    )
+    replaced = not bool(np.all(ok))
+    fields = {}
+    for field in dataclasses.fields(Physical):
+        value = np.array(getattr(current, field.name), dtype=float)
+        if replaced:
+            fallback = getattr(last_good, field.name) if last_good is not None else _nominal(model, field.name)
+            value = np.where(ok, value, fallback)
+        if field.name in ('payload_kg',):
+            value = np.maximum(value, 0.0)
+        if field.name == 'inertia_with_d_kg_m2':
+            value = np.where(np.isfinite(value) & (value > 0), value, fields.get('inertia_kg_m2', value))
+        if field.name.endswith('_std_kg') or field.name.endswith('_std_m') or field.name.endswith('_std_kg_m2'):
+            value = np.where(np.isfinite(value), value, 1e6)
+        fields[field.name] = value
+    return Physical(**fields), replaced
+
+
+def _nominal(model: EstimatorModel, name: str) -> float:
+    """Value of a field for the robot without payload (the fallback before any good estimate)."""
+    return {
+        'mass_kg': model.robot_mass_kg,
+        'payload_kg': 0.0,
+        'd_m': -model.robot_com_x_m,
+        'inertia_kg_m2': model.robot_inertia_p_kg_m2,
+        'inertia_with_d_kg_m2': model.robot_inertia_p_kg_m2,
+        'mass_std_kg': 1e6,
+        'd_std_m': 1e6,
+        'inertia_std_kg_m2': 1e6,
+    }[name]

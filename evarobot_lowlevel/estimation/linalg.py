@@ -1,0 +1,41 @@
+"""Allocation-free 3x3 helpers for the estimator kernels (row-major length-9 slices)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+
+
+@kernel
+def inv3(a: np.ndarray, out: np.ndarray) -> float:
+    """Write the inverse of the 3x3 matrix `a` into `out`; returns det(a) (out untouched if det is 0)."""
+    c00 = a[4] * a[8] - a[5] * a[7]
+    c01 = a[5] * a[6] - a[3] * a[8]
+    c02 = a[3] * a[7] - a[4] * a[6]
+    det = a[0] * c00 + a[1] * c01 + a[2] * c02
+    if det == 0.0 or not np.isfinite(det):
+        return 0.0
+    inv = 1.0 / det
+    out[0] = c00 * inv
+    out[1] = (a[2] * a[7] - a[1] * a[8]) * inv
+    out[2] = (a[1] * a[5] - a[2] * a[4]) * inv
+    out[3] = c01 * inv
+    out[4] = (a[0] * a[8] - a[2] * a[6]) * inv
+    out[5] = (a[2] * a[3] - a[0] * a[5]) * inv
+    out[6] = c02 * inv
+    out[7] = (a[1] * a[6] - a[0] * a[7]) * inv
+    out[8] = (a[0] * a[4] - a[1] * a[3]) * inv
+    return det
+
+
+@kernel
+def sandwich3(a: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
+    """out = a s a^T for 3x3 matrices."""
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for p in range(3):
+                for q in range(3):
+                    acc += a[3 * i + p] * s[3 * p + q] * a[3 * j + q]
+            out[3 * i + j] = acc

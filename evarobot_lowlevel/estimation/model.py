@@ -1,0 +1,100 @@
+"""What the estimator knows of the robot (never the payload), and its nominal-robot prior."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorModel:
+    """Known robot constants: geometry, the bare robot, the reflected rotor, the sample period."""
+
+    wheel_radius_m: float
+    wheel_separation_m: float
+    robot_mass_kg: float
+    robot_com_x_m: float
+    robot_inertia_p_kg_m2: float  # bare robot about P
+    extra_mass_kg: float  # 2 eta^2 J_m / r^2 (NOTES.md)
+    extra_inertia_kg_m2: float  # eta^2 J_m L^2 / (2 r^2)
+    wheel_viscous_nm_s_per_rad: float
+    period_s: float
+
+    @classmethod
+    def build(cls, motor: MotorParams, robot: RobotParams, period_s: float) -> EstimatorModel:
+        """From the motor and robot parameter sets."""
+        extra_m, extra_j = reflected_rotor(motor, robot)
+        return cls(
+            wheel_radius_m=robot.wheel_radius_m,
+            wheel_separation_m=robot.wheel_separation_m,
+            robot_mass_kg=robot.mass_kg,
+            robot_com_x_m=robot.com_x_m,
+            robot_inertia_p_kg_m2=robot.inertia_kg_m2 + robot.mass_kg * robot.com_x_m**2,
+            extra_mass_kg=extra_m,
+            extra_inertia_kg_m2=extra_j,
+            wheel_viscous_nm_s_per_rad=motor.gear_ratio**2 * motor.viscous_friction_nm_s_per_rad,
+            period_s=period_s,
+        )
+
+    @property
+    def nominal_mass_eff_kg(self) -> float:
+        """Reflected mass of the robot without payload."""
+        return self.robot_mass_kg + self.extra_mass_kg
+
+    @property
+    def nominal_inertia_eff_kg_m2(self) -> float:
+        """Reflected inertia about P of the robot without payload."""
+        return self.robot_inertia_p_kg_m2 + self.extra_inertia_kg_m2
+
+
+def paper_theta0(model: EstimatorModel) -> NDArray[np.float64]:
+    """Theta of eq. (26) for the robot without payload (6x2)."""
+    h, r, sep = model.period_s, model.wheel_radius_m, model.wheel_separation_m
+    m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
+    md = model.robot_mass_kg * -model.robot_com_x_m
+    theta = np.zeros((6, 2))
+    theta[0, 0] = 1.0
+    theta[1, 0] = h * md / m_eff
+    theta[2, 0] = h / (m_eff * r)
+    theta[3, 1] = 1.0
+    theta[4, 1] = h * md / j_eff
+    theta[5, 1] = h * sep / (2.0 * r * j_eff)
+    return theta
+
+
+def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[np.float64]:
+    """Configuration vector of the robust kernel: block size, forgetting, change test and prior."""
+    h, r, sep = model.period_s, model.wheel_radius_m, model.wheel_separation_m
+    blocks = max(1, round(params.block_s / h))
+    block_s = blocks * h
+    rc = np.zeros(rb.RC_SIZE)
+    rc[rb.RC_B] = blocks
+    rc[rb.RC_H] = h
+    rc[rb.RC_GAMMA] = np.exp(-block_s / params.memory_s)
+    rc[rb.RC_CD_GAMMA] = np.exp(-block_s / params.change_window_s)
+    rc[rb.RC_CD_THR] = params.change_threshold
+    rc[rb.RC_DISCOUNT] = params.change_discount
+    rc[rb.RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
+    m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
+    md = model.robot_mass_kg * -model.robot_com_x_m
+    b_w = model.wheel_viscous_nm_s_per_rad
+    c_m, c_t = 1.0 / (r * m_eff), sep / (2.0 * r * j_eff)
+    c_v, c_w = -2.0 * b_w / (r * r * m_eff), -b_w * sep * sep / (2.0 * r * r * j_eff)
+    # Prior: nominal robot; weight in 'blocks of typical signal'; spread wide enough for 50 kg at 0.3 m.
+    typical_v, typical_w = (1.0, 0.05, 0.05), (0.1, 0.1, 0.02)
+    spread_v = (abs(c_v) + 0.5, 0.3, 0.7 * c_m)
+    spread_w = (abs(c_w) + 0.5, 5.0, 0.7 * c_t)
+    for base, theta0, typical, spread in (
+        (rb.RC_EQ_V, (c_v, md / m_eff, c_m), typical_v, spread_v),
+        (rb.RC_EQ_W, (c_w, md / j_eff, c_t), typical_w, spread_w),
+    ):
+        rc[base : base + 3] = theta0
+        rc[base + 3 : base + 6] = np.asarray(typical) * params.prior_blocks
+        rc[base + 6 : base + 9] = np.asarray(spread) ** 2
+    return rc

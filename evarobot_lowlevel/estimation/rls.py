@@ -1,0 +1,77 @@
+"""The paper's estimator: RLS with forgetting (eq. 20-23) on the regressor of eq. (26)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+
+N_PHI = 6
+# State vector layout: Theta (6x2, row-major), P (6x6), previous regressor, flags and errors.
+PS_THETA, PS_P, PS_PREV = 0, 12, 48
+PS_HAVE, PS_E_V, PS_E_W, PS_COUNT, PS_SSE_V, PS_SSE_W = 54, 55, 56, 57, 58, 59
+PS_SCRATCH = 60  # P * phi, no allocation on the 1 kHz path
+PS_SIZE = 66
+
+
+def paper_initial_state(theta0: np.ndarray, rho0: float) -> np.ndarray:
+    """State with Theta = theta0 (6x2) and P(0) = rho0 * I (Sec. V)."""
+    ps = np.zeros(PS_SIZE)
+    ps[PS_THETA : PS_THETA + 12] = np.asarray(theta0, dtype=float).ravel()
+    ps[PS_P : PS_P + 36] = (rho0 * np.eye(N_PHI)).ravel()
+    return ps
+
+
+@kernel
+def paper_update(ps: np.ndarray, v: float, w: float, tau_sum: float, tau_diff: float, gamma: float) -> bool:
+    """One sample: update with y = [v(k), w(k)] against the previous regressor, store the new one.
+
+    Returns False (and changes nothing) for non-finite input.
+    """
+    if not (math.isfinite(v) and math.isfinite(w) and math.isfinite(tau_sum) and math.isfinite(tau_diff)):
+        return False
+    if ps[PS_HAVE] > 0.0:
+        phi = ps[PS_PREV : PS_PREV + N_PHI]
+        # e(k) = y(k) - Phi^T(k) Theta(k-1), eq. (23)
+        pred_v = 0.0
+        pred_w = 0.0
+        for i in range(N_PHI):
+            pred_v += phi[i] * ps[PS_THETA + 2 * i]
+            pred_w += phi[i] * ps[PS_THETA + 2 * i + 1]
+        e_v = v - pred_v
+        e_w = w - pred_w
+        pphi = ps[PS_SCRATCH : PS_SCRATCH + N_PHI]
+        for i in range(N_PHI):
+            acc = 0.0
+            for j in range(N_PHI):
+                acc += ps[PS_P + N_PHI * i + j] * phi[j]
+            pphi[i] = acc
+        denom = gamma
+        for i in range(N_PHI):
+            denom += phi[i] * pphi[i]
+        for i in range(N_PHI):
+            gain = pphi[i] / denom  # eq. (21)
+            ps[PS_THETA + 2 * i] += gain * e_v  # eq. (20)
+            ps[PS_THETA + 2 * i + 1] += gain * e_w
+        for i in range(N_PHI):
+            for j in range(i, N_PHI):
+                # eq. (22), kept symmetric
+                val = (ps[PS_P + N_PHI * i + j] - pphi[i] * pphi[j] / denom) / gamma
+                ps[PS_P + N_PHI * i + j] = val
+                ps[PS_P + N_PHI * j + i] = val
+        ps[PS_E_V] = e_v
+        ps[PS_E_W] = e_w
+        ps[PS_COUNT] += 1.0
+        ps[PS_SSE_V] = gamma * ps[PS_SSE_V] + e_v * e_v
+        ps[PS_SSE_W] = gamma * ps[PS_SSE_W] + e_w * e_w
+    # Phi^T(k) = [v, -w^2, tau_r + tau_l, w, v w, tau_r - tau_l], eq. (26)
+    ps[PS_PREV] = v
+    ps[PS_PREV + 1] = -w * w
+    ps[PS_PREV + 2] = tau_sum
+    ps[PS_PREV + 3] = w
+    ps[PS_PREV + 4] = v * w
+    ps[PS_PREV + 5] = tau_diff
+    ps[PS_HAVE] = 1.0
+    return True

@@ -1,0 +1,200 @@
+"""Robust estimator: block-summed instrumental variables with regularised forgetting and change test.
+
+Closed-loop identification (NOTES.md): the PI answers the unmeasured disturbance torque, so the
+measured torque correlates with the equation error and least squares is biased. Here each equation
+of (24) is summed over blocks of `block_s` (so the held disturbance leaves nearly white block errors)
+and solved by instrumental variables built from the commanded reference, which the disturbance does
+not touch:
+
+    v-equation:  dv/dt = c_v v + c_d (-w^2) + c_m (tau_r + tau_l)       instruments v_ref, -w_ref^2, dv_ref/dt
+    w-equation:  dw/dt = c_w w + c_j (v w)  + c_t (tau_r - tau_l)       instruments w_ref, v_ref w_ref, dw_ref/dt
+
+with c_m = 1/(r m_eff), c_d = m d / m_eff, c_t = L/(2 r J_eff), c_j = m d / J_eff (eq. 24). The
+nominal robot is a weak prior that is never forgotten, so unexcited directions fall back to it
+instead of winding up; a score test on the innovations detects a payload change and discounts the
+old data. Covariances are the IV sandwich, inflated by the residuals' lag-1 correlation, plus the
+prior's share.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.estimation.linalg import inv3, sandwich3
+
+# Block state.
+BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8
+BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20
+BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
+BS_SIZE = 28
+
+# Per-equation state.
+ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
+ES_SSE, ES_NW, ES_C1, ES_EPREV = 24, 25, 26, 27
+ES_G, ES_H, ES_STAT, ES_COV, ES_SIGMA2, ES_RHO = 28, 31, 40, 41, 50, 51
+ES_WORK = 52  # 4 scratch 3x3 matrices + 2 vectors
+ES_SIZE = 52 + 4 * 9 + 6
+
+# Configuration.
+RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
+RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
+RC_SIZE = 25
+
+
+@kernel
+def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0), and its covariance."""
+    a = es[ES_WORK : ES_WORK + 9]
+    ainv = es[ES_WORK + 9 : ES_WORK + 18]
+    tmp = es[ES_WORK + 18 : ES_WORK + 27]
+    prior = es[ES_WORK + 27 : ES_WORK + 36]
+    for i in range(9):
+        a[i] = es[ES_SZP + i]
+        prior[i] = 0.0
+    for i in range(3):
+        lam = rc[eq + 3 + i]
+        a[4 * i] += lam
+        prior[4 * i] = lam * lam * rc[eq + 6 + i]
+    if inv3(a, ainv) == 0.0:
+        return
+    theta = np.empty(3)
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            rhs = es[ES_SZY + j] + rc[eq + 3 + j] * rc[eq + j]
+            acc += ainv[3 * i + j] * rhs
+        theta[i] = acc
+    for i in range(3):
+        if not math.isfinite(theta[i]):
+            return
+    for i in range(3):
+        es[ES_THETA + i] = theta[i]
+    dof = es[ES_NW] - 3.0
+    sigma2 = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    rho = es[ES_C1] / es[ES_SSE] if es[ES_SSE] > 0.0 else 0.0
+    rho = min(max(rho, 0.0), 0.9)
+    es[ES_SIGMA2] = sigma2
+    es[ES_RHO] = rho
+    sandwich3(ainv, es[ES_SZZ : ES_SZZ + 9], tmp)
+    cov = es[ES_COV : ES_COV + 9]
+    sandwich3(ainv, prior, a)
+    for i in range(9):
+        cov[i] = sigma2 * (1.0 + 2.0 * rho) * tmp[i] + a[i]
+
+
+@kernel
+def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, y: float,
+                    p0: float, p1: float, p2: float, z0: float, z1: float, z2: float) -> float:
+    """Add one block (output y, regressor p, instrument z); returns the change-test statistic."""
+    th = es[ES_THETA : ES_THETA + 3]
+    e_prior = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
+    cdg = rc[RC_CD_GAMMA]
+    z = (z0, z1, z2)
+    p = (p0, p1, p2)
+    for i in range(3):
+        es[ES_G + i] = cdg * es[ES_G + i] + z[i] * e_prior
+        for j in range(3):
+            es[ES_H + 3 * i + j] = cdg * es[ES_H + 3 * i + j] + z[i] * z[j]
+    stat = 0.0
+    scale = es[ES_SIGMA2] * (1.0 + 2.0 * es[ES_RHO])
+    hinv = es[ES_WORK + 36 - 9 : ES_WORK + 36]
+    if scale > 0.0 and inv3(es[ES_H : ES_H + 9], hinv) != 0.0:
+        for i in range(3):
+            for j in range(3):
+                stat += es[ES_G + i] * hinv[3 * i + j] * es[ES_G + j]
+        stat /= scale
+    es[ES_STAT] = stat
+    gamma = rc[RC_GAMMA]
+    for i in range(3):
+        es[ES_SZY + i] = gamma * es[ES_SZY + i] + z[i] * y
+        for j in range(3):
+            es[ES_SZP + 3 * i + j] = gamma * es[ES_SZP + 3 * i + j] + z[i] * p[j]
+            es[ES_SZZ + 3 * i + j] = gamma * gamma * es[ES_SZZ + 3 * i + j] + z[i] * z[j]
+    es[ES_NW] = gamma * es[ES_NW] + 1.0
+    _solve(es, rc, eq)
+    e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
+    es[ES_SSE] = gamma * es[ES_SSE] + e_post * e_post
+    es[ES_C1] = gamma * es[ES_C1] + e_post * es[ES_EPREV]
+    es[ES_EPREV] = e_post
+    return stat
+
+
+@kernel
+def _discount(es: np.ndarray, kappa: float) -> None:
+    """Keep only the share `kappa` of the old data (after a detected change)."""
+    for i in range(9):
+        es[ES_SZP + i] *= kappa
+        es[ES_SZZ + i] *= kappa * kappa
+        es[ES_H + i] = 0.0
+    for i in range(3):
+        es[ES_SZY + i] *= kappa
+        es[ES_G + i] = 0.0
+    es[ES_SSE] *= kappa
+    es[ES_C1] *= kappa
+    es[ES_NW] *= kappa
+
+
+@kernel
+def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
+                  v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float) -> bool:
+    """One sample of measured (v, w, torques) and commanded (v_ref, w_ref); False for non-finite input."""
+    if not (math.isfinite(v) and math.isfinite(w) and math.isfinite(tau_sum) and math.isfinite(tau_diff)
+            and math.isfinite(v_ref) and math.isfinite(w_ref)):
+        return False
+    h = rc[RC_H]
+    if bs[BS_HAVE] == 0.0:
+        bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
+        bs[BS_HAVE] = 1.0
+    else:
+        pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
+        pvr, pwr = bs[BS_PREV + 4], bs[BS_PREV + 5]
+        # One-step prediction errors with the current parameters (eq. 23 in this model's terms).
+        tv = esv[ES_THETA : ES_THETA + 3]
+        tw = esw[ES_THETA : ES_THETA + 3]
+        bs[BS_E_V] = v - (pv + h * (tv[0] * pv - tv[1] * pw * pw + tv[2] * pts))
+        bs[BS_E_W] = w - (pw + h * (tw[0] * pw + tw[1] * pv * pw + tw[2] * ptd))
+        # Trapezoidal sums over the block.
+        bs[BS_ACC_PV] += 0.5 * (pv + v)
+        bs[BS_ACC_PV + 1] -= 0.5 * (pw * pw + w * w)
+        bs[BS_ACC_PV + 2] += 0.5 * (pts + tau_sum)
+        bs[BS_ACC_PW] += 0.5 * (pw + w)
+        bs[BS_ACC_PW + 1] += 0.5 * (pv * pw + v * w)
+        bs[BS_ACC_PW + 2] += 0.5 * (ptd + tau_diff)
+        bs[BS_ACC_ZV] += 0.5 * (pvr + v_ref)
+        bs[BS_ACC_ZV + 1] -= 0.5 * (pwr * pwr + w_ref * w_ref)
+        bs[BS_ACC_ZW] += 0.5 * (pwr + w_ref)
+        bs[BS_ACC_ZW + 1] += 0.5 * (pvr * pwr + v_ref * w_ref)
+        bs[BS_COUNT] += 1.0
+        if bs[BS_COUNT] >= rc[RC_B]:
+            n = bs[BS_COUNT]
+            span = n * h
+            stat_v = _equation_block(
+                esv, rc, RC_EQ_V, (v - bs[BS_START]) / span,
+                bs[BS_ACC_PV] / n, bs[BS_ACC_PV + 1] / n, bs[BS_ACC_PV + 2] / n,
+                bs[BS_ACC_ZV] / n, bs[BS_ACC_ZV + 1] / n, (v_ref - bs[BS_START + 2]) / span,
+            )
+            stat_w = _equation_block(
+                esw, rc, RC_EQ_W, (w - bs[BS_START + 1]) / span,
+                bs[BS_ACC_PW] / n, bs[BS_ACC_PW + 1] / n, bs[BS_ACC_PW + 2] / n,
+                bs[BS_ACC_ZW] / n, bs[BS_ACC_ZW + 1] / n, (w_ref - bs[BS_START + 3]) / span,
+            )
+            stat = max(stat_v, stat_w)
+            bs[BS_STAT] = stat
+            bs[BS_NBLOCKS] += 1.0
+            if bs[BS_HOLDOFF] > 0.0:
+                bs[BS_HOLDOFF] -= 1.0
+            elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
+                _discount(esv, rc[RC_DISCOUNT])
+                _discount(esw, rc[RC_DISCOUNT])
+                bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
+                bs[BS_CHANGES] += 1.0
+            for i in range(BS_ACC_PV, BS_ACC_ZW + 2):
+                bs[i] = 0.0
+            bs[BS_COUNT] = 0.0
+            bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
+    bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3] = v, w, tau_sum, tau_diff
+    bs[BS_PREV + 4], bs[BS_PREV + 5] = v_ref, w_ref
+    return True

@@ -1,0 +1,1 @@
+"""Plant model: DC motors through gearboxes driving a nonholonomic body that carries a payload."""

@@ -1,0 +1,158 @@
+"""Discrete plant: parameters to the kernel's constant vector, and a streaming wrapper."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.model import kernels as k
+from evarobot_lowlevel.model.disturbance import DisturbanceSource
+from evarobot_lowlevel.model.dynamics import STATE_SIZE, BodyConstants, steady_state_currents
+from evarobot_lowlevel.model.params import (
+    DisturbanceParams,
+    EncoderParams,
+    MassProperties,
+    MotorParams,
+    PayloadParams,
+    RobotParams,
+    mass_properties,
+)
+
+
+def _expm(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Matrix exponential by scaling and squaring with a Taylor series (small matrices, no scipy)."""
+    norm = float(np.abs(a).sum(axis=1).max())
+    squarings = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0.5 else 0
+    scaled = a / 2.0**squarings
+    term = np.eye(a.shape[0])
+    total = term.copy()
+    for n in range(1, 20):
+        term = term @ scaled / n
+        total = total + term
+    for _ in range(squarings):
+        total = total @ total
+    return total
+
+
+def _zoh(a: NDArray[np.float64], b: NDArray[np.float64], h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation (Phi, Gamma) of dx/dt = A x + B u over h."""
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a * h
+    aug[:n, n:] = b * h
+    e = _expm(aug)
+    return e[:n, :n], e[:n, n:]
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantParams:
+    """Everything the plant needs, one validated set per component."""
+
+    motor: MotorParams = MotorParams()
+    robot: RobotParams = RobotParams()
+    payload: PayloadParams = PayloadParams()
+    disturbance: DisturbanceParams = DisturbanceParams()
+    encoder: EncoderParams = EncoderParams()
+    period_s: float = 0.001
+
+    def body(self) -> BodyConstants:
+        """Constants of the coupled equations for the current payload."""
+        return BodyConstants.build(self.motor, self.robot, self.payload)
+
+    def mass_properties(self) -> MassProperties:
+        """True m, CoM and J_t about P."""
+        return mass_properties(self.robot, self.payload)
+
+
+def plant_constants(params: PlantParams) -> NDArray[np.float64]:
+    """Constant vector of the discrete plant kernel (layout in model.kernels)."""
+    c = params.body()
+    h = params.period_s
+    r, sep, la = c.r, c.sep, c.inductance_h
+    a_s = np.array(
+        [
+            [-2.0 * c.wheel_viscous / (r * r * c.mass_eff_kg), c.torque_per_a / (r * c.mass_eff_kg)],
+            [-2.0 * c.emf_per_rad_s / (r * la), -c.resistance_ohm / la],
+        ]
+    )
+    b_s = np.array([[0.0, 1.0 / c.mass_eff_kg], [1.0 / la, 0.0]])
+    j = c.inertia_eff_kg_m2
+    a_d = np.array(
+        [
+            [-c.wheel_viscous * sep * sep / (2.0 * r * r * j), sep * c.torque_per_a / (2.0 * r * j)],
+            [-c.emf_per_rad_s * sep / (r * la), -c.resistance_ohm / la],
+        ]
+    )
+    b_d = np.array([[0.0, 1.0 / j], [1.0 / la, 0.0]])
+    phi_s, gam_s = _zoh(a_s, b_s, h)
+    phi_d, gam_d = _zoh(a_d, b_d, h)
+    pc = np.zeros(k.PC_SIZE)
+    pc[k.PC_PHI_S : k.PC_PHI_S + 4] = phi_s.ravel()
+    pc[k.PC_GAM_S : k.PC_GAM_S + 4] = gam_s.ravel()
+    pc[k.PC_PHI_D : k.PC_PHI_D + 4] = phi_d.ravel()
+    pc[k.PC_GAM_D : k.PC_GAM_D + 4] = gam_d.ravel()
+    pc[k.PC_R], pc[k.PC_SEP], pc[k.PC_M], pc[k.PC_D] = r, sep, c.mass_kg, c.d_m
+    pc[k.PC_VSUP] = params.motor.supply_voltage_v
+    pc[k.PC_ILIM] = params.motor.current_limit_a
+    pc[k.PC_RES], pc[k.PC_EMF], pc[k.PC_KT] = c.resistance_ohm, c.emf_per_rad_s, c.torque_per_a
+    pc[k.PC_H] = h
+    pc[k.PC_CPR] = params.encoder.counts_per_rev
+    pc[k.PC_MEFF], pc[k.PC_JEFF], pc[k.PC_VISC] = c.mass_eff_kg, j, c.wheel_viscous
+    return pc
+
+
+def initial_state(
+    params: PlantParams, x_m: float, y_m: float, yaw_rad: float, v_mps: float, w_radps: float
+) -> NDArray[np.float64]:
+    """Plant state at a pose moving steadily at (v, w): currents at their equilibrium, wheel angles 0."""
+    state = np.zeros(STATE_SIZE)
+    state[:5] = x_m, y_m, yaw_rad, v_mps, w_radps
+    state[5], state[6] = steady_state_currents(v_mps, w_radps, params.body())
+    return state
+
+
+def initial_measurement(state: NDArray[np.float64], pc: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Sensor reading at start: encoder positions, the true wheel speeds (moving before t=0), efforts."""
+    meas = np.zeros(k.MEAS_SIZE)
+    k.measure(state, meas, pc)
+    w_r, w_l = k.wheel_speeds(state[3], state[4], pc)
+    meas[k.MEAS_VEL_L], meas[k.MEAS_VEL_R] = w_l, w_r
+    return meas
+
+
+class Plant:
+    """Streaming plant: hold a command for one period, step, report what the sensors see."""
+
+    def __init__(self, params: PlantParams, state: NDArray[np.float64]) -> None:
+        """Start at `state` (see initial_state)."""
+        self.params = params
+        self.pc = plant_constants(params)
+        self.state = np.array(state, dtype=float)
+        self.disturbance = DisturbanceSource(params.disturbance)
+        self.step_index = 0
+        self.applied_v = np.zeros(2)  # [left, right]
+        self.meas = initial_measurement(self.state, self.pc)
+
+    @property
+    def time_s(self) -> float:
+        """Plant time since start."""
+        return self.step_index * self.params.period_s
+
+    def set_payload(self, payload: PayloadParams) -> None:
+        """Change the payload at once (the state, including v and w, is kept)."""
+        self.params = dataclasses.replace(self.params, payload=payload)
+        self.pc = plant_constants(self.params)
+
+    def step(self, left_v: float, right_v: float) -> NDArray[np.float64]:
+        """Apply commanded voltages for one period; returns the applied [left, right] V."""
+        w_r, w_l = k.wheel_speeds(self.state[3], self.state[4], self.pc)
+        e_l = k.applied_voltage(left_v, w_l, self.pc)
+        e_r = k.applied_voltage(right_v, w_r, self.pc)
+        dist_r, dist_l = self.disturbance.at(self.time_s)
+        k.plant_step(self.state, e_r, e_l, dist_r, dist_l, self.pc)
+        self.step_index += 1
+        k.measure(self.state, self.meas, self.pc)
+        self.applied_v[:] = e_l, e_r
+        return self.applied_v

@@ -1,0 +1,174 @@
+"""Validated parameter dataclasses and the ROS-style YAML (`/**: ros__parameters:`) they load from."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
+
+import yaml
+
+from evarobot_lowlevel.errors import ParameterError
+
+T = TypeVar('T', bound='Parameters')
+
+
+def param(
+    default: Any,
+    low: float | None = None,
+    high: float | None = None,
+    doc: str = '',
+    choices: tuple[str, ...] = (),
+) -> Any:
+    """Declare one parameter: default, inclusive range (or string choices) and a one-line description."""
+    meta = {'low': low, 'high': high, 'doc': doc, 'choices': choices}
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameters:
+    """Base of every component's parameter set; validates types and ranges on construction."""
+
+    section: ClassVar[str] = ''
+
+    def __post_init__(self) -> None:
+        """Check every field against its declared type and range."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            coerced = check_value(self.qualified(field.name), field, value)
+            object.__setattr__(self, field.name, coerced)
+
+    @classmethod
+    def qualified(cls, name: str) -> str:
+        """Dotted ROS parameter name of a field, e.g. `motor.gear_ratio`."""
+        return f'{cls.section}.{name}' if cls.section else name
+
+    @classmethod
+    def from_flat(cls: type[T], values: dict[str, Any]) -> T:
+        """Build from a flat `{dotted name: value}` mapping; names of other sections are ignored."""
+        kwargs = {}
+        for field in dataclasses.fields(cls):
+            key = cls.qualified(field.name)
+            if key in values:
+                kwargs[field.name] = values[key]
+        return cls(**kwargs)
+
+    def to_flat(self) -> dict[str, Any]:
+        """Flat `{dotted name: value}` mapping of this parameter set."""
+        return {self.qualified(f.name): getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def replace(self: T, **changes: Any) -> T:
+        """Copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def describe_range(field: dataclasses.Field) -> str:
+    """Human-readable allowed values of a field."""
+    meta = field.metadata
+    if meta.get('choices'):
+        return 'one of ' + '|'.join(meta['choices'])
+    if field.type in ('bool', bool):
+        return 'true or false'
+    low, high = meta.get('low'), meta.get('high')
+    kind = 'an integer' if field.type in ('int', int) else 'a finite number'
+    if low is None and high is None:
+        return kind
+    return f'{kind} in [{low}, {high}]'
+
+
+def check_value(name: str, field: dataclasses.Field, value: Any) -> Any:
+    """Return `value` coerced to the field's type, or raise ParameterError naming the allowed range."""
+    meta = field.metadata
+    allowed = describe_range(field)
+    ftype = field.type
+    bad = ParameterError(f'{name} = {value!r} is invalid: must be {allowed}')
+    if ftype in ('bool', bool):
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ('true', 'false'):
+            return value.lower() == 'true'
+        raise bad
+    if ftype in ('str', str):
+        if not isinstance(value, str) or (meta.get('choices') and value not in meta['choices']):
+            raise bad
+        return value
+    if isinstance(value, bool):
+        raise bad
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise bad from None
+    if not math.isfinite(number):
+        raise bad
+    if ftype in ('int', int):
+        if number != int(number):
+            raise bad
+        number = int(number)
+    low, high = meta.get('low'), meta.get('high')
+    if (low is not None and number < low) or (high is not None and number > high):
+        raise bad
+    return number
+
+
+def flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested YAML mapping to dotted names, as ROS 2 does for `ros__parameters`."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, f'{name}.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it."""
+    path = Path(path)
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ParameterError(f'{path}: cannot read parameter file ({err.strerror})') from None
+    except yaml.YAMLError as err:
+        raise ParameterError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
+    if not isinstance(tree, dict):
+        raise ParameterError(f'{path}: expected a mapping of node names to ros__parameters')
+    flat: dict[str, Any] = {}
+    keys = ['/**'] + ([node_name, f'/{node_name}'] if node_name else [])
+    found = False
+    for key in keys:
+        entry = tree.get(key)
+        if entry is None:
+            continue
+        if not isinstance(entry, dict) or not isinstance(entry.get('ros__parameters'), dict):
+            raise ParameterError(f'{path}: entry {key!r} has no ros__parameters mapping')
+        flat.update(flatten(entry['ros__parameters']))
+        found = True
+    if not found:
+        raise ParameterError(f'{path}: no "/**: ros__parameters:" entry')
+    return flat
+
+
+def check_known(flat: dict[str, Any], classes: list[type[Parameters]], origin: str) -> None:
+    """Raise ParameterError for a name no parameter class declares (a typo must not pass silently)."""
+    known = {cls.qualified(f.name) for cls in classes for f in dataclasses.fields(cls)}
+    for name in flat:
+        if name not in known and name != 'use_sim_time':
+            raise ParameterError(f'{origin}: unknown parameter {name!r}')
+
+
+def config_dir() -> Path:
+    """Folder of the shipped YAML files (source tree, or `share/` of an installed package)."""
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent / 'config']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory('evarobot_lowlevel')) / 'config')
+    except Exception:  # noqa: BLE001 - ament_index is optional
+        pass
+    for candidate in candidates:
+        if (candidate / 'evarobot.yaml').is_file():
+            return candidate
+    return candidates[0]

@@ -1,0 +1,1 @@
+"""Offline simulation of the whole loop (plant, PI, reference, estimator) at the control period."""

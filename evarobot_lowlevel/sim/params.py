@@ -1,0 +1,108 @@
+"""The whole scenario: one parameter set per component, loaded from the same YAML the nodes use."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from evarobot_lowlevel.control.controller import ControllerParams
+from evarobot_lowlevel.control.params import LimitParams, PIParams
+from evarobot_lowlevel.estimation.model import EstimatorModel
+from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.model.params import (
+    DisturbanceParams,
+    EncoderParams,
+    MotorParams,
+    PayloadParams,
+    RobotParams,
+)
+from evarobot_lowlevel.model.plant import PlantParams
+from evarobot_lowlevel.parameters import Parameters, check_known, config_dir, param, read_yaml
+from evarobot_lowlevel.trajectory import TrajectoryParams
+
+
+@dataclasses.dataclass(frozen=True)
+class SimParams(Parameters):
+    """Timing of a run."""
+
+    section = 'sim'
+    control_period_s: float = param(0.001, 1e-5, 0.1, 'controller and plant period (paper: 1 ms)')
+    duration_s: float = param(60.0, 0.001, 3600.0, 'length of the run (paper: 60 s)')
+
+
+COMPONENTS: dict[str, type[Parameters]] = {
+    'motor': MotorParams,
+    'robot': RobotParams,
+    'payload': PayloadParams,
+    'disturbance': DisturbanceParams,
+    'encoder': EncoderParams,
+    'controller': PIParams,
+    'limits': LimitParams,
+    'trajectory': TrajectoryParams,
+    'estimator': EstimatorParams,
+    'sim': SimParams,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """Every component's parameters for one run."""
+
+    motor: MotorParams = MotorParams()
+    robot: RobotParams = RobotParams()
+    payload: PayloadParams = PayloadParams()
+    disturbance: DisturbanceParams = DisturbanceParams()
+    encoder: EncoderParams = EncoderParams()
+    controller: PIParams = PIParams()
+    limits: LimitParams = LimitParams()
+    trajectory: TrajectoryParams = TrajectoryParams()
+    estimator: EstimatorParams = EstimatorParams()
+    sim: SimParams = SimParams()
+
+    @classmethod
+    def from_flat(cls, flat: dict[str, Any]) -> Scenario:
+        """From dotted names (unknown names are an error)."""
+        check_known(flat, list(COMPONENTS.values()), 'parameters')
+        return cls(**{name: kind.from_flat(flat) for name, kind in COMPONENTS.items()})
+
+    def to_flat(self) -> dict[str, Any]:
+        """Dotted names of every parameter."""
+        flat: dict[str, Any] = {}
+        for name in COMPONENTS:
+            flat.update(getattr(self, name).to_flat())
+        return flat
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
+        """Copy with some dotted parameters changed (validated)."""
+        flat = self.to_flat()
+        flat.update(overrides)
+        return Scenario.from_flat(flat)
+
+    def plant(self) -> PlantParams:
+        """Plant parameter bundle."""
+        return PlantParams(self.motor, self.robot, self.payload, self.disturbance, self.encoder,
+                           self.sim.control_period_s)
+
+    def controller_params(self) -> ControllerParams:
+        """Controller parameter bundle."""
+        return ControllerParams(self.controller, self.limits, self.robot, self.motor, self.sim.control_period_s)
+
+    def estimator_model(self) -> EstimatorModel:
+        """What the estimator knows of the robot."""
+        return EstimatorModel.build(self.motor, self.robot, self.sim.control_period_s)
+
+
+def default_params_file() -> Path:
+    """The shipped `config/evarobot.yaml`."""
+    return config_dir() / 'evarobot.yaml'
+
+
+def load_scenario(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Scenario from a ROS-style YAML file (defaults if None) plus dotted overrides."""
+    flat: dict[str, Any] = {}
+    if path is not None:
+        flat = read_yaml(path)
+        check_known(flat, list(COMPONENTS.values()), str(path))
+    flat.update(overrides or {})
+    return Scenario.from_flat(flat)

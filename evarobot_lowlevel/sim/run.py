@@ -1,0 +1,143 @@
+"""Offline runs: set up the kernel's arrays from a Scenario, run, and turn the result into a SimLog."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.control.controller import controller_constants, initial_controller_state, limiter_constants
+from evarobot_lowlevel.estimation import rls
+from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.estimator import EstimatorState
+from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
+from evarobot_lowlevel.estimation.model import EstimatorModel
+from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.model.disturbance import DisturbanceSource
+from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.model.plant import initial_measurement, initial_state, plant_constants
+from evarobot_lowlevel.sim import kernel as sk
+from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.trajectory import reference, trajectory_constants
+
+Array = NDArray[np.float64]
+
+
+@dataclasses.dataclass
+class Prepared:
+    """Everything the kernel needs for one robot."""
+
+    steps: int
+    pc: Array
+    cc: Array
+    lc: Array
+    tc: Array
+    dist: Array
+    dist_sample_s: float
+    state: Array
+    meas: Array
+    cs: Array
+    est: EstimatorState
+    est_every: int
+
+
+def prepare(scenario: Scenario) -> Prepared:
+    """Arrays for one run: the robot starts on the reference, at the PI's equilibrium (bumpless)."""
+    period = scenario.sim.control_period_s
+    steps = int(round(scenario.sim.duration_s / period))
+    plant = scenario.plant()
+    tc = trajectory_constants(scenario.trajectory)
+    x0, y0, yaw0, v0, w0 = reference(0.0, tc)
+    state = initial_state(plant, x0, y0, yaw0, v0, w0)
+    pc = plant_constants(plant)
+    ctrl = scenario.controller_params()
+    cs = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, plant.body()))
+    est_every = max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * period))))
+    return Prepared(
+        steps=steps, pc=pc, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
+        dist=DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s),
+        dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc),
+        cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
+    )
+
+
+def mode_code(params: EstimatorParams) -> int:
+    """Kernel code of the estimator mode."""
+    return sk.MODE_PAPER if params.mode == 'paper' else sk.MODE_ROBUST
+
+
+def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Array) -> tuple[Physical, dict]:
+    """Physical estimates (sanitised) and e_v, e_w, excitation, changes for snapshot rows."""
+    if params.mode == 'paper':
+        theta = snaps[:, rls.PS_THETA : rls.PS_THETA + 12]
+        p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
+        p_diag = np.diagonal(p, axis1=1, axis2=2)
+        sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
+        phys = from_paper(model, theta, p_diag, sse, snaps[:, rls.PS_COUNT], params.forgetting_factor)
+        extra = {
+            'e_v': snaps[:, rls.PS_E_V], 'e_w': snaps[:, rls.PS_E_W],
+            'excitation': params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300),
+            'changes': np.zeros(len(snaps)),
+        }
+    else:
+        b, e = rb.BS_SIZE, rb.ES_SIZE
+        esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
+        phys = from_robust(model, esv[:, rb.ES_THETA : rb.ES_THETA + 3], esw[:, rb.ES_THETA : rb.ES_THETA + 3],
+                           esv[:, rb.ES_COV : rb.ES_COV + 9], esw[:, rb.ES_COV : rb.ES_COV + 9])
+        rc = EstimatorState(params, model).rc
+        ratios = []
+        for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
+            diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
+            ratios.append(diag / np.maximum(rc[base + 3 : base + 6], 1e-300))
+        extra = {
+            'e_v': snaps[:, rb.BS_E_V], 'e_w': snaps[:, rb.BS_E_W],
+            'excitation': np.min(np.hstack(ratios), axis=1), 'changes': snaps[:, rb.BS_CHANGES],
+        }
+    phys, _ = sanitise(phys, None, model)
+    return phys, extra
+
+
+def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
+    """Run one scenario offline; deterministic for a given scenario (seed included)."""
+    prep = prepare(scenario)
+    mode = mode_code(scenario.estimator)
+    n_est = prep.steps // prep.est_every + 1
+    width = sk.estimator_width(mode)
+    est_log = np.zeros((n_est, width))
+    step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
+    summary = np.zeros(sk.S_SIZE)
+    st = prep.est
+    sk.simulate(prep.steps, prep.pc, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
+                prep.meas, prep.cs, mode, scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v,
+                st.eq_w, st.rc, prep.est_every, est_log, step_log, summary)
+    return build_log(scenario, prep, est_log, step_log, summary)
+
+
+def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Array, summary: Array) -> SimLog:
+    """SimLog from the kernel's raw output."""
+    period = scenario.sim.control_period_s
+    phys, extra = extract_snapshots(scenario.estimator, scenario.estimator_model(), est_log)
+    estimates = EstimateLog(
+        mode=scenario.estimator.mode, time_s=np.arange(len(est_log)) * prep.est_every * period,
+        mass_kg=phys.mass_kg, payload_kg=phys.payload_kg, d_m=phys.d_m, inertia_kg_m2=phys.inertia_kg_m2,
+        inertia_with_d_kg_m2=phys.inertia_with_d_kg_m2, mass_std_kg=phys.mass_std_kg, d_std_m=phys.d_std_m,
+        inertia_std_kg_m2=phys.inertia_std_kg_m2, e_v=extra['e_v'], e_w=extra['e_w'],
+        excitation=extra['excitation'], changes=extra['changes'],
+    )
+    props = scenario.plant().mass_properties()
+    truth = [TrueInertia(0.0, props.mass_kg, props.com_x_m, props.inertia_p_kg_m2, scenario.payload.mass_kg)]
+    n = len(step_log)
+    if n:
+        step_log[-1, sk.L_VOLT : sk.L_VOLT + 2] = step_log[-2, sk.L_VOLT : sk.L_VOLT + 2] if n > 1 else 0.0
+    cols = step_log
+    return SimLog(
+        period_s=period, time_s=np.arange(n) * period,
+        joint_pos_rad=cols[:, sk.L_POS : sk.L_POS + 2], joint_vel_rad_s=cols[:, sk.L_VEL : sk.L_VEL + 2],
+        joint_effort_nm=cols[:, sk.L_EFF : sk.L_EFF + 2], voltage_v=cols[:, sk.L_VOLT : sk.L_VOLT + 2],
+        cmd_vel=cols[:, sk.L_CMD : sk.L_CMD + 2], ref_pose=cols[:, sk.L_REF : sk.L_REF + 3],
+        true_state=cols[:, sk.L_TRUE : sk.L_TRUE + 5], odom=cols[:, sk.L_ODOM : sk.L_ODOM + 5],
+        estimates=estimates, true_inertia=truth,
+        scenario={'summary_raw': summary.tolist(), 'steps': prep.steps, **scenario.to_flat()},
+    )

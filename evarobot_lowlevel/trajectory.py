@@ -1,0 +1,89 @@
+"""Reference trajectories with analytic v_ref and w_ref: figure eight [7], circle, straight line."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.parameters import Parameters, param
+
+KINDS = ('eight', 'circle', 'line')
+TC_KIND, TC_X0, TC_Y0, TC_A, TC_T, TC_RADIUS, TC_SPEED, TC_HEADING = range(8)
+TC_SIZE = 8
+
+
+@dataclasses.dataclass(frozen=True)
+class TrajectoryParams(Parameters):
+    """Which reference and its shape; the eight is x0 + A sin(2 pi t/T), y0 + A sin(4 pi t/T)."""
+
+    section = 'trajectory'
+    kind: str = param('eight', doc='reference shape', choices=KINDS)
+    x0_m: float = param(1.0, -1e4, 1e4, 'start x (paper: 1 m)')
+    y0_m: float = param(1.0, -1e4, 1e4, 'start y (paper: 1 m)')
+    amplitude_m: float = param(6.0, 0.01, 1e3, 'eight: A (NOTES.md: 6 m)')
+    period_s: float = param(60.0, 0.1, 1e5, 'eight: T (NOTES.md: 60 s)')
+    radius_m: float = param(3.0, 0.01, 1e3, 'circle: radius')
+    speed_mps: float = param(1.0, 0.0, 10.0, 'circle and line: speed')
+    heading_rad: float = param(0.0, -math.pi, math.pi, 'circle and line: initial heading')
+
+
+def trajectory_constants(params: TrajectoryParams) -> NDArray[np.float64]:
+    """Constant vector of the reference kernel."""
+    return np.array(
+        [
+            float(KINDS.index(params.kind)),
+            params.x0_m,
+            params.y0_m,
+            params.amplitude_m,
+            params.period_s,
+            params.radius_m,
+            params.speed_mps,
+            params.heading_rad,
+        ]
+    )
+
+
+@kernel
+def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Reference (x, y, yaw, v, w) at time t; the eight's yaw is wrapped to (-pi, pi]."""
+    kind = tc[TC_KIND]
+    x0, y0 = tc[TC_X0], tc[TC_Y0]
+    if kind == 0.0:
+        a, f = tc[TC_A], 2.0 * math.pi / tc[TC_T]
+        s1, c1 = math.sin(f * t), math.cos(f * t)
+        s2, c2 = math.sin(2.0 * f * t), math.cos(2.0 * f * t)
+        dx, dy = a * f * c1, 2.0 * a * f * c2
+        ddx, ddy = -a * f * f * s1, -4.0 * a * f * f * s2
+        speed2 = dx * dx + dy * dy
+        yaw = math.atan2(dy, dx)
+        return x0 + a * s1, y0 + a * s2, yaw, math.sqrt(speed2), (dx * ddy - dy * ddx) / speed2
+    speed, heading = tc[TC_SPEED], tc[TC_HEADING]
+    if kind == 1.0:
+        radius = tc[TC_RADIUS]
+        w = speed / radius
+        theta = heading + w * t
+        x = x0 + radius * (math.sin(theta) - math.sin(heading))
+        y = y0 - radius * (math.cos(theta) - math.cos(heading))
+        return x, y, theta, speed, w
+    return x0 + speed * t * math.cos(heading), y0 + speed * t * math.sin(heading), heading, speed, 0.0
+
+
+class Trajectory:
+    """Streaming reference: `at(t)` gives (x, y, yaw, v, w)."""
+
+    def __init__(self, params: TrajectoryParams) -> None:
+        """Precompute the kernel constants."""
+        self.params = params
+        self.tc = trajectory_constants(params)
+
+    def at(self, time_s: float) -> tuple[float, float, float, float, float]:
+        """Reference pose and body velocities at `time_s`."""
+        return reference(time_s, self.tc)
+
+    def initial(self) -> tuple[float, float, float, float, float]:
+        """State the robot starts in (paper: x0 = y0 = 1 m, yaw 63.43 deg, v0 = 1.4 m/s, w0 = 0)."""
+        return self.at(0.0)

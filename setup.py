@@ -1,0 +1,37 @@
+"""ament_python / setuptools package definition for evarobot_lowlevel."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'evarobot_lowlevel'
+NODES = ['plant_node', 'controller_node', 'estimator_node', 'trajectory_node', 'recorder_node']
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'bench']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+    ],
+    python_requires='>=3.10',
+    # rclpy and the message packages come from ROS 2 (colcon/apt) or requirements-ros.txt.
+    # numba is optional at run time: without it the same kernels run as plain Python.
+    install_requires=['numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib', 'numba'],
+    zip_safe=True,
+    maintainer='evarobot_lowlevel developers',
+    maintainer_email='dev@evarobot-lowlevel.invalid',
+    description='Low-level control and payload/inertia estimation for a differential-drive robot.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            f'evarobot = {PACKAGE}.cli:main',
+            *[f'{name} = {PACKAGE}.nodes.{name}:main' for name in NODES],
+        ],
+    },
+)
