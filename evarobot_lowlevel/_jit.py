@@ -5,14 +5,39 @@ Set EVAROBOT_NO_NUMBA=1 to run the same kernels as plain Python (slow, but needs
 
 from __future__ import annotations
 
+import hashlib
 import os
+import tempfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 F = TypeVar('F', bound=Callable[..., Any])
 
+
+def _source_hash() -> str:
+    """Hash of the package's sources: numba's cache only tracks a kernel's own file, not its callees."""
+    digest = hashlib.sha1()
+    root = Path(__file__).resolve().parent
+    paths = [root / '_jit.py', root / 'trajectory.py']
+    for sub in ('model', 'control', 'estimation', 'sim'):
+        paths.extend(sorted((root / sub).glob('*.py')))
+    for path in paths:
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir() -> str:
+    """A numba cache folder per source version (user cache, or the temp folder)."""
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    if not os.access(os.path.dirname(base) if not os.path.isdir(base) else base, os.W_OK):
+        base = tempfile.gettempdir()
+    return os.path.join(base, 'evarobot_lowlevel', f'numba-{_source_hash()}')
+
+
 ENABLED = False
 if os.environ.get('EVAROBOT_NO_NUMBA', '') not in ('1', 'true', 'yes'):
+    os.environ.setdefault('NUMBA_CACHE_DIR', _cache_dir())
     try:
         import numba
 

@@ -41,7 +41,8 @@ ES_SIZE = 52 + 4 * 9 + 6
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
 RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
-RC_SIZE = 25
+RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
+RC_SIZE = 27
 
 
 @kernel
@@ -86,7 +87,7 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
 
 
 @kernel
-def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, y: float,
+def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: float,
                     p0: float, p1: float, p2: float, z0: float, z1: float, z2: float) -> float:
     """Add one block (output y, regressor p, instrument z); returns the change-test statistic."""
     th = es[ES_THETA : ES_THETA + 3]
@@ -99,7 +100,8 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, y: float,
         for j in range(3):
             es[ES_H + 3 * i + j] = cdg * es[ES_H + 3 * i + j] + z[i] * z[j]
     stat = 0.0
-    scale = es[ES_SIGMA2] * (1.0 + 2.0 * es[ES_RHO])
+    # A variance floor keeps model error (not noise) from looking like a change in noise-free runs.
+    scale = max(es[ES_SIGMA2], floor) * (1.0 + 2.0 * es[ES_RHO])
     hinv = es[ES_WORK + 36 - 9 : ES_WORK + 36]
     if scale > 0.0 and inv3(es[ES_H : ES_H + 9], hinv) != 0.0:
         for i in range(3):
@@ -172,12 +174,12 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
             n = bs[BS_COUNT]
             span = n * h
             stat_v = _equation_block(
-                esv, rc, RC_EQ_V, (v - bs[BS_START]) / span,
+                esv, rc, RC_EQ_V, rc[RC_FLOOR_V], (v - bs[BS_START]) / span,
                 bs[BS_ACC_PV] / n, bs[BS_ACC_PV + 1] / n, bs[BS_ACC_PV + 2] / n,
                 bs[BS_ACC_ZV] / n, bs[BS_ACC_ZV + 1] / n, (v_ref - bs[BS_START + 2]) / span,
             )
             stat_w = _equation_block(
-                esw, rc, RC_EQ_W, (w - bs[BS_START + 1]) / span,
+                esw, rc, RC_EQ_W, rc[RC_FLOOR_W], (w - bs[BS_START + 1]) / span,
                 bs[BS_ACC_PW] / n, bs[BS_ACC_PW + 1] / n, bs[BS_ACC_PW + 2] / n,
                 bs[BS_ACC_ZW] / n, bs[BS_ACC_ZW + 1] / n, (w_ref - bs[BS_START + 3]) / span,
             )

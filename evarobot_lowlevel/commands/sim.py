@@ -1,0 +1,46 @@
+"""`evarobot sim`: the whole loop offline at the control period, optionally written to a bag."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from evarobot_lowlevel.commands.common import add_scenario_arguments, scenario_from_args
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `evarobot sim`."""
+    add_scenario_arguments(parser)
+    parser.add_argument('--bag', metavar='DIR', help='write a rosbag2 bag (must not exist)')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
+    parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, print the summary, write the bag if asked."""
+    from evarobot_lowlevel.sim.run import simulate
+    from evarobot_lowlevel.sim.summary import format_summary, summarise
+
+    scenario = scenario_from_args(args)
+    if args.bag:
+        from evarobot_lowlevel.bag.writer import check_target
+
+        check_target(args.bag)
+    start = time.perf_counter()
+    log = simulate(scenario)
+    elapsed = time.perf_counter() - start
+    summary = summarise(log, scenario.motor.supply_voltage_v)
+    summary['wall_time_s'] = elapsed
+    if args.bag:
+        from evarobot_lowlevel.bag.writer import write_sim_bag
+
+        write_sim_bag(args.bag, log, storage=args.storage)
+        summary['bag'] = args.bag
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary))
+        print(f'  simulated {summary["duration_s"]:.1f} s in {elapsed:.3f} s' +
+              (f'; bag {args.bag}' if args.bag else ''))
+    return 0

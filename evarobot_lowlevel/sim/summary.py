@@ -1,0 +1,58 @@
+"""Run summary: estimates against the truth, tracking error, voltages; printed by sim, run and demo."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from evarobot_lowlevel.sim.log import SimLog
+
+
+def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
+    """Figures of one run (JSON-ready)."""
+    est = log.estimates
+    truth = log.true_inertia[-1]
+    err = np.hypot(log.true_state[:, 0] - log.ref_pose[:, 0], log.true_state[:, 1] - log.ref_pose[:, 1])
+    late = est.time_s >= min(20.0, est.time_s[-1])
+    payload_err = est.payload_kg - truth.payload_kg
+    d_true = -truth.com_x_m
+    return {
+        'estimator': est.mode,
+        'duration_s': float(log.time_s[-1]) if len(log.time_s) else 0.0,
+        'payload_true_kg': truth.payload_kg,
+        'payload_est_kg': float(est.payload_kg[-1]),
+        'payload_std_kg': float(est.mass_std_kg[-1]),
+        'payload_max_abs_err_after_20s_kg': float(np.max(np.abs(payload_err[late]))),
+        'inertia_true_kg_m2': truth.inertia_kg_m2,
+        'inertia_est_kg_m2': float(est.inertia_kg_m2[-1]),
+        'inertia_std_kg_m2': float(est.inertia_std_kg_m2[-1]),
+        'inertia_with_d_est_kg_m2': float(est.inertia_with_d_kg_m2[-1]),
+        'inertia_rel_err': float(est.inertia_kg_m2[-1] / truth.inertia_kg_m2 - 1.0),
+        'd_true_m': d_true,
+        'd_est_m': float(est.d_m[-1]),
+        'd_std_m': float(est.d_std_m[-1]),
+        'changes_detected': int(est.changes[-1]),
+        'tracking_rms_m': float(math.sqrt(np.mean(err**2))) if len(err) else math.nan,
+        'tracking_max_m': float(np.max(err)) if len(err) else math.nan,
+        'peak_voltage_v': float(np.max(np.abs(log.voltage_v))) if len(log.voltage_v) else math.nan,
+        'saturated_share': float(np.mean(np.any(np.abs(log.voltage_v) >= 0.999 * supply_v, axis=1)))
+        if len(log.voltage_v) else math.nan,
+        'final_pose': [float(v) for v in log.true_state[-1, :3]] if len(log.true_state) else [],
+    }
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """Human-readable lines of a summary."""
+    return '\n'.join([
+        f"estimator {s['estimator']}, {s['duration_s']:.1f} s",
+        f"  payload   {s['payload_est_kg']:8.3f} kg  +- {1.96 * s['payload_std_kg']:.3f} (95 %)   "
+        f"true {s['payload_true_kg']:.3f} kg   max |err| after 20 s {s['payload_max_abs_err_after_20s_kg']:.3f} kg",
+        f"  J_t       {s['inertia_est_kg_m2']:8.4f} kg m2 +- {1.96 * s['inertia_std_kg_m2']:.4f}      "
+        f"true {s['inertia_true_kg_m2']:.4f}   ({100 * s['inertia_rel_err']:+.1f} %)   "
+        f"with d: {s['inertia_with_d_est_kg_m2']:.4f}",
+        f"  d         {s['d_est_m']:8.4f} m   +- {1.96 * s['d_std_m']:.4f}         true {s['d_true_m']:.4f} m",
+        f"  tracking  RMS {1000 * s['tracking_rms_m']:.2f} mm, max {1000 * s['tracking_max_m']:.2f} mm; "
+        f"peak voltage {s['peak_voltage_v']:.2f} V, saturated {100 * s['saturated_share']:.2f} % of steps",
+    ])

@@ -1,0 +1,38 @@
+"""The shipped YAML holds every parameter with its default; loading and validation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from evarobot_lowlevel.errors import ParameterError
+from evarobot_lowlevel.parameters import read_yaml
+from evarobot_lowlevel.sim.params import Scenario, default_params_file, load_scenario
+
+from conftest import ROOT
+
+
+def test_shipped_yaml_is_complete_and_equals_the_defaults() -> None:
+    path = ROOT / 'config' / 'evarobot.yaml'
+    assert default_params_file().resolve() == path.resolve()
+    flat = read_yaml(path)
+    assert set(flat) == set(Scenario().to_flat())
+    assert load_scenario(path) == Scenario()
+
+
+def test_node_entry_overrides_the_wildcard(tmp_path: Path) -> None:
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    payload:\n      mass_kg: 3.0\n'
+                    'plant_node:\n  ros__parameters:\n    payload:\n      mass_kg: 4.0\n')
+    assert read_yaml(path)['payload.mass_kg'] == 3.0
+    assert read_yaml(path, 'plant_node')['payload.mass_kg'] == 4.0
+
+
+def test_types_are_checked() -> None:
+    with pytest.raises(ParameterError, match=r'encoder.counts_per_rev = 2.5 is invalid: must be an integer'):
+        Scenario().with_overrides({'encoder.counts_per_rev': 2.5})
+    with pytest.raises(ParameterError, match='limits.linear_has_velocity_limits'):
+        Scenario().with_overrides({'limits.linear_has_velocity_limits': 3})
+    with pytest.raises(ParameterError, match='expected a mapping of node names'):
+        read_yaml(ROOT / 'package.xml')
