@@ -55,7 +55,7 @@ def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, flo
     if kind == 0.0:
         a, f = tc[TC_A], 2.0 * math.pi / tc[TC_T]
         s1, c1 = math.sin(f * t), math.cos(f * t)
-        s2, c2 = math.sin(2.0 * f * t), math.cos(2.0 * f * t)
+        s2, c2 = 2.0 * s1 * c1, c1 * c1 - s1 * s1  # double angle: two trig calls, not four
         dx, dy = a * f * c1, 2.0 * a * f * c2
         ddx, ddy = -a * f * f * s1, -4.0 * a * f * f * s2
         speed2 = dx * dx + dy * dy

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 from evarobot_lowlevel.commands.common import add_scenario_arguments, scenario_from_args
+from evarobot_lowlevel.errors import BagError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,10 +25,8 @@ def run(args: argparse.Namespace) -> int:
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
     scenario = scenario_from_args(args)
-    if args.bag:
-        from evarobot_lowlevel.bag.writer import check_target
-
-        check_target(args.bag)
+    if args.bag and Path(args.bag).exists():
+        raise BagError(f'{args.bag} exists already: choose a new bag folder')
     start = time.perf_counter()
     log = simulate(scenario)
     elapsed = time.perf_counter() - start

@@ -33,8 +33,9 @@ def controller_constants(params: ControllerParams) -> NDArray[np.float64]:
     cc[k.CC_VSUP] = params.motor.supply_voltage_v
     conditional = pi.anti_windup == 'conditional'
     cc[k.CC_MODE] = k.MODE_CONDITIONAL if conditional else k.MODE_BACK_CALCULATION
-    for kp, ki, idx in ((cc[k.CC_KP_R], cc[k.CC_KI_R], k.CC_TT_R), (cc[k.CC_KP_L], cc[k.CC_KI_L], k.CC_TT_L)):
-        cc[idx] = pi.tracking_time_s if pi.tracking_time_s > 0 else (kp / ki if ki > 0 else 0.0)
+    for kp, ki, idx in ((cc[k.CC_KP_R], cc[k.CC_KI_R], k.CC_AW_R), (cc[k.CC_KP_L], cc[k.CC_KI_L], k.CC_AW_L)):
+        tracking_s = pi.tracking_time_s if pi.tracking_time_s > 0 else (kp / ki if ki > 0 else 0.0)
+        cc[idx] = 1.0 / (ki * tracking_s) if ki > 0 and tracking_s > 0 else 0.0
     cc[k.CC_H] = params.period_s
     cc[k.CC_R], cc[k.CC_SEP] = params.robot.wheel_radius_m, params.robot.wheel_separation_m
     return cc

@@ -9,7 +9,8 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 
 # Controller constant vector layout.
-CC_KP_R, CC_KI_R, CC_KP_L, CC_KI_L, CC_VSUP, CC_MODE, CC_TT_R, CC_TT_L, CC_H = range(9)
+# CC_AW_*: back-calculation gain 1/(K_I T_t), 0 = none.
+CC_KP_R, CC_KI_R, CC_KP_L, CC_KI_L, CC_VSUP, CC_MODE, CC_AW_R, CC_AW_L, CC_H = range(9)
 CC_R, CC_SEP = 9, 10
 CC_SIZE = 11
 MODE_BACK_CALCULATION, MODE_CONDITIONAL = 0.0, 1.0
@@ -36,7 +37,7 @@ def limit_command(v_cmd: float, w_cmd: float, cs: np.ndarray, lc: np.ndarray, h:
 
 
 @kernel
-def _pi_wheel(error: float, integ: float, kp: float, ki: float, tt: float, cc: np.ndarray) -> tuple[float, float]:
+def _pi_wheel(error: float, integ: float, kp: float, ki: float, aw_gain: float, cc: np.ndarray) -> tuple[float, float]:
     """One wheel: voltage (saturated) and the next integrator value."""
     supply = cc[CC_VSUP]
     h = cc[CC_H]
@@ -47,10 +48,7 @@ def _pi_wheel(error: float, integ: float, kp: float, ki: float, tt: float, cc: n
         if out == raw or (raw > supply and error < 0.0) or (raw < -supply and error > 0.0):
             integ += h * error
     else:
-        back = 0.0
-        if ki > 0.0 and tt > 0.0:
-            back = (out - raw) / (ki * tt)
-        integ += h * (error + back)
+        integ += h * (error + aw_gain * (out - raw))
     return out, integ
 
 
@@ -63,8 +61,8 @@ def pi_step(
         math.isfinite(w_ref_r) and math.isfinite(w_ref_l) and math.isfinite(w_meas_r) and math.isfinite(w_meas_l)
     ):
         return 0.0, 0.0
-    u_r, i_r = _pi_wheel(w_ref_r - w_meas_r, cs[CS_I_R], cc[CC_KP_R], cc[CC_KI_R], cc[CC_TT_R], cc)
-    u_l, i_l = _pi_wheel(w_ref_l - w_meas_l, cs[CS_I_L], cc[CC_KP_L], cc[CC_KI_L], cc[CC_TT_L], cc)
+    u_r, i_r = _pi_wheel(w_ref_r - w_meas_r, cs[CS_I_R], cc[CC_KP_R], cc[CC_KI_R], cc[CC_AW_R], cc)
+    u_l, i_l = _pi_wheel(w_ref_l - w_meas_l, cs[CS_I_L], cc[CC_KP_L], cc[CC_KI_L], cc[CC_AW_L], cc)
     cs[CS_I_R] = i_r
     cs[CS_I_L] = i_l
     return u_r, u_l
@@ -73,8 +71,8 @@ def pi_step(
 @kernel
 def wheel_references(v: float, w: float, cc: np.ndarray) -> tuple[float, float]:
     """Wheel-speed references (right, left) from the body command through R_r^w, eq. (7)."""
-    r, sep = cc[CC_R], cc[CC_SEP]
-    return (v + 0.5 * sep * w) / r, (v - 0.5 * sep * w) / r
+    inv_r, sep = 1.0 / cc[CC_R], cc[CC_SEP]
+    return (v + 0.5 * sep * w) * inv_r, (v - 0.5 * sep * w) * inv_r
 
 
 @kernel

@@ -17,7 +17,8 @@ from evarobot_lowlevel._jit import kernel
 PC_PHI_S, PC_GAM_S, PC_PHI_D, PC_GAM_D = 0, 4, 8, 12
 PC_R, PC_SEP, PC_M, PC_D, PC_VSUP, PC_ILIM = 16, 17, 18, 19, 20, 21
 PC_RES, PC_EMF, PC_KT, PC_H, PC_CPR, PC_MEFF, PC_JEFF, PC_VISC = 22, 23, 24, 25, 26, 27, 28, 29
-PC_SIZE = 30
+PC_INV_R = 30  # 1/r: the loop is latency-bound, multiplications beat divisions
+PC_SIZE = 31
 
 # Layout of the measurement vector a motor driver reports.
 MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6)
@@ -49,8 +50,8 @@ def applied_voltage(command_v: float, wheel_speed_rad_s: float, pc: np.ndarray) 
 @kernel
 def wheel_speeds(v: float, w: float, pc: np.ndarray) -> tuple[float, float]:
     """Wheel angular speeds (right, left) from body velocities, eq. (7)."""
-    r, sep = pc[PC_R], pc[PC_SEP]
-    return (v + 0.5 * sep * w) / r, (v - 0.5 * sep * w) / r
+    inv_r, sep = pc[PC_INV_R], pc[PC_SEP]
+    return (v + 0.5 * sep * w) * inv_r, (v - 0.5 * sep * w) * inv_r
 
 
 @kernel
@@ -64,13 +65,13 @@ def _mode_step(p: np.ndarray, base: int, gam: int, a: float, b: float, e_in: flo
 @kernel
 def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l: float, pc: np.ndarray) -> None:
     """Advance `state` in place by one control period with applied voltages and disturbance torques."""
-    h, r, sep = pc[PC_H], pc[PC_R], pc[PC_SEP]
+    h, inv_r, sep = pc[PC_H], pc[PC_INV_R], pc[PC_SEP]
     md = pc[PC_M] * pc[PC_D]
     x, y, yaw, v, w, i_r, i_l = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
     e_s, e_d = e_r + e_l, e_r - e_l
     i_s, i_d = i_r + i_l, i_r - i_l
-    f_dist = (dist_r + dist_l) / r
-    m_dist = sep * (dist_r - dist_l) / (2.0 * r)
+    f_dist = (dist_r + dist_l) * inv_r
+    m_dist = 0.5 * sep * (dist_r - dist_l) * inv_r
     f0 = -md * w * w + f_dist  # eq. (24a) Coriolis term
     m0 = md * v * w + m_dist  # eq. (24b) Coriolis term
     v1, is1 = _mode_step(pc, PC_PHI_S, PC_GAM_S, v, i_s, e_s, f0)
@@ -90,8 +91,8 @@ def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l:
     state[5] = 0.5 * (is1 + id1)
     state[6] = 0.5 * (is1 - id1)
     w_avg = 0.5 * (w + w1)
-    state[7] += h * (v_avg + 0.5 * sep * w_avg) / r
-    state[8] += h * (v_avg - 0.5 * sep * w_avg) / r
+    state[7] += h * (v_avg + 0.5 * sep * w_avg) * inv_r
+    state[8] += h * (v_avg - 0.5 * sep * w_avg) * inv_r
 
 
 @kernel

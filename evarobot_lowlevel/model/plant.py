@@ -100,6 +100,7 @@ def plant_constants(params: PlantParams) -> NDArray[np.float64]:
     pc[k.PC_H] = h
     pc[k.PC_CPR] = params.encoder.counts_per_rev
     pc[k.PC_MEFF], pc[k.PC_JEFF], pc[k.PC_VISC] = c.mass_eff_kg, j, c.wheel_viscous
+    pc[k.PC_INV_R] = 1.0 / r
     return pc
 
 

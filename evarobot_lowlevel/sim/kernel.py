@@ -69,17 +69,19 @@ def simulate(
             rb.robust_update(bs, esv, esw, rc, v_m, w_m, eff_r + eff_l, eff_r - eff_l, vr, wr)
         if k % est_every == 0:
             _snapshot(est_log[k // est_every], mode, ps, bs, esv, esw)
-        # Wheel odometry from encoder increments (midpoint heading).
-        d_l, d_r = meas[mk.MEAS_POS_L] - prev_l, meas[mk.MEAS_POS_R] - prev_r
-        prev_l, prev_r = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
-        ds, dyaw = 0.5 * r * (d_r + d_l), r * (d_r - d_l) / sep
-        odom_x += ds * math.cos(odom_yaw + 0.5 * dyaw)
-        odom_y += ds * math.sin(odom_yaw + 0.5 * dyaw)
-        odom_yaw += dyaw
+        if log_steps:
+            # Wheel odometry from encoder increments (midpoint heading); only for the step log.
+            d_l, d_r = meas[mk.MEAS_POS_L] - prev_l, meas[mk.MEAS_POS_R] - prev_r
+            prev_l, prev_r = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
+            ds, dyaw = 0.5 * r * (d_r + d_l), r * (d_r - d_l) / sep
+            odom_x += ds * math.cos(odom_yaw + 0.5 * dyaw)
+            odom_y += ds * math.sin(odom_yaw + 0.5 * dyaw)
+            odom_yaw += dyaw
         ex, ey = state[0] - xr, state[1] - yr
         err2 = ex * ex + ey * ey
         summary[S_SUMSQ] += err2
-        summary[S_MAXERR] = max(summary[S_MAXERR], math.sqrt(err2))
+        if err2 > summary[S_MAXERR]:
+            summary[S_MAXERR] = err2  # squared until the end
         if k < n_steps:
             cmd_r, cmd_l, _, _ = ck.control_step(vr, wr, vel_r, vel_l, cs, cc, lc)
             w_r, w_l = mk.wheel_speeds(state[3], state[4], pc)
@@ -103,6 +105,7 @@ def simulate(
             j = int(math.floor(t / dist_sample_s + 1e-9))
             mk.plant_step(state, e_r, e_l, dist[j, 0], dist[j, 1], pc)
             mk.measure(state, meas, pc)
+    summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 
 
 @parallel_kernel

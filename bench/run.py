@@ -1,0 +1,124 @@
+"""Benchmarks of the core (issue: speed targets). Prints figures and ratios measured in this run.
+
+- the 60 s paper scenario with estimator, warm (numba compiled once before timing);
+- the same closed loop in python-control 0.10 (nlsys + input_output_response), timed beside it;
+- batch mode robot-steps/s for Monte Carlo studies;
+- robust vs paper estimator on payloads 0, 5, 10 kg x 5 seeds under the default disturbance.
+Then the bag and graph benchmarks, where present.
+"""
+
+from __future__ import annotations
+
+import runpy
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from evarobot_lowlevel.model.dynamics import derivatives, steady_state_voltages
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.trajectory import Trajectory
+
+HERE = Path(__file__).resolve().parent
+
+
+def timed(func, repeats: int = 5) -> float:
+    """Median wall time of `repeats` calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def python_control_time(duration_s: float) -> float:
+    """Same plant + PI (continuous integrator) + eight reference as a python-control nlsys."""
+    import control
+
+    scenario = Scenario().with_overrides({'disturbance.std_nm': 0.0})
+    body = scenario.plant().body()
+    traj = Trajectory(scenario.trajectory)
+    r, sep = body.r, body.sep
+    kp, ki = scenario.controller.kp_right_v_s_per_rad, scenario.controller.ki_right_v_per_rad
+    supply = scenario.motor.supply_voltage_v
+
+    def update(t, x, u, params):
+        _, _, _, v_ref, w_ref = traj.at(t)
+        ref_r, ref_l = (v_ref + sep * w_ref / 2) / r, (v_ref - sep * w_ref / 2) / r
+        w_r, w_l = (x[3] + sep * x[4] / 2) / r, (x[3] - sep * x[4] / 2) / r
+        e_r, e_l = ref_r - w_r, ref_l - w_l
+        volts = (np.clip(kp * e_r + ki * x[9], -supply, supply), np.clip(kp * e_l + ki * x[10], -supply, supply))
+        return np.concatenate([derivatives(x[:9], volts, (0.0, 0.0), body), [e_r, e_l]])
+
+    x0, y0, yaw0, v0, w0 = traj.initial()
+    e0 = steady_state_voltages(v0, w0, body)
+    from evarobot_lowlevel.model.dynamics import steady_state_currents
+    i_r, i_l = steady_state_currents(v0, w0, body)
+    state0 = [x0, y0, yaw0, v0, w0, i_r, i_l, 0.0, 0.0, e0[0] / ki, e0[1] / ki]
+    system = control.nlsys(update, None, states=11, inputs=0, outputs=11, name='evarobot')
+    times = np.arange(0.0, duration_s + 1e-9, 1e-3)
+    start = time.perf_counter()
+    control.input_output_response(system, times, 0, state0, solve_ivp_method='RK45')
+    return time.perf_counter() - start
+
+
+def main() -> int:
+    """Run every benchmark and print the figures."""
+    print('== core: 60 s paper scenario (10 kg, default disturbance), warm ==')
+    results = {}
+    for mode in ('robust', 'paper'):
+        scenario = Scenario().with_overrides({'payload.mass_kg': 10.0, 'estimator.mode': mode})
+        simulate(scenario)  # compile
+        results[mode] = timed(lambda: simulate(scenario))
+        results[mode + '_nolog'] = timed(lambda: simulate(scenario, log_steps=False))
+        print(f'  {mode:6s}: {results[mode]:.4f} s with step log, {results[mode + "_nolog"]:.4f} s without '
+              f'(target <= 0.25 s)')
+    pc_duration = 10.0
+    pc_time = python_control_time(pc_duration)
+    per_s = pc_time / pc_duration
+    print(f'  python-control 0.10 (plant + PI only, RK45): {pc_time:.2f} s for {pc_duration:.0f} s simulated '
+          f'-> {60 * per_s:.1f} s per 60 s; ours with estimator is {60 * per_s / results["robust"]:.0f}x faster')
+
+    print('== batch mode (Monte Carlo) ==')
+    for mode in ('robust', 'paper'):
+        scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'disturbance.seed': s,
+                                                'estimator.mode': mode})
+                     for p in np.linspace(0, 10, 8) for s in range(8)]
+        simulate_batch(scenarios[:2])
+        elapsed = timed(lambda: simulate_batch(scenarios), repeats=3)
+        steps = len(scenarios) * 60_000
+        print(f'  {mode:6s}: {len(scenarios)} robots x 60 s in {elapsed:.3f} s -> '
+              f'{steps / elapsed / 1e6:.1f} M robot-steps/s (target >= 10)')
+
+    print('== estimators under the default disturbance: payloads 0, 5, 10 kg x seeds 0-4 ==')
+    for mode in ('robust', 'paper'):
+        scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'disturbance.seed': s, 'estimator.mode': mode})
+                     for p in (0.0, 5.0, 10.0) for s in range(5)]
+        batch = simulate_batch(scenarios)
+        worst, j_worst, inside, j_inside = 0.0, 0.0, 0, 0
+        for sc, est in zip(scenarios, batch.estimates):
+            props = sc.plant().mass_properties()
+            late = est.time_s >= 20.0
+            worst = max(worst, float(np.max(np.abs(est.payload_kg[late] - sc.payload.mass_kg))))
+            j_err = est.inertia_kg_m2[-1] / props.inertia_p_kg_m2 - 1.0
+            j_worst = max(j_worst, abs(j_err))
+            inside += abs(est.payload_kg[-1] - sc.payload.mass_kg) <= 1.96 * est.mass_std_kg[-1]
+            j_inside += abs(est.inertia_kg_m2[-1] - props.inertia_p_kg_m2) <= 1.96 * est.inertia_std_kg_m2[-1]
+        print(f'  {mode:6s}: worst |payload err| 20-60 s {worst:.3f} kg (target 0.5); worst |J_t err| at 60 s '
+              f'{100 * j_worst:.1f} % (target 20); 95 % interval holds payload {inside}/15, J_t {j_inside}/15')
+
+    for extra in ('bench_bag.py', 'bench_graph.py'):
+        path = HERE / extra
+        if path.exists():
+            print(f'== {extra} ==', flush=True)
+            runpy.run_path(str(path), run_name='__main__')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

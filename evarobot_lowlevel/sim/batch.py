@@ -1,0 +1,70 @@
+"""Batch mode for Monte Carlo studies: many robots (payloads, seeds) in parallel, no per-step logs."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from evarobot_lowlevel.errors import ParameterError
+from evarobot_lowlevel.sim import kernel as sk
+from evarobot_lowlevel.sim.log import EstimateLog
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import extract_snapshots, mode_code, prepare
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """Per robot: its scenario, estimate log, tracking RMS and max (m), share of saturated steps."""
+
+    scenarios: list[Scenario]
+    estimates: list[EstimateLog]
+    tracking_rms_m: np.ndarray
+    tracking_max_m: np.ndarray
+    saturated_share: np.ndarray
+
+
+def simulate_batch(scenarios: list[Scenario]) -> BatchResult:
+    """Run robots that share timing, controller, limits, reference and estimator settings."""
+    first = scenarios[0]
+    shared = ('sim', 'controller', 'limits', 'trajectory', 'estimator')
+    for sc in scenarios[1:]:
+        for name in shared:
+            if getattr(sc, name) != getattr(first, name):
+                raise ParameterError(f'batch: every scenario must share the {name} parameters')
+        if sc.disturbance.sample_time_s != first.disturbance.sample_time_s:
+            raise ParameterError('batch: every scenario must share disturbance.sample_time_s')
+    preps = [prepare(sc) for sc in scenarios]
+    p0 = preps[0]
+    mode = mode_code(first.estimator)
+    n = len(scenarios)
+    stack = lambda name: np.ascontiguousarray(np.stack([getattr(p, name) for p in preps]))  # noqa: E731
+    dist = np.stack([p.dist for p in preps])
+    ps = np.stack([p.est.paper for p in preps])
+    bs = np.stack([p.est.block for p in preps])
+    esv = np.stack([p.est.eq_v for p in preps])
+    esw = np.stack([p.est.eq_w for p in preps])
+    n_est = p0.steps // p0.est_every + 1
+    est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
+    summary = np.zeros((n, sk.S_SIZE))
+    state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
+    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
+                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, p0.est_every, est_log, summary)
+    period = first.sim.control_period_s
+    times = np.arange(n_est) * p0.est_every * period
+    model = first.estimator_model()
+    estimates = []
+    for i in range(n):
+        phys, extra = extract_snapshots(first.estimator, model, est_log[i])
+        estimates.append(EstimateLog(
+            mode=first.estimator.mode, time_s=times, mass_kg=phys.mass_kg, payload_kg=phys.payload_kg,
+            d_m=phys.d_m, inertia_kg_m2=phys.inertia_kg_m2, inertia_with_d_kg_m2=phys.inertia_with_d_kg_m2,
+            mass_std_kg=phys.mass_std_kg, d_std_m=phys.d_std_m, inertia_std_kg_m2=phys.inertia_std_kg_m2,
+            e_v=extra['e_v'], e_w=extra['e_w'], excitation=extra['excitation'], changes=extra['changes'],
+        ))
+    samples = p0.steps + 1
+    return BatchResult(
+        scenarios=scenarios, estimates=estimates,
+        tracking_rms_m=np.sqrt(summary[:, sk.S_SUMSQ] / samples), tracking_max_m=summary[:, sk.S_MAXERR],
+        saturated_share=summary[:, sk.S_SAT] / max(p0.steps, 1),
+    )
