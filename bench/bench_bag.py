@@ -1,0 +1,80 @@
+"""Bag speed figures for a 60 s run (60 001 samples at 1 ms): writing and reading, fast vs plain paths.
+
+Run: `.venv/bin/python bench/bench_bag.py [--duration-s 60] [--storage mcap]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader
+
+from evarobot_lowlevel.bag import contract, sim_fast, sim_plain
+from evarobot_lowlevel.bag.sim_common import times
+from evarobot_lowlevel.bag.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_series, write_sim_bag
+
+
+def timed(func: Callable[[], object]) -> tuple[float, object]:
+    """Wall time of one call (s) and its result."""
+    start = time.perf_counter()
+    result = func()
+    return time.perf_counter() - start, result
+
+
+def plain_read(path: Path) -> int:
+    """Read and deserialize every message with rosbags, as a user without our decoder would."""
+    count = 0
+    with AnyReader([path], default_typestore=contract.typestore()) as reader:
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            count += 1
+    return count
+
+
+def main() -> None:
+    """Print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration-s', type=float, default=60.0)
+    parser.add_argument('--storage', default='mcap', choices=contract.STORAGES)
+    args = parser.parse_args()
+    log = synthetic_log(args.duration_s, 1e-3, payload_at_s=args.duration_s / 3)
+    tm = times(log)
+    print(f'run: {args.duration_s:g} s, {len(log.time_s)} samples, storage {args.storage}')
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        t_enc_fast, series = timed(lambda: sim_fast.encode(log, tm))
+        t_enc_plain, plain = timed(lambda: sim_plain.encode(log, tm))
+        count = sum(len(t) for t, _ in series.values())  # type: ignore[union-attr]
+        t_w_fast, _ = timed(lambda: write_sim_bag(root / 'fast', log, args.storage))
+        t_w_plain, _ = timed(lambda: write_sim_bag(root / 'plain', log, args.storage, fast=False))
+        t_store, _ = timed(lambda: write_series(root / 'store', plain, args.storage))  # type: ignore[arg-type]
+        print(f'messages: {count}')
+        print(f'encode   fast {t_enc_fast:7.3f} s   plain serialize_cdr {t_enc_plain:7.3f} s   '
+              f'ratio {t_enc_plain / t_enc_fast:6.1f}x')
+        print(f'write    fast {t_w_fast:7.3f} s   plain serialize_cdr {t_w_plain:7.3f} s   '
+              f'ratio {t_w_plain / t_w_fast:6.1f}x   (storage alone {t_store:.3f} s)')
+        bag = root / 'fast'
+        try:
+            from evarobot_lowlevel.bag.analysis import analyze_bags
+        except ImportError:
+            analyze_bags = None
+        t_plain_read, n = timed(lambda: plain_read(bag))
+        print(f'read     plain rosbags AnyReader + deserialize of all {n} messages {t_plain_read:7.3f} s')
+        if analyze_bags is not None:
+            from evarobot_lowlevel.bag.reader import read_bag
+            t_read, _ = timed(lambda: read_bag(bag))
+            out = root / 'analysis'
+            t_an, _ = timed(lambda: analyze_bags([bag], out, progress=False))
+            print(f'read     vectorised read_bag {t_read:7.3f} s   ratio {t_plain_read / t_read:6.1f}x')
+            print(f'analyze  metrics + figures {t_an:7.3f} s   (target <= 5 s)')
+        shutil.rmtree(root, ignore_errors=True)
+
+
+if __name__ == '__main__':
+    main()

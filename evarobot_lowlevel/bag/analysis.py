@@ -1,0 +1,90 @@
+"""`evarobot analyze`: metrics.json and figures from one or more bags."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from evarobot_lowlevel.bag.metrics import bag_metrics
+from evarobot_lowlevel.bag.reader import progress_bar, read_bag
+from evarobot_lowlevel.errors import BagError
+
+LONG_BAG_MESSAGES = 20_000  # show a progress bar above this many messages
+
+
+def labels_for(paths: Sequence[Path]) -> list[str]:
+    """Short distinct labels (bag folder names, numbered if repeated)."""
+    names = [p.name or str(p) for p in paths]
+    return [n if names.count(n) == 1 else f'{n}#{i}' for i, n in enumerate(names)]
+
+
+def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool = True) -> dict[str, object]:
+    """Read every bag, write `out`/metrics.json and the figures; returns the metrics."""
+    paths = [Path(b) for b in bags]
+    if not paths:
+        raise BagError('no bag given')
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise BagError(f'{out}: cannot create output folder: {err}') from None
+    labels = labels_for(paths)
+    results, all_series = [], []
+    for path, label in zip(paths, labels):
+        bar = progress_bar(f'reading {label}') if progress else None
+        bag = read_bag(path, progress=bar)
+        if not sum(bag.counts.values()):
+            raise BagError(f'{path}: bag is empty (no messages)')
+        if not bag.topics:
+            raise BagError(f'{path}: none of the contract topics is present (topics: {", ".join(bag.types)})')
+        metrics, series = bag_metrics(bag)
+        metrics['label'] = label
+        results.append(metrics)
+        all_series.append(series)
+    from evarobot_lowlevel.bag.figures import bag_figures, comparison_figures
+
+    figures: list[str] = []
+    for label, series, metrics in zip(labels, all_series, results):
+        prefix = '' if len(paths) == 1 else f'{label}_'
+        made = bag_figures(series, out, prefix)
+        metrics['figures'] = [p.name for p in made]
+        figures += metrics['figures']
+    summary: dict[str, object] = {'bags': results}
+    if len(paths) > 1:
+        made = comparison_figures(labels, all_series, out)
+        summary['comparison_figures'] = [p.name for p in made]
+        summary['comparison'] = [_row(m) for m in results]
+    with open(out / 'metrics.json', 'w', encoding='utf8') as fh:
+        json.dump(summary, fh, indent=2, allow_nan=False)
+    return summary
+
+
+def _row(metrics: dict[str, object]) -> dict[str, object]:
+    """One line of the comparison table."""
+    est = metrics.get('estimates', {})
+    payload = est.get('payload_kg', {}) if isinstance(est, dict) else {}
+    track = metrics.get('tracking') or {}
+    return {'label': metrics['label'], 'payload_final_kg': payload.get('final'), 'payload_truth_kg': payload.get('truth'),
+            'payload_convergence_time_s': payload.get('convergence_time_s'),
+            'tracking_rms_m': track.get('rms_m'), 'tracking_max_m': track.get('max_m')}
+
+
+def print_summary(summary: dict[str, object], out: Path, stream=sys.stdout) -> None:
+    """A few lines per bag: what was computed and what was missing."""
+    for m in summary['bags']:  # type: ignore[union-attr]
+        stream.write(f'{m["label"]}: {m["duration_s"]:.3f} s, {m["storage"]}\n')
+        track = m.get('tracking')
+        if track:
+            stream.write(f'  tracking ({track["source"]}): rms {track["rms_m"]:.4f} m, max {track["max_m"]:.4f} m\n')
+        for est in m['estimates'].values():
+            truth = f', truth {est["truth"]:.4g}' if est.get('truth') is not None else ''
+            conv = est.get('convergence_time_s')
+            conv_txt = f', converged at {conv:.2f} s' if conv is not None else (', not converged' if truth else '')
+            stream.write(f'  {est["name"]}: {est["final"]:.4g} {est["unit"]}{truth}{conv_txt}\n')
+        if m.get('voltage'):
+            stream.write(f'  voltage saturation: {100 * m["voltage"]["saturation_share"]:.2f} % of steps\n')
+        for note in m['notes']:
+            stream.write(f'  note: {note}\n')
+    stream.write(f'wrote {out / "metrics.json"} and {sum(len(m["figures"]) for m in summary["bags"])} figures\n')

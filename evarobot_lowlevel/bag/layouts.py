@@ -1,0 +1,60 @@
+"""`Layout`s of the contract's fixed-size message types, parametrised by their strings and lengths."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from evarobot_lowlevel.bag.cdr import Layout
+
+
+def clock() -> Layout:
+    """rosgraph_msgs/msg/Clock."""
+    return Layout('rosgraph_msgs/msg/Clock').time('clock')
+
+
+def twist_stamped(frame_id: str) -> Layout:
+    """geometry_msgs/msg/TwistStamped."""
+    return (Layout('geometry_msgs/msg/TwistStamped').header(frame_id)
+            .vector3('twist.linear').vector3('twist.angular'))
+
+
+def joint_state(frame_id: str, names: Sequence[str], n_pos: int, n_vel: int, n_eff: int) -> Layout:
+    """sensor_msgs/msg/JointState with known names and sequence lengths."""
+    return (Layout('sensor_msgs/msg/JointState').header(frame_id).strings(names)
+            .f64_seq('position', n_pos).f64_seq('velocity', n_vel).f64_seq('effort', n_eff))
+
+
+def float64_multi_array(dims: Sequence[tuple[str, int, int]], data_offset: int, n: int) -> Layout:
+    """std_msgs/msg/Float64MultiArray with known layout dims (label, size, stride) and length."""
+    lay = Layout('std_msgs/msg/Float64MultiArray').u32(len(dims))
+    for label, size, stride in dims:
+        lay.string(label).u32(size).u32(stride)
+    return lay.u32(data_offset).f64_seq('data', n)
+
+
+def odometry(frame_id: str, child_frame_id: str) -> Layout:
+    """nav_msgs/msg/Odometry."""
+    return (Layout('nav_msgs/msg/Odometry').header(frame_id).string(child_frame_id)
+            .vector3('pose.pose.position').quaternion('pose.pose.orientation')
+            .field('pose.covariance', 'f8', 36)
+            .vector3('twist.twist.linear').vector3('twist.twist.angular')
+            .field('twist.covariance', 'f8', 36))
+
+
+def pose_stamped(frame_id: str) -> Layout:
+    """geometry_msgs/msg/PoseStamped."""
+    return (Layout('geometry_msgs/msg/PoseStamped').header(frame_id)
+            .vector3('pose.position').quaternion('pose.orientation'))
+
+
+def inertia_stamped(frame_id: str) -> Layout:
+    """geometry_msgs/msg/InertiaStamped."""
+    lay = Layout('geometry_msgs/msg/InertiaStamped').header(frame_id).field('inertia.m').vector3('inertia.com')
+    for name in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz'):
+        lay.field(f'inertia.{name}')
+    return lay
+
+
+def float64() -> Layout:
+    """std_msgs/msg/Float64."""
+    return Layout('std_msgs/msg/Float64').field('data')

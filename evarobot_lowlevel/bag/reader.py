@@ -1,0 +1,160 @@
+"""Read bags into numpy columns per topic; every rosbags failure becomes one BagError naming the file."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import sqlite3
+import struct
+import sys
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.decode import decode_topic
+from evarobot_lowlevel.errors import BagError
+
+_ROSBAGS_ERRORS = (AnyReaderError, ReaderError, OSError, ValueError, KeyError, IndexError, TypeError,
+                   struct.error, sqlite3.Error, AssertionError, EOFError, UnicodeDecodeError)
+
+
+@dataclasses.dataclass
+class TopicData:
+    """One topic: bag times (ns), decoded columns (numpy arrays, one row per message) and constants."""
+
+    name: str
+    msgtype: str
+    t_ns: np.ndarray
+    cols: dict[str, np.ndarray]
+    meta: dict[str, object] = dataclasses.field(default_factory=dict)
+
+    @property
+    def count(self) -> int:
+        """Number of messages."""
+        return len(self.t_ns)
+
+
+@dataclasses.dataclass
+class BagData:
+    """What `read_bag` found: decoded contract topics plus what was absent."""
+
+    path: Path
+    storage: str
+    topics: dict[str, TopicData]
+    types: dict[str, str]  # every topic in the bag → its type
+    counts: dict[str, int]  # every topic in the bag → its message count
+    start_ns: int
+    end_ns: int
+
+    def missing(self, names: Iterable[str] | None = None) -> list[str]:
+        """Contract topics (or `names`) the bag lacks or holds no message on."""
+        return [n for n in (names or contract.BY_NAME) if n not in self.topics or not self.topics[n].count]
+
+    def get(self, name: str) -> TopicData | None:
+        """The topic if present with at least one message."""
+        data = self.topics.get(name)
+        return data if data is not None and data.count else None
+
+
+def describe(err: BaseException) -> str:
+    """A one-line description of a reading error."""
+    text = ' '.join(str(err).split()) or type(err).__name__
+    return text[:300]
+
+
+@contextlib.contextmanager
+def open_bag(path: str | Path) -> Iterator[AnyReader]:
+    """An open AnyReader on `path`; failures (missing, truncated, not a bag) raise BagError."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such file or folder')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        files = sorted(p.name for p in path.iterdir())
+        hint = ' (try `evarobot recover`)' if any(f.endswith(('.mcap', '.db3')) for f in files) else ''
+        raise BagError(f'{path}: not a rosbag2 bag: no metadata.yaml{hint}')
+    try:
+        reader = AnyReader([path], default_typestore=contract.typestore())
+        reader.open()
+    except _ROSBAGS_ERRORS as err:
+        raise BagError(f'{path}: cannot open bag: {describe(err)}') from None
+    try:
+        yield reader
+    finally:
+        with contextlib.suppress(Exception):
+            reader.close()
+
+
+def storage_of(path: Path) -> str:
+    """'mcap' or 'sqlite3' from the bag's files."""
+    files = [path] if path.is_file() else list(path.iterdir())
+    if any(f.suffix == '.mcap' for f in files):
+        return 'mcap'
+    return 'sqlite3' if any(f.suffix == '.db3' for f in files) else 'unknown'
+
+
+Progress = Callable[[int, int], None]
+
+
+def progress_bar(label: str, *, stream=sys.stderr, width: int = 30) -> Progress:
+    """A callback(done, total) drawing `label [#####     ]  45 %` on stderr."""
+    state = {'last': -1}
+
+    def update(done: int, total: int) -> None:
+        pct = 100 * done // max(total, 1)
+        if pct == state['last']:
+            return
+        state['last'] = pct
+        fill = width * done // max(total, 1)
+        stream.write(f'\r{label} [{"#" * fill}{" " * (width - fill)}] {pct:3d} %')
+        if done >= total:
+            stream.write('\n')
+        stream.flush()
+
+    return update
+
+
+def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress: Progress | None = None) -> BagData:
+    """Decode the contract topics (or `topics`) of a bag; other topics are only counted."""
+    path = Path(path)
+    wanted = set(topics or contract.BY_NAME)
+    with open_bag(path) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts: dict[str, int] = {}
+        for c in reader.connections:
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        for name in sorted(wanted & set(types)):
+            expected = contract.BY_NAME.get(name)
+            if expected is not None and types[name] != expected.msgtype:
+                raise BagError(f'{path}: topic {name} has type {types[name]}, expected {expected.msgtype}')
+        conns = [c for c in reader.connections if c.topic in wanted]
+        raw: dict[str, list[bytes]] = {c.topic: [] for c in conns}
+        stamps: dict[str, list[int]] = {c.topic: [] for c in conns}
+        total = sum(c.msgcount for c in conns)
+        done = 0
+        try:
+            for conn, t_ns, data in reader.messages(connections=conns):
+                raw[conn.topic].append(data)
+                stamps[conn.topic].append(t_ns)
+                done += 1
+                if progress is not None and done % 4096 == 0:
+                    progress(done, total)
+        except _ROSBAGS_ERRORS as err:
+            raise BagError(f'{path}: cannot read messages: {describe(err)}') from None
+        if progress is not None:
+            progress(total, total)
+        out: dict[str, TopicData] = {}
+        for name, msgs in raw.items():
+            try:
+                cols, meta = decode_topic(types[name], msgs, reader.typestore)
+            except BagError as err:
+                raise BagError(f'{path}: topic {name}: {err}') from None
+            except _ROSBAGS_ERRORS as err:
+                raise BagError(f'{path}: topic {name} ({types[name]}): cannot decode: {describe(err)}') from None
+            out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), cols, meta)
+        return BagData(path=path, storage=storage_of(path), topics=out, types=types, counts=counts,
+                       start_ns=int(reader.start_time) if counts and sum(counts.values()) else 0,
+                       end_ns=int(reader.end_time) - 1 if counts and sum(counts.values()) else 0)

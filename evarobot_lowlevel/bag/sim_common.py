@@ -1,0 +1,134 @@
+"""What both SimLog encoders share: bag times per topic and the /diagnostics messages."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.sim.log import EstimateLog, SimLog
+
+Int64s = NDArray[np.int64]
+
+
+@dataclasses.dataclass
+class Times:
+    """Bag times (ns) and the SimLog rows each topic publishes."""
+
+    step_ns: Int64s  # every step
+    slow_rows: NDArray[np.intp]  # step indices published at 50 Hz
+    estimate_ns: Int64s  # one per estimate row
+    inertia_ns: Int64s  # one per true_inertia entry
+    diag_ns: Int64s  # 1 Hz from the first estimate on
+    diag_rows: NDArray[np.intp]  # estimate row nearest to each diagnostics time
+
+    @property
+    def slow_ns(self) -> Int64s:
+        """Times of the 50 Hz topics."""
+        return self.step_ns[self.slow_rows]
+
+
+def seconds_to_ns(time_s: NDArray[np.float64] | list[float]) -> Int64s:
+    """Seconds to integer nanoseconds, rounded."""
+    return np.rint(np.asarray(time_s, np.float64) * 1e9).astype(np.int64)
+
+
+def times(log: SimLog) -> Times:
+    """Bag times for `log`: t_k = k * period, 50 Hz topics every round(0.02 s / period) steps."""
+    n = len(log.time_s)
+    period_ns = int(round(log.period_s * 1e9))
+    step_ns = np.arange(n, dtype=np.int64) * period_ns
+    decimation = max(1, int(round(0.02 / log.period_s)))
+    est_ns = seconds_to_ns(log.estimates.time_s)
+    diag_ns = np.zeros(0, np.int64)
+    diag_rows = np.zeros(0, np.intp)
+    if len(est_ns):
+        end = int(max(step_ns[-1] if n else 0, est_ns[-1]))
+        diag_ns = np.arange(int(est_ns[0]), end + 1, 1_000_000_000, dtype=np.int64)
+        diag_rows = nearest(est_ns, diag_ns)
+    return Times(
+        step_ns=step_ns,
+        slow_rows=np.arange(0, n, decimation),
+        estimate_ns=est_ns,
+        inertia_ns=seconds_to_ns([e.time_s for e in log.true_inertia]),
+        diag_ns=diag_ns,
+        diag_rows=diag_rows,
+    )
+
+
+def nearest(sorted_ns: Int64s, query_ns: Int64s) -> NDArray[np.intp]:
+    """Index into `sorted_ns` of the element nearest to each query time."""
+    if not len(sorted_ns):
+        return np.zeros(len(query_ns), np.intp)
+    right = np.clip(np.searchsorted(sorted_ns, query_ns), 1, max(1, len(sorted_ns) - 1))
+    left = right - 1
+    if len(sorted_ns) == 1:
+        return np.zeros(len(query_ns), np.intp)
+    use_right = np.abs(sorted_ns[right] - query_ns) < np.abs(query_ns - sorted_ns[left])
+    return np.where(use_right, right, left)
+
+
+def quaternion_zw(yaw_rad: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """z and w of the quaternion of a rotation by yaw about z."""
+    return np.sin(0.5 * yaw_rad), np.cos(0.5 * yaw_rad)
+
+
+def _fmt(value: float) -> str:
+    return f'{float(value):.9g}'
+
+
+def diagnostic_message(est: EstimateLog, row: int, t_ns: int) -> object:
+    """The /diagnostics DiagnosticArray for estimate row `row`, stamped `t_ns`."""
+    ts = contract.typestore()
+    types = ts.types
+    stds = {name: float(getattr(est, name)[row]) for name in contract.HUGE_STD}
+    huge = [name for name, value in stds.items() if not np.isfinite(value) or value > contract.HUGE_STD[name]]
+    excitation = float(est.excitation[row])
+    status_cls = types['diagnostic_msgs/msg/DiagnosticStatus']
+    if excitation < 1.0 or huge:
+        level = status_cls.WARN
+        reasons = (['low excitation'] if excitation < 1.0 else []) + [f'large {n}' for n in huge]
+        message = ', '.join(reasons)
+    else:
+        level = status_cls.OK
+        message = f'payload {est.payload_kg[row]:.3f} kg +- {1.96 * stds["mass_std_kg"]:.3f} kg (95 %)'
+    values = {
+        'mode': est.mode,
+        'payload_kg': _fmt(est.payload_kg[row]),
+        'mass_std_kg': _fmt(stds['mass_std_kg']),
+        'd_m': _fmt(est.d_m[row]),
+        'd_std_m': _fmt(stds['d_std_m']),
+        'inertia_kg_m2': _fmt(est.inertia_kg_m2[row]),
+        'inertia_std_kg_m2': _fmt(stds['inertia_std_kg_m2']),
+        'inertia_with_d_kg_m2': _fmt(est.inertia_with_d_kg_m2[row]),
+        'excitation': _fmt(excitation),
+        'changes_detected': str(int(est.changes[row])),
+        'robot_mass_kg': _fmt(est.mass_kg[row] - est.payload_kg[row]),
+    }
+    kv = types['diagnostic_msgs/msg/KeyValue']
+    status = status_cls(
+        level=level,
+        name=contract.DIAGNOSTIC_NAME,
+        message=message,
+        hardware_id=contract.HARDWARE_ID,
+        values=[kv(key=k, value=v) for k, v in values.items()],
+    )
+    return types['diagnostic_msgs/msg/DiagnosticArray'](header=header(t_ns, ''), status=[status])
+
+
+def header(t_ns: int, frame_id: str) -> object:
+    """A std_msgs/Header typestore object."""
+    types = contract.typestore().types
+    stamp = types['builtin_interfaces/msg/Time'](sec=int(t_ns) // 1_000_000_000, nanosec=int(t_ns) % 1_000_000_000)
+    return types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id)
+
+
+def diagnostics(log: SimLog, tm: Times) -> list[bytes]:
+    """Serialized /diagnostics messages at `tm.diag_ns`."""
+    ts = contract.typestore()
+    return [
+        bytes(ts.serialize_cdr(diagnostic_message(log.estimates, int(row), int(t)), 'diagnostic_msgs/msg/DiagnosticArray'))
+        for t, row in zip(tm.diag_ns, tm.diag_rows)
+    ]

@@ -1,0 +1,80 @@
+"""SimLog → serialized contract messages, vectorised: one (N, size) uint8 array per fixed-layout topic."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.bag import contract, layouts
+from evarobot_lowlevel.bag.cdr import Bytes2D, stamp_fields
+from evarobot_lowlevel.bag.sim_common import Int64s, Times, diagnostics, quaternion_zw, times
+from evarobot_lowlevel.sim.log import SimLog
+
+Series = dict[str, tuple[Int64s, 'Bytes2D | Sequence[bytes]']]
+
+
+def _odometry(t_ns: Int64s, state: NDArray[np.float64]) -> Bytes2D:
+    qz, qw = quaternion_zw(state[:, 2])
+    return layouts.odometry(contract.ODOM_FRAME, contract.BASE_FRAME).encode(len(t_ns), {
+        **stamp_fields('header.stamp', t_ns),
+        'pose.pose.position.x': state[:, 0], 'pose.pose.position.y': state[:, 1], 'pose.pose.position.z': 0.0,
+        'pose.pose.orientation.x': 0.0, 'pose.pose.orientation.y': 0.0,
+        'pose.pose.orientation.z': qz, 'pose.pose.orientation.w': qw,
+        'pose.covariance': 0.0,
+        'twist.twist.linear.x': state[:, 3], 'twist.twist.linear.y': 0.0, 'twist.twist.linear.z': 0.0,
+        'twist.twist.angular.x': 0.0, 'twist.twist.angular.y': 0.0, 'twist.twist.angular.z': state[:, 4],
+        'twist.covariance': 0.0,
+    })
+
+
+def _twist(t_ns: Int64s, v: NDArray[np.float64], w: NDArray[np.float64]) -> Bytes2D:
+    return layouts.twist_stamped(contract.BASE_FRAME).encode(len(t_ns), {
+        **stamp_fields('header.stamp', t_ns),
+        'twist.linear.x': v, 'twist.linear.y': 0.0, 'twist.linear.z': 0.0,
+        'twist.angular.x': 0.0, 'twist.angular.y': 0.0, 'twist.angular.z': w,
+    })
+
+
+def _inertia(t_ns: Int64s, m: NDArray[np.float64], com_x: NDArray[np.float64], izz: NDArray[np.float64]) -> Bytes2D:
+    zeros = {f'inertia.{n}': 0.0 for n in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz')}
+    return layouts.inertia_stamped(contract.BASE_FRAME).encode(len(t_ns), {
+        **stamp_fields('header.stamp', t_ns), 'inertia.m': m,
+        'inertia.com.x': com_x, 'inertia.com.y': 0.0, 'inertia.com.z': 0.0, **zeros, 'inertia.izz': izz,
+    })
+
+
+def encode(log: SimLog, tm: Times | None = None) -> Series:
+    """Every contract topic of `log`: topic → (bag times in ns, serialized messages)."""
+    tm = tm or times(log)
+    n = len(tm.step_ns)
+    step, slow = tm.step_ns, tm.slow_ns
+    rows = tm.slow_rows
+    est = log.estimates
+    out: Series = {}
+    out['/clock'] = (step, layouts.clock().encode(n, stamp_fields('clock', step)))
+    out['/cmd_vel'] = (step, _twist(step, log.cmd_vel[:, 0], log.cmd_vel[:, 1]))
+    out['/joint_states'] = (step, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2).encode(n, {
+        **stamp_fields('header.stamp', step),
+        'position': log.joint_pos_rad, 'velocity': log.joint_vel_rad_s, 'effort': log.joint_effort_nm,
+    }))
+    out['/odom'] = (slow, _odometry(slow, log.odom[rows]))
+    out['/ground_truth'] = (slow, _odometry(slow, log.true_state[rows]))
+    out['/wheel_voltage'] = (step, layouts.float64_multi_array([('wheel', 2, 2)], 0, 2).encode(n, {'data': log.voltage_v}))
+    qz, qw = quaternion_zw(log.ref_pose[rows, 2])
+    out['/reference/pose'] = (slow, layouts.pose_stamped(contract.ODOM_FRAME).encode(len(slow), {
+        **stamp_fields('header.stamp', slow),
+        'pose.position.x': log.ref_pose[rows, 0], 'pose.position.y': log.ref_pose[rows, 1], 'pose.position.z': 0.0,
+        'pose.orientation.x': 0.0, 'pose.orientation.y': 0.0, 'pose.orientation.z': qz, 'pose.orientation.w': qw,
+    }))
+    truth = log.true_inertia
+    out['/plant/true_inertia'] = (tm.inertia_ns, _inertia(
+        tm.inertia_ns, np.array([e.mass_kg for e in truth]), np.array([e.com_x_m for e in truth]),
+        np.array([e.inertia_kg_m2 for e in truth])))
+    ens = tm.estimate_ns
+    out['/estimator/inertia'] = (ens, _inertia(ens, est.mass_kg, -np.asarray(est.d_m), est.inertia_kg_m2))
+    out['/estimator/payload_mass'] = (ens, layouts.float64().encode(len(ens), {'data': est.payload_kg}))
+    out['/estimator/prediction_error'] = (ens, _twist(ens, est.e_v, est.e_w))
+    out['/diagnostics'] = (tm.diag_ns, diagnostics(log, tm))
+    return out

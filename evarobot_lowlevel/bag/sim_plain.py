@@ -1,0 +1,96 @@
+"""SimLog → contract messages one at a time with typestore dataclasses (reference for the fast path)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.sim_common import Times, diagnostic_message, header, times
+from evarobot_lowlevel.sim.log import SimLog
+
+Builder = Callable[[int], object]
+
+
+def _types() -> dict[str, type]:
+    return contract.typestore().types  # type: ignore[return-value]
+
+
+def _vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> object:
+    return _types()['geometry_msgs/msg/Vector3'](x=float(x), y=float(y), z=float(z))
+
+
+def _pose(x: float, y: float, yaw: float) -> object:
+    t = _types()
+    return t['geometry_msgs/msg/Pose'](
+        position=t['geometry_msgs/msg/Point'](x=float(x), y=float(y), z=0.0),
+        orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2))),
+    )
+
+
+def twist_stamped(t_ns: int, v: float, w: float) -> object:
+    """geometry_msgs/TwistStamped in base_link."""
+    t = _types()
+    twist = t['geometry_msgs/msg/Twist'](linear=_vec(v), angular=_vec(z=w))
+    return t['geometry_msgs/msg/TwistStamped'](header=header(t_ns, contract.BASE_FRAME), twist=twist)
+
+
+def odometry(t_ns: int, s: np.ndarray) -> object:
+    """nav_msgs/Odometry from one (x, y, yaw, v, w) row."""
+    t = _types()
+    zeros = np.zeros(36)
+    pose = t['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(s[0], s[1], s[2]), covariance=zeros)
+    twist = t['geometry_msgs/msg/TwistWithCovariance'](
+        twist=t['geometry_msgs/msg/Twist'](linear=_vec(s[3]), angular=_vec(z=s[4])), covariance=zeros)
+    return t['nav_msgs/msg/Odometry'](header=header(t_ns, contract.ODOM_FRAME), child_frame_id=contract.BASE_FRAME,
+                                      pose=pose, twist=twist)
+
+
+def inertia_stamped(t_ns: int, m: float, com_x: float, izz: float) -> object:
+    """geometry_msgs/InertiaStamped in base_link."""
+    t = _types()
+    inertia = t['geometry_msgs/msg/Inertia'](m=float(m), com=_vec(com_x), ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0,
+                                             iyz=0.0, izz=float(izz))
+    return t['geometry_msgs/msg/InertiaStamped'](header=header(t_ns, contract.BASE_FRAME), inertia=inertia)
+
+
+def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
+    """topic → (bag times in ns, function of the message index building that message)."""
+    t = _types()
+    step, slow, rows = tm.step_ns, tm.slow_ns, tm.slow_rows
+    est, ens = log.estimates, tm.estimate_ns
+    truth = log.true_inertia
+    layout = t['std_msgs/msg/MultiArrayLayout'](
+        dim=[t['std_msgs/msg/MultiArrayDimension'](label='wheel', size=2, stride=2)], data_offset=0)
+    return {
+        '/clock': (step, lambda i: t['rosgraph_msgs/msg/Clock'](clock=header(step[i], '').stamp)),
+        '/cmd_vel': (step, lambda i: twist_stamped(step[i], log.cmd_vel[i, 0], log.cmd_vel[i, 1])),
+        '/joint_states': (step, lambda i: t['sensor_msgs/msg/JointState'](
+            header=header(step[i], ''), name=list(contract.JOINT_NAMES),
+            position=np.array(log.joint_pos_rad[i], np.float64), velocity=np.array(log.joint_vel_rad_s[i], np.float64),
+            effort=np.array(log.joint_effort_nm[i], np.float64))),
+        '/odom': (slow, lambda i: odometry(slow[i], log.odom[rows[i]])),
+        '/ground_truth': (slow, lambda i: odometry(slow[i], log.true_state[rows[i]])),
+        '/wheel_voltage': (step, lambda i: t['std_msgs/msg/Float64MultiArray'](
+            layout=layout, data=np.array(log.voltage_v[i], np.float64))),
+        '/reference/pose': (slow, lambda i: t['geometry_msgs/msg/PoseStamped'](
+            header=header(slow[i], contract.ODOM_FRAME), pose=_pose(*log.ref_pose[rows[i]]))),
+        '/plant/true_inertia': (tm.inertia_ns, lambda i: inertia_stamped(
+            tm.inertia_ns[i], truth[i].mass_kg, truth[i].com_x_m, truth[i].inertia_kg_m2)),
+        '/estimator/inertia': (ens, lambda i: inertia_stamped(ens[i], est.mass_kg[i], -est.d_m[i], est.inertia_kg_m2[i])),
+        '/estimator/payload_mass': (ens, lambda i: t['std_msgs/msg/Float64'](data=float(est.payload_kg[i]))),
+        '/estimator/prediction_error': (ens, lambda i: twist_stamped(ens[i], est.e_v[i], est.e_w[i])),
+        '/diagnostics': (tm.diag_ns, lambda i: diagnostic_message(est, int(tm.diag_rows[i]), int(tm.diag_ns[i]))),
+    }
+
+
+def encode(log: SimLog, tm: Times | None = None) -> dict[str, tuple[np.ndarray, list[bytes]]]:
+    """Every contract topic of `log`, each message built and serialized by the typestore."""
+    tm = tm or times(log)
+    ts = contract.typestore()
+    out = {}
+    for topic, (t_ns, build) in builders(log, tm).items():
+        msgtype = contract.BY_NAME[topic].msgtype
+        out[topic] = (t_ns, [bytes(ts.serialize_cdr(build(i), msgtype)) for i in range(len(t_ns))])
+    return out
