@@ -1,0 +1,43 @@
+"""The streaming classes the nodes use, wired as the live graph wires them, with a payload change."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
+from evarobot_lowlevel.estimation.estimator import Estimator
+from evarobot_lowlevel.model import kernels as mk
+from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.model.params import PayloadParams
+from evarobot_lowlevel.model.plant import Plant, initial_state
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.trajectory import Trajectory
+
+
+def test_payload_change_is_detected_and_tracked_within_10_s() -> None:
+    scenario = Scenario().with_overrides({'sim.duration_s': 30.0})
+    plant_params = scenario.plant()
+    traj = Trajectory(scenario.trajectory)
+    x0, y0, yaw0, v0, w0 = traj.initial()
+    plant = Plant(plant_params, initial_state(plant_params, x0, y0, yaw0, v0, w0))
+    ctrl_params = scenario.controller_params()
+    ctrl = WheelController(ctrl_params, initial_controller_state(
+        ctrl_params, v0, w0, steady_state_voltages(v0, w0, plant_params.body())))
+    est = Estimator(scenario.estimator, scenario.estimator_model())
+    payload_at = {}
+    for k in range(30_000):
+        t = k * 1e-3
+        if k == 10_000:
+            plant.set_payload(PayloadParams(mass_kg=10.0))
+        _, _, _, v_ref, w_ref = traj.at(t)
+        m = plant.meas
+        est.update(m[mk.MEAS_VEL_L], m[mk.MEAS_VEL_R], m[mk.MEAS_EFF_L], m[mk.MEAS_EFF_R], v_ref, w_ref)
+        if k % 1000 == 0:
+            payload_at[k // 1000] = est.estimate().payload_kg
+        e_r, e_l, _, _ = ctrl.step(v_ref, w_ref, m[mk.MEAS_VEL_R], m[mk.MEAS_VEL_L])
+        plant.step(e_l, e_r)
+    final = est.estimate()
+    assert abs(payload_at[9]) < 0.5  # before the change
+    assert final.changes >= 1
+    assert all(abs(payload_at[s] - 10.0) < 1.0 for s in range(20, 30)), payload_at
+    assert np.isfinite(final.inertia_kg_m2)
