@@ -74,7 +74,7 @@ def physical(params: EstimatorParams, model: EstimatorModel, state: EstimatorSta
     return from_robust(
         model,
         state.eq_v[rb.ES_THETA : rb.ES_THETA + 3], state.eq_w[rb.ES_THETA : rb.ES_THETA + 3],
-        state.eq_v[rb.ES_COV : rb.ES_COV + 9], state.eq_w[rb.ES_COV : rb.ES_COV + 9],
+        rb.covariance(state.eq_v, state.rc, rb.RC_EQ_V), rb.covariance(state.eq_w, state.rc, rb.RC_EQ_W),
     )
 
 

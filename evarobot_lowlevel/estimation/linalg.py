@@ -1,4 +1,4 @@
-"""Allocation-free 3x3 helpers for the estimator kernels (row-major length-9 slices)."""
+"""Allocation-free 3x3 inverse for the estimator kernels (row-major length-9 slices)."""
 
 from __future__ import annotations
 
@@ -27,15 +27,3 @@ def inv3(a: np.ndarray, out: np.ndarray) -> float:
     out[7] = (a[1] * a[6] - a[0] * a[7]) * inv
     out[8] = (a[0] * a[4] - a[1] * a[3]) * inv
     return det
-
-
-@kernel
-def sandwich3(a: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
-    """out = a s a^T for 3x3 matrices."""
-    for i in range(3):
-        for j in range(3):
-            acc = 0.0
-            for p in range(3):
-                for q in range(3):
-                    acc += a[3 * i + p] * s[3 * p + q] * a[3 * j + q]
-            out[3 * i + j] = acc

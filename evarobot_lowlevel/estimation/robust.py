@@ -12,8 +12,8 @@ not touch:
 with c_m = 1/(r m_eff), c_d = m d / m_eff, c_t = L/(2 r J_eff), c_j = m d / J_eff (eq. 24). The
 nominal robot is a weak prior that is never forgotten, so unexcited directions fall back to it
 instead of winding up; a score test on the innovations detects a payload change and discounts the
-old data. Covariances are the IV sandwich, inflated by the residuals' lag-1 correlation, plus the
-prior's share.
+old data. Covariances (`covariance`) are the IV sandwich, inflated by the residuals' lag-1
+correlation, plus the prior's share.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.linalg import inv3, sandwich3
+from evarobot_lowlevel.estimation.linalg import inv3
 
 # Block state.
 BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8
@@ -34,9 +34,9 @@ BS_SIZE = 28
 # Per-equation state.
 ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
 ES_SSE, ES_NW, ES_C1, ES_EPREV = 24, 25, 26, 27
-ES_G, ES_H, ES_STAT, ES_COV, ES_SIGMA2, ES_RHO = 28, 31, 40, 41, 50, 51
-ES_WORK = 52  # 4 scratch 3x3 matrices + 2 vectors
-ES_SIZE = 52 + 4 * 9 + 6
+ES_G, ES_H, ES_STAT, ES_SIGMA2, ES_RHO = 28, 31, 40, 41, 42
+ES_WORK = 43  # scratch: 3x3 A, A^-1, H^-1 and a 3-vector
+ES_SIZE = ES_WORK + 3 * 9 + 3
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -47,26 +47,23 @@ RC_SIZE = 27
 
 @kernel
 def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0), and its covariance."""
+    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); residual variance and lag-1 correlation.
+
+    The covariance is not needed on the 1 kHz path: `covariance` computes it from a state row.
+    """
     a = es[ES_WORK : ES_WORK + 9]
     ainv = es[ES_WORK + 9 : ES_WORK + 18]
-    tmp = es[ES_WORK + 18 : ES_WORK + 27]
-    prior = es[ES_WORK + 27 : ES_WORK + 36]
+    theta = es[ES_WORK + 27 : ES_WORK + 30]
     for i in range(9):
         a[i] = es[ES_SZP + i]
-        prior[i] = 0.0
     for i in range(3):
-        lam = rc[eq + 3 + i]
-        a[4 * i] += lam
-        prior[4 * i] = lam * lam * rc[eq + 6 + i]
+        a[4 * i] += rc[eq + 3 + i]
     if inv3(a, ainv) == 0.0:
         return
-    theta = np.empty(3)
     for i in range(3):
         acc = 0.0
         for j in range(3):
-            rhs = es[ES_SZY + j] + rc[eq + 3 + j] * rc[eq + j]
-            acc += ainv[3 * i + j] * rhs
+            acc += ainv[3 * i + j] * (es[ES_SZY + j] + rc[eq + 3 + j] * rc[eq + j])
         theta[i] = acc
     for i in range(3):
         if not math.isfinite(theta[i]):
@@ -74,16 +71,26 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     for i in range(3):
         es[ES_THETA + i] = theta[i]
     dof = es[ES_NW] - 3.0
-    sigma2 = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     rho = es[ES_C1] / es[ES_SSE] if es[ES_SSE] > 0.0 else 0.0
-    rho = min(max(rho, 0.0), 0.9)
-    es[ES_SIGMA2] = sigma2
-    es[ES_RHO] = rho
-    sandwich3(ainv, es[ES_SZZ : ES_SZZ + 9], tmp)
-    cov = es[ES_COV : ES_COV + 9]
-    sandwich3(ainv, prior, a)
-    for i in range(9):
-        cov[i] = sigma2 * (1.0 + 2.0 * rho) * tmp[i] + a[i]
+    es[ES_RHO] = min(max(rho, 0.0), 0.9)
+
+
+def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
+    """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SIZE): IV sandwich + prior share.
+
+    cov = sigma^2 (1 + 2 rho) A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda.
+    """
+    rows = np.atleast_2d(eq_rows)
+    lam = rc[eq + 3 : eq + 6]
+    a = rows[:, ES_SZP : ES_SZP + 9].reshape(-1, 3, 3) + np.diag(lam)
+    szz = rows[:, ES_SZZ : ES_SZZ + 9].reshape(-1, 3, 3)
+    prior = np.diag(lam * lam * rc[eq + 6 : eq + 9])
+    with np.errstate(all='ignore'):
+        ainv = np.linalg.pinv(a)
+        scale = (rows[:, ES_SIGMA2] * (1.0 + 2.0 * rows[:, ES_RHO]))[:, None, None]
+        cov = scale * ainv @ szz @ np.swapaxes(ainv, 1, 2) + ainv @ prior @ np.swapaxes(ainv, 1, 2)
+    return cov.reshape(-1, 9)
 
 
 @kernel
@@ -102,7 +109,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     stat = 0.0
     # A variance floor keeps model error (not noise) from looking like a change in noise-free runs.
     scale = max(es[ES_SIGMA2], floor) * (1.0 + 2.0 * es[ES_RHO])
-    hinv = es[ES_WORK + 36 - 9 : ES_WORK + 36]
+    hinv = es[ES_WORK + 18 : ES_WORK + 27]
     if scale > 0.0 and inv3(es[ES_H : ES_H + 9], hinv) != 0.0:
         for i in range(3):
             for j in range(3):

@@ -11,6 +11,7 @@ from evarobot_lowlevel.control import kernels as ck
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.model import kernels as mk
+from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
 from evarobot_lowlevel.trajectory import reference
 
 MODE_PAPER, MODE_ROBUST = 0, 1
@@ -51,10 +52,13 @@ def simulate(
     h = pc[mk.PC_H]
     r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
     log_steps = step_log.shape[0] > 0
-    odom_x, odom_y, odom_yaw = state[0], state[1], state[2]
-    prev_l, prev_r = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
+    od = np.array([state[0], state[1], state[2], meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]])
     supply = pc[mk.PC_VSUP]
     e_r, e_l = 0.0, 0.0
+    # Counters instead of a modulo and a floor-division per step (the loop is latency-bound).
+    snap_in = 0
+    dist_j = 0
+    next_dist_t = dist_sample_s
     for k in range(n_steps + 1):
         t = k * h
         xr, yr, yawr, vr, wr = reference(t, tc)
@@ -67,16 +71,12 @@ def simulate(
             rls.paper_update(ps, v_m, w_m, eff_r + eff_l, eff_r - eff_l, gamma)
         else:
             rb.robust_update(bs, esv, esw, rc, v_m, w_m, eff_r + eff_l, eff_r - eff_l, vr, wr)
-        if k % est_every == 0:
+        if snap_in == 0:
             _snapshot(est_log[k // est_every], mode, ps, bs, esv, esw)
-        if log_steps:
-            # Wheel odometry from encoder increments (midpoint heading); only for the step log.
-            d_l, d_r = meas[mk.MEAS_POS_L] - prev_l, meas[mk.MEAS_POS_R] - prev_r
-            prev_l, prev_r = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
-            ds, dyaw = 0.5 * r * (d_r + d_l), r * (d_r - d_l) / sep
-            odom_x += ds * math.cos(odom_yaw + 0.5 * dyaw)
-            odom_y += ds * math.sin(odom_yaw + 0.5 * dyaw)
-            odom_yaw += dyaw
+            snap_in = est_every
+        snap_in -= 1
+        if log_steps:  # wheel odometry is only needed for the step log
+            odometry_update(od, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], r, sep)
         ex, ey = state[0] - xr, state[1] - yr
         err2 = ex * ex + ey * ey
         summary[S_SUMSQ] += err2
@@ -99,11 +99,13 @@ def simulate(
             row[L_REF], row[L_REF + 1], row[L_REF + 2] = xr, yr, yawr
             for i in range(5):
                 row[L_TRUE + i] = state[i]
-            row[L_ODOM], row[L_ODOM + 1], row[L_ODOM + 2] = odom_x, odom_y, odom_yaw
+            row[L_ODOM], row[L_ODOM + 1], row[L_ODOM + 2] = od[OD_X], od[OD_Y], od[OD_YAW]
             row[L_ODOM + 3], row[L_ODOM + 4] = v_m, w_m
         if k < n_steps:
-            j = int(math.floor(t / dist_sample_s + 1e-9))
-            mk.plant_step(state, e_r, e_l, dist[j, 0], dist[j, 1], pc)
+            while t >= next_dist_t - 1e-9 * dist_sample_s:  # held sample j covers [j Ts, (j+1) Ts)
+                dist_j += 1
+                next_dist_t = (dist_j + 1) * dist_sample_s
+            mk.plant_step(state, e_r, e_l, dist[dist_j, 0], dist[dist_j, 1], pc)
             mk.measure(state, meas, pc)
     summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 

@@ -84,9 +84,9 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
     else:
         b, e = rb.BS_SIZE, rb.ES_SIZE
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
-        phys = from_robust(model, esv[:, rb.ES_THETA : rb.ES_THETA + 3], esw[:, rb.ES_THETA : rb.ES_THETA + 3],
-                           esv[:, rb.ES_COV : rb.ES_COV + 9], esw[:, rb.ES_COV : rb.ES_COV + 9])
         rc = EstimatorState(params, model).rc
+        phys = from_robust(model, esv[:, rb.ES_THETA : rb.ES_THETA + 3], esw[:, rb.ES_THETA : rb.ES_THETA + 3],
+                           rb.covariance(esv, rc, rb.RC_EQ_V), rb.covariance(esw, rc, rb.RC_EQ_W))
         ratios = []
         for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
             diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])

@@ -1,0 +1,64 @@
+"""Bench of the live graph: lockstep steps/s, recorder published-vs-recorded counts, realtime lateness.
+
+    .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain 230]
+
+Runs `evarobot run` as a child process (its own DDS domain, localhost only) and reads its JSON summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def run(args: list[str], domain: int) -> dict:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'run.json'
+        args = [a.replace('{tmp}', tmp) for a in args]
+        cmd = [sys.executable, '-m', 'evarobot_lowlevel', 'run', '--quiet', '--json', str(out), *args]
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise SystemExit(f'evarobot run failed: {proc.stderr.strip()}')
+        return json.loads(out.read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=20.0, help='lockstep plant time (s)')
+    parser.add_argument('--realtime-duration', type=float, default=60.0, help='realtime run (s), 0 = skip')
+    parser.add_argument('--domain', type=int, default=230)
+    opts = parser.parse_args()
+    dur = str(opts.duration)
+    print(f'lockstep, {opts.duration:g} s plant time')
+    for label, extra in (('one process, EventsExecutor', []),
+                         ('one process, SingleThreadedExecutor', ['--executor', 'single']),
+                         ('one process, EventsExecutor, /clock every 10 steps', ['--clock-every', '10'])):
+        res = run(['--duration', dur, *extra], opts.domain)
+        print(f'  {label:55s} {res["steps_per_s"]:8.0f} steps/s')
+    res = run(['--duration', dur, '--bag', '{tmp}/bag'], opts.domain)
+    print(f'  {"one process, EventsExecutor, with recorder":55s} {res["steps_per_s"]:8.0f} steps/s')
+    robot = res['robots'][0]
+    steps = robot['steps']
+    expected = {'/joint_states': steps + 1, '/clock': steps + 1, '/wheel_voltage': steps,
+                '/wheel_voltage_cmd': steps + 1, '/wheel_speed_reference': steps + 1, '/cmd_vel': steps + 2}
+    print('  recorder: topic, published, recorded, lost')
+    for topic, count in sorted(robot['recorded'].items()):
+        pub = expected.get(topic)
+        lost = '' if pub is None else str(max(0, pub - count))
+        print(f'    {topic:32s} {pub if pub is not None else "-":>8} {count:8d} {lost:>6}')
+    if opts.realtime_duration > 0:
+        res = run(['--duration', str(opts.realtime_duration), '--mode', 'realtime'], opts.domain)
+        r = res['robots'][0]
+        share = r['late_steps'] / max(1, r['steps'])
+        print(f'realtime {opts.realtime_duration:g} s: {r["steps"]} steps, late {100 * share:.2f} %, command latency '
+              f'p50 {r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,343 @@
+"""`evarobot run`: the live ROS 2 graph (plant, controller, estimator, trajectory, recorder) for one scenario.
+
+Default: all five nodes in this process on one executor (EventsExecutor; measured fastest, see the
+bench), in lockstep on the plant's /clock. `--processes separate` starts the five console scripts instead
+and follows the run from a monitor node here. Ctrl-C or SIGTERM stops everything and leaves a complete bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from evarobot_lowlevel.errors import EvarobotError, ParameterError
+from evarobot_lowlevel.sim.params import Scenario, load_scenario
+
+NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `evarobot run`."""
+    parser.add_argument('--payload', type=float, metavar='KG', help='payload mass (payload.mass_kg)')
+    parser.add_argument('--duration', type=float, metavar='S', help='plant time to run (sim.duration_s)')
+    parser.add_argument('--seed', type=int, metavar='N', help='disturbance seed (disturbance.seed)')
+    parser.add_argument('--noise-std', type=float, metavar='NM', help='disturbance std (disturbance.std_nm)')
+    parser.add_argument('--estimator', choices=('paper', 'robust'), help='estimator mode (estimator.mode)')
+    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line'), help='reference (trajectory.kind)')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='lockstep: as fast as the graph allows on the plant clock; realtime: wall clock')
+    parser.add_argument('--bag', metavar='DIR', help='record every contract topic into this new bag folder')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
+    parser.add_argument('--namespace', metavar='NS', action='append',
+                        help='robot namespace (repeat for several robots on one domain)')
+    parser.add_argument('--params', metavar='FILE', help='ROS 2 parameter YAML (default: shipped config)')
+    parser.add_argument('--processes', choices=('one', 'separate'), default='one',
+                        help='one process with one executor (default, faster) or one process per node')
+    parser.add_argument('--executor', choices=('events', 'single'), default='events',
+                        help='executor of the one-process graph')
+    parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
+                        help='any core parameter, e.g. --set payload.com_x_m=-0.1 (repeatable)')
+    parser.add_argument('--clock-every', type=int, default=1, metavar='N',
+                        help='lockstep: the plant publishes /clock every N steps (1 = every step)')
+    parser.add_argument('--json', metavar='FILE', help='also write the summary as JSON')
+    parser.add_argument('--quiet', action='store_true', help='no node log output')
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Scenario of the flags (validated: a bad value raises ParameterError)."""
+    overrides: dict[str, Any] = {}
+    for flag, name in (('payload', 'payload.mass_kg'), ('duration', 'sim.duration_s'), ('seed', 'disturbance.seed'),
+                       ('noise_std', 'disturbance.std_nm'), ('estimator', 'estimator.mode'),
+                       ('trajectory', 'trajectory.kind')):
+        value = getattr(args, flag)
+        if value is not None:
+            overrides[name] = value
+    for item in args.set:
+        name, sep, text = item.partition('=')
+        if not sep:
+            raise ParameterError(f'--set {item!r}: expected NAME=VALUE')
+        overrides[name.strip()] = yaml.safe_load(text)
+    return load_scenario(args.params, overrides)
+
+
+def node_parameters(scenario: Scenario, mode: str, bag: str | None, storage: str) -> dict[str, dict[str, Any]]:
+    """Parameters of each node (the scenario's values plus each node's own)."""
+    flat = scenario.to_flat()
+    lockstep = mode == 'lockstep'
+    common = {**flat, 'use_sim_time': lockstep}
+    out = {name: dict(common) for name in NODE_NAMES}
+    out['plant'].update(mode=mode)
+    out['controller'].update(sync_cmd_vel=lockstep)
+    out['recorder'] = {'use_sim_time': lockstep, 'bag_path': bag or '', 'storage': storage}
+    return out
+
+
+def _filter(node, values: dict[str, Any]) -> list:
+    from rclpy.parameter import Parameter
+
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+class Tracker:
+    """Position error of the plant against the reference at every step (the summary's tracking RMS)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        from evarobot_lowlevel.trajectory import Trajectory
+
+        self.trajectory = Trajectory(scenario.trajectory)
+        self.period_s = scenario.sim.control_period_s
+        self.sumsq, self.count, self.max_m = 0.0, 0, 0.0
+
+    def __call__(self, step: int, state) -> None:
+        x, y, _, _, _ = self.trajectory.at(step * self.period_s)
+        err2 = (state[0] - x) ** 2 + (state[1] - y) ** 2
+        self.sumsq += err2
+        self.count += 1
+        self.max_m = max(self.max_m, math.sqrt(err2))
+
+    @property
+    def rms_m(self) -> float:
+        return math.sqrt(self.sumsq / self.count) if self.count else math.nan
+
+
+def _raise_interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the live graph for one scenario and print its summary."""
+    scenario = scenario_from_args(args)
+    namespaces = args.namespace or ['']
+    if args.bag and Path(args.bag).exists():
+        raise EvarobotError(f'{args.bag}: exists already, not overwriting')
+    if args.bag and not Path(args.bag).resolve().parent.is_dir():
+        raise EvarobotError(f'{args.bag}: parent folder does not exist')
+    if args.processes == 'separate':
+        result = run_separate(scenario, args, namespaces)
+    else:
+        result = run_one_process(scenario, args, namespaces)
+    print_summary(result)
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 130 if result.get('interrupted') else 0
+
+
+# ---- one process ------------------------------------------------------------------------------------
+def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
+    """All nodes of every robot in this process on one executor."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.logging import LoggingSeverity, set_logger_level
+    from rclpy.signals import SignalHandlerOptions
+
+    from evarobot_lowlevel.nodes.controller_node import ControllerNode
+    from evarobot_lowlevel.nodes.estimator_node import EstimatorNode
+    from evarobot_lowlevel.nodes.plant_node import PlantNode
+    from evarobot_lowlevel.nodes.recorder_node import RecorderNode
+    from evarobot_lowlevel.nodes.trajectory_node import TrajectoryNode
+
+    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    robots: list[dict[str, Any]] = []
+    all_nodes: list[Any] = []
+    interrupted = False
+    wall0 = time.perf_counter()
+    stepping_s = 0.0
+    try:
+        if args.executor == 'events':
+            from rclpy.experimental import EventsExecutor
+
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
+        for i, ns in enumerate(namespaces):
+            bag = None
+            if args.bag:
+                bag = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{i}_{ns.strip("/") or "root"}')
+                if len(namespaces) > 1:
+                    Path(args.bag).mkdir(exist_ok=True)
+            params = node_parameters(scenario, args.mode, bag, args.storage)
+            params['plant']['autostart'] = False
+            params['plant']['clock_every_steps'] = args.clock_every
+            robot: dict[str, Any] = {'namespace': ns}
+            kinds = {'plant': PlantNode, 'controller': ControllerNode, 'estimator': EstimatorNode,
+                     'trajectory': TrajectoryNode}
+            if bag:
+                kinds['recorder'] = RecorderNode
+            for name, cls in kinds.items():
+                node = cls(namespace=ns or '/', parameter_overrides=_filter(None, params[name]))
+                if args.quiet:
+                    set_logger_level(node.get_logger().name, LoggingSeverity.WARN)
+                robot[name] = node
+                all_nodes.append(node)
+                executor.add_node(node)
+            robot['tracker'] = Tracker(scenario)
+            robot['plant'].step_hook = robot['tracker']
+            robots.append(robot)
+        _wait_for_discovery(executor, robots)
+        for robot in robots:
+            robot['done'] = False
+        t_start = time.perf_counter()
+        for robot in robots:
+            robot['plant'].start()
+        if args.mode == 'realtime':
+            deadline = time.monotonic() + scenario.sim.duration_s + 5.0
+        else:
+            deadline = math.inf
+        from rclpy.task import Future
+
+        all_done = Future()
+        for robot in robots:
+            def finished(robot=robot) -> None:
+                robot['done'] = True
+                if all(r['done'] for r in robots):
+                    all_done.set_result(True)
+
+            robot['plant'].on_finished = finished
+        while not all_done.done() and time.monotonic() < deadline:
+            executor.spin_until_future_complete(all_done, timeout_sec=0.5)
+        stepping_s = time.perf_counter() - t_start
+        _drain(executor, robots)
+    except KeyboardInterrupt:
+        interrupted = True
+        for robot in robots:
+            if 'plant' in robot:
+                robot['plant'].stop()
+    finally:
+        signal.signal(signal.SIGTERM, previous_term)
+        results = []
+        for robot in robots:
+            results.append(_robot_result(robot, scenario))
+            if 'recorder' in robot:
+                robot['recorder'].close()
+        for node in all_nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    total_s = time.perf_counter() - wall0
+    return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
+
+
+def _wait_for_discovery(executor, robots: list[dict[str, Any]], timeout_s: float = 10.0) -> None:
+    """Spin until every step topic is matched to all its subscribers (nothing of step 0 is lost)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        ok = True
+        for robot in robots:
+            rec = 1 if 'recorder' in robot else 0
+            plant, ctrl, traj = robot['plant'], robot['controller'], robot['trajectory']
+            need = [(plant.pub_js, 3 + rec), (ctrl.pub_cmd, 1 + rec), (traj.pub_cmd, 2 + rec),
+                    (plant.pub_volt, rec), (ctrl.pub_ref, rec), (robot['estimator'].pub_mass, rec)]
+            if plant.pub_clock is not None:
+                need.append((plant.pub_clock, rec + 4))  # every node's TimeSource + the recorder
+            ok = ok and all(pub.get_subscription_count() >= n for pub, n in need)
+        if ok:
+            return
+        executor.spin_once(timeout_sec=0.02)
+    raise EvarobotError('the nodes did not discover each other within 10 s (DDS on this machine?)')
+
+
+def _drain(executor, robots: list[dict[str, Any]], timeout_s: float = 5.0) -> None:
+    """After the plant stopped: spin until the estimator and the recorder have everything it sent."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        ready = True
+        for robot in robots:
+            plant, est = robot['plant'], robot['estimator']
+            if est.last_stamp_ns < plant.stamp_ns:
+                ready = False
+            rec = robot.get('recorder')
+            if rec is not None:
+                js = rec.resolve_topic_name('joint_states')
+                if rec.counts.get(js, 0) < plant.plant.step_index + 1:
+                    ready = False
+        if ready:
+            break
+        executor.spin_once(timeout_sec=0.01)
+    # A little more for the remaining low-rate topics in flight.
+    end = time.monotonic() + 0.05
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+    for robot in robots:
+        robot['estimator'].flush()
+
+
+def _robot_result(robot: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+    """Summary numbers of one robot, read from its nodes."""
+    plant, est = robot.get('plant'), robot.get('estimator')
+    out: dict[str, Any] = {'namespace': robot['namespace']}
+    if plant is None:
+        return out
+    state = plant.plant.state
+    props = plant.plant.params.mass_properties()
+    out.update(
+        steps=int(plant.plant.step_index), plant_time_s=plant.plant.step_index * scenario.sim.control_period_s,
+        final_pose=[float(state[0]), float(state[1]), float(state[2])], peak_voltage_v=float(plant.peak_v),
+        true_payload_kg=float(plant.plant.params.payload.mass_kg), true_mass_kg=props.mass_kg,
+        timeouts=int(plant.timeouts), zero_voltage_steps=int(plant.zeroed_steps), stale_commands=int(plant.stale),
+        late_steps=int(plant.late_steps), tracking_rms_m=robot['tracker'].rms_m,
+        tracking_max_m=robot['tracker'].max_m, latency_p50_s=plant.latency_stats()[0],
+        latency_p99_s=plant.latency_stats()[1],
+    )
+    if est is not None and est.last_estimate is not None:
+        e = est.last_estimate
+        out.update(payload_estimate_kg=e.payload_kg, mass_std_kg=e.mass_std_kg, d_estimate_m=e.d_m,
+                   inertia_estimate_kg_m2=e.inertia_kg_m2, estimator_samples=e.samples,
+                   estimator_mode=e.mode, estimate_stamp_s=est.last_stamp_ns * 1e-9)
+    ctrl = robot.get('controller')
+    if ctrl is not None:
+        out.update(controller_steps=ctrl.steps, controller_waits=ctrl.waits)
+    rec = robot.get('recorder')
+    if rec is not None:
+        out.update(bag=str(rec.path), recorded=dict(rec.counts))
+    return out
+
+
+def _result(scenario: Scenario, args: argparse.Namespace, robots: list[dict[str, Any]], interrupted: bool,
+            stepping_s: float, total_s: float, how: str) -> dict[str, Any]:
+    steps = sum(r.get('steps', 0) for r in robots)
+    return {
+        'mode': args.mode, 'processes': how, 'interrupted': interrupted, 'stepping_wall_s': stepping_s,
+        'total_wall_s': total_s, 'steps_per_s': steps / stepping_s if stepping_s > 0 else math.nan,
+        'duration_s': scenario.sim.duration_s, 'robots': robots,
+    }
+
+
+def print_summary(result: dict[str, Any]) -> None:
+    """Summary in the style of `evarobot sim`."""
+    head = 'interrupted' if result['interrupted'] else 'done'
+    print(f'evarobot run ({result["mode"]}, {result["processes"]}): {head}, '
+          f'{result["stepping_wall_s"]:.2f} s wall, {result["steps_per_s"]:.0f} steps/s')
+    for r in result['robots']:
+        if 'steps' not in r:
+            continue
+        name = r['namespace'] or '/'
+        print(f'  robot {name}: {r["plant_time_s"]:.3f} s plant time ({r["steps"]} steps)')
+        if 'payload_estimate_kg' in r:
+            print(f'    payload     {r["payload_estimate_kg"]:8.3f} kg  (truth {r["true_payload_kg"]:.3f} kg, '
+                  f'error {r["payload_estimate_kg"] - r["true_payload_kg"]:+.3f} kg, '
+                  f'std {r["mass_std_kg"]:.3f} kg, {r["estimator_mode"]})')
+        print(f'    tracking    {r["tracking_rms_m"] * 1000:8.2f} mm RMS, {r["tracking_max_m"] * 1000:.2f} mm max')
+        print(f'    voltage     {r["peak_voltage_v"]:8.2f} V peak')
+        print(f'    final pose  x {r["final_pose"][0]:.4f} m, y {r["final_pose"][1]:.4f} m, '
+              f'yaw {r["final_pose"][2]:.4f} rad')
+        if r['timeouts'] or r['zero_voltage_steps'] or r['stale_commands']:
+            print(f'    lockstep    {r["timeouts"]} command timeouts, {r["zero_voltage_steps"]} steps at 0 V, '
+                  f'{r["stale_commands"]} late commands')
+        if result['mode'] == 'realtime':
+            print(f'    realtime    {r["late_steps"]} late steps, command latency p50 '
+                  f'{r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us')
+        if 'bag' in r:
+            print(f'    bag         {r["bag"]} ({sum(r["recorded"].values())} messages)')
+
+
+# ---- separate processes -----------------------------------------------------------------------------
+def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
+    """One process per node (the console scripts), followed by a monitor node in this process."""
+    raise EvarobotError('--processes separate is not implemented yet')

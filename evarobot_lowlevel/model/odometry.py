@@ -1,0 +1,33 @@
+"""Wheel odometry of P from encoder increments (midpoint heading), as diff_drive_controller does it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel._jit import kernel
+
+# Odometry state: x, y, yaw, previous left and right encoder positions.
+OD_X, OD_Y, OD_YAW, OD_PREV_L, OD_PREV_R = range(5)
+OD_SIZE = 5
+
+
+def odometry_state(x_m: float, y_m: float, yaw_rad: float, pos_l_rad: float, pos_r_rad: float) -> NDArray[np.float64]:
+    """Start odometry at a pose with the encoders at the given readings."""
+    return np.array([x_m, y_m, yaw_rad, pos_l_rad, pos_r_rad])
+
+
+@kernel
+def odometry_update(od: np.ndarray, pos_l: float, pos_r: float, r: float, sep: float) -> None:
+    """Integrate the pose in `od` from the new encoder readings (left, right, rad)."""
+    d_l = pos_l - od[OD_PREV_L]
+    d_r = pos_r - od[OD_PREV_R]
+    od[OD_PREV_L] = pos_l
+    od[OD_PREV_R] = pos_r
+    ds = 0.5 * r * (d_r + d_l)
+    dyaw = r * (d_r - d_l) / sep
+    od[OD_X] += ds * math.cos(od[OD_YAW] + 0.5 * dyaw)
+    od[OD_Y] += ds * math.sin(od[OD_YAW] + 0.5 * dyaw)
+    od[OD_YAW] += dyaw

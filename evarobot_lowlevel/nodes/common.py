@@ -1,0 +1,219 @@
+"""What every node shares: core parameters as ROS parameters, QoS profiles, stamps and message helpers.
+
+Conventions of the live graph (documented here once):
+
+* Stamps. In lockstep the plant owns time: step k is stamped ``k * control_period_s`` (sim time from 0)
+  and published on /clock. In realtime every stamp is the plant's wall-clock time.
+* ``wheel_voltage_cmd`` (std_msgs/Float64MultiArray) carries four numbers:
+  ``data = [left_V, right_V, stamp_sec, stamp_nanosec]`` with a single layout dimension labelled
+  ``VOLTAGE_CMD_LABEL``. The stamp is the one of the joint_states message the command answers
+  (Float64MultiArray has no header; integers up to 2**53 are exact in float64, so the stamp is exact).
+  Readers that only want the voltages take ``data[:2]``.
+* ``wheel_voltage`` (applied voltages) has the layout of the offline bags: one dimension ``wheel``
+  (size 2), ``data = [left_V, right_V]``, applied over [t_k, t_k+1).
+* ``cmd_vel`` stamped ``t`` is the reference for the control instant ``t``; the trajectory node publishes
+  it one step ahead so the controller rarely waits for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.errors import EvarobotError, ParameterError
+from evarobot_lowlevel.parameters import describe_range
+from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
+
+JOINT_NAMES = list(contract.JOINT_NAMES)
+ODOM_FRAME, BASE_FRAME = contract.ODOM_FRAME, contract.BASE_FRAME
+VOLTAGE_CMD_LABEL = 'left_v,right_v,stamp_sec,stamp_nanosec'
+
+# Every-step topics: reliable and deep enough that a reader lagging a few hundred steps loses nothing.
+STEP_DEPTH = 2000
+STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+SLOW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+# Core parameter sections each node declares (names as in config/evarobot.yaml).
+PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'trajectory', 'sim')
+# The controller needs the trajectory's start and the plant's constants for its bumpless start only.
+CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'sim')
+ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'sim')
+TRAJECTORY_SECTIONS = ('trajectory', 'sim')
+
+_ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
+
+
+def descriptor(doc: str, allowed: str = '', *, low: float | None = None, high: float | None = None,
+               integer: bool = False, read_only: bool = False) -> ParameterDescriptor:
+    """A ParameterDescriptor with a description, the allowed values and a numeric range."""
+    desc = ParameterDescriptor(description=doc, additional_constraints=allowed, read_only=read_only)
+    if low is not None and high is not None:
+        if integer:
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return desc
+
+
+def declare(node: Node, name: str, default: Any, doc: str, *, low: float | None = None,
+            high: float | None = None, choices: Sequence[str] = ()) -> Any:
+    """Declare one node-specific parameter with a descriptor; returns its value."""
+    integer = isinstance(default, int) and not isinstance(default, bool)
+    if choices:
+        allowed = 'one of ' + '|'.join(choices)
+    elif low is not None:
+        allowed = f'{"an integer" if integer else "a number"} in [{low}, {high}]'
+    else:
+        allowed = ''
+    node.declare_parameter(name, default, descriptor(doc, allowed, low=low, high=high, integer=integer))
+    value = node.get_parameter(name).value
+    if choices and value not in choices:
+        raise ParameterError(f'{node.get_name()}: {name} = {value!r} is invalid: must be {allowed}')
+    return value
+
+
+def declare_sections(node: Node, sections: Iterable[str]) -> None:
+    """Declare every field of the given core sections as a ROS parameter (descriptor, range, doc)."""
+    for section in sections:
+        cls = COMPONENTS[section]
+        defaults = cls()
+        for field in dataclasses.fields(cls):
+            name = cls.qualified(field.name)
+            meta = field.metadata
+            ftype = _ROS_TYPES[field.type if isinstance(field.type, str) else field.type.__name__]
+            low, high = meta.get('low'), meta.get('high')
+            numeric = ftype in (int, float) and low is not None and high is not None
+            desc = descriptor(meta.get('doc', ''), describe_range(field),
+                              low=low if numeric else None, high=high if numeric else None,
+                              integer=ftype is int)
+            default = ftype(getattr(defaults, field.name))
+            node.declare_parameter(name, default, desc)
+
+
+def section_values(node: Node, sections: Iterable[str]) -> dict[str, Any]:
+    """Current values of the declared core parameters, dotted names."""
+    flat: dict[str, Any] = {}
+    for section in sections:
+        cls = COMPONENTS[section]
+        for field in dataclasses.fields(cls):
+            name = cls.qualified(field.name)
+            flat[name] = node.get_parameter(name).value
+    return flat
+
+
+def scenario_of(node: Node, sections: Iterable[str], changes: dict[str, Any] | None = None) -> Scenario:
+    """Scenario from the node's declared parameters (other sections at their defaults); validated."""
+    flat = section_values(node, sections)
+    flat.update(changes or {})
+    return Scenario().with_overrides(flat)
+
+
+def validator(node: Node, sections: Sequence[str], runtime: Iterable[str] | None = None):
+    """An on-set-parameters callback that validates core parameters with the core's own checks.
+
+    `runtime`: names (or `section.` prefixes) that may change while running; None = all of `sections`.
+    A refused change returns the core's ParameterError message as the reason.
+    """
+    known = set(section_values(node, sections))
+    allowed = tuple(runtime) if runtime is not None else tuple(f'{s}.' for s in sections)
+
+    def callback(params: list) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in known}
+        for name in changes:
+            if not any(name == a or (a.endswith('.') and name.startswith(a)) for a in allowed):
+                return SetParametersResult(successful=False, reason=f'{name} cannot change at run time')
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            scenario_of(node, sections, changes)
+        except EvarobotError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    return callback
+
+
+def ns_of(stamp) -> int:
+    """builtin_interfaces/Time to integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def set_stamp(stamp, t_ns: int) -> None:
+    """Fill a builtin_interfaces/Time from integer nanoseconds."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+
+
+def finite(*values: float) -> bool:
+    """True if every value is a finite number."""
+    return all(math.isfinite(v) for v in values)
+
+
+def yaw_quaternion(q, yaw: float) -> None:
+    """Fill a geometry_msgs/Quaternion with a rotation by `yaw` about z."""
+    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def voltage_cmd_message(msg_cls, dim_cls, left_v: float, right_v: float, t_ns: int):
+    """wheel_voltage_cmd: [left, right, stamp_sec, stamp_nanosec] (see the module docstring)."""
+    msg = msg_cls()
+    msg.layout.dim = [dim_cls(label=VOLTAGE_CMD_LABEL, size=4, stride=4)]
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    msg.data = [float(left_v), float(right_v), float(sec), float(nsec)]
+    return msg
+
+
+def decode_voltage_cmd(msg) -> tuple[float, float, int | None]:
+    """(left V, right V, stamp ns or None when the message carries no stamp)."""
+    data = msg.data
+    if len(data) < 2:
+        return math.nan, math.nan, None
+    if len(data) >= 4 and finite(data[2], data[3]):
+        return float(data[0]), float(data[1]), int(data[2]) * 1_000_000_000 + int(data[3])
+    return float(data[0]), float(data[1]), None
+
+
+def period_ns(scenario: Scenario) -> int:
+    """The control period in integer nanoseconds."""
+    return int(round(scenario.sim.control_period_s * 1e9))
+
+
+def decimation(scenario: Scenario, rate_hz: float) -> int:
+    """Steps between two messages of a topic published at `rate_hz`."""
+    return max(1, int(round(1.0 / (rate_hz * scenario.sim.control_period_s))))
+
+
+def run_node(node_cls, args: list[str] | None = None) -> None:
+    """main() of every node: init, spin with a single-threaded executor, clean shutdown on Ctrl-C."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_cls()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except EvarobotError as err:
+        print(f'{node_cls.__name__}: error: {err}')
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,177 @@
+"""controller_node: one core PI step (`WheelController`) per joint_states message.
+
+Subscribes cmd_vel (TwistStamped, or Twist with use_stamped_cmd_vel: false) and joint_states; publishes
+wheel_voltage_cmd stamped with the joint_states stamp (see nodes/common.py) and wheel_speed_reference.
+In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_vel stamped t, waiting
+for it up to cmd_vel_wait_s when the trajectory has been publishing ahead.
+"""
+
+from __future__ import annotations
+
+import collections
+
+from geometry_msgs.msg import Twist, TwistStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
+from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.trajectory import Trajectory
+
+
+class CmdVelBuffer:
+    """cmd_vel samples by stamp; `at(t)` is the newest one stamped at or before t."""
+
+    def __init__(self, maxlen: int = 4096) -> None:
+        """Empty buffer."""
+        self.items: collections.deque[tuple[int, float, float]] = collections.deque(maxlen=maxlen)
+
+    def add(self, t_ns: int, v: float, w: float) -> None:
+        """Add a sample (out-of-order samples are dropped)."""
+        if self.items and t_ns < self.items[-1][0]:
+            return
+        self.items.append((t_ns, v, w))
+
+    @property
+    def newest_ns(self) -> int | None:
+        """Stamp of the newest sample."""
+        return self.items[-1][0] if self.items else None
+
+    def at(self, t_ns: int) -> tuple[int, float, float] | None:
+        """Newest sample stamped <= t_ns (older ones are discarded)."""
+        items = self.items
+        found = None
+        while items and items[0][0] <= t_ns:
+            found = items.popleft()
+        if found is not None:
+            items.appendleft(found)
+        return found
+
+
+def cmd_vel_subscription(node: Node, stamped: bool, callback) -> None:
+    """Subscribe cmd_vel as TwistStamped or Twist; callback(t_ns or None, v, w)."""
+    if stamped:
+        node.create_subscription(TwistStamped, 'cmd_vel', lambda m: callback(
+            common.ns_of(m.header.stamp) or None, m.twist.linear.x, m.twist.angular.z), common.STEP_QOS)
+    else:
+        node.create_subscription(Twist, 'cmd_vel', lambda m: callback(None, m.linear.x, m.angular.z),
+                                 common.STEP_QOS)
+
+
+class ControllerNode(Node):
+    """Wheel-speed PI controller of the Evarobot."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters, start bumplessly at the trajectory's initial velocity."""
+        super().__init__('controller', **kwargs)
+        self.cmd_vel_timeout_s = common.declare(
+            self, 'cmd_vel_timeout_s', 0.5, 'cmd_vel older than this -> brake to zero', low=0.0, high=100.0)
+        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
+        self.sync = common.declare(self, 'sync_cmd_vel', True, 'pair each joint_states with the cmd_vel of '
+                                   'the same stamp when cmd_vel is published ahead (lockstep)')
+        self.wait_s = common.declare(self, 'cmd_vel_wait_s', 0.02, 'sync: longest wall-clock wait for the '
+                                     'cmd_vel of a step', low=0.0, high=10.0)
+        self.bumpless = common.declare(self, 'bumpless_start', True, 'integrators start at the voltages '
+                                       'holding the trajectory start velocity')
+        common.declare_sections(self, common.CONTROLLER_SECTIONS)
+        sc = common.scenario_of(self, common.CONTROLLER_SECTIONS)
+        self.add_on_set_parameters_callback(
+            common.validator(self, common.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.')))
+        self.add_post_set_parameters_callback(self._on_params_set)
+        ctrl = sc.controller_params()
+        state = None
+        if self.bumpless:
+            _, _, _, v0, w0 = Trajectory(sc.trajectory).at(0.0)
+            state = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, sc.plant().body()))
+        self.controller = WheelController(ctrl, state)
+        WheelController(ctrl, state).step(0.0, 0.0, 0.0, 0.0)  # load the compiled kernels now
+        self.cmd = CmdVelBuffer()
+        self.rejected = 0
+        self.steps = 0
+        self.waits = 0
+        self.pending: JointState | None = None
+        self.last_was_synced = False
+
+        self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
+        self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
+        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS)
+        self.ref = JointState()
+        self.ref.name = list(common.JOINT_NAMES)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.wait_timer = self.create_timer(max(self.wait_s, 1e-4), self._on_wait_timeout, clock=self.steady)
+        self.wait_timer.cancel()
+
+    def _on_params_set(self, params: list) -> None:
+        if any(p.name.startswith(('controller.', 'limits.')) for p in params):
+            sc = common.scenario_of(self, common.CONTROLLER_SECTIONS)
+            self.controller.set_params(sc.controller_params())
+            self.get_logger().info('controller parameters changed')
+
+    def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
+        if not common.finite(v, w):
+            self.rejected += 1
+            self.get_logger().warning(f'cmd_vel ({v}, {w}) is not finite: ignored', throttle_duration_sec=1.0)
+            return
+        if t_ns is None:
+            t_ns = self.get_clock().now().nanoseconds
+        self.cmd.add(t_ns, v, w)
+        pending = self.pending
+        if pending is not None and t_ns >= common.ns_of(pending.header.stamp):
+            self.pending = None
+            self.wait_timer.cancel()
+            self._step(pending)
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        if len(msg.velocity) < 2:
+            return
+        if self.pending is not None:  # a newer step came: the old one will not be answered any more
+            self.pending = None
+            self.wait_timer.cancel()
+        t_ns = common.ns_of(msg.header.stamp)
+        newest = self.cmd.newest_ns
+        if self.sync and (self.last_was_synced or self.steps == 0) and (newest is None or newest < t_ns):
+            self.pending = msg
+            self.waits += 1
+            self.wait_timer.reset()
+            return
+        self._step(msg)
+
+    def _on_wait_timeout(self) -> None:
+        self.wait_timer.cancel()
+        pending, self.pending = self.pending, None
+        if pending is not None:
+            self.get_logger().warning('cmd_vel for this step did not come: using the latest',
+                                      throttle_duration_sec=1.0)
+            self._step(pending)
+
+    def _step(self, msg: JointState) -> None:
+        t_ns = common.ns_of(msg.header.stamp)
+        sample = self.cmd.at(t_ns)
+        self.last_was_synced = sample is not None and sample[0] == t_ns
+        if sample is None or t_ns - sample[0] > self.cmd_vel_timeout_s * 1e9:
+            v, w = 0.0, 0.0  # no or stale cmd_vel: brake within the acceleration limits
+            if sample is not None:
+                self.get_logger().warning('cmd_vel timed out: braking', throttle_duration_sec=1.0)
+        else:
+            v, w = sample[1], sample[2]
+        vel_l, vel_r = msg.velocity[0], msg.velocity[1]
+        e_r, e_l, ref_r, ref_l = self.controller.step(v, w, vel_r, vel_l)
+        self.steps += 1
+        self.pub_cmd.publish(common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, e_l, e_r, t_ns))
+        ref = self.ref
+        ref.header.stamp = msg.header.stamp
+        ref.velocity = [float(ref_l), float(ref_r)]
+        self.pub_ref.publish(ref)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script `controller_node`."""
+    common.run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,317 @@
+"""plant_node: the simulated Evarobot (core `Plant`), stepping in lockstep with its controller or in real time.
+
+Subscribes wheel_voltage_cmd; publishes /clock (lockstep), joint_states, wheel_voltage, odom, ground_truth
+(50 Hz), plant/true_inertia (transient local) and, in realtime, /diagnostics with late steps and
+command latency.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import InertiaStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from evarobot_lowlevel.model import kernels as mk
+from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
+from evarobot_lowlevel.model.plant import Plant, initial_state
+from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.trajectory import Trajectory
+
+MODES = ('lockstep', 'realtime')
+
+
+class PlantNode(Node):
+    """Steps the core plant once per command (lockstep) or per wall-clock period (realtime)."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters, build the plant at the trajectory's start and wait for `start()`."""
+        super().__init__('plant', **kwargs)
+        self.mode = common.declare(self, 'mode', 'lockstep', 'lockstep: step when the command arrives; '
+                                   'realtime: step on a wall timer', choices=MODES)
+        self.command_timeout_s = common.declare(
+            self, 'command_timeout_s', 0.1, 'no command for this long (plant time) -> 0 V', low=0.0, high=10.0)
+        self.lockstep_timeout_s = common.declare(
+            self, 'lockstep_timeout_s', 0.05, 'lockstep: wall time to wait for the command of a step before '
+            'stepping with the held one', low=0.0001, high=10.0)
+        self.odom_rate_hz = common.declare(self, 'odom_rate_hz', 50.0, 'odom and ground_truth rate (plant time)',
+                                           low=0.1, high=1000.0)
+        self.wait_for_subscribers = common.declare(
+            self, 'wait_for_subscribers', 1, 'start once joint_states has this many subscribers (0 = at once)',
+            low=0, high=100)
+        self.clock_every = common.declare(
+            self, 'clock_every_steps', 1, 'lockstep: publish /clock every this many steps', low=1, high=1000000)
+        self.autostart = common.declare(self, 'autostart', True, 'start by itself (else call start())')
+        self.stop_at_end = common.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
+        common.declare_sections(self, common.PLANT_SECTIONS)
+        self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+        self.add_on_set_parameters_callback(
+            common.validator(self, common.PLANT_SECTIONS, runtime=('payload.mass_kg', 'payload.com_x_m',
+                                                                   'payload.inertia_kg_m2')))
+        self.add_post_set_parameters_callback(self._on_params_set)
+
+        sc = self.scenario
+        x0, y0, yaw0, v0, w0 = Trajectory(sc.trajectory).at(0.0)
+        params = sc.plant()
+        self.plant = Plant(params, initial_state(params, x0, y0, yaw0, v0, w0))
+        Plant(params, self.plant.state).step(0.0, 0.0)  # load the compiled kernels now, not at step 0
+        self.period_ns = common.period_ns(sc)
+        self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
+        self.odom_every = common.decimation(sc, self.odom_rate_hz)
+        self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
+        self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
+        self.odom_vw = (0.0, 0.0)
+
+        self.held = (0.0, 0.0)  # last command [left, right] V
+        self.last_cmd_step = 0  # plant step of the last command received
+        self.have_cmd = False
+        self.started = False
+        self.finished = False
+        self.stamp_ns = 0
+        self.t0_ns = 0
+        self.timeouts = 0
+        self.zeroed_steps = 0
+        self.stale = 0
+        self.spurious = 0
+        self._last_advance = 0.0
+        self.peak_v = 0.0
+        self.late_steps = 0
+        self.latencies_ns: list[int] = []
+        self.on_finished = None  # optional callable, set by `evarobot run`
+        self.step_hook = None  # optional callable(step, state) after each step, set by `evarobot run`
+
+        lockstep = self.mode == 'lockstep'
+        self.pub_clock = self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS) if lockstep else None
+        self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
+        self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
+        self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS)
+
+        # Reused messages (filled in place every step).
+        self.js = JointState()
+        self.js.name = list(common.JOINT_NAMES)
+        self.clock_msg = ClockMsg()
+        self.volt = Float64MultiArray()
+        self.volt.layout.dim = [MultiArrayDimension(label='wheel', size=2, stride=2)]
+
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watchdog = None
+        self.step_timer = None
+        self.diag_timer = None
+        self.start_timer = None
+        if self.autostart:
+            self.start_timer = self.create_timer(0.05, self._try_start, clock=self.steady)
+
+    # ---- start / stop -------------------------------------------------------------------------------
+    def _try_start(self) -> None:
+        if self.started:
+            return
+        if self.pub_js.get_subscription_count() >= self.wait_for_subscribers:
+            self.start()
+
+    def start(self) -> None:
+        """Publish step 0 and start stepping."""
+        if self.started:
+            return
+        self.started = True
+        if self.start_timer is not None:
+            self.start_timer.cancel()
+        if self.mode == 'realtime':
+            self.t0_ns = self.get_clock().now().nanoseconds
+        self.stamp_ns = self.t0_ns
+        self.publish_inertia()
+        self.publish_step()
+        self._last_advance = time.monotonic()
+        if self.mode == 'lockstep':
+            self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
+        else:
+            self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
+                                                clock=self.steady)
+            self._next_tick = time.monotonic() + self.scenario.sim.control_period_s
+            self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self.get_logger().info(f'started in {self.mode} mode, {self.total_steps} steps, payload '
+                               f'{self.plant.params.payload.mass_kg:g} kg')
+
+    def stop(self) -> None:
+        """Stop stepping (end of the run)."""
+        self.finished = True
+        for timer in (self.watchdog, self.step_timer):
+            if timer is not None:
+                timer.cancel()
+        if self.on_finished is not None:
+            self.on_finished()
+
+    # ---- parameters -----------------------------------------------------------------------------------
+    def _on_params_set(self, params: list) -> None:
+        if any(p.name.startswith('payload.') for p in params):
+            self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+            self.plant.set_payload(self.scenario.payload)
+            self.publish_inertia()
+            self.get_logger().info(f'payload changed to {self.scenario.payload.mass_kg:g} kg at '
+                                   f'x = {self.scenario.payload.com_x_m:g} m')
+
+    def publish_inertia(self) -> None:
+        """plant/true_inertia: m, com.x = x_G, izz = J_t about P."""
+        props = self.plant.params.mass_properties()
+        msg = InertiaStamped()
+        common.set_stamp(msg.header.stamp, self.stamp_ns)
+        msg.header.frame_id = common.BASE_FRAME
+        msg.inertia.m = props.mass_kg
+        msg.inertia.com.x = props.com_x_m
+        msg.inertia.izz = props.inertia_p_kg_m2
+        self.pub_inertia.publish(msg)
+
+    # ---- commands -------------------------------------------------------------------------------------
+    def _on_cmd(self, msg: Float64MultiArray) -> None:
+        left, right, stamp = common.decode_voltage_cmd(msg)
+        if not self.started or self.finished:
+            return
+        if self.mode == 'lockstep':
+            if stamp is not None and stamp != self.stamp_ns:
+                self.stale += 1  # a late answer to a step already taken
+                return
+            self.held = (left, right)
+            self.have_cmd = True
+            self.last_cmd_step = self.plant.step_index
+            self.advance()
+        else:
+            self.held = (left, right)
+            self.have_cmd = True
+            self.last_cmd_step = self.plant.step_index
+            if stamp is not None:
+                self.latencies_ns.append(time.time_ns() - stamp)
+
+    def _on_watchdog(self) -> None:
+        if self.finished:
+            return
+        if time.monotonic() - self._last_advance < self.lockstep_timeout_s:
+            self.spurious += 1  # a timer event dispatched just before its reset (EventsExecutor): not late
+            return
+        self.timeouts += 1
+        self.get_logger().warning('no wheel_voltage_cmd for the current step: stepping with the held command',
+                                  throttle_duration_sec=1.0)
+        self.advance()
+
+    def _on_tick(self) -> None:
+        now = time.monotonic()
+        if now - self._next_tick > self.scenario.sim.control_period_s:  # missed its slot
+            self.late_steps += 1
+        self._next_tick += self.scenario.sim.control_period_s
+        if now - self._next_tick > 0.1:  # far behind (suspended): resynchronise
+            self._next_tick = now
+        self.advance()
+
+    def command(self) -> tuple[float, float]:
+        """The voltages for this step: the held command, or 0 V when it is older than command_timeout_s."""
+        age_s = (self.plant.step_index - self.last_cmd_step) * self.scenario.sim.control_period_s
+        if not self.have_cmd or age_s > self.command_timeout_s + 1e-12:
+            if self.have_cmd:
+                self.get_logger().warning(f'no wheel_voltage_cmd for {age_s:.3f} s: 0 V',
+                                          throttle_duration_sec=1.0)
+            self.zeroed_steps += 1
+            return 0.0, 0.0
+        return self.held
+
+    # ---- stepping -------------------------------------------------------------------------------------
+    def advance(self) -> None:
+        """Integrate one period with the current command and publish the new step."""
+        if self.finished:
+            return
+        left, right = self.command()
+        applied = self.plant.step(left, right)
+        self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))
+        self.volt.data = [float(applied[0]), float(applied[1])]
+        self.pub_volt.publish(self.volt)
+        if self.mode == 'lockstep':
+            self.stamp_ns = self.plant.step_index * self.period_ns
+        else:
+            self.stamp_ns = self.get_clock().now().nanoseconds
+        self.publish_step()
+        self._last_advance = time.monotonic()
+        if self.stop_at_end and self.plant.step_index >= self.total_steps:
+            self.stop()
+        elif self.watchdog is not None:
+            self.watchdog.reset()
+
+    def _update_odom(self) -> None:
+        meas = self.plant.meas
+        odometry_update(self.odom, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], self.r, self.sep)
+        vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
+        self.odom_vw = (0.5 * self.r * (vel_r + vel_l), self.r * (vel_r - vel_l) / self.sep)
+
+    def publish_step(self) -> None:
+        """/clock, joint_states, and every odom_every steps odom and ground_truth, for the current step."""
+        stamp_ns = self.stamp_ns
+        if self.pub_clock is not None and self.plant.step_index % self.clock_every == 0:
+            common.set_stamp(self.clock_msg.clock, stamp_ns)
+            self.pub_clock.publish(self.clock_msg)
+        meas = self.plant.meas
+        js = self.js
+        common.set_stamp(js.header.stamp, stamp_ns)
+        js.position = [float(meas[mk.MEAS_POS_L]), float(meas[mk.MEAS_POS_R])]
+        js.velocity = [float(meas[mk.MEAS_VEL_L]), float(meas[mk.MEAS_VEL_R])]
+        js.effort = [float(meas[mk.MEAS_EFF_L]), float(meas[mk.MEAS_EFF_R])]
+        self.pub_js.publish(js)
+        if self.step_hook is not None:
+            self.step_hook(self.plant.step_index, self.plant.state)
+        self._update_odom()
+        if self.plant.step_index % self.odom_every == 0:
+            st = self.plant.state
+            self.pub_gt.publish(self._odometry(stamp_ns, st[0], st[1], st[2], st[3], st[4]))
+            o = self.odom
+            self.pub_odom.publish(self._odometry(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *self.odom_vw))
+
+    @staticmethod
+    def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
+        msg = Odometry()
+        common.set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = common.ODOM_FRAME
+        msg.child_frame_id = common.BASE_FRAME
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+        common.yaw_quaternion(msg.pose.pose.orientation, float(yaw))
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)
+        return msg
+
+    def latency_stats(self) -> tuple[float, float]:
+        """Command latency p50 and p99 in seconds (realtime; NaN without samples)."""
+        if not self.latencies_ns:
+            return math.nan, math.nan
+        p50, p99 = np.percentile(np.asarray(self.latencies_ns[-100000:]) * 1e-9, [50, 99])
+        return float(p50), float(p99)
+
+    def publish_diagnostics(self) -> None:
+        """/diagnostics (realtime): late steps and command latency p50/p99."""
+        p50, p99 = self.latency_stats()
+        steps = max(1, self.plant.step_index)
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='evarobot_lowlevel/plant',
+                                  hardware_id=common.contract.HARDWARE_ID,
+                                  message=f'{self.mode}: {self.late_steps} late steps of {steps}')
+        if self.late_steps / steps > 0.005:
+            status.level = DiagnosticStatus.WARN
+        values = {'mode': self.mode, 'steps': str(steps), 'late_steps': str(self.late_steps),
+                  'late_share': f'{self.late_steps / steps:.6f}', 'command_latency_p50_s': f'{p50:.6g}',
+                  'command_latency_p99_s': f'{p99:.6g}', 'zero_voltage_steps': str(self.zeroed_steps)}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        common.set_stamp(msg.header.stamp, self.stamp_ns)
+        self.pub_diag.publish(msg)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script `plant_node`."""
+    common.run_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    main()

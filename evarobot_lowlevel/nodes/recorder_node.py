@@ -1,0 +1,167 @@
+"""recorder_node: every topic of the contract in its namespace (plus /clock, /diagnostics) into a rosbag2 bag.
+
+Raw subscriptions (no deserialisation) written with rosbags' Writer (bag version 9, mcap by default,
+sqlite3 on request); each connection carries the QoS its publisher offers. Bag time of a message is its
+header stamp (plant time), /clock's clock, or for headerless messages the newest stamp seen so far.
+SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment are not recorded.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.nodes import common
+
+# Relative names are resolved in the recorder's namespace; absolute ones are global.
+TOPICS: dict[str, str] = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    'cmd_vel': 'geometry_msgs/msg/TwistStamped',
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'wheel_voltage_cmd': 'std_msgs/msg/Float64MultiArray',
+    'wheel_voltage': 'std_msgs/msg/Float64MultiArray',
+    'wheel_speed_reference': 'sensor_msgs/msg/JointState',
+    'odom': 'nav_msgs/msg/Odometry',
+    'ground_truth': 'nav_msgs/msg/Odometry',
+    'reference/pose': 'geometry_msgs/msg/PoseStamped',
+    'reference/path': 'nav_msgs/msg/Path',
+    'plant/true_inertia': 'geometry_msgs/msg/InertiaStamped',
+    'estimator/inertia': 'geometry_msgs/msg/InertiaStamped',
+    'estimator/payload_mass': 'std_msgs/msg/Float64',
+    'estimator/prediction_error': 'geometry_msgs/msg/TwistStamped',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+LATCHED = ('reference/path', 'plant/true_inertia')
+# Types whose first field is a std_msgs/Header or builtin_interfaces/Time.
+STAMPED = {'rosgraph_msgs/msg/Clock', 'geometry_msgs/msg/TwistStamped', 'sensor_msgs/msg/JointState',
+           'nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped', 'nav_msgs/msg/Path',
+           'geometry_msgs/msg/InertiaStamped', 'diagnostic_msgs/msg/DiagnosticArray'}
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+_INFINITE_NS = 9223372036854775807
+
+
+def message_class(msgtype: str):
+    """rclpy message class of 'pkg/msg/Name'."""
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
+def _duration(ns: int) -> QosTime:
+    if ns <= 0 or ns >= _INFINITE_NS or ns >= 2**31 * 1_000_000_000:
+        return QosTime(9223372036, 854775807)
+    return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def to_bag_qos(q: QoSProfile) -> Qos:
+    """rclpy QoSProfile → rosbags Qos (the enum values are rmw's in both)."""
+    return Qos(
+        history=QosHistory(int(q.history)), depth=int(q.depth), reliability=QosReliability(int(q.reliability)),
+        durability=QosDurability(int(q.durability)), deadline=_duration(q.deadline.nanoseconds),
+        lifespan=_duration(q.lifespan.nanoseconds), liveliness=QosLiveliness(int(q.liveliness)),
+        liveliness_lease_duration=_duration(q.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
+    )
+
+
+def header_stamp_ns(raw: bytes) -> int:
+    """Stamp of a CDR message whose first field is a Time (little-endian CDR)."""
+    if len(raw) < 12:
+        return -1
+    little = raw[1] & 1
+    order = 'little' if little else 'big'
+    sec = int.from_bytes(raw[4:8], order, signed=True)
+    nsec = int.from_bytes(raw[8:12], order)
+    return sec * 1_000_000_000 + nsec
+
+
+class RecorderNode(Node):
+    """Raw-subscription rosbag2 recorder of the Evarobot contract topics."""
+
+    def __init__(self, **kwargs) -> None:
+        """Open the bag and subscribe every contract topic."""
+        super().__init__('recorder', **kwargs)
+        self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
+                                       'empty = evarobot_<pid>')
+        self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
+        depth = common.declare(self, 'queue_depth', 10000, 'subscription queue depth', low=1, high=1000000)
+        path = Path(self.bag_path or f'evarobot_{os.getpid()}')
+        if path.exists():
+            raise BagError(f'{path}: exists already, not overwriting')
+        if not path.parent.is_dir():
+            raise BagError(f'{path}: parent folder {path.parent} does not exist')
+        self.path = path
+        self.writer: Writer | None = Writer(path, version=contract.BAG_VERSION, storage_plugin=STORAGES[self.storage])
+        self.writer.open()
+        self.ts = contract.typestore()
+        self.connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.latest_ns = 0
+        self.closed = False
+        for name, msgtype in TOPICS.items():
+            resolved = self.resolve_topic_name(name)
+            latched = name in LATCHED
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else depth,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self.counts[resolved] = 0
+            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True)
+        self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
+
+    def _callback(self, topic: str, msgtype: str):
+        stamped = msgtype in STAMPED
+        counts = self.counts
+
+        def on_message(raw: bytes) -> None:
+            if self.writer is None:
+                return
+            conn = self.connections.get(topic)
+            if conn is None:
+                conn = self._connect(topic, msgtype)
+            if stamped:
+                t_ns = header_stamp_ns(raw)
+                if t_ns > self.latest_ns:
+                    self.latest_ns = t_ns
+                elif t_ns <= 0:
+                    t_ns = self.latest_ns
+            else:
+                t_ns = self.latest_ns
+            self.writer.write(conn, t_ns, raw)
+            counts[topic] += 1
+
+        return on_message
+
+    def _connect(self, topic: str, msgtype: str):
+        infos = self.get_publishers_info_by_topic(topic)
+        offered = [to_bag_qos(info.qos_profile) for info in infos]
+        if not offered and topic in contract.BY_NAME:
+            offered = [contract.BY_NAME[topic].qos]
+        conn = self.writer.add_connection(topic, msgtype, typestore=self.ts, offered_qos_profiles=offered)
+        self.connections[topic] = conn
+        return conn
+
+    def close(self) -> None:
+        """Close the bag (complete and readable); idempotent."""
+        if self.writer is None:
+            return
+        writer, self.writer = self.writer, None
+        writer.close()
+        self.closed = True
+        total = sum(self.counts.values())
+        self.get_logger().info(f'bag {self.path} closed: {total} messages')
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script `recorder_node`."""
+    common.run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    main()

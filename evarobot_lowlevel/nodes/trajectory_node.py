@@ -1,0 +1,120 @@
+"""trajectory_node: cmd_vel, reference/pose and reference/path of the core `Trajectory` in plant time.
+
+Driven by joint_states: the sample stamped t_k (step k) makes it publish cmd_vel for t_k (if not yet
+sent) and for t_k+1 (`lookahead_steps` ahead), so the controller has the reference of a step before the
+step's measurement arrives. reference/pose at pose_rate_hz; reference/path once, transient local.
+Time: with use_sim_time (lockstep) the stamp is the trajectory time; otherwise the first joint_states
+stamp is t = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.trajectory import Trajectory
+
+MAX_PATH_POSES = 2000
+
+
+class TrajectoryNode(Node):
+    """Reference generator (figure eight, circle, line)."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters and publish reference/path."""
+        super().__init__('trajectory', **kwargs)
+        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'publish TwistStamped (else Twist)')
+        self.lookahead = common.declare(self, 'lookahead_steps', 1, 'cmd_vel is published this many control '
+                                        'steps ahead of the measurement that triggers it', low=0, high=1000)
+        self.pose_rate_hz = common.declare(self, 'pose_rate_hz', 50.0, 'reference/pose rate', low=0.1, high=1000.0)
+        common.declare_sections(self, common.TRAJECTORY_SECTIONS)
+        self.add_on_set_parameters_callback(common.validator(self, common.TRAJECTORY_SECTIONS, runtime=()))
+        sc = common.scenario_of(self, common.TRAJECTORY_SECTIONS)
+        self.scenario = sc
+        self.trajectory = Trajectory(sc.trajectory)
+        self.period_ns = common.period_ns(sc)
+        self.pose_every_ns = common.decimation(sc, self.pose_rate_hz) * self.period_ns
+        self.sim_time = self.get_parameter('use_sim_time').value
+        self.origin_ns: int | None = 0 if self.sim_time else None
+        self.sent_ns = -1  # newest cmd_vel stamp sent
+        self.published = 0
+        self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', common.STEP_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', common.SLOW_QOS)
+        self.pub_path = self.create_publisher(Path, 'reference/path', common.LATCHED_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS)
+        self.publish_path()
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        t_ns = common.ns_of(msg.header.stamp)
+        if self.origin_ns is None:
+            self.origin_ns = t_ns
+        # Reference of this step and `lookahead` steps ahead (skipping what was sent already).
+        first = max(t_ns, self.sent_ns + self.period_ns) if self.sent_ns >= 0 else t_ns
+        last = t_ns + self.lookahead * self.period_ns
+        if first > last + self.period_ns * 1000:  # plant time went backwards (restart): start over
+            first = t_ns
+        stamp = first
+        while stamp <= last:
+            self.publish_cmd(stamp)
+            stamp += self.period_ns
+        rel_ns = t_ns - self.origin_ns
+        if rel_ns % self.pose_every_ns == 0:
+            self.publish_pose(t_ns)
+
+    def publish_cmd(self, t_ns: int) -> None:
+        """cmd_vel (v, w) of the reference at stamp t_ns."""
+        _, _, _, v, w = self.trajectory.at((t_ns - self.origin_ns) * 1e-9)
+        if self.stamped:
+            msg = TwistStamped()
+            common.set_stamp(msg.header.stamp, t_ns)
+            msg.header.frame_id = common.BASE_FRAME
+            msg.twist.linear.x, msg.twist.angular.z = v, w
+        else:
+            msg = Twist()
+            msg.linear.x, msg.angular.z = v, w
+        self.pub_cmd.publish(msg)
+        self.sent_ns = t_ns
+        self.published += 1
+
+    def _pose(self, t_s: float, stamp_ns: int) -> PoseStamped:
+        x, y, yaw, _, _ = self.trajectory.at(t_s)
+        msg = PoseStamped()
+        common.set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = common.ODOM_FRAME
+        msg.pose.position.x, msg.pose.position.y = x, y
+        common.yaw_quaternion(msg.pose.orientation, yaw)
+        return msg
+
+    def publish_pose(self, t_ns: int) -> None:
+        """reference/pose at stamp t_ns."""
+        self.pub_pose.publish(self._pose((t_ns - self.origin_ns) * 1e-9, t_ns))
+
+    def publish_path(self) -> None:
+        """reference/path: one lap of the eight or circle, the run's length of a line."""
+        tp = self.scenario.trajectory
+        if tp.kind == 'eight':
+            length_s = tp.period_s
+        elif tp.kind == 'circle' and tp.speed_mps > 0:
+            length_s = 2.0 * math.pi * tp.radius_m / tp.speed_mps
+        else:
+            length_s = self.scenario.sim.duration_s
+        length_s = min(length_s, self.scenario.sim.duration_s) if tp.kind == 'line' else length_s
+        n = max(2, min(MAX_PATH_POSES, int(length_s / 0.05) + 1))
+        path = Path()
+        path.header.frame_id = common.ODOM_FRAME
+        path.poses = [self._pose(length_s * i / (n - 1), 0) for i in range(n)]
+        self.pub_path.publish(path)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script `trajectory_node`."""
+    common.run_node(TrajectoryNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,193 @@
+"""Single nodes over DDS (their console scripts, each test on its own domain): timeouts, bad input, parameters."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import InertiaStamped, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
+
+from evarobot_lowlevel.nodes import common  # noqa: E402
+
+LINE = {'trajectory.kind': 'line', 'trajectory.speed_mps': 1.0, 'disturbance.std_nm': 0.0}
+
+
+@pytest.fixture
+def graph(tmp_path: Path, request):
+    """Factory of (Nodes, Probe) on the domain given; both torn down after the test."""
+    made = []
+
+    def make(domain_id: int):
+        nodes, probe = Nodes(domain_id, tmp_path), Probe(domain_id)
+        made.append((nodes, probe))
+        return nodes, probe
+
+    yield make
+    for nodes, probe in made:
+        nodes.stop()
+        probe.close()
+
+
+def _stamped(t_ns: int, v: float, w: float = 0.0) -> TwistStamped:
+    msg = TwistStamped()
+    common.set_stamp(msg.header.stamp, t_ns)
+    msg.twist.linear.x, msg.twist.angular.z = v, w
+    return msg
+
+
+def _speed_log(probe: Probe) -> dict[int, float]:
+    speeds: dict[int, float] = {}
+    probe.node.create_subscription(Odometry, 'ground_truth',
+                                   lambda m: speeds.__setitem__(common.ns_of(m.header.stamp),
+                                                                m.twist.twist.linear.x), common.SLOW_QOS)
+    return speeds
+
+
+def _start_plant_controller(nodes: Nodes, probe: Probe, cmd_vel: list[TwistStamped], duration: float):
+    """Plant and controller in lockstep; the probe sends `cmd_vel` before the plant starts."""
+    params = {**LINE, 'sim.duration_s': duration, 'use_sim_time': True}
+    nodes.start('controller_node', params)
+    pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', common.STEP_QOS)
+    assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 20), nodes.log('controller_node')
+    for msg in cmd_vel:
+        pub.publish(msg)
+    probe.spin_until(lambda: False, 0.3)
+    # The plant starts once the controller and the probe subscribe joint_states.
+    nodes.start('plant_node', {**params, 'wait_for_subscribers': 2})
+    return pub
+
+
+def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
+    """cmd_vel older than cmd_vel_timeout_s (0.5 s) → the robot brakes to zero at <= 2 m/s^2."""
+    nodes, probe = graph(210)
+    speeds = _speed_log(probe)
+    volts: list[float] = []
+    _start_plant_controller(nodes, probe, [_stamped(0, 1.0)], duration=1.5)
+    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, common.STEP_QOS)
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', lambda m: volts.append(m.data[0]),
+                                   common.STEP_QOS)
+    assert probe.spin_until(lambda: max(speeds, default=0) >= 1_500_000_000, 40), nodes.log('plant_node')
+    v = {round(t * 1e-9, 2): s for t, s in speeds.items()}
+    assert v[0.4] == pytest.approx(1.0, abs=0.02)  # cmd_vel still fresh: keeps going
+    assert 0.3 < v[0.76] < 0.7  # braking, not stopping at once
+    assert abs(v[1.5]) < 0.05  # stopped
+    assert all(math.isfinite(x) for x in volts)
+
+
+def test_nan_cmd_vel_is_ignored(graph) -> None:
+    """A NaN cmd_vel after a good one is rejected (warned); the robot follows the good one."""
+    nodes, probe = graph(211)
+    speeds = _speed_log(probe)
+    volts: list[float] = []
+    _start_plant_controller(nodes, probe, [_stamped(0, 1.0), _stamped(0, math.nan), _stamped(0, 1.0, math.inf)],
+                            duration=0.4)
+    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, common.STEP_QOS)
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
+                                   lambda m: volts.extend(m.data[:2]), common.STEP_QOS)
+    assert probe.spin_until(lambda: max(speeds, default=0) >= 400_000_000, 40), nodes.log('plant_node')
+    v = {round(t * 1e-9, 2): s for t, s in speeds.items()}
+    assert v[0.4] == pytest.approx(1.0, abs=0.02)
+    assert all(math.isfinite(x) for x in volts) and min(abs(x) for x in volts) > 0.5
+    probe.spin_until(lambda: 'not finite' in nodes.log('controller_node'), 5)
+    assert 'not finite' in nodes.log('controller_node')
+
+
+def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
+    """Realtime: SIGKILL the controller; the applied voltage is 0 within command_timeout_s (0.1 s)."""
+    nodes, probe = graph(212)
+    params = {**LINE, 'sim.duration_s': 60.0, 'use_sim_time': False}
+    events: list[tuple[float, str, tuple[float, ...]]] = []
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage',
+                                   lambda m: events.append((time.monotonic(), 'applied', tuple(m.data))),
+                                   common.STEP_QOS)
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
+                                   lambda m: events.append((time.monotonic(), 'cmd', tuple(m.data))),
+                                   common.STEP_QOS)
+    ctrl = nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
+    nodes.start('trajectory_node', params)
+    nodes.start('plant_node', {**params, 'mode': 'realtime', 'wait_for_subscribers': 2})
+    assert probe.spin_until(lambda: sum(e[1] == 'cmd' for e in events) > 500, 40), nodes.log('plant_node')
+    applied = [e for e in events if e[1] == 'applied']
+    assert max(abs(a[2][0]) for a in applied[-100:]) > 0.5  # driven before the kill
+    ctrl.send_signal(signal.SIGKILL)
+    ctrl.wait()
+    probe.spin_until(lambda: False, 0.6)
+    last_cmd = max(e[0] for e in events if e[1] == 'cmd')
+    zero = [e[0] for e in events if e[1] == 'applied' and e[0] > last_cmd and e[2] == (0.0, 0.0)]
+    assert zero, 'the plant kept the last command'
+    assert zero[0] - last_cmd < 0.1 + 0.05  # command_timeout_s plus delivery jitter
+    after = [e for e in events if e[1] == 'applied' and e[0] > zero[0]]
+    assert after and all(e[2] == (0.0, 0.0) for e in after)
+
+
+def test_out_of_range_parameter_refused_with_reason(graph) -> None:
+    """Out of range or not changeable at run time → refused with the reason; a valid payload is applied."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    nodes, probe = graph(213)
+    nodes.start('plant_node', {'autostart': False})
+    inertia: list[float] = []
+    probe.node.create_subscription(InertiaStamped, 'plant/true_inertia', lambda m: inertia.append(m.inertia.m),
+                                   common.LATCHED_QOS)
+    client = probe.node.create_client(SetParameters, '/plant/set_parameters')
+    assert probe.spin_until(lambda: client.service_is_ready(), 20), nodes.log('plant_node')
+
+    def set_double(name: str, value: float):
+        req = SetParameters.Request(parameters=[Parameter(
+            name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+        future = client.call_async(req)
+        assert probe.spin_until(future.done, 10)
+        return future.result().results[0]
+
+    bad = set_double('payload.mass_kg', 500.0)
+    assert not bad.successful and 'payload.mass_kg' in bad.reason
+    fixed = set_double('motor.gear_ratio', 20.0)
+    assert not fixed.successful and 'run time' in fixed.reason
+    bad_com = set_double('payload.com_x_m', math.nan)
+    assert not bad_com.successful and bad_com.reason
+    good = set_double('payload.mass_kg', 10.0)
+    assert good.successful
+    assert probe.spin_until(lambda: inertia and inertia[-1] == pytest.approx(23.402), 10), inertia
+
+
+def test_payload_change_tracked_by_estimator(graph) -> None:
+    """Payload 0 → 10 kg at run time: the estimate is within 1 kg of 10 kg within 10 s of plant time."""
+    from rclpy.parameter import Parameter
+
+    nodes, probe = graph(214)
+    params = {'sim.duration_s': 14.0, 'use_sim_time': True}
+    est: list[tuple[int, float]] = []
+    stamps: list[int] = []
+    probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
+                                   lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
+    probe.node.create_subscription(Float64, 'estimator/payload_mass',
+                                   lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
+    for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
+        nodes.start(exe, params)
+    nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000, 60), nodes.log('plant_node')
+    change_ns = stamps[-1]
+    from rcl_interfaces.srv import SetParameters
+
+    client = probe.node.create_client(SetParameters, '/plant/set_parameters')
+    assert probe.spin_until(lambda: client.service_is_ready(), 10)
+    future = client.call_async(SetParameters.Request(
+        parameters=[Parameter('payload.mass_kg', value=10.0).to_parameter_msg()]))
+    assert probe.spin_until(future.done, 10) and future.result().results[0].successful
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 60)
+    before = [m for t, m in est if t < change_ns]
+    after = [m for t, m in est if change_ns + 9_000_000_000 <= t <= change_ns + 10_000_000_000]
+    assert abs(before[-1]) < 3.0
+    assert after and all(abs(m - 10.0) < 1.0 for m in after), after[-5:]

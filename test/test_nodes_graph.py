@@ -1,0 +1,92 @@
+"""`evarobot run`: the live lockstep graph agrees with `simulate()`, and Ctrl-C leaves a complete bag."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from test_nodes_harness import dds_env
+
+pytest.importorskip('rclpy')
+
+EVAROBOT = [sys.executable, '-m', 'evarobot_lowlevel']
+
+
+def test_lockstep_graph_agrees_with_offline_simulation(tmp_path: Path) -> None:
+    """Same seed and parameters: final payload estimate within 0.1 kg, final pose within 5 mm."""
+    from evarobot_lowlevel.sim.params import load_scenario
+    from evarobot_lowlevel.sim.run import simulate
+
+    out = tmp_path / 'run.json'
+    bag = tmp_path / 'bag'
+    cmd = [*EVAROBOT, 'run', '--duration', '3', '--seed', '7', '--payload', '5', '--quiet',
+           '--bag', str(bag), '--json', str(out)]
+    proc = subprocess.run(cmd, env=dds_env(201), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    robot = json.loads(out.read_text())['robots'][0]
+
+    log = simulate(load_scenario(None, {'sim.duration_s': 3.0, 'disturbance.seed': 7, 'payload.mass_kg': 5.0}))
+    assert robot['steps'] == log.steps
+    pose = log.true_state[-1]
+    dist = math.hypot(robot['final_pose'][0] - pose[0], robot['final_pose'][1] - pose[1])
+    assert dist < 0.005, (robot['final_pose'], pose[:3])
+    assert abs(robot['payload_estimate_kg'] - log.estimates.payload_kg[-1]) < 0.1
+    # The estimate is the one of the last sample: the estimator saw every joint_states message.
+    assert robot['estimator_samples'] == log.steps + 1
+    # Lockstep held: no step was taken without its command.
+    assert robot['timeouts'] == 0 and robot['stale_commands'] == 0
+    # The recorder lost nothing of the every-step topics.
+    rec = robot['recorded']
+    for topic in ('/joint_states', '/wheel_voltage', '/wheel_voltage_cmd', '/wheel_speed_reference'):
+        assert rec[topic] >= log.steps, (topic, rec[topic])
+    assert rec['/joint_states'] == log.steps + 1
+    assert 'payload' in proc.stdout and 'tracking' in proc.stdout
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(['ps', '-o', 'pid=', '--ppid', str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+@pytest.mark.parametrize('processes', ['one'])
+def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: str) -> None:
+    """Ctrl-C on `evarobot run --bag`: exit 130, a readable bag with the recorded messages, nothing left."""
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / 'bag'
+    cmd = [*EVAROBOT, 'run', '--duration', '600', '--quiet', '--bag', str(bag), '--processes', processes]
+    proc = subprocess.Popen(cmd, env=dds_env(202), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not (bag / 'metadata.yaml').exists():
+            # the bag folder appears when the recorder opens it; give it a little running time after that
+            if bag.exists():
+                break
+            time.sleep(0.1)
+        assert bag.exists(), 'recorder never opened the bag'
+        time.sleep(2.0)
+        children = _children(proc.pid)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert 'interrupted' in stdout
+    for pid in children:
+        assert subprocess.run(['ps', '-p', str(pid)], capture_output=True).returncode != 0, f'{pid} left running'
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts.get('/joint_states', 0) > 100
+        assert reader.message_count == sum(counts.values())
+        js = [c for c in reader.connections if c.topic == '/joint_states'][0]
+        assert js.ext.offered_qos_profiles, 'publisher QoS missing from the metadata'
+        n = sum(1 for _ in reader.messages(connections=[js]))
+        assert n == counts['/joint_states']

@@ -1,0 +1,95 @@
+"""Helpers of the node tests: start console-script nodes on a private DDS domain and talk to them."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+VENV_BIN = Path(sys.executable).parent
+
+
+def dds_env(domain_id: int) -> dict[str, str]:
+    """Environment of a process on its own localhost-only DDS domain."""
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+def params_file(path: Path, values: dict[str, Any]) -> Path:
+    """A ROS 2 parameter file applying `values` to every node."""
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': values}}))
+    return path
+
+
+class Nodes:
+    """Node processes started by a test; `stop()` ends exactly those (by pid)."""
+
+    def __init__(self, domain_id: int, tmp: Path) -> None:
+        self.env = dds_env(domain_id)
+        self.tmp = tmp
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, exe: str, params: dict[str, Any], *extra: str) -> subprocess.Popen:
+        """Start console script `exe` with a parameter file of `params`."""
+        pfile = params_file(self.tmp / f'{exe}.yaml', params)
+        log = open(self.tmp / f'{exe}.log', 'w')  # noqa: SIM115 - closed with the process
+        proc = subprocess.Popen([str(VENV_BIN / exe), '--ros-args', '--params-file', str(pfile), *extra],
+                                env=self.env, stdout=log, stderr=subprocess.STDOUT)
+        self.procs[exe] = proc
+        return proc
+
+    def log(self, exe: str) -> str:
+        """What a node printed so far."""
+        return (self.tmp / f'{exe}.log').read_text()
+
+    def stop(self) -> None:
+        """SIGINT, then SIGKILL whatever is left, of every process this object started."""
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        end = time.monotonic() + 5.0
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+class Probe:
+    """A test-side rclpy node in its own context on the test's domain."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout_s: float) -> bool:
+        """Spin until condition() or timeout; returns condition()."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(condition())
+
+    def close(self) -> None:
+        """Destroy the node and the context."""
+        self.node.destroy_node()
+        self.executor.shutdown()
+        self.rclpy.shutdown(context=self.context)
