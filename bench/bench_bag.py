@@ -27,11 +27,12 @@ def timed(func: Callable[[], object]) -> tuple[float, object]:
     return time.perf_counter() - start, result
 
 
-def plain_read(path: Path) -> int:
-    """Read and deserialize every message with rosbags, as a user without our decoder would."""
+def plain_read(path: Path, topics: set[str] | None = None) -> int:
+    """Read and deserialize every message (of `topics`) with rosbags, as a user without our decoder would."""
     count = 0
     with AnyReader([path], default_typestore=contract.typestore()) as reader:
-        for conn, _, raw in reader.messages():
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, _, raw in reader.messages(connections=conns):
             reader.deserialize(raw, conn.msgtype)
             count += 1
     return count
@@ -66,6 +67,8 @@ def main() -> None:
             analyze_bags = None
         t_plain_read, n = timed(lambda: plain_read(bag))
         print(f'read     plain rosbags AnyReader + deserialize of all {n} messages {t_plain_read:7.3f} s')
+        t_plain_js, n_js = timed(lambda: plain_read(bag, {'/joint_states'}))
+        print(f'read     plain rosbags AnyReader + deserialize of {n_js} joint_states {t_plain_js:7.3f} s')
         if analyze_bags is not None:
             from evarobot_lowlevel.bag.reader import read_bag
             t_read, _ = timed(lambda: read_bag(bag))

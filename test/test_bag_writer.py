@@ -10,7 +10,6 @@ os.environ['ROS_DOMAIN_ID'] = '150'
 import importlib
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -231,14 +230,14 @@ def test_sigint_mid_write_leaves_a_complete_bag_or_none(tmp_path, storage):
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'writing'
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # wait until the storage file in the partial folder is growing
+    while time.monotonic() < deadline and proc.poll() is None:  # until the partial storage file grows
         files = [f for f in tmp_path.glob('big.partial-*/big/*') if f.suffix in ('.mcap', '.db3')]
         if files and files[0].stat().st_size > 1_000_000:
             break
         time.sleep(0.01)
     else:
         proc.kill()
-        pytest.fail('writer never started')
+        pytest.fail(f'writer never started: {sorted(str(p) for p in tmp_path.rglob("*"))} {proc.communicate()}')
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode != 0 and 'KeyboardInterrupt' in err

@@ -13,12 +13,14 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import ReaderError
+from rosbags.serde import SerdeError
+from rosbags.typesys import TypesysError
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.decode import decode_topic
 from evarobot_lowlevel.errors import BagError
 
-_ROSBAGS_ERRORS = (AnyReaderError, ReaderError, OSError, ValueError, KeyError, IndexError, TypeError,
+_ROSBAGS_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, OSError, ValueError, KeyError, IndexError, TypeError,
                    struct.error, sqlite3.Error, AssertionError, EOFError, UnicodeDecodeError)
 
 

@@ -10,12 +10,11 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.sim.log import SimLog
-
-from rosbags.rosbag2 import StoragePlugin, Writer
 
 _PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 

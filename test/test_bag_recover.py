@@ -1,0 +1,135 @@
+"""ChunkedBagWriter and `evarobot recover`: a recorder killed with SIGKILL loses at most the last second."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
+from evarobot_lowlevel.bag.reader import read_bag
+from evarobot_lowlevel.bag.recover import recover_bag
+from evarobot_lowlevel.bag.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.errors import BagError
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = str(ROOT / '.venv' / 'bin' / 'python')
+ENV = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '154'}
+
+# A recorder stand-in: 1 kHz of Float64 messages carrying their sequence number, stamped with wall time.
+RECORDER = """
+import struct, sys, time
+from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
+writer = ChunkedBagWriter.open_bag(sys.argv[1], sys.argv[2], contract_topics(['/estimator/payload_mass']))
+print('recording', flush=True)
+i = 0
+try:
+    while True:
+        writer.write('/estimator/payload_mass', time.time_ns(), b'\\x00\\x01\\x00\\x00' + struct.pack('<d', i))
+        i += 1
+        time.sleep(0.001)
+except KeyboardInterrupt:
+    writer.close()
+    print(i, flush=True)
+"""
+
+
+def float64s(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    data = read_bag(path, ['/estimator/payload_mass']).topics['/estimator/payload_mass']
+    return data.t_ns, data.cols['data']
+
+
+def start_recorder(path: Path, storage: str) -> subprocess.Popen[str]:
+    proc = subprocess.Popen([PY, '-c', RECORDER, str(path), storage], cwd=ROOT, env=ENV, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().strip() == 'recording', proc.stderr.read()
+    return proc
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_sigkill_loses_at_most_the_last_second(tmp_path, storage):
+    path = tmp_path / 'live'
+    proc = start_recorder(path, storage)
+    time.sleep(3.3)
+    killed_ns = time.time_ns()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert any(p.name.startswith('.split-') for p in path.iterdir())  # an open split was lost
+    report = recover_bag(path)
+    assert report.messages > 0
+    assert not any(p.name.startswith('.split-') for p in path.iterdir())
+    t_ns, seq = float64s(path)
+    np.testing.assert_array_equal(seq, np.arange(len(seq)))  # nothing missing before the loss
+    assert (killed_ns - t_ns[-1]) / 1e9 <= 1.0 + 0.15  # lost at most the last second (+ scheduling slack)
+    assert len(seq) > 1000
+
+
+def test_sigint_closes_a_complete_bag(tmp_path):
+    path = tmp_path / 'live'
+    proc = start_recorder(path, 'mcap')
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    written = int(out.strip())
+    _, seq = float64s(path)  # readable without recovery
+    np.testing.assert_array_equal(seq, np.arange(written))
+    assert not any(p.name.startswith('.split-') for p in path.iterdir())
+
+
+def test_chunked_writer_splits_and_refuses_existing(tmp_path):
+    fake = [0.0]
+    path = tmp_path / 'bag'
+    with ChunkedBagWriter(path, 'mcap', contract_topics(['/estimator/payload_mass']), clock=lambda: fake[0]) as w:
+        for i in range(50):
+            fake[0] = i * 0.1
+            w.write('/estimator/payload_mass', i, b'\x00\x01\x00\x00' + struct.pack('<d', i))
+        with pytest.raises(BagError, match='not declared'):
+            w.write('/nope', 0, b'')
+    assert len(list(path.glob('*.mcap'))) == 5
+    _, seq = float64s(path)
+    np.testing.assert_array_equal(seq, np.arange(50))
+    with pytest.raises(BagError, match='exists'):
+        ChunkedBagWriter(path, 'mcap', contract_topics()).open()
+
+
+def test_recover_truncated_single_mcap(tmp_path):
+    path = tmp_path / 'bag'
+    log = synthetic_log(12.0)
+    write_sim_bag(path, log)
+    mcap = next(path.glob('*.mcap'))
+    os.truncate(mcap, int(mcap.stat().st_size * 0.6))
+    (path / 'metadata.yaml').unlink()
+    res = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'recover', str(path)], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert 'salvaged' in res.stdout
+    bag = read_bag(path)
+    js = bag.topics['/joint_states']
+    assert 1000 < js.count < len(log.time_s)
+    np.testing.assert_array_equal(js.cols['velocity'], log.joint_vel_rad_s[: js.count])
+    assert (path / f'{mcap.name}.truncated').exists()
+
+
+def test_recover_unreadable_is_one_line_exit_2(tmp_path):
+    path = tmp_path / 'bag'
+    write_sim_bag(path, synthetic_log(2.0), 'sqlite3')
+    db3 = next(path.glob('*.db3'))
+    os.truncate(db3, 4096)
+    res = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'recover', str(path)], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and 'Traceback' not in res.stderr
+    assert str(path) in res.stderr and 'no readable messages' in res.stderr
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    with pytest.raises(BagError, match='no .mcap or .db3'):
+        recover_bag(empty)
+    shutil.rmtree(empty)
