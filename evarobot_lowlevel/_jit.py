@@ -36,6 +36,8 @@ def _cache_dir() -> str:
 
 
 ENABLED = False
+# Fused multiply-add and reciprocal division only: no reassociation, NaN and inf keep their meaning.
+FASTMATH = {'contract', 'arcp'}
 if os.environ.get('EVAROBOT_NO_NUMBA', '') not in ('1', 'true', 'yes'):
     os.environ.setdefault('NUMBA_CACHE_DIR', _cache_dir())
     try:
@@ -49,14 +51,14 @@ if os.environ.get('EVAROBOT_NO_NUMBA', '') not in ('1', 'true', 'yes'):
 def kernel(func: F) -> F:
     """Compile `func` with numba (cached, nogil) when available; otherwise return it unchanged."""
     if ENABLED:
-        return numba.njit(cache=True, nogil=True)(func)  # type: ignore[no-any-return]
+        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
     return func
 
 
 def parallel_kernel(func: F) -> F:
     """Like `kernel`, with numba's parallel loops (`prange`) enabled."""
     if ENABLED:
-        return numba.njit(cache=True, nogil=True, parallel=True)(func)  # type: ignore[no-any-return]
+        return numba.njit(cache=True, nogil=True, parallel=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
     return func
 
 

@@ -76,21 +76,42 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     es[ES_RHO] = min(max(rho, 0.0), 0.9)
 
 
+@kernel
+def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -> None:
+    """Fill `out` (n, 9) with the covariance of each equation-state row (see `covariance`)."""
+    a = np.empty(9)
+    ainv = np.empty(9)
+    for n in range(rows.shape[0]):
+        row = rows[n]
+        for i in range(9):
+            a[i] = row[ES_SZP + i]
+        for i in range(3):
+            a[4 * i] += lam[i]
+        if inv3(a, ainv) == 0.0:
+            out[n, :] = np.nan
+            continue
+        scale = row[ES_SIGMA2] * (1.0 + 2.0 * row[ES_RHO])
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for p in range(3):
+                    for q in range(3):
+                        acc += ainv[3 * i + p] * row[ES_SZZ + 3 * p + q] * ainv[3 * j + q]
+                prior = 0.0
+                for p in range(3):
+                    prior += ainv[3 * i + p] * lam[p] * lam[p] * prior_var[p] * ainv[3 * j + p]
+                out[n, 3 * i + j] = scale * acc + prior
+
+
 def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
     """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SIZE): IV sandwich + prior share.
 
     cov = sigma^2 (1 + 2 rho) A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda.
     """
-    rows = np.atleast_2d(eq_rows)
-    lam = rc[eq + 3 : eq + 6]
-    a = rows[:, ES_SZP : ES_SZP + 9].reshape(-1, 3, 3) + np.diag(lam)
-    szz = rows[:, ES_SZZ : ES_SZZ + 9].reshape(-1, 3, 3)
-    prior = np.diag(lam * lam * rc[eq + 6 : eq + 9])
-    with np.errstate(all='ignore'):
-        ainv = np.linalg.pinv(a)
-        scale = (rows[:, ES_SIGMA2] * (1.0 + 2.0 * rows[:, ES_RHO]))[:, None, None]
-        cov = scale * ainv @ szz @ np.swapaxes(ainv, 1, 2) + ainv @ prior @ np.swapaxes(ainv, 1, 2)
-    return cov.reshape(-1, 9)
+    rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
+    out = np.empty((rows.shape[0], 9))
+    _covariance_rows(rows, np.ascontiguousarray(rc[eq + 3 : eq + 6]), np.ascontiguousarray(rc[eq + 6 : eq + 9]), out)
+    return out
 
 
 @kernel
@@ -160,11 +181,6 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
     else:
         pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
         pvr, pwr = bs[BS_PREV + 4], bs[BS_PREV + 5]
-        # One-step prediction errors with the current parameters (eq. 23 in this model's terms).
-        tv = esv[ES_THETA : ES_THETA + 3]
-        tw = esw[ES_THETA : ES_THETA + 3]
-        bs[BS_E_V] = v - (pv + h * (tv[0] * pv - tv[1] * pw * pw + tv[2] * pts))
-        bs[BS_E_W] = w - (pw + h * (tw[0] * pw + tw[1] * pv * pw + tw[2] * ptd))
         # Trapezoidal sums over the block.
         bs[BS_ACC_PV] += 0.5 * (pv + v)
         bs[BS_ACC_PV + 1] -= 0.5 * (pw * pw + w * w)
@@ -178,6 +194,12 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
         bs[BS_ACC_ZW + 1] += 0.5 * (pvr * pwr + v_ref * w_ref)
         bs[BS_COUNT] += 1.0
         if bs[BS_COUNT] >= rc[RC_B]:
+            # One-step prediction errors of this sample with the current parameters (eq. 23 in this
+            # model's terms), once per block: they are published at the block rate.
+            tv0, tv1, tv2 = esv[ES_THETA], esv[ES_THETA + 1], esv[ES_THETA + 2]
+            tw0, tw1, tw2 = esw[ES_THETA], esw[ES_THETA + 1], esw[ES_THETA + 2]
+            bs[BS_E_V] = v - (pv + h * (tv0 * pv - tv1 * pw * pw + tv2 * pts))
+            bs[BS_E_W] = w - (pw + h * (tw0 * pw + tw1 * pv * pw + tw2 * ptd))
             n = bs[BS_COUNT]
             span = n * h
             stat_v = _equation_block(
