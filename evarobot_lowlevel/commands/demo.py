@@ -1,17 +1,27 @@
-"""`evarobot demo`: the paper's two cases (0 kg and 10 kg), bags, figures and metrics in one folder."""
+"""`evarobot demo`: the paper's two cases (0 kg and 10 kg), bags, figures and metrics in one folder.
+
+The cases run on the live ROS 2 graph (`evarobot run`, lockstep) when rclpy is importable, otherwise
+(or with --offline) in the offline simulator; the paper-mode estimator on the 10 kg case is added
+offline for comparison. Every case's offline twin is in summary.json, so the two can be compared.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 from evarobot_lowlevel.errors import EvarobotError
 
 MARKER = '.evarobot-demo'
-CASES = (('payload_0kg_robust', 0.0, 'robust'), ('payload_10kg_robust', 10.0, 'robust'),
-         ('payload_10kg_paper', 10.0, 'paper'))
+# (name, payload kg, estimator, live when ROS is there)
+CASES = (('payload_0kg_robust', 0.0, 'robust', True), ('payload_10kg_robust', 10.0, 'robust', True),
+         ('payload_10kg_paper', 10.0, 'paper', False))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', default='out/demo', metavar='DIR', help='output folder (replaced if a demo)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--seed', type=int, default=0, metavar='N', help='disturbance seed')
+    parser.add_argument('--offline', action='store_true', help='offline simulator only, no ROS 2 graph')
+    parser.add_argument('--duration', type=float, default=60.0, metavar='S', help='run length (paper: 60 s)')
 
 
 def _fresh(out: Path) -> None:
@@ -31,8 +43,24 @@ def _fresh(out: Path) -> None:
     (out / MARKER).write_text('made by evarobot demo; replaced on the next run\n')
 
 
+def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: Path, out: Path) -> dict:
+    """One case on the live graph, in a child `evarobot run` (its own process, DDS on localhost)."""
+    summary_file = out / f'{name}.live.json'
+    cmd = [sys.executable, '-m', 'evarobot_lowlevel', 'run', '--payload', str(payload), '--estimator', mode,
+           '--seed', str(args.seed), '--duration', str(args.duration), '--bag', str(bag),
+           '--storage', args.storage, '--json', str(summary_file), '--quiet']
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ['no output'])[-1]
+        raise EvarobotError(f'live run of {name} failed (exit {done.returncode}): {tail}')
+    print(done.stdout.rstrip())
+    return json.loads(summary_file.read_text())
+
+
 def run(args: argparse.Namespace) -> int:
-    """Simulate the cases offline, write their bags, analyze them together."""
+    """Run the cases (live where possible), write their bags, analyze them together."""
     from evarobot_lowlevel.bag.analysis import analyze_bags
     from evarobot_lowlevel.bag.writer import write_sim_bag
     from evarobot_lowlevel.sim.params import Scenario
@@ -41,21 +69,28 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     _fresh(out)
-    summaries = {}
+    live = not args.offline and importlib.util.find_spec('rclpy') is not None
+    if not args.offline and not live:
+        print('rclpy is not importable: running every case offline')
+    summaries: dict[str, dict] = {}
     bags = []
-    for name, payload, mode in CASES:
+    for name, payload, mode, live_case in CASES:
         scenario = Scenario().with_overrides({'payload.mass_kg': payload, 'estimator.mode': mode,
-                                              'disturbance.seed': args.seed})
+                                              'disturbance.seed': args.seed, 'sim.duration_s': args.duration})
         log = simulate(scenario)
-        summary = summarise(log, scenario.motor.supply_voltage_v)
-        summaries[name] = summary
+        offline = summarise(log, scenario.motor.supply_voltage_v)
         bag = out / 'bags' / name
-        write_sim_bag(bag, log, storage=args.storage)
+        print(f'== {name} (disturbance {scenario.disturbance.std_nm} N m, seed {args.seed})')
+        if live and live_case:
+            summaries[name] = {'live': _live(name, payload, mode, args, bag, out), 'offline': offline}
+        else:
+            write_sim_bag(bag, log, storage=args.storage)
+            summaries[name] = {'offline': offline}
+            print(format_summary(offline))
         bags.append(bag)
-        print(f'== {name} (default disturbance {scenario.disturbance.std_nm} N m, seed {args.seed})')
-        print(format_summary(summary))
     (out / 'summary.json').write_text(json.dumps(summaries, indent=2) + '\n')
     analyze_bags(bags, out / 'analysis', progress=False)
-    print(f'bags in {out / "bags"}, figures and metrics.json in {out / "analysis"}, summaries in '
-          f'{out / "summary.json"}')
+    where = 'live ROS 2 graph (lockstep) and offline' if live else 'offline simulator'
+    print(f'ran on the {where}; bags in {out / "bags"}, figures and metrics.json in {out / "analysis"}, '
+          f'summaries in {out / "summary.json"}')
     return 0
