@@ -112,6 +112,22 @@ def main() -> int:
         print(f'  {mode:6s}: worst |payload err| 20-60 s {worst:.3f} kg (target 0.5); worst |J_t err| at 60 s '
               f'{100 * j_worst:.1f} % (target 20); 95 % interval holds payload {inside}/15, J_t {j_inside}/15')
 
+    print('== robust estimator, 100 seeds per payload (calibration of its standard deviations) ==')
+    for payload in (0.0, 10.0):
+        scenarios = [Scenario().with_overrides({'payload.mass_kg': payload, 'disturbance.seed': s})
+                     for s in range(100)]
+        start = time.perf_counter()
+        batch = simulate_batch(scenarios)
+        elapsed = time.perf_counter() - start
+        props = scenarios[0].plant().mass_properties()
+        z_m = np.array([(e.payload_kg[-1] - payload) / e.mass_std_kg[-1] for e in batch.estimates])
+        z_j = np.array([(e.inertia_kg_m2[-1] - props.inertia_p_kg_m2) / e.inertia_std_kg_m2[-1]
+                        for e in batch.estimates])
+        worst = max(float(np.max(np.abs(e.payload_kg[e.time_s >= 20.0] - payload))) for e in batch.estimates)
+        print(f'  {payload:4.1f} kg: worst |payload err| 20-60 s {worst:.3f} kg; 95 % interval holds payload '
+              f'{np.mean(np.abs(z_m) < 1.96):.0%}, J_t {np.mean(np.abs(z_j) < 1.96):.0%}; std of z: payload '
+              f'{z_m.std():.2f}, J_t {z_j.std():.2f} (1 = calibrated); {elapsed:.2f} s for 100 runs')
+
     for extra in ('bench_bag.py', 'bench_graph.py'):
         path = HERE / extra
         if path.exists():
