@@ -64,7 +64,7 @@
       initial_covariance: 1.0  # paper mode: rho_0 in P(0) = rho_0 I
       block_s: 0.02  # robust mode: equations are summed over blocks this long
       memory_s: 120.0  # robust mode: forgetting time constant
-      prior_blocks: 5.0  # robust mode: weight of the nominal-robot prior, in blocks
+      prior_blocks: 1.0  # robust mode: weight of the nominal-robot prior, in blocks
       change_threshold: 30.0  # robust mode: chi-square of the score test, 0 = off
       change_window_s: 1.0  # robust mode: window of the change test
       change_discount: 0.02  # robust mode: weight kept of old data after a change

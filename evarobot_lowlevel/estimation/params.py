@@ -18,7 +18,7 @@ class EstimatorParams(Parameters):
     initial_covariance: float = param(1.0, 1e-12, 1e12, 'paper mode: rho_0 in P(0) = rho_0 I')
     block_s: float = param(0.02, 0.002, 1.0, 'robust mode: equations are summed over blocks this long')
     memory_s: float = param(120.0, 1.0, 1e6, 'robust mode: forgetting time constant')
-    prior_blocks: float = param(5.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
+    prior_blocks: float = param(1.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
     change_threshold: float = param(30.0, 0.0, 1e6, 'robust mode: chi-square of the score test, 0 = off')
     change_window_s: float = param(1.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.02, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
