@@ -72,3 +72,27 @@ def test_plain_python_kernels_match_numba(cli_env: dict[str, str]) -> None:
     slow = json.loads(_evarobot(*args, env=slow_env, timeout=300).stdout)
     for key in ('payload_est_kg', 'inertia_est_kg_m2', 'tracking_rms_m', 'peak_voltage_v'):
         assert slow[key] == pytest.approx(fast[key], rel=1e-9, abs=1e-12), key
+
+
+def test_sigint_during_sim_bag_leaves_a_readable_bag_or_none(cli_env: dict[str, str], tmp_path: Path) -> None:
+    import signal
+    import time
+
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / 'run'
+    proc = subprocess.Popen([PYTHON, '-m', 'evarobot_lowlevel', 'sim', '--duration', '120', '--bag', str(bag)],
+                            cwd=ROOT, env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(tmp_path.glob('run.partial-*')):
+        time.sleep(0.005)
+    assert list(tmp_path.glob('run.partial-*')), 'the writer never started'
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert 'interrupted' in err and 'Traceback' not in err
+    assert not list(tmp_path.glob('run.partial-*'))
+    if bag.exists():
+        with AnyReader([bag]) as reader:
+            assert sum(c.msgcount for c in reader.connections) > 0
