@@ -51,7 +51,7 @@ if os.environ.get('EVAROBOT_NO_NUMBA', '') not in ('1', 'true', 'yes'):
 def kernel(func: F) -> F:
     """Compile `func` with numba (cached, nogil) when available; otherwise return it unchanged."""
     if ENABLED:
-        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
+        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline='always')(func)  # type: ignore[no-any-return]
     return func
 
 

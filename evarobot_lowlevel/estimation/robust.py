@@ -171,8 +171,7 @@ def _discount(es: np.ndarray, kappa: float) -> None:
 def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
                   v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float) -> bool:
     """One sample of measured (v, w, torques) and commanded (v_ref, w_ref); False for non-finite input."""
-    if not (math.isfinite(v) and math.isfinite(w) and math.isfinite(tau_sum) and math.isfinite(tau_diff)
-            and math.isfinite(v_ref) and math.isfinite(w_ref)):
+    if not math.isfinite(v + w + tau_sum + tau_diff + v_ref + w_ref):  # NaN or inf anywhere (one test)
         return False
     h = rc[RC_H]
     if bs[BS_HAVE] == 0.0:
