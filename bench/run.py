@@ -9,7 +9,10 @@ Then the bag and graph benchmarks, where present.
 
 from __future__ import annotations
 
+import json
+import os
 import runpy
+import subprocess
 import statistics
 import sys
 import time
@@ -78,6 +81,11 @@ def main() -> int:
         results[mode + '_nolog'] = timed(lambda: simulate(scenario, log_steps=False))
         print(f'  {mode:6s}: {results[mode]:.4f} s with step log, {results[mode + "_nolog"]:.4f} s without '
               f'(target <= 0.25 s)')
+    plain = subprocess.run([sys.executable, '-m', 'evarobot_lowlevel', 'sim', '--duration', '5', '--json'],
+                           capture_output=True, text=True, env={**os.environ, 'EVAROBOT_NO_NUMBA': '1'}, check=True)
+    plain_60 = 12 * json.loads(plain.stdout)['wall_time_s']
+    print(f'  same kernels as plain Python (no numba): {plain_60:.2f} s per 60 s (from a 5 s run); numba is '
+          f'{plain_60 / results["robust"]:.0f}x faster')
     pc_duration = 10.0
     pc_time = python_control_time(pc_duration)
     per_s = pc_time / pc_duration
