@@ -1,4 +1,4 @@
-"""Bag speed figures for a 60 s run (60 001 samples at 1 ms): writing and reading, fast vs plain paths.
+"""Bag speed figures for a 60 s run (60 001 samples at 1 ms): writing, reading, fast vs plain paths, estimate.
 
 Run: `.venv/bin/python bench/bench_bag.py [--duration-s 60] [--storage mcap]`.
 """
@@ -76,6 +76,22 @@ def main() -> None:
             t_an, _ = timed(lambda: analyze_bags([bag], out, progress=False))
             print(f'read     vectorised read_bag {t_read:7.3f} s   ratio {t_plain_read / t_read:6.1f}x')
             print(f'analyze  metrics + figures {t_an:7.3f} s   (target <= 5 s)')
+        from evarobot_lowlevel.bag.estimate import read_input, run_estimator, write_estimate_bag
+        from evarobot_lowlevel.sim.params import Scenario
+        from evarobot_lowlevel.sim.run import simulate
+
+        scenario = Scenario().with_overrides({'sim.duration_s': args.duration_s})
+        t_sim, sim_log = timed(lambda: simulate(scenario))
+        sim_bag = root / 'sim'
+        write_sim_bag(sim_bag, sim_log, args.storage)  # type: ignore[arg-type]
+        t_in, inp = timed(lambda: read_input(sim_bag, copy=True))
+        t_est, result = timed(lambda: run_estimator(inp, scenario))  # type: ignore[arg-type]
+        t_out, _ = timed(lambda: write_estimate_bag(root / 'again', inp, result))  # type: ignore[arg-type]
+        n_js = result.samples  # type: ignore[union-attr]
+        print(f'estimate {n_js} joint_states of a {args.duration_s:g} s `evarobot sim` bag '
+              f'({scenario.estimator.mode}): read {t_in:6.3f} s, estimator {t_est:6.3f} s '
+              f'({1e6 * t_est / n_js:.2f} us/sample), write BAG2 {t_out:6.3f} s, total {t_in + t_est + t_out:6.3f} s '
+              f'(simulating it took {t_sim:.3f} s)')
         shutil.rmtree(root, ignore_errors=True)
 
 

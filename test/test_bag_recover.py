@@ -133,3 +133,47 @@ def test_recover_unreadable_is_one_line_exit_2(tmp_path):
     with pytest.raises(BagError, match='no .mcap or .db3'):
         recover_bag(empty)
     shutil.rmtree(empty)
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_recover_partial_of_sigkilled_sim_bag(tmp_path, storage):
+    """`evarobot sim --bag` killed mid-write leaves BAG.partial-<pid>; `evarobot recover BAG` makes it BAG."""
+    path = tmp_path / 'run'
+    proc = subprocess.Popen([PY, '-m', 'evarobot_lowlevel', 'sim', '--duration', '120', '--seed', '3',
+                             '--storage', storage, '--bag', str(path)], cwd=ROOT, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:  # until the partial storage file grows
+        files = [f for f in tmp_path.glob('run.partial-*/run/*') if f.suffix in ('.mcap', '.db3')]
+        if files and files[0].stat().st_size > 3_000_000:
+            break
+        time.sleep(0.005)
+    else:
+        proc.kill()
+        pytest.fail(f'writer never got going: {proc.communicate()}')
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert not path.exists() and [p.name for p in tmp_path.iterdir()] == [f'run.partial-{proc.pid}']
+    res = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'recover', str(path)], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert f'recovered from run.partial-{proc.pid}' in res.stdout
+    assert [p.name for p in tmp_path.iterdir()] == ['run']
+    bag = read_bag(path)
+    js = bag.topics['/joint_states']
+    assert 1000 < js.count < 120_001
+    np.testing.assert_array_equal(js.t_ns, np.arange(js.count) * 1_000_000)  # a prefix, nothing missing
+    assert bag.topics['/estimator/payload_mass'].count > 0
+    again = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'info', str(path)], cwd=ROOT, env=ENV,
+                           capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0 and 'Topic: /joint_states' in again.stdout, again.stderr
+
+
+def test_recover_refuses_a_partial_still_being_written(tmp_path):
+    partial = tmp_path / f'bag.partial-{os.getppid()}'  # a live process (pytest's parent)
+    (partial / 'bag').mkdir(parents=True)
+    res = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'recover', str(tmp_path / 'bag')], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and 'still being written' in res.stderr and 'Traceback' not in res.stderr
+    with pytest.raises(BagError, match='no such bag folder'):
+        recover_bag(tmp_path / 'other')

@@ -33,6 +33,8 @@ class TopicData:
     t_ns: np.ndarray
     cols: dict[str, np.ndarray]
     meta: dict[str, object] = dataclasses.field(default_factory=dict)
+    qos: list[object] = dataclasses.field(default_factory=list)  # offered QoS profiles (rosbags Qos)
+    raw: list[bytes] | None = None  # serialized messages, for topics read with `raw_topics`
 
     @property
     def count(self) -> int:
@@ -119,12 +121,22 @@ def progress_bar(label: str, *, stream=sys.stderr, width: int = 30) -> Progress:
     return update
 
 
-def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress: Progress | None = None) -> BagData:
-    """Decode the contract topics (or `topics`) of a bag; other topics are only counted."""
+def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress: Progress | None = None,
+             raw_topics: Iterable[str] = ()) -> BagData:
+    """Decode the contract topics (or `topics`) of a bag; other topics are only counted.
+
+    Topics in `raw_topics` keep their serialized messages in `TopicData.raw`; those not also in `topics`
+    are not decoded.
+    """
     path = Path(path)
-    wanted = set(topics or contract.BY_NAME)
+    keep_raw = set(raw_topics)
+    decode = set(contract.BY_NAME if topics is None else topics)
+    wanted = decode | keep_raw
     with open_bag(path) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
+        qos: dict[str, list[object]] = {}
+        for c in reader.connections:
+            qos.setdefault(c.topic, list(getattr(c.ext, 'offered_qos_profiles', None) or []))
         counts: dict[str, int] = {}
         for c in reader.connections:
             counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
@@ -150,13 +162,17 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress:
             progress(total, total)
         out: dict[str, TopicData] = {}
         for name, msgs in raw.items():
+            kept = [bytes(m) for m in msgs] if name in keep_raw else None
+            if name not in decode:
+                out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), {}, {}, qos[name], kept)
+                continue
             try:
                 cols, meta = decode_topic(types[name], msgs, reader.typestore)
             except BagError as err:
                 raise BagError(f'{path}: topic {name}: {err}') from None
             except _ROSBAGS_ERRORS as err:
                 raise BagError(f'{path}: topic {name} ({types[name]}): cannot decode: {describe(err)}') from None
-            out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), cols, meta)
+            out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), cols, meta, qos[name], kept)
         return BagData(path=path, storage=storage_of(path), topics=out, types=types, counts=counts,
                        start_ns=int(reader.start_time) if counts and sum(counts.values()) else 0,
                        end_ns=int(reader.end_time) - 1 if counts and sum(counts.values()) else 0)

@@ -7,6 +7,8 @@ cannot be read (kept aside as `*.truncated`), and rewrites metadata.yaml from wh
 from __future__ import annotations
 
 import dataclasses
+import glob
+import os
 import re
 import shutil
 from pathlib import Path
@@ -34,10 +36,12 @@ class RecoveryReport:
     salvaged: dict[str, int] = dataclasses.field(default_factory=dict)  # file → messages rescued
     dropped: dict[str, str] = dataclasses.field(default_factory=dict)  # file → why
     messages: int = 0
+    source: Path | None = None  # the `.partial-<pid>` folder the bag was recovered from
 
     def lines(self) -> list[str]:
         """Human-readable summary."""
-        out = [f'{self.path}: {self.messages} messages in {len(self.kept)} files']
+        out = [f'{self.path}: {self.messages} messages in {len(self.kept)} files'
+               + (f' (recovered from {self.source.name})' if self.source else '')]
         out += [f'  salvaged {n} messages from {name}' for name, n in self.salvaged.items()]
         out += [f'  dropped {name}: {why}' for name, why in self.dropped.items()]
         return out
@@ -92,9 +96,71 @@ def _rewrite_salvaged(broken: Path, target_dir: Path) -> tuple[Path, int, Salvag
         raise
 
 
+PARTIAL = re.compile(r'^(?P<name>.+)\.partial-(?P<pid>\d+)$')
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def find_partial(path: Path) -> tuple[Path, Path] | None:
+    """(temp folder, final bag path) when `path` is, or names the bag of, a killed writer's `.partial-<pid>`."""
+    match = PARTIAL.match(path.name)
+    if match and path.is_dir():
+        partial, target = path, path.with_name(match['name'])
+    elif not path.exists():
+        found = sorted(p for p in path.parent.glob(f'{glob.escape(path.name)}.partial-*')
+                       if p.is_dir() and PARTIAL.match(p.name))
+        if not found:
+            return None
+        if len(found) > 1:
+            raise BagError(f'{path}: several unfinished writes ({", ".join(p.name for p in found)}); '
+                           'recover one of them by its name')
+        partial, target = found[0], path
+    else:
+        return None
+    pid = int(PARTIAL.match(partial.name)['pid'])  # type: ignore[index]
+    if pid != os.getpid() and _alive(pid):
+        raise BagError(f'{partial}: still being written by process {pid}')
+    return partial, target
+
+
+def recover_partial(partial: Path, target: Path) -> RecoveryReport:
+    """Recover the bag a killed `atomic_bag` writer left in `partial`, and move it to `target`."""
+    if target.exists():
+        raise BagError(f'{target}: exists already; cannot move the recovered {partial.name} there')
+    inner = partial / target.name
+    if not inner.is_dir():
+        raise BagError(f'{partial}: no {target.name} folder inside: nothing to recover')
+    report = recover_bag(inner)
+    os.rename(inner, target)
+    shutil.rmtree(partial, ignore_errors=True)
+    report.path = target
+    report.source = partial
+    return report
+
+
+def recover(path: str | Path) -> RecoveryReport:
+    """`evarobot recover`: a killed writer's `.partial-<pid>` folder (given, or next to the missing `path`)
+    becomes the bag it was writing; otherwise the bag folder at `path` is recovered in place."""
+    path = Path(path)
+    partial = find_partial(path)
+    if partial is not None:
+        return recover_partial(*partial)
+    return recover_bag(path)
+
+
 def recover_bag(path: str | Path) -> RecoveryReport:
     """Recover the bag folder at `path` in place; BagError if nothing in it can be read."""
     path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag folder (and no {path.name}.partial-* left by a killed writer)')
     if not path.is_dir():
         raise BagError(f'{path}: not a bag folder')
     report = RecoveryReport(path)

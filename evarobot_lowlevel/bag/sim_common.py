@@ -42,12 +42,7 @@ def times(log: SimLog) -> Times:
     step_ns = np.arange(n, dtype=np.int64) * period_ns
     decimation = max(1, int(round(0.02 / log.period_s)))
     est_ns = seconds_to_ns(log.estimates.time_s)
-    diag_ns = np.zeros(0, np.int64)
-    diag_rows = np.zeros(0, np.intp)
-    if len(est_ns):
-        end = int(max(step_ns[-1] if n else 0, est_ns[-1]))
-        diag_ns = np.arange(int(est_ns[0]), end + 1, 1_000_000_000, dtype=np.int64)
-        diag_rows = nearest(est_ns, diag_ns)
+    diag_ns, diag_rows = diagnostic_times(est_ns, int(step_ns[-1]) if n else 0)
     return Times(
         step_ns=step_ns,
         slow_rows=np.arange(0, n, decimation),
@@ -56,6 +51,15 @@ def times(log: SimLog) -> Times:
         diag_ns=diag_ns,
         diag_rows=diag_rows,
     )
+
+
+def diagnostic_times(est_ns: Int64s, end_ns: int) -> tuple[Int64s, NDArray[np.intp]]:
+    """1 Hz /diagnostics times from the first estimate to max(end_ns, last estimate), and the nearest rows."""
+    if not len(est_ns):
+        return np.zeros(0, np.int64), np.zeros(0, np.intp)
+    end = int(max(end_ns, est_ns[-1]))
+    diag_ns = np.arange(int(est_ns[0]), end + 1, 1_000_000_000, dtype=np.int64)
+    return diag_ns, nearest(est_ns, diag_ns)
 
 
 def nearest(sorted_ns: Int64s, query_ns: Int64s) -> NDArray[np.intp]:
@@ -127,8 +131,13 @@ def header(t_ns: int, frame_id: str) -> object:
 
 def diagnostics(log: SimLog, tm: Times) -> list[bytes]:
     """Serialized /diagnostics messages at `tm.diag_ns`."""
+    return estimate_diagnostics(log.estimates, tm.diag_ns, tm.diag_rows)
+
+
+def estimate_diagnostics(est: EstimateLog, diag_ns: Int64s, diag_rows: NDArray[np.intp]) -> list[bytes]:
+    """Serialized /diagnostics messages of estimate rows `diag_rows`, stamped `diag_ns`."""
     ts = contract.typestore()
     return [
-        bytes(ts.serialize_cdr(diagnostic_message(log.estimates, int(row), int(t)), 'diagnostic_msgs/msg/DiagnosticArray'))
-        for t, row in zip(tm.diag_ns, tm.diag_rows)
+        bytes(ts.serialize_cdr(diagnostic_message(est, int(row), int(t)), 'diagnostic_msgs/msg/DiagnosticArray'))
+        for t, row in zip(diag_ns, diag_rows)
     ]

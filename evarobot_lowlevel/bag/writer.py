@@ -82,8 +82,12 @@ def write_series(
     path: str | os.PathLike[str],
     series: Mapping[str, tuple[np.ndarray, Sequence[bytes] | np.ndarray]],
     storage: str = 'mcap',
+    qos: Mapping[str, Sequence[object]] | None = None,
 ) -> None:
-    """Write serialized messages (topic → (times in ns, messages)) in time order, atomically."""
+    """Write serialized messages (topic → (times in ns, messages)) in time order, atomically.
+
+    Every topic must be a contract topic; `qos` gives offered QoS profiles per topic (default: the contract's).
+    """
     order = [t.name for t in contract.TOPICS if t.name in series]
     order += [name for name in series if name not in contract.BY_NAME]
     parts: list[list[bytes] | Sequence[bytes]] = []
@@ -111,10 +115,24 @@ def write_series(
             topic = contract.BY_NAME.get(name)
             if topic is None:
                 raise BagError(f'{path}: {name} is not a contract topic')
-            conns.append(writer.add_connection(name, topic.msgtype, typestore=ts, offered_qos_profiles=[topic.qos]))
+            offered = list((qos or {}).get(name) or [topic.qos])
+            conns.append(writer.add_connection(name, topic.msgtype, typestore=ts, offered_qos_profiles=offered))
         write = writer.write
-        for t, ci, ri in zip(all_t[sequence].tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()):
-            write(conns[ci], t, parts[ci][ri])
+        sorted_t = all_t[sequence]
+        # sqlite3 keeps everything in one transaction until close: commit every second of bag time so a
+        # killed writer leaves a recoverable prefix (`evarobot recover`). MCAP chunks survive by themselves.
+        dbcon = getattr(getattr(writer, 'storage', None), 'conn', None) if storage == 'sqlite3' else None
+        if dbcon is not None and len(sorted_t):
+            marks = np.arange(int(sorted_t[0]) + 1_000_000_000, int(sorted_t[-1]) + 1, 1_000_000_000)
+            bounds = [0, *np.searchsorted(sorted_t, marks).tolist(), len(sorted_t)]
+        else:
+            bounds = [0, len(sorted_t)]
+        t_list, c_list, r_list = sorted_t.tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            for t, ci, ri in zip(t_list[lo:hi], c_list[lo:hi], r_list[lo:hi]):
+                write(conns[ci], t, parts[ci][ri])
+            if dbcon is not None:
+                dbcon.commit()
 
 
 def write_sim_bag(path: str | os.PathLike[str], log: SimLog, storage: str = 'mcap', *, fast: bool = True) -> None:

@@ -7,12 +7,14 @@ import argparse
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG: the bag folder to repair in place."""
-    parser.add_argument('bag', help='rosbag2 folder left by a killed writer (repaired in place)')
+    parser.add_argument('bag', help='rosbag2 folder left by a killed writer (repaired in place), or the bag '
+                                    'path of a killed `evarobot sim --bag` (its BAG.partial-<pid> folder is '
+                                    'recovered and renamed to BAG), or that .partial-<pid> folder')
 
 
 def run(args: argparse.Namespace) -> int:
     """Recover and print what was kept, salvaged and dropped."""
-    from evarobot_lowlevel.bag.recover import recover_bag
+    from evarobot_lowlevel.bag.recover import recover
 
-    print('\n'.join(recover_bag(args.bag).lines()))
+    print('\n'.join(recover(args.bag).lines()))
     return 0

@@ -1,0 +1,164 @@
+"""`evarobot estimate`: run the streaming estimator over a bag's joint_states and cmd_vel, offline.
+
+The estimator is fed exactly as `evarobot sim` and `estimator_node` feed it: one `Estimator.update` per
+/joint_states sample with the reference of the latest /cmd_vel at or before its time, and an estimate
+after every `publish_every`-th sample (the first included), stamped with that sample's time. On a bag
+from `evarobot sim` with the same settings this reproduces the recorded estimate topics.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.inputs import estimator_inputs
+from evarobot_lowlevel.bag.reader import BagData, read_bag
+from evarobot_lowlevel.bag.sim_common import diagnostic_times
+from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
+from evarobot_lowlevel.sim.log import EstimateLog
+from evarobot_lowlevel.sim.params import Scenario
+
+ESTIMATE_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/prediction_error', '/diagnostics')
+INPUT_TOPICS = ('/joint_states', '/cmd_vel')
+FIELDS = [f.name for f in dataclasses.fields(Estimate)]
+FLOAT_FIELDS = [f.name for f in dataclasses.fields(Estimate) if f.type in ('float', float)]
+
+
+@dataclasses.dataclass
+class Reestimate:
+    """The estimates of one run over a bag, one row per published estimate."""
+
+    scenario: Scenario
+    t_ns: np.ndarray
+    estimates: list[Estimate]
+    samples: int  # joint_states fed
+    missing_reference: int  # joint_states before the first cmd_vel (fed with a zero reference)
+    notes: list[str]
+
+    def log(self) -> EstimateLog:
+        """As the EstimateLog the bag encoders take."""
+        cols = {name: np.array([getattr(e, name) for e in self.estimates], np.float64) for name in FLOAT_FIELDS}
+        return EstimateLog(mode=self.scenario.estimator.mode, time_s=self.t_ns / 1e9,
+                           changes=np.array([e.changes for e in self.estimates], np.float64), **cols)
+
+
+def recorded_mode(bag: BagData) -> str | None:
+    """The estimator mode the bag's /diagnostics report (first report), if any."""
+    diag = bag.get('/diagnostics')
+    modes = [m for m in (diag.meta.get('mode', []) if diag is not None else []) if m]  # type: ignore[union-attr]
+    return modes[0] if modes and modes[0] in ('paper', 'robust') else None
+
+
+def publish_every(scenario: Scenario) -> int:
+    """Samples between two estimates (as the simulator and estimator_node count them)."""
+    return max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * scenario.sim.control_period_s))))
+
+
+def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int], None] | None = None) -> Reestimate:
+    """Feed every joint_states sample of `bag` to a fresh estimator; collect the published estimates."""
+    inp = estimator_inputs(bag)
+    t_ns = inp['t_ns']
+    n = len(t_ns)
+    if not n:
+        raise BagError(f'{bag.path}: /joint_states has no messages')
+    notes: list[str] = []
+    bad = ~np.all(np.isfinite(np.column_stack([inp[k] for k in ('vel_left', 'vel_right', 'effort_left',
+                                                                  'effort_right', 'v_ref', 'w_ref')])), axis=1)
+    if bad.any():
+        notes.append(f'{int(bad.sum())} joint_states samples with NaN/inf inputs (the estimator rejects them)')
+    if n > 2:
+        dt = float(np.median(np.diff(t_ns))) / 1e9
+        period = scenario.sim.control_period_s
+        if dt > 0 and abs(dt - period) > 0.01 * period:
+            notes.append(f'/joint_states period {dt:.6g} s differs from sim.control_period_s = {period:g} s '
+                         'the estimator model assumes (pass --params)')
+    missing_ref = int((~inp['has_ref']).sum())
+    if bag.get('/cmd_vel') is None:
+        notes.append('no /cmd_vel: the reference is taken as zero')
+    elif missing_ref:
+        notes.append(f'{missing_ref} joint_states before the first /cmd_vel: reference taken as zero there')
+    est = Estimator(scenario.estimator, scenario.estimator_model())
+    every = publish_every(scenario)
+    update, estimate = est.update, est.estimate
+    cols = [inp[k].tolist() for k in ('vel_left', 'vel_right', 'effort_left', 'effort_right', 'v_ref', 'w_ref')]
+    out: list[Estimate] = []
+    rows: list[int] = []
+    step = max(1, n // 100)
+    for i, (vl, vr, el, er, v, w) in enumerate(zip(*cols)):
+        update(vl, vr, el, er, v, w)
+        if i % every == 0:
+            out.append(estimate())
+            rows.append(i)
+        if progress is not None and i % step == 0:
+            progress(i, n)
+    if progress is not None:
+        progress(n, n)
+    return Reestimate(scenario, t_ns[np.asarray(rows, np.intp)], out, n, missing_ref, notes)
+
+
+def read_input(path: str | Path, *, copy: bool, progress: Callable[[int, int], None] | None = None) -> BagData:
+    """The bag's estimator inputs decoded (+ /diagnostics for the mode); the contract's other topics kept
+    as bytes if `copy`."""
+    raw = [t.name for t in contract.TOPICS if t.name not in ESTIMATE_TOPICS] if copy else []
+    return read_bag(path, [*INPUT_TOPICS, '/diagnostics'], progress=progress, raw_topics=raw)
+
+
+def estimate_series(bag: BagData, result: Reestimate) -> dict[str, tuple[np.ndarray, object]]:
+    """The four estimator topics of `result`, encoded as `evarobot sim` encodes them."""
+    from evarobot_lowlevel.bag.sim_fast import estimate_topics
+
+    end = int(bag.topics['/joint_states'].t_ns[-1])
+    diag_ns, diag_rows = diagnostic_times(result.t_ns, end)
+    return estimate_topics(result.log(), result.t_ns, diag_ns, diag_rows)  # type: ignore[return-value]
+
+
+def write_estimate_bag(out: str | Path, bag: BagData, result: Reestimate, storage: str | None = None) -> list[str]:
+    """BAG2: the input's other contract topics copied byte for byte (recorded QoS) + the new estimates.
+
+    Returns the input topics not copied (not in the contract).
+    """
+    from evarobot_lowlevel.bag.writer import write_series
+
+    series: dict[str, tuple[np.ndarray, object]] = {}
+    qos: dict[str, list[object]] = {}
+    for name, data in bag.topics.items():
+        if name in ESTIMATE_TOPICS or data.raw is None or not data.count:
+            continue
+        series[name] = (data.t_ns, data.raw)
+        qos[name] = data.qos
+    series.update(estimate_series(bag, result))
+    storage = storage or (bag.storage if bag.storage in contract.STORAGES else 'mcap')
+    write_series(out, series, storage, qos)  # type: ignore[arg-type]
+    return sorted(n for n in bag.types if n not in contract.BY_NAME)
+
+
+def write_csv(path: str | Path, result: Reestimate) -> None:
+    """time_s plus every Estimate field, one row per estimate; written atomically."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise BagError(f'{path}: folder {path.parent} does not exist')
+    tmp = path.with_name(f'.{path.name}.tmp-{os.getpid()}')
+    try:
+        with open(tmp, 'w', newline='', encoding='utf8') as fh:
+            writer = csv.writer(fh)
+            writer.writerow(['time_s', *FIELDS])
+            for t, est in zip(result.t_ns.tolist(), result.estimates):
+                row: list[object] = [f'{t // 1_000_000_000}.{t % 1_000_000_000:09d}']
+                for name in FIELDS:
+                    value = getattr(est, name)
+                    row.append('; '.join(value) if name == 'warnings' else repr(value) if isinstance(value, float)
+                               else value)
+                writer.writerow(row)
+        os.replace(tmp, path)
+    except OSError as err:
+        raise BagError(f'{path}: cannot write CSV: {err}') from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
