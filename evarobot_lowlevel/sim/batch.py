@@ -24,8 +24,12 @@ class BatchResult:
     saturated_share: np.ndarray
 
 
-def simulate_batch(scenarios: list[Scenario]) -> BatchResult:
-    """Run robots that share timing, controller, limits, reference and estimator settings."""
+def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> BatchResult:
+    """Run robots that share timing, controller, limits, reference and estimator settings.
+
+    Estimates are logged at `log_rate_hz` (a full estimator snapshot per row: at 50 Hz, 64 robots x
+    60 s is 270 MB, and writing it costs more than simulating).
+    """
     first = scenarios[0]
     shared = ('sim', 'controller', 'limits', 'trajectory', 'estimator')
     for sc in scenarios[1:]:
@@ -44,14 +48,15 @@ def simulate_batch(scenarios: list[Scenario]) -> BatchResult:
     bs = np.stack([p.est.block for p in preps])
     esv = np.stack([p.est.eq_v for p in preps])
     esw = np.stack([p.est.eq_w for p in preps])
-    n_est = p0.steps // p0.est_every + 1
+    period = first.sim.control_period_s
+    est_every = max(1, int(round(1.0 / (log_rate_hz * period))))
+    n_est = p0.steps // est_every + 1
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
     state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
     sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
-                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, p0.est_every, est_log, summary)
-    period = first.sim.control_period_s
-    times = np.arange(n_est) * p0.est_every * period
+                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
+    times = np.arange(n_est) * est_every * period
     model = first.estimator_model()
     estimates = []
     for i in range(n):

@@ -1,0 +1,36 @@
+"""Batch mode: the same robots as single runs, in parallel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.errors import ParameterError
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim.summary import summarise
+
+
+@pytest.mark.parametrize('mode', ['robust', 'paper'])
+def test_batch_equals_single_runs(mode: str) -> None:
+    scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'disturbance.seed': s, 'sim.duration_s': 4.0,
+                                            'estimator.mode': mode}) for p, s in ((0.0, 1), (7.0, 2), (10.0, 3))]
+    batch = simulate_batch(scenarios, log_rate_hz=50.0)
+    for i, sc in enumerate(scenarios):
+        single = simulate(sc)
+        est = batch.estimates[i]
+        assert np.allclose(est.payload_kg, single.estimates.payload_kg, rtol=1e-12, atol=1e-12)
+        assert np.allclose(est.inertia_std_kg_m2, single.estimates.inertia_std_kg_m2, rtol=1e-12)
+        summary = summarise(single, sc.motor.supply_voltage_v)
+        assert batch.tracking_rms_m[i] == pytest.approx(summary['tracking_rms_m'], rel=1e-9)
+        assert batch.tracking_max_m[i] == pytest.approx(summary['tracking_max_m'], rel=1e-9)
+    slow = simulate_batch(scenarios[:1], log_rate_hz=10.0).estimates[0]
+    assert np.allclose(slow.payload_kg, batch.estimates[0].payload_kg[::5])
+
+
+def test_batch_refuses_robots_that_do_not_share_the_loop() -> None:
+    a = Scenario()
+    b = Scenario().with_overrides({'controller.kp_left_v_s_per_rad': 10.0})
+    with pytest.raises(ParameterError, match='share the controller'):
+        simulate_batch([a, b])
