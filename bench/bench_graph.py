@@ -1,6 +1,9 @@
 """Bench of the live graph: lockstep steps/s, recorder published-vs-recorded counts, realtime lateness.
 
-    .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain 230]
+    .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain 230] [--quick]
+
+Lockstep: one process (EventsExecutor, the default; SingleThreadedExecutor; /clock every step as the
+offline bags) against one process per node (`--processes separate`, both executors).
 
 Runs `evarobot run` as a child process (its own DDS domain, localhost only) and reads its JSON summary.
 """
@@ -33,19 +36,25 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=20.0, help='lockstep plant time (s)')
     parser.add_argument('--realtime-duration', type=float, default=60.0, help='realtime run (s), 0 = skip')
     parser.add_argument('--domain', type=int, default=230)
+    parser.add_argument('--quick', action='store_true', help='skip the slower variants')
     opts = parser.parse_args()
     dur = str(opts.duration)
     print(f'lockstep, {opts.duration:g} s plant time')
-    for label, extra in (('one process, EventsExecutor', []),
-                         ('one process, SingleThreadedExecutor', ['--executor', 'single']),
-                         ('one process, EventsExecutor, /clock every 10 steps', ['--clock-every', '10'])):
+    variants = [('one process, EventsExecutor (default: /clock every 10 steps)', []),
+                ('one process, EventsExecutor, /clock every step', ['--clock-every', '1'])]
+    if not opts.quick:
+        variants += [('one process, SingleThreadedExecutor', ['--executor', 'single']),
+                     ('separate processes, EventsExecutor', ['--processes', 'separate']),
+                     ('separate processes, SingleThreadedExecutor', ['--processes', 'separate', '--executor', 'single'])]
+    for label, extra in variants:
         res = run(['--duration', dur, *extra], opts.domain)
-        print(f'  {label:55s} {res["steps_per_s"]:8.0f} steps/s')
+        r = res['robots'][0]
+        print(f'  {label:62s} {res["steps_per_s"]:8.0f} steps/s  ({r["timeouts"]} lockstep timeouts)')
     res = run(['--duration', dur, '--bag', '{tmp}/bag'], opts.domain)
-    print(f'  {"one process, EventsExecutor, with recorder":55s} {res["steps_per_s"]:8.0f} steps/s')
+    print(f'  {"one process, EventsExecutor, with recorder":62s} {res["steps_per_s"]:8.0f} steps/s')
     robot = res['robots'][0]
     steps = robot['steps']
-    expected = {'/joint_states': steps + 1, '/clock': steps + 1, '/wheel_voltage': steps,
+    expected = {'/joint_states': steps + 1, '/clock': steps // 10 + 1, '/wheel_voltage': steps,
                 '/wheel_voltage_cmd': steps + 1, '/wheel_speed_reference': steps + 1, '/cmd_vel': steps + 2}
     print('  recorder: topic, published, recorded, lost')
     for topic, count in sorted(robot['recorded'].items()):
@@ -56,8 +65,9 @@ def main() -> None:
         res = run(['--duration', str(opts.realtime_duration), '--mode', 'realtime'], opts.domain)
         r = res['robots'][0]
         share = r['late_steps'] / max(1, r['steps'])
-        print(f'realtime {opts.realtime_duration:g} s: {r["steps"]} steps, late {100 * share:.2f} %, command latency '
-              f'p50 {r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us')
+        print(f'realtime {opts.realtime_duration:g} s: {r["steps"]} steps, late {r["late_steps"]} ({100 * share:.2f} %), '
+              f'command latency p50 {r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us, '
+              f'{r["zero_voltage_steps"]} steps at 0 V, tracking {r["tracking_rms_m"] * 1e3:.2f} mm RMS')
 
 
 if __name__ == '__main__':

@@ -70,7 +70,7 @@ def _start_plant_controller(nodes: Nodes, probe: Probe, cmd_vel: list[TwistStamp
 
 def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
     """cmd_vel older than cmd_vel_timeout_s (0.5 s) → the robot brakes to zero at <= 2 m/s^2."""
-    nodes, probe = graph(210)
+    nodes, probe = graph(217)
     speeds = _speed_log(probe)
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0)], duration=1.5)
@@ -87,7 +87,7 @@ def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
 
 def test_nan_cmd_vel_is_ignored(graph) -> None:
     """A NaN cmd_vel after a good one is rejected (warned); the robot follows the good one."""
-    nodes, probe = graph(211)
+    nodes, probe = graph(218)
     speeds = _speed_log(probe)
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0), _stamped(0, math.nan), _stamped(0, 1.0, math.inf)],
@@ -104,31 +104,52 @@ def test_nan_cmd_vel_is_ignored(graph) -> None:
 
 
 def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
-    """Realtime: SIGKILL the controller; the applied voltage is 0 within command_timeout_s (0.1 s)."""
-    nodes, probe = graph(212)
+    """Realtime: SIGKILL the controller; the plant holds its last command for at most command_timeout_s
+    (0.1 s of plant time, which follows wall time), then applies 0 V and stays there.
+
+    The hold is the plant's own count of steps (reported on /diagnostics as timeout_hold_s), so a loaded
+    machine delays the check but does not fail it; the applied voltages seen on wheel_voltage must be
+    driven before the kill and exactly 0 after it.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    nodes, probe = graph(219)
     params = {**LINE, 'sim.duration_s': 60.0, 'use_sim_time': False}
-    events: list[tuple[float, str, tuple[float, ...]]] = []
-    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage',
-                                   lambda m: events.append((time.monotonic(), 'applied', tuple(m.data))),
+    applied: list[tuple[float, ...]] = []
+    cmds: list[tuple[float, ...]] = []
+    diags: list[dict[str, str]] = []
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage', lambda m: applied.append(tuple(m.data)),
                                    common.STEP_QOS)
-    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
-                                   lambda m: events.append((time.monotonic(), 'cmd', tuple(m.data))),
+    probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', lambda m: cmds.append(tuple(m.data)),
                                    common.STEP_QOS)
+    probe.node.create_subscription(
+        DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+            {kv.key: kv.value for kv in st.values} for st in m.status if st.name == 'evarobot_lowlevel/plant'),
+        common.SLOW_QOS)
     ctrl = nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
     nodes.start('trajectory_node', params)
     nodes.start('plant_node', {**params, 'mode': 'realtime', 'wait_for_subscribers': 2})
-    assert probe.spin_until(lambda: sum(e[1] == 'cmd' for e in events) > 500, 40), nodes.log('plant_node')
-    applied = [e for e in events if e[1] == 'applied']
-    assert max(abs(a[2][0]) for a in applied[-100:]) > 0.5  # driven before the kill
+    assert probe.spin_until(lambda: len(cmds) > 500 and len(applied) > 500, 40), nodes.log('plant_node')
+    assert max(abs(a[0]) for a in applied[-100:]) > 0.5  # driven before the kill
     ctrl.send_signal(signal.SIGKILL)
     ctrl.wait()
-    probe.spin_until(lambda: False, 0.6)
-    last_cmd = max(e[0] for e in events if e[1] == 'cmd')
-    zero = [e[0] for e in events if e[1] == 'applied' and e[0] > last_cmd and e[2] == (0.0, 0.0)]
-    assert zero, 'the plant kept the last command'
-    assert zero[0] - last_cmd < 0.1 + 0.05  # command_timeout_s plus delivery jitter
-    after = [e for e in events if e[1] == 'applied' and e[0] > zero[0]]
-    assert after and all(e[2] == (0.0, 0.0) for e in after)
+    n_applied = len(applied)
+    # 0 V, and a diagnostics message published after it (1 Hz), then some more steps all at 0 V.
+    assert probe.spin_until(lambda: applied[-1] == (0.0, 0.0) and diags and diags[-1]['timeout_hold_s'] != 'nan'
+                            and len(applied) - _last_nonzero(applied) > 300, 30), (applied[-3:], diags[-1:])
+    hold_s = float(diags[-1]['timeout_hold_s'])
+    assert 0.0 < hold_s <= 0.1 + 1e-9, hold_s  # the last command applied for at most command_timeout_s
+    last = _last_nonzero(applied)
+    assert last >= n_applied - 2000  # the switch to 0 V came after the kill (not a stall before it)
+    assert all(a == (0.0, 0.0) for a in applied[last + 1:])
+
+
+def _last_nonzero(applied: list[tuple[float, ...]]) -> int:
+    """Index of the last applied voltage pair that is not (0, 0); -1 if none."""
+    for i in range(len(applied) - 1, -1, -1):
+        if applied[i] != (0.0, 0.0):
+            return i
+    return -1
 
 
 def test_out_of_range_parameter_refused_with_reason(graph) -> None:
@@ -136,7 +157,7 @@ def test_out_of_range_parameter_refused_with_reason(graph) -> None:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    nodes, probe = graph(213)
+    nodes, probe = graph(220)
     nodes.start('plant_node', {'autostart': False})
     inertia: list[float] = []
     probe.node.create_subscription(InertiaStamped, 'plant/true_inertia', lambda m: inertia.append(m.inertia.m),
@@ -166,7 +187,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     """Payload 0 → 10 kg at run time: the estimate is within 1 kg of 10 kg within 10 s of plant time."""
     from rclpy.parameter import Parameter
 
-    nodes, probe = graph(214)
+    nodes, probe = graph(221)
     params = {'sim.duration_s': 14.0, 'use_sim_time': True}
     est: list[tuple[int, float]] = []
     stamps: list[int] = []

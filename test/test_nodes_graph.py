@@ -28,7 +28,7 @@ def test_lockstep_graph_agrees_with_offline_simulation(tmp_path: Path) -> None:
     bag = tmp_path / 'bag'
     cmd = [*EVAROBOT, 'run', '--duration', '3', '--seed', '7', '--payload', '5', '--quiet',
            '--bag', str(bag), '--json', str(out)]
-    proc = subprocess.run(cmd, env=dds_env(201), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, env=dds_env(215), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     robot = json.loads(out.read_text())['robots'][0]
 
@@ -55,14 +55,14 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in out.split()]
 
 
-@pytest.mark.parametrize('processes', ['one'])
+@pytest.mark.parametrize('processes', ['one', 'separate'])
 def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: str) -> None:
     """Ctrl-C on `evarobot run --bag`: exit 130, a readable bag with the recorded messages, nothing left."""
     from rosbags.rosbag2 import Reader
 
     bag = tmp_path / 'bag'
     cmd = [*EVAROBOT, 'run', '--duration', '600', '--quiet', '--bag', str(bag), '--processes', processes]
-    proc = subprocess.Popen(cmd, env=dds_env(202), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, env=dds_env(216 if processes == 'one' else 224), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end and not (bag / 'metadata.yaml').exists():
@@ -71,8 +71,9 @@ def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: 
                 break
             time.sleep(0.1)
         assert bag.exists(), 'recorder never opened the bag'
-        time.sleep(2.0)
+        time.sleep(2.0 if processes == 'one' else 6.0)  # separate: five processes to start and discover
         children = _children(proc.pid)
+        assert processes == 'one' or len(children) == 5, children  # the five node processes
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=30)
     finally:
@@ -90,3 +91,22 @@ def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: 
         assert js.ext.offered_qos_profiles, 'publisher QoS missing from the metadata'
         n = sum(1 for _ in reader.messages(connections=[js]))
         assert n == counts['/joint_states']
+
+
+def test_two_robots_in_two_namespaces_estimate_their_own_payloads(tmp_path: Path) -> None:
+    """One run, one domain, /robot1 with 0 kg and /robot2 with 10 kg: each estimate is near its own payload."""
+    out = tmp_path / 'run.json'
+    cmd = [*EVAROBOT, 'run', '--duration', '10', '--quiet', '--namespace', 'robot1', '--namespace', 'robot2',
+           '--robot-payload', '0', '--robot-payload', '10', '--json', str(out)]
+    proc = subprocess.run(cmd, env=dds_env(223), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    robots = {r['namespace']: r for r in json.loads(out.read_text())['robots']}
+    assert set(robots) == {'robot1', 'robot2'}
+    for ns, truth, other in (('robot1', 0.0, 10.0), ('robot2', 10.0, 0.0)):
+        r = robots[ns]
+        assert r['true_payload_kg'] == truth
+        assert r['steps'] == 10000 and r['timeouts'] == 0 and r['stale_commands'] == 0
+        est = r['payload_estimate_kg']
+        assert abs(est - truth) < abs(est - other), (ns, est)
+        assert abs(est - truth) < 2.0, (ns, est)
+        assert r['estimator_samples'] == 10001  # it saw its own robot's joint_states only

@@ -33,8 +33,9 @@ def params_file(path: Path, values: dict[str, Any]) -> Path:
 class Nodes:
     """Node processes started by a test; `stop()` ends exactly those (by pid)."""
 
-    def __init__(self, domain_id: int, tmp: Path) -> None:
+    def __init__(self, domain_id: int, tmp: Path, executor: str = 'events') -> None:
         self.env = dds_env(domain_id)
+        self.env['EVAROBOT_EXECUTOR'] = executor  # the nodes' executor (nodes/common.py: make_executor)
         self.tmp = tmp
         self.procs: dict[str, subprocess.Popen] = {}
 

@@ -68,7 +68,7 @@ def estimates(bag: BagData) -> tuple[dict[str, Estimate], list[str]]:
     def std_of(t_ns: Array, key: str) -> Array | None:
         if diag is None or key not in diag.cols:
             return None
-        return 1.96 * _interp_std(diag.t_ns, diag.cols[key], t_ns)
+        return 1.96 * _interp_std(diag.cols['stamp_ns'], diag.cols[key], t_ns)
 
     if payload is not None:
         t = payload.t_ns
@@ -76,7 +76,7 @@ def estimates(bag: BagData) -> tuple[dict[str, Estimate], list[str]]:
                                      truth_of(t, 'm', lambda m: m - m_robot), std_of(t, 'mass_std_kg'),
                                      f'/estimator/payload_mass; robot mass {m_robot:.3f} kg from {m_source}')
     elif diag is not None and 'payload_kg' in diag.cols:
-        t = diag.t_ns
+        t = diag.cols['stamp_ns']
         out['payload_kg'] = Estimate('payload', 'kg', t / 1e9, diag.cols['payload_kg'],
                                      truth_of(t, 'm', lambda m: m - m_robot), std_of(t, 'mass_std_kg'),
                                      '/diagnostics payload_kg')
@@ -91,7 +91,7 @@ def estimates(bag: BagData) -> tuple[dict[str, Estimate], list[str]]:
     else:
         notes.append('no /estimator/inertia: no d or J_t estimate')
     if diag is not None and 'inertia_with_d_kg_m2' in diag.cols:
-        t = diag.t_ns
+        t = diag.cols['stamp_ns']
         out['inertia_with_d_kg_m2'] = Estimate('J_t with d', 'kg m^2', t / 1e9, diag.cols['inertia_with_d_kg_m2'],
                                                truth_of(t, 'izz'), None, '/diagnostics inertia_with_d_kg_m2')
     elif diag is None:

@@ -1,13 +1,16 @@
 """`evarobot run`: the live ROS 2 graph (plant, controller, estimator, trajectory, recorder) for one scenario.
 
-Default: all five nodes in this process on one executor (EventsExecutor; measured fastest, see the
-bench), in lockstep on the plant's /clock. `--processes separate` starts the five console scripts instead
-and follows the run from a monitor node here. Ctrl-C or SIGTERM stops everything and leaves a complete bag.
+Default: all five nodes in this process on one executor (EventsExecutor; measured fastest, see
+bench/bench_graph.py: ~6 800 lockstep steps/s here against ~1 300 for one process per node), in lockstep
+on the plant's stamps (/clock every --clock-every steps). `--processes separate` starts one process per
+node (python -m evarobot_lowlevel.nodes.<name>_node, executor --executor) and follows the run from a
+monitor node here. Ctrl-C or SIGTERM stops everything and leaves a complete bag.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import signal
@@ -37,15 +40,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--namespace', metavar='NS', action='append',
                         help='robot namespace (repeat for several robots on one domain)')
+    parser.add_argument('--robot-payload', metavar='KG', type=float, action='append',
+                        help='payload of each robot, in --namespace order (repeat; default --payload for all)')
     parser.add_argument('--params', metavar='FILE', help='ROS 2 parameter YAML (default: shipped config)')
     parser.add_argument('--processes', choices=('one', 'separate'), default='one',
                         help='one process with one executor (default, faster) or one process per node')
     parser.add_argument('--executor', choices=('events', 'single'), default='events',
-                        help='executor of the one-process graph')
+                        help='executor of the one-process graph, or of each node process with --processes separate')
     parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                         help='any core parameter, e.g. --set payload.com_x_m=-0.1 (repeatable)')
-    parser.add_argument('--clock-every', type=int, default=1, metavar='N',
-                        help='lockstep: the plant publishes /clock every N steps (1 = every step)')
+    parser.add_argument('--clock-every', type=int, default=10, metavar='N',
+                        help='lockstep: the plant publishes /clock every N steps (default 10; 1 = every step, '
+                        'as the offline bags). Nodes compute on the message stamps, /clock only drives logs')
     parser.add_argument('--json', metavar='FILE', help='also write the summary as JSON')
     parser.add_argument('--quiet', action='store_true', help='no node log output')
 
@@ -115,6 +121,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the live graph for one scenario and print its summary."""
     scenario = scenario_from_args(args)
     namespaces = args.namespace or ['']
+    if len(set(namespaces)) != len(namespaces):
+        raise ParameterError(f'--namespace: each robot needs its own namespace, got {namespaces}')
+    if args.robot_payload and len(args.robot_payload) != len(namespaces):
+        raise ParameterError(f'--robot-payload given {len(args.robot_payload)} times for {len(namespaces)} robots')
     if args.bag and Path(args.bag).exists():
         raise EvarobotError(f'{args.bag}: exists already, not overwriting')
     if args.bag and not Path(args.bag).resolve().parent.is_dir():
@@ -163,9 +173,17 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 bag = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{i}_{ns.strip("/") or "root"}')
                 if len(namespaces) > 1:
                     Path(args.bag).mkdir(exist_ok=True)
-            params = node_parameters(scenario, args.mode, bag, args.storage)
+            robot_scenario = scenario
+            if args.robot_payload:
+                robot_scenario = scenario.with_overrides({'payload.mass_kg': args.robot_payload[i]})
+            params = node_parameters(robot_scenario, args.mode, bag, args.storage)
             params['plant']['autostart'] = False
             params['plant']['clock_every_steps'] = args.clock_every
+            # One process loses no message: a wall-clock wait only ends by a stall of this process (GC, disk,
+            # scheduler), so wait long rather than step without the command (keeps runs deterministic).
+            params['plant']['lockstep_timeout_s'] = 2.0
+            params['controller']['cmd_vel_wait_s'] = 2.0
+            params['plant']['publish_clock'] = i == 0  # /clock is global: the first robot's plant owns it
             robot: dict[str, Any] = {'namespace': ns}
             kinds = {'plant': PlantNode, 'controller': ControllerNode, 'estimator': EstimatorNode,
                      'trajectory': TrajectoryNode}
@@ -178,10 +196,12 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 robot[name] = node
                 all_nodes.append(node)
                 executor.add_node(node)
-            robot['tracker'] = Tracker(scenario)
+            robot['tracker'] = Tracker(robot_scenario)
             robot['plant'].step_hook = robot['tracker']
             robots.append(robot)
         _wait_for_discovery(executor, robots)
+        gc.collect()
+        gc.freeze()  # the nodes' long-lived objects leave the collector's generations: no long gen-2 pauses
         for robot in robots:
             robot['done'] = False
         t_start = time.perf_counter()
@@ -234,8 +254,8 @@ def _wait_for_discovery(executor, robots: list[dict[str, Any]], timeout_s: float
             plant, ctrl, traj = robot['plant'], robot['controller'], robot['trajectory']
             need = [(plant.pub_js, 3 + rec), (ctrl.pub_cmd, 1 + rec), (traj.pub_cmd, 2 + rec),
                     (plant.pub_volt, rec), (ctrl.pub_ref, rec), (robot['estimator'].pub_mass, rec)]
-            if plant.pub_clock is not None:
-                need.append((plant.pub_clock, rec + 4))  # every node's TimeSource + the recorder
+            if plant.pub_clock is not None:  # every node's TimeSource + the recorders, of every robot
+                need.append((plant.pub_clock, sum(4 + ('recorder' in r) for r in robots)))
             ok = ok and all(pub.get_subscription_count() >= n for pub, n in need)
         if ok:
             return
@@ -338,6 +358,230 @@ def print_summary(result: dict[str, Any]) -> None:
 
 
 # ---- separate processes -----------------------------------------------------------------------------
+NODE_MODULES = {name: f'evarobot_lowlevel.nodes.{name}_node' for name in NODE_NAMES}
+
+
+class Monitor:
+    """This process's node in a separate-processes run: starts the plants, follows the run, reads the summary.
+
+    Per robot it keeps the plant's /diagnostics (status named evarobot_lowlevel/plant, key `namespace`),
+    ground_truth at 50 Hz (tracking error against the reference, so coarser than the per-step figure of
+    one process) and the estimator's topics of its namespace.
+    """
+
+    def __init__(self, node, namespaces: list[str], scenarios: list[Scenario], realtime: bool) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import InertiaStamped
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Float64
+
+        from evarobot_lowlevel.nodes import common
+
+        self.node = node
+        self.robots: dict[str, dict[str, Any]] = {}
+        for ns, sc in zip(namespaces, scenarios):
+            key = '/' + ns.strip('/') if ns.strip('/') else '/'
+            r: dict[str, Any] = {'namespace': ns, 'tracker': Tracker(sc), 'diag': None, 'est': None,
+                                 'payload': math.nan, 'est_diag': None, 'scenario': sc}
+            if not realtime:
+                r['t0_ns'] = 0  # lockstep stamps count from 0; realtime ones from the first ground_truth
+            self.robots[key] = r
+            prefix = '' if key == '/' else key
+            node.create_subscription(Odometry, f'{prefix}/ground_truth', lambda m, r=r: self._on_gt(r, m),
+                                     common.SLOW_QOS)
+            node.create_subscription(InertiaStamped, f'{prefix}/estimator/inertia',
+                                     lambda m, r=r: r.__setitem__('est', m), common.SLOW_QOS)
+            node.create_subscription(Float64, f'{prefix}/estimator/payload_mass',
+                                     lambda m, r=r: r.__setitem__('payload', m.data), common.SLOW_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
+
+    def _on_gt(self, robot: dict[str, Any], msg) -> None:
+        from evarobot_lowlevel.nodes import common
+
+        stamp = common.ns_of(msg.header.stamp)
+        t = stamp - robot.setdefault('t0_ns', stamp)
+        period_ns = int(round(robot['scenario'].sim.control_period_s * 1e9))
+        robot['tracker'](t // period_ns, (msg.pose.pose.position.x, msg.pose.pose.position.y))
+
+    def _on_diag(self, msg) -> None:
+        from evarobot_lowlevel.bag import contract
+
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == 'evarobot_lowlevel/plant' and values.get('namespace') in self.robots:
+                self.robots[values['namespace']]['diag'] = values
+            elif st.name == contract.DIAGNOSTIC_NAME and len(self.robots) == 1:
+                next(iter(self.robots.values()))['est_diag'] = values
+
+    def finished(self) -> bool:
+        """Every plant reported its end and every estimator its last sample."""
+        for r in self.robots.values():
+            d = r['diag']
+            if d is None or d.get('finished') != 'true':
+                return False
+            est = r['est']
+            if est is None or _stamp_ns(est.header.stamp) < int(d['steps']) * _period_ns(r['scenario']):
+                return False
+        return True
+
+    def results(self) -> list[dict[str, Any]]:
+        """Summary numbers of each robot (the keys of the one-process run where they are known)."""
+        out = []
+        for r in self.robots.values():
+            res: dict[str, Any] = {'namespace': r['namespace']}
+            d = r['diag']
+            if d is not None:
+                steps = int(d['steps'])
+                res.update(
+                    steps=steps, plant_time_s=steps * r['scenario'].sim.control_period_s,
+                    final_pose=[float(v) for v in d['pose'].split(',')], peak_voltage_v=float(d['peak_voltage_v']),
+                    true_payload_kg=float(d['true_payload_kg']), true_mass_kg=float(d['true_mass_kg']),
+                    timeouts=int(d['timeouts']), zero_voltage_steps=int(d['zero_voltage_steps']),
+                    stale_commands=int(d['stale_commands']), late_steps=int(d['late_steps']),
+                    latency_p50_s=float(d['command_latency_p50_s']), latency_p99_s=float(d['command_latency_p99_s']),
+                    tracking_rms_m=r['tracker'].rms_m, tracking_max_m=r['tracker'].max_m)
+            est = r['est']
+            if est is not None:
+                ed = r['est_diag'] or {}
+                res.update(payload_estimate_kg=float(r['payload']), d_estimate_m=-est.inertia.com.x,
+                           inertia_estimate_kg_m2=est.inertia.izz, estimate_stamp_s=_stamp_ns(est.header.stamp) * 1e-9,
+                           mass_std_kg=float(ed.get('mass_std_kg', 'nan')),
+                           estimator_samples=int(ed['samples']) if 'samples' in ed else None,
+                           estimator_mode=ed.get('mode', r['scenario'].estimator.mode))
+            out.append(res)
+        return out
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _period_ns(scenario: Scenario) -> int:
+    return int(round(scenario.sim.control_period_s * 1e9))
+
+
 def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
-    """One process per node (the console scripts), followed by a monitor node in this process."""
-    raise EvarobotError('--processes separate is not implemented yet')
+    """One process per node (python -m evarobot_lowlevel.nodes.<name>_node), followed by a monitor node here.
+
+    Each node gets a parameter file and `-r __ns:=` for its robot; the executor of the node processes is
+    --executor (EVAROBOT_EXECUTOR). The plants start (service plant/start) once the monitor sees every
+    endpoint of the graph; at the end, or on Ctrl-C/SIGTERM, every child gets SIGINT (the recorder closes
+    its bag), and whatever is still running 10 s later is killed.
+    """
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
+
+    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    procs: list[subprocess.Popen] = []
+    interrupted = False
+    wall0 = time.perf_counter()
+    stepping_s = 0.0
+    tmp = tempfile.TemporaryDirectory(prefix='evarobot_run_')
+    env = dict(os.environ, EVAROBOT_EXECUTOR=args.executor)
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('evarobot_run_monitor')
+    results: list[dict[str, Any]] = []
+    try:
+        from evarobot_lowlevel.nodes.common import make_executor
+
+        executor = make_executor('single')
+        executor.add_node(node)
+        scenarios, clients, expected = [], [], []
+        for i, ns in enumerate(namespaces):
+            sc = scenario
+            if args.robot_payload:
+                sc = scenario.with_overrides({'payload.mass_kg': args.robot_payload[i]})
+            scenarios.append(sc)
+            bag = None
+            if args.bag:
+                bag = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{i}_{ns.strip("/") or "root"}')
+                if len(namespaces) > 1:
+                    Path(args.bag).mkdir(exist_ok=True)
+            params = node_parameters(sc, args.mode, bag, args.storage)
+            params['plant'].update(autostart=False, clock_every_steps=args.clock_every, publish_clock=i == 0)
+            names = [n for n in NODE_NAMES if n != 'recorder' or bag]
+            for name in names:
+                pfile = Path(tmp.name) / f'{i}_{name}.yaml'
+                pfile.write_text(yaml.safe_dump({'/**': {'ros__parameters': params[name]}}))
+                cmd = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file', str(pfile),
+                       '-r', f'__ns:=/{ns.strip("/")}']
+                if args.quiet:
+                    cmd += ['--log-level', 'warn']
+                procs.append(subprocess.Popen(cmd, env=env))
+            prefix = '/' + ns.strip('/') if ns.strip('/') else ''
+            rec = 1 if bag else 0
+            expected += [(f'{prefix}/joint_states', 3 + rec, 1), (f'{prefix}/wheel_voltage_cmd', 1 + rec, 1),
+                         (f'{prefix}/cmd_vel', 2 + rec, 1)]
+            clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
+        monitor = Monitor(node, namespaces, scenarios, args.mode == 'realtime')
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end:
+            ok = all(c.service_is_ready() for c in clients) and all(
+                node.count_subscribers(t) >= subs and node.count_publishers(t) >= pubs for t, subs, pubs in expected)
+            if ok:
+                break
+            if any(p.poll() is not None for p in procs):
+                raise EvarobotError('a node process ended during start-up')
+            executor.spin_once(timeout_sec=0.05)
+        else:
+            raise EvarobotError('the node processes did not discover each other within 30 s')
+        end = time.monotonic() + 0.5  # the graph is known to this process; give every pair time to match
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        t_start = time.perf_counter()
+        futures = [c.call_async(Trigger.Request()) for c in clients]
+        deadline = time.monotonic() + (scenario.sim.duration_s + 30.0 if args.mode == 'realtime' else math.inf)
+        while not monitor.finished() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+            if any(p.poll() is not None for p in procs):
+                raise EvarobotError('a node process ended during the run')
+        stepping_s = time.perf_counter() - t_start
+        del futures
+        end = time.monotonic() + 0.5  # the recorder's last messages
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, previous_term)
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        end = time.monotonic() + 10.0
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        try:
+            results = monitor.results()  # noqa: F821 - unset when start-up failed
+        except NameError:
+            results = []
+        node.destroy_node()
+        rclpy.try_shutdown()
+        tmp.cleanup()
+    for r, ns in zip(results, namespaces):
+        if args.bag:
+            r['bag'] = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{namespaces.index(ns)}_'
+                                                               f'{ns.strip("/") or "root"}')
+            r['recorded'] = _bag_counts(Path(r['bag']))
+    total_s = time.perf_counter() - wall0
+    return _result(scenario, args, results, interrupted, stepping_s, total_s, 'separate, ' + args.executor)
+
+
+def _bag_counts(path: Path) -> dict[str, int]:
+    """Messages per topic in a closed bag's metadata (empty if it cannot be read)."""
+    try:
+        from rosbags.rosbag2 import Reader
+
+        with Reader(path) as reader:
+            return {c.topic: c.msgcount for c in reader.connections}
+    except Exception:  # noqa: BLE001 - a summary, not a check
+        return {}

@@ -3,7 +3,10 @@
 Conventions of the live graph (documented here once):
 
 * Stamps. In lockstep the plant owns time: step k is stamped ``k * control_period_s`` (sim time from 0)
-  and published on /clock. In realtime every stamp is the plant's wall-clock time.
+  and published on /clock (every ``clock_every_steps``; nodes take their time from the stamps). In
+  realtime step k is stamped ``t0 + k * control_period_s``, t0 the wall clock (system time) at start:
+  the step index follows wall time, so stamps are the steps' scheduled times.
+* Every-step topics are serialized and parsed in place (nodes/wire.py); they are ordinary messages.
 * ``wheel_voltage_cmd`` (std_msgs/Float64MultiArray) carries four numbers:
   ``data = [left_V, right_V, stamp_sec, stamp_nanosec]`` with a single layout dimension labelled
   ``VOLTAGE_CMD_LABEL``. The stamp is the one of the joint_states message the command answers
@@ -177,8 +180,12 @@ def voltage_cmd_message(msg_cls, dim_cls, left_v: float, right_v: float, t_ns: i
 
 def decode_voltage_cmd(msg) -> tuple[float, float, int | None]:
     """(left V, right V, stamp ns or None when the message carries no stamp)."""
-    data = msg.data
-    if len(data) < 2:
+    return voltage_cmd_values(msg.data)
+
+
+def voltage_cmd_values(data) -> tuple[float, float, int | None]:
+    """decode_voltage_cmd of the data array (or tuple) of a wheel_voltage_cmd."""
+    if data is None or len(data) < 2:
         return math.nan, math.nan, None
     if len(data) >= 4 and finite(data[2], data[3]):
         return float(data[0]), float(data[1]), int(data[2]) * 1_000_000_000 + int(data[3])
@@ -195,16 +202,40 @@ def decimation(scenario: Scenario, rate_hz: float) -> int:
     return max(1, int(round(1.0 / (rate_hz * scenario.sim.control_period_s))))
 
 
+EXECUTOR_ENV = 'EVAROBOT_EXECUTOR'  # events | single (default): the executor of a node process
+
+
+def make_executor(kind: str | None = None):
+    """EventsExecutor ('events') or SingleThreadedExecutor ('single'; default, or $EVAROBOT_EXECUTOR)."""
+    import os
+
+    kind = kind or os.environ.get(EXECUTOR_ENV, 'single')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind != 'single':
+        raise ParameterError(f'{EXECUTOR_ENV}={kind!r}: expected events or single')
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
 def run_node(node_cls, args: list[str] | None = None) -> None:
-    """main() of every node: init, spin with a single-threaded executor, clean shutdown on Ctrl-C."""
+    """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    rclpy.init(args=args)  # rclpy's signal handlers: SIGINT and SIGTERM shut the context down
     node = None
     try:
         node = node_cls()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops and does not return
+        # on SIGINT/SIGTERM; bounded spin_once calls do (and cost nothing with SingleThreadedExecutor).
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except EvarobotError as err:

@@ -14,11 +14,11 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory import Trajectory
 
 
@@ -52,10 +52,15 @@ class CmdVelBuffer:
 
 
 def cmd_vel_subscription(node: Node, stamped: bool, callback) -> None:
-    """Subscribe cmd_vel as TwistStamped or Twist; callback(t_ns or None, v, w)."""
+    """Subscribe cmd_vel as TwistStamped (raw, fast path of nodes/wire.py) or Twist; callback(t_ns or None, v, w)."""
     if stamped:
-        node.create_subscription(TwistStamped, 'cmd_vel', lambda m: callback(
-            common.ns_of(m.header.stamp) or None, m.twist.linear.x, m.twist.angular.z), common.STEP_QOS)
+        decode = wire.twist_stamped_decoder(common.BASE_FRAME).decode
+
+        def on_raw(raw: bytes) -> None:
+            sec, nsec, v, w = decode(raw)
+            callback(sec * 1_000_000_000 + nsec or None, v, w)
+
+        node.create_subscription(TwistStamped, 'cmd_vel', on_raw, common.STEP_QOS, raw=True)
     else:
         node.create_subscription(Twist, 'cmd_vel', lambda m: callback(None, m.linear.x, m.angular.z),
                                  common.STEP_QOS)
@@ -92,15 +97,17 @@ class ControllerNode(Node):
         self.rejected = 0
         self.steps = 0
         self.waits = 0
-        self.pending: JointState | None = None
+        self.pending: tuple[int, float, float] | None = None  # (stamp ns, vel_l, vel_r) waiting for cmd_vel
         self.last_was_synced = False
 
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS)
-        self.ref = JointState()
-        self.ref.name = list(common.JOINT_NAMES)
+        self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
+        self.ref_encoder = wire.Encoder(wire.layouts.joint_state('', common.JOINT_NAMES, 0, 2, 0),
+                                        [('header.stamp.sec', 'header.stamp.nanosec'), ('velocity',)])
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wait_timer = self.create_timer(max(self.wait_s, 1e-4), self._on_wait_timeout, clock=self.steady)
         self.wait_timer.cancel()
@@ -120,25 +127,26 @@ class ControllerNode(Node):
             t_ns = self.get_clock().now().nanoseconds
         self.cmd.add(t_ns, v, w)
         pending = self.pending
-        if pending is not None and t_ns >= common.ns_of(pending.header.stamp):
+        if pending is not None and t_ns >= pending[0]:
             self.pending = None
             self.wait_timer.cancel()
             self._step(pending)
 
-    def _on_joint_states(self, msg: JointState) -> None:
-        if len(msg.velocity) < 2:
+    def _on_joint_states(self, raw: bytes) -> None:
+        sample = self.js_decoder.decode(raw)
+        if sample is None:
             return
         if self.pending is not None:  # a newer step came: the old one will not be answered any more
             self.pending = None
             self.wait_timer.cancel()
-        t_ns = common.ns_of(msg.header.stamp)
+        step = (sample[0] * 1_000_000_000 + sample[1], sample[2], sample[3])
         newest = self.cmd.newest_ns
-        if self.sync and (self.last_was_synced or self.steps == 0) and (newest is None or newest < t_ns):
-            self.pending = msg
+        if self.sync and (self.last_was_synced or self.steps == 0) and (newest is None or newest < step[0]):
+            self.pending = step
             self.waits += 1
             self.wait_timer.reset()
             return
-        self._step(msg)
+        self._step(step)
 
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
@@ -148,8 +156,8 @@ class ControllerNode(Node):
                                       throttle_duration_sec=1.0)
             self._step(pending)
 
-    def _step(self, msg: JointState) -> None:
-        t_ns = common.ns_of(msg.header.stamp)
+    def _step(self, step: tuple[int, float, float]) -> None:
+        t_ns, vel_l, vel_r = step
         sample = self.cmd.at(t_ns)
         self.last_was_synced = sample is not None and sample[0] == t_ns
         if sample is None or t_ns - sample[0] > self.cmd_vel_timeout_s * 1e9:
@@ -158,14 +166,12 @@ class ControllerNode(Node):
                 self.get_logger().warning('cmd_vel timed out: braking', throttle_duration_sec=1.0)
         else:
             v, w = sample[1], sample[2]
-        vel_l, vel_r = msg.velocity[0], msg.velocity[1]
         e_r, e_l, ref_r, ref_l = self.controller.step(v, w, vel_r, vel_l)
         self.steps += 1
-        self.pub_cmd.publish(common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, e_l, e_r, t_ns))
-        ref = self.ref
-        ref.header.stamp = msg.header.stamp
-        ref.velocity = [float(ref_l), float(ref_r)]
-        self.pub_ref.publish(ref)
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        # wheel_voltage_cmd = [left, right, stamp_sec, stamp_nanosec] (nodes/common.py)
+        self.pub_cmd.publish(self.cmd_encoder.encode(e_l, e_r, float(sec), float(nsec)))
+        self.pub_ref.publish(self.ref_encoder.encode(sec, nsec, ref_l, ref_r))
 
 
 def main(args: list[str] | None = None) -> None:

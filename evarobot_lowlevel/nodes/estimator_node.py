@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
 
 
@@ -52,7 +52,8 @@ class EstimatorNode(Node):
         self.pub_mass = self.create_publisher(Float64, 'estimator/payload_mass', common.SLOW_QOS)
         self.pub_err = self.create_publisher(TwistStamped, 'estimator/prediction_error', common.SLOW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS)
+        self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
 
@@ -64,6 +65,7 @@ class EstimatorNode(Node):
         warm.update(1.0, 1.0, 0.1, 0.1, 1.0, 0.0)
         warm.estimate()
         self.publish_every = common.decimation(sc, sc.estimator.publish_rate_hz)
+        self.last_count = int(round(sc.sim.duration_s / sc.sim.control_period_s))  # sample of the run's end
         self.diag_every = common.decimation(sc, self.diag_rate_hz)
         self.count = 0
 
@@ -88,11 +90,11 @@ class EstimatorNode(Node):
         self.cmd.add(t_ns, v, w)
         self._drain(force=False)
 
-    def _on_joint_states(self, msg: JointState) -> None:
-        if len(msg.velocity) < 2 or len(msg.effort) < 2:
+    def _on_joint_states(self, raw: bytes) -> None:
+        sample = self.js_decoder.decode(raw)
+        if sample is None or not common.finite(sample[4], sample[5]):  # no velocities or no efforts
             return
-        self.pending.append((common.ns_of(msg.header.stamp),
-                             (msg.velocity[0], msg.velocity[1], msg.effort[0], msg.effort[1])))
+        self.pending.append((sample[0] * 1_000_000_000 + sample[1], sample[2:]))
         self._drain(force=self.scenario.estimator.mode == 'paper')
 
     def _drain(self, force: bool) -> None:
@@ -107,8 +109,8 @@ class EstimatorNode(Node):
             v_ref, w_ref = (ref[1], ref[2]) if ref is not None else (0.0, 0.0)
             self.estimator.update(sample[0], sample[1], sample[2], sample[3], v_ref, w_ref)
             self.last_stamp_ns = t_ns
-            if self.count % self.publish_every == 0:
-                self.publish(t_ns, diagnostics=self.count % self.diag_every == 0)
+            if self.count % self.publish_every == 0 or self.count == self.last_count:
+                self.publish(t_ns, diagnostics=self.count % self.diag_every == 0 or self.count == self.last_count)
             self.count += 1
 
     def flush(self) -> None:

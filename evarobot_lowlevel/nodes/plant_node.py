@@ -18,15 +18,17 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.plant import Plant, initial_state
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory import Trajectory
 
 MODES = ('lockstep', 'realtime')
+RING = 4096  # realtime: publish times kept for the latency of late answers
 
 
 class PlantNode(Node):
@@ -49,6 +51,9 @@ class PlantNode(Node):
             low=0, high=100)
         self.clock_every = common.declare(
             self, 'clock_every_steps', 1, 'lockstep: publish /clock every this many steps', low=1, high=1000000)
+        self.publish_clock = common.declare(
+            self, 'publish_clock', True, 'lockstep: publish /clock (global: with several robots on one domain '
+            'only one plant should)')
         self.autostart = common.declare(self, 'autostart', True, 'start by itself (else call start())')
         self.stop_at_end = common.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
         common.declare_sections(self, common.PLANT_SECTIONS)
@@ -79,32 +84,39 @@ class PlantNode(Node):
         self.t0_ns = 0
         self.timeouts = 0
         self.zeroed_steps = 0
+        self.timeout_hold_s = math.nan  # plant time the last command was held before the latest 0 V timeout
+        self._zeroing = False
         self.stale = 0
         self.spurious = 0
         self._last_advance = 0.0
         self.peak_v = 0.0
         self.late_steps = 0
         self.latencies_ns: list[int] = []
+        # realtime: wall-clock (monotonic) time of step 0, and when each recent step was published
+        self.t0_mono_ns = 0
+        self.sent_mono_ns = [0] * RING
+        self.max_lag_ns = 0
         self.on_finished = None  # optional callable, set by `evarobot run`
         self.step_hook = None  # optional callable(step, state) after each step, set by `evarobot run`
 
         lockstep = self.mode == 'lockstep'
-        self.pub_clock = self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS) if lockstep else None
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS)
+                          if lockstep and self.publish_clock else None)
         self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
         self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
         self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
         self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
-        self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS)
+        self.cmd_decoder = wire.multi_array_decoder(common.VOLTAGE_CMD_LABEL, 4)
+        self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
 
-        # Reused messages (filled in place every step).
-        self.js = JointState()
-        self.js.name = list(common.JOINT_NAMES)
+        # Every-step messages serialized in place (nodes/wire.py); /clock reused.
+        self.js_encoder = wire.joint_state_encoder(common.JOINT_NAMES)
+        self.volt_encoder = wire.multi_array_encoder('wheel', 2)
         self.clock_msg = ClockMsg()
-        self.volt = Float64MultiArray()
-        self.volt.layout.dim = [MultiArrayDimension(label='wheel', size=2, stride=2)]
 
+        self.create_service(Trigger, 'plant/start', self._on_start)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = None
         self.step_timer = None
@@ -120,6 +132,13 @@ class PlantNode(Node):
         if self.pub_js.get_subscription_count() >= self.wait_for_subscribers:
             self.start()
 
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        already = self.started
+        self.start()
+        response.success = True
+        response.message = 'already running' if already else f'started in {self.mode} mode'
+        return response
+
     def start(self) -> None:
         """Publish step 0 and start stepping."""
         if self.started:
@@ -129,6 +148,7 @@ class PlantNode(Node):
             self.start_timer.cancel()
         if self.mode == 'realtime':
             self.t0_ns = self.get_clock().now().nanoseconds
+            self.t0_mono_ns = time.monotonic_ns()
         self.stamp_ns = self.t0_ns
         self.publish_inertia()
         self.publish_step()
@@ -138,17 +158,17 @@ class PlantNode(Node):
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
                                                 clock=self.steady)
-            self._next_tick = time.monotonic() + self.scenario.sim.control_period_s
-            self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.get_logger().info(f'started in {self.mode} mode, {self.total_steps} steps, payload '
                                f'{self.plant.params.payload.mass_kg:g} kg')
 
     def stop(self) -> None:
         """Stop stepping (end of the run)."""
         self.finished = True
-        for timer in (self.watchdog, self.step_timer):
+        for timer in (self.watchdog, self.step_timer, self.diag_timer):
             if timer is not None:
                 timer.cancel()
+        self.publish_diagnostics()  # the final one: finished = true, with the run's totals
         if self.on_finished is not None:
             self.on_finished()
 
@@ -173,8 +193,8 @@ class PlantNode(Node):
         self.pub_inertia.publish(msg)
 
     # ---- commands -------------------------------------------------------------------------------------
-    def _on_cmd(self, msg: Float64MultiArray) -> None:
-        left, right, stamp = common.decode_voltage_cmd(msg)
+    def _on_cmd(self, raw: bytes) -> None:
+        left, right, stamp = common.voltage_cmd_values(self.cmd_decoder.decode(raw))
         if not self.started or self.finished:
             return
         if self.mode == 'lockstep':
@@ -190,7 +210,9 @@ class PlantNode(Node):
             self.have_cmd = True
             self.last_cmd_step = self.plant.step_index
             if stamp is not None:
-                self.latencies_ns.append(time.time_ns() - stamp)
+                k = (stamp - self.t0_ns) // self.period_ns
+                if 0 <= self.plant.step_index - k < RING:  # latency from publishing step k to its answer
+                    self.latencies_ns.append(time.monotonic_ns() - self.sent_mono_ns[k % RING])
 
     def _on_watchdog(self) -> None:
         if self.finished:
@@ -204,23 +226,36 @@ class PlantNode(Node):
         self.advance()
 
     def _on_tick(self) -> None:
-        now = time.monotonic()
-        if now - self._next_tick > self.scenario.sim.control_period_s:  # missed its slot
-            self.late_steps += 1
-        self._next_tick += self.scenario.sim.control_period_s
-        if now - self._next_tick > 0.1:  # far behind (suspended): resynchronise
-            self._next_tick = now
-        self.advance()
+        """Realtime: take every step whose wall-clock time has come (missed ones with the held command).
+
+        Step k+1 is due at t0 + (k+1) * period; the step index follows wall time, not the number of timer
+        events, so plant time never falls behind. A step taken more than one period after it was due
+        (a missed timer slot) counts as late.
+        """
+        now = time.monotonic_ns()
+        period = self.period_ns
+        due = (now - self.t0_mono_ns + period // 2) // period  # half a period of timer phase tolerated
+        while self.plant.step_index < due and not self.finished:
+            lag = now - (self.t0_mono_ns + (self.plant.step_index + 1) * period)
+            if lag > period:
+                self.late_steps += 1
+            if lag > self.max_lag_ns:
+                self.max_lag_ns = lag
+            self.advance()
 
     def command(self) -> tuple[float, float]:
         """The voltages for this step: the held command, or 0 V when it is older than command_timeout_s."""
         age_s = (self.plant.step_index - self.last_cmd_step) * self.scenario.sim.control_period_s
         if not self.have_cmd or age_s > self.command_timeout_s + 1e-12:
             if self.have_cmd:
+                if not self._zeroing:
+                    self._zeroing = True
+                    self.timeout_hold_s = age_s - self.scenario.sim.control_period_s
                 self.get_logger().warning(f'no wheel_voltage_cmd for {age_s:.3f} s: 0 V',
                                           throttle_duration_sec=1.0)
             self.zeroed_steps += 1
             return 0.0, 0.0
+        self._zeroing = False
         return self.held
 
     # ---- stepping -------------------------------------------------------------------------------------
@@ -231,12 +266,8 @@ class PlantNode(Node):
         left, right = self.command()
         applied = self.plant.step(left, right)
         self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))
-        self.volt.data = [float(applied[0]), float(applied[1])]
-        self.pub_volt.publish(self.volt)
-        if self.mode == 'lockstep':
-            self.stamp_ns = self.plant.step_index * self.period_ns
-        else:
-            self.stamp_ns = self.get_clock().now().nanoseconds
+        self.pub_volt.publish(self.volt_encoder.encode(applied[0], applied[1]))
+        self.stamp_ns = self.t0_ns + self.plant.step_index * self.period_ns
         self.publish_step()
         self._last_advance = time.monotonic()
         if self.stop_at_end and self.plant.step_index >= self.total_steps:
@@ -256,13 +287,13 @@ class PlantNode(Node):
         if self.pub_clock is not None and self.plant.step_index % self.clock_every == 0:
             common.set_stamp(self.clock_msg.clock, stamp_ns)
             self.pub_clock.publish(self.clock_msg)
-        meas = self.plant.meas
-        js = self.js
-        common.set_stamp(js.header.stamp, stamp_ns)
-        js.position = [float(meas[mk.MEAS_POS_L]), float(meas[mk.MEAS_POS_R])]
-        js.velocity = [float(meas[mk.MEAS_VEL_L]), float(meas[mk.MEAS_VEL_R])]
-        js.effort = [float(meas[mk.MEAS_EFF_L]), float(meas[mk.MEAS_EFF_R])]
-        self.pub_js.publish(js)
+        meas = self.plant.meas.tolist()
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        self.pub_js.publish(self.js_encoder.encode(
+            sec, nsec, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R],
+            meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
+        if self.t0_mono_ns:
+            self.sent_mono_ns[self.plant.step_index % RING] = time.monotonic_ns()
         if self.step_hook is not None:
             self.step_hook(self.plant.step_index, self.plant.state)
         self._update_odom()
@@ -291,7 +322,7 @@ class PlantNode(Node):
         return float(p50), float(p99)
 
     def publish_diagnostics(self) -> None:
-        """/diagnostics (realtime): late steps and command latency p50/p99."""
+        """/diagnostics: late steps and command latency p50/p99 (realtime), lockstep timeouts, final pose."""
         p50, p99 = self.latency_stats()
         steps = max(1, self.plant.step_index)
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name='evarobot_lowlevel/plant',
@@ -299,9 +330,18 @@ class PlantNode(Node):
                                   message=f'{self.mode}: {self.late_steps} late steps of {steps}')
         if self.late_steps / steps > 0.005:
             status.level = DiagnosticStatus.WARN
-        values = {'mode': self.mode, 'steps': str(steps), 'late_steps': str(self.late_steps),
-                  'late_share': f'{self.late_steps / steps:.6f}', 'command_latency_p50_s': f'{p50:.6g}',
-                  'command_latency_p99_s': f'{p99:.6g}', 'zero_voltage_steps': str(self.zeroed_steps)}
+        values = {
+            'mode': self.mode, 'namespace': self.get_namespace(), 'finished': str(self.finished).lower(),
+            'steps': str(self.plant.step_index), 'late_steps': str(self.late_steps),
+            'late_share': f'{self.late_steps / steps:.6f}', 'command_latency_p50_s': f'{p50:.6g}',
+            'command_latency_p99_s': f'{p99:.6g}', 'commands': str(len(self.latencies_ns)),
+            'max_step_lag_s': f'{self.max_lag_ns * 1e-9:.6g}', 'zero_voltage_steps': str(self.zeroed_steps),
+            'timeout_hold_s': f'{self.timeout_hold_s:.6g}', 'timeouts': str(self.timeouts),
+            'stale_commands': str(self.stale), 'peak_voltage_v': f'{self.peak_v:.9g}',
+            'pose': ','.join(f'{float(v):.9g}' for v in self.plant.state[:3]),
+            'true_payload_kg': f'{self.plant.params.payload.mass_kg:.9g}',
+            'true_mass_kg': f'{self.plant.params.mass_properties().mass_kg:.9g}',
+        }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         common.set_stamp(msg.header.stamp, self.stamp_ns)

@@ -1,23 +1,33 @@
 """recorder_node: every topic of the contract in its namespace (plus /clock, /diagnostics) into a rosbag2 bag.
 
-Raw subscriptions (no deserialisation) written with rosbags' Writer (bag version 9, mcap by default,
-sqlite3 on request); each connection carries the QoS its publisher offers. Bag time of a message is its
-header stamp (plant time), /clock's clock, or for headerless messages the newest stamp seen so far.
-SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment are not recorded.
+Raw subscriptions (no deserialisation) written with the bag layer's crash-safe `ChunkedBagWriter` (bag
+version 9, mcap by default, sqlite3 on request): a storage file is closed and listed in metadata.yaml
+every `split_s` (1 s) of wall time, so even a SIGKILLed recorder leaves a readable bag of everything but
+the last split (`evarobot recover` cleans up). Each topic carries the QoS its publishers offer. Bag time
+of a message is its header stamp (plant time), /clock's clock, or for headerless messages the newest
+stamp seen so far. SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment
+are not recorded.
+
+The callbacks only queue the raw bytes; one writer thread owns the bag (serializing the storage files,
+closing and fsyncing a split every second), so a slow disk never stalls the executor, and with it a
+lockstep graph sharing the process. The thread mostly waits on I/O, which releases the GIL.
 """
 
 from __future__ import annotations
 
+import collections
 import importlib
 import os
+import threading
 from pathlib import Path
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import StoragePlugin, Writer
 
 from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.nodes import common
 
@@ -44,7 +54,7 @@ LATCHED = ('reference/path', 'plant/true_inertia')
 STAMPED = {'rosgraph_msgs/msg/Clock', 'geometry_msgs/msg/TwistStamped', 'sensor_msgs/msg/JointState',
            'nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped', 'nav_msgs/msg/Path',
            'geometry_msgs/msg/InertiaStamped', 'diagnostic_msgs/msg/DiagnosticArray'}
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+STORAGES = ('mcap', 'sqlite3')
 _INFINITE_NS = 9223372036854775807
 
 
@@ -92,15 +102,20 @@ class RecorderNode(Node):
                                        'empty = evarobot_<pid>')
         self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
         depth = common.declare(self, 'queue_depth', 10000, 'subscription queue depth', low=1, high=1000000)
+        split_s = common.declare(self, 'split_s', 1.0, 'wall seconds per storage file (at most this much is lost '
+                                 'when the recorder is killed)', low=0.05, high=3600.0)
+        threaded = common.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
+                                  'executor never waits for the disk; slower in one process: GIL)')
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
         if path.exists():
             raise BagError(f'{path}: exists already, not overwriting')
         if not path.parent.is_dir():
             raise BagError(f'{path}: parent folder {path.parent} does not exist')
         self.path = path
-        self.writer: Writer | None = Writer(path, version=contract.BAG_VERSION, storage_plugin=STORAGES[self.storage])
-        self.writer.open()
         self.ts = contract.typestore()
+        self.writer: ChunkedBagWriter | None = ChunkedBagWriter(path, self.storage, (), split_s=split_s,
+                                                                typestore=self.ts)
+        self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self.latest_ns = 0
@@ -113,7 +128,51 @@ class RecorderNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
             self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True)
+        self.queue: collections.deque[tuple] = collections.deque()
+        self.stopping = threading.Event()
+        self.error: BaseException | None = None
+        self.thread: threading.Thread | None = None
+        if threaded:
+            self.thread = threading.Thread(target=self._write_loop, name='recorder_writer', daemon=True)
+            self.thread.start()
+        else:
+            self.poll_timer = self.create_timer(0.1, self._write_queued,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
+
+    def _write_queued(self) -> None:
+        """Inline writing (writer_thread: false): called after each message and by a timer."""
+        writer, queue = self.writer, self.queue
+        if writer is None:
+            return
+        while queue:
+            item = queue.popleft()
+            if item[0] is None:
+                writer.add_topic(*item[1:])
+            else:
+                writer.write(*item)
+        writer.poll()
+
+    def _write_loop(self) -> None:
+        """Writer thread: drain the queue into the bag; close due splits also when messages stop."""
+        writer, queue = self.writer, self.queue
+        try:
+            while True:
+                stop = self.stopping.is_set()  # read before draining: nothing queued before it is left out
+                while queue:
+                    item = queue.popleft()
+                    if item[0] is None:
+                        writer.add_topic(*item[1:])
+                    else:
+                        writer.write(*item)
+                if stop:
+                    break
+                writer.poll()
+                self.stopping.wait(0.002)
+        except BaseException as err:  # noqa: BLE001 - reported by close()
+            self.error = err
+        finally:
+            writer.close()
 
     def _callback(self, topic: str, msgtype: str):
         stamped = msgtype in STAMPED
@@ -122,9 +181,8 @@ class RecorderNode(Node):
         def on_message(raw: bytes) -> None:
             if self.writer is None:
                 return
-            conn = self.connections.get(topic)
-            if conn is None:
-                conn = self._connect(topic, msgtype)
+            if topic not in self.connections:
+                self._connect(topic, msgtype)
             if stamped:
                 t_ns = header_stamp_ns(raw)
                 if t_ns > self.latest_ns:
@@ -133,8 +191,10 @@ class RecorderNode(Node):
                     t_ns = self.latest_ns
             else:
                 t_ns = self.latest_ns
-            self.writer.write(conn, t_ns, raw)
+            self.queue.append((topic, t_ns, raw))
             counts[topic] += 1
+            if self.thread is None:
+                self._write_queued()
 
         return on_message
 
@@ -143,17 +203,25 @@ class RecorderNode(Node):
         offered = [to_bag_qos(info.qos_profile) for info in infos]
         if not offered and topic in contract.BY_NAME:
             offered = [contract.BY_NAME[topic].qos]
-        conn = self.writer.add_connection(topic, msgtype, typestore=self.ts, offered_qos_profiles=offered)
-        self.connections[topic] = conn
-        return conn
+        self.queue.append((None, topic, msgtype, offered))
+        self.connections[topic] = offered
 
     def close(self) -> None:
         """Close the bag (complete and readable); idempotent."""
         if self.writer is None:
             return
-        writer, self.writer = self.writer, None
-        writer.close()
+        if self.thread is None:
+            self._write_queued()
+            self.poll_timer.cancel()
+            writer, self.writer = self.writer, None
+            writer.close()
+        else:
+            self.writer = None
+            self.stopping.set()
+            self.thread.join()  # writes what is queued, closes the last split, writes the final metadata
         self.closed = True
+        if self.error is not None:
+            raise BagError(f'{self.path}: writing failed: {self.error}') from self.error
         total = sum(self.counts.values())
         self.get_logger().info(f'bag {self.path} closed: {total} messages')
 

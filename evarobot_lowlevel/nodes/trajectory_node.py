@@ -16,8 +16,16 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory import Trajectory
+
+
+def header_stamp_ns(raw: bytes) -> int:
+    """Stamp of a serialized message whose first field is a Time (CDR, either byte order); -1 if too short."""
+    if len(raw) < 12:
+        return -1
+    order = 'little' if raw[1] & 1 else 'big'
+    return int.from_bytes(raw[4:8], order, signed=True) * 1_000_000_000 + int.from_bytes(raw[8:12], order)
 
 MAX_PATH_POSES = 2000
 
@@ -46,11 +54,15 @@ class TrajectoryNode(Node):
         self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', common.STEP_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', common.SLOW_QOS)
         self.pub_path = self.create_publisher(Path, 'reference/path', common.LATCHED_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS)
+        self.cmd_encoder = wire.twist_stamped_encoder(common.BASE_FRAME)
+        # Only the stamp is needed: the first 12 bytes of the serialized message (see recorder_node).
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         self.publish_path()
 
-    def _on_joint_states(self, msg: JointState) -> None:
-        t_ns = common.ns_of(msg.header.stamp)
+    def _on_joint_states(self, raw: bytes) -> None:
+        t_ns = header_stamp_ns(raw)
+        if t_ns < 0:
+            return
         if self.origin_ns is None:
             self.origin_ns = t_ns
         # Reference of this step and `lookahead` steps ahead (skipping what was sent already).
@@ -70,10 +82,8 @@ class TrajectoryNode(Node):
         """cmd_vel (v, w) of the reference at stamp t_ns."""
         _, _, _, v, w = self.trajectory.at((t_ns - self.origin_ns) * 1e-9)
         if self.stamped:
-            msg = TwistStamped()
-            common.set_stamp(msg.header.stamp, t_ns)
-            msg.header.frame_id = common.BASE_FRAME
-            msg.twist.linear.x, msg.twist.angular.z = v, w
+            sec, nsec = divmod(t_ns, 1_000_000_000)
+            msg = self.cmd_encoder.encode(sec, nsec, v, 0.0, 0.0, 0.0, 0.0, w)
         else:
             msg = Twist()
             msg.linear.x, msg.angular.z = v, w

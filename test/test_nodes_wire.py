@@ -1,0 +1,84 @@
+"""The fast path of the every-step topics (nodes/wire.py) is byte-compatible with rclpy's own (de)serialization."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import TwistStamped  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
+
+from evarobot_lowlevel.nodes import common, wire  # noqa: E402
+
+NAMES = common.JOINT_NAMES
+
+
+def _js(frame: str = '', names=NAMES, n: int = 2) -> JointState:
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_000_000
+    msg.header.frame_id = frame
+    msg.name = list(names)
+    msg.position = [0.5, -1.5][:n]
+    msg.velocity = [2.25, 3.5][:n]
+    msg.effort = [-0.125, 0.75][:n]
+    return msg
+
+
+def test_joint_state_encoder_is_what_rclpy_reads() -> None:
+    raw = wire.joint_state_encoder(NAMES).encode(12, 345_000_000, 0.5, -1.5, 2.25, 3.5, -0.125, 0.75)
+    assert deserialize_message(raw, JointState) == _js()
+
+
+def test_joint_state_decoder_fast_path_and_fallback() -> None:
+    dec = wire.joint_state_decoder(NAMES)
+    # rclpy's serializer leaves padding bytes undefined: the fast path must not depend on them.
+    assert dec.decode(serialize_message(_js())) == (12, 345_000_000, 2.25, 3.5, -0.125, 0.75)
+    assert dec.fallbacks == 0
+    # Another frame id, other joint names: same values through rclpy's deserializer.
+    assert dec.decode(serialize_message(_js(frame='base'))) == (12, 345_000_000, 2.25, 3.5, -0.125, 0.75)
+    assert dec.decode(serialize_message(_js(names=['a', 'b']))) == (12, 345_000_000, 2.25, 3.5, -0.125, 0.75)
+    assert dec.fallbacks == 2
+    # Same size, other sequence lengths (3 positions, 1 velocity): the constant counts differ, so it is
+    # not read at the fixed offsets; one velocity is not usable.
+    msg = _js()
+    msg.position, msg.velocity = [1.0, 2.0, 3.0], [4.0]
+    assert len(serialize_message(msg)) == len(serialize_message(_js()))
+    assert dec.decode(serialize_message(msg)) is None
+    # No efforts: NaN; no velocities: rejected.
+    msg = _js()
+    msg.effort = []
+    sample = dec.decode(serialize_message(msg))
+    assert sample[:4] == (12, 345_000_000, 2.25, 3.5) and math.isnan(sample[4])
+    assert dec.decode(serialize_message(_js(n=0))) is None
+
+
+def test_twist_stamped_round_trip() -> None:
+    raw = wire.twist_stamped_encoder(common.BASE_FRAME).encode(3, 4, 0.5, 0.0, 0.0, 0.0, 0.0, -0.25)
+    msg = deserialize_message(raw, TwistStamped)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 4, common.BASE_FRAME)
+    assert (msg.twist.linear.x, msg.twist.angular.z) == (0.5, -0.25)
+    dec = wire.twist_stamped_decoder(common.BASE_FRAME)
+    assert dec.decode(serialize_message(msg)) == (3, 4, 0.5, -0.25) and dec.fallbacks == 0
+    other = TwistStamped()
+    other.twist.linear.x = 1.0
+    assert dec.decode(serialize_message(other)) == (0, 0, 1.0, 0.0) and dec.fallbacks == 1
+
+
+def test_voltage_cmd_round_trip() -> None:
+    enc = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
+    expected = common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 1.5, -2.5, 7_000_000_008)
+    assert deserialize_message(enc.encode(1.5, -2.5, 7.0, 8.0), Float64MultiArray) == expected
+    dec = wire.multi_array_decoder(common.VOLTAGE_CMD_LABEL, 4)
+    assert common.voltage_cmd_values(dec.decode(serialize_message(expected))) == (1.5, -2.5, 7_000_000_008)
+    assert dec.fallbacks == 0
+    # A bare [left, right] from another publisher: no stamp.
+    assert common.voltage_cmd_values(dec.decode(serialize_message(Float64MultiArray(data=[1.0, 2.0])))) == \
+        (1.0, 2.0, None)
+    volt = wire.multi_array_encoder('wheel', 2).encode(0.25, 0.5)
+    msg = deserialize_message(volt, Float64MultiArray)
+    assert list(msg.data) == [0.25, 0.5] and msg.layout.dim[0].label == 'wheel' and msg.layout.dim[0].size == 2
