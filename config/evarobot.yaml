@@ -65,7 +65,7 @@
       block_s: 0.02  # robust mode: equations are summed over blocks this long
       memory_s: 120.0  # robust mode: forgetting time constant
       prior_blocks: 1.0  # robust mode: weight of the nominal-robot prior, in blocks
-      change_threshold: 30.0  # robust mode: chi-square of the score test, 0 = off
+      change_threshold: 15.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
       change_window_s: 1.0  # robust mode: window of the change test
       change_discount: 0.02  # robust mode: weight kept of old data after a change
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)

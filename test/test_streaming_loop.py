@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
 from evarobot_lowlevel.estimation.estimator import Estimator
@@ -14,7 +15,8 @@ from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.trajectory import Trajectory
 
 
-def test_payload_change_is_detected_and_tracked_within_10_s() -> None:
+@pytest.mark.parametrize('new_payload', [10.0, 3.0])
+def test_payload_change_is_detected_and_tracked_within_10_s(new_payload: float) -> None:
     scenario = Scenario().with_overrides({'sim.duration_s': 30.0})
     plant_params = scenario.plant()
     traj = Trajectory(scenario.trajectory)
@@ -28,7 +30,7 @@ def test_payload_change_is_detected_and_tracked_within_10_s() -> None:
     for k in range(30_000):
         t = k * 1e-3
         if k == 10_000:
-            plant.set_payload(PayloadParams(mass_kg=10.0))
+            plant.set_payload(PayloadParams(mass_kg=new_payload))
         _, _, _, v_ref, w_ref = traj.at(t)
         m = plant.meas
         est.update(m[mk.MEAS_VEL_L], m[mk.MEAS_VEL_R], m[mk.MEAS_EFF_L], m[mk.MEAS_EFF_R], v_ref, w_ref)
@@ -39,5 +41,17 @@ def test_payload_change_is_detected_and_tracked_within_10_s() -> None:
     final = est.estimate()
     assert abs(payload_at[9]) < 0.5  # before the change
     assert final.changes >= 1
-    assert all(abs(payload_at[s] - 10.0) < 1.0 for s in range(20, 30)), payload_at
+    assert all(abs(payload_at[s] - new_payload) < 1.0 for s in range(20, 30)), payload_at
     assert np.isfinite(final.inertia_kg_m2)
+
+
+def test_no_false_change_alarms_under_constant_payload() -> None:
+    from evarobot_lowlevel.sim.batch import simulate_batch
+
+    # Seed 1 at twice the default disturbance used to raise a one-block spike near the eight's slow
+    # turn (t = 7.1 s): a change must persist to count.
+    scenarios = [Scenario().with_overrides({'disturbance.seed': s, 'payload.mass_kg': p})
+                 for s in range(8) for p in (0.0, 10.0)]
+    scenarios.append(Scenario().with_overrides({'disturbance.seed': 1, 'disturbance.std_nm': 0.1}))
+    batch = simulate_batch(scenarios)
+    assert [e.changes[-1] for e in batch.estimates] == [0.0] * len(scenarios)

@@ -19,7 +19,7 @@ class EstimatorParams(Parameters):
     block_s: float = param(0.02, 0.002, 1.0, 'robust mode: equations are summed over blocks this long')
     memory_s: float = param(120.0, 1.0, 1e6, 'robust mode: forgetting time constant')
     prior_blocks: float = param(1.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
-    change_threshold: float = param(30.0, 0.0, 1e6, 'robust mode: chi-square of the score test, 0 = off')
+    change_threshold: float = param(15.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
     change_window_s: float = param(1.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.02, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

@@ -29,7 +29,8 @@ from evarobot_lowlevel.estimation.linalg import inv3
 BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8
 BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20
 BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
-BS_SIZE = 28
+BS_OVER = 28  # consecutive blocks with the change statistic over its threshold
+BS_SIZE = 29
 
 # Per-equation state.
 ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
@@ -43,6 +44,14 @@ RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
 RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
 RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
 RC_SIZE = 27
+CD_RIDGE = 0.1  # relative ridge on the change test's window information
+CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before a change is declared
+
+
+@kernel
+def _long_run(rho: float) -> float:
+    """Long-run variance factor of residuals with lag-1 correlation rho (AR(1): (1 + rho)/(1 - rho))."""
+    return (1.0 + rho) / (1.0 - rho)
 
 
 @kernel
@@ -73,7 +82,7 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     dof = es[ES_NW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     rho = es[ES_C1] / es[ES_SSE] if es[ES_SSE] > 0.0 else 0.0
-    es[ES_RHO] = min(max(rho, 0.0), 0.9)
+    es[ES_RHO] = min(max(rho, 0.0), 0.95)
 
 
 @kernel
@@ -90,7 +99,7 @@ def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, o
         if inv3(a, ainv) == 0.0:
             out[n, :] = np.nan
             continue
-        scale = row[ES_SIGMA2] * (1.0 + 2.0 * row[ES_RHO])
+        scale = row[ES_SIGMA2] * _long_run(row[ES_RHO])
         for i in range(3):
             for j in range(3):
                 acc = 0.0
@@ -129,9 +138,16 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
             es[ES_H + 3 * i + j] = cdg * es[ES_H + 3 * i + j] + z[i] * z[j]
     stat = 0.0
     # A variance floor keeps model error (not noise) from looking like a change in noise-free runs.
-    scale = max(es[ES_SIGMA2], floor) * (1.0 + 2.0 * es[ES_RHO])
+    scale = max(es[ES_SIGMA2], floor) * _long_run(es[ES_RHO])
     hinv = es[ES_WORK + 18 : ES_WORK + 27]
-    if scale > 0.0 and inv3(es[ES_H : ES_H + 9], hinv) != 0.0:
+    # Within one window the instruments can be nearly collinear (v_ref barely moves, so w_ref and
+    # v_ref*w_ref align); a ridge of 10 % of the diagonal keeps H^-1 from amplifying model error.
+    hreg = es[ES_WORK : ES_WORK + 9]
+    for i in range(9):
+        hreg[i] = es[ES_H + i]
+    for i in range(3):
+        hreg[4 * i] *= 1.0 + CD_RIDGE
+    if scale > 0.0 and inv3(hreg, hinv) != 0.0:
         for i in range(3):
             for j in range(3):
                 stat += es[ES_G + i] * hinv[3 * i + j] * es[ES_G + j]
@@ -217,6 +233,13 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
             if bs[BS_HOLDOFF] > 0.0:
                 bs[BS_HOLDOFF] -= 1.0
             elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
+                bs[BS_OVER] += 1.0
+            else:
+                bs[BS_OVER] = 0.0
+            # A change must persist (a real payload change keeps the statistic up for the whole
+            # window; brief model error near the eight's slow turns does not).
+            if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
+                bs[BS_OVER] = 0.0
                 _discount(esv, rc[RC_DISCOUNT])
                 _discount(esw, rc[RC_DISCOUNT])
                 bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
