@@ -21,19 +21,16 @@ from typing import Any
 import yaml
 
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
-from evarobot_lowlevel.sim.params import Scenario, load_scenario
+from evarobot_lowlevel.commands.common import add_scenario_arguments
+from evarobot_lowlevel.commands.common import scenario_from_args as common_scenario_from_args
+from evarobot_lowlevel.sim.params import Scenario
 
 NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot run`."""
-    parser.add_argument('--payload', type=float, metavar='KG', help='payload mass (payload.mass_kg)')
-    parser.add_argument('--duration', type=float, metavar='S', help='plant time to run (sim.duration_s)')
-    parser.add_argument('--seed', type=int, metavar='N', help='disturbance seed (disturbance.seed)')
-    parser.add_argument('--noise-std', type=float, metavar='NM', help='disturbance std (disturbance.std_nm)')
-    parser.add_argument('--estimator', choices=('paper', 'robust'), help='estimator mode (estimator.mode)')
-    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line'), help='reference (trajectory.kind)')
+    add_scenario_arguments(parser)  # --payload, --duration, --seed, --noise-std, --estimator, --params, ...
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                         help='lockstep: as fast as the graph allows on the plant clock; realtime: wall clock')
     parser.add_argument('--bag', metavar='DIR', help='record every contract topic into this new bag folder')
@@ -42,7 +39,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='robot namespace (repeat for several robots on one domain)')
     parser.add_argument('--robot-payload', metavar='KG', type=float, action='append',
                         help='payload of each robot, in --namespace order (repeat; default --payload for all)')
-    parser.add_argument('--params', metavar='FILE', help='ROS 2 parameter YAML (default: shipped config)')
     parser.add_argument('--processes', choices=('one', 'separate'), default='one',
                         help='one process with one executor (default, faster) or one process per node')
     parser.add_argument('--executor', choices=('events', 'single'), default='events',
@@ -57,20 +53,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """Scenario of the flags (validated: a bad value raises ParameterError)."""
+    """Scenario of the flags and --set NAME=VALUE items (validated: a bad value raises ParameterError)."""
     overrides: dict[str, Any] = {}
-    for flag, name in (('payload', 'payload.mass_kg'), ('duration', 'sim.duration_s'), ('seed', 'disturbance.seed'),
-                       ('noise_std', 'disturbance.std_nm'), ('estimator', 'estimator.mode'),
-                       ('trajectory', 'trajectory.kind')):
-        value = getattr(args, flag)
-        if value is not None:
-            overrides[name] = value
     for item in args.set:
         name, sep, text = item.partition('=')
         if not sep:
             raise ParameterError(f'--set {item!r}: expected NAME=VALUE')
         overrides[name.strip()] = yaml.safe_load(text)
-    return load_scenario(args.params, overrides)
+    return common_scenario_from_args(args, overrides)
 
 
 def node_parameters(scenario: Scenario, mode: str, bag: str | None, storage: str) -> dict[str, dict[str, Any]]:
