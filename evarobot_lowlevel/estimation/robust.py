@@ -26,7 +26,7 @@ from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 
 # Block state.
-BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8
+BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8  # PREV: v, w, tau_sum, tau_diff
 BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20
 BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
 BS_OVER = 28  # consecutive blocks with the change statistic over its threshold
@@ -184,31 +184,68 @@ def _discount(es: np.ndarray, kappa: float) -> None:
 
 
 @kernel
+def _open_block(bs: np.ndarray, v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float,
+                w2: float, x_vw: float, wr2: float, x_ref: float) -> None:
+    """Start a block at this sample: it counts half in the block's trapezoidal sums."""
+    bs[BS_ACC_PV], bs[BS_ACC_PV + 1], bs[BS_ACC_PV + 2] = 0.5 * v, -0.5 * w2, 0.5 * tau_sum
+    bs[BS_ACC_PW], bs[BS_ACC_PW + 1], bs[BS_ACC_PW + 2] = 0.5 * w, 0.5 * x_vw, 0.5 * tau_diff
+    bs[BS_ACC_ZV], bs[BS_ACC_ZV + 1] = 0.5 * v_ref, -0.5 * wr2
+    bs[BS_ACC_ZW], bs[BS_ACC_ZW + 1] = 0.5 * w_ref, 0.5 * x_ref
+    bs[BS_COUNT] = 0.0
+    bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
+
+
+@kernel
+def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, stat: float) -> None:
+    """Count blocks over the threshold; a change that persists discounts the old data of both equations.
+
+    A real payload change keeps the statistic up for the whole window; brief model error near the
+    eight's slow turns does not.
+    """
+    bs[BS_STAT] = stat
+    bs[BS_NBLOCKS] += 1.0
+    if bs[BS_HOLDOFF] > 0.0:
+        bs[BS_HOLDOFF] -= 1.0
+    elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
+        bs[BS_OVER] += 1.0
+    else:
+        bs[BS_OVER] = 0.0
+    if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
+        bs[BS_OVER] = 0.0
+        _discount(esv, rc[RC_DISCOUNT])
+        _discount(esw, rc[RC_DISCOUNT])
+        bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
+        bs[BS_CHANGES] += 1.0
+
+
+@kernel
 def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
                   v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float) -> bool:
     """One sample of measured (v, w, torques) and commanded (v_ref, w_ref); False for non-finite input."""
     if not math.isfinite(v + w + tau_sum + tau_diff + v_ref + w_ref):  # NaN or inf anywhere (one test)
         return False
     h = rc[RC_H]
+    x_vw, x_ref = v * w, v_ref * w_ref
+    w2, wr2 = w * w, w_ref * w_ref
     if bs[BS_HAVE] == 0.0:
-        bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
         bs[BS_HAVE] = 1.0
+        _open_block(bs, v, w, tau_sum, tau_diff, v_ref, w_ref, w2, x_vw, wr2, x_ref)
     else:
-        pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
-        pvr, pwr = bs[BS_PREV + 4], bs[BS_PREV + 5]
-        # Trapezoidal sums over the block.
-        bs[BS_ACC_PV] += 0.5 * (pv + v)
-        bs[BS_ACC_PV + 1] -= 0.5 * (pw * pw + w * w)
-        bs[BS_ACC_PV + 2] += 0.5 * (pts + tau_sum)
-        bs[BS_ACC_PW] += 0.5 * (pw + w)
-        bs[BS_ACC_PW + 1] += 0.5 * (pv * pw + v * w)
-        bs[BS_ACC_PW + 2] += 0.5 * (ptd + tau_diff)
-        bs[BS_ACC_ZV] += 0.5 * (pvr + v_ref)
-        bs[BS_ACC_ZV + 1] -= 0.5 * (pwr * pwr + w_ref * w_ref)
-        bs[BS_ACC_ZW] += 0.5 * (pwr + w_ref)
-        bs[BS_ACC_ZW + 1] += 0.5 * (pvr * pwr + v_ref * w_ref)
+        # Trapezoidal sums over the block: every sample is added once here; the block's two end
+        # samples count half (half of the start went in at _open_block, half of the end comes off below).
+        bs[BS_ACC_PV] += v
+        bs[BS_ACC_PV + 1] -= w2
+        bs[BS_ACC_PV + 2] += tau_sum
+        bs[BS_ACC_PW] += w
+        bs[BS_ACC_PW + 1] += x_vw
+        bs[BS_ACC_PW + 2] += tau_diff
+        bs[BS_ACC_ZV] += v_ref
+        bs[BS_ACC_ZV + 1] -= wr2
+        bs[BS_ACC_ZW] += w_ref
+        bs[BS_ACC_ZW + 1] += x_ref
         bs[BS_COUNT] += 1.0
         if bs[BS_COUNT] >= rc[RC_B]:
+            pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
             # One-step prediction errors of this sample with the current parameters (eq. 23 in this
             # model's terms), once per block: they are published at the block rate.
             tv0, tv1, tv2 = esv[ES_THETA], esv[ES_THETA + 1], esv[ES_THETA + 2]
@@ -219,35 +256,19 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
             span = n * h
             stat_v = _equation_block(
                 esv, rc, RC_EQ_V, rc[RC_FLOOR_V], (v - bs[BS_START]) / span,
-                bs[BS_ACC_PV] / n, bs[BS_ACC_PV + 1] / n, bs[BS_ACC_PV + 2] / n,
-                bs[BS_ACC_ZV] / n, bs[BS_ACC_ZV + 1] / n, (v_ref - bs[BS_START + 2]) / span,
+                (bs[BS_ACC_PV] - 0.5 * v) / n, (bs[BS_ACC_PV + 1] + 0.5 * w2) / n,
+                (bs[BS_ACC_PV + 2] - 0.5 * tau_sum) / n,
+                (bs[BS_ACC_ZV] - 0.5 * v_ref) / n, (bs[BS_ACC_ZV + 1] + 0.5 * wr2) / n,
+                (v_ref - bs[BS_START + 2]) / span,
             )
             stat_w = _equation_block(
                 esw, rc, RC_EQ_W, rc[RC_FLOOR_W], (w - bs[BS_START + 1]) / span,
-                bs[BS_ACC_PW] / n, bs[BS_ACC_PW + 1] / n, bs[BS_ACC_PW + 2] / n,
-                bs[BS_ACC_ZW] / n, bs[BS_ACC_ZW + 1] / n, (w_ref - bs[BS_START + 3]) / span,
+                (bs[BS_ACC_PW] - 0.5 * w) / n, (bs[BS_ACC_PW + 1] - 0.5 * x_vw) / n,
+                (bs[BS_ACC_PW + 2] - 0.5 * tau_diff) / n,
+                (bs[BS_ACC_ZW] - 0.5 * w_ref) / n, (bs[BS_ACC_ZW + 1] - 0.5 * x_ref) / n,
+                (w_ref - bs[BS_START + 3]) / span,
             )
-            stat = max(stat_v, stat_w)
-            bs[BS_STAT] = stat
-            bs[BS_NBLOCKS] += 1.0
-            if bs[BS_HOLDOFF] > 0.0:
-                bs[BS_HOLDOFF] -= 1.0
-            elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
-                bs[BS_OVER] += 1.0
-            else:
-                bs[BS_OVER] = 0.0
-            # A change must persist (a real payload change keeps the statistic up for the whole
-            # window; brief model error near the eight's slow turns does not).
-            if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
-                bs[BS_OVER] = 0.0
-                _discount(esv, rc[RC_DISCOUNT])
-                _discount(esw, rc[RC_DISCOUNT])
-                bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
-                bs[BS_CHANGES] += 1.0
-            for i in range(BS_ACC_PV, BS_ACC_ZW + 2):
-                bs[i] = 0.0
-            bs[BS_COUNT] = 0.0
-            bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
+            _change_test(bs, esv, esw, rc, max(stat_v, stat_w))
+            _open_block(bs, v, w, tau_sum, tau_diff, v_ref, w_ref, w2, x_vw, wr2, x_ref)
     bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3] = v, w, tau_sum, tau_diff
-    bs[BS_PREV + 4], bs[BS_PREV + 5] = v_ref, w_ref
     return True
