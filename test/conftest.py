@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 
 import pytest
+
+# A shell that starts us in the background (CI runners, `cmd &`) ignores SIGINT, and an ignored signal
+# is inherited by every child: the Ctrl-C tests would then test nothing. A Python-level handler is
+# reset to the default in exec'd children, so installing it here gives them a normal SIGINT.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable
