@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from test_nodes_harness import dds_env
 
@@ -55,6 +56,18 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in out.split()]
 
 
+def _recorded(bag: Path, topic: str) -> int:
+    """Messages of `topic` in the closed splits of a bag being recorded (0 before the first split)."""
+    try:
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return 0
+    for entry in info.get('topics_with_message_count') or []:
+        if entry['topic_metadata']['name'] == topic:
+            return int(entry['message_count'])
+    return 0
+
+
 @pytest.mark.parametrize('processes', ['one', 'separate'])
 def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: str) -> None:
     """Ctrl-C on `evarobot run --bag`: exit 130, a readable bag with the recorded messages, nothing left."""
@@ -71,7 +84,12 @@ def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: 
                 break
             time.sleep(0.1)
         assert bag.exists(), 'recorder never opened the bag'
-        time.sleep(2.0 if processes == 'one' else 6.0)  # separate: five processes to start and discover
+        # Wait until the graph really runs (a cold numba cache makes every node compile first): the
+        # recorder lists each closed split, with its counts, in metadata.yaml every second.
+        end = time.monotonic() + 120
+        while time.monotonic() < end and _recorded(bag, '/joint_states') <= 200:
+            time.sleep(0.2)
+        assert _recorded(bag, '/joint_states') > 200, 'the graph never got going'
         children = _children(proc.pid)
         assert processes == 'one' or len(children) == 5, children  # the five node processes
         proc.send_signal(signal.SIGINT)

@@ -142,16 +142,10 @@ class RecorderNode(Node):
 
     def _write_queued(self) -> None:
         """Inline writing (writer_thread: false): called after each message and by a timer."""
-        writer, queue = self.writer, self.queue
-        if writer is None:
+        if self.writer is None:
             return
-        while queue:
-            item = queue.popleft()
-            if item[0] is None:
-                writer.add_topic(*item[1:])
-            else:
-                writer.write(*item)
-        writer.poll()
+        _drain(self.writer, self.queue)
+        self.writer.poll()
 
     def _write_loop(self) -> None:
         """Writer thread: drain the queue into the bag; close due splits also when messages stop."""
@@ -159,12 +153,7 @@ class RecorderNode(Node):
         try:
             while True:
                 stop = self.stopping.is_set()  # read before draining: nothing queued before it is left out
-                while queue:
-                    item = queue.popleft()
-                    if item[0] is None:
-                        writer.add_topic(*item[1:])
-                    else:
-                        writer.write(*item)
+                _drain(writer, queue)
                 if stop:
                     break
                 writer.poll()
@@ -224,6 +213,16 @@ class RecorderNode(Node):
             raise BagError(f'{self.path}: writing failed: {self.error}') from self.error
         total = sum(self.counts.values())
         self.get_logger().info(f'bag {self.path} closed: {total} messages')
+
+
+def _drain(writer: ChunkedBagWriter, queue: collections.deque) -> None:
+    """Write every queued item: (None, topic, type, qos) adds a topic, (topic, t_ns, raw) a message."""
+    while queue:
+        item = queue.popleft()
+        if item[0] is None:
+            writer.add_topic(*item[1:])
+        else:
+            writer.write(*item)
 
 
 def main(args: list[str] | None = None) -> None:
