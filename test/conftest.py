@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -31,3 +33,20 @@ def ros_env(domain_id: int, **extra: str) -> dict[str, str]:
 def cli_env() -> dict[str, str]:
     """Environment for `python -m evarobot_lowlevel` subprocesses."""
     return ros_env(101)
+
+
+def evarobot(*args: object, domain: int, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    """Run `python -m evarobot_lowlevel ARGS` as a user would, on its own DDS domain."""
+    return subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', *map(str, args)], cwd=ROOT, env=ros_env(domain),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def wait_for_partial(folder: Path, name: str, min_bytes: int, proc: subprocess.Popen, timeout_s: float) -> bool:
+    """Wait until the storage file of `name`.partial-*/ in `folder` (an atomic bag write) has grown."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        files = [f for f in folder.glob(f'{name}.partial-*/{name}/*') if f.suffix in ('.mcap', '.db3')]
+        if files and files[0].stat().st_size > min_bytes:
+            return True
+        time.sleep(0.005)
+    return False

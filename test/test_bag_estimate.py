@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import subprocess
 from pathlib import Path
 
@@ -17,16 +16,15 @@ from evarobot_lowlevel.bag.reader import read_bag
 from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_series
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = str(ROOT / '.venv' / 'bin' / 'python')
-ENV = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '160'}
+from conftest import evarobot as run_evarobot  # noqa: E402
+
 RTOL = 1e-9  # same Estimator kernels, same inputs in the same order: only call-site rounding may differ
 EST_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/prediction_error', '/diagnostics')
 
 
 def evarobot(*args: object) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([PY, '-m', 'evarobot_lowlevel', *map(str, args)], cwd=ROOT, env=ENV,
-                          capture_output=True, text=True, timeout=300)
+    """The CLI on this file's DDS domain."""
+    return run_evarobot(*args, domain=160, timeout=300)
 
 
 @pytest.fixture(scope='module')

@@ -20,9 +20,10 @@ from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = str(ROOT / '.venv' / 'bin' / 'python')
-ENV = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '154'}
+from conftest import PYTHON, ROOT, ros_env, wait_for_partial  # noqa: E402
+
+PY = PYTHON
+ENV = ros_env(154)
 
 # A recorder stand-in: 1 kHz of Float64 messages carrying their sequence number, stamped with wall time.
 RECORDER = """
@@ -142,13 +143,7 @@ def test_recover_partial_of_sigkilled_sim_bag(tmp_path, storage):
     proc = subprocess.Popen([PY, '-m', 'evarobot_lowlevel', 'sim', '--duration', '120', '--seed', '3',
                              '--storage', storage, '--bag', str(path)], cwd=ROOT, env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:  # until the partial storage file grows
-        files = [f for f in tmp_path.glob('run.partial-*/run/*') if f.suffix in ('.mcap', '.db3')]
-        if files and files[0].stat().st_size > 3_000_000:
-            break
-        time.sleep(0.005)
-    else:
+    if not wait_for_partial(tmp_path, 'run', 3_000_000, proc, 120):
         proc.kill()
         pytest.fail(f'writer never got going: {proc.communicate()}')
     proc.send_signal(signal.SIGKILL)

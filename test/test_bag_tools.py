@@ -16,14 +16,13 @@ from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import atomic_bag, write_series, write_sim_bag
 from evarobot_lowlevel.bag import sim_fast
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = str(ROOT / '.venv' / 'bin' / 'python')
-ENV = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': '153'}
+from conftest import evarobot as run_evarobot  # noqa: E402
+
 
 
 def evarobot(*args: object) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([PY, '-m', 'evarobot_lowlevel', *map(str, args)], cwd=ROOT, env=ENV,
-                          capture_output=True, text=True, timeout=120)
+    """The CLI on this file's DDS domain."""
+    return run_evarobot(*args, domain=153, timeout=120)
 
 
 @pytest.fixture(scope='module')

@@ -10,8 +10,6 @@ os.environ['ROS_DOMAIN_ID'] = '150'
 import importlib
 import signal
 import subprocess
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,8 +22,9 @@ from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import atomic_bag, write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
-ROOT = Path(__file__).resolve().parents[1]
-PY = str(ROOT / '.venv' / 'bin' / 'python')
+from conftest import PYTHON, ROOT, wait_for_partial  # noqa: E402
+
+PY = PYTHON
 
 
 @pytest.fixture(scope='module')
@@ -229,13 +228,7 @@ def test_sigint_mid_write_leaves_a_complete_bag_or_none(tmp_path, storage):
     proc = subprocess.Popen([PY, '-c', CHILD, str(path), storage], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'writing'
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:  # until the partial storage file grows
-        files = [f for f in tmp_path.glob('big.partial-*/big/*') if f.suffix in ('.mcap', '.db3')]
-        if files and files[0].stat().st_size > 1_000_000:
-            break
-        time.sleep(0.01)
-    else:
+    if not wait_for_partial(tmp_path, 'big', 1_000_000, proc, 60):
         proc.kill()
         pytest.fail(f'writer never started: {sorted(str(p) for p in tmp_path.rglob("*"))} {proc.communicate()}')
     proc.send_signal(signal.SIGINT)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import signal
-import time
 from pathlib import Path
 
 import pytest
@@ -198,7 +197,8 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
-    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000, 60), nodes.log('plant_node')
+    # Change the payload only once estimates arrive (under load the probe's subscription may match late).
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and est and est[0][0] < stamps[-1], 60), nodes.log('plant_node')
     change_ns = stamps[-1]
     from rcl_interfaces.srv import SetParameters
 
