@@ -187,7 +187,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     from rclpy.parameter import Parameter
 
     nodes, probe = graph(221)
-    params = {'sim.duration_s': 14.0, 'use_sim_time': True}
+    params = {'sim.duration_s': 16.0, 'use_sim_time': True}
     est: list[tuple[int, float]] = []
     stamps: list[int] = []
     probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
@@ -197,8 +197,9 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
-    # Change the payload only once estimates arrive (under load the probe's subscription may match late).
-    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and est and est[0][0] < stamps[-1], 60), nodes.log('plant_node')
+    # Change at 5 s, once the 0 kg estimate has settled (std ~1 kg; at 2 s it is still ~5 kg) and estimates
+    # reach the probe (under load its subscription may match late).
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 5_000_000_000 and est and est[0][0] < stamps[-1], 60), nodes.log('plant_node')
     change_ns = stamps[-1]
     from rcl_interfaces.srv import SetParameters
 
