@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from dds_domains import free_domain, release_all
+
 # A shell that starts us in the background (CI runners, `cmd &`) ignores SIGINT, and an ignored signal
 # is inherited by every child: the Ctrl-C tests would then test nothing. A Python-level handler is
 # reset to the default in exec'd children, so installing it here gives them a normal SIGINT.
@@ -32,7 +34,7 @@ def ros_env(domain_id: int, **extra: str) -> dict[str, str]:
 @pytest.fixture
 def cli_env() -> dict[str, str]:
     """Environment for `python -m evarobot_lowlevel` subprocesses."""
-    return ros_env(101)
+    return ros_env(free_domain())
 
 
 def evarobot(*args: object, domain: int, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
@@ -50,3 +52,10 @@ def wait_for_partial(folder: Path, name: str, min_bytes: int, proc: subprocess.P
             return True
         time.sleep(0.005)
     return False
+
+
+@pytest.fixture(autouse=True)
+def _release_domains():
+    """Every DDS domain a test took is free again after it."""
+    yield
+    release_all()

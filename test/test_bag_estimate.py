@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import csv
 import json
 import subprocess
@@ -24,7 +26,7 @@ EST_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/predi
 
 def evarobot(*args: object) -> subprocess.CompletedProcess[str]:
     """The CLI on this file's DDS domain."""
-    return run_evarobot(*args, domain=160, timeout=300)
+    return run_evarobot(*args, domain=free_domain(), timeout=300)
 
 
 @pytest.fixture(scope='module')

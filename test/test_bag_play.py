@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +20,7 @@ from evarobot_lowlevel.bag.writer import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = ROOT / '.venv' / 'bin'
+BIN = Path(sys.executable).parent
 
 
 def env(domain: int) -> dict[str, str]:
@@ -63,13 +66,13 @@ def sim_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp('play') / 'sim'
     res = subprocess.run([str(BIN / 'python'), '-m', 'evarobot_lowlevel', 'sim', '--duration', '3', '--payload', '10',
                           '--bag', str(path)],
-                         cwd=ROOT, env=env(164), capture_output=True, text=True, timeout=120)
+                         cwd=ROOT, env=env(free_domain()), capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     return path
 
 
 def test_estimator_node_on_played_bag_reproduces_recorded_estimates(sim_bag):
-    e = env(165)
+    e = env(free_domain())
     procs: list[subprocess.Popen[str]] = []
     try:
         node = subprocess.Popen([str(BIN / 'estimator_node'), '--ros-args', '-p', 'use_sim_time:=true',
@@ -142,6 +145,6 @@ def test_playback_schedule_topics_remaps_and_clock(tmp_path):
 def test_play_bad_input_one_line_exit_2(tmp_path):
     for args, text in [((tmp_path / 'none',), 'no such file'), ((tmp_path, '--rate', '0'), 'must be'),
                        ((tmp_path,), 'no metadata.yaml')]:
-        res = subprocess.run([str(BIN / 'evarobot'), 'play', *map(str, args)], cwd=ROOT, env=env(166),
+        res = subprocess.run([str(BIN / 'evarobot'), 'play', *map(str, args)], cwd=ROOT, env=env(free_domain()),
                              capture_output=True, text=True, timeout=60)
         assert res.returncode == 2 and 'Traceback' not in res.stderr and text in res.stderr, res.stderr

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import os
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = '152'
+os.environ['ROS_DOMAIN_ID'] = str(free_domain(keep=True))
 
 import numpy as np
 import pytest

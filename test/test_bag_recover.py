@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import os
 import shutil
 import signal
@@ -23,7 +25,7 @@ from evarobot_lowlevel.errors import BagError
 from conftest import PYTHON, ROOT, ros_env, wait_for_partial  # noqa: E402
 
 PY = PYTHON
-ENV = ros_env(154)
+ENV = ros_env(free_domain(keep=True))
 
 # A recorder stand-in: 1 kHz of Float64 messages carrying their sequence number, stamped with wall time.
 RECORDER = """

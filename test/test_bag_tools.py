@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import json
 import os
 import shutil
@@ -22,7 +24,7 @@ from conftest import evarobot as run_evarobot  # noqa: E402
 
 def evarobot(*args: object) -> subprocess.CompletedProcess[str]:
     """The CLI on this file's DDS domain."""
-    return run_evarobot(*args, domain=153, timeout=120)
+    return run_evarobot(*args, domain=free_domain(), timeout=120)
 
 
 @pytest.fixture(scope='module')

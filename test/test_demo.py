@@ -10,10 +10,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from conftest import PYTHON, ROOT, ros_env
+from dds_domains import free_domain
 
 
-@pytest.mark.parametrize(('extra', 'domain', 'live'), [(['--offline'], 103, False), ([], 104, True)])
-def test_demo_writes_bags_figures_and_metrics(tmp_path: Path, extra: list[str], domain: int, live: bool) -> None:
+@pytest.mark.parametrize(('extra', 'domain', 'live'), [(['--offline'], None, False), ([], None, True)])
+def test_demo_writes_bags_figures_and_metrics(tmp_path: Path, extra: list[str], domain: None, live: bool) -> None:
+    domain = free_domain()
     out = tmp_path / 'demo'
     done = subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(out), '--duration', '2', *extra],
                           capture_output=True, text=True, env=ros_env(domain), cwd=ROOT, timeout=300)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import math
 import signal
 from pathlib import Path
@@ -69,7 +71,7 @@ def _start_plant_controller(nodes: Nodes, probe: Probe, cmd_vel: list[TwistStamp
 
 def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
     """cmd_vel older than cmd_vel_timeout_s (0.5 s) → the robot brakes to zero at <= 2 m/s^2."""
-    nodes, probe = graph(217)
+    nodes, probe = graph(free_domain())
     speeds = _speed_log(probe)
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0)], duration=1.5)
@@ -86,7 +88,7 @@ def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
 
 def test_nan_cmd_vel_is_ignored(graph) -> None:
     """A NaN cmd_vel after a good one is rejected (warned); the robot follows the good one."""
-    nodes, probe = graph(218)
+    nodes, probe = graph(free_domain())
     speeds = _speed_log(probe)
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0), _stamped(0, math.nan), _stamped(0, 1.0, math.inf)],
@@ -112,7 +114,7 @@ def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
     """
     from diagnostic_msgs.msg import DiagnosticArray
 
-    nodes, probe = graph(219)
+    nodes, probe = graph(free_domain())
     params = {**LINE, 'sim.duration_s': 60.0, 'use_sim_time': False}
     applied: list[tuple[float, ...]] = []
     cmds: list[tuple[float, ...]] = []
@@ -156,7 +158,7 @@ def test_out_of_range_parameter_refused_with_reason(graph) -> None:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    nodes, probe = graph(220)
+    nodes, probe = graph(free_domain())
     nodes.start('plant_node', {'autostart': False})
     inertia: list[float] = []
     probe.node.create_subscription(InertiaStamped, 'plant/true_inertia', lambda m: inertia.append(m.inertia.m),
@@ -186,7 +188,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     """Payload 0 → 10 kg at run time: the estimate is within 1 kg of 10 kg within 10 s of plant time."""
     from rclpy.parameter import Parameter
 
-    nodes, probe = graph(221)
+    nodes, probe = graph(free_domain())
     params = {'sim.duration_s': 16.0, 'use_sim_time': True}
     est: list[tuple[int, float]] = []
     stamps: list[int] = []

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import json
 import math
 import signal
@@ -29,7 +31,7 @@ def test_lockstep_graph_agrees_with_offline_simulation(tmp_path: Path) -> None:
     bag = tmp_path / 'bag'
     cmd = [*EVAROBOT, 'run', '--duration', '3', '--seed', '7', '--payload', '5', '--quiet',
            '--bag', str(bag), '--json', str(out)]
-    proc = subprocess.run(cmd, env=dds_env(215), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, env=dds_env(free_domain()), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     robot = json.loads(out.read_text())['robots'][0]
 
@@ -75,7 +77,7 @@ def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: 
 
     bag = tmp_path / 'bag'
     cmd = [*EVAROBOT, 'run', '--duration', '600', '--quiet', '--bag', str(bag), '--processes', processes]
-    proc = subprocess.Popen(cmd, env=dds_env(216 if processes == 'one' else 224), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, env=dds_env(free_domain()), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end and not (bag / 'metadata.yaml').exists():
@@ -117,7 +119,7 @@ def test_two_robots_in_two_namespaces_estimate_their_own_payloads(tmp_path: Path
     out = tmp_path / 'run.json'
     cmd = [*EVAROBOT, 'run', '--duration', '10', '--quiet', '--namespace', 'robot1', '--namespace', 'robot2',
            '--robot-payload', '0', '--robot-payload', '10', '--json', str(out)]
-    proc = subprocess.run(cmd, env=dds_env(223), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, env=dds_env(free_domain()), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     robots = {r['namespace']: r for r in json.loads(out.read_text())['robots']}
     assert set(robots) == {'robot1', 'robot2'}

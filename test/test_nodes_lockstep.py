@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import time
 from pathlib import Path
 
@@ -22,7 +24,7 @@ DROP = 50  # the step whose command the probe never sends
 def test_lost_command_is_held_and_lockstep_goes_on(tmp_path: Path) -> None:
     """The probe plays the controller and drops the answer to step DROP: the plant holds the previous
     command once (one timeout), and every other step is taken on its own command (no more timeouts)."""
-    nodes, probe = Nodes(222, tmp_path), Probe(222)
+    nodes, probe = Nodes(domain := free_domain(), tmp_path), Probe(domain)
     try:
         stamps: list[int] = []
         waited: dict[int, float] = {}

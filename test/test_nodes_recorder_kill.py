@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dds_domains import free_domain
+
 import signal
 import subprocess
 import sys
@@ -21,7 +23,7 @@ from evarobot_lowlevel.nodes import common  # noqa: E402
 
 
 def test_sigkilled_recorder_leaves_all_but_the_last_second(tmp_path: Path) -> None:
-    domain = 225
+    domain = free_domain()
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     bag = tmp_path / 'rec'
     try:
