@@ -7,7 +7,8 @@ OUT ?= out
 
 # DDS stays on this machine; each make invocation gets its own domain unless one is given.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
+# Domains 1-101 keep Fast DDS ports below Linux's ephemeral range; tests take free ones of their own.
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 101 + 1 )))
 
 .PHONY: install demo test bench clean
 

@@ -1,6 +1,6 @@
 """Bench of the live graph: lockstep steps/s, recorder published-vs-recorded counts, realtime lateness.
 
-    .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain 230] [--quick]
+    .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain N] [--quick]
 
 Lockstep: one process (EventsExecutor, the default; SingleThreadedExecutor; /clock every step as the
 offline bags) against one process per node (`--processes separate`, both executors).
@@ -35,7 +35,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='lockstep plant time (s)')
     parser.add_argument('--realtime-duration', type=float, default=60.0, help='realtime run (s), 0 = skip')
-    parser.add_argument('--domain', type=int, default=230)
+    parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID') or os.getpid() % 101 + 1),
+                        help='DDS domain (default: $ROS_DOMAIN_ID)')
     parser.add_argument('--quick', action='store_true', help='skip the slower variants')
     opts = parser.parse_args()
     dur = str(opts.duration)
