@@ -27,11 +27,11 @@ setup(
     maintainer_email='dev@evarobot-lowlevel.invalid',
     description='Low-level control and payload/inertia estimation for a differential-drive robot.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             f'evarobot = {PACKAGE}.cli:main',
-            *[f'{name} = {PACKAGE}.nodes.{name}:main' for name in NODES],
+            # nodes/entry.py: a Ctrl-C while a node is still importing ends it quietly
+            *[f'{name} = {PACKAGE}.nodes.entry:{name}' for name in NODES],
         ],
     },
 )

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
+
+NO_TRAJECTORY = 'none'
 
 # flag dest -> (dotted parameter, flag spelling)
 SCENARIO_FLAGS = {
@@ -30,17 +37,66 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--noise-std', type=float, metavar='NM', help='disturbance std per wheel, 0 = off')
     parser.add_argument('--noise-sample-time', type=float, metavar='S', help='disturbance hold time')
     parser.add_argument('--estimator', choices=('paper', 'robust'), help='estimator mode')
-    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line'), help='reference')
+    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line', NO_TRAJECTORY),
+                        help='reference; none: start at rest and follow cmd_vel from outside (run: no trajectory '
+                        'node)')
     parser.add_argument('--params', metavar='FILE', help='ROS-style parameter YAML (/**: ros__parameters:)')
+    parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
+                        help='any core parameter, e.g. --set payload.com_x_m=-0.1 (repeatable; after --params)')
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """--bag, --storage and --json [FILE] (the same in `sim` and `run`)."""
+    parser.add_argument('--bag', metavar='DIR', help='write a rosbag2 bag into this new folder (must not exist)')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
+    parser.add_argument('--json', metavar='FILE', nargs='?', const='-',
+                        help='the summary as JSON: into FILE, or on stdout (instead of the text) without FILE')
+
+
+def write_json(target: str | None, summary: dict[str, Any]) -> bool:
+    """Write the summary for --json (stdout for '-'); True when it went to stdout (no text summary then)."""
+    if target is None:
+        return False
+    text = json.dumps(summary, indent=2)
+    if target == '-':
+        sys.stdout.write(text + '\n')
+        return True
+    Path(target).write_text(text + '\n')
+    return False
+
+
+def set_overrides(items: list[str]) -> dict[str, Any]:
+    """--set NAME=VALUE items as {dotted name: YAML value}; a malformed item raises ParameterError."""
+    overrides: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition('=')
+        if not sep or not name.strip():
+            raise ParameterError(f'--set {item!r}: expected NAME=VALUE')
+        try:
+            overrides[name.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ParameterError(f'--set {item!r}: the value is not a YAML scalar') from None
+    return overrides
+
+
+def no_trajectory(args: argparse.Namespace) -> bool:
+    """--trajectory none: no reference (the robot starts at rest and follows outside commands)."""
+    return getattr(args, 'trajectory', None) == NO_TRAJECTORY
 
 
 def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> Scenario:
-    """Scenario from --params and the flags; a bad value names its flag and its allowed range."""
-    overrides: dict[str, Any] = dict(extra or {})
+    """Scenario from --params, --set and the flags; a bad value names its flag and its allowed range.
+
+    --trajectory none is a line at 0 m/s: the robot starts at rest where the line starts.
+    """
+    overrides: dict[str, Any] = set_overrides(getattr(args, 'set', None) or [])
+    overrides.update(extra or {})
     for dest, (name, _) in SCENARIO_FLAGS.items():
         value = getattr(args, dest, None)
         if value is not None:
             overrides[name] = value
+    if no_trajectory(args):
+        overrides.update({'trajectory.kind': 'line', 'trajectory.speed_mps': 0.0})
     base = load_scenario(args.params) if getattr(args, 'params', None) else Scenario()
     try:
         return base.with_overrides(overrides)

@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
-from evarobot_lowlevel.commands.common import add_scenario_arguments, scenario_from_args
+from evarobot_lowlevel.commands.common import add_output_arguments, add_scenario_arguments, scenario_from_args, write_json
 from evarobot_lowlevel.errors import BagError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot sim`."""
     add_scenario_arguments(parser)
-    parser.add_argument('--bag', metavar='DIR', help='write a rosbag2 bag (must not exist)')
-    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
-    parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+    add_output_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,9 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
         write_sim_bag(args.bag, log, storage=args.storage)
         summary['bag'] = args.bag
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
+    if not write_json(args.json, summary):
         print(format_summary(summary))
         print(f'  simulated {summary["duration_s"]:.1f} s in {elapsed:.3f} s' +
               (f'; bag {args.bag}' if args.bag else ''))

@@ -72,8 +72,13 @@ def descriptor(doc: str, allowed: str = '', *, low: float | None = None, high: f
 
 
 def declare(node: Node, name: str, default: Any, doc: str, *, low: float | None = None,
-            high: float | None = None, choices: Sequence[str] = ()) -> Any:
-    """Declare one node-specific parameter with a descriptor; returns its value."""
+            high: float | None = None, choices: Sequence[str] = (), read_only: bool = True) -> Any:
+    """Declare one node-specific parameter with a descriptor; returns its value.
+
+    Node-specific parameters are read once at start, so they are read-only unless `read_only=False`
+    (`ros2 param set` then refuses them with rclpy's reason). A parameter with `choices` is checked at
+    start (ParameterError) and, when it may change, on every set (refused with the allowed values).
+    """
     integer = isinstance(default, int) and not isinstance(default, bool)
     if choices:
         allowed = 'one of ' + '|'.join(choices)
@@ -81,15 +86,36 @@ def declare(node: Node, name: str, default: Any, doc: str, *, low: float | None 
         allowed = f'{"an integer" if integer else "a number"} in [{low}, {high}]'
     else:
         allowed = ''
-    node.declare_parameter(name, default, descriptor(doc, allowed, low=low, high=high, integer=integer))
+    node.declare_parameter(name, default, descriptor(doc, allowed, low=low, high=high, integer=integer,
+                                                     read_only=read_only))
     value = node.get_parameter(name).value
     if choices and value not in choices:
         raise ParameterError(f'{node.get_name()}: {name} = {value!r} is invalid: must be {allowed}')
+    if choices and not read_only:
+        node.add_on_set_parameters_callback(_choice_check(name, tuple(choices), allowed))
     return value
 
 
-def declare_sections(node: Node, sections: Iterable[str]) -> None:
-    """Declare every field of the given core sections as a ROS parameter (descriptor, range, doc)."""
+def _choice_check(name: str, choices: tuple[str, ...], allowed: str):
+    """on-set-parameters callback refusing a value of `name` outside `choices`."""
+
+    def callback(params: list) -> SetParametersResult:
+        for p in params:
+            if p.name == name and p.value not in choices:
+                return SetParametersResult(successful=False, reason=f'{name} = {p.value!r} is invalid: must be '
+                                           f'{allowed}')
+        return SetParametersResult(successful=True)
+
+    return callback
+
+
+def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str] | None = None) -> None:
+    """Declare every field of the given core sections as a ROS parameter (descriptor, range, doc).
+
+    `runtime`: names (or `section.` prefixes) the node applies while running; every other one is declared
+    read-only. None: all may change.
+    """
+    changeable = None if runtime is None else tuple(runtime)
     for section in sections:
         cls = COMPONENTS[section]
         defaults = cls()
@@ -99,11 +125,17 @@ def declare_sections(node: Node, sections: Iterable[str]) -> None:
             ftype = _ROS_TYPES[field.type if isinstance(field.type, str) else field.type.__name__]
             low, high = meta.get('low'), meta.get('high')
             numeric = ftype in (int, float) and low is not None and high is not None
+            fixed = changeable is not None and not _matches(name, changeable)
             desc = descriptor(meta.get('doc', ''), describe_range(field),
                               low=low if numeric else None, high=high if numeric else None,
-                              integer=ftype is int)
+                              integer=ftype is int, read_only=fixed)
             default = ftype(getattr(defaults, field.name))
             node.declare_parameter(name, default, desc)
+
+
+def _matches(name: str, allowed: Sequence[str]) -> bool:
+    """`name` is one of `allowed` or starts with one of its `section.` prefixes."""
+    return any(name == a or (a.endswith('.') and name.startswith(a)) for a in allowed)
 
 
 def section_values(node: Node, sections: Iterable[str]) -> dict[str, Any]:
@@ -136,7 +168,7 @@ def validator(node: Node, sections: Sequence[str], runtime: Iterable[str] | None
     def callback(params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params if p.name in known}
         for name in changes:
-            if not any(name == a or (a.endswith('.') and name.startswith(a)) for a in allowed):
+            if not _matches(name, allowed):
                 return SetParametersResult(successful=False, reason=f'{name} cannot change at run time')
         if not changes:
             return SetParametersResult(successful=True)
@@ -205,7 +237,7 @@ def decimation(scenario: Scenario, rate_hz: float) -> int:
 EXECUTOR_ENV = 'EVAROBOT_EXECUTOR'  # events | single (default): the executor of a node process
 
 
-def make_executor(kind: str | None = None):
+def make_executor(kind: str | None = None, context=None):
     """EventsExecutor ('events') or SingleThreadedExecutor ('single'; default, or $EVAROBOT_EXECUTOR)."""
     import os
 
@@ -213,38 +245,54 @@ def make_executor(kind: str | None = None):
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     if kind != 'single':
         raise ParameterError(f'{EXECUTOR_ENV}={kind!r}: expected events or single')
     from rclpy.executors import SingleThreadedExecutor
 
-    return SingleThreadedExecutor()
+    return SingleThreadedExecutor(context=context)
 
 
 def run_node(node_cls, args: list[str] | None = None) -> None:
-    """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM."""
+    """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM.
+
+    SIGINT and SIGTERM shut the context down (rclpy's handlers); a callback that was publishing at that
+    moment fails with RCLError ("context is invalid"), which is part of the shutdown, not an error: the
+    node exits 0 without a traceback. An EvarobotError (bad parameter) prints one line and exits 2.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)  # rclpy's signal handlers: SIGINT and SIGTERM shut the context down
+    rclpy.init(args=args)  # rclpy's signal handlers: SIGINT and SIGTERM shut the default context down
+    context = rclpy.get_default_context()
     node = None
+    code = 0
     try:
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
         # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops and does not return
         # on SIGINT/SIGTERM; bounded spin_once calls do (and cost nothing with SingleThreadedExecutor).
-        while rclpy.ok():
+        while context.ok():
             executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except EvarobotError as err:
-        print(f'{node_cls.__name__}: error: {err}')
-        raise SystemExit(2) from None
+        print(f'{node_cls.__name__}: error: {err}', flush=True)
+        code = 2
+    except Exception:  # noqa: BLE001 - only a failure if the context was not shutting down
+        if context.ok():
+            raise
     finally:
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                close = getattr(node, 'close', None)
+                if close is not None:
+                    close()
+                node.destroy_node()
+        except KeyboardInterrupt:
+            pass  # a second Ctrl-C while closing: stop at once
+        finally:
+            rclpy.try_shutdown(context=context)
+    if code:
+        raise SystemExit(code)

@@ -1,7 +1,14 @@
 """controller_node: one core PI step (`WheelController`) per joint_states message.
 
-Subscribes cmd_vel (TwistStamped, or Twist with use_stamped_cmd_vel: false) and joint_states; publishes
-wheel_voltage_cmd stamped with the joint_states stamp (see nodes/common.py) and wheel_speed_reference.
+Subscribes joint_states and, as diff_drive_controller names them, cmd_vel (TwistStamped, or Twist with
+use_stamped_cmd_vel: false) and cmd_vel_unstamped (Twist), both at once: whoever publishes is followed,
+the newest command wins. Publishes wheel_voltage_cmd stamped with the joint_states stamp (see
+nodes/common.py) and wheel_speed_reference.
+
+Time of a command: its stamp when that is on the graph's clock (within cmd_vel_stamp_tolerance_s of the
+newest joint_states stamp), otherwise its arrival on the graph's clock: a Twist, a zero stamp, or a teleop
+stamping with wall time while the graph runs on sim time. A command older than cmd_vel_timeout_s brakes
+the robot to rest within the acceleration limits.
 In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_vel stamped t, waiting
 for it up to cmd_vel_wait_s when the trajectory has been publishing ahead.
 """
@@ -51,19 +58,33 @@ class CmdVelBuffer:
         return found
 
 
-def cmd_vel_subscription(node: Node, stamped: bool, callback) -> None:
-    """Subscribe cmd_vel as TwistStamped (raw, fast path of nodes/wire.py) or Twist; callback(t_ns or None, v, w)."""
+STAMP_TOLERANCE_S = 5.0  # default: a cmd_vel stamp further than this from the graph's time is another clock's
+
+
+def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
+                         tolerance_s: float = STAMP_TOLERANCE_S) -> None:
+    """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
+    cmd_vel_unstamped (Twist); callback(t_ns or None, v, w).
+
+    t_ns is None (time it by arrival) for a Twist, a zero stamp, or a stamp more than `tolerance_s` from
+    now_ns() (default: the node's clock), i.e. a stamp on another clock than the graph's.
+    """
+    now = now_ns or (lambda: node.get_clock().now().nanoseconds)
+    tolerance_ns = tolerance_s * 1e9
     if stamped:
         decode = wire.twist_stamped_decoder(common.BASE_FRAME).decode
 
         def on_raw(raw: bytes) -> None:
             sec, nsec, v, w = decode(raw)
-            callback(sec * 1_000_000_000 + nsec or None, v, w)
+            t_ns = sec * 1_000_000_000 + nsec
+            callback(t_ns if t_ns and abs(t_ns - now()) <= tolerance_ns else None, v, w)
 
         node.create_subscription(TwistStamped, 'cmd_vel', on_raw, common.STEP_QOS, raw=True)
     else:
         node.create_subscription(Twist, 'cmd_vel', lambda m: callback(None, m.linear.x, m.angular.z),
                                  common.STEP_QOS)
+    node.create_subscription(Twist, 'cmd_vel_unstamped', lambda m: callback(None, m.linear.x, m.angular.z),
+                             common.STEP_QOS)
 
 
 class ControllerNode(Node):
@@ -74,14 +95,18 @@ class ControllerNode(Node):
         super().__init__('controller', **kwargs)
         self.cmd_vel_timeout_s = common.declare(
             self, 'cmd_vel_timeout_s', 0.5, 'cmd_vel older than this -> brake to zero', low=0.0, high=100.0)
-        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
+        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist); '
+                                      'cmd_vel_unstamped (Twist) is followed either way')
+        self.tolerance_s = common.declare(
+            self, 'cmd_vel_stamp_tolerance_s', STAMP_TOLERANCE_S, 'a cmd_vel stamp further than this from the '
+            "graph's time is on another clock: the command is timed by its arrival", low=0.0, high=1e9)
         self.sync = common.declare(self, 'sync_cmd_vel', True, 'pair each joint_states with the cmd_vel of '
                                    'the same stamp when cmd_vel is published ahead (lockstep)')
         self.wait_s = common.declare(self, 'cmd_vel_wait_s', 0.02, 'sync: longest wall-clock wait for the '
                                      'cmd_vel of a step', low=0.0, high=10.0)
         self.bumpless = common.declare(self, 'bumpless_start', True, 'integrators start at the voltages '
                                        'holding the trajectory start velocity')
-        common.declare_sections(self, common.CONTROLLER_SECTIONS)
+        common.declare_sections(self, common.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.'))
         sc = common.scenario_of(self, common.CONTROLLER_SECTIONS)
         self.add_on_set_parameters_callback(
             common.validator(self, common.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.')))
@@ -99,10 +124,12 @@ class ControllerNode(Node):
         self.waits = 0
         self.pending: tuple[int, float, float] | None = None  # (stamp ns, vel_l, vel_r) waiting for cmd_vel
         self.last_was_synced = False
+        self.graph_ns: int | None = None  # newest joint_states stamp: the graph's time
+        self.arrival_timed = 0  # commands timed by their arrival
 
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
-        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
+        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self.now_ns, tolerance_s=self.tolerance_s)
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
@@ -118,13 +145,18 @@ class ControllerNode(Node):
             self.controller.set_params(sc.controller_params())
             self.get_logger().info('controller parameters changed')
 
+    def now_ns(self) -> int:
+        """The graph's time: the newest joint_states stamp (the node's clock before the first one)."""
+        return self.graph_ns if self.graph_ns is not None else self.get_clock().now().nanoseconds
+
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
         if not common.finite(v, w):
             self.rejected += 1
             self.get_logger().warning(f'cmd_vel ({v}, {w}) is not finite: ignored', throttle_duration_sec=1.0)
             return
-        if t_ns is None:
-            t_ns = self.get_clock().now().nanoseconds
+        if t_ns is None:  # timed by arrival; never before the newest command, so it is not dropped
+            self.arrival_timed += 1
+            t_ns = max(self.now_ns(), self.cmd.newest_ns or 0)
         self.cmd.add(t_ns, v, w)
         pending = self.pending
         if pending is not None and t_ns >= pending[0]:
@@ -140,6 +172,8 @@ class ControllerNode(Node):
             self.pending = None
             self.wait_timer.cancel()
         step = (sample[0] * 1_000_000_000 + sample[1], sample[2], sample[3])
+        if self.graph_ns is None or step[0] > self.graph_ns:
+            self.graph_ns = step[0]
         newest = self.cmd.newest_ns
         if self.sync and (self.last_was_synced or self.steps == 0) and (newest is None or newest < step[0]):
             self.pending = step

@@ -38,7 +38,7 @@ class EstimatorNode(Node):
                                           'before they are used with the latest one', low=1, high=100000)
         self.diag_rate_hz = common.declare(self, 'diagnostics_rate_hz', 1.0, '/diagnostics rate (samples)',
                                            low=0.01, high=100.0)
-        common.declare_sections(self, common.ESTIMATOR_SECTIONS)
+        common.declare_sections(self, common.ESTIMATOR_SECTIONS, runtime=('estimator.',))
         self.add_on_set_parameters_callback(common.validator(self, common.ESTIMATOR_SECTIONS,
                                                              runtime=('estimator.',)))
         self.add_post_set_parameters_callback(self._on_params_set)

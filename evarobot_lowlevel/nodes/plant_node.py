@@ -1,8 +1,16 @@
-"""plant_node: the simulated Evarobot (core `Plant`), stepping in lockstep with its controller or in real time.
+"""plant_node: the simulated Evarobot (core `Plant`), stepping in sim time like a ROS simulator.
 
-Subscribes wheel_voltage_cmd; publishes /clock (lockstep), joint_states, wheel_voltage, odom, ground_truth
-(50 Hz), plant/true_inertia (transient local) and, in realtime, /diagnostics with late steps and
-command latency.
+Modes (parameter `mode`, fixed at start):
+* lockstep: one step per command of the current step, as fast as the graph answers;
+* realtime: the same lockstep, paced to the wall clock: step k is published no earlier than
+  k * control_period_s / real_time_factor after the start (as Gazebo's real-time factor). Results are
+  those of lockstep, step for step; a graph too slow for the factor runs slower and counts late steps;
+* async: free-running on a wall-clock timer, stamps on the system clock, whatever command arrived in
+  time (late steps and command latency counted): for studying jitter, not reproducible.
+
+Subscribes wheel_voltage_cmd; publishes /clock (lockstep, realtime), joint_states, wheel_voltage, odom,
+ground_truth (50 Hz), plant/true_inertia (transient local) and /diagnostics (1 Hz of wall time) with
+the steps, late steps, command latency (async) and the real-time factor achieved.
 """
 
 from __future__ import annotations
@@ -27,18 +35,22 @@ from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory import Trajectory
 
-MODES = ('lockstep', 'realtime')
-RING = 4096  # realtime: publish times kept for the latency of late answers
+MODES = ('lockstep', 'realtime', 'async')
+PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2')  # may change while running
+RING = 4096  # async: publish times kept for the latency of late answers
 
 
 class PlantNode(Node):
-    """Steps the core plant once per command (lockstep) or per wall-clock period (realtime)."""
+    """Steps the core plant once per command (lockstep, realtime) or per wall-clock period (async)."""
 
     def __init__(self, **kwargs) -> None:
         """Declare parameters, build the plant at the trajectory's start and wait for `start()`."""
         super().__init__('plant', **kwargs)
         self.mode = common.declare(self, 'mode', 'lockstep', 'lockstep: step when the command arrives; '
-                                   'realtime: step on a wall timer', choices=MODES)
+                                   'realtime: lockstep paced to the wall clock at real_time_factor; async: step '
+                                   'on a wall timer', choices=MODES)
+        self.rtf = common.declare(self, 'real_time_factor', 1.0, 'realtime: sim seconds per wall second',
+                                  low=0.001, high=1000.0)
         self.command_timeout_s = common.declare(
             self, 'command_timeout_s', 0.1, 'no command for this long (plant time) -> 0 V', low=0.0, high=10.0)
         self.lockstep_timeout_s = common.declare(
@@ -56,11 +68,10 @@ class PlantNode(Node):
             'only one plant should)')
         self.autostart = common.declare(self, 'autostart', True, 'start by itself (else call start())')
         self.stop_at_end = common.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
-        common.declare_sections(self, common.PLANT_SECTIONS)
+        common.declare_sections(self, common.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME)
         self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
         self.add_on_set_parameters_callback(
-            common.validator(self, common.PLANT_SECTIONS, runtime=('payload.mass_kg', 'payload.com_x_m',
-                                                                   'payload.inertia_kg_m2')))
+            common.validator(self, common.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME))
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
@@ -92,16 +103,21 @@ class PlantNode(Node):
         self.peak_v = 0.0
         self.late_steps = 0
         self.latencies_ns: list[int] = []
-        # realtime: wall-clock (monotonic) time of step 0, and when each recent step was published
+        # async: wall-clock (monotonic) time of step 0, and when each recent step was published
         self.t0_mono_ns = 0
         self.sent_mono_ns = [0] * RING
         self.max_lag_ns = 0
+        # realtime: monotonic time of step 0 and wall nanoseconds per step (pacing)
+        self.pace_t0_ns = 0
+        self.pace_period_ns = self.period_ns / self.rtf
+        self.wall_start = math.nan
+        self.wall_end = math.nan
         self.on_finished = None  # optional callable, set by `evarobot run`
         self.step_hook = None  # optional callable(step, state) after each step, set by `evarobot run`
 
-        lockstep = self.mode == 'lockstep'
+        sim_time = self.mode != 'async'
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS)
-                          if lockstep and self.publish_clock else None)
+                          if sim_time and self.publish_clock else None)
         self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
         self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
         self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
@@ -146,14 +162,16 @@ class PlantNode(Node):
         self.started = True
         if self.start_timer is not None:
             self.start_timer.cancel()
-        if self.mode == 'realtime':
+        if self.mode == 'async':
             self.t0_ns = self.get_clock().now().nanoseconds
             self.t0_mono_ns = time.monotonic_ns()
+        self.pace_t0_ns = time.monotonic_ns()
+        self.wall_start = time.monotonic()
         self.stamp_ns = self.t0_ns
         self.publish_inertia()
         self.publish_step()
         self._last_advance = time.monotonic()
-        if self.mode == 'lockstep':
+        if self.mode != 'async':
             self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
@@ -165,6 +183,7 @@ class PlantNode(Node):
     def stop(self) -> None:
         """Stop stepping (end of the run)."""
         self.finished = True
+        self.wall_end = time.monotonic()
         for timer in (self.watchdog, self.step_timer, self.diag_timer):
             if timer is not None:
                 timer.cancel()
@@ -197,7 +216,7 @@ class PlantNode(Node):
         left, right, stamp = common.voltage_cmd_values(self.cmd_decoder.decode(raw))
         if not self.started or self.finished:
             return
-        if self.mode == 'lockstep':
+        if self.mode != 'async':
             if stamp is not None and stamp != self.stamp_ns:
                 self.stale += 1  # a late answer to a step already taken
                 return
@@ -225,8 +244,31 @@ class PlantNode(Node):
                                   throttle_duration_sec=1.0)
         self.advance()
 
+    def _pace(self) -> None:
+        """Realtime: wait until the wall-clock time of the next step (absolute schedule: no drift).
+
+        A step that comes more than one wall period after its time (the graph is slower than the factor)
+        counts as late; the schedule is not shifted, so a graph that catches up regains the factor.
+        """
+        due = self.pace_t0_ns + int((self.plant.step_index + 1) * self.pace_period_ns)
+        now = time.monotonic_ns()
+        if now < due:
+            time.sleep((due - now) * 1e-9)
+            return
+        lag = now - due
+        if lag > self.pace_period_ns:
+            self.late_steps += 1
+        if lag > self.max_lag_ns:
+            self.max_lag_ns = lag
+
+    def achieved_rtf(self) -> float:
+        """Plant time over wall time since the start (to the end once finished); NaN before the start."""
+        end = self.wall_end if self.finished else time.monotonic()
+        wall = end - self.wall_start
+        return self.plant.step_index * self.scenario.sim.control_period_s / wall if wall > 0 else math.nan
+
     def _on_tick(self) -> None:
-        """Realtime: take every step whose wall-clock time has come (missed ones with the held command).
+        """Async: take every step whose wall-clock time has come (missed ones with the held command).
 
         Step k+1 is due at t0 + (k+1) * period; the step index follows wall time, not the number of timer
         events, so plant time never falls behind. A step taken more than one period after it was due
@@ -264,6 +306,8 @@ class PlantNode(Node):
         if self.finished:
             return
         left, right = self.command()
+        if self.mode == 'realtime':
+            self._pace()
         applied = self.plant.step(left, right)
         self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))
         self.pub_volt.publish(self.volt_encoder.encode(applied[0], applied[1]))
@@ -315,14 +359,14 @@ class PlantNode(Node):
         return msg
 
     def latency_stats(self) -> tuple[float, float]:
-        """Command latency p50 and p99 in seconds (realtime; NaN without samples)."""
+        """Command latency p50 and p99 in seconds (async; NaN without samples)."""
         if not self.latencies_ns:
             return math.nan, math.nan
         p50, p99 = np.percentile(np.asarray(self.latencies_ns[-100000:]) * 1e-9, [50, 99])
         return float(p50), float(p99)
 
     def publish_diagnostics(self) -> None:
-        """/diagnostics: late steps and command latency p50/p99 (realtime), lockstep timeouts, final pose."""
+        """/diagnostics: late steps, command latency p50/p99 (async), real-time factor, timeouts, final pose."""
         p50, p99 = self.latency_stats()
         steps = max(1, self.plant.step_index)
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name='evarobot_lowlevel/plant',
@@ -341,6 +385,8 @@ class PlantNode(Node):
             'pose': ','.join(f'{float(v):.9g}' for v in self.plant.state[:3]),
             'true_payload_kg': f'{self.plant.params.payload.mass_kg:.9g}',
             'true_mass_kg': f'{self.plant.params.mass_properties().mass_kg:.9g}',
+            'real_time_factor': f'{self.rtf:.9g}' if self.mode == 'realtime' else 'nan',
+            'achieved_real_time_factor': f'{self.achieved_rtf():.6g}',
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

@@ -40,7 +40,7 @@ class TrajectoryNode(Node):
         self.lookahead = common.declare(self, 'lookahead_steps', 1, 'cmd_vel is published this many control '
                                         'steps ahead of the measurement that triggers it', low=0, high=1000)
         self.pose_rate_hz = common.declare(self, 'pose_rate_hz', 50.0, 'reference/pose rate', low=0.1, high=1000.0)
-        common.declare_sections(self, common.TRAJECTORY_SECTIONS)
+        common.declare_sections(self, common.TRAJECTORY_SECTIONS, runtime=())
         self.add_on_set_parameters_callback(common.validator(self, common.TRAJECTORY_SECTIONS, runtime=()))
         sc = common.scenario_of(self, common.TRAJECTORY_SECTIONS)
         self.scenario = sc

@@ -1,0 +1,246 @@
+"""`evarobot run --processes separate`: one process per node, followed by a monitor node in this process."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from evarobot_lowlevel.commands.run import (NODE_NAMES, Tracker, _raise_interrupt, _result, bag_of, node_parameters,
+                                            wants_trajectory)
+from evarobot_lowlevel.errors import EvarobotError
+from evarobot_lowlevel.sim.params import Scenario
+
+class Monitor:
+    """This process's node in a separate-processes run: starts the plants, follows the run, reads the summary.
+
+    Per robot it keeps the plant's /diagnostics (status named evarobot_lowlevel/plant, key `namespace`),
+    ground_truth at 50 Hz (tracking error against the reference, so coarser than the per-step figure of
+    one process) and the estimator's topics of its namespace.
+    """
+
+    def __init__(self, node, namespaces: list[str], scenarios: list[Scenario], realtime: bool,
+                 track: bool = True) -> None:
+        """Subscribe each robot's ground truth, estimates and /diagnostics (`realtime`: async wall stamps)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import InertiaStamped
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Float64
+
+        from evarobot_lowlevel.nodes import common
+
+        self.node = node
+        self.track = track
+        self.robots: dict[str, dict[str, Any]] = {}
+        for ns, sc in zip(namespaces, scenarios):
+            key = '/' + ns.strip('/') if ns.strip('/') else '/'
+            r: dict[str, Any] = {'namespace': ns, 'tracker': Tracker(sc), 'diag': None, 'est': None,
+                                 'payload': math.nan, 'est_diag': None, 'scenario': sc}
+            if not realtime:
+                r['t0_ns'] = 0  # sim-time stamps count from 0; async ones from the first ground_truth
+            self.robots[key] = r
+            prefix = '' if key == '/' else key
+            node.create_subscription(Odometry, f'{prefix}/ground_truth', lambda m, r=r: self._on_gt(r, m),
+                                     common.SLOW_QOS)
+            node.create_subscription(InertiaStamped, f'{prefix}/estimator/inertia',
+                                     lambda m, r=r: r.__setitem__('est', m), common.SLOW_QOS)
+            node.create_subscription(Float64, f'{prefix}/estimator/payload_mass',
+                                     lambda m, r=r: r.__setitem__('payload', m.data), common.SLOW_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
+
+    def _on_gt(self, robot: dict[str, Any], msg) -> None:
+        from evarobot_lowlevel.nodes import common
+
+        stamp = common.ns_of(msg.header.stamp)
+        t = stamp - robot.setdefault('t0_ns', stamp)
+        period_ns = int(round(robot['scenario'].sim.control_period_s * 1e9))
+        robot['tracker'](t // period_ns, (msg.pose.pose.position.x, msg.pose.pose.position.y))
+
+    def _on_diag(self, msg) -> None:
+        from evarobot_lowlevel.bag import contract
+
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == 'evarobot_lowlevel/plant' and values.get('namespace') in self.robots:
+                self.robots[values['namespace']]['diag'] = values
+            elif st.name == contract.DIAGNOSTIC_NAME and len(self.robots) == 1:
+                next(iter(self.robots.values()))['est_diag'] = values
+
+    def finished(self) -> bool:
+        """Every plant reported its end and every estimator its last sample."""
+        for r in self.robots.values():
+            d = r['diag']
+            if d is None or d.get('finished') != 'true':
+                return False
+            est = r['est']
+            if est is None or _stamp_ns(est.header.stamp) < int(d['steps']) * _period_ns(r['scenario']):
+                return False
+        return True
+
+    def results(self) -> list[dict[str, Any]]:
+        """Summary numbers of each robot (the keys of the one-process run where they are known)."""
+        out = []
+        for r in self.robots.values():
+            res: dict[str, Any] = {'namespace': r['namespace']}
+            d = r['diag']
+            if d is not None:
+                steps = int(d['steps'])
+                res.update(
+                    steps=steps, plant_time_s=steps * r['scenario'].sim.control_period_s,
+                    final_pose=[float(v) for v in d['pose'].split(',')], peak_voltage_v=float(d['peak_voltage_v']),
+                    true_payload_kg=float(d['true_payload_kg']), true_mass_kg=float(d['true_mass_kg']),
+                    timeouts=int(d['timeouts']), zero_voltage_steps=int(d['zero_voltage_steps']),
+                    stale_commands=int(d['stale_commands']), late_steps=int(d['late_steps']),
+                    latency_p50_s=float(d['command_latency_p50_s']), latency_p99_s=float(d['command_latency_p99_s']),
+                    tracking_rms_m=r['tracker'].rms_m, tracking_max_m=r['tracker'].max_m,
+                    achieved_real_time_factor=float(d.get('achieved_real_time_factor', 'nan')))
+                if not self.track:
+                    res.update(tracking_rms_m=math.nan, tracking_max_m=math.nan)
+            est = r['est']
+            if est is not None:
+                ed = r['est_diag'] or {}
+                res.update(payload_estimate_kg=float(r['payload']), d_estimate_m=-est.inertia.com.x,
+                           inertia_estimate_kg_m2=est.inertia.izz, estimate_stamp_s=_stamp_ns(est.header.stamp) * 1e-9,
+                           mass_std_kg=float(ed.get('mass_std_kg', 'nan')),
+                           estimator_samples=int(ed['samples']) if 'samples' in ed else None,
+                           estimator_mode=ed.get('mode', r['scenario'].estimator.mode))
+            out.append(res)
+        return out
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _period_ns(scenario: Scenario) -> int:
+    return int(round(scenario.sim.control_period_s * 1e9))
+
+
+def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
+    """One process per node (python -m evarobot_lowlevel.nodes <name>_node), followed by a monitor node here.
+
+    Each node gets a parameter file and `-r __ns:=` for its robot; the executor of the node processes is
+    --executor (EVAROBOT_EXECUTOR). The plants start (service plant/start) once the monitor sees every
+    endpoint of the graph; at the end, or on Ctrl-C/SIGTERM, every child gets SIGINT (the recorder closes
+    its bag), and whatever is still running 10 s later is killed.
+    """
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
+
+    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    procs: list[subprocess.Popen] = []
+    interrupted = False
+    wall0 = time.perf_counter()
+    stepping_s = 0.0
+    tmp = tempfile.TemporaryDirectory(prefix='evarobot_run_')
+    env = dict(os.environ, EVAROBOT_EXECUTOR=args.executor)
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('evarobot_run_monitor')
+    results: list[dict[str, Any]] = []
+    try:
+        from evarobot_lowlevel.nodes.common import make_executor
+
+        executor = make_executor('single')
+        executor.add_node(node)
+        scenarios, clients, expected = [], [], []
+        for i, ns in enumerate(namespaces):
+            sc = scenario
+            if args.robot_payload:
+                sc = scenario.with_overrides({'payload.mass_kg': args.robot_payload[i]})
+            scenarios.append(sc)
+            bag = bag_of(args, namespaces, i)
+            params = node_parameters(sc, args, bag)
+            params['plant'].update(autostart=False, clock_every_steps=args.clock_every, publish_clock=i == 0)
+            names = [n for n in NODE_NAMES if (n != 'recorder' or bag) and (n != 'trajectory' or wants_trajectory(args))]
+            for name in names:
+                pfile = Path(tmp.name) / f'{i}_{name}.yaml'
+                pfile.write_text(yaml.safe_dump({'/**': {'ros__parameters': params[name]}}))
+                cmd = [sys.executable, '-m', 'evarobot_lowlevel.nodes', f'{name}_node', '--ros-args',
+                       '--params-file', str(pfile), '-r', f'__ns:=/{ns.strip("/")}']
+                if args.quiet:
+                    cmd += ['--log-level', 'warn']
+                procs.append(subprocess.Popen(cmd, env=env))
+            prefix = '/' + ns.strip('/') if ns.strip('/') else ''
+            rec = 1 if bag else 0
+            traj = 1 if wants_trajectory(args) else 0
+            expected += [(f'{prefix}/joint_states', 2 + traj + rec, 1), (f'{prefix}/wheel_voltage_cmd', 1 + rec, 1)]
+            if traj:
+                expected.append((f'{prefix}/cmd_vel', 2 + rec, 1))
+            clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
+        monitor = Monitor(node, namespaces, scenarios, args.mode == 'async', track=wants_trajectory(args))
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end:
+            ok = all(c.service_is_ready() for c in clients) and all(
+                node.count_subscribers(t) >= subs and node.count_publishers(t) >= pubs for t, subs, pubs in expected)
+            if ok:
+                break
+            if any(p.poll() is not None for p in procs):
+                raise EvarobotError('a node process ended during start-up')
+            executor.spin_once(timeout_sec=0.05)
+        else:
+            raise EvarobotError('the node processes did not discover each other within 30 s')
+        end = time.monotonic() + 0.5  # the graph is known to this process; give every pair time to match
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        t_start = time.perf_counter()
+        futures = [c.call_async(Trigger.Request()) for c in clients]
+        deadline = time.monotonic() + (scenario.sim.duration_s + 30.0 if args.mode == 'async' else math.inf)
+        while not monitor.finished() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+            if any(p.poll() is not None for p in procs):
+                raise EvarobotError('a node process ended during the run')
+        stepping_s = time.perf_counter() - t_start
+        del futures
+        end = time.monotonic() + 0.5  # the recorder's last messages
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, previous_term)
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        end = time.monotonic() + 10.0
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        try:
+            results = monitor.results()  # noqa: F821 - unset when start-up failed
+        except NameError:
+            results = []
+        node.destroy_node()
+        rclpy.try_shutdown()
+        tmp.cleanup()
+    for r, ns in zip(results, namespaces):
+        if args.bag:
+            r['bag'] = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{namespaces.index(ns)}_'
+                                                               f'{ns.strip("/") or "root"}')
+            r['recorded'] = _bag_counts(Path(r['bag']))
+    total_s = time.perf_counter() - wall0
+    return _result(scenario, args, results, interrupted, stepping_s, total_s, 'separate, ' + args.executor)
+
+
+def _bag_counts(path: Path) -> dict[str, int]:
+    """Messages per topic in a closed bag's metadata (empty if it cannot be read)."""
+    try:
+        from rosbags.rosbag2 import Reader
+
+        with Reader(path) as reader:
+            return {c.topic: c.msgcount for c in reader.connections}
+    except Exception:  # noqa: BLE001 - a summary, not a check
+        return {}
