@@ -105,7 +105,7 @@ def test_nan_cmd_vel_is_ignored(graph) -> None:
 
 
 def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
-    """Realtime: SIGKILL the controller; the plant holds its last command for at most command_timeout_s
+    """Async (wall clock): SIGKILL the controller; the plant holds its last command for at most command_timeout_s
     (0.1 s of plant time, which follows wall time), then applies 0 V and stays there.
 
     The hold is the plant's own count of steps (reported on /diagnostics as timeout_hold_s), so a loaded
@@ -129,7 +129,7 @@ def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
         common.SLOW_QOS)
     ctrl = nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
     nodes.start('trajectory_node', params)
-    nodes.start('plant_node', {**params, 'mode': 'realtime', 'wait_for_subscribers': 2})
+    nodes.start('plant_node', {**params, 'mode': 'async', 'wait_for_subscribers': 2})
     assert probe.spin_until(lambda: len(cmds) > 500 and len(applied) > 500, 40), nodes.log('plant_node')
     assert max(abs(a[0]) for a in applied[-100:]) > 0.5  # driven before the kill
     ctrl.send_signal(signal.SIGKILL)
@@ -176,7 +176,7 @@ def test_out_of_range_parameter_refused_with_reason(graph) -> None:
     bad = set_double('payload.mass_kg', 500.0)
     assert not bad.successful and 'payload.mass_kg' in bad.reason
     fixed = set_double('motor.gear_ratio', 20.0)
-    assert not fixed.successful and 'run time' in fixed.reason
+    assert not fixed.successful and 'read-only' in fixed.reason  # declared read_only: rclpy refuses it
     bad_com = set_double('payload.com_x_m', math.nan)
     assert not bad_com.successful and bad_com.reason
     good = set_double('payload.mass_kg', 10.0)

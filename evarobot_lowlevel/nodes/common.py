@@ -253,26 +253,37 @@ def make_executor(kind: str | None = None, context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def _interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    raise KeyboardInterrupt
+
+
 def run_node(node_cls, args: list[str] | None = None) -> None:
     """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM.
 
-    SIGINT and SIGTERM shut the context down (rclpy's handlers); a callback that was publishing at that
-    moment fails with RCLError ("context is invalid"), which is part of the shutdown, not an error: the
-    node exits 0 without a traceback. An EvarobotError (bad parameter) prints one line and exits 2.
+    SIGINT and SIGTERM raise KeyboardInterrupt here (not rclpy's handlers, which shut the context down
+    under a callback that may be publishing: RCLError "context is invalid"). The node is then closed
+    (the recorder's bag) and destroyed while its context is still valid, with further signals ignored
+    so that a second Ctrl-C cannot cut the bag short; exit code 0, no traceback. An EvarobotError (a bad
+    parameter) prints one line and exits 2.
     """
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args)  # rclpy's signal handlers: SIGINT and SIGTERM shut the default context down
-    context = rclpy.get_default_context()
+    signal.signal(signal.SIGINT, _interrupt)  # also when started in the background (SIGINT ignored), as rclpy does
+    signal.signal(signal.SIGTERM, _interrupt)
     node = None
     code = 0
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        context = rclpy.get_default_context()
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
-        # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops and does not return
-        # on SIGINT/SIGTERM; bounded spin_once calls do (and cost nothing with SingleThreadedExecutor).
+        # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; bounded spin_once
+        # calls return to Python (where the signal is raised) at least every 0.2 s.
         while context.ok():
             executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -281,18 +292,16 @@ def run_node(node_cls, args: list[str] | None = None) -> None:
         print(f'{node_cls.__name__}: error: {err}', flush=True)
         code = 2
     except Exception:  # noqa: BLE001 - only a failure if the context was not shutting down
-        if context.ok():
+        if rclpy.ok():
             raise
     finally:
-        try:
-            if node is not None:
-                close = getattr(node, 'close', None)
-                if close is not None:
-                    close()
-                node.destroy_node()
-        except KeyboardInterrupt:
-            pass  # a second Ctrl-C while closing: stop at once
-        finally:
-            rclpy.try_shutdown(context=context)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
     if code:
         raise SystemExit(code)
