@@ -56,7 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse, run, turn our errors into one line on stderr and exit code 2."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:  # Ctrl-C while the subcommands are being imported
+        print('evarobot: interrupted', file=sys.stderr)
+        return 130
     try:
         return int(args._module.run(args) or 0)
     except EvarobotError as err:

@@ -239,7 +239,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
             if 'plant' in robot:
                 robot['plant'].stop()
     finally:
-        signal.signal(signal.SIGTERM, previous_term)
+        previous_int = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the bag short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         results = []
         for robot in robots:
             results.append(_robot_result(robot, scenario))
@@ -248,6 +249,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         for node in all_nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGTERM, previous_term)
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
 

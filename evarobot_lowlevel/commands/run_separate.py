@@ -208,7 +208,8 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        signal.signal(signal.SIGTERM, previous_term)
+        previous_int = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the bag short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
@@ -226,6 +227,8 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
         node.destroy_node()
         rclpy.try_shutdown()
         tmp.cleanup()
+        signal.signal(signal.SIGINT, previous_int)
+        signal.signal(signal.SIGTERM, previous_term)
     for r, ns in zip(results, namespaces):
         if args.bag:
             r['bag'] = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{namespaces.index(ns)}_'
