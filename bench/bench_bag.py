@@ -62,7 +62,7 @@ def main() -> None:
               f'ratio {t_w_plain / t_w_fast:6.1f}x   (storage alone {t_store:.3f} s)')
         bag = root / 'fast'
         try:
-            from evarobot_lowlevel.bag.analysis import analyze_bags
+            from evarobot_lowlevel.analysis.report import analyze_bags
         except ImportError:
             analyze_bags = None
         t_plain_read, n = timed(lambda: plain_read(bag))

@@ -58,20 +58,19 @@ def start_recorder(path: Path, storage: str) -> subprocess.Popen[str]:
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_sigkill_loses_at_most_the_last_second(tmp_path, storage):
+def test_sigkill_loses_at_most_a_quarter_second(tmp_path, storage):
     path = tmp_path / 'live'
     proc = start_recorder(path, storage)
     time.sleep(3.3)
     killed_ns = time.time_ns()
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
-    assert any(p.name.startswith('.split-') for p in path.iterdir())  # an open split was lost
+    assert len([p for p in path.iterdir() if p.suffix in ('.mcap', '.db3')]) == 1  # one storage file
     report = recover_bag(path)
     assert report.messages > 0
-    assert not any(p.name.startswith('.split-') for p in path.iterdir())
     t_ns, seq = float64s(path)
     np.testing.assert_array_equal(seq, np.arange(len(seq)))  # nothing missing before the loss
-    assert (killed_ns - t_ns[-1]) / 1e9 <= 1.0 + 0.15  # lost at most the last second (+ scheduling slack)
+    assert (killed_ns - t_ns[-1]) / 1e9 <= 0.25 + 0.15  # lost at most the open chunk (+ scheduling slack)
     assert len(seq) > 1000
 
 
@@ -88,18 +87,23 @@ def test_sigint_closes_a_complete_bag(tmp_path):
     assert not any(p.name.startswith('.split-') for p in path.iterdir())
 
 
-def test_chunked_writer_splits_and_refuses_existing(tmp_path):
-    fake = [0.0]
+def test_chunked_writer_one_file_split_only_on_max_duration(tmp_path):
+    for max_s, files in ((0.0, 1), (1.0, 5)):
+        path = tmp_path / f'bag{max_s}'
+        with ChunkedBagWriter(path, 'mcap', contract_topics(['/estimator/payload_mass']), max_duration_s=max_s) as w:
+            for i in range(50):
+                w.write('/estimator/payload_mass', i * 100_000_000, b'\x00\x01\x00\x00' + struct.pack('<d', i))
+            with pytest.raises(BagError, match='not declared'):
+                w.write('/nope', 0, b'')
+        assert len(list(path.glob('*.mcap'))) == files
+        _, seq = float64s(path)
+        np.testing.assert_array_equal(seq, np.arange(50))
+
+
+def test_chunked_writer_refuses_existing(tmp_path):
     path = tmp_path / 'bag'
-    with ChunkedBagWriter(path, 'mcap', contract_topics(['/estimator/payload_mass']), clock=lambda: fake[0]) as w:
-        for i in range(50):
-            fake[0] = i * 0.1
-            w.write('/estimator/payload_mass', i, b'\x00\x01\x00\x00' + struct.pack('<d', i))
-        with pytest.raises(BagError, match='not declared'):
-            w.write('/nope', 0, b'')
-    assert len(list(path.glob('*.mcap'))) == 5
-    _, seq = float64s(path)
-    np.testing.assert_array_equal(seq, np.arange(50))
+    with ChunkedBagWriter(path, 'mcap', contract_topics(['/estimator/payload_mass'])) as w:
+        w.write('/estimator/payload_mass', 1, b'\x00\x01\x00\x00' + struct.pack('<d', 0))
     with pytest.raises(BagError, match='exists'):
         ChunkedBagWriter(path, 'mcap', contract_topics()).open()
 
@@ -114,12 +118,12 @@ def test_recover_truncated_single_mcap(tmp_path):
     res = subprocess.run([PY, '-m', 'evarobot_lowlevel', 'recover', str(path)], cwd=ROOT, env=ENV,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    assert 'salvaged' in res.stdout
+    assert 'reindexed' in res.stdout and 'lost' in res.stdout
     bag = read_bag(path)
     js = bag.topics['/joint_states']
     assert 1000 < js.count < len(log.time_s)
     np.testing.assert_array_equal(js.cols['velocity'], log.joint_vel_rad_s[: js.count])
-    assert (path / f'{mcap.name}.truncated').exists()
+    assert (path / f'{mcap.name}.damaged').exists()
 
 
 def test_recover_unreadable_is_one_line_exit_2(tmp_path):

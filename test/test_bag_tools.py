@@ -106,6 +106,9 @@ def test_analyze_partial_bag_says_what_is_missing(bags, tmp_path):
     assert sorted(metrics['figures']) == ['path.png', 'tracking_error.png', 'voltage.png']
 
 
+READ_WITH_WARNING = ('truncated', 'garbage metadata')
+
+
 def _bad_bags(root: Path, good: Path) -> dict[str, tuple[Path, str]]:
     """name → (path, text the error must contain)."""
     cases: dict[str, tuple[Path, str]] = {}
@@ -117,7 +120,7 @@ def _bad_bags(root: Path, good: Path) -> dict[str, tuple[Path, str]]:
     shutil.copytree(good, trunc)
     mcap = next(trunc.glob('*.mcap'))
     os.truncate(mcap, mcap.stat().st_size // 2)
-    cases['truncated'] = (trunc, 'cannot open bag')
+    cases['truncated'] = (trunc, 'truncated')  # read, with the loss stated
     empty_dir = root / 'emptydir'
     empty_dir.mkdir()
     cases['empty folder'] = (empty_dir, 'no metadata.yaml')
@@ -127,7 +130,7 @@ def _bad_bags(root: Path, good: Path) -> dict[str, tuple[Path, str]]:
     badyaml = root / 'badyaml'
     shutil.copytree(good, badyaml)
     (badyaml / 'metadata.yaml').write_text('rosbag2_bagfile_information: [\n')
-    cases['garbage metadata'] = (badyaml, 'YAML')
+    cases['garbage metadata'] = (badyaml, 'metadata.yaml unreadable')  # read, with a warning
     cases['no such bag'] = (root / 'nothere', 'no such file')
     return cases
 
@@ -151,10 +154,14 @@ def test_bad_bags_give_one_line_and_exit_2(bags, tmp_path):
         if command == 'analyze':
             todo['wrong type'] = (wrong, 'has type std_msgs/msg/Float64, expected sensor_msgs/msg/JointState')
             todo['no messages'] = (empty_bag, 'empty')
-        todo['unknown type'] = (unknown, 'foo_msgs/msg/Bar')
-        for name, (path, text) in todo.items():
-            res = evarobot(command, path, *(['--out', tmp_path / 'o'] if command == 'analyze' else []))
+            todo['unknown type'] = (unknown, 'foo_msgs/msg/Bar')
+        for i, (name, (path, text)) in enumerate(todo.items()):
+            res = evarobot(command, path, *(['--out', tmp_path / f'o{i}'] if command == 'analyze' else []))
             lines = res.stderr.strip().splitlines()
+            if name in READ_WITH_WARNING:
+                assert res.returncode == 0 and not res.stderr, (command, name, res.stderr)
+                assert text in res.stdout and 'arning' in res.stdout, (command, name, res.stdout)
+                continue
             assert res.returncode == 2, (command, name, res.stdout, res.stderr)
             assert len(lines) == 1 and 'Traceback' not in res.stderr, (command, name, res.stderr)
             assert str(path) in lines[0] and text in lines[0], (command, name, lines[0])

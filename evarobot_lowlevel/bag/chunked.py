@@ -1,23 +1,25 @@
-"""ChunkedBagWriter: a live recorder's bag that survives SIGKILL, losing at most the last `split_s` seconds.
+"""ChunkedBagWriter: a live bag in one storage file, as `ros2 bag record` writes it, that survives SIGKILL.
 
-Messages go to a storage file that is closed (complete, indexed) every `split_s` seconds of wall time and
-moved into the bag folder as `<name>_<k>.mcap|db3`; metadata.yaml is then rewritten atomically to list
-every closed file. A killed recorder therefore leaves a readable bag of all closed files; only the open
-split (in a hidden `.split-<k>` folder) is lost, and `evarobot recover` removes it and salvages what it can.
+mcap: `<name>_0.mcap` written by `McapWriter`, whose chunks (CRC-checked) are closed every 0.25 s of plant
+(log) time and of wall time, so a SIGKILL loses at most the open chunk; `evarobot recover` reindexes the
+file. sqlite3: `<name>_0.db3`, committed every 0.25 s of wall time. A new file is started only when
+`max_duration_s` of bag time or `max_size_bytes` is reached (rosbag2's `--max-bag-duration`,
+`--max-bag-size`). metadata.yaml lists the files from the start and is rewritten with the counts at every
+split and at close.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from rosbags.interfaces import Connection, Qos
+from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer
 
 from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.mcap_write import McapWriter, dump_qos_text
 from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
 from evarobot_lowlevel.bag.writer import storage_plugin
 from evarobot_lowlevel.errors import BagError
@@ -31,25 +33,54 @@ def contract_topics(names: Sequence[str] | None = None) -> list[TopicSpec]:
     return [(t.name, t.msgtype, [t.qos]) for t in contract.TOPICS if names is None or t.name in names]
 
 
+class _Sqlite:
+    """One .db3 file through rosbags, committed whenever `flush` is called."""
+
+    def __init__(self, folder: Path, typestore: object) -> None:
+        self.writer = Writer(folder, version=contract.BAG_VERSION, storage_plugin=storage_plugin('sqlite3'))
+        self.writer.open()
+        self.typestore = typestore
+        self.conns: dict[str, object] = {}
+
+    def add(self, t: TopicMeta) -> None:
+        self.conns[t.name] = self.writer.add_connection(t.name, t.msgtype, typestore=self.typestore,
+                                                        offered_qos_profiles=t.qos)
+
+    def write(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
+        self.writer.write(self.conns[topic], t_ns, data)  # type: ignore[arg-type]
+
+    def flush(self) -> None:
+        conn = getattr(getattr(self.writer, 'storage', None), 'conn', None)
+        if conn is not None:
+            conn.commit()
+
+    def close(self) -> None:
+        self.writer.close()
+
+
 class ChunkedBagWriter:
     """Bag writer for live recording: `open`, `write(topic, timestamp_ns, raw_cdr)`, `poll`, `close`."""
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap', topics: Sequence[TopicSpec] = (),
-                 *, split_s: float = 1.0, typestore: object | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        """Configure; nothing touches the disk before `open`."""
+                 *, chunk_s: float = 0.25, max_duration_s: float = 0.0, max_size_bytes: int = 0,
+                 typestore: object | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+        """Configure; nothing touches the disk before `open`. 0 for max_duration_s/max_size_bytes: no split."""
         self.path = Path(path)
         self.storage = storage
-        self._plugin = storage_plugin(storage)
-        self.split_s = split_s
+        storage_plugin(storage)
+        self.chunk_s = chunk_s
+        self.max_duration_ns = int(max_duration_s * 1e9)
+        self.max_size_bytes = int(max_size_bytes)
         self._clock = clock
         self._typestore = typestore or contract.typestore()
         self._topics = {name: TopicMeta(name, msgtype, list(qos), self._hash(msgtype)) for name, msgtype, qos in topics}
         self._files: list[FileStats] = []
-        self._writer: Writer | None = None
-        self._conns: dict[str, Connection] = {}
+        self._mcap: McapWriter | None = None
+        self._sqlite: _Sqlite | None = None
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
         self._current: FileStats | None = None
-        self._opened_at = 0.0
+        self._last_flush = 0.0
         self._is_open = False
 
     def _hash(self, msgtype: str) -> str:
@@ -66,76 +97,110 @@ class ChunkedBagWriter:
         writer.open()
         return writer
 
+    @property
+    def files(self) -> list[str]:
+        """Storage files written so far (the open one included)."""
+        return [f.name for f in self._files]
+
     def open(self) -> None:
-        """Create the bag folder (refusing an existing path) and an empty metadata.yaml."""
+        """Create the bag folder (refusing an existing path), the first storage file and metadata.yaml."""
         if self.path.exists():
             raise BagError(f'{self.path}: exists already, not overwriting')
         try:
-            self.path.mkdir(parents=False)
-            write_metadata(self.path, self.storage, list(self._topics.values()), [])
+            if self.storage == 'mcap':
+                self.path.mkdir(parents=False)
+            self._start_file()
         except OSError as err:
             raise BagError(f'{self.path}: cannot create bag: {err}') from None
         self._is_open = True
 
     def add_topic(self, name: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
-        """Declare another topic (takes effect from the next split)."""
+        """Declare another topic."""
         if name not in self._topics:
             self._topics[name] = TopicMeta(name, msgtype, list(qos), self._hash(msgtype))
+            if self._current is not None:
+                self._declare(self._topics[name])
 
-    def _start_split(self) -> None:
+    def _declare(self, t: TopicMeta) -> None:
+        if self._sqlite is not None:
+            self._sqlite.add(t)
+            return
+        assert self._mcap is not None
+        sid = self._schemas.get(t.msgtype)
+        if sid is None:
+            msgdef, _ = self._typestore.generate_msgdef(t.msgtype, ros_version=2)  # type: ignore[attr-defined]
+            sid = self._schemas[t.msgtype] = self._mcap.add_schema(t.msgtype, msgdef)
+        self._channels[t.name] = self._mcap.add_channel(
+            t.name, sid, {'offered_qos_profiles': dump_qos_text(t.qos), 'topic_type_hash': t.type_hash})
+
+    def _start_file(self) -> None:
         index = len(self._files)
         stem = f'{self.path.name}_{index}'
-        tmp = self.path / f'.split-{index}' / stem
-        tmp.parent.mkdir()
-        self._writer = Writer(tmp, version=contract.BAG_VERSION, storage_plugin=self._plugin)
-        self._writer.open()
-        self._conns = {t.name: self._writer.add_connection(t.name, t.msgtype, typestore=self._typestore,
-                                                           offered_qos_profiles=t.qos)
-                       for t in self._topics.values()}
         self._current = FileStats(stem + SUFFIX[self.storage])
-        self._opened_at = self._clock()
+        self._files.append(self._current)
+        self._schemas, self._channels = {}, {}
+        if self.storage == 'mcap':
+            self._mcap = McapWriter(self.path / self._current.name, chunk_plant_s=self.chunk_s,
+                                    chunk_wall_s=self.chunk_s, clock=self._clock)
+            write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
+        else:
+            if index:
+                raise BagError(f'{self.path}: sqlite3 bags are not split; use mcap with --max-bag-duration')
+            self._sqlite = _Sqlite(self.path, self._typestore)
+            self._current.name = f'{self.path.name}.db3'  # rosbags names the single file after the folder
+        for t in self._topics.values():
+            self._declare(t)
+        self._last_flush = self._clock()
 
-    def _finish_split(self) -> None:
-        writer, stats = self._writer, self._current
-        if writer is None or stats is None:
-            return
-        self._writer, self._current = None, None
-        writer.close()
-        split_dir = writer.path.parent
-        os.replace(writer.path / stats.name, self.path / stats.name)
-        with open(self.path / stats.name, 'rb') as fh:
-            os.fsync(fh.fileno())
-        self._files.append(stats)
-        write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
-        shutil.rmtree(split_dir, ignore_errors=True)
+    def _finish_file(self) -> None:
+        if self._mcap is not None:
+            self._mcap.close()
+            self._mcap = None
+            write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
+        if self._sqlite is not None:
+            self._sqlite.close()
+            self._sqlite = None
+        self._current = None
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Record one serialized message; closes the current split first when it is `split_s` old."""
+        """Record one serialized message."""
         if not self._is_open:
             raise BagError(f'{self.path}: bag is not open')
+        current = self._current
+        assert current is not None
         if topic not in self._topics:
             raise BagError(f'{self.path}: topic {topic} was not declared')
-        if self._writer is not None and self._clock() - self._opened_at >= self.split_s:
-            self._finish_split()
-        if self._writer is None or topic not in self._conns:
-            self._finish_split()
-            self._start_split()
-        assert self._writer is not None and self._current is not None
-        self._writer.write(self._conns[topic], int(timestamp_ns), data)
-        self._current.add(topic, int(timestamp_ns))
+        t_ns = int(timestamp_ns)
+        mcap = self._mcap
+        if mcap is not None:
+            if (self.max_duration_ns and current.count and t_ns - current.start_ns >= self.max_duration_ns) or \
+                    (self.max_size_bytes and mcap.size_bytes >= self.max_size_bytes):
+                self._finish_file()
+                self._start_file()
+                current, mcap = self._current, self._mcap
+                assert current is not None and mcap is not None
+            mcap.write(self._channels[topic], t_ns, data)
+        else:
+            assert self._sqlite is not None
+            self._sqlite.write(topic, t_ns, data)
+            if self._clock() - self._last_flush >= self.chunk_s:
+                self.poll()
+        current.add(topic, t_ns)
 
     def poll(self) -> None:
-        """Close the current split if it is due; call this from a timer when messages may stop."""
-        if self._writer is not None and self._clock() - self._opened_at >= self.split_s:
-            self._finish_split()
+        """Close the open chunk (commit, for sqlite3) if it is due; call from a timer when messages may stop."""
+        if self._mcap is not None:
+            self._mcap.poll()
+        elif self._sqlite is not None and self._clock() - self._last_flush >= self.chunk_s:
+            self._sqlite.flush()
+            self._last_flush = self._clock()
 
     def close(self) -> None:
-        """Close the last split and write the final metadata.yaml."""
+        """Close the last file and write the final metadata.yaml."""
         if not self._is_open:
             return
-        self._finish_split()
-        write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
         self._is_open = False
+        self._finish_file()
 
     def __enter__(self) -> ChunkedBagWriter:
         """Open if needed."""

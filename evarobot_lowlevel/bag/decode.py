@@ -102,6 +102,7 @@ def decode_fixed(msgtype: str, msgs: Sequence[bytes | memoryview], typestore: ob
     rewritten: dict[int, bytes] = {}
     parts: list[tuple[np.ndarray, Columns]] = []
     meta: Meta = {}
+    name_sets: list[list[str]] = []  # JointState: the distinct name lists, and per row which one
     for _round in range(2):
         left = []
         for length in np.unique(lengths[pending]):
@@ -113,7 +114,13 @@ def decode_fixed(msgtype: str, msgs: Sequence[bytes | memoryview], typestore: ob
                 meta = meta or meta_of(first)
                 ok = layout_of(first).matches(raw)
                 if ok.any():
-                    parts.append((idx[ok], columns(layout_of(first).decode(raw[ok]))))
+                    cols = columns(layout_of(first).decode(raw[ok]))
+                    if msgtype == 'sensor_msgs/msg/JointState':
+                        names = list(first.name)  # type: ignore[attr-defined]
+                        if names not in name_sets:
+                            name_sets.append(names)
+                        cols['name_set'] = np.full(int(ok.sum()), name_sets.index(names), np.int64)
+                    parts.append((idx[ok], cols))
                 if ok[0]:
                     idx = idx[~ok]
                     continue
@@ -128,6 +135,8 @@ def decode_fixed(msgtype: str, msgs: Sequence[bytes | memoryview], typestore: ob
         pending = np.asarray(left)
     else:
         raise BagError(f'{msgtype}: messages do not follow their own layout')
+    if name_sets:
+        meta['name_sets'] = name_sets
     return _concat(parts, n), meta
 
 

@@ -6,7 +6,8 @@ import dataclasses
 import datetime
 from pathlib import Path
 
-from evarobot_lowlevel.bag.reader import open_bag, storage_of
+from evarobot_lowlevel.bag.mcap_bag import read_mcap
+from evarobot_lowlevel.bag.reader import open_bag, require_bag, storage_of
 
 
 @dataclasses.dataclass
@@ -32,6 +33,7 @@ class BagSummary:
     end_ns: int
     message_count: int
     topics: list[TopicSummary]
+    losses: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def duration_s(self) -> float:
@@ -39,9 +41,28 @@ class BagSummary:
         return (self.end_ns - self.start_ns) / 1e9
 
 
+def _summarize_mcap(path: Path) -> BagSummary:
+    """Summary counted from the storage files (every CRC checked), not from metadata.yaml."""
+    bag = read_mcap(path, set())
+    stamps = [t for topic in bag.topics.values() for t in (min(topic.t_ns), max(topic.t_ns)) if topic.t_ns]
+    start, end = (min(stamps), max(stamps)) if stamps else (0, 0)
+    duration_s = (end - start) / 1e9
+    topics = []
+    for topic in bag.topics.values():
+        count = len(topic.t_ns)
+        rate = (count - 1) / duration_s if count > 1 and duration_s > 0 else None
+        topics.append(TopicSummary(topic.name, topic.msgtype, count, 'cdr', rate))
+    return BagSummary(path=path, files=[f.name for f in bag.files], size_bytes=sum(f.stat().st_size for f in bag.files),
+                      storage='mcap', start_ns=start, end_ns=end, message_count=bag.message_count, topics=topics,
+                      losses=bag.losses)
+
+
 def summarize(path: str | Path) -> BagSummary:
     """Summary of the bag at `path` (BagError if it cannot be opened)."""
     path = Path(path)
+    require_bag(path)
+    if storage_of(path) == 'mcap':
+        return _summarize_mcap(path)
     with open_bag(path) as reader:
         count = int(reader.message_count)
         start = int(reader.start_time) if count else 0
@@ -91,4 +112,5 @@ def format_summary(s: BagSummary) -> str:
         rate = f'{t.rate_hz:9.2f} Hz' if t.rate_hz is not None else '        - Hz'
         lines.append(f'  Topic: {t.name:<{width}} | Type: {t.msgtype:<{twidth}} | Count: {t.count:>7} | '
                      f'Rate: {rate} | Serialization Format: {t.serialization_format}')
+    lines += [f'Warning: {loss}' for loss in s.losses]
     return '\n'.join(lines)

@@ -51,10 +51,10 @@ def _span(start_ns: int, end_ns: int) -> tuple[int, int]:
 
 def metadata_dict(storage: str, topics: list[TopicMeta], files: list[FileStats]) -> dict[str, object]:
     """The metadata.yaml content for `files` (in order) holding `topics`."""
-    files = [f for f in files if f.count]
-    start = min((f.start_ns for f in files), default=0)
-    end = max((f.end_ns for f in files), default=0)
-    start, duration = _span(start, end) if files else (0, 0)
+    used = [f for f in files if f.count]
+    start = min((f.start_ns for f in used), default=0)
+    end = max((f.end_ns for f in used), default=0)
+    start, duration = _span(start, end) if used else (0, 0)
     totals = {t.name: sum(f.counts.get(t.name, 0) for f in files) for t in topics}
     return {'rosbag2_bagfile_information': {
         'version': contract.BAG_VERSION,

@@ -53,6 +53,7 @@ class BagData:
     counts: dict[str, int]  # every topic in the bag → its message count
     start_ns: int
     end_ns: int
+    losses: list[str] = dataclasses.field(default_factory=list)  # one line per damaged or missing part
 
     def missing(self, names: Iterable[str] | None = None) -> list[str]:
         """Contract topics (or `names`) the bag lacks or holds no message on."""
@@ -70,16 +71,23 @@ def describe(err: BaseException) -> str:
     return text[:300]
 
 
-@contextlib.contextmanager
-def open_bag(path: str | Path) -> Iterator[AnyReader]:
-    """An open AnyReader on `path`; failures (missing, truncated, not a bag) raise BagError."""
-    path = Path(path)
+def require_bag(path: Path) -> None:
+    """BagError unless `path` is a storage file or a folder with metadata.yaml."""
     if not path.exists():
         raise BagError(f'{path}: no such file or folder')
     if path.is_dir() and not (path / 'metadata.yaml').exists():
         files = sorted(p.name for p in path.iterdir())
         hint = ' (try `evarobot recover`)' if any(f.endswith(('.mcap', '.db3')) for f in files) else ''
         raise BagError(f'{path}: not a rosbag2 bag: no metadata.yaml{hint}')
+    if path.is_file() and path.suffix not in ('.mcap', '.db3'):
+        raise BagError(f'{path}: not a bag folder or .mcap/.db3 file')
+
+
+@contextlib.contextmanager
+def open_bag(path: str | Path) -> Iterator[AnyReader]:
+    """An open AnyReader on `path`; failures (missing, truncated, not a bag) raise BagError."""
+    path = Path(path)
+    require_bag(path)
     try:
         reader = AnyReader([path], default_typestore=contract.typestore())
         reader.open()
@@ -126,12 +134,73 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress:
     """Decode the contract topics (or `topics`) of a bag; other topics are only counted.
 
     Topics in `raw_topics` keep their serialized messages in `TopicData.raw`; those not also in `topics`
-    are not decoded.
+    are not decoded. MCAP bags are read with every CRC checked: damaged parts are skipped and listed in
+    `BagData.losses`.
     """
     path = Path(path)
     keep_raw = set(raw_topics)
     decode = set(contract.BY_NAME if topics is None else topics)
     wanted = decode | keep_raw
+    require_bag(path)
+    if storage_of(path) == 'mcap':
+        return _read_mcap_bag(path, decode, keep_raw, progress)
+    return _read_rosbags(path, decode, keep_raw, wanted, progress)
+
+
+def _decoded(path: Path, name: str, msgtype: str, t_ns: list[int], msgs: list, qos: list[object],
+             decode: set[str], keep_raw: set[str], typestore: object) -> TopicData:
+    kept = [bytes(m) for m in msgs] if name in keep_raw else None
+    stamps = np.asarray(t_ns, np.int64)
+    if name not in decode:
+        return TopicData(name, msgtype, stamps, {}, {}, qos, kept)
+    try:
+        cols, meta = decode_topic(msgtype, msgs, typestore)
+    except BagError as err:
+        raise BagError(f'{path}: topic {name}: {err}') from None
+    except _ROSBAGS_ERRORS as err:
+        raise BagError(f'{path}: topic {name} ({msgtype}): cannot decode: {describe(err)}') from None
+    return TopicData(name, msgtype, stamps, cols, meta, qos, kept)
+
+
+def _check_types(path: Path, wanted: set[str], types: dict[str, str]) -> None:
+    for name in sorted(wanted & set(types)):
+        expected = contract.BY_NAME.get(name)
+        if expected is not None and types[name] != expected.msgtype:
+            raise BagError(f'{path}: topic {name} has type {types[name]}, expected {expected.msgtype}')
+
+
+def _read_mcap_bag(path: Path, decode: set[str], keep_raw: set[str], progress: Progress | None) -> BagData:
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from evarobot_lowlevel.bag.mcap_bag import read_mcap
+
+    wanted = decode | keep_raw
+    bag = read_mcap(path, wanted)
+    types = {name: t.msgtype for name, t in bag.topics.items()}
+    _check_types(path, wanted, types)
+    counts = {name: len(t.t_ns) for name, t in bag.topics.items()}
+    typestore = contract.typestore()
+    out: dict[str, TopicData] = {}
+    total = max(1, len(wanted))
+    for i, name in enumerate(sorted(wanted & set(types))):
+        t = bag.topics[name]
+        try:
+            qos = parse_qos(t.qos_text) if t.qos_text else []
+        except Exception:  # noqa: BLE001 - damaged QoS text only loses the QoS
+            qos = []
+        out[name] = _decoded(path, name, t.msgtype, t.t_ns, t.raw, qos, decode, keep_raw, typestore)
+        if progress is not None:
+            progress(i + 1, total)
+    if progress is not None:
+        progress(total, total)
+    starts = [min(t.t_ns) for t in bag.topics.values() if t.t_ns]
+    ends = [max(t.t_ns) for t in bag.topics.values() if t.t_ns]
+    return BagData(path=path, storage='mcap', topics=out, types=types, counts=counts,
+                   start_ns=min(starts, default=0), end_ns=max(ends, default=0), losses=bag.losses)
+
+
+def _read_rosbags(path: Path, decode: set[str], keep_raw: set[str], wanted: set[str],
+                  progress: Progress | None) -> BagData:
     with open_bag(path) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
         qos: dict[str, list[object]] = {}
@@ -140,10 +209,7 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress:
         counts: dict[str, int] = {}
         for c in reader.connections:
             counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
-        for name in sorted(wanted & set(types)):
-            expected = contract.BY_NAME.get(name)
-            if expected is not None and types[name] != expected.msgtype:
-                raise BagError(f'{path}: topic {name} has type {types[name]}, expected {expected.msgtype}')
+        _check_types(path, wanted, types)
         conns = [c for c in reader.connections if c.topic in wanted]
         raw: dict[str, list[bytes]] = {c.topic: [] for c in conns}
         stamps: dict[str, list[int]] = {c.topic: [] for c in conns}
@@ -160,19 +226,8 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None, *, progress:
             raise BagError(f'{path}: cannot read messages: {describe(err)}') from None
         if progress is not None:
             progress(total, total)
-        out: dict[str, TopicData] = {}
-        for name, msgs in raw.items():
-            kept = [bytes(m) for m in msgs] if name in keep_raw else None
-            if name not in decode:
-                out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), {}, {}, qos[name], kept)
-                continue
-            try:
-                cols, meta = decode_topic(types[name], msgs, reader.typestore)
-            except BagError as err:
-                raise BagError(f'{path}: topic {name}: {err}') from None
-            except _ROSBAGS_ERRORS as err:
-                raise BagError(f'{path}: topic {name} ({types[name]}): cannot decode: {describe(err)}') from None
-            out[name] = TopicData(name, types[name], np.asarray(stamps[name], np.int64), cols, meta, qos[name], kept)
+        out = {name: _decoded(path, name, types[name], stamps[name], msgs, qos[name], decode, keep_raw,
+                              reader.typestore) for name, msgs in raw.items()}
         return BagData(path=path, storage=storage_of(path), topics=out, types=types, counts=counts,
                        start_ns=int(reader.start_time) if counts and sum(counts.values()) else 0,
                        end_ns=int(reader.end_time) - 1 if counts and sum(counts.values()) else 0)

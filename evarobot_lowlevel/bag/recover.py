@@ -14,12 +14,11 @@ import shutil
 from pathlib import Path
 
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.mcap_salvage import Salvage, salvage_messages
+from evarobot_lowlevel.bag.mcap_read import Corrupt, Scan, scan
+from evarobot_lowlevel.bag.mcap_write import McapWriter
 from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
 from evarobot_lowlevel.bag.reader import _ROSBAGS_ERRORS, describe
 from evarobot_lowlevel.errors import BagError
@@ -37,13 +36,19 @@ class RecoveryReport:
     dropped: dict[str, str] = dataclasses.field(default_factory=dict)  # file → why
     messages: int = 0
     source: Path | None = None  # the `.partial-<pid>` folder the bag was recovered from
+    losses: list[str] = dataclasses.field(default_factory=list)  # one line per loss found
 
     def lines(self) -> list[str]:
-        """Human-readable summary."""
+        """Human-readable summary: what was kept, and every loss."""
         out = [f'{self.path}: {self.messages} messages in {len(self.kept)} files'
                + (f' (recovered from {self.source.name})' if self.source else '')]
-        out += [f'  salvaged {n} messages from {name}' for name, n in self.salvaged.items()]
+        out += [f'  reindexed {name}: {n} messages kept (original kept as {name}.damaged)'
+                if (self.path / f'{name}.damaged').exists() else f'  reindexed {name}: {n} messages kept'
+                for name, n in self.salvaged.items()]
+        out += [f'  lost: {line}' for line in self.losses]
         out += [f'  dropped {name}: {why}' for name, why in self.dropped.items()]
+        if not self.losses and not self.dropped:
+            out.append('  nothing lost')
         return out
 
 
@@ -62,38 +67,83 @@ def _stats(path: Path) -> tuple[FileStats, list[TopicMeta]]:
     return stats, list(topics.values())
 
 
-def _rewrite_salvaged(broken: Path, target_dir: Path) -> tuple[Path, int, Salvage]:
-    """Write the complete records of a truncated MCAP `broken` to a fresh `<stem>.mcap` in `target_dir`."""
-    state = Salvage()
-    stem = broken.stem
-    tmp = target_dir / f'.recover-{stem}'
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    count = 0
+def _reindex(file: Path, found: Scan, target: Path) -> tuple[FileStats, list[TopicMeta], int]:
+    """Write the readable messages of `found` to a fresh, complete, checksummed MCAP at `target`."""
+    writer = McapWriter(target)
+    stats = FileStats(target.name)
+    topics: dict[str, TopicMeta] = {}
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    orphans = 0
     try:
-        writer = Writer(tmp / stem, version=contract.BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        writer.open()
-        conns: dict[int, object] = {}
-        for cid, t_ns, data in salvage_messages(broken, state):
-            if cid not in conns:
-                chan = state.channels[cid]
-                schema = state.schemas[chan.schema_id]
-                msgdef = schema.data.decode()
-                store = get_typestore(Stores.EMPTY)
-                store.register(get_types_from_msg(msgdef, schema.name))
+        for cid, chan in found.channels.items():
+            schema = found.schemas.get(chan.schema_id)
+            if schema is None:
+                continue
+            if schema.id not in schema_ids:
+                schema_ids[schema.id] = writer.add_schema(schema.name, schema.data.decode(errors='replace'),
+                                                          schema.encoding)
+            channel_ids[cid] = writer.add_channel(chan.topic, schema_ids[schema.id], chan.metadata,
+                                                  chan.message_encoding)
+            try:
                 qos = parse_qos(chan.metadata.get('offered_qos_profiles', ''))
-                conns[cid] = writer.add_connection(chan.topic, schema.name, msgdef=msgdef,
-                                                   rihs01=store.hash_rihs01(schema.name),
-                                                   serialization_format=chan.message_encoding,
-                                                   offered_qos_profiles=qos)
-            writer.write(conns[cid], t_ns, data)  # type: ignore[arg-type]
-            count += 1
+            except Exception:  # noqa: BLE001 - damaged QoS text only loses the QoS
+                qos = []
+            topics.setdefault(chan.topic, TopicMeta(chan.topic, schema.name, qos, chan.metadata.get('topic_type_hash', '')))
+        names = {cid: found.channels[cid].topic for cid in channel_ids}
+        for cid, t_ns, data in found.messages:
+            new = channel_ids.get(cid)
+            if new is None:
+                orphans += 1
+                continue
+            writer.write(new, t_ns, data)
+            stats.add(names[cid], t_ns)
         writer.close()
-        out = tmp / stem / f'{stem}.mcap'
-        return out, count, state
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        writer.abort()
+        target.unlink(missing_ok=True)
         raise
+    return stats, list(topics.values()), orphans
+
+
+def _recover_mcap(file: Path, path: Path, report: RecoveryReport) -> tuple[FileStats, list[TopicMeta]] | None:
+    """Keep a sound .mcap as it is; reindex a damaged or truncated one (the original kept as *.damaged)."""
+    try:
+        found = scan(file)
+    except (Corrupt, OSError) as err:
+        report.dropped[file.name] = str(err)
+        if file.parent == path:
+            file.rename(file.with_name(file.name + '.damaged'))
+        return None
+    report.losses += [loss.line() for loss in found.losses]
+    target = path / (file.name if file.parent == path else f'{file.stem}.mcap')
+    if found.complete and found.summary_ok and not found.losses and file == target:
+        stats = FileStats(file.name)
+        topic_of = {cid: c.topic for cid, c in found.channels.items()}
+        for cid, t_ns, _ in found.messages:
+            if cid in topic_of:
+                stats.add(topic_of[cid], t_ns)
+        topics = {}
+        for c in found.channels.values():
+            schema = found.schemas.get(c.schema_id)
+            if schema is not None:
+                try:
+                    qos = parse_qos(c.metadata.get('offered_qos_profiles', ''))
+                except Exception:  # noqa: BLE001
+                    qos = []
+                topics.setdefault(c.topic, TopicMeta(c.topic, schema.name, qos, c.metadata.get('topic_type_hash', '')))
+        return stats, list(topics.values())
+    aside = file.with_name(file.name + '.damaged')
+    if file == target:
+        file.rename(aside)
+    else:
+        aside = file
+    stats, topics, orphans = _reindex(aside, found, target)
+    if orphans:
+        report.losses.append(f'{file.name}: {orphans} messages on channels whose channel or schema record is lost: '
+                             f'{orphans} messages lost')
+    report.salvaged[target.name] = stats.count
+    return stats, topics
 
 
 PARTIAL = re.compile(r'^(?P<name>.+)\.partial-(?P<pid>\d+)$')
@@ -178,42 +228,32 @@ def recover_bag(path: str | Path) -> RecoveryReport:
     topics: dict[str, TopicMeta] = {}
     for file in candidates:
         inside = file.parent == path
-        try:
-            stats, found = _stats(file)
-        except _ROSBAGS_ERRORS as err:
-            reason = describe(err)
-            rescued = 0
-            if file.suffix == '.mcap':
-                fresh, rescued, state = _rewrite_salvaged(file, path)
-                if rescued:
-                    target = path / (file.name if inside else f'{file.stem}.mcap')
-                    if inside:
-                        file.rename(file.with_name(file.name + '.truncated'))
-                    shutil.move(str(fresh), str(target))
-                    shutil.rmtree(fresh.parent.parent, ignore_errors=True)
-                    stats, found = _stats(target)
-                    report.salvaged[target.name] = rescued
-                    reason = state.problem or reason
-                else:
-                    shutil.rmtree(fresh.parent.parent, ignore_errors=True)
-                    reason = state.problem or reason
-            if not rescued:
-                report.dropped[file.name] = reason
+        if file.suffix == '.mcap':
+            got = _recover_mcap(file, path, report)
+            if got is None:
+                continue
+            stats, found = got
+        else:
+            try:
+                stats, found = _stats(file)
+            except _ROSBAGS_ERRORS as err:
+                report.dropped[file.name] = describe(err)
                 if inside:
                     file.rename(file.with_name(file.name + '.truncated'))
                 continue
-        else:
             if not inside:
                 shutil.move(str(file), str(path / file.name))
+        files.append(stats)
         if stats.count:
-            files.append(stats)
             report.kept.append(stats.name)
         for meta in found:
             topics.setdefault(meta.name, meta)
     for folder in hidden:
         shutil.rmtree(folder, ignore_errors=True)
-    if not files:
-        raise BagError(f'{path}: no readable messages in {", ".join(p.name for p in candidates)}')
-    write_metadata(path, storage, list(topics.values()), files)
+    if not any(f.count for f in files):
+        why = '; '.join(report.losses[:2] + [f'{k}: {v}' for k, v in report.dropped.items()][:2])
+        raise BagError(f'{path}: no readable messages in {", ".join(p.name for p in candidates)}'
+                       + (f' ({why})' if why else ''))
+    write_metadata(path, storage, list(topics.values()), [f for f in files if f.count])
     report.messages = sum(f.count for f in files)
     return report

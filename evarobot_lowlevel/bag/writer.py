@@ -108,31 +108,89 @@ def write_series(
     all_topic = np.concatenate(topic_idx) if times else np.zeros(0, np.intp)
     all_row = np.concatenate(row_idx) if times else np.zeros(0, np.intp)
     sequence = np.lexsort((all_topic, all_t))
+    for name in order:
+        if name not in contract.BY_NAME:
+            raise BagError(f'{path}: {name} is not a contract topic')
+    sorted_t = all_t[sequence]
+    t_list, c_list, r_list = sorted_t.tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
+    offered = {name: list((qos or {}).get(name) or [contract.BY_NAME[name].qos]) for name in order}
+    if storage == 'mcap':
+        _write_mcap(Path(path), order, offered, parts, t_list, c_list, r_list)
+        return
     ts = contract.typestore()
     with atomic_bag(path, storage) as writer:
-        conns = []
-        for name in order:
-            topic = contract.BY_NAME.get(name)
-            if topic is None:
-                raise BagError(f'{path}: {name} is not a contract topic')
-            offered = list((qos or {}).get(name) or [topic.qos])
-            conns.append(writer.add_connection(name, topic.msgtype, typestore=ts, offered_qos_profiles=offered))
+        conns = [writer.add_connection(name, contract.BY_NAME[name].msgtype, typestore=ts,
+                                       offered_qos_profiles=offered[name]) for name in order]
         write = writer.write
-        sorted_t = all_t[sequence]
-        # sqlite3 keeps everything in one transaction until close: commit every second of bag time so a
-        # killed writer leaves a recoverable prefix (`evarobot recover`). MCAP chunks survive by themselves.
-        dbcon = getattr(getattr(writer, 'storage', None), 'conn', None) if storage == 'sqlite3' else None
+        # sqlite3 keeps everything in one transaction until close: commit every 0.25 s of bag time so a
+        # killed writer leaves a recoverable prefix (`evarobot recover`).
+        dbcon = getattr(getattr(writer, 'storage', None), 'conn', None)
         if dbcon is not None and len(sorted_t):
-            marks = np.arange(int(sorted_t[0]) + 1_000_000_000, int(sorted_t[-1]) + 1, 1_000_000_000)
+            marks = np.arange(int(sorted_t[0]) + 250_000_000, int(sorted_t[-1]) + 1, 250_000_000)
             bounds = [0, *np.searchsorted(sorted_t, marks).tolist(), len(sorted_t)]
         else:
             bounds = [0, len(sorted_t)]
-        t_list, c_list, r_list = sorted_t.tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             for t, ci, ri in zip(t_list[lo:hi], c_list[lo:hi], r_list[lo:hi]):
                 write(conns[ci], t, parts[ci][ri])
             if dbcon is not None:
                 dbcon.commit()
+
+
+def _write_mcap(path: Path, order: list[str], offered: dict[str, list[object]], parts: list,
+                t_list: list[int], c_list: list[int], r_list: list[int]) -> None:
+    """One checksummed .mcap in `path.partial-<pid>/<name>/`, chunks flushed every 0.25 s, renamed at the end.
+
+    A killed writer leaves the partial folder with metadata.yaml and every closed chunk: `evarobot recover`.
+    """
+    from evarobot_lowlevel.bag.mcap_write import McapWriter, dump_qos_text
+    from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
+
+    if path.exists():
+        raise BagError(f'{path}: exists already, not overwriting')
+    if not path.parent.is_dir():
+        raise BagError(f'{path}: parent folder {path.parent} does not exist')
+    ts = contract.typestore()
+    tmp = partial_dir(path)
+    inner = tmp / path.name
+    name = f'{path.name}_0.mcap'
+    topics = [TopicMeta(t, contract.BY_NAME[t].msgtype, offered[t], ts.hash_rihs01(contract.BY_NAME[t].msgtype))
+              for t in order]
+    writer = None
+    try:
+        inner.mkdir(parents=True)
+        write_metadata(inner, 'mcap', topics, [FileStats(name)])
+        writer = McapWriter(inner / name)
+        schemas: dict[str, int] = {}
+        channels = []
+        for t in topics:
+            if t.msgtype not in schemas:
+                schemas[t.msgtype] = writer.add_schema(t.msgtype, ts.generate_msgdef(t.msgtype, ros_version=2)[0])
+            channels.append(writer.add_channel(t.name, schemas[t.msgtype], {
+                'offered_qos_profiles': dump_qos_text(t.qos), 'topic_type_hash': t.type_hash}))
+        write = writer.write
+        for t, ci, ri in zip(t_list, c_list, r_list):
+            write(channels[ci], t, parts[ci][ri])
+        writer.close()
+        stats = FileStats(name, min(t_list, default=2**63 - 1), max(t_list, default=0),
+                          {t.name: n for t, n in zip(topics, np.bincount(c_list, minlength=len(topics)).tolist())})
+        write_metadata(inner, 'mcap', topics, [stats])
+        with _no_interrupts():
+            if path.exists():
+                raise BagError(f'{path}: appeared while writing, not overwriting')
+            os.rename(inner, path)
+            shutil.rmtree(tmp, ignore_errors=True)
+    except OSError as err:
+        if writer is not None:
+            writer.abort()
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise BagError(f'{path}: cannot write bag: {err}') from None
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        with _no_interrupts():
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def write_sim_bag(path: str | os.PathLike[str], log: SimLog, storage: str = 'mcap', *, fast: bool = True) -> None:

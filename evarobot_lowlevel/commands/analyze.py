@@ -6,22 +6,33 @@ import argparse
 import sys
 from pathlib import Path
 
+from evarobot_lowlevel.commands.paths import add_overwrite, nonempty, prepare_output
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG... and --out."""
-    parser.add_argument('bags', nargs='+', metavar='BAG', help='rosbag2 folders (or .mcap / .db3 files)')
-    parser.add_argument('--out', type=Path, default=None,
-                        help='output folder (default: <first bag>_analysis next to it)')
+    parser.add_argument('bags', nargs='+', metavar='BAG', type=nonempty, help='rosbag2 folders (or .mcap / .db3 files)')
+    parser.add_argument('--out', type=nonempty, default=None,
+                        help='output folder (default: <first bag>_analysis next to it; must not exist)')
+    add_overwrite(parser)
     parser.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
 
 
 def run(args: argparse.Namespace) -> int:
     """Analyze, write the outputs and print a summary."""
-    from evarobot_lowlevel.bag.analysis import analyze_bags, print_summary
+    from evarobot_lowlevel.analysis.report import analyze_bags, print_summary
+    from evarobot_lowlevel.bag.reader import require_bag
+    from evarobot_lowlevel.errors import BagError
 
     first = Path(args.bags[0])
-    out = args.out or first.with_name(f'{first.name}_analysis')
+    out = Path(args.out) if args.out else first.with_name(f'{first.name}_analysis')
+    if any(out.resolve() == Path(b).resolve() for b in args.bags):
+        raise BagError(f'--out {out}: is one of the input bags')
+    if (out.exists() or out.is_symlink()) and not args.overwrite:
+        raise BagError(f'--out {out}: exists already (give --overwrite to replace it)')
+    for bag in args.bags:
+        require_bag(Path(bag))
     progress = not args.no_progress and sys.stderr.isatty()
-    summary = analyze_bags(args.bags, out, progress=progress)
+    summary = analyze_bags(args.bags, out, progress=progress, replace=args.overwrite)
     print_summary(summary, out)
     return 0

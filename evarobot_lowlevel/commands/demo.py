@@ -61,7 +61,7 @@ def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: P
 
 def run(args: argparse.Namespace) -> int:
     """Run the cases (live where possible), write their bags, analyze them together."""
-    from evarobot_lowlevel.bag.analysis import analyze_bags
+    from evarobot_lowlevel.analysis.report import analyze_bags
     from evarobot_lowlevel.bag.writer import write_sim_bag
     from evarobot_lowlevel.sim.params import Scenario
     from evarobot_lowlevel.sim.run import simulate

@@ -12,17 +12,21 @@ import math
 import sys
 from pathlib import Path
 
+from evarobot_lowlevel.commands.paths import add_overwrite, nonempty, prepare_output
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG, estimator settings, output."""
-    parser.add_argument('bag', metavar='BAG', help='rosbag2 folder (or .mcap / .db3 file) with /joint_states')
+    parser.add_argument('bag', metavar='BAG', type=nonempty,
+                        help='rosbag2 folder (or .mcap / .db3 file) with /joint_states')
     parser.add_argument('--estimator', choices=('paper', 'robust'),
                         help="estimator mode (default: the mode the bag's /diagnostics report, else --params)")
     parser.add_argument('--forgetting', type=float, metavar='G', help='paper mode: forgetting factor gamma')
-    parser.add_argument('--params', metavar='FILE', help='ROS-style parameter YAML (estimator, motor, robot, sim)')
+    parser.add_argument('--params', metavar='FILE', type=nonempty, help='ROS-style parameter YAML (estimator, motor, robot, sim)')
     out = parser.add_mutually_exclusive_group()
-    out.add_argument('--out', metavar='BAG2', help='output bag (must not exist; default <BAG>_estimate)')
-    out.add_argument('--csv', metavar='FILE', help='write time_s and every estimate field as CSV instead')
+    out.add_argument('--out', metavar='BAG2', type=nonempty, help='output bag (default <BAG>_estimate)')
+    out.add_argument('--csv', metavar='FILE', type=nonempty, help='write time_s and every estimate field as CSV')
+    add_overwrite(parser)
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), help='output bag storage (default: as BAG)')
     parser.add_argument('--estimates-only', action='store_true',
                         help='BAG2 holds only the estimate topics (no copy of the input topics)')
@@ -45,8 +49,11 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f'--forgetting: {args.forgetting} is not a finite number')
     src = Path(args.bag)
     out = None if args.csv else Path(args.out) if args.out else src.with_name(f'{src.name}_estimate')
-    if out is not None and out.exists():
-        raise BagError(f'{out}: exists already, not overwriting (choose --out)')
+    for target, flag, folder in ((out, '--out', True), (Path(args.csv) if args.csv else None, '--csv', False)):
+        if target is not None and (target.exists() or target.is_symlink()) and not args.overwrite:
+            raise BagError(f'{flag} {target}: exists already (give --overwrite to replace it)')
+        if target is not None and target.resolve() == src.resolve():
+            raise BagError(f'{flag} {target}: is the input bag')
     scenario = load_scenario(args.params) if args.params else load_scenario(None)
     show = not args.no_progress and sys.stderr.isatty()
     bag = read_input(src, copy=out is not None and not args.estimates_only,
@@ -66,7 +73,11 @@ def run(args: argparse.Namespace) -> int:
         if str(err).startswith('estimator.forgetting_factor') and args.forgetting is not None:
             raise ParameterError(f'--forgetting: {err}') from None
         raise
-    result = run_estimator(bag, scenario, progress=progress_bar('estimating') if show else None)
+    from evarobot_lowlevel.bag.checks import check_bag, estimate_segments
+
+    checked = check_bag(bag, require_wheels=True)
+    result = estimate_segments(bag, scenario, checked, run_estimator,
+                               progress=progress_bar('estimating') if show else None)
     print(f'{src}: {result.samples} joint_states, {scenario.estimator.mode} estimator ({origin}), '
           f'{len(result.estimates)} estimates')
     if args.forgetting is not None and mode != 'paper':
@@ -78,13 +89,17 @@ def run(args: argparse.Namespace) -> int:
         print(f'  recorded ({recorded_mode(bag) or "?"}): payload {recorded.cols["payload_kg"][-1]:.4f} kg '
               f'(last /diagnostics)')
     if args.csv:
+        prepare_output(args.csv, '--csv', overwrite=args.overwrite, folder=False)
         write_csv(args.csv, result)
         print(f'wrote {args.csv}')
     else:
+        prepare_output(out, '--out', overwrite=args.overwrite, folder=True)  # type: ignore[arg-type]
         skipped = write_estimate_bag(out, bag, result, args.storage)  # type: ignore[arg-type]
         print(f'wrote {out}' + ('' if args.estimates_only else ' (input contract topics copied)'))
         if skipped and not args.estimates_only:
             result.notes.append(f'not copied (not contract topics): {", ".join(skipped)}')
     for note in result.notes:
         print(f'  note: {note}')
+    for warning in checked.warnings:
+        print(f'  warning: {warning}')
     return 0

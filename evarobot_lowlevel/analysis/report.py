@@ -7,7 +7,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from evarobot_lowlevel.bag.metrics import bag_metrics
+from evarobot_lowlevel.analysis.metrics import bag_metrics
+from evarobot_lowlevel.bag.checks import check_bag
 from evarobot_lowlevel.bag.reader import progress_bar, read_bag
 from evarobot_lowlevel.errors import BagError
 
@@ -20,30 +21,43 @@ def labels_for(paths: Sequence[Path]) -> list[str]:
     return [n if names.count(n) == 1 else f'{n}#{i}' for i, n in enumerate(names)]
 
 
-def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool = True) -> dict[str, object]:
-    """Read every bag, write `out`/metrics.json and the figures; returns the metrics."""
+def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool = True,
+                 replace: bool = False) -> dict[str, object]:
+    """Read every bag, write `out`/metrics.json and the figures; returns the metrics.
+
+    With `replace` an existing `out` is replaced once every bag has been read.
+    """
     paths = [Path(b) for b in bags]
     if not paths:
         raise BagError('no bag given')
     out = Path(out)
+    read = [(path, label) for path, label in zip(paths, labels_for(paths))]
+    bags_read = []
+    for path, label in read:
+        bar = progress_bar(f'reading {label}') if progress else None
+        bags_read.append(read_bag(path, progress=bar))
+    if replace and out.is_dir():
+        import shutil
+
+        shutil.rmtree(out, ignore_errors=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise BagError(f'{out}: cannot create output folder: {err}') from None
+        raise BagError(f'{out}: cannot create output folder: {err.strerror or err}') from None
     labels = labels_for(paths)
     results, all_series = [], []
-    for path, label in zip(paths, labels):
-        bar = progress_bar(f'reading {label}') if progress else None
-        bag = read_bag(path, progress=bar)
+    for (path, label), bag in zip(read, bags_read):
         if not sum(bag.counts.values()):
             raise BagError(f'{path}: bag is empty (no messages)')
         if not bag.topics:
             raise BagError(f'{path}: none of the contract topics is present (topics: {", ".join(bag.types)})')
+        warnings = check_bag(bag).warnings
         metrics, series = bag_metrics(bag)
         metrics['label'] = label
+        metrics['warnings'] = warnings
         results.append(metrics)
         all_series.append(series)
-    from evarobot_lowlevel.bag.figures import bag_figures, comparison_figures
+    from evarobot_lowlevel.analysis.figures import bag_figures, comparison_figures
 
     figures: list[str] = []
     for label, series, metrics in zip(labels, all_series, results):
@@ -56,8 +70,11 @@ def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool 
         made = comparison_figures(labels, all_series, out)
         summary['comparison_figures'] = [p.name for p in made]
         summary['comparison'] = [_row(m) for m in results]
-    with open(out / 'metrics.json', 'w', encoding='utf8') as fh:
-        json.dump(summary, fh, indent=2, allow_nan=False)
+    try:
+        with open(out / 'metrics.json', 'w', encoding='utf8') as fh:
+            json.dump(summary, fh, indent=2, allow_nan=False)
+    except OSError as err:
+        raise BagError(f'{out / "metrics.json"}: cannot write: {err.strerror or err}') from None
     return summary
 
 
@@ -87,4 +104,6 @@ def print_summary(summary: dict[str, object], out: Path, stream=sys.stdout) -> N
             stream.write(f'  voltage saturation: {100 * m["voltage"]["saturation_share"]:.2f} % of steps\n')
         for note in m['notes']:
             stream.write(f'  note: {note}\n')
+        for warning in m.get('warnings', []):
+            stream.write(f'  warning: {warning}\n')
     stream.write(f'wrote {out / "metrics.json"} and {sum(len(m["figures"]) for m in summary["bags"])} figures\n')

@@ -8,7 +8,7 @@ import numpy as np
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.reader import BagData
-from evarobot_lowlevel.bag.series import Estimate, estimates, tracking
+from evarobot_lowlevel.analysis.series import Estimate, estimates, tracking
 
 CONVERGENCE_TOLERANCE = 0.05  # relative
 PAYLOAD_TOLERANCE_FLOOR_KG = 1.0  # 5 % of at least this, so a zero payload has a tolerance
