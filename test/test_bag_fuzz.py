@@ -145,7 +145,8 @@ def test_fuzz_corrupted_bags(tmp_path):
                     problems.append(f'{command} {name}: exit 0 without stating losses:\n{text[-800:]}')
         elif not _is_one_line_error(res):
             problems.append(f'{command} {name}: exit {res["code"]}, not one line:\n{res["stderr"][-800:]}')
-    assert not problems, '\n\n'.join(problems[:8]) + f'\n({len(problems)} problems)'
+    heads = [p.splitlines()[0] + ' | ' + p.strip().splitlines()[-1][:200] for p in problems]
+    assert not problems, '\n'.join(heads) + '\n\n' + '\n\n'.join(problems[:3])
     codes = [r['code'] for r in results]
     assert codes.count(0) > 20 and codes.count(2) > 20  # both kinds of outcome are exercised
 

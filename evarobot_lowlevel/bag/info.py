@@ -44,7 +44,7 @@ class BagSummary:
 def _summarize_mcap(path: Path) -> BagSummary:
     """Summary counted from the storage files (every CRC checked), not from metadata.yaml."""
     bag = read_mcap(path, set())
-    stamps = [t for topic in bag.topics.values() for t in (min(topic.t_ns), max(topic.t_ns)) if topic.t_ns]
+    stamps = [t for topic in bag.topics.values() if topic.t_ns for t in (min(topic.t_ns), max(topic.t_ns))]
     start, end = (min(stamps), max(stamps)) if stamps else (0, 0)
     duration_s = (end - start) / 1e9
     topics = []
