@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import math
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
@@ -123,15 +124,53 @@ def flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+_NUMBER = re.compile(r'[-+]?(\d[\d_]*(\.\d*)?|\.\d+)([eE][-+]?\d+)?|[-+]?\.?(inf|Inf|INF)|\.?(nan|NaN|NAN)')
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys and quoted numbers (a typo must not pass silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        """A mapping; the same key twice is an error naming its line."""
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            if key in seen:
+                raise ParameterError(f'line {key_node.start_mark.line + 1}: duplicate key {key!r}')
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_str(self, node: yaml.ScalarNode) -> str:
+        """A string; a quoted number is an error (write 5, not '5')."""
+        value = self.construct_scalar(node)
+        if node.style in ('"', "'") and _NUMBER.fullmatch(value.strip()):
+            raise ParameterError(f'line {node.start_mark.line + 1}: quoted number {node.style}{value}{node.style}: '
+                                 f'write {value} (a quoted value is a string)')
+        return value
+
+
+_StrictLoader.add_constructor('tag:yaml.org,2002:str', _StrictLoader.construct_yaml_str)
+_StrictLoader.add_constructor('tag:yaml.org,2002:map', _StrictLoader.construct_mapping)
+
+
 def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it."""
+    """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it.
+
+    Duplicate keys and quoted numbers are errors.
+    """
     path = Path(path)
     try:
-        tree = yaml.safe_load(path.read_text())
+        tree = yaml.load(path.read_text(encoding='utf8'), Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
     except OSError as err:
-        raise ParameterError(f'{path}: cannot read parameter file ({err.strerror})') from None
+        raise ParameterError(f'{path}: cannot read parameter file ({err.strerror or err})') from None
+    except UnicodeDecodeError:
+        raise ParameterError(f'{path}: not a text file (not UTF-8): not a parameter file') from None
+    except ParameterError as err:
+        raise ParameterError(f'{path}: {err}') from None
     except yaml.YAMLError as err:
         raise ParameterError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
+    except (RecursionError, ValueError, TypeError) as err:
+        raise ParameterError(f'{path}: not a parameter file ({type(err).__name__})') from None
     if not isinstance(tree, dict):
         raise ParameterError(f'{path}: expected a mapping of node names to ros__parameters')
     flat: dict[str, Any] = {}

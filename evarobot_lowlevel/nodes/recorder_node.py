@@ -1,9 +1,10 @@
 """recorder_node: every topic of the contract in its namespace (plus /clock, /diagnostics) into a rosbag2 bag.
 
 Raw subscriptions (no deserialisation) written with the bag layer's crash-safe `ChunkedBagWriter` (bag
-version 9, mcap by default, sqlite3 on request): a storage file is closed and listed in metadata.yaml
-every `split_s` (1 s) of wall time, so even a SIGKILLed recorder leaves a readable bag of everything but
-the last split (`evarobot recover` cleans up). Each topic carries the QoS its publishers offer. Bag time
+version 9, mcap by default, sqlite3 on request): one storage file, as `ros2 bag record` writes, whose
+checksummed chunks are closed every `chunk_s` (0.25 s) of plant time and of wall time, so a SIGKILLed
+recorder loses at most that (`evarobot recover` reindexes the file). A new file is started only with
+`max_bag_duration_s` or `max_bag_size_bytes`. Each topic carries the QoS its publishers offer. Bag time
 of a message is its header stamp (plant time), /clock's clock, or for headerless messages the newest
 stamp seen so far. SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment
 are not recorded.
@@ -101,9 +102,15 @@ class RecorderNode(Node):
         self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
                                        'empty = evarobot_<pid>')
         self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
-        depth = common.declare(self, 'queue_depth', 10000, 'subscription queue depth', low=1, high=1000000)
-        split_s = common.declare(self, 'split_s', 1.0, 'wall seconds per storage file (at most this much is lost '
-                                 'when the recorder is killed)', low=0.05, high=3600.0)
+        depth = common.declare(self, 'queue_depth', 100000, 'subscription queue depth (a 10 kHz burst for 2 s '
+                               'fits 5 times over)', low=1, high=10000000)
+        chunk_s = common.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
+                                 'and in wall time (at most this much is lost when the recorder is killed)',
+                                 low=0.01, high=10.0)
+        max_duration_s = common.declare(self, 'max_bag_duration_s', 0.0, 'start a new storage file after this '
+                                        'much bag time (0: one file, as ros2 bag record)', low=0.0, high=1e9)
+        max_size = common.declare(self, 'max_bag_size_bytes', 0, 'start a new storage file at this size '
+                                  '(0: one file)', low=0, high=2**62)
         threaded = common.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
                                   'executor never waits for the disk; slower in one process: GIL)')
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
@@ -113,8 +120,9 @@ class RecorderNode(Node):
             raise BagError(f'{path}: parent folder {path.parent} does not exist')
         self.path = path
         self.ts = contract.typestore()
-        self.writer: ChunkedBagWriter | None = ChunkedBagWriter(path, self.storage, (), split_s=split_s,
-                                                                typestore=self.ts)
+        self.writer: ChunkedBagWriter | None = ChunkedBagWriter(
+            path, self.storage, (), chunk_s=chunk_s, max_duration_s=max_duration_s, max_size_bytes=max_size,
+            typestore=self.ts)
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
@@ -136,7 +144,7 @@ class RecorderNode(Node):
             self.thread = threading.Thread(target=self._write_loop, name='recorder_writer', daemon=True)
             self.thread.start()
         else:
-            self.poll_timer = self.create_timer(0.1, self._write_queued,
+            self.poll_timer = self.create_timer(0.05, self._write_queued,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
 
