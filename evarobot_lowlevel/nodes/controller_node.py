@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray
 from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.trajectory import Trajectory
 
 
@@ -103,6 +104,7 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
+        self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
@@ -132,7 +134,9 @@ class ControllerNode(Node):
             self.wait_timer.cancel()
             self._step(pending)
 
-    def _on_joint_states(self, raw: bytes) -> None:
+    def _on_joint_states(self, raw: bytes, info: object) -> None:
+        if not self.guard.accept(info):
+            return
         sample = self.js_decoder.decode(raw)
         if sample is None:
             return
@@ -140,6 +144,8 @@ class ControllerNode(Node):
             self.pending = None
             self.wait_timer.cancel()
         step = (sample[0] * 1_000_000_000 + sample[1], sample[2], sample[3])
+        if not self.guard.accept_stamp(step[0]):
+            return
         newest = self.cmd.newest_ns
         if self.sync and (self.last_was_synced or self.steps == 0) and (newest is None or newest < step[0]):
             self.pending = step

@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
 
 
@@ -52,6 +53,7 @@ class EstimatorNode(Node):
         self.pub_mass = self.create_publisher(Float64, 'estimator/payload_mass', common.SLOW_QOS)
         self.pub_err = self.create_publisher(TwistStamped, 'estimator/prediction_error', common.SLOW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
@@ -90,11 +92,16 @@ class EstimatorNode(Node):
         self.cmd.add(t_ns, v, w)
         self._drain(force=False)
 
-    def _on_joint_states(self, raw: bytes) -> None:
+    def _on_joint_states(self, raw: bytes, info: object) -> None:
+        if not self.guard.accept(info):
+            return
         sample = self.js_decoder.decode(raw)
         if sample is None or not common.finite(sample[4], sample[5]):  # no velocities or no efforts
             return
-        self.pending.append((sample[0] * 1_000_000_000 + sample[1], sample[2:]))
+        t_ns = sample[0] * 1_000_000_000 + sample[1]
+        if not self.guard.accept_stamp(t_ns):
+            return
+        self.pending.append((t_ns, sample[2:]))
         self._drain(force=self.scenario.estimator.mode == 'paper')
 
     def _drain(self, force: bool) -> None:
