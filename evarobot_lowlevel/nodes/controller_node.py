@@ -134,8 +134,8 @@ class ControllerNode(Node):
             self.wait_timer.cancel()
             self._step(pending)
 
-    def _on_joint_states(self, raw: bytes, info: object) -> None:
-        if not self.guard.accept(info):
+    def _on_joint_states(self, raw: bytes) -> None:
+        if not self.guard.accept():
             return
         sample = self.js_decoder.decode(raw)
         if sample is None:

@@ -92,8 +92,8 @@ class EstimatorNode(Node):
         self.cmd.add(t_ns, v, w)
         self._drain(force=False)
 
-    def _on_joint_states(self, raw: bytes, info: object) -> None:
-        if not self.guard.accept(info):
+    def _on_joint_states(self, raw: bytes) -> None:
+        if not self.guard.accept():
             return
         sample = self.js_decoder.decode(raw)
         if sample is None or not common.finite(sample[4], sample[5]):  # no velocities or no efforts

@@ -1,16 +1,15 @@
-"""JointStatesGuard: the controller and the estimator trust only one publisher of joint_states.
+"""JointStatesGuard: the controller and the estimator use joint_states only while one node publishes them.
 
-The first publisher heard (by its DDS publisher GID) is the plant. Samples from any other publisher, and
-samples whose stamp does not increase, raise a diagnostics ERROR on /diagnostics and are ignored
-(`guard.ignore_suspect_joint_states`, default true). If the trusted publisher falls silent for
-`guard.relock_s` of wall time, the next publisher heard is trusted instead (a restarted plant), with a
-warning. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
+Every `guard.watch_period_s` (0.1 s) the guard looks at the topic's publishers in the ROS graph. While
+there is more than one, no sample can be told apart from a forgery (rclpy's per-message publisher GID is
+not available with the EventsExecutor), so every sample is counted and, by default
+(`guard.ignore_suspect_joint_states`), ignored: the controller sends nothing and the estimator holds its
+estimate. Samples whose stamp does not increase are ignored too. Both raise a diagnostics ERROR on
+/diagnostics, once a second, naming the publishers. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
 DDS security's job (SROS2, see docs/security.md).
 """
 
 from __future__ import annotations
-
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -19,60 +18,50 @@ from rclpy.node import Node
 from evarobot_lowlevel.nodes import common
 
 
-def _gid(info: object) -> bytes | None:
-    """The publisher GID from rclpy's MessageInfo, as bytes."""
-    gid = info.get('publisher_gid') if isinstance(info, dict) else None
-    if not gid:
-        return None
-    data = gid.get('data') if isinstance(gid, dict) else gid
-    try:
-        return bytes(data)
-    except TypeError:
-        return repr(data).encode()
-
-
 class JointStatesGuard:
-    """`accept(info)` before decoding and `accept_stamp(t_ns)` after; counts and reports what it ignored."""
+    """`accept()` before decoding and `accept_stamp(t_ns)` after; counts and reports what it ignored."""
 
-    def __init__(self, node: Node) -> None:
-        """Declare the guard parameters and start the 1 Hz /diagnostics report."""
+    def __init__(self, node: Node, topic: str = 'joint_states') -> None:
+        """Declare the guard parameters, watch the topic's publishers, start the /diagnostics report."""
         self.node = node
+        self.topic = node.resolve_topic_name(topic)
         self.ignore = common.declare(node, 'guard.ignore_suspect_joint_states', True,
-                                     'ignore joint_states from a second publisher or with a stamp that does not '
-                                     'increase (they are reported as a diagnostics ERROR either way)')
-        self.relock_s = common.declare(node, 'guard.relock_s', 2.0, 'wall seconds of silence of the trusted '
-                                       'joint_states publisher before another one is trusted', low=0.1, high=3600.0)
-        self.trusted: bytes | None = None
-        self.last_heard = 0.0
+                                     'ignore joint_states while a second node publishes them, and those whose '
+                                     'stamp does not increase (reported as a diagnostics ERROR either way)')
+        self.watch_s = common.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at '
+                                      'the publishers of joint_states', low=0.01, high=60.0)
         self.last_ns: int | None = None
-        self.foreign = 0
+        self.foreign = 0  # samples taken while more than one publisher was there
         self.stale = 0
-        self.relocks = 0
-        self.publishers: set[bytes] = set()
-        self._reported = (0, 0)
+        self.crowded = False
+        self.publishers: list[str] = []
+        self.seen_crowded: list[str] = []
         self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
-        self.timer = node.create_timer(1.0, self.report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watch_timer = node.create_timer(self.watch_s, self.watch, clock=steady)
+        self.timer = node.create_timer(1.0, self.report, clock=steady)
+        self._checked = False
 
-    def accept(self, info: object) -> bool:
-        """Whether a sample from the publisher in `info` (rclpy MessageInfo) is to be used."""
-        gid = _gid(info)
-        if gid is None:
-            return True
-        now = time.monotonic()
-        if self.trusted is None or (gid != self.trusted and now - self.last_heard > self.relock_s):
-            if self.trusted is not None:
-                self.relocks += 1
-                self.node.get_logger().warning('joint_states: the trusted publisher fell silent; trusting another')
-                self.last_ns = None
-            self.trusted = gid
-        self.publishers.add(gid)
-        if gid == self.trusted:
-            self.last_heard = now
+    def watch(self) -> None:
+        """Look at the publishers of joint_states: more than one is an error."""
+        infos = self.node.get_publishers_info_by_topic(self.topic)
+        self.publishers = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        crowded = len(infos) > 1
+        if crowded and not self.crowded:
+            self.seen_crowded = list(self.publishers)
+            self.node.get_logger().error(f'{self.topic}: {len(infos)} publishers ({", ".join(self.publishers)})'
+                                         + (': samples ignored until one is left' if self.ignore else ''))
+            self.report()
+        self.crowded = crowded
+        self._checked = True
+
+    def accept(self) -> bool:
+        """Whether the sample that just arrived is to be used (one publisher only)."""
+        if not self._checked:
+            self.watch()
+        if not self.crowded:
             return True
         self.foreign += 1
-        if self.foreign == 1:
-            self.node.get_logger().error('joint_states: a second publisher'
-                                         + (': its samples are ignored' if self.ignore else ''))
         return not self.ignore
 
     def accept_stamp(self, t_ns: int) -> bool:
@@ -101,15 +90,15 @@ class JointStatesGuard:
         else:
             status.level = DiagnosticStatus.ERROR
             parts = []
-            if self.foreign:
-                parts.append(f'{self.foreign} samples from a second publisher')
+            if self.foreign or self.seen_crowded:
+                parts.append(f'a second publisher ({", ".join(self.seen_crowded)}): {self.foreign} samples')
             if self.stale:
                 parts.append(f'{self.stale} samples whose stamp does not increase')
             status.message = ', '.join(parts) + (' (ignored)' if self.ignore else ' (used)')
         status.values = [KeyValue(key='foreign_samples', value=str(self.foreign)),
                          KeyValue(key='non_increasing_stamps', value=str(self.stale)),
-                         KeyValue(key='publishers_seen', value=str(len(self.publishers))),
-                         KeyValue(key='publishers_now', value=str(self.node.count_publishers('joint_states'))),
+                         KeyValue(key='publishers_now', value=', '.join(self.publishers)),
+                         KeyValue(key='publishers_when_crowded', value=', '.join(self.seen_crowded)),
                          KeyValue(key='ignored', value=str(self.ignore).lower())]
         return status
 

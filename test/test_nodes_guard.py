@@ -1,0 +1,77 @@
+"""The controller and the estimator trust one joint_states publisher: a forger's samples and repeated stamps
+raise a diagnostics ERROR and are not answered."""
+
+from __future__ import annotations
+
+from dds_domains import free_domain
+
+import pytest
+
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from evarobot_lowlevel.nodes import common  # noqa: E402
+
+
+def _js(t_ns: int, vel: float) -> JointState:
+    msg = JointState()
+    common.set_stamp(msg.header.stamp, t_ns)
+    msg.name = list(common.JOINT_NAMES)
+    msg.position = [0.0, 0.0]
+    msg.velocity = [vel, vel]
+    msg.effort = [0.0, 0.0]
+    return msg
+
+
+@pytest.mark.parametrize('node', ['controller_node', 'estimator_node'])
+def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path, node):
+    domain = free_domain()
+    nodes, probe = Nodes(domain, tmp_path), Probe(domain)
+    try:
+        nodes.start(node, {'sync_cmd_vel': False} if node == 'controller_node' else {})
+        answered: list[int] = []
+        errors: list[DiagnosticStatus] = []
+        probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
+                                       lambda m: answered.append(int(m.data[2]) * 10**9 + int(m.data[3])),
+                                       common.STEP_QOS)
+        probe.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: errors.extend(s for s in m.status if 'guard' in s.name and s.level == DiagnosticStatus.ERROR),
+            common.SLOW_QOS)
+        plant = probe.node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        assert probe.spin_until(lambda: plant.get_subscription_count() >= 1, 20), nodes.log(node)
+        for k in range(1, 6):
+            plant.publish(_js(k * 1_000_000, 1.0))
+            probe.spin_until(lambda: False, 0.05)
+        forger_node = probe.rclpy.create_node('forger', context=probe.context)
+        forger = forger_node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        assert probe.spin_until(lambda: forger.get_subscription_count() >= 1, 20), nodes.log(node)
+        probe.spin_until(lambda: False, 0.5)
+        for k in range(6, 11):
+            forger.publish(_js(k * 1_000_000 + 500_000, 50.0))  # while two nodes publish, nothing is used
+            plant.publish(_js(k * 1_000_000, 1.0))
+            probe.spin_until(lambda: False, 0.05)
+        assert probe.spin_until(lambda: bool(errors), 10), nodes.log(node)
+        text = errors[-1].message
+        assert 'second publisher' in text and '(ignored)' in text, text
+        forger_node.destroy_node()
+        probe.spin_until(lambda: False, 0.5)
+        for k in (11, 12, 12, 11, 13):  # repeated and older stamps are not used
+            plant.publish(_js(k * 1_000_000, 1.0))
+            probe.spin_until(lambda: False, 0.05)
+        assert probe.spin_until(lambda: any(int({kv.key: kv.value for kv in e.values}['non_increasing_stamps']) >= 2
+                                            for e in errors), 10), [e.message for e in errors]
+        values = {kv.key: kv.value for kv in errors[-1].values}
+        assert int(values['foreign_samples']) >= 9, values
+        if node == 'controller_node':
+            probe.spin_until(lambda: len(answered) >= 8, 5)
+            probe.spin_until(lambda: False, 0.3)
+            assert answered == [k * 1_000_000 for k in (1, 2, 3, 4, 5, 11, 12, 13)], answered
+    finally:
+        nodes.stop()
+        probe.close()
