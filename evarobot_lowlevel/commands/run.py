@@ -305,7 +305,7 @@ def _robot_result(robot: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
         out.update(controller_steps=ctrl.steps, controller_waits=ctrl.waits)
     rec = robot.get('recorder')
     if rec is not None:
-        out.update(bag=str(rec.path), recorded=dict(rec.counts))
+        out.update(bag=str(rec.path), recorded=dict(rec.counts), recorder_lost=rec.lost_total)
     return out
 
 
@@ -344,7 +344,8 @@ def print_summary(result: dict[str, Any]) -> None:
             print(f'    realtime    {r["late_steps"]} late steps, command latency p50 '
                   f'{r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us')
         if 'bag' in r:
-            print(f'    bag         {r["bag"]} ({sum(r["recorded"].values())} messages)')
+            print(f'    bag         {r["bag"]} ({sum(r["recorded"].values())} messages, '
+                  f'{r.get("recorder_lost", 0)} lost)')
 
 
 # ---- separate processes -----------------------------------------------------------------------------

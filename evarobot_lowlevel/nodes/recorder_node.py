@@ -22,7 +22,9 @@ import os
 import threading
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -102,8 +104,8 @@ class RecorderNode(Node):
         self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
                                        'empty = evarobot_<pid>')
         self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
-        depth = common.declare(self, 'queue_depth', 100000, 'subscription queue depth (a 10 kHz burst for 2 s '
-                               'fits 5 times over)', low=1, high=10000000)
+        depth = common.declare(self, 'queue_depth', 0, 'subscription queue depth; 0: keep all (reliable DDS '
+                               'then never drops a sample the recorder has not taken yet)', low=0, high=10000000)
         chunk_s = common.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
                                  'and in wall time (at most this much is lost when the recorder is killed)',
                                  low=0.01, high=10.0)
@@ -126,16 +128,22 @@ class RecorderNode(Node):
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
+        self.lost: dict[str, int] = {}  # messages DDS reports lost before they reached the recorder
         self.latest_ns = 0
         self.closed = False
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)
             latched = name in LATCHED
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else depth,
+            keep_all = depth == 0 and not latched
+            qos = QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+                             depth=1 if latched or keep_all else depth,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
-            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True)
+            self.lost[resolved] = 0
+            events = SubscriptionEventCallbacks(message_lost=self._on_lost(resolved))
+            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True,
+                                     event_callbacks=events)
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
         self.error: BaseException | None = None
@@ -146,7 +154,36 @@ class RecorderNode(Node):
         else:
             self.poll_timer = self.create_timer(0.05, self._write_queued,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
+
+    def _on_lost(self, topic: str):
+        def on_lost(info) -> None:
+            self.lost[topic] += int(info.total_count_change)
+            self.get_logger().error(f'{topic}: {info.total_count_change} messages lost before recording',
+                                    throttle_duration_sec=1.0)
+        return on_lost
+
+    @property
+    def lost_total(self) -> int:
+        """Messages reported lost on every topic."""
+        return sum(self.lost.values())
+
+    def publish_diagnostics(self) -> None:
+        """Recorded and lost messages on /diagnostics (ERROR once any is lost)."""
+        status = DiagnosticStatus(name=f'evarobot: recorder ({self.get_fully_qualified_name()})', hardware_id='evarobot')
+        lost = {t: n for t, n in self.lost.items() if n}
+        status.level = DiagnosticStatus.ERROR if lost else DiagnosticStatus.OK
+        status.message = (f'{self.lost_total} messages lost: ' + ', '.join(f'{t} {n}' for t, n in lost.items())
+                          if lost else f'{sum(self.counts.values())} messages recorded, none lost')
+        status.values = [KeyValue(key='recorded', value=str(sum(self.counts.values()))),
+                         KeyValue(key='lost', value=str(self.lost_total)),
+                         KeyValue(key='queued', value=str(len(self.queue)))]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.pub_diag.publish(msg)
 
     def _write_queued(self) -> None:
         """Inline writing (writer_thread: false): called after each message and by a timer."""
@@ -220,7 +257,8 @@ class RecorderNode(Node):
         if self.error is not None:
             raise BagError(f'{self.path}: writing failed: {self.error}') from self.error
         total = sum(self.counts.values())
-        self.get_logger().info(f'bag {self.path} closed: {total} messages')
+        lost = f', {self.lost_total} LOST before recording' if self.lost_total else ', none lost'
+        self.get_logger().info(f'bag {self.path} closed: {total} messages{lost}')
 
 
 def _drain(writer: ChunkedBagWriter, queue: collections.deque) -> None:
