@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.trajectory import Trajectory
 
 
@@ -130,6 +131,7 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self.now_ns, tolerance_s=self.tolerance_s)
+        self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
         self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
@@ -165,6 +167,8 @@ class ControllerNode(Node):
             self._step(pending)
 
     def _on_joint_states(self, raw: bytes) -> None:
+        if not self.guard.accept():
+            return
         sample = self.js_decoder.decode(raw)
         if sample is None:
             return
@@ -172,6 +176,8 @@ class ControllerNode(Node):
             self.pending = None
             self.wait_timer.cancel()
         step = (sample[0] * 1_000_000_000 + sample[1], sample[2], sample[3])
+        if not self.guard.accept_stamp(step[0]):
+            return
         if self.graph_ns is None or step[0] > self.graph_ns:
             self.graph_ns = step[0]
         newest = self.cmd.newest_ns

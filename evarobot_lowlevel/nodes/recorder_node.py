@@ -1,9 +1,10 @@
 """recorder_node: every topic of the contract in its namespace (plus /clock, /diagnostics) into a rosbag2 bag.
 
 Raw subscriptions (no deserialisation) written with the bag layer's crash-safe `ChunkedBagWriter` (bag
-version 9, mcap by default, sqlite3 on request): a storage file is closed and listed in metadata.yaml
-every `split_s` (1 s) of wall time, so even a SIGKILLed recorder leaves a readable bag of everything but
-the last split (`evarobot recover` cleans up). Each topic carries the QoS its publishers offer. Bag time
+version 9, mcap by default, sqlite3 on request): one storage file, as `ros2 bag record` writes, whose
+checksummed chunks are closed every `chunk_s` (0.25 s) of plant time and of wall time, so a SIGKILLed
+recorder loses at most that (`evarobot recover` reindexes the file). A new file is started only with
+`max_bag_duration_s` or `max_bag_size_bytes`. Each topic carries the QoS its publishers offer. Bag time
 of a message is its header stamp (plant time), /clock's clock, or for headerless messages the newest
 stamp seen so far. SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment
 are not recorded.
@@ -21,7 +22,9 @@ import os
 import threading
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -101,9 +104,15 @@ class RecorderNode(Node):
         self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
                                        'empty = evarobot_<pid>')
         self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
-        depth = common.declare(self, 'queue_depth', 10000, 'subscription queue depth', low=1, high=1000000)
-        split_s = common.declare(self, 'split_s', 1.0, 'wall seconds per storage file (at most this much is lost '
-                                 'when the recorder is killed)', low=0.05, high=3600.0)
+        depth = common.declare(self, 'queue_depth', 0, 'subscription queue depth; 0: keep all (reliable DDS '
+                               'then never drops a sample the recorder has not taken yet)', low=0, high=10000000)
+        chunk_s = common.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
+                                 'and in wall time (at most this much is lost when the recorder is killed)',
+                                 low=0.01, high=10.0)
+        max_duration_s = common.declare(self, 'max_bag_duration_s', 0.0, 'start a new storage file after this '
+                                        'much bag time (0: one file, as ros2 bag record)', low=0.0, high=1e9)
+        max_size = common.declare(self, 'max_bag_size_bytes', 0, 'start a new storage file at this size '
+                                  '(0: one file)', low=0, high=2**62)
         threaded = common.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
                                   'executor never waits for the disk; slower in one process: GIL)')
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
@@ -113,21 +122,28 @@ class RecorderNode(Node):
             raise BagError(f'{path}: parent folder {path.parent} does not exist')
         self.path = path
         self.ts = contract.typestore()
-        self.writer: ChunkedBagWriter | None = ChunkedBagWriter(path, self.storage, (), split_s=split_s,
-                                                                typestore=self.ts)
+        self.writer: ChunkedBagWriter | None = ChunkedBagWriter(
+            path, self.storage, (), chunk_s=chunk_s, max_duration_s=max_duration_s, max_size_bytes=max_size,
+            typestore=self.ts)
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
+        self.lost: dict[str, int] = {}  # messages DDS reports lost before they reached the recorder
         self.latest_ns = 0
         self.closed = False
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)
             latched = name in LATCHED
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else depth,
+            keep_all = depth == 0 and not latched
+            qos = QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+                             depth=1 if latched or keep_all else depth,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
-            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True)
+            self.lost[resolved] = 0
+            events = SubscriptionEventCallbacks(message_lost=self._on_lost(resolved))
+            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True,
+                                     event_callbacks=events)
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
         self.error: BaseException | None = None
@@ -136,9 +152,38 @@ class RecorderNode(Node):
             self.thread = threading.Thread(target=self._write_loop, name='recorder_writer', daemon=True)
             self.thread.start()
         else:
-            self.poll_timer = self.create_timer(0.1, self._write_queued,
+            self.poll_timer = self.create_timer(0.05, self._write_queued,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
+
+    def _on_lost(self, topic: str):
+        def on_lost(info) -> None:
+            self.lost[topic] += int(info.total_count_change)
+            self.get_logger().error(f'{topic}: {info.total_count_change} messages lost before recording',
+                                    throttle_duration_sec=1.0)
+        return on_lost
+
+    @property
+    def lost_total(self) -> int:
+        """Messages reported lost on every topic."""
+        return sum(self.lost.values())
+
+    def publish_diagnostics(self) -> None:
+        """Recorded and lost messages on /diagnostics (ERROR once any is lost)."""
+        status = DiagnosticStatus(name=f'evarobot: recorder ({self.get_fully_qualified_name()})', hardware_id='evarobot')
+        lost = {t: n for t, n in self.lost.items() if n}
+        status.level = DiagnosticStatus.ERROR if lost else DiagnosticStatus.OK
+        status.message = (f'{self.lost_total} messages lost: ' + ', '.join(f'{t} {n}' for t, n in lost.items())
+                          if lost else f'{sum(self.counts.values())} messages recorded, none lost')
+        status.values = [KeyValue(key='recorded', value=str(sum(self.counts.values()))),
+                         KeyValue(key='lost', value=str(self.lost_total)),
+                         KeyValue(key='queued', value=str(len(self.queue)))]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.pub_diag.publish(msg)
 
     def _write_queued(self) -> None:
         """Inline writing (writer_thread: false): called after each message and by a timer."""
@@ -212,7 +257,8 @@ class RecorderNode(Node):
         if self.error is not None:
             raise BagError(f'{self.path}: writing failed: {self.error}') from self.error
         total = sum(self.counts.values())
-        self.get_logger().info(f'bag {self.path} closed: {total} messages')
+        lost = f', {self.lost_total} LOST before recording' if self.lost_total else ', none lost'
+        self.get_logger().info(f'bag {self.path} closed: {total} messages{lost}')
 
 
 def _drain(writer: ChunkedBagWriter, queue: collections.deque) -> None:

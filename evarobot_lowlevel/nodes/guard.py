@@ -1,0 +1,112 @@
+"""JointStatesGuard: the controller and the estimator use joint_states only while one node publishes them.
+
+Every `guard.watch_period_s` (0.1 s) the guard looks at the topic's publishers in the ROS graph. While
+there is more than one, no sample can be told apart from a forgery (rclpy's per-message publisher GID is
+not available with the EventsExecutor), so every sample is counted and, by default
+(`guard.ignore_suspect_joint_states`), ignored: the controller sends nothing and the estimator holds its
+estimate. Samples whose stamp does not increase are ignored too. Both raise a diagnostics ERROR on
+/diagnostics, once a second, naming the publishers. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
+DDS security's job (SROS2, see docs/security.md).
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from evarobot_lowlevel.nodes import common
+
+
+class JointStatesGuard:
+    """`accept()` before decoding and `accept_stamp(t_ns)` after; counts and reports what it ignored."""
+
+    def __init__(self, node: Node, topic: str = 'joint_states') -> None:
+        """Declare the guard parameters, watch the topic's publishers, start the /diagnostics report."""
+        self.node = node
+        self.topic = node.resolve_topic_name(topic)
+        self.ignore = common.declare(node, 'guard.ignore_suspect_joint_states', True,
+                                     'ignore joint_states while a second node publishes them, and those whose '
+                                     'stamp does not increase (reported as a diagnostics ERROR either way)')
+        self.watch_s = common.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at '
+                                      'the publishers of joint_states', low=0.01, high=60.0)
+        self.last_ns: int | None = None
+        self.foreign = 0  # samples taken while more than one publisher was there
+        self.stale = 0
+        self.crowded = False
+        self.publishers: list[str] = []
+        self.seen_crowded: list[str] = []
+        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watch_timer = node.create_timer(self.watch_s, self.watch, clock=steady)
+        self.timer = node.create_timer(1.0, self.report, clock=steady)
+        self._checked = False
+
+    def watch(self) -> None:
+        """Look at the publishers of joint_states: more than one is an error."""
+        infos = self.node.get_publishers_info_by_topic(self.topic)
+        self.publishers = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        crowded = len(infos) > 1
+        if crowded and not self.crowded:
+            self.seen_crowded = list(self.publishers)
+            self.node.get_logger().error(f'{self.topic}: {len(infos)} publishers ({", ".join(self.publishers)})'
+                                         + (': samples ignored until one is left' if self.ignore else ''))
+            self.report()
+        self.crowded = crowded
+        self._checked = True
+
+    def accept(self) -> bool:
+        """Whether the sample that just arrived is to be used (one publisher only)."""
+        if not self._checked:
+            self.watch()
+        if not self.crowded:
+            return True
+        self.foreign += 1
+        return not self.ignore
+
+    def accept_stamp(self, t_ns: int) -> bool:
+        """Whether a sample stamped `t_ns` is to be used (stamps must increase)."""
+        if self.last_ns is not None and t_ns <= self.last_ns:
+            self.stale += 1
+            if self.stale == 1:
+                self.node.get_logger().error('joint_states: stamp does not increase'
+                                             + (': sample ignored' if self.ignore else ''))
+            return not self.ignore
+        self.last_ns = t_ns
+        return True
+
+    @property
+    def ok(self) -> bool:
+        """No suspect sample so far."""
+        return not self.foreign and not self.stale
+
+    def status(self) -> DiagnosticStatus:
+        """ERROR while suspect samples arrive (or ever did), else OK."""
+        status = DiagnosticStatus(name=f'evarobot: joint_states guard ({self.node.get_name()})',
+                                  hardware_id='evarobot')
+        if self.ok:
+            status.level = DiagnosticStatus.OK
+            status.message = 'one publisher, increasing stamps'
+        else:
+            status.level = DiagnosticStatus.ERROR
+            parts = []
+            if self.foreign or self.seen_crowded:
+                parts.append(f'a second publisher ({", ".join(self.seen_crowded)}): {self.foreign} samples')
+            if self.stale:
+                parts.append(f'{self.stale} samples whose stamp does not increase')
+            status.message = ', '.join(parts) + (' (ignored)' if self.ignore else ' (used)')
+        status.values = [KeyValue(key='foreign_samples', value=str(self.foreign)),
+                         KeyValue(key='non_increasing_stamps', value=str(self.stale)),
+                         KeyValue(key='publishers_now', value=', '.join(self.publishers)),
+                         KeyValue(key='publishers_when_crowded', value=', '.join(self.seen_crowded)),
+                         KeyValue(key='ignored', value=str(self.ignore).lower())]
+        return status
+
+    def report(self) -> None:
+        """Publish the guard's ERROR status on /diagnostics (every second while there is one)."""
+        if self.ok:
+            return
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.status = [self.status()]
+        self.pub_diag.publish(msg)
