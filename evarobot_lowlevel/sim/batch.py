@@ -53,9 +53,10 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     n_est = p0.steps // est_every + 1
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
-    state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
+    state, meas, cs, pc, fa = stack('state'), stack('meas'), stack('cs'), stack('pc'), stack('fa')
     sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
-                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
+                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary,
+                      fa, p0.fac, p0.em)
     times = np.arange(n_est) * est_every * period
     model = first.estimator_model()
     estimates = []

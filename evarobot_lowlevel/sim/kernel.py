@@ -12,6 +12,7 @@ from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
+from evarobot_lowlevel.sim.feed import EM_ON, EO_SIZE, feed_adaptive
 from evarobot_lowlevel.trajectory import reference
 
 MODE_PAPER, MODE_ROBUST = 0, 1
@@ -47,8 +48,12 @@ def simulate(
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, step_log: np.ndarray, summary: np.ndarray,
+    fa: np.ndarray, fac: np.ndarray, em: np.ndarray,
 ) -> None:
-    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged)."""
+    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged).
+
+    fa, fac, em: adaptive feedforward state, its constants and the estimate feed (sim/feed.py).
+    """
     h = pc[mk.PC_H]
     r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
     log_steps = step_log.shape[0] > 0
@@ -59,6 +64,8 @@ def simulate(
     snap_in = 0
     dist_j = 0
     next_dist_t = dist_sample_s
+    adaptive = em[EM_ON] != 0.0
+    feed_out = np.zeros(EO_SIZE)
     for k in range(n_steps + 1):
         t = k * h
         xr, yr, yawr, vr, wr = reference(t, tc)
@@ -89,6 +96,8 @@ def simulate(
             e_l = mk.applied_voltage(cmd_l, w_l, pc)
             if abs(e_r) >= supply * 0.999 or abs(e_l) >= supply * 0.999:
                 summary[S_SAT] += 1.0
+        if adaptive:  # the estimate of sample k reaches the controller for step k + 1, as on the live graph
+            feed_adaptive(k, mode == MODE_PAPER, ps, bs, esv, esw, rc, em, fa, fac, cs, feed_out)
         if log_steps:
             row = step_log[k]
             row[L_POS], row[L_POS + 1] = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
@@ -115,10 +124,11 @@ def simulate_batch(
     n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
-    est_every: int, est_log: np.ndarray, summary: np.ndarray,
+    est_every: int, est_log: np.ndarray, summary: np.ndarray, fa: np.ndarray, fac: np.ndarray, em: np.ndarray,
 ) -> None:
     """Many independent robots (first axis of every per-robot array), in parallel, without step logs."""
     empty = np.zeros((0, L_SIZE))
     for i in prange(state.shape[0]):
         simulate(n_steps, pc[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], cs[i],
-                 mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, summary[i])
+                 mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, summary[i],
+                 fa[i], fac, em)

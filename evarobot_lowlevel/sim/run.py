@@ -7,7 +7,13 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.control.controller import controller_constants, initial_controller_state, limiter_constants
+from evarobot_lowlevel.control.controller import (
+    adaptive_constants,
+    controller_constants,
+    initial_controller_state,
+    limiter_constants,
+)
+from evarobot_lowlevel.control.feedforward import initial_adaptive_state
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import EstimatorState
@@ -18,6 +24,7 @@ from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
 from evarobot_lowlevel.model.plant import initial_measurement, initial_state, plant_constants
 from evarobot_lowlevel.sim import kernel as sk
+from evarobot_lowlevel.sim.feed import estimate_model
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.trajectory import reference, trajectory_constants
@@ -41,6 +48,9 @@ class Prepared:
     cs: Array
     est: EstimatorState
     est_every: int
+    fa: Array  # adaptive feedforward state, its constants, the estimate feed (sim/feed.py)
+    fac: Array
+    em: Array
 
 
 def prepare(scenario: Scenario) -> Prepared:
@@ -55,11 +65,15 @@ def prepare(scenario: Scenario) -> Prepared:
     ctrl = scenario.controller_params()
     cs = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, plant.body()))
     est_every = max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * period))))
+    fac = adaptive_constants(ctrl)
+    adaptive = scenario.controller.feedforward == 'adaptive'
     return Prepared(
         steps=steps, pc=pc, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
         dist=DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s),
         dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc),
         cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
+        fa=initial_adaptive_state(fac), fac=fac, em=estimate_model(scenario.estimator, scenario.estimator_model(),
+                                                                   adaptive),
     )
 
 
@@ -111,7 +125,7 @@ def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
     st = prep.est
     sk.simulate(prep.steps, prep.pc, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
                 prep.meas, prep.cs, mode, scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v,
-                st.eq_w, st.rc, prep.est_every, est_log, step_log, summary)
+                st.eq_w, st.rc, prep.est_every, est_log, step_log, summary, prep.fa, prep.fac, prep.em)
     return build_log(scenario, prep, est_log, step_log, summary)
 
 

@@ -1,0 +1,140 @@
+"""Model feedforward per wheel (eq. 24 with eq. 1-3) and the adaptive choice of the model's m, J_t, d.
+
+Readable formulation of `feedforward_voltages` (reference v, w and their rates a, alpha; m_eff and
+J_eff include the rotor reflected through the gearbox, NOTES.md):
+
+    tau_sum  = r (m_eff a + m d w^2)                 eq. (24a) solved for the wheel torques
+    tau_diff = (2 r / L) (J_eff alpha - m d v w)     eq. (24b)
+    tau_{r,l} = (tau_sum +- tau_diff) / 2 + eta^2 b_m w_{r,l}     viscous friction of the rotor
+    E_{r,l}  = R_a tau_{r,l} / (eta K_t) + eta K_b w_{r,l}        eq. (1)-(3) at di/dt = 0
+
+The rates come from the limited command itself (backward difference over one period), so the
+feedforward asks only for what the limiter lets through, and any cmd_vel source works.
+
+Adaptive mode (`adapt_values`, `adapt_health`): each estimate (payload mass, J_t, d) is weighed
+against the nominal value by its variance: used = nominal + w (estimate - nominal) with
+w = s0^2 / (s0^2 + s^2 + spread^2), s0 the prior spread of the nominal value, s the estimator's
+standard deviation, `spread` how much the estimate itself moved over the last `spread_time_s` (an
+estimate that wanders more than its interval says is not trusted). Used values are clamped to a
+physical range and rate-limited; with no excitation, a change just detected, or no standard deviation
+received yet, the target is the nominal robot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel._jit import kernel
+
+FF_NONE, FF_NOMINAL, FF_ADAPTIVE = 0, 1, 2
+FF_MODES = ('none', 'nominal', 'adaptive')
+
+# Adaptive state: used payload / J_t / d, EWMA mean and variance of each estimate, the estimator's
+# standard deviations, hold time left, last change count, excitation, whether stds came, fallback reason.
+FA_USED, FA_MEAN, FA_VAR, FA_STD = 0, 3, 6, 9
+FA_HOLD, FA_CHANGES, FA_EXC, FA_HAVE_STD, FA_REASON, FA_HAVE_VALUE = 12, 13, 14, 15, 16, 17
+FA_SIZE = 18
+REASON_OK, REASON_NO_STD, REASON_EXCITATION, REASON_CHANGE, REASON_NO_VALUE = 0.0, 1.0, 2.0, 3.0, 4.0
+REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload change in progress',
+           'no estimate yet')
+
+# Adaptive constants: nominal (payload 0, J_t, d), prior spread, lower and upper bounds, rate limits (each 3),
+# then the spread time constant, hold time after a change, bare robot mass, reflected rotor mass and inertia,
+# the excitation below which the estimate is not used.
+FAC_NOM, FAC_S0, FAC_LOW, FAC_HIGH, FAC_RATE = 0, 3, 6, 9, 12
+FAC_SPREAD_S, FAC_HOLD_S, FAC_ROBOT_M, FAC_EXTRA_M, FAC_EXTRA_J, FAC_MIN_EXC = 15, 16, 17, 18, 19, 20
+FAC_SIZE = 21
+
+
+@kernel
+def model_into_state(cs: np.ndarray, i_meff: int, payload_kg: float, inertia_kg_m2: float, d_m: float,
+                     fac: np.ndarray) -> None:
+    """Write m_eff, J_eff and m d of a payload / J_t / d into the controller state (from index i_meff)."""
+    mass = fac[FAC_ROBOT_M] + payload_kg
+    cs[i_meff] = mass + fac[FAC_EXTRA_M]
+    cs[i_meff + 1] = inertia_kg_m2 + fac[FAC_EXTRA_J]
+    cs[i_meff + 2] = mass * d_m
+
+
+@kernel
+def feedforward_voltages(v: float, w: float, a: float, alpha: float, m_eff: float, j_eff: float, md: float,
+                         r: float, sep: float, res: float, emf: float, inv_kt: float, visc: float
+                         ) -> tuple[float, float]:
+    """Armature voltages (right, left) that the body and motor models need for (v, w, dv/dt, dw/dt)."""
+    tau_sum = r * (m_eff * a + md * w * w)  # eq. (24a)
+    tau_diff = 2.0 * r / sep * (j_eff * alpha - md * v * w)  # eq. (24b)
+    w_r = (v + 0.5 * sep * w) / r  # eq. (7)
+    w_l = (v - 0.5 * sep * w) / r
+    tau_r = 0.5 * (tau_sum + tau_diff) + visc * w_r
+    tau_l = 0.5 * (tau_sum - tau_diff) + visc * w_l
+    return res * tau_r * inv_kt + emf * w_r, res * tau_l * inv_kt + emf * w_l  # eq. (1)-(3), steady current
+
+
+@kernel
+def adapt_health(fa: np.ndarray, fac: np.ndarray, std_pl: float, std_j: float, std_d: float,
+                 excitation: float, changes: float) -> None:
+    """Standard deviations, excitation and change count (the estimator's diagnostics)."""
+    if not (math.isfinite(std_pl) and math.isfinite(std_j) and math.isfinite(std_d)):
+        std_pl, std_j, std_d = 1e6, 1e6, 1e6
+    fa[FA_STD], fa[FA_STD + 1], fa[FA_STD + 2] = std_pl, std_j, std_d
+    if fa[FA_HAVE_STD] > 0.0 and changes > fa[FA_CHANGES]:
+        fa[FA_HOLD] = fac[FAC_HOLD_S]
+    fa[FA_CHANGES] = changes
+    fa[FA_EXC] = excitation if math.isfinite(excitation) else 0.0
+    fa[FA_HAVE_STD] = 1.0
+
+
+@kernel
+def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, payload_kg: float,
+                 inertia_kg_m2: float, d_m: float, dt: float) -> None:
+    """One estimate (payload mass, J_t about P, d): update the used model in `cs`, rate-limited."""
+    est = (payload_kg, inertia_kg_m2, d_m)
+    finite = math.isfinite(payload_kg) and math.isfinite(inertia_kg_m2) and math.isfinite(d_m)
+    if finite and inertia_kg_m2 > 0.0:
+        beta = min(1.0, dt / fac[FAC_SPREAD_S]) if fac[FAC_SPREAD_S] > 0.0 else 1.0
+        for i in range(3):
+            if fa[FA_HAVE_VALUE] == 0.0:
+                fa[FA_MEAN + i] = est[i]
+                fa[FA_VAR + i] = 0.0
+            else:
+                dev = est[i] - fa[FA_MEAN + i]
+                fa[FA_MEAN + i] += beta * dev
+                fa[FA_VAR + i] = (1.0 - beta) * (fa[FA_VAR + i] + beta * dev * dev)
+        fa[FA_HAVE_VALUE] = 1.0
+    if fa[FA_HOLD] > 0.0:
+        fa[FA_HOLD] = max(0.0, fa[FA_HOLD] - dt)
+    reason = REASON_OK
+    if fa[FA_HAVE_VALUE] == 0.0:
+        reason = REASON_NO_VALUE
+    elif fa[FA_HAVE_STD] == 0.0:
+        reason = REASON_NO_STD
+    elif fa[FA_HOLD] > 0.0:
+        reason = REASON_CHANGE
+    elif fa[FA_EXC] < fac[FAC_MIN_EXC]:
+        reason = REASON_EXCITATION
+    fa[FA_REASON] = reason
+    for i in range(3):
+        nominal = fac[FAC_NOM + i]
+        target = nominal
+        if reason == REASON_OK:
+            s0 = fac[FAC_S0 + i] * fac[FAC_S0 + i]
+            s2 = fa[FA_STD + i] * fa[FA_STD + i] + fa[FA_VAR + i]
+            weight = s0 / (s0 + s2) if s0 + s2 > 0.0 else 0.0
+            value = est[i] if finite else fa[FA_MEAN + i]
+            target = nominal + weight * (value - nominal)
+        target = min(max(target, fac[FAC_LOW + i]), fac[FAC_HIGH + i])
+        step = fac[FAC_RATE + i] * dt
+        used = fa[FA_USED + i]
+        fa[FA_USED + i] = used + min(max(target - used, -step), step)
+    model_into_state(cs, i_meff, fa[FA_USED], fa[FA_USED + 1], fa[FA_USED + 2], fac)
+
+
+def initial_adaptive_state(fac: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Adaptive state at start: the nominal robot, nothing received."""
+    fa = np.zeros(FA_SIZE)
+    fa[FA_USED : FA_USED + 3] = fac[FAC_NOM : FAC_NOM + 3]
+    fa[FA_REASON] = REASON_NO_VALUE
+    return fa

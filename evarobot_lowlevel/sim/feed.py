@@ -1,0 +1,125 @@
+"""The estimator's output as the live controller receives it, computed inside the simulator's loop.
+
+Offline, adaptive feedforward gets what controller_node gets on the live graph: payload, J_t and d
+(estimator/inertia) at the estimator's publish rate, and the standard deviations, excitation and change
+count (/diagnostics) once a second. Same formulas as estimation/extract.py (`from_paper`,
+`from_robust`), on one state row, without the vectorised NumPy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.control import feedforward as ff
+from evarobot_lowlevel.control.kernels import CS_MEFF
+from evarobot_lowlevel.estimation import rls
+from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.model import EstimatorModel
+from evarobot_lowlevel.estimation.params import EstimatorParams
+
+# Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
+# feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
+EM_R, EM_SEP, EM_EXTRA_M, EM_EXTRA_J, EM_ROBOT_M, EM_H, EM_GAMMA, EM_RHO0 = range(8)
+EM_ON, EM_EVERY, EM_DIAG_EVERY = 8, 9, 10
+EM_SIZE = 11
+# Output: payload, J_t, d, their standard deviations, excitation, changes detected.
+EO_PAYLOAD, EO_INERTIA, EO_D, EO_STD, EO_EXC, EO_CHANGES = 0, 1, 2, 3, 6, 7
+EO_SIZE = 8
+
+
+def estimate_model(params: EstimatorParams, model: EstimatorModel, adaptive: bool,
+                   diagnostics_rate_hz: float = 1.0) -> NDArray[np.float64]:
+    """Model vector of `estimate_physical` and `feed_adaptive` (rates as estimator_node publishes)."""
+    em = np.zeros(EM_SIZE)
+    em[EM_ON] = 1.0 if adaptive else 0.0
+    em[EM_EVERY] = max(1, int(round(1.0 / (params.publish_rate_hz * model.period_s))))
+    em[EM_DIAG_EVERY] = max(1, int(round(1.0 / (diagnostics_rate_hz * model.period_s))))
+    em[EM_R], em[EM_SEP] = model.wheel_radius_m, model.wheel_separation_m
+    em[EM_EXTRA_M], em[EM_EXTRA_J] = model.extra_mass_kg, model.extra_inertia_kg_m2
+    em[EM_ROBOT_M], em[EM_H] = model.robot_mass_kg, model.period_s
+    em[EM_GAMMA], em[EM_RHO0] = params.forgetting_factor, params.initial_covariance
+    return em
+
+
+@kernel
+def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
+                      rc: np.ndarray, em: np.ndarray, with_std: bool, out: np.ndarray) -> bool:
+    """Fill `out` (EO_* layout; stds etc. only when with_std); False when the estimate is not physical."""
+    r, sep, h = em[EM_R], em[EM_SEP], em[EM_H]
+    if paper:
+        c_m, c_d = ps[rls.PS_THETA + 4] / h, ps[rls.PS_THETA + 2] / h
+        c_t = ps[rls.PS_THETA + 11] / h
+    else:
+        c_m, c_d = esv[rb.ES_THETA + 2], esv[rb.ES_THETA + 1]
+        c_t = esw[rb.ES_THETA + 2]
+    if not (c_m > 0.0 and c_t > 0.0):
+        return False
+    m_eff = 1.0 / (r * c_m)
+    mass = m_eff - em[EM_EXTRA_M]
+    inertia = sep / (2.0 * r * c_t) - em[EM_EXTRA_J]
+    if not (mass > 1e-12 and inertia > 1e-12 and math.isfinite(mass) and math.isfinite(inertia)):
+        return False
+    d = c_d * m_eff / mass
+    if not math.isfinite(d):
+        return False
+    out[EO_PAYLOAD] = max(mass - em[EM_ROBOT_M], 0.0)
+    out[EO_INERTIA] = inertia
+    out[EO_D] = d
+    if not with_std:
+        return True
+    if paper:
+        gamma = em[EM_GAMMA]
+        count = max(ps[rls.PS_COUNT], 1.0)
+        weight = (1.0 - gamma**count) / (1.0 - gamma) if gamma < 1.0 else count
+        s2_v, s2_w = ps[rls.PS_SSE_V] / weight, ps[rls.PS_SSE_W] / weight
+        p = ps[rls.PS_P : rls.PS_P + 36]
+        var_m, var_d, var_t = s2_v * p[14] / h**2, s2_v * p[7] / h**2, s2_w * p[35] / h**2
+        trace = 0.0
+        for i in range(6):
+            trace += p[7 * i]
+        out[EO_EXC] = em[EM_RHO0] / max(trace / 6.0, 1e-300)
+        out[EO_CHANGES] = 0.0
+    else:
+        cov = np.empty((1, 9))
+        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6],
+                            rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
+        var_m, var_d = cov[0, 8], cov[0, 4]
+        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6],
+                            rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
+        var_t = cov[0, 8]
+        exc = math.inf
+        for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
+            for i in range(3):
+                exc = min(exc, abs(eq[rb.ES_SZP + 4 * i]) / max(rc[base + 3 + i], 1e-300))
+        out[EO_EXC] = exc
+        out[EO_CHANGES] = bs[rb.BS_CHANGES]
+    out[EO_STD] = math.sqrt(max(var_m, 0.0)) / (r * c_m * c_m)
+    out[EO_STD + 1] = math.sqrt(max(var_t, 0.0)) * sep / (2.0 * r * c_t * c_t)
+    out[EO_STD + 2] = math.sqrt(max(var_d, 0.0)) * m_eff / mass
+    for i in range(3):
+        if not math.isfinite(out[EO_STD + i]):
+            out[EO_STD + i] = 1e6
+    return True
+
+
+@kernel
+def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
+                  rc: np.ndarray, em: np.ndarray, fa: np.ndarray, fac: np.ndarray, cs: np.ndarray,
+                  out: np.ndarray) -> None:
+    """At step k, hand the controller what estimator_node would publish for this sample (if anything)."""
+    every = int(em[EM_EVERY])
+    if k % every != 0:
+        return
+    diag = k % int(em[EM_DIAG_EVERY]) == 0
+    ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, diag, out)
+    dt = every * em[EM_H] if k > 0 else 0.0
+    if ok:
+        ff.adapt_values(fa, fac, cs, CS_MEFF, out[EO_PAYLOAD], out[EO_INERTIA], out[EO_D], dt)
+        if diag:
+            ff.adapt_health(fa, fac, out[EO_STD], out[EO_STD + 1], out[EO_STD + 2], out[EO_EXC], out[EO_CHANGES])
+    else:
+        ff.adapt_values(fa, fac, cs, CS_MEFF, math.nan, math.nan, math.nan, dt)
