@@ -19,8 +19,8 @@ def _source_hash() -> str:
     """Hash of the package's sources: numba's cache only tracks a kernel's own file, not its callees."""
     digest = hashlib.sha1()
     root = Path(__file__).resolve().parent
-    paths = [root / '_jit.py', root / 'trajectory.py']
-    for sub in ('model', 'control', 'estimation', 'sim'):
+    paths = [root / '_jit.py']
+    for sub in ('model', 'control', 'estimation', 'sim', 'trajectory'):
         paths.extend(sorted((root / sub).glob('*.py')))
     for path in paths:
         digest.update(path.read_bytes())

@@ -85,9 +85,9 @@ class Tracker:
     """Position error of the plant against the reference at every step (the summary's tracking RMS)."""
 
     def __init__(self, scenario: Scenario) -> None:
-        from evarobot_lowlevel.trajectory import Trajectory
+        from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
-        self.trajectory = Trajectory(scenario.trajectory)
+        self.trajectory = scaled_trajectory(scenario)[0]
         self.period_s = scenario.sim.control_period_s
         self.sumsq, self.count, self.max_m = 0.0, 0, 0.0
 

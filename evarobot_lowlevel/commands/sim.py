@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -32,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed
+    if summary['reference_warning']:
+        print(f"warning: {summary['reference_warning']}", file=sys.stderr)
     if args.bag:
         from evarobot_lowlevel.bag.writer import write_sim_bag
 

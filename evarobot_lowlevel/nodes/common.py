@@ -50,11 +50,12 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliab
                        durability=DurabilityPolicy.VOLATILE)
 
 # Core parameter sections each node declares (names as in config/evarobot.yaml).
-PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'trajectory', 'sim')
+PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'trajectory', 'limits', 'sim')
 # The controller needs the trajectory's start and the plant's constants for its bumpless start only.
 CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'sim')
 ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'sim')
-TRAJECTORY_SECTIONS = ('trajectory', 'sim')
+# The trajectory and the plant check the reference against limits and motors (time scaling).
+TRAJECTORY_SECTIONS = ('trajectory', 'limits', 'motor', 'robot', 'payload', 'sim')
 
 _ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
 

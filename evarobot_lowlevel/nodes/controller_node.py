@@ -4,13 +4,20 @@ Subscribes cmd_vel (TwistStamped, or Twist with use_stamped_cmd_vel: false) and 
 wheel_voltage_cmd stamped with the joint_states stamp (see nodes/common.py) and wheel_speed_reference.
 In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_vel stamped t, waiting
 for it up to cmd_vel_wait_s when the trajectory has been publishing ahead.
+
+Feedforward (controller.feedforward nominal or adaptive): once a second on /diagnostics, status
+`evarobot_lowlevel/controller`, which model the feedforward uses (payload, J_t, d) and why. In adaptive
+mode it takes m, com.x = -d, izz = J_t from estimator/inertia and the standard deviations, excitation and
+change count from the estimator's /diagnostics status (`evarobot_lowlevel/estimator`, key `namespace`
+= this node's namespace, or no such key).
 """
 
 from __future__ import annotations
 
 import collections
 
-from geometry_msgs.msg import Twist, TwistStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import InertiaStamped, Twist, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -18,8 +25,11 @@ from std_msgs.msg import Float64MultiArray
 
 from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.nodes import common, wire
-from evarobot_lowlevel.trajectory import Trajectory
+from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
+
+CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'
 
 
 class CmdVelBuffer:
@@ -89,7 +99,7 @@ class ControllerNode(Node):
         ctrl = sc.controller_params()
         state = None
         if self.bumpless:
-            _, _, _, v0, w0 = Trajectory(sc.trajectory).at(0.0)
+            _, _, _, v0, w0 = scaled_trajectory(sc)[0].at(0.0)
             state = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, sc.plant().body()))
         self.controller = WheelController(ctrl, state)
         WheelController(ctrl, state).step(0.0, 0.0, 0.0, 0.0)  # load the compiled kernels now
@@ -100,6 +110,16 @@ class ControllerNode(Node):
         self.pending: tuple[int, float, float] | None = None  # (stamp ns, vel_l, vel_r) waiting for cmd_vel
         self.last_was_synced = False
 
+        self.robot_mass_kg = sc.robot.mass_kg
+        self.diag_every = common.decimation(sc, 1.0)
+        self.last_estimate_ns: int | None = None
+        self.estimates_used = 0
+        self.pub_diag = None
+        if sc.controller.feedforward != 'none':
+            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        if sc.controller.feedforward == 'adaptive':
+            self.create_subscription(InertiaStamped, 'estimator/inertia', self._on_inertia, common.SLOW_QOS)
+            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, common.SLOW_QOS)
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
@@ -111,6 +131,45 @@ class ControllerNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wait_timer = self.create_timer(max(self.wait_s, 1e-4), self._on_wait_timeout, clock=self.steady)
         self.wait_timer.cancel()
+
+    def _on_inertia(self, msg: InertiaStamped) -> None:
+        t_ns = common.ns_of(msg.header.stamp)
+        dt_s = (t_ns - self.last_estimate_ns) * 1e-9 if self.last_estimate_ns is not None else 0.0
+        if dt_s < 0.0:
+            return  # older than the last one
+        self.last_estimate_ns = t_ns
+        payload = max(msg.inertia.m - self.robot_mass_kg, 0.0)
+        self.controller.estimate(payload, msg.inertia.izz, -msg.inertia.com.x, dt_s)
+        self.estimates_used += 1
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name != contract.DIAGNOSTIC_NAME:
+                continue
+            values = {kv.key: kv.value for kv in st.values}
+            if values.get('namespace', self.get_namespace()) != self.get_namespace():
+                continue
+            try:
+                self.controller.estimate_health(float(values['mass_std_kg']), float(values['inertia_std_kg_m2']),
+                                                float(values['d_std_m']), float(values['excitation']),
+                                                int(values['changes_detected']))
+            except (KeyError, ValueError):
+                self.get_logger().warning('estimator diagnostics without standard deviations: ignored',
+                                          throttle_duration_sec=10.0)
+
+    def publish_diagnostics(self, t_ns: int) -> None:
+        """Which model the feedforward uses now (status evarobot_lowlevel/controller)."""
+        used = self.controller.model_in_use()
+        status = DiagnosticStatus(name=CONTROLLER_DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
+        status.level = DiagnosticStatus.OK
+        status.message = (f"feedforward {used['feedforward']} from {used['source']}: payload "
+                          f"{used['payload_kg']:.3f} kg, J_t {used['inertia_kg_m2']:.4f} kg m2, d {used['d_m']:.4f} m")
+        values = {**{k: (f'{v:.9g}' if isinstance(v, float) else str(v)) for k, v in used.items()},
+                  'namespace': self.get_namespace(), 'estimates_received': str(self.estimates_used)}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        common.set_stamp(msg.header.stamp, t_ns)
+        self.pub_diag.publish(msg)
 
     def _on_params_set(self, params: list) -> None:
         if any(p.name.startswith(('controller.', 'limits.')) for p in params):
@@ -167,6 +226,8 @@ class ControllerNode(Node):
         else:
             v, w = sample[1], sample[2]
         e_r, e_l, ref_r, ref_l = self.controller.step(v, w, vel_r, vel_l)
+        if self.pub_diag is not None and self.steps % self.diag_every == 0:
+            self.publish_diagnostics(t_ns)
         self.steps += 1
         sec, nsec = divmod(t_ns, 1_000_000_000)
         # wheel_voltage_cmd = [left, right, stamp_sec, stamp_nanosec] (nodes/common.py)

@@ -157,6 +157,7 @@ class EstimatorNode(Node):
             'inertia_with_d_kg_m2': _fmt(est.inertia_with_d_kg_m2), 'excitation': _fmt(est.excitation),
             'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
             'samples': str(est.samples), 'rejected': str(est.rejected), 'warnings': '; '.join(est.warnings),
+            'namespace': self.get_namespace(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

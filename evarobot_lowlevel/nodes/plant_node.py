@@ -25,7 +25,7 @@ from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
-from evarobot_lowlevel.trajectory import Trajectory
+from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 MODES = ('lockstep', 'realtime')
 RING = 4096  # realtime: publish times kept for the latency of late answers
@@ -64,7 +64,7 @@ class PlantNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
-        x0, y0, yaw0, v0, w0 = Trajectory(sc.trajectory).at(0.0)
+        x0, y0, yaw0, v0, w0 = scaled_trajectory(sc)[0].at(0.0)
         params = sc.plant()
         self.plant = Plant(params, initial_state(params, x0, y0, yaw0, v0, w0))
         Plant(params, self.plant.state).step(0.0, 0.0)  # load the compiled kernels now, not at step 0

@@ -5,6 +5,10 @@ sent) and for t_k+1 (`lookahead_steps` ahead), so the controller has the referen
 step's measurement arrives. reference/pose at pose_rate_hz; reference/path once, transient local.
 Time: with use_sim_time (lockstep) the stamp is the trajectory time; otherwise the first joint_states
 stamp is t = 0.
+Time scaling: the reference is checked against the limits and the motors (trajectory/scaling.py) with
+the payload parameter; with trajectory.time_scaling auto it is slowed down along the same path (cmd_vel,
+reference/pose and reference/path all follow the slowed reference), with off it is kept and a warning
+gives the numbers.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from evarobot_lowlevel.nodes import common, wire
-from evarobot_lowlevel.trajectory import Trajectory
+from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 
 def header_stamp_ns(raw: bytes) -> int:
@@ -44,7 +48,10 @@ class TrajectoryNode(Node):
         self.add_on_set_parameters_callback(common.validator(self, common.TRAJECTORY_SECTIONS, runtime=()))
         sc = common.scenario_of(self, common.TRAJECTORY_SECTIONS)
         self.scenario = sc
-        self.trajectory = Trajectory(sc.trajectory)
+        self.trajectory, self.check = scaled_trajectory(sc)
+        if self.check.problems:
+            log = self.get_logger().info if self.check.feasible else self.get_logger().warning
+            log(self.check.message())
         self.period_ns = common.period_ns(sc)
         self.pose_every_ns = common.decimation(sc, self.pose_rate_hz) * self.period_ns
         self.sim_time = self.get_parameter('use_sim_time').value
@@ -114,6 +121,8 @@ class TrajectoryNode(Node):
         else:
             length_s = self.scenario.sim.duration_s
         length_s = min(length_s, self.scenario.sim.duration_s) if tp.kind == 'line' else length_s
+        if tp.kind != 'line':
+            length_s *= self.trajectory.time_stretch  # one lap of the slowed-down reference
         n = max(2, min(MAX_PATH_POSES, int(length_s / 0.05) + 1))
         path = Path()
         path.header.frame_id = common.ODOM_FRAME

@@ -22,6 +22,7 @@ class BatchResult:
     tracking_rms_m: np.ndarray
     tracking_max_m: np.ndarray
     saturated_share: np.ndarray
+    reference_time_stretch: float = 1.0
 
 
 def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> BatchResult:
@@ -40,6 +41,9 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
             raise ParameterError('batch: every scenario must share disturbance.sample_time_s')
     preps = [prepare(sc) for sc in scenarios]
     p0 = preps[0]
+    if any(not np.array_equal(p.tc, p0.tc) for p in preps[1:]):
+        raise ParameterError('batch: every robot must get the same reference (time scaling differs with the '
+                             'payload: set trajectory.time_scaling off or run one batch per payload)')
     mode = mode_code(first.estimator)
     n = len(scenarios)
     stack = lambda name: np.ascontiguousarray(np.stack([getattr(p, name) for p in preps]))  # noqa: E731
@@ -73,4 +77,5 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
         scenarios=scenarios, estimates=estimates,
         tracking_rms_m=np.sqrt(summary[:, sk.S_SUMSQ] / samples), tracking_max_m=summary[:, sk.S_MAXERR],
         saturated_share=summary[:, sk.S_SAT] / max(p0.steps, 1),
+        reference_time_stretch=p0.reference_check.stretch,
     )

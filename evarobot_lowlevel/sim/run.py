@@ -27,7 +27,8 @@ from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.feed import estimate_model
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
-from evarobot_lowlevel.trajectory import reference, trajectory_constants
+from evarobot_lowlevel.trajectory import reference
+from evarobot_lowlevel.trajectory.scaling import Feasibility, scaled_trajectory
 
 Array = NDArray[np.float64]
 
@@ -51,6 +52,7 @@ class Prepared:
     fa: Array  # adaptive feedforward state, its constants, the estimate feed (sim/feed.py)
     fac: Array
     em: Array
+    reference_check: Feasibility
 
 
 def prepare(scenario: Scenario) -> Prepared:
@@ -58,7 +60,8 @@ def prepare(scenario: Scenario) -> Prepared:
     period = scenario.sim.control_period_s
     steps = int(round(scenario.sim.duration_s / period))
     plant = scenario.plant()
-    tc = trajectory_constants(scenario.trajectory)
+    traj, check = scaled_trajectory(scenario)
+    tc = traj.tc
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
     pc = plant_constants(plant)
@@ -74,6 +77,7 @@ def prepare(scenario: Scenario) -> Prepared:
         cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
         fa=initial_adaptive_state(fac), fac=fac, em=estimate_model(scenario.estimator, scenario.estimator_model(),
                                                                    adaptive),
+        reference_check=check,
     )
 
 
@@ -153,5 +157,7 @@ def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Arra
         cmd_vel=cols[:, sk.L_CMD : sk.L_CMD + 2], ref_pose=cols[:, sk.L_REF : sk.L_REF + 3],
         true_state=cols[:, sk.L_TRUE : sk.L_TRUE + 5], odom=cols[:, sk.L_ODOM : sk.L_ODOM + 5],
         estimates=estimates, true_inertia=truth,
-        scenario={'summary_raw': summary.tolist(), 'steps': prep.steps, **scenario.to_flat()},
+        scenario={'summary_raw': summary.tolist(), 'steps': prep.steps, **scenario.to_flat(),
+                  'reference_time_stretch': prep.reference_check.stretch,
+                  'reference_warning': prep.reference_check.message()},
     )

@@ -40,6 +40,8 @@ def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
         'saturated_share': float(np.mean(np.any(np.abs(log.voltage_v) >= 0.999 * supply_v, axis=1)))
         if len(log.voltage_v) else math.nan,
         'final_pose': [float(v) for v in log.true_state[-1, :3]] if len(log.true_state) else [],
+        'reference_time_stretch': float(log.scenario.get('reference_time_stretch', 1.0)),  # 1.0 = unchanged
+        'reference_warning': str(log.scenario.get('reference_warning', '')),
     }
 
 
@@ -55,4 +57,5 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  d         {s['d_est_m']:8.4f} m   +- {1.96 * s['d_std_m']:.4f}         true {s['d_true_m']:.4f} m",
         f"  tracking  RMS {1000 * s['tracking_rms_m']:.2f} mm, max {1000 * s['tracking_max_m']:.2f} mm; "
         f"peak voltage {s['peak_voltage_v']:.2f} V, saturated {100 * s['saturated_share']:.2f} % of steps",
-    ])
+    ] + ([f"  reference time stretch {s['reference_time_stretch']:.3f}"]
+         if s.get('reference_time_stretch', 1.0) != 1.0 else []))

@@ -1,4 +1,8 @@
-"""Reference trajectories with analytic v_ref and w_ref: figure eight [7], circle, straight line."""
+"""Reference trajectories with analytic v_ref and w_ref: figure eight [7], circle, straight line.
+
+A reference can be slowed down in time along the same path (`Trajectory(params, time_stretch=k)`:
+pose at t is the original pose at t/k, velocities divided by k); `scaling.py` chooses k.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +16,8 @@ from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.parameters import Parameters, param
 
 KINDS = ('eight', 'circle', 'line')
-TC_KIND, TC_X0, TC_Y0, TC_A, TC_T, TC_RADIUS, TC_SPEED, TC_HEADING = range(8)
-TC_SIZE = 8
+TC_KIND, TC_X0, TC_Y0, TC_A, TC_T, TC_RADIUS, TC_SPEED, TC_HEADING, TC_SCALE = range(9)
+TC_SIZE = 9  # TC_SCALE = 1 / time stretch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,10 +33,16 @@ class TrajectoryParams(Parameters):
     radius_m: float = param(3.0, 0.01, 1e3, 'circle: radius')
     speed_mps: float = param(1.0, 0.0, 10.0, 'circle and line: speed')
     heading_rad: float = param(0.0, -math.pi, math.pi, 'circle and line: initial heading')
+    time_scaling: str = param('auto', doc='auto = slow the reference down in time until the limits and the '
+                              'motors allow it; off = keep it and warn', choices=('auto', 'off'))
+    limit_margin: float = param(0.95, 0.05, 1.0, 'share of each velocity and acceleration limit the reference '
+                                'may use')
+    voltage_margin: float = param(0.8, 0.05, 1.0, 'share of the supply voltage the reference may need; the '
+                                  'rest is left for the PI')
 
 
-def trajectory_constants(params: TrajectoryParams) -> NDArray[np.float64]:
-    """Constant vector of the reference kernel."""
+def trajectory_constants(params: TrajectoryParams, time_stretch: float = 1.0) -> NDArray[np.float64]:
+    """Constant vector of the reference kernel (slowed down `time_stretch` times)."""
     return np.array(
         [
             float(KINDS.index(params.kind)),
@@ -43,6 +53,7 @@ def trajectory_constants(params: TrajectoryParams) -> NDArray[np.float64]:
             params.radius_m,
             params.speed_mps,
             params.heading_rad,
+            1.0 / time_stretch,
         ]
     )
 
@@ -50,6 +61,14 @@ def trajectory_constants(params: TrajectoryParams) -> NDArray[np.float64]:
 @kernel
 def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, float]:
     """Reference (x, y, yaw, v, w) at time t; the eight's yaw is wrapped to (-pi, pi]."""
+    scale = tc[TC_SCALE]
+    x, y, yaw, v, w = _unscaled(t * scale, tc)
+    return x, y, yaw, v * scale, w * scale
+
+
+@kernel
+def _unscaled(t: float, tc: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Reference (x, y, yaw, v, w) at time t before time scaling."""
     kind = tc[TC_KIND]
     x0, y0 = tc[TC_X0], tc[TC_Y0]
     if kind == 0.0:
@@ -75,10 +94,11 @@ def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, flo
 class Trajectory:
     """Streaming reference: `at(t)` gives (x, y, yaw, v, w)."""
 
-    def __init__(self, params: TrajectoryParams) -> None:
-        """Precompute the kernel constants."""
+    def __init__(self, params: TrajectoryParams, time_stretch: float = 1.0) -> None:
+        """Precompute the kernel constants; `time_stretch` > 1 slows the reference down along its path."""
         self.params = params
-        self.tc = trajectory_constants(params)
+        self.time_stretch = time_stretch
+        self.tc = trajectory_constants(params, time_stretch)
 
     def at(self, time_s: float) -> tuple[float, float, float, float, float]:
         """Reference pose and body velocities at `time_s`."""
