@@ -99,10 +99,10 @@ class Tracker:
     """Position error of the plant against the reference at every step (the summary's tracking RMS)."""
 
     def __init__(self, scenario: Scenario) -> None:
-        """Reference of the scenario's trajectory."""
-        from evarobot_lowlevel.trajectory import Trajectory
+        """Reference of the scenario's trajectory (time-scaled as the trajectory node scales it)."""
+        from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
-        self.trajectory = Trajectory(scenario.trajectory)
+        self.trajectory = scaled_trajectory(scenario)[0]
         self.period_s = scenario.sim.control_period_s
         self.sumsq, self.count, self.max_m = 0.0, 0, 0.0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -29,6 +30,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed
+    if summary['reference_warning']:
+        print(f"warning: {summary['reference_warning']}", file=sys.stderr)
     if args.bag:
         from evarobot_lowlevel.bag.writer import write_sim_bag
 

@@ -22,6 +22,7 @@ class BatchResult:
     tracking_rms_m: np.ndarray
     tracking_max_m: np.ndarray
     saturated_share: np.ndarray
+    reference_time_stretch: float = 1.0
 
 
 def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> BatchResult:
@@ -40,6 +41,9 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
             raise ParameterError('batch: every scenario must share disturbance.sample_time_s')
     preps = [prepare(sc) for sc in scenarios]
     p0 = preps[0]
+    if any(not np.array_equal(p.tc, p0.tc) for p in preps[1:]):
+        raise ParameterError('batch: every robot must get the same reference (time scaling differs with the '
+                             'payload: set trajectory.time_scaling off or run one batch per payload)')
     mode = mode_code(first.estimator)
     n = len(scenarios)
     stack = lambda name: np.ascontiguousarray(np.stack([getattr(p, name) for p in preps]))  # noqa: E731
@@ -53,9 +57,10 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     n_est = p0.steps // est_every + 1
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
-    state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
+    state, meas, cs, pc, fa = stack('state'), stack('meas'), stack('cs'), stack('pc'), stack('fa')
     sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
-                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
+                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary,
+                      fa, p0.fac, p0.em)
     times = np.arange(n_est) * est_every * period
     model = first.estimator_model()
     estimates = []
@@ -72,4 +77,5 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
         scenarios=scenarios, estimates=estimates,
         tracking_rms_m=np.sqrt(summary[:, sk.S_SUMSQ] / samples), tracking_max_m=summary[:, sk.S_MAXERR],
         saturated_share=summary[:, sk.S_SAT] / max(p0.steps, 1),
+        reference_time_stretch=p0.reference_check.stretch,
     )
