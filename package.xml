@@ -8,7 +8,10 @@
   <maintainer email="dev@evarobot-lowlevel.invalid">evarobot_lowlevel developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every module the package imports, as rosdep keys (for rosdep install). -->
+  <!-- ROS 2: the nodes, `evarobot run` and `evarobot play` -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -16,13 +19,20 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- the launch file -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- the core, the bag layer and the figures -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- compiled kernels; without numba the same code runs as plain Python, slower -->
+  <exec_depend>python3-numba</exec_depend>
+  <!-- rosbag2 files without rosbag2: no system package, so the pip key -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
-  <test_depend>ament_copyright</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
 

@@ -21,7 +21,7 @@ setup(
     python_requires='>=3.10',
     # rclpy and the message packages come from ROS 2 (colcon/apt) or requirements-ros.txt.
     # numba is optional at run time: without it the same kernels run as plain Python.
-    install_requires=['numpy', 'PyYAML', 'rosbags>=0.10', 'matplotlib', 'numba'],
+    install_requires=['numpy', 'PyYAML', 'ruamel.yaml', 'rosbags>=0.10', 'matplotlib', 'numba'],
     zip_safe=True,
     maintainer='evarobot_lowlevel developers',
     maintainer_email='dev@evarobot-lowlevel.invalid',

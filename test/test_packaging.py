@@ -273,3 +273,41 @@ def test_shutdown_installed(installed: Layout, small_bag: Path, tmp_path: Path) 
 def test_shutdown_source(small_bag: Path, tmp_path: Path) -> None:
     """Source layout (python -m from the checkout): the same 10 rounds."""
     _shutdown_rounds(_source_layout(tmp_path), tmp_path, small_bag)
+
+
+# ---- package.xml --------------------------------------------------------------------------------------
+ROSDEP_KEYS = {  # top-level module -> rosdep key
+    'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'ruamel': 'python3-ruamel.yaml',
+    'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba', 'rosbags': 'python3-rosbags-pip',
+}
+OPTIONAL = {'lz4', 'compression', 'backports'}  # tried in turn by the mcap salvage; none is required
+
+
+def _imported_modules(folders: list[Path]) -> set[str]:
+    import ast
+
+    found: set[str] = set()
+    for folder in folders:
+        for py in folder.rglob('*.py'):
+            for node in ast.walk(ast.parse(py.read_text())):
+                if isinstance(node, ast.Import):
+                    found.update(alias.name.split('.')[0] for alias in node.names)
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    found.add(node.module.split('.')[0])
+    return found
+
+
+def test_package_xml_declares_every_import() -> None:
+    """Each third-party module the package or its launch file imports has an exec_depend (rosdep key)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    execs = {e.text for e in root.iter('exec_depend')}
+    tests = {e.text for e in root.iter('test_depend')}
+    modules = _imported_modules([ROOT / 'evarobot_lowlevel', ROOT / 'launch'])
+    third_party = modules - set(sys.stdlib_module_names) - {'evarobot_lowlevel', '__future__'} - OPTIONAL
+    missing = {m for m in third_party if ROSDEP_KEYS.get(m, m) not in execs}
+    assert not missing, missing
+    assert not [t for t in tests if t.startswith('ament_')], tests  # no test uses the ament linters
+    used_by_tests = _imported_modules([ROOT / 'test'])
+    assert 'scipy' in used_by_tests and 'python3-scipy' in tests
