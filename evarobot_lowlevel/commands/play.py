@@ -53,10 +53,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--quiet', action='store_true', help='no summary line at the end')
 
 
-def _interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
-    raise KeyboardInterrupt
-
-
 def _message_class(msgtype: str) -> type | None:
     """The rclpy message class of 'pkg/msg/Name', or None if the package is not installed."""
     pkg, kind, name = msgtype.split('/')
@@ -107,8 +103,6 @@ def run(args: argparse.Namespace) -> int:
                            'is not installed')
         classes[topic.bag_name] = cls
 
-    import signal
-
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -116,9 +110,11 @@ def run(args: argparse.Namespace) -> int:
     from rosbags.interfaces import QosReliability
     from rosgraph_msgs.msg import Clock
 
-    # Ctrl-C and SIGTERM end the playback as KeyboardInterrupt with the context still valid: rclpy's own
+    from evarobot_lowlevel.nodes.common import Shutdown
+
+    # Ctrl-C and SIGTERM end the playback between two messages, with the context still valid: rclpy's own
     # handlers would shut it down under a publish() ("publisher's context is invalid").
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop = Shutdown(raise_now=True)  # at once while setting up; then checked before each message
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('evarobot_play', start_parameter_services=False)
     publishers = [node.create_publisher(classes[t.bag_name], t.out_name, _qos_profile(t.qos)) for t in playback.topics]
@@ -142,9 +138,12 @@ def run(args: argparse.Namespace) -> int:
                   f'{args.wait_for_subscribers:g} s; playing anyway', file=sys.stderr)
         if args.delay:
             time.sleep(args.delay)
+        stop.raise_now = False
+        stop.check()
         while True:
             wall0 = time.perf_counter()
             for event in playback.events(args.rate, args.start_offset):
+                stop.check()
                 wait = wall0 + event.wall_s - time.perf_counter()
                 if wait > 0:
                     time.sleep(wait)
@@ -165,12 +164,10 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        for sig in previous:
-            signal.signal(sig, signal.SIG_IGN)  # a second signal must not cut the shutdown short
+        stop.ignore()  # a second signal must not cut the shutdown short
         node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        stop.restore()
     if not args.quiet:
         played = ', '.join(f'{t.out_name} {n}' for t, n in zip(playback.topics, counts))
         print(f'played {played}' + (f'; /clock {ticks} ticks' if args.clock > 0 else '') +

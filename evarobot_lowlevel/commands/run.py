@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import gc
 import math
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -120,10 +119,6 @@ class Tracker:
         return math.sqrt(self.sumsq / self.count) if self.count else math.nan
 
 
-def _raise_interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the live graph for one scenario and print its summary."""
     scenario = scenario_from_args(args)
@@ -163,7 +158,9 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
     from evarobot_lowlevel.nodes.recorder_node import RecorderNode
     from evarobot_lowlevel.nodes.trajectory_node import TrajectoryNode
 
-    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    from evarobot_lowlevel.nodes.common import Shutdown
+
+    stop = Shutdown(raise_now=True)  # until the nodes spin; then a request checked between spins
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     robots: list[dict[str, Any]] = []
     all_nodes: list[Any] = []
@@ -207,7 +204,9 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 robot['tracker'] = Tracker(robot_scenario)
                 robot['plant'].step_hook = robot['tracker']
             robots.append(robot)
-        _wait_for_discovery(executor, robots)
+        stop.raise_now = False
+        stop.check()
+        _wait_for_discovery(executor, robots, stop)
         gc.collect()
         gc.freeze()  # the nodes' long-lived objects leave the collector's generations: no long gen-2 pauses
         for robot in robots:
@@ -230,17 +229,17 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
 
             robot['plant'].on_finished = finished
         while not all_done.done() and time.monotonic() < deadline:
-            executor.spin_until_future_complete(all_done, timeout_sec=0.5)
+            executor.spin_until_future_complete(all_done, timeout_sec=0.2)
+            stop.check()
         stepping_s = time.perf_counter() - t_start
-        _drain(executor, robots)
+        _drain(executor, robots, stop)
     except KeyboardInterrupt:
         interrupted = True
         for robot in robots:
             if 'plant' in robot:
                 robot['plant'].stop()
     finally:
-        previous_int = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the bag short
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stop.ignore()  # a second Ctrl-C must not cut the bag short
         results = []
         for robot in robots:
             results.append(_robot_result(robot, scenario))
@@ -249,13 +248,12 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         for node in all_nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-        signal.signal(signal.SIGINT, previous_int)
-        signal.signal(signal.SIGTERM, previous_term)
+        stop.restore()
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
 
 
-def _wait_for_discovery(executor, robots: list[dict[str, Any]], timeout_s: float = 10.0) -> None:
+def _wait_for_discovery(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 10.0) -> None:
     """Spin until every step topic is matched to all its subscribers (nothing of step 0 is lost)."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -273,10 +271,11 @@ def _wait_for_discovery(executor, robots: list[dict[str, Any]], timeout_s: float
         if ok:
             return
         executor.spin_once(timeout_sec=0.02)
+        stop.check()
     raise EvarobotError('the nodes did not discover each other within 10 s (DDS on this machine?)')
 
 
-def _drain(executor, robots: list[dict[str, Any]], timeout_s: float = 5.0) -> None:
+def _drain(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 5.0) -> None:
     """After the plant stopped: spin until the estimator and the recorder have everything it sent."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -293,10 +292,12 @@ def _drain(executor, robots: list[dict[str, Any]], timeout_s: float = 5.0) -> No
         if ready:
             break
         executor.spin_once(timeout_sec=0.01)
+        stop.check()
     # A little more for the remaining low-rate topics in flight.
     end = time.monotonic() + 0.05
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.01)
+        stop.check()
     for robot in robots:
         robot['estimator'].flush()
 

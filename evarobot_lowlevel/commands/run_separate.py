@@ -11,8 +11,7 @@ from typing import Any
 
 import yaml
 
-from evarobot_lowlevel.commands.run import (NODE_NAMES, Tracker, _raise_interrupt, _result, bag_of, node_parameters,
-                                            wants_trajectory)
+from evarobot_lowlevel.commands.run import NODE_NAMES, Tracker, _result, bag_of, node_parameters, wants_trajectory
 from evarobot_lowlevel.errors import EvarobotError
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -138,7 +137,9 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     from rclpy.signals import SignalHandlerOptions
     from std_srvs.srv import Trigger
 
-    previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    from evarobot_lowlevel.nodes.common import Shutdown
+
+    stop = Shutdown()  # a request, checked between spins
     procs: list[subprocess.Popen] = []
     interrupted = False
     wall0 = time.perf_counter()
@@ -188,16 +189,19 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             if any(p.poll() is not None for p in procs):
                 raise EvarobotError('a node process ended during start-up')
             executor.spin_once(timeout_sec=0.05)
+            stop.check()
         else:
             raise EvarobotError('the node processes did not discover each other within 30 s')
         end = time.monotonic() + 0.5  # the graph is known to this process; give every pair time to match
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+            stop.check()
         t_start = time.perf_counter()
         futures = [c.call_async(Trigger.Request()) for c in clients]
         deadline = time.monotonic() + (scenario.sim.duration_s + 30.0 if args.mode == 'async' else math.inf)
         while not monitor.finished() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
+            stop.check()
             if any(p.poll() is not None for p in procs):
                 raise EvarobotError('a node process ended during the run')
         stepping_s = time.perf_counter() - t_start
@@ -205,11 +209,11 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
         end = time.monotonic() + 0.5  # the recorder's last messages
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+            stop.check()
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        previous_int = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the bag short
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stop.ignore()  # a second Ctrl-C must not cut the bags short
         for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
@@ -227,8 +231,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
         node.destroy_node()
         rclpy.try_shutdown()
         tmp.cleanup()
-        signal.signal(signal.SIGINT, previous_int)
-        signal.signal(signal.SIGTERM, previous_term)
+        stop.restore()
     for r, ns in zip(results, namespaces):
         if args.bag:
             r['bag'] = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{namespaces.index(ns)}_'

@@ -253,50 +253,87 @@ def make_executor(kind: str | None = None, context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def _interrupt(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
-    raise KeyboardInterrupt
+class Shutdown:
+    """SIGINT and SIGTERM as a request that the program checks between two spins.
+
+    Raising KeyboardInterrupt from the handler would land anywhere, also inside rclpy (half-built Tasks
+    print "Exception ignored in Future.__del__" at exit), and rclpy's own handlers shut the context down
+    under a callback that may be publishing (RCLError "context is invalid"). Instead the handler sets
+    `requested` (and wakes an executor through `guard`, if set); `check()` raises KeyboardInterrupt at a
+    point of the program's choosing. `raise_now` makes the handler raise at once, for phases with no
+    rclpy objects in flight (start-up). `ignore()` during the final cleanup: a second Ctrl-C must not cut
+    a bag short.
+    """
+
+    def __init__(self, raise_now: bool = False) -> None:
+        """Install the handlers for SIGINT and SIGTERM (also when SIGINT was ignored: background jobs)."""
+        import signal
+
+        self.requested = False
+        self.raise_now = raise_now
+        self.guard = None
+        self._previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handler(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
+        self.requested = True
+        if self.raise_now:
+            raise KeyboardInterrupt
+        if self.guard is not None:
+            self.guard.trigger()
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if a signal came."""
+        if self.requested:
+            raise KeyboardInterrupt
+
+    def ignore(self) -> None:
+        """Ignore SIGINT and SIGTERM from now on (cleanup)."""
+        import signal
+
+        for sig in self._previous:
+            signal.signal(sig, signal.SIG_IGN)
+
+    def restore(self) -> None:
+        """Put back the handlers found at construction."""
+        import signal
+
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 def run_node(node_cls, args: list[str] | None = None) -> None:
     """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM.
 
-    SIGINT and SIGTERM raise KeyboardInterrupt here (not rclpy's handlers, which shut the context down
-    under a callback that may be publishing: RCLError "context is invalid"). The node is then closed
-    (the recorder's bag) and destroyed while its context is still valid, with further signals ignored
-    so that a second Ctrl-C cannot cut the bag short; exit code 0, no traceback. An EvarobotError (a bad
-    parameter) prints one line and exits 2.
+    A signal during start-up (imports, compiling the kernels) ends the node at once; once it spins, the
+    signal is a request (`Shutdown`) seen within one spin: the node is closed (the recorder's bag) and
+    destroyed while its context is still valid, with further signals ignored. Exit code 0, no traceback.
+    An EvarobotError (a bad parameter) prints one line and exits 2.
     """
-    import signal
-
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    signal.signal(signal.SIGINT, _interrupt)  # also when started in the background (SIGINT ignored), as rclpy does
-    signal.signal(signal.SIGTERM, _interrupt)
+    stop = Shutdown(raise_now=True)
     node = None
     code = 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        context = rclpy.get_default_context()
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
+        stop.guard = node.create_guard_condition(lambda: None)  # wakes the executor on a signal
+        stop.raise_now = False
+        stop.check()  # a signal that came while the node was being built
         # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; bounded spin_once
-        # calls return to Python (where the signal is raised) at least every 0.2 s.
-        while context.ok():
+        # calls return at least every 0.2 s.
+        while not stop.requested:
             executor.spin_once(timeout_sec=0.2)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
         pass
     except EvarobotError as err:
         print(f'{node_cls.__name__}: error: {err}', flush=True)
         code = 2
-    except Exception:  # noqa: BLE001 - only a failure if the context was not shutting down
-        if rclpy.ok():
-            raise
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stop.ignore()
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:

@@ -1,0 +1,69 @@
+"""Parameters fixed after start are read-only; choices are checked at start and at run time."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from dds_domains import free_domain
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+
+def _clients(probe: Probe, names: tuple[str, ...]) -> dict:
+    """SetParameters clients of the nodes, created together and given time to match both ways (a request
+    sent the moment a service looks ready can lose its reply: the server may not know the client yet)."""
+    from rcl_interfaces.srv import SetParameters
+
+    clients = {n: probe.node.create_client(SetParameters, f'/{n}/set_parameters') for n in names}
+    assert probe.spin_until(lambda: all(c.service_is_ready() for c in clients.values()), 60)
+    probe.spin_until(lambda: False, 1.0)
+    return clients
+
+
+def _set(probe: Probe, client, name: str, value):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+    assert probe.spin_until(future.done, 30), name
+    return future.result().results[0]
+
+
+def test_fixed_parameters_are_read_only_and_choices_checked_at_run_time(tmp_path: Path) -> None:
+    domain = free_domain()
+    nodes, probe = Nodes(domain, tmp_path), Probe(domain)
+    try:
+        nodes.start('plant_node', {'autostart': False})
+        nodes.start('recorder_node', {'bag_path': str(tmp_path / 'bag')})
+        nodes.start('estimator_node', {})
+        clients = _clients(probe, ('plant', 'recorder', 'estimator'))
+        for node, name, value in (('plant', 'mode', 'warp'), ('plant', 'mode', 'realtime'),
+                                  ('plant', 'real_time_factor', 2.0), ('plant', 'motor.gear_ratio', 20.0),
+                                  ('recorder', 'bag_path', str(tmp_path / 'other'))):
+            result = _set(probe, clients[node], name, value)
+            assert not result.successful and 'read-only' in result.reason, (node, name, result.reason)
+        bad = _set(probe, clients['estimator'], 'estimator.mode', 'warp')
+        assert not bad.successful and 'estimator.mode' in bad.reason and 'robust' in bad.reason, bad.reason
+        good = _set(probe, clients['estimator'], 'estimator.mode', 'paper')
+        assert good.successful
+        assert probe.spin_until(lambda: 'restarted in paper mode' in nodes.log('estimator_node'), 10)
+    finally:
+        nodes.stop()
+        probe.close()
+    assert not (tmp_path / 'other').exists()
+
+
+def test_bad_choice_at_start_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    nodes = Nodes(free_domain(), tmp_path)
+    proc = nodes.start('plant_node', {'mode': 'warp'})
+    try:
+        assert proc.wait(timeout=60) == 2
+    except subprocess.TimeoutExpired:
+        nodes.stop()
+        raise
+    log = nodes.log('plant_node')
+    assert "mode = 'warp' is invalid: must be one of lockstep|realtime|async" in log and 'Traceback' not in log
