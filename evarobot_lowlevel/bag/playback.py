@@ -7,6 +7,7 @@ The rclpy half (commands/play.py) only creates publishers from `PlayTopic`s and 
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -27,8 +28,14 @@ def parse_remaps(items: Sequence[str]) -> dict[str, str]:
         src, sep, dst = item.partition(':=')
         if not sep or not src.strip() or not dst.strip():
             raise BagError(f'--remap {item!r}: expected FROM:=TO')
+        for name in (src.strip(), dst.strip()):
+            if not _TOPIC.fullmatch(name) or '//' in name or name.endswith('/') and name != '/':
+                raise BagError(f'--remap {item!r}: {name!r} is not a valid topic name')
         out[absolute(src.strip())] = absolute(dst.strip())
     return out
+
+
+_TOPIC = re.compile(r'/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
 
 
 def absolute(name: str) -> str:

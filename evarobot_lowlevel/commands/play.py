@@ -17,33 +17,40 @@ import math
 import sys
 import time
 
+from evarobot_lowlevel.commands.paths import nonempty
 
 CATCH_UP_S = 0.002  # lateness made up by publishing faster; beyond it the schedule shifts
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f'{text}: must be a finite number > 0')
+def _number(text: str, low: float, high: float, *, strict: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: not a number') from None
+    if not math.isfinite(value) or value < low or (strict and value == low) or value > high:
+        raise argparse.ArgumentTypeError(f'{text}: must be a finite number {">" if strict else ">="} {low:g} '
+                                         f'and <= {high:g}')
     return value
 
 
-def _non_negative(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f'{text}: must be a finite number >= 0')
-    return value
+def _bounded(low: float, high: float, *, strict: bool = False):
+    """argparse type: a finite number in [low, high] (low excluded if strict)."""
+    return lambda text: _number(text, low, high, strict=strict)
+
+
+_positive = _bounded(0.0, 1000.0, strict=True)  # --rate
+_non_negative = _bounded(0.0, 1e6)  # seconds
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags as `ros2 bag play` spells them, plus two waits that make lossless replays reproducible."""
-    parser.add_argument('bag', metavar='BAG', help='rosbag2 folder (or .mcap / .db3 file)')
+    parser.add_argument('bag', metavar='BAG', type=nonempty, help='rosbag2 folder (or .mcap / .db3 file)')
     parser.add_argument('--rate', type=_positive, default=1.0, metavar='R', help='playback speed factor (1)')
     parser.add_argument('--start-offset', type=_non_negative, default=0.0, metavar='S',
                         help='start S seconds after the bag start')
     parser.add_argument('--loop', action='store_true', help='play again from the start when done (Ctrl-C stops)')
     parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC', help='only these topics')
-    parser.add_argument('--clock', type=_non_negative, default=100.0, metavar='HZ',
+    parser.add_argument('--clock', type=_bounded(0.0, 10000.0), default=100.0, metavar='HZ',
                         help='publish /clock at HZ of wall time from bag time (default 100; 0: replay the '
                              "bag's own /clock, if selected, as a plain topic)")
     parser.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='publish FROM as TO')
@@ -95,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
     from evarobot_lowlevel.errors import BagError
 
     playback = Playback(args.bag, args.topics, parse_remaps(args.remap), clock_hz=args.clock)
+    span_s = (playback.end_ns - playback.start_ns) / 1e9
+    if args.start_offset > span_s:
+        raise BagError(f'--start-offset {args.start_offset:g}: past the end of the bag ({span_s:.3f} s)')
     classes = {}
     for topic in playback.topics:
         cls = _message_class(topic.msgtype)
@@ -111,7 +121,15 @@ def run(args: argparse.Namespace) -> int:
 
     rclpy.init(args=None)
     node = rclpy.create_node('evarobot_play', start_parameter_services=False)
-    publishers = [node.create_publisher(classes[t.bag_name], t.out_name, _qos_profile(t.qos)) for t in playback.topics]
+    publishers = []
+    for t in playback.topics:
+        try:
+            publishers.append(node.create_publisher(classes[t.bag_name], t.out_name, _qos_profile(t.qos)))
+        except Exception as err:  # noqa: BLE001 - rclpy raises several kinds for a bad name
+            node.destroy_node()
+            rclpy.try_shutdown()
+            what = '--remap target' if t.out_name != t.bag_name else 'topic'
+            raise BagError(f'{what} {t.out_name!r}: not a valid ROS topic name ({type(err).__name__})') from None
     clock_pub = None
     if args.clock > 0:  # as rosbag2's ClockQoS: keep last 1, best effort
         clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
