@@ -75,7 +75,7 @@ def main() -> None:
             out = root / 'analysis'
             t_an, _ = timed(lambda: analyze_bags([bag], out, progress=False))
             print(f'read     vectorised read_bag {t_read:7.3f} s   ratio {t_plain_read / t_read:6.1f}x')
-            print(f'analyze  metrics + figures {t_an:7.3f} s   (target <= 5 s)')
+            print(f'analyze  metrics + figures {t_an:7.3f} s   (target <= 2.5 s)')
         from evarobot_lowlevel.bag.estimate import read_input, run_estimator, write_estimate_bag
         from evarobot_lowlevel.sim.params import Scenario
         from evarobot_lowlevel.sim.run import simulate

@@ -79,8 +79,12 @@ def trial_run(tmp: Path, domain: int, rng: random.Random) -> tuple[float, bool, 
         os.killpg(proc.pid, signal.SIGKILL)
         killed_ns = newest[0]
         proc.wait()
-        for _ in range(20):  # whatever /clock was still in flight
-            ex.spin_once(timeout_sec=0.005)
+        quiet_until = time.monotonic() + 0.5  # take every /clock delivered before the kill
+        last = newest[0]
+        while time.monotonic() < quiet_until:
+            ex.spin_once(timeout_sec=0.01)
+            if newest[0] != last:
+                last, quiet_until = newest[0], time.monotonic() + 0.5
         killed_ns = max(killed_ns, newest[0])
     finally:
         node.destroy_node()

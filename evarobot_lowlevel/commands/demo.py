@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from evarobot_lowlevel.commands.paths import nonempty
 from evarobot_lowlevel.errors import EvarobotError
 
 MARKER = '.evarobot-demo'
@@ -26,7 +27,8 @@ CASES = (('payload_0kg_robust', 0.0, 'robust', True), ('payload_10kg_robust', 10
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot demo`."""
-    parser.add_argument('--out', default='out/demo', metavar='DIR', help='output folder (replaced if a demo)')
+    parser.add_argument('--out', default='out/demo', metavar='DIR', type=nonempty,
+                        help='output folder (replaced if an earlier demo made it)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--seed', type=int, default=0, metavar='N', help='disturbance seed')
     parser.add_argument('--offline', action='store_true', help='offline simulator only, no ROS 2 graph')
@@ -36,11 +38,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _fresh(out: Path) -> None:
     """Empty `out` if an earlier demo made it; refuse to touch anything else."""
     if out.exists():
-        if not (out / MARKER).exists():
-            raise EvarobotError(f'{out} exists and is not a demo folder: choose another --out')
-        shutil.rmtree(out)
-    (out / 'bags').mkdir(parents=True)
-    (out / MARKER).write_text('made by evarobot demo; replaced on the next run\n')
+        if not out.is_dir() or not (out / MARKER).exists():
+            raise EvarobotError(f'--out {out}: exists and is not a demo folder: choose another --out')
+    try:
+        if out.exists():
+            shutil.rmtree(out)
+        (out / 'bags').mkdir(parents=True)
+        (out / MARKER).write_text('made by evarobot demo; replaced on the next run\n')
+    except OSError as err:
+        raise EvarobotError(f'--out {out}: cannot create the demo folder: {err.strerror or err}') from None
 
 
 def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: Path, out: Path) -> dict:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from evarobot_lowlevel.commands.paths import nonempty
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG: a rosbag2 folder or a single .mcap/.db3 file."""
-    parser.add_argument('bag', help='rosbag2 folder (or a single .mcap / .db3 file)')
+    parser.add_argument('bag', type=nonempty, help='rosbag2 folder (or a single .mcap / .db3 file)')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from evarobot_lowlevel.commands.paths import nonempty
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG: the bag folder to repair in place."""
-    parser.add_argument('bag', help='rosbag2 folder left by a killed writer (repaired in place), or the bag '
+    parser.add_argument('bag', type=nonempty, help='rosbag2 folder left by a killed writer (repaired in place), or the bag '
                                     'path of a killed `evarobot sim --bag` (its BAG.partial-<pid> folder is '
                                     'recovered and renamed to BAG), or that .partial-<pid> folder')
 

@@ -8,13 +8,14 @@ import time
 from pathlib import Path
 
 from evarobot_lowlevel.commands.common import add_scenario_arguments, scenario_from_args
+from evarobot_lowlevel.commands.paths import nonempty
 from evarobot_lowlevel.errors import BagError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot sim`."""
     add_scenario_arguments(parser)
-    parser.add_argument('--bag', metavar='DIR', help='write a rosbag2 bag (must not exist)')
+    parser.add_argument('--bag', metavar='DIR', type=nonempty, help='write a rosbag2 bag (must not exist)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
 
