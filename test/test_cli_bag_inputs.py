@@ -1,0 +1,75 @@
+"""Bad paths and parameter files for the bag commands: one line and exit 2; outputs never silently replaced."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from evarobot_lowlevel.bag.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_sim_bag
+
+from conftest import ROOT  # noqa: E402
+from test_bag_fuzz import DRIVER  # noqa: E402
+
+YAML_CASES = {
+    'duplicate key': ('/**:\n  ros__parameters:\n    sim:\n      duration_s: 5.0\n      duration_s: 6.0\n',
+                      "duplicate key 'duration_s'"),
+    'quoted number': ("/**:\n  ros__parameters:\n    sim:\n      duration_s: '5'\n", "quoted number '5'"),
+    'binary': (None, 'not a text file'),
+}
+
+
+def _run_all(runs: list[list[str]]) -> list[dict]:
+    proc = subprocess.run([sys.executable, '-c', DRIVER], input='\n'.join(json.dumps(r) for r in runs), cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_bad_paths_and_parameter_files(tmp_path):
+    bag = tmp_path / 'bag'
+    write_sim_bag(bag, synthetic_log(1.0))
+    existing = tmp_path / 'exists.csv'
+    existing.write_text('keep me\n')
+    (tmp_path / 'outdir').mkdir()
+    (tmp_path / 'outdir' / 'keep').write_text('keep me\n')
+    yamls = {}
+    for name, (text, _) in YAML_CASES.items():
+        path = tmp_path / f'{name.replace(" ", "_")}.yaml'
+        if text is None:
+            path.write_bytes(bytes(range(256)) * 3)
+        else:
+            path.write_text(text)
+        yamls[name] = path
+    cases = {  # name → (argv, text the one error line contains)
+        'sim --bag empty': (['sim', '--bag', ''], 'empty path'),
+        'info empty': (['info', ''], 'empty path'),
+        'analyze --out empty': (['analyze', str(bag), '--out', ''], 'empty path'),
+        'analyze --out existing': (['analyze', str(bag), '--out', str(tmp_path / 'outdir')], '--overwrite'),
+        'analyze --out is the bag': (['analyze', str(bag), '--out', str(bag), '--overwrite'], 'input'),
+        'estimate --csv existing': (['estimate', str(bag), '--csv', str(existing)], '--overwrite'),
+        'estimate --out existing': (['estimate', str(bag), '--out', str(tmp_path / 'outdir')], '--overwrite'),
+        'estimate --out empty': (['estimate', str(bag), '--out', ''], 'empty path'),
+        'recover empty': (['recover', '   '], 'empty path'),
+        'play --start-offset huge': (['play', str(bag), '--start-offset', '1e308'], 'finite number'),
+        'play --clock huge': (['play', str(bag), '--clock', '1e308'], 'finite number'),
+        'play --rate nan': (['play', str(bag), '--rate', 'nan'], 'finite number'),
+        'demo --out empty': (['demo', '--out', ''], 'empty path'),
+    }
+    for name, path in yamls.items():
+        cases[f'sim --params {name}'] = (['sim', '--duration', '0.1', '--params', str(path)], YAML_CASES[name][1])
+        cases[f'estimate --params {name}'] = (['estimate', str(bag), '--csv', str(tmp_path / 'x.csv'), '--params',
+                                              str(path)], YAML_CASES[name][1])
+    results = _run_all([argv for argv, _ in cases.values()])
+    for (name, (_, text)), res in zip(cases.items(), results):
+        lines = res['stderr'].strip().splitlines()
+        assert res['code'] == 2 and len(lines) == 1, (name, res)
+        assert text in lines[0], (name, lines[0])
+    assert existing.read_text() == 'keep me\n' and (tmp_path / 'outdir' / 'keep').exists()
+    # With --overwrite the outputs are replaced.
+    results = _run_all([['estimate', str(bag), '--csv', str(existing), '--overwrite', '--no-progress'],
+                        ['analyze', str(bag), '--out', str(tmp_path / 'outdir'), '--overwrite', '--no-progress']])
+    assert [r['code'] for r in results] == [0, 0], results
+    assert existing.read_text().startswith('time_s,')
+    assert (tmp_path / 'outdir' / 'metrics.json').exists() and not (tmp_path / 'outdir' / 'keep').exists()
