@@ -148,6 +148,9 @@ def test_fuzz_corrupted_bags(tmp_path):
     heads = [p.splitlines()[0] + ' | ' + p.strip().splitlines()[-1][:200] for p in problems]
     assert not problems, '\n'.join(heads) + '\n\n' + '\n\n'.join(problems[:3])
     codes = [r['code'] for r in results]
+    stated = sum(1 for r in results if r['code'] == 0 and ('lost' in r['stdout'] or 'arning' in r['stdout']))
+    print(f'fuzz: {len(variants)} variants, {len(results)} runs: {codes.count(2)} one-line errors, '
+          f'{codes.count(0)} outputs ({stated} stating losses or warnings), 0 tracebacks')
     assert codes.count(0) > 20 and codes.count(2) > 20  # both kinds of outcome are exercised
 
 
