@@ -10,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from evarobot_lowlevel.commands.paths import nonempty
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
 
@@ -47,9 +48,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     """--bag, --storage and --json [FILE] (the same in `sim` and `run`)."""
-    parser.add_argument('--bag', metavar='DIR', help='write a rosbag2 bag into this new folder (must not exist)')
+    parser.add_argument('--bag', metavar='DIR', type=nonempty, help='write a rosbag2 bag into this new folder (must not exist)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
-    parser.add_argument('--json', metavar='FILE', nargs='?', const='-',
+    parser.add_argument('--json', metavar='FILE', nargs='?', const='-', type=nonempty,
                         help='the summary as JSON: into FILE, or on stdout (instead of the text) without FILE')
 
 
