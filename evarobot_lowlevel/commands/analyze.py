@@ -24,4 +24,25 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.no_progress and sys.stderr.isatty()
     summary = analyze_bags(args.bags, out, progress=progress)
     print_summary(summary, out)
+    if len(args.bags) > 1:
+        _tracking_comparison(args.bags, out)
     return 0
+
+
+def _tracking_comparison(bags: list[str], out: Path) -> None:
+    """PI alone against adaptive feedforward (analysis/tracking_compare.py), added to metrics.json."""
+    import json
+
+    from evarobot_lowlevel.analysis.tracking_compare import compare_tracking
+    from evarobot_lowlevel.bag.analysis import labels_for
+
+    result = compare_tracking(bags, labels_for([Path(b) for b in bags]), out)
+    if result is None:
+        return
+    metrics_path = out / 'metrics.json'
+    metrics = json.loads(metrics_path.read_text())
+    metrics['tracking_pi_vs_adaptive'] = result
+    metrics_path.write_text(json.dumps(metrics, indent=2, allow_nan=False))
+    rows = ', '.join(f"{label} ({r['feedforward']}) {1e3 * r['tracking_rms_m']:.2f} mm"
+                     for label, r in result['runs'].items())
+    print(f'tracking RMS: {rows}; figure {out / result["figure"]}')

@@ -1,0 +1,114 @@
+"""Feedforward none / nominal / adaptive over payloads and seeds (issue 9). Prints markdown tables.
+
+- tracking RMS (batch mode, default disturbance) for the 60 s and 45 s eights with payloads at 0.1 m
+  behind the axle, robust and paper estimators: mean and worst over seeds, and the worst ratio to `none`
+  on the same seed;
+- a payload change 0 -> 15 kg at 30 s (streaming loop, as the live graph): total RMS and the worst
+  5 s window against `none`;
+- time scaling: the 30 s eight and the paper's eight at gear 51;
+- cost: the offline 60 s run with adaptive feedforward against none, measured in this run.
+
+    .venv/bin/python bench/bench_adaptive.py [--seeds N] [--change-seeds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
+from evarobot_lowlevel.sim.summary import summarise
+
+MODES = ('none', 'nominal', 'adaptive')
+
+
+def tracking_table(seeds: int) -> None:
+    """Tracking RMS per payload, estimator and eight period."""
+    print('| eight | estimator | payload | none mean / worst (mm) | nominal mean / worst | adaptive mean / worst '
+          '| adaptive / none worst (mean) |')
+    print('|---|---|---|---|---|---|---|')
+    for period in (60.0, 45.0):
+        for estimator in ('robust', 'paper'):
+            for payload in (0.0, 5.0, 10.0, 15.0):
+                rms = {}
+                for mode in MODES:
+                    scs = [Scenario().with_overrides({
+                        'controller.feedforward': mode, 'payload.mass_kg': payload, 'payload.com_x_m': -0.1,
+                        'trajectory.period_s': period, 'estimator.mode': estimator, 'disturbance.seed': s})
+                        for s in range(seeds)]
+                    rms[mode] = simulate_batch(scs).tracking_rms_m * 1e3
+                ratio = rms['adaptive'] / rms['none']
+                cells = ' | '.join(f'{rms[m].mean():.2f} / {rms[m].max():.2f}' for m in MODES)
+                print(f'| {period:.0f} s | {estimator} | {payload:.0f} kg | {cells} | '
+                      f'{ratio.max():.2f} ({ratio.mean():.2f}) |', flush=True)
+
+
+def change_table(seeds: int) -> None:
+    """Payload 0 -> 15 kg at 30 s of a 60 s eight (robust estimator)."""
+    print('\n| seed | none RMS (mm) | nominal RMS | adaptive RMS | worst 5 s window adaptive / none | '
+          'worst 5 s window nominal / none |')
+    print('|---|---|---|---|---|---|')
+    for seed in range(seeds):
+        runs = {m: run_streaming(Scenario().with_overrides({'controller.feedforward': m, 'disturbance.seed': seed}),
+                                 ((30.0, 15.0),)) for m in MODES}
+        tot = {m: 1e3 * float(np.sqrt(np.mean(r.error_m**2))) for m, r in runs.items()}
+        win = {m: window_rms(r, 5.0) for m, r in runs.items()}
+        print(f"| {seed} | {tot['none']:.2f} | {tot['nominal']:.2f} | {tot['adaptive']:.2f} | "
+              f"{np.max(win['adaptive'] / win['none']):.2f} | {np.max(win['nominal'] / win['none']):.2f} |",
+              flush=True)
+
+
+def scaling_table(seeds: int) -> None:
+    """Infeasible references slowed down by trajectory.time_scaling auto."""
+    print('\n| reference | stretch | feedforward | tracking RMS of the scaled reference, worst (mm) | '
+          'saturated steps, worst |')
+    print('|---|---|---|---|---|')
+    for label, ov in (('30 s eight', {'trajectory.period_s': 30.0}), ('60 s eight, gear 51', {'motor.gear_ratio': 51.0})):
+        for mode in ('none', 'adaptive'):
+            scs = [Scenario().with_overrides({**ov, 'controller.feedforward': mode, 'payload.mass_kg': 10.0,
+                                              'disturbance.seed': s}) for s in range(seeds)]
+            res = simulate_batch(scs)
+            print(f'| {label} | {res.reference_time_stretch:.3f} | {mode} | {1e3 * res.tracking_rms_m.max():.2f} | '
+                  f'{100 * res.saturated_share.max():.2f} % |', flush=True)
+        off = summarise(simulate(Scenario().with_overrides({**ov, 'trajectory.time_scaling': 'off'})), 12.0)
+        print(f"| {label}, time_scaling off | 1.000 | none | {1e3 * off['tracking_rms_m']:.0f} | "
+              f"{100 * off['saturated_share']:.2f} % |")
+
+
+def cost() -> None:
+    """Offline 60 s run (robust estimator, no step log kept aside) with and without adaptive feedforward."""
+    def timed(mode: str) -> float:
+        sc = Scenario().with_overrides({'controller.feedforward': mode, 'payload.mass_kg': 10.0})
+        simulate(sc)  # compiled before timing
+        times = []
+        for _ in range(7):
+            start = time.perf_counter()
+            simulate(sc)
+            times.append(time.perf_counter() - start)
+        return statistics.median(times)
+
+    base, adaptive = timed('none'), timed('adaptive')
+    print(f'\noffline 60 s run: none {base:.4f} s, adaptive {adaptive:.4f} s, ratio {adaptive / base:.2f} '
+          '(target <= 1.20)')
+
+
+def main() -> None:
+    """Run every table."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--seeds', type=int, default=10)
+    parser.add_argument('--change-seeds', type=int, default=4)
+    args = parser.parse_args()
+    tracking_table(args.seeds)
+    change_table(args.change_seeds)
+    scaling_table(args.seeds)
+    cost()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,182 @@
+"""Model feedforward and adaptive control: none is today's PI bit for bit, the kernel is eq. (24) with
+eq. (1)-(3), adaptive beats the PI alone and falls back to the nominal robot on poor estimates."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel import _jit
+from evarobot_lowlevel.control import feedforward as ff
+from evarobot_lowlevel.control.controller import ControllerParams, WheelController, adaptive_constants
+from evarobot_lowlevel.control.params import LimitParams, PIParams
+from evarobot_lowlevel.model.dynamics import BodyConstants, derivatives, steady_state_voltages
+from evarobot_lowlevel.model.kernels import MEAS_VEL_L, MEAS_VEL_R
+from evarobot_lowlevel.model.params import DisturbanceParams, MotorParams, PayloadParams, RobotParams
+from evarobot_lowlevel.model.plant import Plant, PlantParams, initial_state
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim.summary import summarise
+
+# Recorded with the code before feedforward existed (commit 3dced59, numba): sha1 of true state,
+# applied voltages, wheel speeds and payload estimates, and the tracking RMS (repr). If a deliberate
+# change of the plant or the sensors moves them, record them again with controller.feedforward none.
+BEFORE = {
+    'default': ({}, '645074a0d24bf3270dc86550c8f0c1aef0ed4afb', '0.0076413325380180405'),
+    'p10_paper': ({'payload.mass_kg': 10.0, 'estimator.mode': 'paper', 'disturbance.seed': 3},
+                  '4c66af07c12be5ff567f9a5ba9bc5f0f1e1d8fe7', '0.006273496719182083'),
+    'p10_45': ({'payload.mass_kg': 10.0, 'payload.com_x_m': -0.1, 'trajectory.period_s': 45.0},
+               '2a70ea6a335d4df2ed88f6528e23139127963ba8', '0.007360225823159132'),
+}
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason='recorded with the numba kernels')
+@pytest.mark.parametrize('case', sorted(BEFORE))
+def test_feedforward_none_is_todays_pi_bit_for_bit(case: str) -> None:
+    overrides, sha1, rms = BEFORE[case]
+    log = simulate(Scenario().with_overrides({**overrides, 'controller.feedforward': 'none'}))
+    digest = hashlib.sha1()
+    for a in (log.true_state, log.voltage_v, log.joint_vel_rad_s, log.estimates.payload_kg):
+        digest.update(np.ascontiguousarray(a).tobytes())
+    assert digest.hexdigest() == sha1
+    assert repr(summarise(log, 12.0)['tracking_rms_m']) == rms
+
+
+@pytest.mark.parametrize('payload', [0.0, 12.0])
+def test_feedforward_voltage_is_eq24_with_the_motor(payload: float) -> None:
+    """The currents of the feedforward voltages give the plant exactly the asked dv/dt and dw/dt."""
+    motor, robot = MotorParams(), RobotParams()
+    pl = PayloadParams(mass_kg=payload, com_x_m=-0.1)
+    body = BodyConstants.build(motor, robot, pl)
+    cs = np.zeros(9)
+    fac = adaptive_constants(ControllerParams())
+    props_j = robot.inertia_kg_m2 + pl.mass_kg * pl.com_x_m**2
+    ff.model_into_state(cs, 4, payload, props_j, body.d_m, fac)
+    v, w, a, alpha = 1.2, 0.4, 0.15, -0.3
+    e_r, e_l = ff.feedforward_voltages(v, w, a, alpha, cs[4], cs[5], cs[6], body.r, body.sep,
+                                       motor.resistance_ohm, motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
+                                       1.0 / body.torque_per_a, body.wheel_viscous)
+    w_r, w_l = (v + body.sep * w / 2) / body.r, (v - body.sep * w / 2) / body.r
+    i_r = (e_r - body.emf_per_rad_s * w_r) / body.resistance_ohm
+    i_l = (e_l - body.emf_per_rad_s * w_l) / body.resistance_ohm
+    state = np.array([0.0, 0.0, 0.0, v, w, i_r, i_l, 0.0, 0.0])
+    d = derivatives(state, (e_r, e_l), (0.0, 0.0), body)
+    assert d[3] == pytest.approx(a, rel=1e-9)
+    assert d[4] == pytest.approx(alpha, rel=1e-9)
+    assert abs(d[5]) < 1e-9 and abs(d[6]) < 1e-9  # steady current: di/dt = 0
+    # At rest acceleration the feedforward is the steady-state voltage of the model.
+    steady = ff.feedforward_voltages(v, w, 0.0, 0.0, cs[4], cs[5], cs[6], body.r, body.sep, motor.resistance_ohm,
+                                     motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
+                                     1.0 / body.torque_per_a, body.wheel_viscous)
+    assert steady == pytest.approx(steady_state_voltages(v, w, body), rel=1e-12)
+
+
+def test_exact_model_removes_the_pi_lag() -> None:
+    """Noise-free, no payload: nominal feedforward is the true model, so the PI lag is gone."""
+    base = {'disturbance.std_nm': 0.0, 'sim.duration_s': 30.0}
+    none = summarise(simulate(Scenario().with_overrides(base), log_steps=True), 12.0)['tracking_rms_m']
+    nominal = summarise(simulate(Scenario().with_overrides({**base, 'controller.feedforward': 'nominal'})),
+                        12.0)['tracking_rms_m']
+    assert none > 3e-3
+    assert nominal < 1e-5
+
+
+def _batch_rms(mode: str, overrides: dict, payloads=(10.0,), seeds=range(4)) -> np.ndarray:
+    scs = [Scenario().with_overrides({'controller.feedforward': mode, 'payload.mass_kg': p, 'disturbance.seed': s,
+                                      **overrides}) for p in payloads for s in seeds]
+    return simulate_batch(scs).tracking_rms_m
+
+
+@pytest.mark.parametrize('period', [60.0, 45.0])
+def test_adaptive_beats_the_pi_alone_with_10kg_behind_the_axle(period: float) -> None:
+    ov = {'payload.com_x_m': -0.1, 'trajectory.period_s': period}
+    none, adaptive = _batch_rms('none', ov), _batch_rms('adaptive', ov)
+    nominal = _batch_rms('nominal', ov)
+    assert np.all(adaptive < 0.65 * none), adaptive / none
+    assert np.all(adaptive < nominal), (adaptive, nominal)
+
+
+def test_adaptive_with_the_paper_estimators_wild_estimates_is_never_worse() -> None:
+    ov = {'estimator.mode': 'paper'}
+    none = _batch_rms('none', ov, payloads=(0.0, 10.0, 15.0))
+    adaptive = _batch_rms('adaptive', ov, payloads=(0.0, 10.0, 15.0))
+    assert np.all(adaptive <= 1.1 * none), adaptive / none
+
+
+def _adaptive(**pi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    params = ControllerParams(pi=PIParams(feedforward='adaptive', **pi))
+    fac = adaptive_constants(params)
+    return ff.initial_adaptive_state(fac), fac, np.zeros(9)
+
+
+def test_adaptive_weighs_estimates_by_their_std_and_falls_back_to_nominal() -> None:
+    fa, fac, cs = _adaptive(feedforward_payload_rate_kg_per_s=1000.0, feedforward_spread_time_s=0.0)
+    j_nom = fac[ff.FAC_NOM + 1]
+    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_NO_STD and fa[ff.FA_USED] == 0.0  # no std yet: nominal
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0)
+    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_USED] == pytest.approx(10.0 * 100.0 / (100.0 + 0.25))  # sharp estimate: used
+    ff.adapt_health(fa, fac, 30.0, 0.01, 0.01, 5.0, 0.0)  # wide interval: hardly used
+    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_USED] == pytest.approx(1.0, abs=1e-9)
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0)  # low excitation: nominal
+    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_EXCITATION and fa[ff.FA_USED] == 0.0
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0)  # a change detected: nominal for the hold time
+    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_CHANGE and fa[ff.FA_USED] == 0.0
+    for _ in range(int(2.0 / 0.02) + 1):
+        ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_OK and fa[ff.FA_USED] > 9.9
+    # Non-finite estimates never reach the model; the used values stay finite and in range.
+    ff.adapt_values(fa, fac, cs, 4, float('nan'), float('inf'), 0.0, 0.02)
+    assert np.all(np.isfinite(cs)) and 0.0 <= fa[ff.FA_USED] <= fac[ff.FAC_HIGH]
+
+
+def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() -> None:
+    fa, fac, cs = _adaptive(feedforward_spread_time_s=0.0)
+    ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 0.0)
+    ff.adapt_values(fa, fac, cs, 4, 15.0, 5.0, 1.0, 0.5)  # 0.5 s at 2 kg/s
+    assert fa[ff.FA_USED] == pytest.approx(1.0)
+    for _ in range(100):
+        ff.adapt_values(fa, fac, cs, 4, 45.0, 5.0, 1.0, 0.5)
+    assert fa[ff.FA_USED] == 20.0  # feedforward_max_payload_kg
+    assert fa[ff.FA_USED + 1] == 2.0 and fa[ff.FA_USED + 2] == 0.2  # J_t and |d| bounds
+    wander, fac_w, cs_w = _adaptive()
+    ff.adapt_health(wander, fac_w, 0.1, 0.001, 0.001, 5.0, 0.0)
+    steady, fac_s, cs_s = _adaptive()
+    ff.adapt_health(steady, fac_s, 0.1, 0.001, 0.001, 5.0, 0.0)
+    for k in range(1000):  # 20 s at 50 Hz: one estimate jumps between 5 and 25 kg, the other sits at 15
+        ff.adapt_values(wander, fac_w, cs_w, 4, 5.0 if (k // 50) % 2 else 25.0, fac_w[ff.FAC_NOM + 1], 0.0, 0.02)
+        ff.adapt_values(steady, fac_s, cs_s, 4, 15.0, fac_s[ff.FAC_NOM + 1], 0.0, 0.02)
+    assert steady[ff.FA_USED] > 14.5
+    assert wander[ff.FA_USED] < 10.0
+
+
+@pytest.mark.parametrize('mode', ['back_calculation', 'conditional'])
+def test_anti_windup_holds_with_feedforward(mode: str) -> None:
+    """A 0 -> 2 m/s step that saturates: with feedforward in the loop the integrator does not wind up."""
+    plant_params = PlantParams(disturbance=DisturbanceParams(std_nm=0.0))
+    limits = LimitParams(linear_has_acceleration_limits=False, linear_max_velocity_mps=3.0)
+    overshoot = {}
+    for feed in ('nominal', 'none'):
+        plant = Plant(plant_params, initial_state(plant_params, 0, 0, 0, 0, 0))
+        tracking = 100.0 if feed == 'none' else 0.0  # the PI alone barely protected, as reference
+        ctrl = WheelController(ControllerParams(pi=PIParams(anti_windup=mode if feed == 'nominal' else
+                                                            'back_calculation', feedforward=feed,
+                                                            tracking_time_s=tracking), limits=limits))
+        speeds, peak = [], 0.0
+        for _ in range(4000):
+            e_r, e_l, _, _ = ctrl.step(2.0, 0.0, plant.meas[MEAS_VEL_R], plant.meas[MEAS_VEL_L])
+            peak = max(peak, abs(plant.step(e_l, e_r)[0]))
+            speeds.append(plant.state[3])
+        overshoot[feed] = max(speeds) - 2.0
+        if feed == 'nominal':
+            assert peak == 12.0
+            assert abs(speeds[-1] - 2.0) < 1e-3
+    assert overshoot['nominal'] < 0.02
+    assert overshoot['none'] > 5 * max(overshoot['nominal'], 0.01)
