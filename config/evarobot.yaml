@@ -28,7 +28,14 @@
       sample_time_s: 0.01  # each sample is held this long
       seed: 0  # random seed; the wheels get independent streams
     encoder:
-      counts_per_rev: 0  # counts per wheel revolution, 0 = ideal
+      counts_per_rev: 0  # counts per wheel revolution (motor edges x gear), 0 = ideal; Evarobot: 44 CPR x 4 x 14 = 2464
+      quadrature: true  # counts are quadrature edges: counts_per_rev must be a multiple of 4
+      velocity_method: mt  # driver speed from counts: mt = edge timing (M/T), difference = count difference over one control period
+      edge_timer_resolution_s: 1.0e-06  # mt: resolution of the edge capture timer, 0 = exact
+    joint_states:
+      rate_hz: 1000.0  # publish rate (20..1000); the estimator is fed at this rate, the PI stays at sim.control_period_s
+      stamp_jitter_s: 0.0  # std of the stamps around the sample times (Gaussian, seeded by disturbance.seed)
+      effort: true  # true: effort = eta K_t i from the measured current; false: left empty (torque from wheel_voltage and the motor model)
     controller:
       kp_right_v_s_per_rad: 14.7  # K_P right, eq. (28a)
       ki_right_v_per_rad: 70.25  # K_I right, eq. (28a)
@@ -68,6 +75,7 @@
       change_threshold: 15.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
       change_window_s: 1.0  # robust mode: window of the change test
       change_discount: 0.02  # robust mode: weight kept of old data after a change
+      stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)
     sim:
       control_period_s: 0.001  # controller and plant period (paper: 1 ms)

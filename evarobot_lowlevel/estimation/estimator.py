@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -11,6 +12,7 @@ from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, paper_theta0, robust_constants
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.stamps import clock_gains, clock_step
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,6 +35,8 @@ class Estimate:
     samples: int
     rejected: int
     warnings: tuple[str, ...]
+    input_rate_hz: float = math.nan  # from the stamps of the samples used
+    torque_source: str = 'effort'  # effort (measured current) or voltage (wheel_voltage + motor model)
 
 
 class EstimatorState:
@@ -93,21 +97,97 @@ class Estimator:
         self.samples = 0
         self.rejected = 0
         self._last_good: Physical | None = None
+        self._last_ns: int | None = None  # stamp of the last sample used
+        self._first_ns = 0
+        self._clock = (0.0, self.model.period_s)  # recovered time of the last sample (s from the first), period
+        self._gains = clock_gains(self.params.stamp_filter_s, self.model.period_s)
+        self._prev = (0.0, 0.0, 0.0, 0.0)  # its velocities and positions (left, right)
+        self._volt = [0.0, 0.0, 0]  # sums of the applied voltages since then, and their count
+        self._dt_mean = math.nan
+        self._jitter_var = 0.0
+        self.torque_source = 'effort'
 
-    def update(self, vel_left: float, vel_right: float, effort_left: float, effort_right: float,
-               v_ref: float = 0.0, w_ref: float = 0.0) -> bool:
-        """One sample: wheel speeds (rad/s), wheel torques (N m), reference; False if rejected."""
+    def add_voltage(self, left_v: float, right_v: float) -> None:
+        """One control period's applied armature voltage (/wheel_voltage), for samples without effort."""
+        if math.isfinite(left_v) and math.isfinite(right_v):
+            self._volt[0] += left_v
+            self._volt[1] += right_v
+            self._volt[2] += 1
+
+    @property
+    def stamp_jitter_s(self) -> float:
+        """Standard deviation of the stamps around the recovered sample times (smoothed; 0 with the tracker off)."""
+        return math.sqrt(self._jitter_var)
+
+    @property
+    def input_rate_hz(self) -> float:
+        """Rate of the samples used, from their stamps (smoothed over about 100 samples)."""
+        return 1.0 / self._dt_mean if self._dt_mean > 0.0 else math.nan
+
+    def update(self, vel_left: float | None, vel_right: float | None, effort_left: float | None = None,
+               effort_right: float | None = None, v_ref: float = 0.0, w_ref: float = 0.0, *,
+               stamp_ns: int | None = None, pos_left: float = math.nan, pos_right: float = math.nan) -> bool:
+        """One joint_states sample: wheel speeds (rad/s), wheel torques (N m; None = no effort), reference.
+
+        `stamp_ns` is the sample's stamp: the interval to the previous sample used comes from the times
+        recovered from the stamps (estimation.stamps; None: one nominal period, model.period_s). Without
+        velocities (None) the speed is the position difference over that interval (the first such
+        sample only anchors the positions); without effort the torque comes from the mean /wheel_voltage since
+        the previous sample (`add_voltage`) and the motor model. False (sample not used) for non-finite
+        input, a stamp not after the previous one, or no torque source.
+        """
+        have = self._last_ns is not None
+        if stamp_ns is None:
+            stamp_ns = (self._last_ns + int(round(self.model.period_s * 1e9))) if have else 0
+        if have:
+            clock = clock_step(*self._clock, (stamp_ns - self._first_ns) * 1e-9, *self._gains)
+            dt = clock[0] - self._clock[0]
+        else:
+            clock, dt = (0.0, self._clock[1]), 0.0
+        if have and not dt > 0.0:
+            self.rejected += 1
+            return False
+        if vel_left is None or vel_right is None:
+            if not have:
+                self._first_ns = self._last_ns = stamp_ns
+                self._clock = clock
+                self._prev = (0.0, 0.0, pos_left, pos_right)
+                return False
+            vel_left = (pos_left - self._prev[2]) / dt
+            vel_right = (pos_right - self._prev[3]) / dt
+        tau_mean = effort_left is None or effort_right is None
+        if tau_mean:
+            n = self._volt[2]
+            if have and n == 0:
+                self.rejected += 1
+                return False
+            e_l, e_r = (self._volt[0] / n, self._volt[1] / n) if n else (0.0, 0.0)
+            effort_left = self.model.torque_from_voltage(e_l, 0.5 * (self._prev[0] + vel_left))
+            effort_right = self.model.torque_from_voltage(e_r, 0.5 * (self._prev[1] + vel_right))
         r, sep = self.model.wheel_radius_m, self.model.wheel_separation_m
         v = 0.5 * r * (vel_right + vel_left)  # inverse of eq. (7)
         w = r * (vel_right - vel_left) / sep
         tau_sum, tau_diff = effort_right + effort_left, effort_right - effort_left
         st = self.state
         if self.params.mode == 'paper':
-            ok = rls.paper_update(st.paper, v, w, tau_sum, tau_diff, self.params.forgetting_factor)
+            ok = rls.paper_update(st.paper, dt, v, w, tau_sum, tau_diff, self.params.forgetting_factor,
+                                  self.model.period_s, tau_mean)
         else:
-            ok = rb.robust_update(st.block, st.eq_v, st.eq_w, st.rc, v, w, tau_sum, tau_diff, v_ref, w_ref)
+            ok = rb.robust_update(st.block, st.eq_v, st.eq_w, st.rc, dt, v, w, tau_sum, tau_diff, v_ref, w_ref,
+                                  tau_mean)
         if ok:
             self.samples += 1
+            if have:
+                self._dt_mean = dt if not self._dt_mean > 0.0 else self._dt_mean + 0.01 * (dt - self._dt_mean)
+                dev = (stamp_ns - self._last_ns) * 1e-9 - dt  # stamp interval minus recovered interval
+                self._jitter_var += 0.01 * (0.5 * dev * dev - self._jitter_var)
+            if not have:
+                self._first_ns = stamp_ns
+            self._last_ns = stamp_ns
+            self._clock = clock
+            self._prev = (vel_left, vel_right, pos_left, pos_right)
+            self._volt = [0.0, 0.0, 0]
+            self.torque_source = 'voltage' if tau_mean else 'effort'
         else:
             self.rejected += 1
         return bool(ok)
@@ -145,4 +225,6 @@ class Estimator:
             samples=self.samples,
             rejected=self.rejected,
             warnings=tuple(warnings),
+            input_rate_hz=self.input_rate_hz,
+            torque_source=self.torque_source,
         )

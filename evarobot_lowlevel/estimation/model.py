@@ -14,7 +14,8 @@ from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_r
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorModel:
-    """Known robot constants: geometry, the bare robot, the reflected rotor, the sample period."""
+    """Known robot constants: geometry, the bare robot, the reflected rotor, the motors, the nominal
+    period of its input samples (joint_states; the stamps give the actual intervals)."""
 
     wheel_radius_m: float
     wheel_separation_m: float
@@ -25,6 +26,9 @@ class EstimatorModel:
     extra_inertia_kg_m2: float  # eta^2 J_m L^2 / (2 r^2)
     wheel_viscous_nm_s_per_rad: float
     period_s: float
+    torque_per_a: float = 0.0  # eta K_t at the wheel (N m / A)
+    emf_per_rad_s: float = 0.0  # eta K_b at the wheel (V s / rad)
+    resistance_ohm: float = 1.0  # R_a
 
     @classmethod
     def build(cls, motor: MotorParams, robot: RobotParams, period_s: float) -> EstimatorModel:
@@ -40,7 +44,18 @@ class EstimatorModel:
             extra_inertia_kg_m2=extra_j,
             wheel_viscous_nm_s_per_rad=motor.gear_ratio**2 * motor.viscous_friction_nm_s_per_rad,
             period_s=period_s,
+            torque_per_a=motor.gear_ratio * motor.torque_constant_nm_per_a,
+            emf_per_rad_s=motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
+            resistance_ohm=motor.resistance_ohm,
         )
+
+    def torque_from_voltage(self, volts: float, wheel_speed_rad_s: float) -> float:
+        """Wheel torque eta K_t i over an interval from its mean armature voltage and mean wheel speed.
+
+        Eq. (1)-(3): L di/dt = E - R i - eta K_b w, integrated over the interval: the mean current is
+        (E - eta K_b w) / R up to L (i_end - i_start) / (R T), which the block sums average out.
+        """
+        return self.torque_per_a * (volts - self.emf_per_rad_s * wheel_speed_rad_s) / self.resistance_ohm
 
     @property
     def nominal_mass_eff_kg(self) -> float:
@@ -83,6 +98,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
     rc[rb.RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
+    rc[rb.RC_BLOCK_S] = block_s
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
     md = model.robot_mass_kg * -model.robot_com_x_m
     b_w = model.wheel_viscous_nm_s_per_rad

@@ -22,4 +22,6 @@ class EstimatorParams(Parameters):
     change_threshold: float = param(15.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
     change_window_s: float = param(1.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.02, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
+    stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
+                                  'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

@@ -13,7 +13,8 @@ N_PHI = 6
 PS_THETA, PS_P, PS_PREV = 0, 12, 48
 PS_HAVE, PS_E_V, PS_E_W, PS_COUNT, PS_SSE_V, PS_SSE_W = 54, 55, 56, 57, 58, 59
 PS_SCRATCH = 60  # P * phi, no allocation on the 1 kHz path
-PS_SIZE = 66
+PS_PHI = 66  # the regressor scaled to this sample's interval
+PS_SIZE = 72
 
 
 def paper_initial_state(theta0: np.ndarray, rho0: float) -> np.ndarray:
@@ -25,30 +26,47 @@ def paper_initial_state(theta0: np.ndarray, rho0: float) -> np.ndarray:
 
 
 @kernel
-def paper_update(ps: np.ndarray, v: float, w: float, tau_sum: float, tau_diff: float, gamma: float) -> bool:
-    """One sample: update with y = [v(k), w(k)] against the previous regressor, store the new one.
+def paper_update(ps: np.ndarray, dt: float, v: float, w: float, tau_sum: float, tau_diff: float, gamma: float,
+                 h: float, tau_mean: bool) -> bool:
+    """One sample, `dt` after the previous one: update with y = [v(k), w(k)] against the previous regressor.
 
-    Returns False (and changes nothing) for non-finite input.
+    Theta keeps the paper's meaning at the nominal period h (eq. 26). For an interval dt the Euler
+    step is v(k) = v(k-1) + (dt/h) (Phi^T Theta - v(k-1)), so with s = dt/h the regression is
+    y = [v(k), w(k)] - (1 - s) [v(k-1), w(k-1)] on s Phi(k-1), with gamma^s per sample; s = 1 is
+    the paper's RLS exactly. With `tau_mean` the torques are means over the interval since the previous
+    sample (formed from the applied voltage) and take the place of tau(k-1) in the regressor.
+    Returns False (and changes nothing) for non-finite input or dt <= 0.
     """
     if not (math.isfinite(v) and math.isfinite(w) and math.isfinite(tau_sum) and math.isfinite(tau_diff)):
         return False
     if ps[PS_HAVE] > 0.0:
-        phi = ps[PS_PREV : PS_PREV + N_PHI]
+        if not (dt > 0.0 and math.isfinite(dt)):
+            return False
+        s = dt / h
+        phi = ps[PS_PHI : PS_PHI + N_PHI]
+        for i in range(N_PHI):
+            phi[i] = s * ps[PS_PREV + i]
+        if tau_mean:
+            phi[2] = s * tau_sum
+            phi[5] = s * tau_diff
+        y_v = v - (1.0 - s) * ps[PS_PREV]
+        y_w = w - (1.0 - s) * ps[PS_PREV + 3]
+        g = gamma if s == 1.0 else gamma**s
         # e(k) = y(k) - Phi^T(k) Theta(k-1), eq. (23)
         pred_v = 0.0
         pred_w = 0.0
         for i in range(N_PHI):
             pred_v += phi[i] * ps[PS_THETA + 2 * i]
             pred_w += phi[i] * ps[PS_THETA + 2 * i + 1]
-        e_v = v - pred_v
-        e_w = w - pred_w
+        e_v = y_v - pred_v
+        e_w = y_w - pred_w
         pphi = ps[PS_SCRATCH : PS_SCRATCH + N_PHI]
         for i in range(N_PHI):
             acc = 0.0
             for j in range(N_PHI):
                 acc += ps[PS_P + N_PHI * i + j] * phi[j]
             pphi[i] = acc
-        denom = gamma
+        denom = g
         for i in range(N_PHI):
             denom += phi[i] * pphi[i]
         for i in range(N_PHI):
@@ -58,14 +76,14 @@ def paper_update(ps: np.ndarray, v: float, w: float, tau_sum: float, tau_diff: f
         for i in range(N_PHI):
             for j in range(i, N_PHI):
                 # eq. (22), kept symmetric
-                val = (ps[PS_P + N_PHI * i + j] - pphi[i] * pphi[j] / denom) / gamma
+                val = (ps[PS_P + N_PHI * i + j] - pphi[i] * pphi[j] / denom) / g
                 ps[PS_P + N_PHI * i + j] = val
                 ps[PS_P + N_PHI * j + i] = val
         ps[PS_E_V] = e_v
         ps[PS_E_W] = e_w
         ps[PS_COUNT] += 1.0
-        ps[PS_SSE_V] = gamma * ps[PS_SSE_V] + e_v * e_v
-        ps[PS_SSE_W] = gamma * ps[PS_SSE_W] + e_w * e_w
+        ps[PS_SSE_V] = g * ps[PS_SSE_V] + e_v * e_v
+        ps[PS_SSE_W] = g * ps[PS_SSE_W] + e_w * e_w
     # Phi^T(k) = [v, -w^2, tau_r + tau_l, w, v w, tau_r - tau_l], eq. (26)
     ps[PS_PREV] = v
     ps[PS_PREV + 1] = -w * w

@@ -26,11 +26,12 @@ from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 
 # Block state.
-BS_COUNT, BS_HAVE, BS_PREV, BS_START = 0, 1, 2, 8  # PREV: v, w, tau_sum, tau_diff
-BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20
+BS_COUNT, BS_HAVE, BS_PREV, BS_PREV_REF, BS_START = 0, 1, 2, 6, 8  # PREV: v, w, tau_sum, tau_diff; REF: v, w
+BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20  # time integrals over the block (s x signal)
 BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
 BS_OVER = 28  # consecutive blocks with the change statistic over its threshold
-BS_SIZE = 29
+BS_SPAN = 29  # length of the open block (s), from the samples' stamps
+BS_SIZE = 30
 
 # Per-equation state.
 ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
@@ -43,7 +44,8 @@ ES_SIZE = ES_WORK + 3 * 9 + 3
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
 RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
 RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
-RC_SIZE = 27
+RC_BLOCK_S = 27  # block length (s): a block closes at the first sample within half an interval of it
+RC_SIZE = 28
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before a change is declared
 
@@ -184,14 +186,12 @@ def _discount(es: np.ndarray, kappa: float) -> None:
 
 
 @kernel
-def _open_block(bs: np.ndarray, v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float,
-                w2: float, x_vw: float, wr2: float, x_ref: float) -> None:
-    """Start a block at this sample: it counts half in the block's trapezoidal sums."""
-    bs[BS_ACC_PV], bs[BS_ACC_PV + 1], bs[BS_ACC_PV + 2] = 0.5 * v, -0.5 * w2, 0.5 * tau_sum
-    bs[BS_ACC_PW], bs[BS_ACC_PW + 1], bs[BS_ACC_PW + 2] = 0.5 * w, 0.5 * x_vw, 0.5 * tau_diff
-    bs[BS_ACC_ZV], bs[BS_ACC_ZV + 1] = 0.5 * v_ref, -0.5 * wr2
-    bs[BS_ACC_ZW], bs[BS_ACC_ZW + 1] = 0.5 * w_ref, 0.5 * x_ref
+def _open_block(bs: np.ndarray, v: float, w: float, v_ref: float, w_ref: float) -> None:
+    """Start a block at this sample: empty integrals, the start values of the differenced signals."""
+    for i in range(BS_ACC_PV, BS_ACC_ZW + 2):
+        bs[i] = 0.0
     bs[BS_COUNT] = 0.0
+    bs[BS_SPAN] = 0.0
     bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
 
 
@@ -219,56 +219,69 @@ def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarra
 
 
 @kernel
-def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
-                  v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float) -> bool:
-    """One sample of measured (v, w, torques) and commanded (v_ref, w_ref); False for non-finite input."""
+def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, dt: float,
+                  v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float,
+                  tau_mean: bool) -> bool:
+    """One sample, `dt` seconds after the previous one (by the stamps), of measured (v, w, torques) and
+    commanded (v_ref, w_ref); False (nothing changed) for non-finite input or dt <= 0.
+
+    Every signal is integrated over the block by the trapezoid rule on the samples' own times
+    (int f dt ~ sum 0.5 dt_i (f_i-1 + f_i)); with `tau_mean` the torques are already the means over
+    the interval since the previous sample (formed from the applied voltage) and are integrated as
+    tau dt. The block's equations use the integrals divided by its span; a block closes at the first
+    sample whose span is within half an interval of `block_s`, so any rate and irregular stamps work.
+    """
     if not math.isfinite(v + w + tau_sum + tau_diff + v_ref + w_ref):  # NaN or inf anywhere (one test)
         return False
-    h = rc[RC_H]
     x_vw, x_ref = v * w, v_ref * w_ref
     w2, wr2 = w * w, w_ref * w_ref
     if bs[BS_HAVE] == 0.0:
         bs[BS_HAVE] = 1.0
-        _open_block(bs, v, w, tau_sum, tau_diff, v_ref, w_ref, w2, x_vw, wr2, x_ref)
+        _open_block(bs, v, w, v_ref, w_ref)
     else:
-        # Trapezoidal sums over the block: every sample is added once here; the block's two end
-        # samples count half (half of the start went in at _open_block, half of the end comes off below).
-        bs[BS_ACC_PV] += v
-        bs[BS_ACC_PV + 1] -= w2
-        bs[BS_ACC_PV + 2] += tau_sum
-        bs[BS_ACC_PW] += w
-        bs[BS_ACC_PW + 1] += x_vw
-        bs[BS_ACC_PW + 2] += tau_diff
-        bs[BS_ACC_ZV] += v_ref
-        bs[BS_ACC_ZV + 1] -= wr2
-        bs[BS_ACC_ZW] += w_ref
-        bs[BS_ACC_ZW + 1] += x_ref
+        if not (dt > 0.0 and math.isfinite(dt)):
+            return False
+        pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
+        pvr, pwr = bs[BS_PREV_REF], bs[BS_PREV_REF + 1]
+        a = 0.5 * dt
+        bs[BS_ACC_PV] += a * (pv + v)
+        bs[BS_ACC_PV + 1] -= a * (pw * pw + w2)
+        bs[BS_ACC_PW] += a * (pw + w)
+        bs[BS_ACC_PW + 1] += a * (pv * pw + x_vw)
+        if tau_mean:
+            bs[BS_ACC_PV + 2] += dt * tau_sum
+            bs[BS_ACC_PW + 2] += dt * tau_diff
+            pts, ptd = tau_sum, tau_diff  # the interval's torque drives this prediction
+        else:
+            bs[BS_ACC_PV + 2] += a * (pts + tau_sum)
+            bs[BS_ACC_PW + 2] += a * (ptd + tau_diff)
+        bs[BS_ACC_ZV] += a * (pvr + v_ref)
+        bs[BS_ACC_ZV + 1] -= a * (pwr * pwr + wr2)
+        bs[BS_ACC_ZW] += a * (pwr + w_ref)
+        bs[BS_ACC_ZW + 1] += a * (pvr * pwr + x_ref)
         bs[BS_COUNT] += 1.0
-        if bs[BS_COUNT] >= rc[RC_B]:
-            pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
+        bs[BS_SPAN] += dt
+        span = bs[BS_SPAN]
+        if span >= rc[RC_BLOCK_S] - 0.5 * dt:
             # One-step prediction errors of this sample with the current parameters (eq. 23 in this
             # model's terms), once per block: they are published at the block rate.
             tv0, tv1, tv2 = esv[ES_THETA], esv[ES_THETA + 1], esv[ES_THETA + 2]
             tw0, tw1, tw2 = esw[ES_THETA], esw[ES_THETA + 1], esw[ES_THETA + 2]
-            bs[BS_E_V] = v - (pv + h * (tv0 * pv - tv1 * pw * pw + tv2 * pts))
-            bs[BS_E_W] = w - (pw + h * (tw0 * pw + tw1 * pv * pw + tw2 * ptd))
-            n = bs[BS_COUNT]
-            span = n * h
+            bs[BS_E_V] = v - (pv + dt * (tv0 * pv - tv1 * pw * pw + tv2 * pts))
+            bs[BS_E_W] = w - (pw + dt * (tw0 * pw + tw1 * pv * pw + tw2 * ptd))
+            inv = 1.0 / span
             stat_v = _equation_block(
-                esv, rc, RC_EQ_V, rc[RC_FLOOR_V], (v - bs[BS_START]) / span,
-                (bs[BS_ACC_PV] - 0.5 * v) / n, (bs[BS_ACC_PV + 1] + 0.5 * w2) / n,
-                (bs[BS_ACC_PV + 2] - 0.5 * tau_sum) / n,
-                (bs[BS_ACC_ZV] - 0.5 * v_ref) / n, (bs[BS_ACC_ZV + 1] + 0.5 * wr2) / n,
-                (v_ref - bs[BS_START + 2]) / span,
+                esv, rc, RC_EQ_V, rc[RC_FLOOR_V], (v - bs[BS_START]) * inv,
+                bs[BS_ACC_PV] * inv, bs[BS_ACC_PV + 1] * inv, bs[BS_ACC_PV + 2] * inv,
+                bs[BS_ACC_ZV] * inv, bs[BS_ACC_ZV + 1] * inv, (v_ref - bs[BS_START + 2]) * inv,
             )
             stat_w = _equation_block(
-                esw, rc, RC_EQ_W, rc[RC_FLOOR_W], (w - bs[BS_START + 1]) / span,
-                (bs[BS_ACC_PW] - 0.5 * w) / n, (bs[BS_ACC_PW + 1] - 0.5 * x_vw) / n,
-                (bs[BS_ACC_PW + 2] - 0.5 * tau_diff) / n,
-                (bs[BS_ACC_ZW] - 0.5 * w_ref) / n, (bs[BS_ACC_ZW + 1] - 0.5 * x_ref) / n,
-                (w_ref - bs[BS_START + 3]) / span,
+                esw, rc, RC_EQ_W, rc[RC_FLOOR_W], (w - bs[BS_START + 1]) * inv,
+                bs[BS_ACC_PW] * inv, bs[BS_ACC_PW + 1] * inv, bs[BS_ACC_PW + 2] * inv,
+                bs[BS_ACC_ZW] * inv, bs[BS_ACC_ZW + 1] * inv, (w_ref - bs[BS_START + 3]) * inv,
             )
             _change_test(bs, esv, esw, rc, max(stat_v, stat_w))
-            _open_block(bs, v, w, tau_sum, tau_diff, v_ref, w_ref, w2, x_vw, wr2, x_ref)
+            _open_block(bs, v, w, v_ref, w_ref)
     bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3] = v, w, tau_sum, tau_diff
+    bs[BS_PREV_REF], bs[BS_PREV_REF + 1] = v_ref, w_ref
     return True

@@ -12,13 +12,15 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.model.encoder import DS_LEFT, DS_RIGHT, encoder_wheel
 
 # Layout of the plant constant vector (see model.plant.plant_constants).
 PC_PHI_S, PC_GAM_S, PC_PHI_D, PC_GAM_D = 0, 4, 8, 12
 PC_R, PC_SEP, PC_M, PC_D, PC_VSUP, PC_ILIM = 16, 17, 18, 19, 20, 21
 PC_RES, PC_EMF, PC_KT, PC_H, PC_CPR, PC_MEFF, PC_JEFF, PC_VISC = 22, 23, 24, 25, 26, 27, 28, 29
 PC_INV_R = 30  # 1/r: the loop is latency-bound, multiplications beat divisions
-PC_SIZE = 31
+PC_VEL_METHOD, PC_TIMER_RES = 31, 32  # encoder speed method (model.encoder) and edge timer resolution
+PC_SIZE = 33
 
 # Layout of the measurement vector a motor driver reports.
 MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6)
@@ -105,24 +107,25 @@ def quantise(angle_rad: float, counts_per_rev: float) -> float:
 
 
 @kernel
-def measure(state: np.ndarray, meas: np.ndarray, pc: np.ndarray) -> None:
-    """Update `meas` (left, right order, as joint_states) from the plant state.
+def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray, t0_s: float) -> None:
+    """Update `meas` (left, right order, as joint_states) after the period [t0, t0 + h] of the plant.
 
-    Position is the encoder reading; velocity is the true wheel speed for ideal encoders, otherwise
-    the count difference over one period as a motor driver reports it; effort is eta*K_t*i (N m).
+    Position is the encoder reading and velocity the driver's estimate from the counts
+    (model.encoder; `ds` is the driver state), or both exact for ideal encoders (counts_per_rev 0);
+    effort is eta*K_t*i (N m).
     """
     cpr = pc[PC_CPR]
-    pos_l = quantise(state[8], cpr)
-    pos_r = quantise(state[7], cpr)
     if cpr > 0.0:
-        h = pc[PC_H]
-        meas[MEAS_VEL_L] = (pos_l - meas[MEAS_POS_L]) / h
-        meas[MEAS_VEL_R] = (pos_r - meas[MEAS_POS_R]) / h
+        h, method, res = pc[PC_H], pc[PC_VEL_METHOD], pc[PC_TIMER_RES]
+        pos_l, vel_l = encoder_wheel(ds, DS_LEFT, state[8], t0_s, h, cpr, method, res)
+        pos_r, vel_r = encoder_wheel(ds, DS_RIGHT, state[7], t0_s, h, cpr, method, res)
+        meas[MEAS_POS_L], meas[MEAS_VEL_L] = pos_l, vel_l
+        meas[MEAS_POS_R], meas[MEAS_VEL_R] = pos_r, vel_r
     else:
         w_r, w_l = wheel_speeds(state[3], state[4], pc)
         meas[MEAS_VEL_L] = w_l
         meas[MEAS_VEL_R] = w_r
-    meas[MEAS_POS_L] = pos_l
-    meas[MEAS_POS_R] = pos_r
+        meas[MEAS_POS_L] = state[8]
+        meas[MEAS_POS_R] = state[7]
     meas[MEAS_EFF_L] = pc[PC_KT] * state[6]
     meas[MEAS_EFF_R] = pc[PC_KT] * state[5]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.parameters import Parameters, param
 
 
@@ -64,12 +65,46 @@ class DisturbanceParams(Parameters):
         return self.std_nm
 
 
+VELOCITY_METHODS = ('mt', 'difference')
+
+
 @dataclasses.dataclass(frozen=True)
 class EncoderParams(Parameters):
-    """Wheel encoders as the motor driver reports them."""
+    """Wheel encoders and the driver's speed estimate from their counts.
+
+    The encoder sits on the motor shaft: it counts quadrature edges (4 per line) of the motor, and
+    the gear turns them into counts_per_rev = lines * 4 * eta per wheel turn (44 CPR, gear 14: 2464).
+    """
 
     section = 'encoder'
-    counts_per_rev: int = param(0, 0, 10_000_000, 'counts per wheel revolution, 0 = ideal')
+    counts_per_rev: int = param(0, 0, 10_000_000, 'counts per wheel revolution (motor edges x gear), 0 = ideal')
+    quadrature: bool = param(True, doc='counts are quadrature edges: counts_per_rev must be a multiple of 4')
+    velocity_method: str = param('mt', doc='driver speed from counts: mt = edge timing (M/T), '
+                                 'difference = count difference over one control period', choices=VELOCITY_METHODS)
+    edge_timer_resolution_s: float = param(1e-6, 0.0, 1e-3, 'mt: resolution of the edge capture timer, 0 = exact')
+
+    def __post_init__(self) -> None:
+        """Ranges, then the quadrature rule."""
+        super().__post_init__()
+        if self.quadrature and self.counts_per_rev % 4:
+            raise ParameterError(f'encoder.counts_per_rev = {self.counts_per_rev} is invalid: must be a multiple '
+                                 'of 4 with encoder.quadrature true (4 edges per line)')
+
+
+@dataclasses.dataclass(frozen=True)
+class JointStatesParams(Parameters):
+    """joint_states as the motor driver publishes them (the PI stays on the driver at the control period)."""
+
+    section = 'joint_states'
+    rate_hz: float = param(1000.0, 20.0, 1000.0, 'publish rate; the estimator is fed at this rate')
+    stamp_jitter_s: float = param(0.0, 0.0, 0.05, 'std of the stamps around the sample times (Gaussian, seeded by disturbance.seed)')
+    effort: bool = param(True, doc='true: effort = eta K_t i from the measured current; false: left empty '
+                         '(the estimator forms the torque from wheel_voltage and the motor model)')
+
+    @property
+    def period_s(self) -> float:
+        """Nominal time between two samples."""
+        return 1.0 / self.rate_hz
 
 
 @dataclasses.dataclass(frozen=True)

@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from evarobot_lowlevel.model import kernels as k
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
+from evarobot_lowlevel.model.encoder import METHOD_CODES, initial_driver_state
 from evarobot_lowlevel.model.dynamics import STATE_SIZE, BodyConstants, steady_state_currents
 from evarobot_lowlevel.model.params import (
     DisturbanceParams,
@@ -101,6 +102,8 @@ def plant_constants(params: PlantParams) -> NDArray[np.float64]:
     pc[k.PC_CPR] = params.encoder.counts_per_rev
     pc[k.PC_MEFF], pc[k.PC_JEFF], pc[k.PC_VISC] = c.mass_eff_kg, j, c.wheel_viscous
     pc[k.PC_INV_R] = 1.0 / r
+    pc[k.PC_VEL_METHOD] = METHOD_CODES[params.encoder.velocity_method]
+    pc[k.PC_TIMER_RES] = params.encoder.edge_timer_resolution_s
     return pc
 
 
@@ -114,13 +117,18 @@ def initial_state(
     return state
 
 
-def initial_measurement(state: NDArray[np.float64], pc: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Sensor reading at start: encoder positions, the true wheel speeds (moving before t=0), efforts."""
-    meas = np.zeros(k.MEAS_SIZE)
-    k.measure(state, meas, pc)
+def initial_measurement(state: NDArray[np.float64], pc: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor reading and driver state at start: encoder positions, the true wheel speeds (moving
+    before t=0), efforts."""
     w_r, w_l = k.wheel_speeds(state[3], state[4], pc)
+    ds = initial_driver_state(state[8], state[7], w_l, w_r, pc[k.PC_CPR])
+    meas = np.zeros(k.MEAS_SIZE)
+    meas[k.MEAS_POS_L] = k.quantise(state[8], pc[k.PC_CPR])
+    meas[k.MEAS_POS_R] = k.quantise(state[7], pc[k.PC_CPR])
     meas[k.MEAS_VEL_L], meas[k.MEAS_VEL_R] = w_l, w_r
-    return meas
+    meas[k.MEAS_EFF_L] = pc[k.PC_KT] * state[6]
+    meas[k.MEAS_EFF_R] = pc[k.PC_KT] * state[5]
+    return meas, ds
 
 
 class Plant:
@@ -134,7 +142,7 @@ class Plant:
         self.disturbance = DisturbanceSource(params.disturbance)
         self.step_index = 0
         self.applied_v = np.zeros(2)  # [left, right]
-        self.meas = initial_measurement(self.state, self.pc)
+        self.meas, self.driver = initial_measurement(self.state, self.pc)
 
     @property
     def time_s(self) -> float:
@@ -152,8 +160,9 @@ class Plant:
         e_l = k.applied_voltage(left_v, w_l, self.pc)
         e_r = k.applied_voltage(right_v, w_r, self.pc)
         dist_r, dist_l = self.disturbance.at(self.time_s)
+        t0 = self.time_s
         k.plant_step(self.state, e_r, e_l, dist_r, dist_l, self.pc)
         self.step_index += 1
-        k.measure(self.state, self.meas, self.pc)
+        k.measure(self.state, self.meas, self.driver, self.pc, t0)
         self.applied_v[:] = e_l, e_r
         return self.applied_v

@@ -31,7 +31,7 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     60 s is 270 MB, and writing it costs more than simulating).
     """
     first = scenarios[0]
-    shared = ('sim', 'controller', 'limits', 'trajectory', 'estimator')
+    shared = ('sim', 'controller', 'limits', 'trajectory', 'estimator', 'joint_states')
     for sc in scenarios[1:]:
         for name in shared:
             if getattr(sc, name) != getattr(first, name):
@@ -54,7 +54,8 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
     state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
-    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
+    ds, jitter = stack('ds'), stack('jitter')
+    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, ds, cs, p0.jc, jitter, mode,
                       first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
     times = np.arange(n_est) * est_every * period
     model = first.estimator_model()

@@ -10,6 +10,7 @@ from evarobot_lowlevel._jit import kernel, parallel_kernel, prange
 from evarobot_lowlevel.control import kernels as ck
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.stamps import clock_step
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
 from evarobot_lowlevel.trajectory import reference
@@ -20,6 +21,14 @@ L_POS, L_VEL, L_EFF, L_VOLT, L_CMD, L_REF, L_TRUE, L_ODOM = 0, 2, 4, 6, 8, 10, 1
 L_SIZE = 23
 # Summary columns (batch mode).
 S_SUMSQ, S_MAXERR, S_SAT, S_SIZE = 0, 1, 2, 3
+# joint_states constants: nominal sample period, effort published (1/0), torque per volt and per wheel
+# speed of the motor model (eq. 1-3, for no effort), the estimator model's nominal period, the gains of
+# its stamp clock tracker (estimation.stamps).
+JC_PERIOD, JC_EFFORT, JC_TAU_PER_V, JC_TAU_PER_RAD_S, JC_H_MODEL, JC_ALPHA, JC_BETA = range(7)
+JC_SIZE = 7
+# Per-sample joint_states log columns: stamp (s), position, velocity, effort, mean voltage since the last.
+J_STAMP, J_POS, J_VEL, J_EFF, J_VOLT = 0, 1, 3, 5, 7
+J_SIZE = 9
 
 
 @kernel
@@ -44,17 +53,35 @@ def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: n
 @kernel
 def simulate(
     n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
-    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
+    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
+    jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
-    est_every: int, est_log: np.ndarray, step_log: np.ndarray, summary: np.ndarray,
+    est_every: int, est_log: np.ndarray, step_log: np.ndarray, js_log: np.ndarray, summary: np.ndarray,
 ) -> None:
-    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged)."""
+    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged), `js_log` one row
+    per joint_states sample or 0.
+
+    Plant, driver (encoder speed) and PI run every period h; joint_states are sampled at step
+    round(j T / h) for sample j (T = jc[JC_PERIOD]), stamped t + jitter[j], and fed to the estimator
+    with the interval between their times recovered from the stamps (estimation.stamps). Without effort the torque is formed from the mean applied voltage
+    since the previous sample and the mean reported wheel speed (EstimatorModel.torque_from_voltage).
+    """
     h = pc[mk.PC_H]
     r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
     log_steps = step_log.shape[0] > 0
+    log_js = js_log.shape[0] > 0
     od = np.array([state[0], state[1], state[2], meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]])
     supply = pc[mk.PC_VSUP]
     e_r, e_l = 0.0, 0.0
+    js_period, effort = jc[JC_PERIOD], jc[JC_EFFORT] > 0.0
+    tau_per_v, tau_per_w, h_model = jc[JC_TAU_PER_V], jc[JC_TAU_PER_RAD_S], jc[JC_H_MODEL]
+    js_j = 0
+    js_next = 0
+    have_sample = False
+    first_stamp, t_hat, period_hat = 0.0, 0.0, h_model
+    alpha, beta = jc[JC_ALPHA], jc[JC_BETA]
+    prev_vel_l, prev_vel_r = 0.0, 0.0
+    acc_l, acc_r, acc_n = 0.0, 0.0, 0
     # Counters instead of a modulo and a floor-division per step (the loop is latency-bound).
     snap_in = 0
     dist_j = 0
@@ -64,13 +91,47 @@ def simulate(
         xr, yr, yawr, vr, wr = reference(t, tc)
         vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
         eff_l, eff_r = meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]
-        # Estimator: one update per sample, from what the sensors report and the reference.
         v_m = 0.5 * r * (vel_r + vel_l)
         w_m = r * (vel_r - vel_l) / sep
-        if mode == MODE_PAPER:
-            rls.paper_update(ps, v_m, w_m, eff_r + eff_l, eff_r - eff_l, gamma)
-        else:
-            rb.robust_update(bs, esv, esw, rc, v_m, w_m, eff_r + eff_l, eff_r - eff_l, vr, wr)
+        if k == js_next:
+            # Estimator: one update per joint_states sample, from what it carries and the reference.
+            stamp = t + jitter[js_j]
+            vr_s, wr_s = vr, wr
+            if stamp != t:  # the cmd_vel of the stamp, as estimator_node pairs them
+                _, _, _, vr_s, wr_s = reference(max(math.floor(stamp / h + 1e-9), 0.0) * h, tc)
+            if effort:
+                tau_l, tau_r = eff_l, eff_r
+            else:
+                n_acc = max(acc_n, 1)
+                tau_l = tau_per_v * acc_l / n_acc - tau_per_w * 0.5 * (prev_vel_l + vel_l)
+                tau_r = tau_per_v * acc_r / n_acc - tau_per_w * 0.5 * (prev_vel_r + vel_r)
+            if have_sample:
+                t_new, period_new = clock_step(t_hat, period_hat, stamp - first_stamp, alpha, beta)
+            else:
+                first_stamp, t_new, period_new = stamp, 0.0, period_hat
+            dt = t_new - t_hat
+            if not have_sample or dt > 0.0:
+                if mode == MODE_PAPER:
+                    ok = rls.paper_update(ps, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l, gamma, h_model, not effort)
+                else:
+                    ok = rb.robust_update(bs, esv, esw, rc, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l,
+                                          vr_s, wr_s, not effort)
+                if ok:
+                    have_sample = True
+                    t_hat, period_hat = t_new, period_new
+                    prev_vel_l, prev_vel_r = vel_l, vel_r
+                    if log_js:
+                        row = js_log[js_j]
+                        row[J_VOLT], row[J_VOLT + 1] = acc_l / max(acc_n, 1), acc_r / max(acc_n, 1)
+                    acc_l, acc_r, acc_n = 0.0, 0.0, 0
+            if log_js:
+                row = js_log[js_j]
+                row[J_STAMP] = stamp
+                row[J_POS], row[J_POS + 1] = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
+                row[J_VEL], row[J_VEL + 1] = vel_l, vel_r
+                row[J_EFF], row[J_EFF + 1] = eff_l, eff_r
+            js_j += 1
+            js_next = int(round(js_j * js_period / h))
         if snap_in == 0:
             _snapshot(est_log[k // est_every], mode, ps, bs, esv, esw)
             snap_in = est_every
@@ -87,6 +148,9 @@ def simulate(
             w_r, w_l = mk.wheel_speeds(state[3], state[4], pc)
             e_r = mk.applied_voltage(cmd_r, w_r, pc)
             e_l = mk.applied_voltage(cmd_l, w_l, pc)
+            acc_l += e_l
+            acc_r += e_r
+            acc_n += 1
             if abs(e_r) >= supply * 0.999 or abs(e_l) >= supply * 0.999:
                 summary[S_SAT] += 1.0
         if log_steps:
@@ -106,19 +170,22 @@ def simulate(
                 dist_j += 1
                 next_dist_t = (dist_j + 1) * dist_sample_s
             mk.plant_step(state, e_r, e_l, dist[dist_j, 0], dist[dist_j, 1], pc)
-            mk.measure(state, meas, pc)
+            mk.measure(state, meas, ds, pc, t)
     summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 
 
 @parallel_kernel
 def simulate_batch(
     n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
-    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
+    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
+    jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, summary: np.ndarray,
 ) -> None:
     """Many independent robots (first axis of every per-robot array), in parallel, without step logs."""
     empty = np.zeros((0, L_SIZE))
+    empty_js = np.zeros((0, J_SIZE))
     for i in prange(state.shape[0]):
-        simulate(n_steps, pc[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], cs[i],
-                 mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, summary[i])
+        simulate(n_steps, pc[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], ds[i], cs[i], jc,
+                 jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, empty_js,
+                 summary[i])

@@ -58,6 +58,9 @@ class SimLog:
     estimates: EstimateLog
     true_inertia: list[TrueInertia]
     scenario: dict[str, object] = dataclasses.field(default_factory=dict)
+    # One row per joint_states sample as published (sim.kernel J_* columns: stamp s, position, velocity,
+    # effort, mean voltage since the previous sample), or None: every step is a sample.
+    joint_states: Array | None = None
 
     @property
     def steps(self) -> int:

@@ -13,6 +13,7 @@ from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.model.params import (
     DisturbanceParams,
     EncoderParams,
+    JointStatesParams,
     MotorParams,
     PayloadParams,
     RobotParams,
@@ -37,6 +38,7 @@ COMPONENTS: dict[str, type[Parameters]] = {
     'payload': PayloadParams,
     'disturbance': DisturbanceParams,
     'encoder': EncoderParams,
+    'joint_states': JointStatesParams,
     'controller': PIParams,
     'limits': LimitParams,
     'trajectory': TrajectoryParams,
@@ -54,6 +56,7 @@ class Scenario:
     payload: PayloadParams = PayloadParams()
     disturbance: DisturbanceParams = DisturbanceParams()
     encoder: EncoderParams = EncoderParams()
+    joint_states: JointStatesParams = JointStatesParams()
     controller: PIParams = PIParams()
     limits: LimitParams = LimitParams()
     trajectory: TrajectoryParams = TrajectoryParams()
@@ -88,9 +91,13 @@ class Scenario:
         """Controller parameter bundle."""
         return ControllerParams(self.controller, self.limits, self.robot, self.motor, self.sim.control_period_s)
 
+    def joint_states_period_s(self) -> float:
+        """Nominal joint_states period: 1 / joint_states.rate_hz, at least one control period."""
+        return max(self.joint_states.period_s, self.sim.control_period_s)
+
     def estimator_model(self) -> EstimatorModel:
-        """What the estimator knows of the robot."""
-        return EstimatorModel.build(self.motor, self.robot, self.sim.control_period_s)
+        """What the estimator knows of the robot; its input comes at joint_states.rate_hz."""
+        return EstimatorModel.build(self.motor, self.robot, self.joint_states_period_s())
 
 
 def default_params_file() -> Path:

@@ -14,8 +14,10 @@ from evarobot_lowlevel.estimation.estimator import EstimatorState
 from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.stamps import clock_gains
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.model.encoder import stamp_jitter_ns
 from evarobot_lowlevel.model.plant import initial_measurement, initial_state, plant_constants
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
@@ -38,7 +40,10 @@ class Prepared:
     dist_sample_s: float
     state: Array
     meas: Array
+    ds: Array
     cs: Array
+    jc: Array
+    jitter: Array
     est: EstimatorState
     est_every: int
 
@@ -55,12 +60,40 @@ def prepare(scenario: Scenario) -> Prepared:
     ctrl = scenario.controller_params()
     cs = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, plant.body()))
     est_every = max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * period))))
+    meas, ds = initial_measurement(state, pc)
     return Prepared(
         steps=steps, pc=pc, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
         dist=DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s),
-        dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc),
-        cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
+        dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=meas, ds=ds, cs=cs,
+        jc=joint_states_constants(scenario), jitter=jitter_s(scenario, steps),
+        est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
     )
+
+
+def joint_states_constants(scenario: Scenario) -> Array:
+    """The kernel's joint_states constants (layout in sim.kernel)."""
+    model = scenario.estimator_model()
+    jc = np.zeros(sk.JC_SIZE)
+    jc[sk.JC_PERIOD] = scenario.joint_states_period_s()
+    jc[sk.JC_EFFORT] = 1.0 if scenario.joint_states.effort else 0.0
+    jc[sk.JC_TAU_PER_V] = model.torque_from_voltage(1.0, 0.0)
+    jc[sk.JC_TAU_PER_RAD_S] = -model.torque_from_voltage(0.0, 1.0)
+    jc[sk.JC_H_MODEL] = model.period_s
+    jc[sk.JC_ALPHA], jc[sk.JC_BETA] = clock_gains(scenario.estimator.stamp_filter_s, model.period_s)
+    return jc
+
+
+def joint_states_count(scenario: Scenario, steps: int) -> int:
+    """Number of joint_states samples in a run of `steps` periods (sample j at step round(j T / h))."""
+    ratio = scenario.joint_states_period_s() / scenario.sim.control_period_s
+    j = np.arange(int(steps / ratio) + 3)
+    return int(np.sum(np.rint(j * ratio) <= steps))
+
+
+def jitter_s(scenario: Scenario, steps: int) -> Array:
+    """Stamp noise (s, whole ns) of every joint_states sample of a run, plus one spare."""
+    count = joint_states_count(scenario, steps) + 1
+    return stamp_jitter_ns(scenario.joint_states.stamp_jitter_s, scenario.disturbance.seed, count) / 1e9
 
 
 def mode_code(params: EstimatorParams) -> int:
@@ -107,12 +140,15 @@ def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
     width = sk.estimator_width(mode)
     est_log = np.zeros((n_est, width))
     step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
+    js_log = np.zeros((joint_states_count(scenario, prep.steps) if log_steps else 0, sk.J_SIZE))
     summary = np.zeros(sk.S_SIZE)
     st = prep.est
     sk.simulate(prep.steps, prep.pc, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
-                prep.meas, prep.cs, mode, scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v,
-                st.eq_w, st.rc, prep.est_every, est_log, step_log, summary)
-    return build_log(scenario, prep, est_log, step_log, summary)
+                prep.meas, prep.ds, prep.cs, prep.jc, prep.jitter, mode, scenario.estimator.forgetting_factor,
+                st.paper, st.block, st.eq_v, st.eq_w, st.rc, prep.est_every, est_log, step_log, js_log, summary)
+    log = build_log(scenario, prep, est_log, step_log, summary)
+    log.joint_states = js_log
+    return log
 
 
 def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Array, summary: Array) -> SimLog:
