@@ -14,7 +14,7 @@ import numpy as np
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.reader import read_bag
-from evarobot_lowlevel.bag.series import tracking
+from evarobot_lowlevel.analysis.series import tracking
 
 CONTROLLER_STATUS = 'evarobot_lowlevel/controller'
 TOPICS = ('/reference/pose', '/ground_truth', '/odom')

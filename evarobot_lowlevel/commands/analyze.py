@@ -45,7 +45,7 @@ def _tracking_comparison(bags: list[str], out: Path) -> None:
     import json
 
     from evarobot_lowlevel.analysis.tracking_compare import compare_tracking
-    from evarobot_lowlevel.bag.analysis import labels_for
+    from evarobot_lowlevel.analysis.report import labels_for
 
     result = compare_tracking(bags, labels_for([Path(b) for b in bags]), out)
     if result is None:
