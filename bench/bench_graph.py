@@ -1,4 +1,4 @@
-"""Bench of the live graph: lockstep steps/s, recorder published-vs-recorded counts, realtime lateness.
+"""Bench of the live graph: lockstep steps/s, recorder published-vs-recorded counts, realtime pacing, async lateness.
 
     .venv/bin/python bench/bench_graph.py [--duration 20] [--realtime-duration 60] [--domain 230] [--quick]
 
@@ -34,7 +34,7 @@ def run(args: list[str], domain: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='lockstep plant time (s)')
-    parser.add_argument('--realtime-duration', type=float, default=60.0, help='realtime run (s), 0 = skip')
+    parser.add_argument('--realtime-duration', type=float, default=60.0, help='realtime and async runs (s), 0 = skip')
     parser.add_argument('--domain', type=int, default=230)
     parser.add_argument('--quick', action='store_true', help='skip the slower variants')
     opts = parser.parse_args()
@@ -62,13 +62,18 @@ def main() -> None:
         lost = '' if pub is None else str(max(0, pub - count))
         print(f'    {topic:32s} {pub if pub is not None else "-":>8} {count:8d} {lost:>6}')
     if opts.realtime_duration > 0:
-        res = run(['--duration', str(opts.realtime_duration), '--mode', 'realtime'], opts.domain)
+        dur = opts.realtime_duration
+        res = run(['--duration', str(dur), '--mode', 'realtime'], opts.domain)
+        r = res['robots'][0]
+        print(f'realtime (lockstep paced at factor 1) {dur:g} s: wall {res["stepping_wall_s"]:.3f} s '
+              f'({100 * (res["stepping_wall_s"] / dur - 1):+.2f} %), factor achieved '
+              f'{res["achieved_real_time_factor"]:.4f}, {r["late_steps"]} late steps, {r["zero_voltage_steps"]} steps at 0 V')
+        res = run(['--duration', str(dur), '--mode', 'async'], opts.domain)
         r = res['robots'][0]
         share = r['late_steps'] / max(1, r['steps'])
-        print(f'realtime {opts.realtime_duration:g} s: {r["steps"]} steps, late {r["late_steps"]} ({100 * share:.2f} %), '
+        print(f'async (free-running wall clock) {dur:g} s: {r["steps"]} steps, late {r["late_steps"]} ({100 * share:.2f} %), '
               f'command latency p50 {r["latency_p50_s"] * 1e6:.0f} us, p99 {r["latency_p99_s"] * 1e6:.0f} us, '
               f'{r["zero_voltage_steps"]} steps at 0 V, tracking {r["tracking_rms_m"] * 1e3:.2f} mm RMS')
-
 
 if __name__ == '__main__':
     main()

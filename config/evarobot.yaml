@@ -53,8 +53,8 @@
       kind: eight  # reference shape
       x0_m: 1.0  # start x (paper: 1 m)
       y0_m: 1.0  # start y (paper: 1 m)
-      amplitude_m: 6.0  # eight: A (NOTES.md: 6 m)
-      period_s: 60.0  # eight: T (NOTES.md: 60 s)
+      amplitude_m: 6.0  # eight: A (docs/model.md: 6 m)
+      period_s: 60.0  # eight: T (docs/model.md: 60 s)
       radius_m: 3.0  # circle: radius
       speed_mps: 1.0  # circle and line: speed
       heading_rad: 0.0  # circle and line: initial heading
