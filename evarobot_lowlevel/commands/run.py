@@ -167,6 +167,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
     interrupted = False
     wall0 = time.perf_counter()
     stepping_s = 0.0
+    t_start = None
     try:
         if args.executor == 'events':
             from rclpy.experimental import EventsExecutor
@@ -221,6 +222,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         from rclpy.task import Future
 
         all_done = Future()
+        stop.watch(robots[0]['plant'], all_done)  # a signal completes it; stop.check() below tells
         for robot in robots:
             def finished(robot=robot) -> None:
                 robot['done'] = True
@@ -235,6 +237,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         _drain(executor, robots, stop)
     except KeyboardInterrupt:
         interrupted = True
+        if t_start is not None:
+            stepping_s = time.perf_counter() - t_start
         for robot in robots:
             if 'plant' in robot:
                 robot['plant'].stop()

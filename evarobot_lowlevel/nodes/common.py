@@ -259,8 +259,10 @@ class Shutdown:
     Raising KeyboardInterrupt from the handler would land anywhere, also inside rclpy (half-built Tasks
     print "Exception ignored in Future.__del__" at exit), and rclpy's own handlers shut the context down
     under a callback that may be publishing (RCLError "context is invalid"). Instead the handler sets
-    `requested` (and wakes an executor through `guard`, if set); `check()` raises KeyboardInterrupt at a
-    point of the program's choosing. `raise_now` makes the handler raise at once, for phases with no
+    `requested`, and `check()` raises KeyboardInterrupt between two spins. A spin that waits for a future
+    (spin_until_future_complete, which the EventsExecutor does not leave at its timeout while events keep
+    coming) is ended by `watch(node, future)`: a 10 Hz steady timer that completes the future once a
+    signal came. `raise_now` makes the handler raise at once, for phases with no
     rclpy objects in flight (start-up). `ignore()` during the final cleanup: a second Ctrl-C must not cut
     a bag short.
     """
@@ -271,15 +273,23 @@ class Shutdown:
 
         self.requested = False
         self.raise_now = raise_now
-        self.guard = None
+        self.timer = None
         self._previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def _handler(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
         self.requested = True
         if self.raise_now:
             raise KeyboardInterrupt
-        if self.guard is not None:
-            self.guard.trigger()
+
+    def watch(self, node, future) -> None:
+        """Complete `future` (result None) within 0.1 s of a signal, from a timer of `node`."""
+        from rclpy.clock import Clock, ClockType
+
+        def poke() -> None:
+            if self.requested and not future.done():
+                future.set_result(None)
+
+        self.timer = node.create_timer(0.1, poke, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def check(self) -> None:
         """Raise KeyboardInterrupt if a signal came."""
@@ -320,11 +330,10 @@ def run_node(node_cls, args: list[str] | None = None) -> None:
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
-        stop.guard = node.create_guard_condition(lambda: None)  # wakes the executor on a signal
         stop.raise_now = False
         stop.check()  # a signal that came while the node was being built
-        # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; bounded spin_once
-        # calls return at least every 0.2 s.
+        # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; spin_once returns
+        # after each callback, or after 0.2 s without one.
         while not stop.requested:
             executor.spin_once(timeout_sec=0.2)
     except KeyboardInterrupt:
