@@ -37,6 +37,7 @@ from evarobot_lowlevel.trajectory import Trajectory
 
 MODES = ('lockstep', 'realtime', 'async')
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2')  # may change while running
+PACE_SLACK_NS = 2_000_000  # realtime: how far sim time may run ahead of the wall clock
 RING = 4096  # async: publish times kept for the latency of late answers
 
 
@@ -245,15 +246,20 @@ class PlantNode(Node):
         self.advance()
 
     def _pace(self) -> None:
-        """Realtime: wait until the wall-clock time of the next step (absolute schedule: no drift).
+        """Realtime: keep the next step's wall-clock time (absolute schedule: no drift).
 
-        A step that comes more than one wall period after its time (the graph is slower than the factor)
-        counts as late; the schedule is not shifted, so a graph that catches up regains the factor.
+        Sim time may run up to PACE_SLACK_NS ahead of the wall clock; beyond that the plant sleeps until
+        the step is due. Sleeping every few steps rather than before each one matters on a loaded
+        machine: each sleep gives the core away for a scheduler slice, which a per-step sleep would
+        pay a thousand times a second. A step that comes more than one wall period after its time (the
+        graph is slower than the factor) counts as late; the schedule is not shifted, so a graph that
+        catches up regains the factor.
         """
         due = self.pace_t0_ns + int((self.plant.step_index + 1) * self.pace_period_ns)
         now = time.monotonic_ns()
         if now < due:
-            time.sleep((due - now) * 1e-9)
+            if due - now > PACE_SLACK_NS:
+                time.sleep((due - now) * 1e-9)
             return
         lag = now - due
         if lag > self.pace_period_ns:
