@@ -8,6 +8,7 @@ a message whose channel record was lost) becomes a line in `losses`.
 from __future__ import annotations
 
 import dataclasses
+import gc
 from pathlib import Path
 
 from ruamel.yaml import YAML
@@ -86,6 +87,16 @@ def storage_files(path: Path) -> tuple[list[Path], int | None, list[str]]:
 
 def read_mcap(path: Path, wanted: set[str] | None = None) -> McapBag:
     """Messages of topics in `wanted` (all if None) and the message count of every topic."""
+    enabled = gc.isenabled()
+    gc.disable()  # see mcap_read.scan
+    try:
+        return _read_mcap(path, wanted)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _read_mcap(path: Path, wanted: set[str] | None) -> McapBag:
     files, stated, losses = storage_files(path)
     if not files:
         raise BagError(f'{path}: no .mcap storage files')

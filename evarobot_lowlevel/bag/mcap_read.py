@@ -10,6 +10,7 @@ summary (footer CRC checked) and its statistics serve to count what could not be
 from __future__ import annotations
 
 import dataclasses
+import gc
 import struct
 import zlib
 from pathlib import Path
@@ -274,6 +275,16 @@ def _resync(buf: bytes, start: int, chunk_offsets: list[int]) -> int | None:
 
 def scan(path: Path, data: bytes | None = None) -> Scan:
     """Every readable message of the MCAP file at `path`, in file order, with every loss recorded."""
+    enabled = gc.isenabled()
+    gc.disable()  # hundreds of thousands of small tuples, none cyclic: collecting them only costs time
+    try:
+        return _scan(path, data)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _scan(path: Path, data: bytes | None) -> Scan:
     buf = path.read_bytes() if data is None else data
     out = Scan(path)
     if len(buf) < 8 or buf[:8] != MAGIC:
@@ -333,5 +344,6 @@ def scan(path: Path, data: bytes | None = None) -> Scan:
             out.lose(pos, f'corrupt {NAMES.get(op, "record")} record ({err})', 1 if op == OP_MESSAGE else 0)
         pos = end
     if not out.complete and not any('truncated' in loss.what for loss in out.losses):
-        out.lose(pos, 'no DataEnd record (file ends early)', 0 if pos >= n else None)
+        out.lose(pos, 'file ends without a DataEnd record (truncated, or its writer was killed): whatever '
+                      'followed is not in the file', None)
     return out

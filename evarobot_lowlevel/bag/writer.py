@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import shutil
 import signal
@@ -115,7 +116,13 @@ def write_series(
     t_list, c_list, r_list = sorted_t.tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
     offered = {name: list((qos or {}).get(name) or [contract.BY_NAME[name].qos]) for name in order}
     if storage == 'mcap':
-        _write_mcap(Path(path), order, offered, parts, t_list, c_list, r_list)
+        enabled = gc.isenabled()
+        gc.disable()  # no cycles among the messages; collections during the write only cost time
+        try:
+            _write_mcap(Path(path), order, offered, parts, t_list, c_list, r_list)
+        finally:
+            if enabled:
+                gc.enable()
         return
     ts = contract.typestore()
     with atomic_bag(path, storage) as writer:
