@@ -73,7 +73,7 @@
       control_period_s: 0.001  # controller and plant period (paper: 1 ms)
       duration_s: 60.0  # length of the run (paper: 60 s)
 
-# Node-local parameters (declared by the node itself; set them with --ros-args -p or `evarobot run --set`):
+# Node-local parameters (declared by the node itself; set them with `ros2 run ... --ros-args -p NAME:=VALUE`):
 #   recorder:   chunk_s 0.25 (an MCAP chunk closes at least this often in plant and in wall time: the most a
 #               SIGKILL loses), max_bag_duration_s 0 and max_bag_size_bytes 0 (0: one storage file, as
 #               `ros2 bag record`), queue_depth 0 (0: keep all, reliable: a burst is never dropped)
