@@ -2,7 +2,7 @@
 
 - joint names and order: every /joint_states row is reordered to [left_wheel_joint, right_wheel_joint] by
   name; rows without both wheel names are refused (`require_wheels`) or dropped;
-- duplicated messages (the same header stamp again) are dropped, keeping the first;
+- duplicated messages (the same header stamp again, on topics with a header) are dropped, keeping the first;
 - stamps going backwards and holes longer than `HOLE_PERIODS` sample periods split /joint_states into
   segments, so the estimator can be restarted on each (a hole or a jump back is not one sample period).
 
@@ -136,7 +136,7 @@ def check_bag(bag: BagData, *, require_wheels: bool = False) -> Checked:
     """Make the bag's decoded topics consistent, in place; the warnings and the /joint_states segments."""
     notes = list(bag.losses)
     for td in bag.topics.values():
-        if td.count and td.cols:
+        if td.count and 'stamp_ns' in td.cols:  # headerless topics carry no stamp of their own to compare
             note = dedupe(td)
             if note:
                 notes.append(note)
