@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from test_nodes_harness import dds_env
 
@@ -59,15 +58,15 @@ def _children(pid: int) -> list[int]:
 
 
 def _recorded(bag: Path, topic: str) -> int:
-    """Messages of `topic` in the closed splits of a bag being recorded (0 before the first split)."""
+    """Messages of `topic` in the closed chunks of a bag being recorded (0 before the first chunk)."""
+    from evarobot_lowlevel.bag.mcap_bag import read_mcap
+    from evarobot_lowlevel.errors import BagError
+
     try:
-        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        found = read_mcap(bag, set()).topics.get(topic)
+    except (OSError, BagError):
         return 0
-    for entry in info.get('topics_with_message_count') or []:
-        if entry['topic_metadata']['name'] == topic:
-            return int(entry['message_count'])
-    return 0
+    return len(found.t_ns) if found is not None else 0
 
 
 @pytest.mark.parametrize('processes', ['one', 'separate'])
@@ -87,7 +86,7 @@ def test_sigint_leaves_complete_bag_and_no_processes(tmp_path: Path, processes: 
             time.sleep(0.1)
         assert bag.exists(), 'recorder never opened the bag'
         # Wait until the graph really runs (a cold numba cache makes every node compile first): the
-        # recorder lists each closed split, with its counts, in metadata.yaml every second.
+        # recorder closes an MCAP chunk at least every 0.25 s, which the reader then finds.
         end = time.monotonic() + 60
         while time.monotonic() < end and _recorded(bag, '/joint_states') <= 200:
             time.sleep(0.2)
