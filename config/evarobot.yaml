@@ -39,16 +39,16 @@
       feedforward: none  # model feedforward added to the PI: none = PI alone, nominal = robot without payload, adaptive = estimated m, J_t, d
       feedforward_payload_std_kg: 10.0  # adaptive: spread of the payload around 0 kg that an estimate is weighed against
       feedforward_inertia_std_kg_m2: 0.3  # adaptive: spread of J_t around the nominal
-      feedforward_d_std_m: 0.05  # adaptive: spread of d around the nominal
+      feedforward_d_std_m: 0.1  # adaptive: spread of d around the nominal
       feedforward_max_payload_kg: 20.0  # adaptive: largest payload used
       feedforward_max_inertia_kg_m2: 2.0  # adaptive: largest J_t used
       feedforward_max_d_m: 0.2  # adaptive: largest |d| used
-      feedforward_payload_rate_kg_per_s: 2.0  # adaptive: fastest change of the payload used
-      feedforward_inertia_rate_kg_m2_per_s: 0.1  # adaptive: fastest change of J_t used
-      feedforward_d_rate_m_per_s: 0.02  # adaptive: fastest change of d used
-      feedforward_spread_time_s: 5.0  # adaptive: window over which an estimate's own wandering is measured and distrusted, 0 = off
+      feedforward_payload_rate_kg_per_s: 5.0  # adaptive: fastest change of the payload used
+      feedforward_inertia_rate_kg_m2_per_s: 0.3  # adaptive: fastest change of J_t used
+      feedforward_d_rate_m_per_s: 0.2  # adaptive: fastest change of d used
+      feedforward_spread_time_s: 10.0  # adaptive: window over which an estimate's own wandering is measured and distrusted, 0 = off
       feedforward_min_excitation: 1.0  # adaptive: nominal model while the estimator's excitation figure is below this
-      feedforward_change_hold_s: 2.0  # adaptive: nominal model for this long after a detected payload change
+      feedforward_change_hold_s: 0.5  # adaptive: nominal model for this long after a detected payload change
     limits:
       linear_has_velocity_limits: true  # clamp v
       linear_max_velocity_mps: 2.0  # v upper limit

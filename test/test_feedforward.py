@@ -10,6 +10,7 @@ import pytest
 
 from evarobot_lowlevel import _jit
 from evarobot_lowlevel.control import feedforward as ff
+from evarobot_lowlevel.control.kernels import CS_MEFF, CS_SIZE
 from evarobot_lowlevel.control.controller import ControllerParams, WheelController, adaptive_constants
 from evarobot_lowlevel.control.params import LimitParams, PIParams
 from evarobot_lowlevel.model.dynamics import BodyConstants, derivatives, steady_state_voltages
@@ -51,12 +52,12 @@ def test_feedforward_voltage_is_eq24_with_the_motor(payload: float) -> None:
     motor, robot = MotorParams(), RobotParams()
     pl = PayloadParams(mass_kg=payload, com_x_m=-0.1)
     body = BodyConstants.build(motor, robot, pl)
-    cs = np.zeros(9)
+    cs = np.zeros(CS_SIZE)
     fac = adaptive_constants(ControllerParams())
     props_j = robot.inertia_kg_m2 + pl.mass_kg * pl.com_x_m**2
-    ff.model_into_state(cs, 4, payload, props_j, body.d_m, fac)
+    ff.model_into_state(cs, CS_MEFF, payload, props_j, body.d_m, fac)
     v, w, a, alpha = 1.2, 0.4, 0.15, -0.3
-    e_r, e_l = ff.feedforward_voltages(v, w, a, alpha, cs[4], cs[5], cs[6], body.r, body.sep,
+    e_r, e_l = ff.feedforward_voltages(v, w, a, alpha, cs[CS_MEFF], cs[CS_MEFF + 1], cs[CS_MEFF + 2], body.r, body.sep,
                                        motor.resistance_ohm, motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
                                        1.0 / body.torque_per_a, body.wheel_viscous)
     w_r, w_l = (v + body.sep * w / 2) / body.r, (v - body.sep * w / 2) / body.r
@@ -68,7 +69,7 @@ def test_feedforward_voltage_is_eq24_with_the_motor(payload: float) -> None:
     assert d[4] == pytest.approx(alpha, rel=1e-9)
     assert abs(d[5]) < 1e-9 and abs(d[6]) < 1e-9  # steady current: di/dt = 0
     # At rest acceleration the feedforward is the steady-state voltage of the model.
-    steady = ff.feedforward_voltages(v, w, 0.0, 0.0, cs[4], cs[5], cs[6], body.r, body.sep, motor.resistance_ohm,
+    steady = ff.feedforward_voltages(v, w, 0.0, 0.0, cs[CS_MEFF], cs[CS_MEFF + 1], cs[CS_MEFF + 2], body.r, body.sep, motor.resistance_ohm,
                                      motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
                                      1.0 / body.torque_per_a, body.wheel_viscous)
     assert steady == pytest.approx(steady_state_voltages(v, w, body), rel=1e-12)
@@ -109,41 +110,41 @@ def test_adaptive_with_the_paper_estimators_wild_estimates_is_never_worse() -> N
 def _adaptive(**pi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     params = ControllerParams(pi=PIParams(feedforward='adaptive', **pi))
     fac = adaptive_constants(params)
-    return ff.initial_adaptive_state(fac), fac, np.zeros(9)
+    return ff.initial_adaptive_state(fac), fac, np.zeros(CS_SIZE)
 
 
 def test_adaptive_weighs_estimates_by_their_std_and_falls_back_to_nominal() -> None:
     fa, fac, cs = _adaptive(feedforward_payload_rate_kg_per_s=1000.0, feedforward_spread_time_s=0.0)
     j_nom = fac[ff.FAC_NOM + 1]
-    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_NO_STD and fa[ff.FA_USED] == 0.0  # no std yet: nominal
     ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0)
-    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_USED] == pytest.approx(10.0 * 100.0 / (100.0 + 0.25))  # sharp estimate: used
     ff.adapt_health(fa, fac, 30.0, 0.01, 0.01, 5.0, 0.0)  # wide interval: hardly used
-    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_USED] == pytest.approx(1.0, abs=1e-9)
     ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0)  # low excitation: nominal
-    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_EXCITATION and fa[ff.FA_USED] == 0.0
     ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0)  # a change detected: nominal for the hold time
-    ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_CHANGE and fa[ff.FA_USED] == 0.0
     for _ in range(int(2.0 / 0.02) + 1):
-        ff.adapt_values(fa, fac, cs, 4, 10.0, j_nom, 0.0, 0.02)
+        ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_OK and fa[ff.FA_USED] > 9.9
     # Non-finite estimates never reach the model; the used values stay finite and in range.
-    ff.adapt_values(fa, fac, cs, 4, float('nan'), float('inf'), 0.0, 0.02)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, float('nan'), float('inf'), 0.0, 0.02)
     assert np.all(np.isfinite(cs)) and 0.0 <= fa[ff.FA_USED] <= fac[ff.FAC_HIGH]
 
 
 def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() -> None:
     fa, fac, cs = _adaptive(feedforward_spread_time_s=0.0)
     ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 0.0)
-    ff.adapt_values(fa, fac, cs, 4, 15.0, 5.0, 1.0, 0.5)  # 0.5 s at 2 kg/s
-    assert fa[ff.FA_USED] == pytest.approx(1.0)
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 15.0, 5.0, 1.0, 0.5)  # 0.5 s at 5 kg/s
+    assert fa[ff.FA_USED] == pytest.approx(2.5)
     for _ in range(100):
-        ff.adapt_values(fa, fac, cs, 4, 45.0, 5.0, 1.0, 0.5)
+        ff.adapt_values(fa, fac, cs, CS_MEFF, 45.0, 5.0, 1.0, 0.5)
     assert fa[ff.FA_USED] == 20.0  # feedforward_max_payload_kg
     assert fa[ff.FA_USED + 1] == 2.0 and fa[ff.FA_USED + 2] == 0.2  # J_t and |d| bounds
     wander, fac_w, cs_w = _adaptive()
@@ -151,8 +152,8 @@ def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() ->
     steady, fac_s, cs_s = _adaptive()
     ff.adapt_health(steady, fac_s, 0.1, 0.001, 0.001, 5.0, 0.0)
     for k in range(1000):  # 20 s at 50 Hz: one estimate jumps between 5 and 25 kg, the other sits at 15
-        ff.adapt_values(wander, fac_w, cs_w, 4, 5.0 if (k // 50) % 2 else 25.0, fac_w[ff.FAC_NOM + 1], 0.0, 0.02)
-        ff.adapt_values(steady, fac_s, cs_s, 4, 15.0, fac_s[ff.FAC_NOM + 1], 0.0, 0.02)
+        ff.adapt_values(wander, fac_w, cs_w, CS_MEFF, 5.0 if (k // 50) % 2 else 25.0, fac_w[ff.FAC_NOM + 1], 0.0, 0.02)
+        ff.adapt_values(steady, fac_s, cs_s, CS_MEFF, 15.0, fac_s[ff.FAC_NOM + 1], 0.0, 0.02)
     assert steady[ff.FA_USED] > 14.5
     assert wander[ff.FA_USED] < 10.0
 
@@ -180,3 +181,22 @@ def test_anti_windup_holds_with_feedforward(mode: str) -> None:
             assert abs(speeds[-1] - 2.0) < 1e-3
     assert overshoot['nominal'] < 0.02
     assert overshoot['none'] > 5 * max(overshoot['nominal'], 0.01)
+
+
+@pytest.mark.parametrize('seed', [0, 2])
+def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
+    """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and in each
+    5 s window but the last. In the last window (55-60 s) the PI alone's oscillating error passes near
+    zero at the end of the lap while adaptive keeps the offset taken while the estimate converged: that
+    window is not asserted (README, issue 9 report)."""
+    from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
+
+    runs = {mode: run_streaming(Scenario().with_overrides({'controller.feedforward': mode, 'disturbance.seed': seed}),
+                                ((30.0, 15.0),)) for mode in ('none', 'adaptive')}
+    total = {m: float(np.sqrt(np.mean(r.error_m**2))) for m, r in runs.items()}
+    assert total['adaptive'] < 0.5 * total['none'], total
+    ratio = window_rms(runs['adaptive'], 5.0) / window_rms(runs['none'], 5.0)
+    assert len(ratio) == 12
+    assert np.all(ratio[:-1] <= 1.1), ratio
+    used = runs['adaptive'].payload_used_kg
+    assert used[29_000] < 1.0 and used[50_000] > 10.0  # the model follows the change

@@ -24,18 +24,18 @@ class PIParams(Parameters):
     feedforward_payload_std_kg: float = param(10.0, 1e-6, 1e4, 'adaptive: spread of the payload around 0 kg '
                                               'that an estimate is weighed against')
     feedforward_inertia_std_kg_m2: float = param(0.3, 1e-9, 1e4, 'adaptive: spread of J_t around the nominal')
-    feedforward_d_std_m: float = param(0.05, 1e-9, 10.0, 'adaptive: spread of d around the nominal')
+    feedforward_d_std_m: float = param(0.1, 1e-9, 10.0, 'adaptive: spread of d around the nominal')
     feedforward_max_payload_kg: float = param(20.0, 0.0, 1e4, 'adaptive: largest payload used')
     feedforward_max_inertia_kg_m2: float = param(2.0, 0.0, 1e4, 'adaptive: largest J_t used')
     feedforward_max_d_m: float = param(0.2, 0.0, 10.0, 'adaptive: largest |d| used')
-    feedforward_payload_rate_kg_per_s: float = param(2.0, 0.0, 1e4, 'adaptive: fastest change of the payload used')
-    feedforward_inertia_rate_kg_m2_per_s: float = param(0.1, 0.0, 1e4, 'adaptive: fastest change of J_t used')
-    feedforward_d_rate_m_per_s: float = param(0.02, 0.0, 100.0, 'adaptive: fastest change of d used')
-    feedforward_spread_time_s: float = param(5.0, 0.0, 1e4, 'adaptive: window over which an estimate\'s own '
+    feedforward_payload_rate_kg_per_s: float = param(5.0, 0.0, 1e4, 'adaptive: fastest change of the payload used')
+    feedforward_inertia_rate_kg_m2_per_s: float = param(0.3, 0.0, 1e4, 'adaptive: fastest change of J_t used')
+    feedforward_d_rate_m_per_s: float = param(0.2, 0.0, 100.0, 'adaptive: fastest change of d used')
+    feedforward_spread_time_s: float = param(10.0, 0.0, 1e4, 'adaptive: window over which an estimate\'s own '
                                              'wandering is measured and distrusted, 0 = off')
     feedforward_min_excitation: float = param(1.0, 0.0, 1e6, 'adaptive: nominal model while the estimator\'s '
                                               'excitation figure is below this')
-    feedforward_change_hold_s: float = param(2.0, 0.0, 1e4, 'adaptive: nominal model for this long after a '
+    feedforward_change_hold_s: float = param(0.5, 0.0, 1e4, 'adaptive: nominal model for this long after a '
                                              'detected payload change')
 
 

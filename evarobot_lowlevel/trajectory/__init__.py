@@ -40,6 +40,12 @@ class TrajectoryParams(Parameters):
     voltage_margin: float = param(0.8, 0.05, 1.0, 'share of the supply voltage the reference may need; the '
                                   'rest is left for the PI')
 
+    def __post_init__(self) -> None:
+        """YAML 1.1 reads an unquoted `off` as false: take it as meant."""
+        if self.time_scaling is False:
+            object.__setattr__(self, 'time_scaling', 'off')
+        super().__post_init__()
+
 
 def trajectory_constants(params: TrajectoryParams, time_stretch: float = 1.0) -> NDArray[np.float64]:
     """Constant vector of the reference kernel (slowed down `time_stretch` times)."""
