@@ -6,6 +6,7 @@
 - a payload change 0 -> 15 kg at 30 s (streaming loop, as the live graph): total RMS and the worst
   5 s window against `none`;
 - time scaling: the 30 s eight and the paper's eight at gear 51;
+- the robust estimator's targets with adaptive feedforward;
 - cost: the offline 60 s run with adaptive feedforward against none, measured in this run.
 
     .venv/bin/python bench/bench_adaptive.py [--seeds N] [--change-seeds N]
@@ -81,6 +82,25 @@ def scaling_table(seeds: int) -> None:
               f"{100 * off['saturated_share']:.2f} % |")
 
 
+def estimator_table(seeds: int) -> None:
+    """The robust estimator's default-disturbance targets, with the PI alone and with adaptive feedforward."""
+    print('\n| feedforward | worst payload error 20-60 s (target 0.5 kg) | worst J_t error at 60 s (target 20 %) '
+          '| payload inside its 95 % interval at 60 s (target >= 90 %) |')
+    print('|---|---|---|---|')
+    for mode in ('none', 'adaptive'):
+        scs = [Scenario().with_overrides({'controller.feedforward': mode, 'payload.mass_kg': p, 'disturbance.seed': s})
+               for p in (0.0, 5.0, 10.0) for s in range(seeds)]
+        res = simulate_batch(scs)
+        worst_pl, worst_j, inside = 0.0, 0.0, 0
+        for sc, est in zip(res.scenarios, res.estimates):
+            truth = sc.plant().mass_properties()
+            late = est.time_s >= 20.0
+            worst_pl = max(worst_pl, float(np.max(np.abs(est.payload_kg[late] - sc.payload.mass_kg))))
+            worst_j = max(worst_j, abs(float(est.inertia_kg_m2[-1]) / truth.inertia_p_kg_m2 - 1.0))
+            inside += abs(float(est.payload_kg[-1]) - sc.payload.mass_kg) <= 1.96 * float(est.mass_std_kg[-1])
+        print(f'| {mode} | {worst_pl:.2f} kg | {100 * worst_j:.0f} % | {inside}/{len(scs)} |', flush=True)
+
+
 def cost() -> None:
     """Offline 60 s run (robust estimator, no step log kept aside) with and without adaptive feedforward."""
     def timed(mode: str) -> float:
@@ -107,6 +127,7 @@ def main() -> None:
     tracking_table(args.seeds)
     change_table(args.change_seeds)
     scaling_table(args.seeds)
+    estimator_table(args.seeds)
     cost()
 
 

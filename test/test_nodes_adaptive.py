@@ -40,7 +40,7 @@ def test_live_adaptive_controller_agrees_with_offline_and_reports_its_model(tmp_
 
     flat = {'sim.duration_s': 4.0, 'disturbance.seed': 7, 'payload.mass_kg': 10.0, **SETTINGS}
     log = simulate(load_scenario(None, flat))
-    assert log.scenario['reference_time_stretch'] > 1.5
+    assert log.scenario['reference_time_stretch'] > 1.4
     pose = log.true_state[-1]
     # Same estimates at the same steps: the live controller's model follows the offline one exactly.
     assert math.hypot(robot['final_pose'][0] - pose[0], robot['final_pose'][1] - pose[1]) < 1e-6

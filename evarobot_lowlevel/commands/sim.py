@@ -33,8 +33,9 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed
-    if summary['reference_warning']:
-        print(f"warning: {summary['reference_warning']}", file=sys.stderr)
+    if summary['reference_warning']:  # slowed down (auto) is a note; a reference left infeasible (off) a warning
+        kind = 'note' if summary['reference_time_stretch'] > 1.0 else 'warning'
+        print(f"{kind}: {summary['reference_warning']}", file=sys.stderr)
     if args.bag:
         from evarobot_lowlevel.bag.writer import write_sim_bag
 
