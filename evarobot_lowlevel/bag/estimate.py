@@ -1,9 +1,11 @@
 """`evarobot estimate`: run the streaming estimator over a bag's joint_states and cmd_vel, offline.
 
 The estimator is fed exactly as `evarobot sim` and `estimator_node` feed it: one `Estimator.update` per
-/joint_states sample with the reference of the latest /cmd_vel at or before its time, and an estimate
-after every `publish_every`-th sample (the first included), stamped with that sample's time. On a bag
-from `evarobot sim` with the same settings this reproduces the recorded estimate topics.
+/joint_states sample, with its header stamp, the reference of the latest /cmd_vel at or before its time
+and, for samples without effort, the /wheel_voltage since the previous sample; an estimate after the
+first sample and then at the first sample of each publish period (stamp time), stamped with that
+sample's time. On a bag from `evarobot sim` with the same settings this reproduces the recorded
+estimate topics.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ from evarobot_lowlevel.sim.log import EstimateLog
 from evarobot_lowlevel.sim.params import Scenario
 
 ESTIMATE_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/prediction_error', '/diagnostics')
-INPUT_TOPICS = ('/joint_states', '/cmd_vel')
+INPUT_TOPICS = ('/joint_states', '/cmd_vel', '/wheel_voltage')
 FIELDS = [f.name for f in dataclasses.fields(Estimate)]
-FLOAT_FIELDS = [f.name for f in dataclasses.fields(Estimate) if f.type in ('float', float)]
+_LOGGED = {f.name for f in dataclasses.fields(EstimateLog)}
+FLOAT_FIELDS = [f.name for f in dataclasses.fields(Estimate) if f.type in ('float', float) and f.name in _LOGGED]
 
 
 @dataclasses.dataclass
@@ -57,8 +60,18 @@ def recorded_mode(bag: BagData) -> str | None:
 
 
 def publish_every(scenario: Scenario) -> int:
-    """Samples between two estimates (as the simulator and estimator_node count them)."""
+    """Control periods between two estimates (as the simulator and estimator_node count them)."""
     return max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * scenario.sim.control_period_s))))
+
+
+def joint_states_rate_hz(bag: BagData) -> float | None:
+    """Rate of the bag's /joint_states from the median interval of their stamps (None: too few)."""
+    js = bag.get('/joint_states')
+    if js is None or js.count < 3:
+        return None
+    stamps = np.asarray(js.cols.get('stamp_ns', js.t_ns), np.int64)
+    dt = float(np.median(np.diff(stamps))) / 1e9
+    return float(min(max(round(1.0 / dt, 3), 20.0), 1000.0)) if dt > 0 else None
 
 
 def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int], None] | None = None) -> Reestimate:
@@ -69,15 +82,21 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
     if not n:
         raise BagError(f'{bag.path}: /joint_states has no messages')
     notes: list[str] = []
-    bad = ~np.all(np.isfinite(np.column_stack([inp[k] for k in ('vel_left', 'vel_right', 'effort_left',
-                                                                  'effort_right', 'v_ref', 'w_ref')])), axis=1)
+    no_effort = np.isnan(inp['effort_left']) & np.isnan(inp['effort_right'])
+    if no_effort.all():
+        notes.append('/joint_states carry no effort: torque from /wheel_voltage and the motor model')
+        if not inp['volt_count'].any():
+            notes.append('no /wheel_voltage either: no torque, every sample is rejected')
+    eff_cols = [] if no_effort.all() else ['effort_left', 'effort_right']
+    bad = ~np.all(np.isfinite(np.column_stack([inp[k] for k in ('vel_left', 'vel_right', *eff_cols,
+                                                                  'v_ref', 'w_ref')])), axis=1)
     if bad.any():
         notes.append(f'{int(bad.sum())} joint_states samples with NaN/inf inputs (the estimator rejects them)')
     if n > 2:
-        dt = float(np.median(np.diff(t_ns))) / 1e9
-        period = scenario.sim.control_period_s
+        dt = float(np.median(np.diff(inp['stamp_ns']))) / 1e9
+        period = scenario.joint_states_period_s()
         if dt > 0 and abs(dt - period) > 0.01 * period:
-            notes.append(f'/joint_states period {dt:.6g} s differs from sim.control_period_s = {period:g} s '
+            notes.append(f'/joint_states period {dt:.6g} s differs from 1 / joint_states.rate_hz = {period:g} s '
                          'the estimator model assumes (pass --params)')
     missing_ref = int((~inp['has_ref']).sum())
     if bag.get('/cmd_vel') is None:
@@ -85,17 +104,29 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
     elif missing_ref:
         notes.append(f'{missing_ref} joint_states before the first /cmd_vel: reference taken as zero there')
     est = Estimator(scenario.estimator, scenario.estimator_model())
-    every = publish_every(scenario)
-    update, estimate = est.update, est.estimate
-    cols = [inp[k].tolist() for k in ('vel_left', 'vel_right', 'effort_left', 'effort_right', 'v_ref', 'w_ref')]
+    every_ns = int(round(publish_every(scenario) * scenario.sim.control_period_s * 1e9))
+    end_ns = int(round(scenario.sim.duration_s * 1e9))
+    update, estimate, add_voltage = est.update, est.estimate, est.add_voltage
+    keys = ('vel_left', 'vel_right', 'effort_left', 'effort_right', 'v_ref', 'w_ref', 'stamp_ns', 'volt_left',
+            'volt_right', 'volt_count')
+    cols = [inp[k].tolist() for k in keys]
     out: list[Estimate] = []
     rows: list[int] = []
     step = max(1, n // 100)
-    for i, (vl, vr, el, er, v, w) in enumerate(zip(*cols)):
-        update(vl, vr, el, er, v, w)
-        if i % every == 0:
+    next_ns = first_ns = None
+    for i, (vl, vr, el, er, v, w, stamp, ul, ur, un) in enumerate(zip(*cols)):
+        if un:
+            add_voltage(ul, ur, un)
+        if el != el and er != er:  # NaN: no effort
+            el = er = None
+        update(vl, vr, el, er, v, w, stamp_ns=stamp)
+        if next_ns is None:
+            next_ns = first_ns = stamp
+        if stamp >= next_ns or stamp - first_ns >= end_ns:
             out.append(estimate())
             rows.append(i)
+            while next_ns <= stamp:
+                next_ns += every_ns
         if progress is not None and i % step == 0:
             progress(i, n)
     if progress is not None:

@@ -22,22 +22,30 @@ def _wheel_columns(bag: BagData) -> tuple[int, int]:
 
 
 def estimator_inputs(bag: BagData) -> dict[str, np.ndarray]:
-    """t_ns, vel_left/right (rad/s), effort_left/right (N m), v_ref (m/s), w_ref (rad/s) per joint state.
+    """t_ns, stamp_ns, vel_left/right (rad/s), effort_left/right (N m, NaN: joint_states without effort),
+    v_ref (m/s), w_ref (rad/s), volt_left/right (sums of /wheel_voltage since the previous joint state)
+    and volt_count per joint state.
 
     The reference is the latest /cmd_vel at or before each joint state (zero before the first one);
-    `has_ref` says whether one had arrived.
+    `has_ref` says whether one had arrived. The voltages of joint state j are those with bag times in
+    [t_j-1, t_j) (each is applied over the control period that starts at its time).
     """
     js = bag.get('/joint_states')
     if js is None:
         raise BagError(f'{bag.path}: no /joint_states: nothing to estimate from')
     left, right = _wheel_columns(bag)
     vel, eff = js.cols['velocity'], js.cols['effort']
-    if vel.shape[1] <= max(left, right) or eff.shape[1] <= max(left, right):
-        raise BagError(f'{bag.path}: /joint_states lacks velocity or effort for both wheels')
-    out = {'t_ns': js.t_ns, 'vel_left': vel[:, left], 'vel_right': vel[:, right],
-           'effort_left': eff[:, left], 'effort_right': eff[:, right]}
-    cmd = bag.get('/cmd_vel')
     n = js.count
+    if vel.shape[1] <= max(left, right):
+        raise BagError(f'{bag.path}: /joint_states lacks velocity for both wheels')
+    if eff.shape[1] <= max(left, right):  # no effort (as many drivers publish)
+        eff_l = eff_r = np.full(n, np.nan)
+    else:
+        eff_l, eff_r = eff[:, left], eff[:, right]
+    out = {'t_ns': js.t_ns, 'stamp_ns': js.cols.get('stamp_ns', js.t_ns), 'vel_left': vel[:, left],
+           'vel_right': vel[:, right], 'effort_left': eff_l, 'effort_right': eff_r}
+    out.update(_voltages(bag, js.t_ns))
+    cmd = bag.get('/cmd_vel')
     if cmd is None:
         out.update(v_ref=np.zeros(n), w_ref=np.zeros(n), has_ref=np.zeros(n, bool))
         return out
@@ -49,6 +57,23 @@ def estimator_inputs(bag: BagData) -> dict[str, np.ndarray]:
     return out
 
 
+def _voltages(bag: BagData, t_ns: np.ndarray) -> dict[str, np.ndarray]:
+    """Per joint state: sums and count of the /wheel_voltage samples in [t_j-1, t_j) (zeros without them)."""
+    n = len(t_ns)
+    volt = bag.get('/wheel_voltage')
+    data = volt.cols.get('data') if volt is not None else None
+    if data is None or not len(data) or np.asarray(data).ndim != 2 or np.asarray(data).shape[1] < 2:
+        return {'volt_left': np.zeros(n), 'volt_right': np.zeros(n), 'volt_count': np.zeros(n, np.int64)}
+    data = np.asarray(data, np.float64)
+    good = np.all(np.isfinite(data[:, :2]), axis=1)
+    csum = np.vstack([np.zeros((1, 3)), np.cumsum(np.column_stack([np.where(good[:, None], data[:, :2], 0.0),
+                                                                   good]), axis=0)])
+    upto = np.searchsorted(volt.t_ns, t_ns, side='left')  # voltages before t_j
+    start = np.concatenate([[0], upto[:-1]])
+    sums = csum[upto] - csum[start]
+    return {'volt_left': sums[:, 0], 'volt_right': sums[:, 1], 'volt_count': np.rint(sums[:, 2]).astype(np.int64)}
+
+
 def read_estimator_inputs(path: str | Path) -> dict[str, np.ndarray]:
-    """`estimator_inputs` of the bag at `path`, reading only /joint_states and /cmd_vel."""
-    return estimator_inputs(read_bag(path, ['/joint_states', '/cmd_vel']))
+    """`estimator_inputs` of the bag at `path`, reading only /joint_states, /cmd_vel and /wheel_voltage."""
+    return estimator_inputs(read_bag(path, ['/joint_states', '/cmd_vel', '/wheel_voltage']))

@@ -44,6 +44,25 @@ def _inertia(t_ns: Int64s, m: NDArray[np.float64], com_x: NDArray[np.float64], i
     })
 
 
+def _joint_states(log: SimLog, step: Int64s) -> tuple[Int64s, Bytes2D]:
+    """joint_states as published: every step, or the sampled rows of log.joint_states (stamp = bag time,
+    effort empty when joint_states.effort is false)."""
+    js = log.joint_states
+    if js is None:
+        return step, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2).encode(len(step), {
+            **stamp_fields('header.stamp', step),
+            'position': log.joint_pos_rad, 'velocity': log.joint_vel_rad_s, 'effort': log.joint_effort_nm,
+        })
+    from evarobot_lowlevel.sim import kernel as sk
+
+    stamps = np.rint(js[:, sk.J_STAMP] * 1e9).astype(np.int64)
+    effort = bool(log.scenario.get('joint_states.effort', True))
+    cols = {**stamp_fields('header.stamp', stamps), 'position': js[:, sk.J_POS:sk.J_POS + 2],
+            'velocity': js[:, sk.J_VEL:sk.J_VEL + 2]}
+    cols['effort'] = js[:, sk.J_EFF:sk.J_EFF + 2] if effort else np.zeros((len(stamps), 0))
+    return stamps, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2 if effort else 0).encode(len(stamps), cols)
+
+
 def encode(log: SimLog, tm: Times | None = None) -> Series:
     """Every contract topic of `log`: topic → (bag times in ns, serialized messages)."""
     tm = tm or times(log)
@@ -54,10 +73,7 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
     out: Series = {}
     out['/clock'] = (step, layouts.clock().encode(n, stamp_fields('clock', step)))
     out['/cmd_vel'] = (step, _twist(step, log.cmd_vel[:, 0], log.cmd_vel[:, 1]))
-    out['/joint_states'] = (step, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2).encode(n, {
-        **stamp_fields('header.stamp', step),
-        'position': log.joint_pos_rad, 'velocity': log.joint_vel_rad_s, 'effort': log.joint_effort_nm,
-    }))
+    out['/joint_states'] = _joint_states(log, step)
     out['/odom'] = (slow, _odometry(slow, log.odom[rows]))
     out['/ground_truth'] = (slow, _odometry(slow, log.true_state[rows]))
     out['/wheel_voltage'] = (step, layouts.float64_multi_array([('wheel', 2, 2)], 0, 2).encode(n, {'data': log.voltage_v}))

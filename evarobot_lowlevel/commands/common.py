@@ -18,6 +18,11 @@ SCENARIO_FLAGS = {
     'noise_sample_time': ('disturbance.sample_time_s', '--noise-sample-time'),
     'estimator': ('estimator.mode', '--estimator'),
     'trajectory': ('trajectory.kind', '--trajectory'),
+    'counts_per_rev': ('encoder.counts_per_rev', '--counts-per-rev'),
+    'velocity_method': ('encoder.velocity_method', '--velocity-method'),
+    'joint_states_rate': ('joint_states.rate_hz', '--joint-states-rate'),
+    'stamp_jitter': ('joint_states.stamp_jitter_s', '--stamp-jitter'),
+    'effort': ('joint_states.effort', '--effort'),
 }
 
 
@@ -31,6 +36,12 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--noise-sample-time', type=float, metavar='S', help='disturbance hold time')
     parser.add_argument('--estimator', choices=('paper', 'robust'), help='estimator mode')
     parser.add_argument('--trajectory', choices=('eight', 'circle', 'line'), help='reference')
+    parser.add_argument('--counts-per-rev', type=int, metavar='N',
+                        help='encoder counts per wheel turn (44 CPR x 4 x gear 14 = 2464), 0 = ideal')
+    parser.add_argument('--velocity-method', choices=('mt', 'difference'), help='driver speed from the counts')
+    parser.add_argument('--joint-states-rate', type=float, metavar='HZ', help='joint_states rate (20-1000 Hz)')
+    parser.add_argument('--stamp-jitter', type=float, metavar='S', help='joint_states stamp noise std')
+    parser.add_argument('--effort', choices=('true', 'false'), help='joint_states carry the effort (false: empty)')
     parser.add_argument('--params', metavar='FILE', help='ROS-style parameter YAML (/**: ros__parameters:)')
 
 

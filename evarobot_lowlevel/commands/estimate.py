@@ -36,9 +36,17 @@ def _final(label: str, est: object) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Re-estimate, write BAG2 or the CSV, print the final estimate beside the recorded one."""
-    from evarobot_lowlevel.bag.estimate import read_input, recorded_mode, run_estimator, write_csv, write_estimate_bag
+    from evarobot_lowlevel.bag.estimate import (
+        joint_states_rate_hz,
+        read_input,
+        recorded_mode,
+        run_estimator,
+        write_csv,
+        write_estimate_bag,
+    )
     from evarobot_lowlevel.bag.reader import progress_bar
     from evarobot_lowlevel.errors import BagError, ParameterError
+    from evarobot_lowlevel.parameters import read_yaml
     from evarobot_lowlevel.sim.params import load_scenario
 
     if args.forgetting is not None and not math.isfinite(args.forgetting):
@@ -58,6 +66,15 @@ def run(args: argparse.Namespace) -> int:
         if mode is None:
             mode, origin = scenario.estimator.mode, '--params' if args.params else 'default'
     overrides['estimator.mode'] = mode
+    rate = joint_states_rate_hz(bag)
+    rate_note = None
+    if rate is not None and abs(rate - scenario.joint_states.rate_hz) > 1e-3 * rate:
+        if args.params and 'joint_states.rate_hz' in read_yaml(args.params):
+            rate_note = (f'/joint_states come at {rate:g} Hz, --params says joint_states.rate_hz = '
+                         f'{scenario.joint_states.rate_hz:g}: using --params')
+        else:
+            overrides['joint_states.rate_hz'] = rate
+            rate_note = f'joint_states.rate_hz = {rate:g} from the bag\'s stamps'
     if args.forgetting is not None:
         overrides['estimator.forgetting_factor'] = args.forgetting
     try:
@@ -67,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f'--forgetting: {err}') from None
         raise
     result = run_estimator(bag, scenario, progress=progress_bar('estimating') if show else None)
+    if rate_note:
+        result.notes.append(rate_note)
     print(f'{src}: {result.samples} joint_states, {scenario.estimator.mode} estimator ({origin}), '
           f'{len(result.estimates)} estimates')
     if args.forgetting is not None and mode != 'paper':

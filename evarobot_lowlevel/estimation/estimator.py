@@ -107,12 +107,13 @@ class Estimator:
         self._jitter_var = 0.0
         self.torque_source = 'effort'
 
-    def add_voltage(self, left_v: float, right_v: float) -> None:
-        """One control period's applied armature voltage (/wheel_voltage), for samples without effort."""
-        if math.isfinite(left_v) and math.isfinite(right_v):
+    def add_voltage(self, left_v: float, right_v: float, periods: int = 1) -> None:
+        """Applied armature voltage (/wheel_voltage) of one control period, or the sums of `periods` of
+        them, for samples without effort."""
+        if math.isfinite(left_v) and math.isfinite(right_v) and periods > 0:
             self._volt[0] += left_v
             self._volt[1] += right_v
-            self._volt[2] += 1
+            self._volt[2] += periods
 
     @property
     def stamp_jitter_s(self) -> float:

@@ -50,10 +50,11 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliab
                        durability=DurabilityPolicy.VOLATILE)
 
 # Core parameter sections each node declares (names as in config/evarobot.yaml).
-PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'trajectory', 'sim')
+PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'joint_states', 'trajectory', 'sim')
 # The controller needs the trajectory's start and the plant's constants for its bumpless start only.
-CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'sim')
-ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'sim')
+CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'joint_states', 'sim')
+ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'encoder', 'joint_states', 'sim')
+DRIVER_TOPIC = 'driver/joint_states'  # the driver's every-step measurement when joint_states are not every step
 TRAJECTORY_SECTIONS = ('trajectory', 'sim')
 
 _ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
@@ -195,6 +196,18 @@ def voltage_cmd_values(data) -> tuple[float, float, int | None]:
 def period_ns(scenario: Scenario) -> int:
     """The control period in integer nanoseconds."""
     return int(round(scenario.sim.control_period_s * 1e9))
+
+
+def joint_states_every_step(scenario: Scenario) -> bool:
+    """joint_states are the driver's every-step measurement (rate = control rate, exact stamps)."""
+    return (scenario.joint_states_period_s() <= scenario.sim.control_period_s * (1.0 + 1e-9)
+            and scenario.joint_states.stamp_jitter_s == 0.0)
+
+
+def measurement_topic(scenario: Scenario) -> str:
+    """Topic the PI (controller_node) takes its wheel speeds from: joint_states, or the driver's own
+    every-step stream when joint_states come slower or with jittered stamps (the PI runs on the driver)."""
+    return 'joint_states' if joint_states_every_step(scenario) else DRIVER_TOPIC
 
 
 def decimation(scenario: Scenario, rate_hz: float) -> int:

@@ -1,5 +1,8 @@
 """controller_node: one core PI step (`WheelController`) per joint_states message.
 
+(When joint_states come slower than the control period or with jittered stamps, the PI takes the
+driver's every-step stream, driver/joint_states, as the PI of a real robot runs on its driver.)
+
 Subscribes cmd_vel (TwistStamped, or Twist with use_stamped_cmd_vel: false) and joint_states; publishes
 wheel_voltage_cmd stamped with the joint_states stamp (see nodes/common.py) and wheel_speed_reference.
 In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_vel stamped t, waiting
@@ -104,7 +107,8 @@ class ControllerNode(Node):
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        self.create_subscription(JointState, common.measurement_topic(sc), self._on_joint_states, common.STEP_QOS,
+                                 raw=True)
         self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
         self.ref_encoder = wire.Encoder(wire.layouts.joint_state('', common.JOINT_NAMES, 0, 2, 0),
                                         [('header.stamp.sec', 'header.stamp.nanosec'), ('velocity',)])

@@ -1,9 +1,13 @@
 """estimator_node: the core payload / inertia estimator, one update per joint_states sample.
 
-Subscribes joint_states and cmd_vel (the reference the robust mode needs; each joint_states sample is
-paired with the cmd_vel of its stamp). Publishes estimator/inertia (m, com.x = -d, izz = J_t),
-estimator/payload_mass, estimator/prediction_error (e_v in linear.x, e_w in angular.z) every
-1/estimator.publish_rate_hz of samples and /diagnostics once a second. Service estimator/reset.
+Subscribes joint_states at whatever rate and stamps they come (the intervals come from the stamps),
+cmd_vel (the reference the robust mode needs; each joint_states sample is paired with the cmd_vel of
+its stamp) and wheel_voltage (applied armature voltage, every control period: samples without effort
+get their torque from its mean since the previous sample and the motor model). Publishes
+estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
+linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
+second, with the velocity method, the input rate and the warnings of estimation.sensors. Service
+estimator/reset.
 """
 
 from __future__ import annotations
@@ -14,11 +18,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
+from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
 
@@ -44,7 +49,8 @@ class EstimatorNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
         self._build()
         self.cmd = CmdVelBuffer()
-        self.pending: collections.deque[tuple[int, tuple[float, float, float, float]]] = collections.deque()
+        self.pending: collections.deque[tuple[int, tuple, tuple[float, float, int]]] = collections.deque()
+        self.volt = [0.0, 0.0, 0]  # wheel_voltage sums since the last joint_states, and their count
         self.last_estimate: Estimate | None = None
         self.last_stamp_ns = 0
 
@@ -54,6 +60,8 @@ class EstimatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        self.volt_decoder = wire.multi_array_decoder('wheel', 2)
+        self.create_subscription(Float64MultiArray, 'wheel_voltage', self._on_voltage, common.STEP_QOS, raw=True)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
 
@@ -64,9 +72,13 @@ class EstimatorNode(Node):
         warm = Estimator(sc.estimator, sc.estimator_model())  # load the compiled kernels now
         warm.update(1.0, 1.0, 0.1, 0.1, 1.0, 0.0)
         warm.estimate()
-        self.publish_every = common.decimation(sc, sc.estimator.publish_rate_hz)
-        self.last_count = int(round(sc.sim.duration_s / sc.sim.control_period_s))  # sample of the run's end
-        self.diag_every = common.decimation(sc, self.diag_rate_hz)
+        # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
+        self.publish_ns = int(round(1e9 * common.decimation(sc, sc.estimator.publish_rate_hz) * sc.sim.control_period_s))
+        self.diag_ns = int(round(1e9 * common.decimation(sc, self.diag_rate_hz) * sc.sim.control_period_s))
+        self.end_ns = int(round(sc.sim.duration_s * 1e9))
+        self.next_pub_ns: int | None = None
+        self.next_diag_ns: int | None = None
+        self.first_ns = 0
         self.count = 0
 
     def _on_params_set(self, params: list) -> None:
@@ -77,6 +89,7 @@ class EstimatorNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.estimator.reset()
         self.count = 0
+        self.next_pub_ns = self.next_diag_ns = None
         response.success = True
         response.message = f'{self.scenario.estimator.mode} estimator restarted from the nominal robot'
         self.get_logger().info(response.message)
@@ -90,27 +103,49 @@ class EstimatorNode(Node):
         self.cmd.add(t_ns, v, w)
         self._drain(force=False)
 
+    def _on_voltage(self, raw: bytes) -> None:
+        values = self.volt_decoder.decode(raw)
+        if values is None or len(values) < 2 or not common.finite(values[0], values[1]):
+            return
+        self.volt[0] += values[0]
+        self.volt[1] += values[1]
+        self.volt[2] += 1
+
     def _on_joint_states(self, raw: bytes) -> None:
         sample = self.js_decoder.decode(raw)
-        if sample is None or not common.finite(sample[4], sample[5]):  # no velocities or no efforts
+        if sample is None:  # no velocities
             return
-        self.pending.append((sample[0] * 1_000_000_000 + sample[1], sample[2:]))
+        volts = tuple(self.volt)
+        self.volt = [0.0, 0.0, 0]
+        self.pending.append((sample[0] * 1_000_000_000 + sample[1], sample[2:], volts))
         self._drain(force=self.scenario.estimator.mode == 'paper')
 
     def _drain(self, force: bool) -> None:
         pending = self.pending
         newest = self.cmd.newest_ns
+        est = self.estimator
         while pending:
-            t_ns, sample = pending[0]
+            t_ns, sample, volts = pending[0]
             if not (force or len(pending) > self.max_pending or (newest is not None and newest >= t_ns)):
                 break
             pending.popleft()
             ref = self.cmd.at(t_ns)
             v_ref, w_ref = (ref[1], ref[2]) if ref is not None else (0.0, 0.0)
-            self.estimator.update(sample[0], sample[1], sample[2], sample[3], v_ref, w_ref)
+            if volts[2]:
+                est.add_voltage(volts[0], volts[1], volts[2])
+            effort = (sample[2], sample[3]) if common.finite(sample[2], sample[3]) else (None, None)
+            est.update(sample[0], sample[1], *effort, v_ref, w_ref, stamp_ns=t_ns)
             self.last_stamp_ns = t_ns
-            if self.count % self.publish_every == 0 or self.count == self.last_count:
-                self.publish(t_ns, diagnostics=self.count % self.diag_every == 0 or self.count == self.last_count)
+            if self.next_pub_ns is None:
+                self.next_pub_ns = self.next_diag_ns = self.first_ns = t_ns
+            end = t_ns - self.first_ns >= self.end_ns
+            if t_ns >= self.next_pub_ns or end:
+                diag = t_ns >= self.next_diag_ns or end
+                self.publish(t_ns, diagnostics=diag)
+                while self.next_pub_ns <= t_ns:
+                    self.next_pub_ns += self.publish_ns
+                while diag and self.next_diag_ns <= t_ns:
+                    self.next_diag_ns += self.diag_ns
             self.count += 1
 
     def flush(self) -> None:
@@ -138,14 +173,19 @@ class EstimatorNode(Node):
             self.pub_diag.publish(self.diagnostic(est, t_ns))
 
     def diagnostic(self, est: Estimate, t_ns: int) -> DiagnosticArray:
-        """DiagnosticArray with the same keys as the offline bags'."""
+        """DiagnosticArray with the same keys as the offline bags', plus the estimator's input."""
+        sc = self.scenario
+        sensors = sensor_report(sc.encoder, sc.joint_states, sc.estimator, sc.sim.control_period_s,
+                                sc.robot.wheel_radius_m, measured_rate_hz=est.input_rate_hz,
+                                measured_jitter_s=self.estimator.stamp_jitter_s, torque_source=est.torque_source)
+        warnings = (*est.warnings, *sensors['warnings'])
         stds = {name: getattr(est, name) for name in contract.HUGE_STD}
         huge = [n for n, v in stds.items() if not v == v or v > contract.HUGE_STD[n]]
         status = DiagnosticStatus(name=contract.DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
-        if est.excitation < 1.0 or huge or est.warnings:
+        if est.excitation < 1.0 or huge or warnings:
             status.level = DiagnosticStatus.WARN
             reasons = (['low excitation'] if est.excitation < 1.0 else []) + [f'large {n}' for n in huge]
-            reasons += [w for w in est.warnings if 'excite' not in w]
+            reasons += [w for w in warnings if 'excite' not in w]
             status.message = ', '.join(reasons)
         else:
             status.level = DiagnosticStatus.OK
@@ -156,7 +196,10 @@ class EstimatorNode(Node):
             'inertia_std_kg_m2': _fmt(est.inertia_std_kg_m2),
             'inertia_with_d_kg_m2': _fmt(est.inertia_with_d_kg_m2), 'excitation': _fmt(est.excitation),
             'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
-            'samples': str(est.samples), 'rejected': str(est.rejected), 'warnings': '; '.join(est.warnings),
+            'samples': str(est.samples), 'rejected': str(est.rejected),
+            'velocity_method': sensors['velocity_method'], 'input_rate_hz': _fmt(sensors['input_rate_hz']),
+            'stamp_jitter_s': _fmt(self.estimator.stamp_jitter_s), 'torque_source': sensors['torque_source'],
+            'warnings': '; '.join(warnings),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

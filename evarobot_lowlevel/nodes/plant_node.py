@@ -2,7 +2,9 @@
 
 Subscribes wheel_voltage_cmd; publishes /clock (lockstep), joint_states, wheel_voltage, odom, ground_truth
 (50 Hz), plant/true_inertia (transient local) and, in realtime, /diagnostics with late steps and
-command latency.
+command latency. joint_states come at joint_states.rate_hz (sample j at step round(j T / h)) with
+stamp noise joint_states.stamp_jitter_s and, with joint_states.effort false, an empty effort; when they
+are not the every-step measurement, that goes to driver/joint_states for the PI (controller_node).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.model import kernels as mk
+from evarobot_lowlevel.model.encoder import stamp_jitter_ns
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
@@ -74,6 +77,13 @@ class PlantNode(Node):
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
+        self.every_step = common.joint_states_every_step(sc)
+        self.js_ratio = sc.joint_states_period_s() / sc.sim.control_period_s
+        self.js_index = 0
+        self.js_next = 0
+        self.js_jitter_ns = stamp_jitter_ns(sc.joint_states.stamp_jitter_s, sc.disturbance.seed,
+                                            int(self.total_steps / self.js_ratio) + 3)
+        self.js_effort = sc.joint_states.effort
 
         self.held = (0.0, 0.0)  # last command [left, right] V
         self.last_cmd_step = 0  # plant step of the last command received
@@ -103,6 +113,8 @@ class PlantNode(Node):
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS)
                           if lockstep and self.publish_clock else None)
         self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        self.pub_driver = (None if self.every_step else
+                           self.create_publisher(JointState, common.DRIVER_TOPIC, common.STEP_QOS))
         self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
         self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
@@ -113,6 +125,9 @@ class PlantNode(Node):
 
         # Every-step messages serialized in place (nodes/wire.py); /clock reused.
         self.js_encoder = wire.joint_state_encoder(common.JOINT_NAMES)
+        self.js_encoder_no_effort = wire.Encoder(
+            wire.layouts.joint_state('', common.JOINT_NAMES, 2, 2, 0),
+            [('header.stamp.sec', 'header.stamp.nanosec'), ('position',), ('velocity',)])
         self.volt_encoder = wire.multi_array_encoder('wheel', 2)
         self.clock_msg = ClockMsg()
 
@@ -129,7 +144,10 @@ class PlantNode(Node):
     def _try_start(self) -> None:
         if self.started:
             return
-        if self.pub_js.get_subscription_count() >= self.wait_for_subscribers:
+        count = self.pub_js.get_subscription_count()
+        if self.pub_driver is not None:
+            count += self.pub_driver.get_subscription_count()
+        if count >= self.wait_for_subscribers:
             self.start()
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -289,9 +307,15 @@ class PlantNode(Node):
             self.pub_clock.publish(self.clock_msg)
         meas = self.plant.meas.tolist()
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
-        self.pub_js.publish(self.js_encoder.encode(
+        full = self.js_encoder.encode(
             sec, nsec, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R],
-            meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
+            meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R])
+        if self.every_step and self.js_effort:
+            self.pub_js.publish(full)
+        else:
+            if self.pub_driver is not None:
+                self.pub_driver.publish(full)
+            self.publish_joint_states(meas, stamp_ns)
         if self.t0_mono_ns:
             self.sent_mono_ns[self.plant.step_index % RING] = time.monotonic_ns()
         if self.step_hook is not None:
@@ -302,6 +326,22 @@ class PlantNode(Node):
             self.pub_gt.publish(self._odometry(stamp_ns, st[0], st[1], st[2], st[3], st[4]))
             o = self.odom
             self.pub_odom.publish(self._odometry(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *self.odom_vw))
+
+    def publish_joint_states(self, meas: list[float], stamp_ns: int) -> None:
+        """joint_states of this step if it is a sample step: stamp with its noise, effort if configured."""
+        step = self.plant.step_index
+        if step < self.js_next:
+            return
+        stamp_ns += int(self.js_jitter_ns[min(self.js_index, len(self.js_jitter_ns) - 1)])
+        self.js_index += 1
+        self.js_next = int(round(self.js_index * self.js_ratio))
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        pos_vel = (meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R])
+        if self.js_effort:
+            self.pub_js.publish(self.js_encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L],
+                                                       meas[mk.MEAS_EFF_R]))
+        else:
+            self.pub_js.publish(self.js_encoder_no_effort.encode(sec, nsec, *pos_vel))
 
     @staticmethod
     def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:

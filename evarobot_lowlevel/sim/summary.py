@@ -10,6 +10,20 @@ import numpy as np
 from evarobot_lowlevel.sim.log import SimLog
 
 
+def sensors(log: SimLog) -> dict[str, Any]:
+    """The estimator's input (sensor_report) of the run's scenario."""
+    from evarobot_lowlevel.estimation.sensors import sensor_report
+    from evarobot_lowlevel.sim.params import Scenario
+
+    keys = ('encoder.', 'joint_states.', 'estimator.', 'sim.', 'robot.', 'motor.')
+    flat = {k: v for k, v in log.scenario.items() if k.startswith(keys)}
+    sc = Scenario().with_overrides(flat)
+    rep = sensor_report(sc.encoder, sc.joint_states, sc.estimator, sc.sim.control_period_s, sc.robot.wheel_radius_m)
+    return {'velocity_method': rep['velocity_method'], 'joint_states_rate_hz': rep['input_rate_hz'],
+            'torque_source': rep['torque_source'], 'stamp_jitter_s': sc.joint_states.stamp_jitter_s,
+            'sensor_warnings': list(rep['warnings'])}
+
+
 def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
     """Figures of one run (JSON-ready)."""
     est = log.estimates
@@ -40,11 +54,17 @@ def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
         'saturated_share': float(np.mean(np.any(np.abs(log.voltage_v) >= 0.999 * supply_v, axis=1)))
         if len(log.voltage_v) else math.nan,
         'final_pose': [float(v) for v in log.true_state[-1, :3]] if len(log.true_state) else [],
+        **(sensors(log) if log.scenario else {}),
     }
 
 
 def format_summary(s: dict[str, Any]) -> str:
     """Human-readable lines of a summary."""
+    extra = []
+    if 'velocity_method' in s:
+        extra.append(f"  sensors   wheel speed {s['velocity_method']}, joint_states {s['joint_states_rate_hz']:.4g} Hz "
+                     f"(stamp jitter {1e3 * s['stamp_jitter_s']:.3g} ms), torque from {s['torque_source']}")
+        extra += [f"  warning   {w}" for w in s['sensor_warnings']]
     return '\n'.join([
         f"estimator {s['estimator']}, {s['duration_s']:.1f} s",
         f"  payload   {s['payload_est_kg']:8.3f} kg  +- {1.96 * s['payload_std_kg']:.3f} (95 %)   "
@@ -55,4 +75,5 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  d         {s['d_est_m']:8.4f} m   +- {1.96 * s['d_std_m']:.4f}         true {s['d_true_m']:.4f} m",
         f"  tracking  RMS {1000 * s['tracking_rms_m']:.2f} mm, max {1000 * s['tracking_max_m']:.2f} mm; "
         f"peak voltage {s['peak_voltage_v']:.2f} V, saturated {100 * s['saturated_share']:.2f} % of steps",
+        *extra,
     ])
