@@ -242,8 +242,12 @@ def _wait_for_discovery(executor, robots: list[dict[str, Any]], timeout_s: float
         for robot in robots:
             rec = 1 if 'recorder' in robot else 0
             plant, ctrl, traj = robot['plant'], robot['controller'], robot['trajectory']
-            need = [(plant.pub_js, 3 + rec), (ctrl.pub_cmd, 1 + rec), (traj.pub_cmd, 2 + rec),
+            need = [(ctrl.pub_cmd, 1 + rec), (traj.pub_cmd, 2 + rec),
                     (plant.pub_volt, rec), (ctrl.pub_ref, rec), (robot['estimator'].pub_mass, rec)]
+            if plant.pub_driver is None:
+                need.append((plant.pub_js, 3 + rec))
+            else:  # the PI takes the driver's every-step stream (joint_states come slower or jittered)
+                need += [(plant.pub_js, 1 + rec), (plant.pub_driver, 2)]
             if plant.pub_clock is not None:  # every node's TimeSource + the recorders, of every robot
                 need.append((plant.pub_clock, sum(4 + ('recorder' in r) for r in robots)))
             ok = ok and all(pub.get_subscription_count() >= n for pub, n in need)
@@ -260,12 +264,12 @@ def _drain(executor, robots: list[dict[str, Any]], timeout_s: float = 5.0) -> No
         ready = True
         for robot in robots:
             plant, est = robot['plant'], robot['estimator']
-            if est.last_stamp_ns < plant.stamp_ns:
+            if est.last_stamp_ns < plant.js_last_stamp_ns:
                 ready = False
             rec = robot.get('recorder')
             if rec is not None:
                 js = rec.resolve_topic_name('joint_states')
-                if rec.counts.get(js, 0) < plant.plant.step_index + 1:
+                if rec.counts.get(js, 0) < plant.js_published:
                     ready = False
         if ready:
             break
@@ -478,7 +482,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     node = rclpy.create_node('evarobot_run_monitor')
     results: list[dict[str, Any]] = []
     try:
-        from evarobot_lowlevel.nodes.common import make_executor
+        from evarobot_lowlevel.nodes.common import DRIVER_TOPIC, joint_states_every_step, make_executor
 
         executor = make_executor('single')
         executor.add_node(node)
@@ -506,8 +510,11 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
                 procs.append(subprocess.Popen(cmd, env=env))
             prefix = '/' + ns.strip('/') if ns.strip('/') else ''
             rec = 1 if bag else 0
-            expected += [(f'{prefix}/joint_states', 3 + rec, 1), (f'{prefix}/wheel_voltage_cmd', 1 + rec, 1),
-                         (f'{prefix}/cmd_vel', 2 + rec, 1)]
+            expected += [(f'{prefix}/wheel_voltage_cmd', 1 + rec, 1), (f'{prefix}/cmd_vel', 2 + rec, 1)]
+            if joint_states_every_step(sc):
+                expected.append((f'{prefix}/joint_states', 3 + rec, 1))
+            else:  # the PI takes the driver's every-step stream (joint_states come slower or jittered)
+                expected += [(f'{prefix}/joint_states', 1 + rec, 1), (f'{prefix}/{DRIVER_TOPIC}', 2, 1)]
             clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
         monitor = Monitor(node, namespaces, scenarios, args.mode == 'realtime')
         end = time.monotonic() + 30.0

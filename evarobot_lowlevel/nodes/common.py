@@ -55,7 +55,7 @@ PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'joint_
 CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'joint_states', 'sim')
 ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'encoder', 'joint_states', 'sim')
 DRIVER_TOPIC = 'driver/joint_states'  # the driver's every-step measurement when joint_states are not every step
-TRAJECTORY_SECTIONS = ('trajectory', 'sim')
+TRAJECTORY_SECTIONS = ('trajectory', 'joint_states', 'sim')
 
 _ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
 

@@ -84,6 +84,8 @@ class PlantNode(Node):
         self.js_jitter_ns = stamp_jitter_ns(sc.joint_states.stamp_jitter_s, sc.disturbance.seed,
                                             int(self.total_steps / self.js_ratio) + 3)
         self.js_effort = sc.joint_states.effort
+        self.js_published = 0  # joint_states messages sent, and the stamp of the last one
+        self.js_last_stamp_ns = 0
 
         self.held = (0.0, 0.0)  # last command [left, right] V
         self.last_cmd_step = 0  # plant step of the last command received
@@ -312,6 +314,8 @@ class PlantNode(Node):
             meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R])
         if self.every_step and self.js_effort:
             self.pub_js.publish(full)
+            self.js_published += 1
+            self.js_last_stamp_ns = stamp_ns
         else:
             if self.pub_driver is not None:
                 self.pub_driver.publish(full)
@@ -335,6 +339,8 @@ class PlantNode(Node):
         stamp_ns += int(self.js_jitter_ns[min(self.js_index, len(self.js_jitter_ns) - 1)])
         self.js_index += 1
         self.js_next = int(round(self.js_index * self.js_ratio))
+        self.js_published += 1
+        self.js_last_stamp_ns = stamp_ns
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
         pos_vel = (meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R])
         if self.js_effort:

@@ -56,7 +56,9 @@ class TrajectoryNode(Node):
         self.pub_path = self.create_publisher(Path, 'reference/path', common.LATCHED_QOS)
         self.cmd_encoder = wire.twist_stamped_encoder(common.BASE_FRAME)
         # Only the stamp is needed: the first 12 bytes of the serialized message (see recorder_node).
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        # The every-step measurement: joint_states, or driver/joint_states when those come slower.
+        topic = common.measurement_topic(common.scenario_of(self, common.TRAJECTORY_SECTIONS))
+        self.create_subscription(JointState, topic, self._on_joint_states, common.STEP_QOS, raw=True)
         self.publish_path()
 
     def _on_joint_states(self, raw: bytes) -> None:
