@@ -265,10 +265,14 @@ def _wait_for_discovery(executor, robots: list[dict[str, Any]], stop, timeout_s:
         for robot in robots:
             rec = 1 if 'recorder' in robot else 0
             plant, ctrl, traj = robot['plant'], robot['controller'], robot.get('trajectory')
-            need = [(plant.pub_js, 2 + (traj is not None) + rec), (ctrl.pub_cmd, 1 + rec), (plant.pub_volt, rec),
-                    (ctrl.pub_ref, rec), (robot['estimator'].pub_mass, rec)]
+            need = [(ctrl.pub_cmd, 1 + rec), (plant.pub_volt, rec), (ctrl.pub_ref, rec),
+                    (robot['estimator'].pub_mass, rec)]
             if traj is not None:
                 need.append((traj.pub_cmd, 2 + rec))
+            if plant.pub_driver is None:
+                need.append((plant.pub_js, 2 + (traj is not None) + rec))
+            else:  # the PI takes the driver's every-step stream (joint_states come slower or jittered)
+                need += [(plant.pub_js, 1 + rec), (plant.pub_driver, 2)]
             if plant.pub_clock is not None:  # every node's TimeSource + the recorders, of every robot
                 need.append((plant.pub_clock, sum(3 + ('trajectory' in r) + ('recorder' in r) for r in robots)))
             ok = ok and all(pub.get_subscription_count() >= n for pub, n in need)
@@ -286,12 +290,12 @@ def _drain(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 5.0)
         ready = True
         for robot in robots:
             plant, est = robot['plant'], robot['estimator']
-            if est.last_stamp_ns < plant.stamp_ns:
+            if est.last_stamp_ns < plant.js_last_stamp_ns:
                 ready = False
             rec = robot.get('recorder')
             if rec is not None:
                 js = rec.resolve_topic_name('joint_states')
-                if rec.counts.get(js, 0) < plant.plant.step_index + 1:
+                if rec.counts.get(js, 0) < plant.js_published:
                     ready = False
         if ready:
             break

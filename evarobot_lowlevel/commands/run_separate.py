@@ -135,6 +135,8 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+
+    from evarobot_lowlevel.nodes.common import DRIVER_TOPIC, joint_states_every_step
     from std_srvs.srv import Trigger
 
     from evarobot_lowlevel.nodes.common import Shutdown
@@ -175,9 +177,13 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             prefix = '/' + ns.strip('/') if ns.strip('/') else ''
             rec = 1 if bag else 0
             traj = 1 if wants_trajectory(args) else 0
-            expected += [(f'{prefix}/joint_states', 2 + traj + rec, 1), (f'{prefix}/wheel_voltage_cmd', 1 + rec, 1)]
+            expected.append((f'{prefix}/wheel_voltage_cmd', 1 + rec, 1))
             if traj:
                 expected.append((f'{prefix}/cmd_vel', 2 + rec, 1))
+            if joint_states_every_step(sc):
+                expected.append((f'{prefix}/joint_states', 2 + traj + rec, 1))
+            else:  # the PI takes the driver's every-step stream (joint_states come slower or jittered)
+                expected += [(f'{prefix}/joint_states', 1 + rec, 1), (f'{prefix}/{DRIVER_TOPIC}', 2, 1)]
             clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
         monitor = Monitor(node, namespaces, scenarios, args.mode == 'async', track=wants_trajectory(args))
         end = time.monotonic() + 30.0

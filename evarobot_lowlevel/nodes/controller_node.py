@@ -9,6 +9,9 @@ Time of a command: its stamp when that is on the graph's clock (within cmd_vel_s
 newest joint_states stamp), otherwise its arrival on the graph's clock: a Twist, a zero stamp, or a teleop
 stamping with wall time while the graph runs on sim time. A command older than cmd_vel_timeout_s brakes
 the robot to rest within the acceleration limits.
+
+When joint_states come slower than the control period or with jittered stamps, the PI takes the
+driver's every-step stream, driver/joint_states, as the PI of a real robot runs on its driver.
 In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_vel stamped t, waiting
 for it up to cmd_vel_wait_s when the trajectory has been publishing ahead.
 
@@ -153,7 +156,8 @@ class ControllerNode(Node):
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self.now_ns, tolerance_s=self.tolerance_s)
         self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        self.create_subscription(JointState, common.measurement_topic(sc), self._on_joint_states, common.STEP_QOS,
+                                 raw=True)
         self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
         self.ref_encoder = wire.Encoder(wire.layouts.joint_state('', common.JOINT_NAMES, 0, 2, 0),
                                         [('header.stamp.sec', 'header.stamp.nanosec'), ('velocity',)])
