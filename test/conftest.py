@@ -59,3 +59,22 @@ def _release_domains():
     """Every DDS domain a test took is free again after it."""
     yield
     release_all()
+
+
+WARM_UP = """
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim.batch import simulate_batch
+short = Scenario().with_overrides({'sim.duration_s': 0.05})
+simulate(short)
+simulate(short.with_overrides({'estimator.mode': 'paper'}))
+simulate_batch([short, short])
+"""
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _compiled_kernels():
+    """Compile the numba kernels once, before any test times a subprocess (a cold cache on a loaded
+    machine can take minutes); later processes load them from the cache."""
+    subprocess.run([PYTHON, '-c', WARM_UP], cwd=ROOT, check=False, capture_output=True)
+    yield

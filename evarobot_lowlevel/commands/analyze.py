@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from evarobot_lowlevel.commands.paths import add_overwrite, nonempty, prepare_output
+from evarobot_lowlevel.commands.paths import add_overwrite, nonempty
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -63,6 +63,17 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--json', metavar='FILE', nargs='?', const='-', type=nonempty,
                         help='the summary as JSON: into FILE, or on stdout (instead of the text) without FILE')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing --bag folder or --json file')
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Before the run: --bag and --json FILE must be new (or --overwrite) in a writable folder."""
+    from evarobot_lowlevel.commands.paths import prepare_output
+
+    if getattr(args, 'bag', None):
+        prepare_output(args.bag, '--bag', overwrite=args.overwrite, folder=True)
+    if getattr(args, 'json', None) not in (None, '-'):
+        prepare_output(args.json, '--json', overwrite=args.overwrite, folder=False)
 
 
 def write_json(target: str | None, summary: dict[str, Any]) -> bool:

@@ -17,17 +17,19 @@ from __future__ import annotations
 import argparse
 import gc
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any
 
-from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, no_trajectory,
+from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, check_outputs, no_trajectory,
                                                scenario_from_args, write_json)
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.sim.params import Scenario
 
 NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
 MODES = ('lockstep', 'realtime', 'async')
+NAMESPACE_RE = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
 
 
 def _factor(text: str) -> float:
@@ -129,10 +131,11 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f'--robot-payload given {len(args.robot_payload)} times for {len(namespaces)} robots')
     if args.clock_every < 1:
         raise ParameterError(f'--clock-every {args.clock_every}: must be >= 1')
-    if args.bag and Path(args.bag).exists():
-        raise EvarobotError(f'{args.bag}: exists already, not overwriting')
-    if args.bag and not Path(args.bag).resolve().parent.is_dir():
-        raise EvarobotError(f'{args.bag}: parent folder does not exist')
+    for ns in namespaces:
+        if ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/')):
+            raise ParameterError(f'--namespace {ns!r}: not a ROS name (letters, digits and _ in /-separated '
+                                 'tokens that do not start with a digit)')
+    check_outputs(args)
     if args.processes == 'separate':
         from evarobot_lowlevel.commands.run_separate import run_separate
 

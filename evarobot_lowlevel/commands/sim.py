@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-from evarobot_lowlevel.commands.common import add_output_arguments, add_scenario_arguments, scenario_from_args, write_json
-from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, check_outputs,
+                                               scenario_from_args, write_json)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,8 +22,7 @@ def run(args: argparse.Namespace) -> int:
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
     scenario = scenario_from_args(args)
-    if args.bag and Path(args.bag).exists():
-        raise BagError(f'{args.bag} exists already: choose a new bag folder')
+    check_outputs(args)
     start = time.perf_counter()
     log = simulate(scenario)
     elapsed = time.perf_counter() - start
