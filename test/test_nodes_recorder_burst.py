@@ -9,6 +9,8 @@ import time
 from pathlib import Path
 
 import pytest
+from mcap.stream_reader import StreamReader
+from rosbags.highlevel import AnyReader
 
 from test_nodes_harness import Nodes, Probe
 
@@ -69,3 +71,14 @@ def test_10_khz_burst_for_2_s_loses_nothing(tmp_path: Path) -> None:
     assert cmd.count == 20_000, (cmd.count, diags[-3:])
     assert sorted(cmd.cols['v'].tolist()) == [float(k) for k in range(20_000)]
     assert any('none lost' in d for d in diags)
+    files = [p for p in bag.iterdir() if p.suffix == '.mcap']
+    assert len(files) == 1  # one storage file, as `ros2 bag record` writes
+    with open(files[0], 'rb') as fh:  # chunk and data-section CRCs, checked by the official reader
+        assert sum(type(r).__name__ == 'Message' for r in StreamReader(fh, validate_crcs=True).records) >= 20_000
+    with open(files[0], 'rb') as fh:
+        records = list(StreamReader(fh, emit_chunks=True).records)
+    chunks = [r for r in records if type(r).__name__ == 'Chunk']
+    assert chunks and all(c.uncompressed_crc for c in chunks)
+    assert next(r for r in records if type(r).__name__ == 'DataEnd').data_section_crc
+    with AnyReader([bag]) as reader:  # rosbags reads it too
+        assert sum(c.msgcount for c in reader.connections if c.topic == '/cmd_vel') == 20_000
