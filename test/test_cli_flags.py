@@ -1,0 +1,54 @@
+"""The same flags in `evarobot sim` and `evarobot run` (commands/common.py): --set, --json [FILE], --bag,
+--storage, --trajectory none; bad values are one line and exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+from conftest import PYTHON, ROOT
+
+SHARED = ('--payload', '--duration', '--seed', '--trajectory', '--params', '--set', '--bag', '--storage', '--json')
+
+
+def _evarobot(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+
+
+def test_sim_and_run_take_the_same_flags() -> None:
+    from evarobot_lowlevel.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for command in ('sim', 'run'):
+        flags = {s for a in sub[command]._actions for s in a.option_strings}
+        assert set(SHARED) <= flags, (command, set(SHARED) - flags)
+    trajectory = {command: next(a for a in sub[command]._actions if '--trajectory' in a.option_strings).choices
+                  for command in ('sim', 'run')}
+    assert trajectory['sim'] == trajectory['run'] and 'none' in trajectory['run']
+
+
+def test_sim_set_and_json_to_stdout_or_file(tmp_path: Path) -> None:
+    out = _evarobot('sim', '--duration', '0.2', '--set', 'payload.mass_kg=7', '--json')
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)['payload_true_kg'] == 7.0  # only JSON on stdout
+    target = tmp_path / 'summary.json'
+    out = _evarobot('sim', '--duration', '0.2', '--json', target)
+    assert out.returncode == 0 and json.loads(target.read_text())['duration_s'] == 0.2
+    assert 'simulated' in out.stdout  # with a file, the text summary is printed as well
+
+
+def test_sim_trajectory_none_stays_at_rest() -> None:
+    out = _evarobot('sim', '--duration', '1', '--trajectory', 'none', '--noise-std', '0', '--json')
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary['final_pose'][:2] == [1.0, 1.0] and summary['peak_voltage_v'] == 0.0
+
+
+def test_bad_set_items_are_one_line_and_exit_2() -> None:
+    for item, needle in (('payload.mass_kg', 'expected NAME=VALUE'), ('payload.mass_kg=500', 'payload.mass_kg'),
+                         ('no.such_param=1', 'no.such_param')):
+        out = _evarobot('sim', '--duration', '0.2', '--set', item)
+        assert out.returncode == 2, (item, out.stderr)
+        assert needle in out.stderr and len(out.stderr.strip().splitlines()) == 1, (item, out.stderr)
