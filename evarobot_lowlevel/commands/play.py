@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
 
     # Ctrl-C and SIGTERM end the playback between two messages, with the context still valid: rclpy's own
     # handlers would shut it down under a publish() ("publisher's context is invalid").
-    stop = Shutdown(raise_now=True)  # at once while setting up; then checked before each message
+    stop = Shutdown(deferred=True)  # checked once set up, while waiting, and before each message
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('evarobot_play', start_parameter_services=False)
     publishers = [node.create_publisher(classes[t.bag_name], t.out_name, _qos_profile(t.qos)) for t in playback.topics]
@@ -133,12 +133,13 @@ def run(args: argparse.Namespace) -> int:
         while waiting and time.monotonic() < deadline:
             waiting = [p for p in waiting if p.get_subscription_count() == 0]
             time.sleep(0.01)
+            stop.check()
         if args.wait_for_subscribers and waiting:
             print(f'evarobot play: no subscriber on {", ".join(p.topic_name for p in waiting)} after '
                   f'{args.wait_for_subscribers:g} s; playing anyway', file=sys.stderr)
         if args.delay:
             time.sleep(args.delay)
-        stop.raise_now = False
+        stop.deferred = False
         stop.check()
         while True:
             wall0 = time.perf_counter()

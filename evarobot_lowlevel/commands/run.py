@@ -147,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
 # ---- one process ------------------------------------------------------------------------------------
 def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
     """All nodes of every robot in this process on one executor."""
+    from evarobot_lowlevel.nodes.common import Shutdown
+
+    stop = Shutdown(deferred=True)  # a request, checked once the nodes are built and between spins
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.logging import LoggingSeverity, set_logger_level
@@ -158,9 +161,6 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
     from evarobot_lowlevel.nodes.recorder_node import RecorderNode
     from evarobot_lowlevel.nodes.trajectory_node import TrajectoryNode
 
-    from evarobot_lowlevel.nodes.common import Shutdown
-
-    stop = Shutdown(raise_now=True)  # until the nodes spin; then a request checked between spins
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     robots: list[dict[str, Any]] = []
     all_nodes: list[Any] = []
@@ -205,7 +205,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 robot['tracker'] = Tracker(robot_scenario)
                 robot['plant'].step_hook = robot['tracker']
             robots.append(robot)
-        stop.raise_now = False
+        stop.deferred = False
         stop.check()
         _wait_for_discovery(executor, robots, stop)
         gc.collect()

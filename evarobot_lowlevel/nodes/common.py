@@ -262,24 +262,27 @@ class Shutdown:
     `requested`, and `check()` raises KeyboardInterrupt between two spins. A spin that waits for a future
     (spin_until_future_complete, which the EventsExecutor does not leave at its timeout while events keep
     coming) is ended by `watch(node, future)`: a 10 Hz steady timer that completes the future once a
-    signal came. `raise_now` makes the handler raise at once, for phases with no
-    rclpy objects in flight (start-up). `ignore()` during the final cleanup: a second Ctrl-C must not cut
-    a bag short.
+    signal came. While `deferred` (building the nodes: a KeyboardInterrupt inside numba's compiler or
+    rclpy would leave half-built objects whose finalizers print at exit), a first signal only sets the
+    request and a second one ends the process at once (exit 130). `ignore()` during the final cleanup:
+    a second Ctrl-C must not cut a bag short.
     """
 
-    def __init__(self, raise_now: bool = False) -> None:
+    def __init__(self, deferred: bool = False) -> None:
         """Install the handlers for SIGINT and SIGTERM (also when SIGINT was ignored: background jobs)."""
         import signal
 
         self.requested = False
-        self.raise_now = raise_now
+        self.deferred = deferred
         self.timer = None
         self._previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def _handler(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
+        if self.requested and self.deferred:
+            import os
+
+            os._exit(130)  # a second signal while starting: do not wait for the start to finish
         self.requested = True
-        if self.raise_now:
-            raise KeyboardInterrupt
 
     def watch(self, node, future) -> None:
         """Complete `future` (result None) within 0.1 s of a signal, from a timer of `node`."""
@@ -314,15 +317,16 @@ class Shutdown:
 def run_node(node_cls, args: list[str] | None = None) -> None:
     """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM.
 
-    A signal during start-up (imports, compiling the kernels) ends the node at once; once it spins, the
-    signal is a request (`Shutdown`) seen within one spin: the node is closed (the recorder's bag) and
-    destroyed while its context is still valid, with further signals ignored. Exit code 0, no traceback.
+    A signal is a request (`Shutdown`): seen once the node is built (a cold start compiles the kernels
+    for some seconds; a second signal ends it at once), then within one spin: the node is closed (the
+    recorder's bag) and destroyed while its context is still valid, with further signals ignored. Exit
+    code 0, no traceback.
     An EvarobotError (a bad parameter) prints one line and exits 2.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = Shutdown(raise_now=True)
+    stop = Shutdown(deferred=True)
     node = None
     code = 0
     try:
@@ -330,7 +334,7 @@ def run_node(node_cls, args: list[str] | None = None) -> None:
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
-        stop.raise_now = False
+        stop.deferred = False
         stop.check()  # a signal that came while the node was being built
         # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; spin_once returns
         # after each callback, or after 0.2 s without one.

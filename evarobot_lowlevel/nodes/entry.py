@@ -1,5 +1,6 @@
 """Console scripts of the nodes: a light module, so a Ctrl-C or SIGTERM while a node is still importing
-rclpy and its kernels ends it quietly (exit 0) instead of with a KeyboardInterrupt traceback.
+rclpy, numpy and numba ends it quietly (exit 0) instead of with a KeyboardInterrupt traceback, or with
+"Exception ignored" lines from objects the interrupted import left half-built.
 
     python -m evarobot_lowlevel.nodes plant_node --ros-args ...   # the same as the console script
 """
@@ -7,29 +8,25 @@ rclpy and its kernels ends it quietly (exit 0) instead of with a KeyboardInterru
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 
 NODES = ('plant_node', 'controller_node', 'estimator_node', 'trajectory_node', 'recorder_node')
 
 
-class _Stop(BaseException):
-    """SIGTERM before rclpy took over the signals."""
-
-
-def _stop(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
-    raise _Stop
+def _exit_now(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    os._exit(0)  # nothing to clean up yet; no finalizer of a half-imported module runs
 
 
 def start(name: str, args: list[str] | None = None) -> int:
     """Import node module `name` and run its main(); a signal during the import is a clean exit 0."""
-    previous = signal.signal(signal.SIGTERM, _stop)
+    previous = {sig: signal.signal(sig, _exit_now) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         module = importlib.import_module(f'evarobot_lowlevel.nodes.{name}')
-    except (KeyboardInterrupt, _Stop):
-        return 0
     finally:
-        signal.signal(signal.SIGTERM, previous)  # rclpy.init installs its own
+        for sig, handler in previous.items():  # main() installs its own (nodes/common.py: Shutdown)
+            signal.signal(sig, handler)
     try:
         module.main(args)
     except KeyboardInterrupt:  # a signal between two of rclpy's handlers' lifetimes
