@@ -9,7 +9,7 @@
   <license>Apache-2.0</license>
 
   <!-- Every module the package imports, as rosdep keys (for rosdep install). -->
-  <!-- ROS 2: the nodes, `evarobot run` and `evarobot play` -->
+  <!-- ROS 2, for the nodes, `evarobot run` and `evarobot play` -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -30,7 +30,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- compiled kernels; without numba the same code runs as plain Python, slower -->
   <exec_depend>python3-numba</exec_depend>
-  <!-- rosbag2 files without rosbag2: no system package, so the pip key -->
+  <!-- rosbag2 files without rosbag2; no system package, so the pip key -->
   <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
