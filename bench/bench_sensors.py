@@ -34,6 +34,7 @@ CONFIGS = [
     ('2464 counts, 100 Hz, no effort', {**ENC, 'joint_states.rate_hz': 100.0, 'joint_states.effort': False},
      30.0, (0.5, 0.25, 0.90)),
     ('2464 counts, 100 Hz, 1 ms jitter, no effort', {**ENC, **JIT, 'joint_states.effort': False}, 30.0, None),
+    ('ideal, 20 Hz', {'joint_states.rate_hz': 20.0}, 20.0, None),
     ('8976 counts, 50 Hz', {'encoder.counts_per_rev': 8976, 'joint_states.rate_hz': 50.0}, 20.0, None),
     ('8976 counts, 50 Hz, no effort', {'encoder.counts_per_rev': 8976, 'joint_states.rate_hz': 50.0,
                                        'joint_states.effort': False}, 30.0, None),

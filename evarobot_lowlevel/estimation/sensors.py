@@ -8,7 +8,7 @@ from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.model.params import EncoderParams, JointStatesParams
 
 SLOW_EDGES_S = 0.01  # mt: edges further apart than this at 0.1 m/s make the driver speed hold
-LOW_RATE_HZ = 50.0  # bench_sensors: at 20 Hz the payload intervals no longer hold the truth
+LOW_RATE_HZ = 50.0  # bench_sensors: at 20 Hz the J_t error reaches 24 % (20 % at 50 Hz and above)
 
 
 def sensor_report(encoder: EncoderParams, joint_states: JointStatesParams, estimator: EstimatorParams,
@@ -32,8 +32,8 @@ def sensor_report(encoder: EncoderParams, joint_states: JointStatesParams, estim
         warnings.append(f'joint_states at {rate:.3g} Hz is slower than estimator.block_s = {estimator.block_s:g} s: '
                         f'blocks of {1.0 / rate:.3g} s, change detection slows')
     if rate < LOW_RATE_HZ * 0.95:
-        warnings.append(f'joint_states at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): too coarse for J_t and d in the '
-                        'turns, the payload interval is not calibrated')
+        warnings.append(f'joint_states at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): coarse for J_t and d in the turns '
+                        '(J_t errors up to about 25 % at 20 Hz)')
     jitter = measured_jitter_s if measured_jitter_s >= 0.0 else joint_states.stamp_jitter_s
     if jitter > 0.1 / rate:
         warnings.append(f'stamps jitter {1e3 * jitter:.3g} ms, over a tenth of the {1e3 / rate:.3g} ms interval: '

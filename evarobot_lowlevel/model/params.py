@@ -97,7 +97,8 @@ class JointStatesParams(Parameters):
 
     section = 'joint_states'
     rate_hz: float = param(1000.0, 20.0, 1000.0, 'publish rate; the estimator is fed at this rate')
-    stamp_jitter_s: float = param(0.0, 0.0, 0.05, 'std of the stamps around the sample times (Gaussian, seeded by disturbance.seed)')
+    stamp_jitter_s: float = param(0.0, 0.0, 0.05, 'std of the stamps around the sample times (Gaussian, seeded '
+                                  'by disturbance.seed)')
     effort: bool = param(True, doc='true: effort = eta K_t i from the measured current; false: left empty '
                          '(the estimator forms the torque from wheel_voltage and the motor model)')
 

@@ -73,8 +73,9 @@ class EstimatorNode(Node):
         warm.update(1.0, 1.0, 0.1, 0.1, 1.0, 0.0)
         warm.estimate()
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
-        self.publish_ns = int(round(1e9 * common.decimation(sc, sc.estimator.publish_rate_hz) * sc.sim.control_period_s))
-        self.diag_ns = int(round(1e9 * common.decimation(sc, self.diag_rate_hz) * sc.sim.control_period_s))
+        period_s = sc.sim.control_period_s
+        self.publish_ns = int(round(1e9 * common.decimation(sc, sc.estimator.publish_rate_hz) * period_s))
+        self.diag_ns = int(round(1e9 * common.decimation(sc, self.diag_rate_hz) * period_s))
         self.end_ns = int(round(sc.sim.duration_s * 1e9))
         self.next_pub_ns: int | None = None
         self.next_diag_ns: int | None = None

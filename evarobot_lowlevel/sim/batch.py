@@ -55,8 +55,8 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     summary = np.zeros((n, sk.S_SIZE))
     state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
     ds, jitter = stack('ds'), stack('jitter')
-    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, ds, cs, p0.jc, jitter, mode,
-                      first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
+    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, ds, cs, p0.jc, jitter,
+                      mode, first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
     times = np.arange(n_est) * est_every * period
     model = first.estimator_model()
     estimates = []

@@ -63,7 +63,8 @@ def simulate(
 
     Plant, driver (encoder speed) and PI run every period h; joint_states are sampled at step
     round(j T / h) for sample j (T = jc[JC_PERIOD]), stamped t + jitter[j], and fed to the estimator
-    with the interval between their times recovered from the stamps (estimation.stamps). Without effort the torque is formed from the mean applied voltage
+    with the interval between their times recovered from the stamps (estimation.stamps). Without effort
+    the torque is formed from the mean applied voltage
     since the previous sample and the mean reported wheel speed (EstimatorModel.torque_from_voltage).
     """
     h = pc[mk.PC_H]
