@@ -22,6 +22,7 @@
       mass_kg: 0.0  # m_pl
       com_x_m: -0.05  # payload CoM x in the body frame (negative = behind P)
       inertia_kg_m2: 0.0  # payload inertia about its own CoM (0 = point mass)
+      changes: ""  # schedule "T:KG,T:KG,...": at plant time T s the payload becomes KG kg
     disturbance:
       std_nm: 0.05  # standard deviation of each held sample, 0 = off
       noise_power_nm2_s: 0.0  # Simulink noise power; > 0 overrides std_nm
@@ -65,9 +66,14 @@
       block_s: 0.02  # robust mode: equations are summed over blocks this long
       memory_s: 120.0  # robust mode: forgetting time constant
       prior_blocks: 1.0  # robust mode: weight of the nominal-robot prior, in blocks
-      change_threshold: 15.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
-      change_window_s: 1.0  # robust mode: window of the change test
-      change_discount: 0.02  # robust mode: weight kept of old data after a change
+      change_threshold: 10.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
+      change_window_s: 3.0  # robust mode: window of the change test
+      change_discount: 0.0  # robust mode: weight kept of old data after a change
+      change_accept: 16.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output
+      change_accept_s: 0.2  # robust mode: the Wald statistic must stay over it this long
+      change_commit: 60.0  # robust mode: Wald statistic that makes the candidate replace the old estimate at once
+      change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
+      change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)
     sim:
       control_period_s: 0.001  # controller and plant period (paper: 1 ms)

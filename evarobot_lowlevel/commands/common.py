@@ -12,6 +12,7 @@ from evarobot_lowlevel.sim.params import Scenario, load_scenario
 SCENARIO_FLAGS = {
     'payload': ('payload.mass_kg', '--payload'),
     'payload_com_x': ('payload.com_x_m', '--payload-com-x'),
+    'payload_change': ('payload.changes', '--payload-change'),  # repeated: joined with ','
     'duration': ('sim.duration_s', '--duration'),
     'seed': ('disturbance.seed', '--seed'),
     'noise_std': ('disturbance.std_nm', '--noise-std'),
@@ -24,6 +25,8 @@ SCENARIO_FLAGS = {
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """The scenario flags (defaults come from the YAML / dataclasses, not from here)."""
     parser.add_argument('--payload', type=float, metavar='KG', help='payload mass (0-50 kg)')
+    parser.add_argument('--payload-change', action='append', metavar='T:KG',
+                        help='at plant time T s the payload becomes KG kg (repeatable)')
     parser.add_argument('--payload-com-x', type=float, metavar='M', help='payload CoM x in the body frame')
     parser.add_argument('--duration', type=float, metavar='S', help='run length (default 60 s)')
     parser.add_argument('--seed', type=int, metavar='N', help='disturbance seed')
@@ -39,6 +42,8 @@ def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = 
     overrides: dict[str, Any] = dict(extra or {})
     for dest, (name, _) in SCENARIO_FLAGS.items():
         value = getattr(args, dest, None)
+        if isinstance(value, list):
+            value = ','.join(str(v) for v in value)
         if value is not None:
             overrides[name] = value
     base = load_scenario(args.params) if getattr(args, 'params', None) else Scenario()

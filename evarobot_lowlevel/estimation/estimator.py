@@ -71,11 +71,7 @@ def physical(params: EstimatorParams, model: EstimatorModel, state: EstimatorSta
         sse = ps[[rls.PS_SSE_V, rls.PS_SSE_W]]
         return from_paper(model, ps[rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse[None, :],
                           np.array([ps[rls.PS_COUNT]]), params.forgetting_factor)
-    return from_robust(
-        model,
-        state.eq_v[rb.ES_THETA : rb.ES_THETA + 3], state.eq_w[rb.ES_THETA : rb.ES_THETA + 3],
-        rb.covariance(state.eq_v, state.rc, rb.RC_EQ_V), rb.covariance(state.eq_w, state.rc, rb.RC_EQ_W),
-    )
+    return from_robust(model, *rb.output(state.block, state.eq_v, state.eq_w, state.rc))
 
 
 class Estimator:
@@ -115,8 +111,7 @@ class Estimator:
     def estimate(self) -> Estimate:
         """Current estimate; never NaN, inf or a negative mass (falls back to the last good one)."""
         phys, replaced = sanitise(physical(self.params, self.model, self.state), self._last_good, self.model)
-        if not replaced:
-            self._last_good = phys
+        self._last_good = phys  # bad groups already hold their last good values
         st = self.state
         warnings = []
         if replaced:

@@ -83,30 +83,53 @@ def from_robust(model: EstimatorModel, theta_v: Array, theta_w: Array, cov_v: Ar
                      var_m=cv[:, 8], var_d=cv[:, 4], var_t=cw[:, 8])
 
 
-def sanitise(current: Physical, last_good: Physical | None, model: EstimatorModel) -> tuple[Physical, bool]:
-    """Replace non-finite or non-physical rows by the last good value; never a negative mass.
+# Fields that stand or fall together, and the test of the group's validity.
+_GROUPS = (
+    (('mass_kg', 'payload_kg', 'mass_std_kg'), 'mass_kg'),
+    (('inertia_kg_m2', 'inertia_std_kg_m2'), 'inertia_kg_m2'),
+    (('d_m', 'd_std_m'), 'd_m'),
+)
 
+
+def _forward_fill(value: Array, ok: Array, fallback: Array | float) -> Array:
+    """Rows where `ok` is False take the last earlier valid row, or `fallback` before the first one."""
+    if bool(np.all(ok)):
+        return value
+    index = np.where(ok, np.arange(len(value)), -1)
+    np.maximum.accumulate(index, out=index)
+    filled = value[np.maximum(index, 0)]
+    return np.where(index >= 0, filled, fallback)
+
+
+def sanitise(current: Physical, last_good: Physical | None, model: EstimatorModel) -> tuple[Physical, bool]:
+    """Replace non-finite or non-physical values by the last good ones; never a negative mass.
+
+    Each group (mass, inertia, CoM offset) stands on its own: an inertia that is not physical yet
+    does not throw a good mass estimate back to the prior. A bad row takes the group's last good
+    row of the same array, else `last_good` (the previous call), else the robot without payload.
     Returns the cleaned estimate and whether anything had to be replaced.
     """
-    ok = (
-        np.isfinite(current.mass_kg) & (current.mass_kg > TINY)
-        & np.isfinite(current.inertia_kg_m2) & (current.inertia_kg_m2 > TINY)
-        & np.isfinite(current.d_m)
-    )
-    replaced = not bool(np.all(ok))
-    fields = {}
-    for field in dataclasses.fields(Physical):
-        value = np.array(getattr(current, field.name), dtype=float)
-        if replaced:
-            fallback = getattr(last_good, field.name) if last_good is not None else _nominal(model, field.name)
-            value = np.where(ok, value, fallback)
-        if field.name in ('payload_kg',):
-            value = np.maximum(value, 0.0)
-        if field.name == 'inertia_with_d_kg_m2':
-            value = np.where(np.isfinite(value) & (value > 0), value, fields.get('inertia_kg_m2', value))
-        if field.name.endswith('_std_kg') or field.name.endswith('_std_m') or field.name.endswith('_std_kg_m2'):
-            value = np.where(np.isfinite(value), value, 1e6)
-        fields[field.name] = value
+    fields = {f.name: np.atleast_1d(np.array(getattr(current, f.name), dtype=float)) for f in dataclasses.fields(Physical)}
+    valid = {
+        'mass_kg': np.isfinite(fields['mass_kg']) & (fields['mass_kg'] > TINY),
+        'inertia_kg_m2': np.isfinite(fields['inertia_kg_m2']) & (fields['inertia_kg_m2'] > TINY),
+        'd_m': np.isfinite(fields['d_m']),
+    }
+    replaced = False
+    for names, key in _GROUPS:
+        ok = valid[key]
+        if bool(np.all(ok)):
+            continue
+        replaced = True
+        for name in names:
+            fallback = (np.atleast_1d(getattr(last_good, name))[-1] if last_good is not None
+                        else _nominal(model, name))
+            fields[name] = _forward_fill(fields[name], ok, fallback)
+    fields['payload_kg'] = np.maximum(fields['payload_kg'], 0.0)
+    with_d = fields['inertia_with_d_kg_m2']
+    fields['inertia_with_d_kg_m2'] = np.where(np.isfinite(with_d) & (with_d > 0), with_d, fields['inertia_kg_m2'])
+    for name in ('mass_std_kg', 'd_std_m', 'inertia_std_kg_m2'):
+        fields[name] = np.where(np.isfinite(fields[name]), fields[name], 1e6)
     return Physical(**fields), replaced
 
 

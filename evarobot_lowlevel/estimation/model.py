@@ -81,6 +81,11 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_CD_THR] = params.change_threshold
     rc[rb.RC_DISCOUNT] = params.change_discount
     rc[rb.RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
+    rc[rb.RC_ACCEPT] = params.change_accept
+    rc[rb.RC_COMMIT] = params.change_commit
+    rc[rb.RC_SEED_GAMMA] = np.exp(-block_s / params.change_seed_s)
+    rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
+    rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
     rc[rb.RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2

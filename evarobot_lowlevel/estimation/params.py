@@ -19,7 +19,16 @@ class EstimatorParams(Parameters):
     block_s: float = param(0.02, 0.002, 1.0, 'robust mode: equations are summed over blocks this long')
     memory_s: float = param(120.0, 1.0, 1e6, 'robust mode: forgetting time constant')
     prior_blocks: float = param(1.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
-    change_threshold: float = param(15.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
-    change_window_s: float = param(1.0, 0.02, 100.0, 'robust mode: window of the change test')
-    change_discount: float = param(0.02, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
+    change_threshold: float = param(10.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
+    change_window_s: float = param(3.0, 0.02, 100.0, 'robust mode: window of the change test')
+    change_discount: float = param(0.0, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
+    change_accept: float = param(16.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
+                                 '(new payload) is the output')
+    change_accept_s: float = param(0.2, 0.0, 100.0, 'robust mode: the Wald statistic must stay over it this long')
+    change_commit: float = param(60.0, 0.0, 1e6, 'robust mode: Wald statistic that makes the candidate replace '
+                                 'the old estimate at once')
+    change_seed_s: float = param(1.0, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
+                                 'long before its alarm')
+    change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
+                                      'estimate then if it is the output')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.parameters import Parameters, param
 
 
@@ -44,6 +45,33 @@ class PayloadParams(Parameters):
     mass_kg: float = param(0.0, 0.0, 50.0, 'm_pl')
     com_x_m: float = param(-0.05, -1.0, 1.0, 'payload CoM x in the body frame (negative = behind P)')
     inertia_kg_m2: float = param(0.0, 0.0, 100.0, 'payload inertia about its own CoM (0 = point mass)')
+    changes: str = param('', doc='schedule "T:KG,T:KG,...": at plant time T s the payload becomes KG kg')
+
+    def __post_init__(self) -> None:
+        """Check the ranges, and that `changes` parses."""
+        super().__post_init__()
+        payload_changes(self.changes)
+
+
+def payload_changes(text: str) -> tuple[tuple[float, float], ...]:
+    """Parse a payload schedule "T:KG,..." into (time_s, mass_kg) pairs sorted by time.
+
+    Raises ParameterError naming `payload.changes` for anything else than T >= 0 s and KG in [0, 50].
+    """
+    out = []
+    for item in (part.strip() for part in text.split(',')):
+        if not item:
+            continue
+        try:
+            t_text, kg_text = item.split(':')
+            t_s, kg = float(t_text), float(kg_text)
+        except ValueError:
+            t_s = kg = math.nan
+        if not (math.isfinite(t_s) and math.isfinite(kg) and t_s >= 0.0 and 0.0 <= kg <= 50.0):
+            raise ParameterError(f'payload.changes = {text!r} is invalid: must be T:KG[,T:KG...] with T >= 0 s '
+                                 f'and KG in [0, 50] ({item!r})')
+        out.append((t_s, kg))
+    return tuple(sorted(out))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,6 +16,7 @@ from geometry_msgs.msg import InertiaStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -23,6 +24,7 @@ from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
+from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory import Trajectory
@@ -60,13 +62,14 @@ class PlantNode(Node):
         self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
         self.add_on_set_parameters_callback(
             common.validator(self, common.PLANT_SECTIONS, runtime=('payload.mass_kg', 'payload.com_x_m',
-                                                                   'payload.inertia_kg_m2')))
+                                                                   'payload.inertia_kg_m2', 'payload.changes')))
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
         x0, y0, yaw0, v0, w0 = Trajectory(sc.trajectory).at(0.0)
         params = sc.plant()
         self.plant = Plant(params, initial_state(params, x0, y0, yaw0, v0, w0))
+        self._schedule = self._payload_schedule()
         Plant(params, self.plant.state).step(0.0, 0.0)  # load the compiled kernels now, not at step 0
         self.period_ns = common.period_ns(sc)
         self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
@@ -173,8 +176,25 @@ class PlantNode(Node):
             self.on_finished()
 
     # ---- parameters -----------------------------------------------------------------------------------
+    def _payload_schedule(self) -> list[tuple[int, float]]:
+        """payload.changes as (step, kg), from the current step on."""
+        period = self.scenario.sim.control_period_s
+        steps = [(int(round(t_s / period)), kg) for t_s, kg in payload_changes(self.scenario.payload.changes)]
+        return [(k, kg) for k, kg in steps if k >= self.plant.step_index]
+
+    def _apply_schedule(self) -> None:
+        """A scheduled change is due: set payload.mass_kg (parameter service semantics, truth published)."""
+        kg = None
+        while self._schedule and self._schedule[0][0] <= self.plant.step_index:
+            kg = self._schedule.pop(0)[1]
+        if kg is not None:
+            self.set_parameters([Parameter('payload.mass_kg', value=float(kg))])
+
     def _on_params_set(self, params: list) -> None:
-        if any(p.name.startswith('payload.') for p in params):
+        if any(p.name == 'payload.changes' for p in params):
+            self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+            self._schedule = self._payload_schedule()
+        if any(p.name.startswith('payload.') and p.name != 'payload.changes' for p in params):
             self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
             self.plant.set_payload(self.scenario.payload)
             self.publish_inertia()
@@ -263,6 +283,8 @@ class PlantNode(Node):
         """Integrate one period with the current command and publish the new step."""
         if self.finished:
             return
+        if self._schedule and self._schedule[0][0] <= self.plant.step_index:
+            self._apply_schedule()
         left, right = self.command()
         applied = self.plant.step(left, right)
         self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))

@@ -8,17 +8,18 @@ import numpy as np
 
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim import kernel as sk
-from evarobot_lowlevel.sim.log import EstimateLog
+from evarobot_lowlevel.sim.log import EstimateLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import extract_snapshots, mode_code, prepare
 
 
 @dataclasses.dataclass
 class BatchResult:
-    """Per robot: its scenario, estimate log, tracking RMS and max (m), share of saturated steps."""
+    """Per robot: its scenario, estimate log, truth segments, tracking RMS and max (m), saturated share."""
 
     scenarios: list[Scenario]
     estimates: list[EstimateLog]
+    true_inertia: list[list[TrueInertia]]
     tracking_rms_m: np.ndarray
     tracking_max_m: np.ndarray
     saturated_share: np.ndarray
@@ -53,8 +54,13 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     n_est = p0.steps // est_every + 1
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
-    state, meas, cs, pc = stack('state'), stack('meas'), stack('cs'), stack('pc')
-    sk.simulate_batch(p0.steps, pc, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
+    state, meas, cs = stack('state'), stack('meas'), stack('cs')
+    # Payload schedules padded to one length: the last segment repeated, from a step never reached.
+    n_seg = max(len(p.pc) for p in preps)
+    pc = np.stack([np.vstack([p.pc] + [p.pc[-1:]] * (n_seg - len(p.pc))) for p in preps])
+    change_steps = np.stack([np.concatenate([p.change_steps, np.full(n_seg - len(p.pc), p0.steps + 1)])
+                             for p in preps]).astype(np.int64).reshape(n, n_seg - 1)
+    sk.simulate_batch(p0.steps, pc, change_steps, p0.cc, p0.lc, p0.tc, dist, p0.dist_sample_s, state, meas, cs, mode,
                       first.estimator.forgetting_factor, ps, bs, esv, esw, p0.est.rc, est_every, est_log, summary)
     times = np.arange(n_est) * est_every * period
     model = first.estimator_model()
@@ -69,7 +75,7 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
         ))
     samples = p0.steps + 1
     return BatchResult(
-        scenarios=scenarios, estimates=estimates,
+        scenarios=scenarios, estimates=estimates, true_inertia=[p.truth for p in preps],
         tracking_rms_m=np.sqrt(summary[:, sk.S_SUMSQ] / samples), tracking_max_m=summary[:, sk.S_MAXERR],
         saturated_share=summary[:, sk.S_SAT] / max(p0.steps, 1),
     )

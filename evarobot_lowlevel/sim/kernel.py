@@ -43,12 +43,19 @@ def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: n
 
 @kernel
 def simulate(
-    n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
+    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, step_log: np.ndarray, summary: np.ndarray,
 ) -> None:
-    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged)."""
+    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged).
+
+    Payload changes: plant constants `pcs[0]` until step `change_steps[0]`, then `pcs[1]`, ... (the
+    state, v and w included, is kept, as `Plant.set_payload` does).
+    """
+    pc = pcs[0]
+    seg = 0
+    next_change = change_steps[0] if change_steps.shape[0] > 0 else n_steps + 1
     h = pc[mk.PC_H]
     r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
     log_steps = step_log.shape[0] > 0
@@ -60,6 +67,10 @@ def simulate(
     dist_j = 0
     next_dist_t = dist_sample_s
     for k in range(n_steps + 1):
+        if k == next_change:
+            seg += 1
+            pc = pcs[seg]
+            next_change = change_steps[seg] if seg < change_steps.shape[0] else n_steps + 1
         t = k * h
         xr, yr, yawr, vr, wr = reference(t, tc)
         vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
@@ -112,7 +123,7 @@ def simulate(
 
 @parallel_kernel
 def simulate_batch(
-    n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
+    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, cs: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, summary: np.ndarray,
@@ -120,5 +131,5 @@ def simulate_batch(
     """Many independent robots (first axis of every per-robot array), in parallel, without step logs."""
     empty = np.zeros((0, L_SIZE))
     for i in prange(state.shape[0]):
-        simulate(n_steps, pc[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], cs[i],
+        simulate(n_steps, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], cs[i],
                  mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, summary[i])

@@ -16,6 +16,7 @@ from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import initial_measurement, initial_state, plant_constants
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
@@ -30,7 +31,9 @@ class Prepared:
     """Everything the kernel needs for one robot."""
 
     steps: int
-    pc: Array
+    pc: Array  # plant constants of every payload segment (rows), the first from the start
+    change_steps: NDArray[np.int64]  # step at which each later row takes over
+    truth: list[TrueInertia]
     cc: Array
     lc: Array
     tc: Array
@@ -51,16 +54,46 @@ def prepare(scenario: Scenario) -> Prepared:
     tc = trajectory_constants(scenario.trajectory)
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
-    pc = plant_constants(plant)
+    pc, change_steps, truth = payload_schedule(scenario, steps)
     ctrl = scenario.controller_params()
     cs = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, plant.body()))
     est_every = max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * period))))
     return Prepared(
-        steps=steps, pc=pc, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
+        steps=steps, pc=pc, change_steps=change_steps, truth=truth, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
         dist=DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s),
-        dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc),
+        dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc[0]),
         cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
     )
+
+
+def payload_schedule(scenario: Scenario, steps: int) -> tuple[Array, NDArray[np.int64], list[TrueInertia]]:
+    """Plant constants per payload segment, the steps the changes happen at, and the truth of each.
+
+    A change at T s happens at step round(T / period); changes after the run are left out, and of
+    several at one step the last in the schedule wins.
+    """
+    period = scenario.sim.control_period_s
+    plant = scenario.plant()
+    rows = [plant_constants(plant)]
+    at_steps: list[int] = []
+    props = plant.mass_properties()
+    truth = [TrueInertia(0.0, props.mass_kg, props.com_x_m, props.inertia_p_kg_m2, scenario.payload.mass_kg)]
+    for t_s, kg in payload_changes(scenario.payload.changes):
+        k = int(round(t_s / period))
+        if k > steps:
+            continue
+        changed = dataclasses.replace(plant, payload=scenario.payload.replace(mass_kg=kg))
+        props = changed.mass_properties()
+        entry = TrueInertia(k * period, props.mass_kg, props.com_x_m, props.inertia_p_kg_m2, kg)
+        if k == 0 or (at_steps and at_steps[-1] == k):
+            rows[-1], truth[-1] = plant_constants(changed), entry
+            if k == 0:
+                truth[-1] = dataclasses.replace(entry, time_s=0.0)
+            continue
+        rows.append(plant_constants(changed))
+        at_steps.append(k)
+        truth.append(entry)
+    return np.ascontiguousarray(np.stack(rows)), np.array(at_steps, dtype=np.int64), truth
 
 
 def mode_code(params: EstimatorParams) -> int:
@@ -85,8 +118,7 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
         b, e = rb.BS_SIZE, rb.ES_SIZE
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         rc = EstimatorState(params, model).rc
-        phys = from_robust(model, esv[:, rb.ES_THETA : rb.ES_THETA + 3], esw[:, rb.ES_THETA : rb.ES_THETA + 3],
-                           rb.covariance(esv, rc, rb.RC_EQ_V), rb.covariance(esw, rc, rb.RC_EQ_W))
+        phys = from_robust(model, *rb.output(snaps[:, :b], esv, esw, rc))
         ratios = []
         for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
             diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
@@ -109,7 +141,7 @@ def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
     step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
     summary = np.zeros(sk.S_SIZE)
     st = prep.est
-    sk.simulate(prep.steps, prep.pc, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
+    sk.simulate(prep.steps, prep.pc, prep.change_steps, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
                 prep.meas, prep.cs, mode, scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v,
                 st.eq_w, st.rc, prep.est_every, est_log, step_log, summary)
     return build_log(scenario, prep, est_log, step_log, summary)
@@ -126,8 +158,7 @@ def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Arra
         inertia_std_kg_m2=phys.inertia_std_kg_m2, e_v=extra['e_v'], e_w=extra['e_w'],
         excitation=extra['excitation'], changes=extra['changes'],
     )
-    props = scenario.plant().mass_properties()
-    truth = [TrueInertia(0.0, props.mass_kg, props.com_x_m, props.inertia_p_kg_m2, scenario.payload.mass_kg)]
+    truth = prep.truth
     n = len(step_log)
     if n:
         step_log[-1, sk.L_VOLT : sk.L_VOLT + 2] = step_log[-2, sk.L_VOLT : sk.L_VOLT + 2] if n > 1 else 0.0

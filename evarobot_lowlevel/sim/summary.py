@@ -7,7 +7,45 @@ from typing import Any
 
 import numpy as np
 
-from evarobot_lowlevel.sim.log import SimLog
+from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
+
+
+SETTLE_START_S = 20.0  # settled samples: at least this long after the start ...
+SETTLE_CHANGE_S = 10.0  # ... and this long after every payload change
+FALSE_CHANGE_S = 5.0  # a detection with no true change this long before it is a false one
+
+
+def truth_at(truth: list[TrueInertia], time_s: np.ndarray, field: str = 'payload_kg') -> np.ndarray:
+    """The true value of `field` at each time (the plant's segments start at their time_s)."""
+    out = np.full(len(time_s), float(getattr(truth[0], field)))
+    for seg in truth[1:]:
+        out[time_s >= seg.time_s - 1e-9] = float(getattr(seg, field))
+    return out
+
+
+def settled(truth: list[TrueInertia], time_s: np.ndarray) -> np.ndarray:
+    """Samples at least SETTLE_START_S after the start and SETTLE_CHANGE_S after every change."""
+    mask = time_s >= SETTLE_START_S - 1e-9
+    for seg in truth[1:]:
+        mask &= ~((time_s >= seg.time_s - 1e-9) & (time_s < seg.time_s + SETTLE_CHANGE_S - 1e-9))
+    return mask
+
+
+def payload_figures(est: EstimateLog, truth: list[TrueInertia]) -> dict[str, Any]:
+    """Payload error and 95 % interval coverage over the settled samples; detections, true and false."""
+    err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
+    mask = settled(truth, est.time_s)
+    changes = np.asarray(est.changes)
+    at = est.time_s[1:][np.diff(changes) > 0] if len(changes) > 1 else np.zeros(0)
+    true_times = np.array([seg.time_s for seg in truth[1:]])
+    false = sum(1 for t in at if not np.any((true_times <= t + 1e-9) & (true_times >= t - FALSE_CHANGE_S)))
+    return {
+        'payload_max_abs_err_settled_kg': float(np.max(err[mask])) if np.any(mask) else math.nan,
+        'payload_coverage': float(np.mean(err[mask] <= 1.96 * est.mass_std_kg[mask])) if np.any(mask) else math.nan,
+        'changes_detected': int(changes[-1]) if len(changes) else 0,
+        'false_changes': int(false),
+        'change_times_s': [float(t) for t in at],
+    }
 
 
 def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
@@ -16,7 +54,7 @@ def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
     truth = log.true_inertia[-1]
     err = np.hypot(log.true_state[:, 0] - log.ref_pose[:, 0], log.true_state[:, 1] - log.ref_pose[:, 1])
     late = est.time_s >= min(20.0, est.time_s[-1])
-    payload_err = est.payload_kg - truth.payload_kg
+    payload_err = est.payload_kg - truth_at(log.true_inertia, est.time_s)
     d_true = -truth.com_x_m
     return {
         'estimator': est.mode,
@@ -33,7 +71,7 @@ def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
         'd_true_m': d_true,
         'd_est_m': float(est.d_m[-1]),
         'd_std_m': float(est.d_std_m[-1]),
-        'changes_detected': int(est.changes[-1]),
+        **payload_figures(est, log.true_inertia),
         'tracking_rms_m': float(math.sqrt(np.mean(err**2))) if len(err) else math.nan,
         'tracking_max_m': float(np.max(err)) if len(err) else math.nan,
         'peak_voltage_v': float(np.max(np.abs(log.voltage_v))) if len(log.voltage_v) else math.nan,
@@ -49,6 +87,9 @@ def format_summary(s: dict[str, Any]) -> str:
         f"estimator {s['estimator']}, {s['duration_s']:.1f} s",
         f"  payload   {s['payload_est_kg']:8.3f} kg  +- {1.96 * s['payload_std_kg']:.3f} (95 %)   "
         f"true {s['payload_true_kg']:.3f} kg   max |err| after 20 s {s['payload_max_abs_err_after_20s_kg']:.3f} kg",
+        f"  settled   max |err| {s['payload_max_abs_err_settled_kg']:.3f} kg, 95 % interval holds the truth "
+        f"{100 * s['payload_coverage']:.1f} % of the time; changes detected {s['changes_detected']} "
+        f"({s['false_changes']} false)",
         f"  J_t       {s['inertia_est_kg_m2']:8.4f} kg m2 +- {1.96 * s['inertia_std_kg_m2']:.4f}      "
         f"true {s['inertia_true_kg_m2']:.4f}   ({100 * s['inertia_rel_err']:+.1f} %)   "
         f"with d: {s['inertia_with_d_est_kg_m2']:.4f}",

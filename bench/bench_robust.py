@@ -1,0 +1,130 @@
+"""Study of the robust estimator on rough floors, slow trajectories and payload changes (issue 8).
+
+Every case x 100 seeds in batch mode, payloads spread over 0-10 kg; prints the table of the README.
+Settled samples: at least 20 s after the start (30 s for the slow eight) and 10 s after every change.
+Then the cost: the 60 s offline run, warm, beside the same run with the change test off.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim.summary import payload_figures, truth_at
+
+SEEDS = 100
+SEED0 = 5000  # seeds other than the tests'
+
+# name: overrides, settled from (s), tolerance (kg)
+STEADY = {
+    'default (0.05 N m, held 10 ms)': ({}, 20.0, 0.5),
+    'std 0.1 N m': ({'disturbance.std_nm': 0.1}, 20.0, 0.5),
+    'held 50 ms': ({'disturbance.sample_time_s': 0.05}, 20.0, 0.5),
+    'eight, 120 s period': ({'trajectory.period_s': 120.0}, 30.0, 0.5),
+    'std 0.2 N m': ({'disturbance.std_nm': 0.2}, 20.0, 1.0),
+    'held 200 ms': ({'disturbance.sample_time_s': 0.2}, 20.0, 1.0),
+}
+# name: step (kg, sign gives the direction), within (s) of the change at 30 s
+CHANGES = {
+    '+1 kg at 30 s': (1.0, 10.0),
+    '-1 kg at 30 s': (-1.0, 10.0),
+    '+3 kg at 30 s': (3.0, 5.0),
+    '-3 kg at 30 s': (-3.0, 5.0),
+    '+6 kg at 30 s': (6.0, 5.0),
+    '-6 kg at 30 s': (-6.0, 5.0),
+}
+CHANGE_AT_S = 30.0
+
+
+def steady_row(name: str, overrides: dict, from_s: float, tol: float) -> str:
+    """One table row: constant payload."""
+    payloads = [10.0 * (i % 11) / 10 for i in range(SEEDS)]
+    scenarios = [Scenario().with_overrides({**overrides, 'payload.mass_kg': p, 'disturbance.seed': SEED0 + i})
+                 for i, p in enumerate(payloads)]
+    batch = simulate_batch(scenarios)
+    ok, worst, false, inside, total, prior, j_worst = 0, 0.0, 0, 0, 0, 0, 0.0
+    for sc, est, truth in zip(scenarios, batch.estimates, batch.true_inertia):
+        late = est.time_s >= from_s
+        err = np.abs(est.payload_kg - sc.payload.mass_kg)[late]
+        ok += bool(err.max() <= tol)
+        worst = max(worst, float(err.max()))
+        false += payload_figures(est, truth)['false_changes']
+        inside += int(np.sum(err <= 1.96 * est.mass_std_kg[late]))
+        total += len(err)
+        prior += bool(sc.payload.mass_kg >= 1.0 and np.any(est.payload_kg[late] < 0.25 * sc.payload.mass_kg))
+        j_worst = max(j_worst, abs(est.inertia_kg_m2[-1] / truth[-1].inertia_kg_m2 - 1.0))
+    return (f'| {name} | {ok}/{SEEDS} within ±{tol:g} kg from {from_s:g} s | {worst:.2f} | {false} | '
+            f'{100 * inside / total:.1f} % | {prior} | {100 * j_worst:.0f} % |')
+
+
+def change_row(name: str, step: float, within_s: float) -> str:
+    """One table row: the payload changes by `step` at 30 s of 60 s."""
+    lo, hi = (0.0, 10.0 - step) if step > 0 else (-step, 10.0)
+    payloads = [lo + (hi - lo) * (i % 11) / 10 for i in range(SEEDS)]
+    scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'payload.changes': f'{CHANGE_AT_S}:{p + step}',
+                                            'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
+    batch = simulate_batch(scenarios)
+    ok, final_ok, detected, false, worst_final, inside, total, times = 0, 0, 0, 0, 0.0, 0, 0, []
+    for est, truth in zip(batch.estimates, batch.true_inertia):
+        err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
+        after = est.time_s >= CHANGE_AT_S
+        ok += bool(err[est.time_s >= CHANGE_AT_S + within_s].max() <= 0.5)
+        final_ok += bool(err[-1] <= 0.3)
+        worst_final = max(worst_final, float(err[-1]))
+        bad = np.nonzero(after & (err > 0.5))[0]
+        times.append(float(est.time_s[bad[-1]] - CHANGE_AT_S + 0.1) if len(bad) else 0.0)
+        fig = payload_figures(est, truth)
+        detected += bool(fig['changes_detected'] - fig['false_changes'] >= 1)
+        false += fig['false_changes']
+        mask = (est.time_s >= CHANGE_AT_S + 10.0) | ((est.time_s >= 20.0) & ~after)
+        inside += int(np.sum(err[mask] <= 1.96 * est.mass_std_kg[mask]))
+        total += int(np.sum(mask))
+    return (f'| {name} | {ok}/{SEEDS} within ±0.5 kg from {within_s:g} s after | '
+            f'{np.median(times):.1f} / {np.percentile(times, 95):.1f} s | {final_ok}/{SEEDS} (worst {worst_final:.2f}) | '
+            f'{detected}/{SEEDS} | {false} | {100 * inside / total:.1f} % |')
+
+
+def timed(func, repeats: int = 5) -> float:
+    """Median wall time of `repeats` calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> int:
+    """Print the study's tables and the cost."""
+    start = time.perf_counter()
+    simulate_batch([Scenario().with_overrides({'sim.duration_s': 1.0})])  # compile
+    print(f'== robust estimator, {SEEDS} seeds per case (seeds {SEED0}-{SEED0 + SEEDS - 1}), payloads 0-10 kg ==')
+    print('| case | target | worst settled \\|err\\| (kg) | false changes | time-coverage of the 95 % interval '
+          '| runs near the prior | worst J_t error at 60 s |')
+    print('|---|---|---|---|---|---|---|')
+    for name, (overrides, from_s, tol) in STEADY.items():
+        print(steady_row(name, overrides, from_s, tol), flush=True)
+    print()
+    print('| change | target | time to stay within ±0.5 kg (median / 95th) | final error <= 0.3 kg | detected '
+          '| false changes | time-coverage |')
+    print('|---|---|---|---|---|---|---|')
+    for name, (step, within_s) in CHANGES.items():
+        print(change_row(name, step, within_s), flush=True)
+    print(f'({time.perf_counter() - start:.1f} s for the study, compile included)')
+    print('== cost: 60 s offline run (10 kg), warm ==')
+    base = Scenario().with_overrides({'payload.mass_kg': 10.0})
+    off = base.with_overrides({'estimator.change_threshold': 0.0})
+    simulate(base)
+    t_on, t_off = timed(lambda: simulate(base)), timed(lambda: simulate(off))
+    print(f'  {t_on:.4f} s (target <= 0.05 s); change test off {t_off:.4f} s: ratio {t_on / t_off:.2f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

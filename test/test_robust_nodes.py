@@ -1,0 +1,65 @@
+"""The live graph follows a payload schedule set through the plant's parameter service (issue 8)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from dds_domains import free_domain
+
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+from geometry_msgs.msg import InertiaStamped  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from evarobot_lowlevel.nodes import common  # noqa: E402
+
+
+def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> None:
+    """payload.changes set at run time: the plant changes at that step, publishes the truth, the estimate follows."""
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    from rclpy.parameter import Parameter
+
+    domain = free_domain()
+    nodes, probe = Nodes(domain, tmp_path), Probe(domain)
+    try:
+        params = {'sim.duration_s': 32.0, 'use_sim_time': True, 'payload.mass_kg': 2.0}
+        est: list[tuple[int, float]] = []
+        stamps: list[int] = []
+        truth: list[tuple[int, float]] = []
+        probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
+                                       lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
+        probe.node.create_subscription(Float64, 'estimator/payload_mass',
+                                       lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
+        probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
+                                       lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
+                                       common.LATCHED_QOS)
+        for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
+            nodes.start(exe, params)
+        nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+        assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
+                                120), nodes.log('plant_node')
+        change_s = round(stamps[-1] / 1e9) + 3.0  # a few seconds ahead of the plant
+        change_ns = int(change_s * 1e9)
+        client = probe.node.create_client(SetParameters, '/plant/set_parameters')
+        assert probe.spin_until(lambda: client.service_is_ready(), 10)
+        future = client.call_async(SetParameters.Request(
+            parameters=[Parameter('payload.changes', value=f'{change_s}:8').to_parameter_msg()]))
+        assert probe.spin_until(future.done, 10) and future.result().results[0].successful
+        assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 120), nodes.log('plant_node')
+        # the truth is published at the change, stamped with the step it takes effect at
+        assert (change_ns, pytest.approx(13.402 + 8.0)) in [(t, m) for t, m in truth], truth
+        getter = probe.node.create_client(GetParameters, '/plant/get_parameters')
+        assert probe.spin_until(lambda: getter.service_is_ready(), 10)
+        got = getter.call_async(GetParameters.Request(names=['payload.mass_kg']))
+        assert probe.spin_until(got.done, 10) and got.result().values[0].double_value == 8.0
+        before = [m for t, m in est if change_ns - 2_000_000_000 <= t < change_ns]
+        after = [m for t, m in est if change_ns + 8_000_000_000 <= t <= change_ns + 10_000_000_000]
+        assert before and all(abs(m - 2.0) < 0.5 for m in before), before
+        assert after and all(abs(m - 8.0) < 0.5 for m in after), after
+        assert min(m for t, m in est if t >= change_ns - 2_000_000_000) > 1.0  # never back to the prior
+    finally:
+        nodes.stop()
+        probe.close()
