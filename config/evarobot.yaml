@@ -69,9 +69,10 @@
       change_threshold: 10.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
       change_window_s: 3.0  # robust mode: window of the change test
       change_discount: 0.0  # robust mode: weight kept of old data after a change
-      change_accept: 16.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output
+      change_accept: 20.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output
       change_accept_s: 0.2  # robust mode: the Wald statistic must stay over it this long
       change_commit: 60.0  # robust mode: Wald statistic that makes the candidate replace the old estimate at once
+      change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
       change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)

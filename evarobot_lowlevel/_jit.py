@@ -55,6 +55,16 @@ def kernel(func: F) -> F:
     return func
 
 
+def cold_kernel(func: F) -> F:
+    """Like `kernel`, but compiled as a function of its own (not inlined): for rarely taken paths.
+
+    Inlining everything into the 1 kHz loop multiplies its code (and compile time) by every call site.
+    """
+    if ENABLED:
+        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
+    return func
+
+
 def parallel_kernel(func: F) -> F:
     """Like `kernel`, with numba's parallel loops (`prange`) enabled."""
     if ENABLED:

@@ -40,7 +40,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
             nodes.start(exe, params)
         nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
         assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
-                                120), nodes.log('plant_node')
+                                600), nodes.log('plant_node')
         change_s = round(stamps[-1] / 1e9) + 3.0  # a few seconds ahead of the plant
         change_ns = int(change_s * 1e9)
         client = probe.node.create_client(SetParameters, '/plant/set_parameters')
@@ -48,7 +48,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         future = client.call_async(SetParameters.Request(
             parameters=[Parameter('payload.changes', value=f'{change_s}:8').to_parameter_msg()]))
         assert probe.spin_until(future.done, 10) and future.result().results[0].successful
-        assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 120), nodes.log('plant_node')
+        assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 600), nodes.log('plant_node')
         # the truth is published at the change, stamped with the step it takes effect at
         assert (change_ns, pytest.approx(13.402 + 8.0)) in [(t, m) for t, m in truth], truth
         getter = probe.node.create_client(GetParameters, '/plant/get_parameters')

@@ -109,7 +109,8 @@ def sanitise(current: Physical, last_good: Physical | None, model: EstimatorMode
     row of the same array, else `last_good` (the previous call), else the robot without payload.
     Returns the cleaned estimate and whether anything had to be replaced.
     """
-    fields = {f.name: np.atleast_1d(np.array(getattr(current, f.name), dtype=float)) for f in dataclasses.fields(Physical)}
+    fields = {f.name: np.atleast_1d(np.array(getattr(current, f.name), dtype=float))
+              for f in dataclasses.fields(Physical)}
     valid = {
         'mass_kg': np.isfinite(fields['mass_kg']) & (fields['mass_kg'] > TINY),
         'inertia_kg_m2': np.isfinite(fields['inertia_kg_m2']) & (fields['inertia_kg_m2'] > TINY),

@@ -83,6 +83,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
     rc[rb.RC_ACCEPT] = params.change_accept
     rc[rb.RC_COMMIT] = params.change_commit
+    rc[rb.RC_COMMIT_BLOCKS] = max(0, round(params.change_commit_s / block_s))
     rc[rb.RC_SEED_GAMMA] = np.exp(-block_s / params.change_seed_s)
     rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
     rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))

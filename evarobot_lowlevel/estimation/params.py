@@ -22,11 +22,13 @@ class EstimatorParams(Parameters):
     change_threshold: float = param(10.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
     change_window_s: float = param(3.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.0, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
-    change_accept: float = param(16.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
+    change_accept: float = param(20.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
                                  '(new payload) is the output')
     change_accept_s: float = param(0.2, 0.0, 100.0, 'robust mode: the Wald statistic must stay over it this long')
     change_commit: float = param(60.0, 0.0, 1e6, 'robust mode: Wald statistic that makes the candidate replace '
                                  'the old estimate at once')
+    change_commit_s: float = param(1.0, 0.0, 100.0, 'robust mode: the candidate also replaces the old estimate '
+                                   'once it has been the output this long')
     change_seed_s: float = param(1.0, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
                                  'long before its alarm')
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '

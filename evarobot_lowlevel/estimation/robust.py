@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 
 # Block state.
@@ -73,7 +73,8 @@ RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
 RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_CAND_MAX = 27, 28, 29  # candidate: Wald threshold, persistence, life
 RC_COMMIT = 30  # Wald statistic that replaces the old estimate at once
 RC_SEED_GAMMA = 31  # forgetting of the recent data a candidate starts from
-RC_SIZE = 32
+RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it replaces the old estimate
+RC_SIZE = 33
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
@@ -344,7 +345,7 @@ def _commit(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) ->
     bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
 
 
-@kernel
+@cold_kernel  # once per block, and large: a call of its own keeps the 1 kHz loop small
 def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, stat: float) -> None:
     """Alarm, candidate and decision: a detected change never throws the estimate back to the prior.
 
@@ -353,8 +354,9 @@ def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarra
     estimate keeps learning from every block. While the candidate's Wald statistic against the old
     estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks) the candidate is the output
     (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
-    passes RC_COMMIT, or at the end of its life (RC_CAND_MAX blocks) if it is the output then;
-    otherwise it is dropped and nothing was lost.
+    passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
+    end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
+    nothing was lost.
     """
     bs[BS_STAT] = stat
     bs[BS_NBLOCKS] += 1.0
@@ -370,7 +372,8 @@ def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarra
         if bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS]:
             bs[BS_USE] = 1.0
         end = bs[BS_CAND] > rc[RC_CAND_MAX]
-        if (bs[BS_USE] > 0.0 and wald > rc[RC_COMMIT]) or (end and bs[BS_USE] > 0.0):
+        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + rc[RC_COMMIT_BLOCKS]
+        if bs[BS_USE] > 0.0 and (wald > rc[RC_COMMIT] or held or end):
             _commit(bs, esv, esw, rc)
             end = True
         if end:

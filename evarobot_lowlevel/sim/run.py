@@ -59,7 +59,8 @@ def prepare(scenario: Scenario) -> Prepared:
     cs = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, plant.body()))
     est_every = max(1, int(round(1.0 / (scenario.estimator.publish_rate_hz * period))))
     return Prepared(
-        steps=steps, pc=pc, change_steps=change_steps, truth=truth, cc=controller_constants(ctrl), lc=limiter_constants(scenario.limits), tc=tc,
+        steps=steps, pc=pc, change_steps=change_steps, truth=truth, cc=controller_constants(ctrl),
+        lc=limiter_constants(scenario.limits), tc=tc,
         dist=DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s),
         dist_sample_s=scenario.disturbance.sample_time_s, state=state, meas=initial_measurement(state, pc[0]),
         cs=cs, est=EstimatorState(scenario.estimator, scenario.estimator_model()), est_every=est_every,
@@ -141,7 +142,8 @@ def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
     step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
     summary = np.zeros(sk.S_SIZE)
     st = prep.est
-    sk.simulate(prep.steps, prep.pc, prep.change_steps, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s, prep.state,
+    sk.simulate(prep.steps, prep.pc, prep.change_steps, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s,
+                prep.state,
                 prep.meas, prep.cs, mode, scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v,
                 st.eq_w, st.rc, prep.est_every, est_log, step_log, summary)
     return build_log(scenario, prep, est_log, step_log, summary)
