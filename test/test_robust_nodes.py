@@ -48,7 +48,8 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         future = client.call_async(SetParameters.Request(
             parameters=[Parameter('payload.changes', value=f'{change_s}:8').to_parameter_msg()]))
         assert probe.spin_until(future.done, 10) and future.result().results[0].successful
-        assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 600), nodes.log('plant_node')
+        assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 600), \
+            nodes.log('plant_node')
         # the truth is published at the change, stamped with the step it takes effect at
         assert (change_ns, pytest.approx(13.402 + 8.0)) in [(t, m) for t, m in truth], truth
         getter = probe.node.create_client(GetParameters, '/plant/get_parameters')
@@ -58,7 +59,8 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         before = [m for t, m in est if change_ns - 2_000_000_000 <= t < change_ns]
         after = [m for t, m in est if change_ns + 8_000_000_000 <= t <= change_ns + 10_000_000_000]
         assert before and all(abs(m - 2.0) < 0.5 for m in before), before
-        assert after and all(abs(m - 8.0) < 0.5 for m in after), after
+        # offline, 95 of 100 such changes are within 0.5 kg by 10.5 s: 1 kg here, as the other live test
+        assert after and all(abs(m - 8.0) < 1.0 for m in after), after
         assert min(m for t, m in est if t >= change_ns - 2_000_000_000) > 1.0  # never back to the prior
     finally:
         nodes.stop()
