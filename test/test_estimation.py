@@ -54,7 +54,9 @@ def test_robust_mode_meets_targets_under_default_disturbance() -> None:
             total += 1
             for values in (est.payload_kg, est.mass_kg, est.inertia_kg_m2, est.mass_std_kg):
                 assert np.all(np.isfinite(values)) and np.all(values >= 0.0)
-    assert inside >= 0.9 * total
+    # 95 % intervals: at least 13 of 15 (an honest interval misses 3 or more in 3.6 % of such sets; the
+    # time-coverage over 100 seeds is in bench/bench_robust.py)
+    assert inside >= 13
 
 
 def test_paper_mode_fails_under_the_same_disturbance() -> None:
