@@ -28,6 +28,7 @@ from geometry_msgs.msg import InertiaStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -36,12 +37,13 @@ from std_srvs.srv import Trigger
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.encoder import stamp_jitter_ns
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
+from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 MODES = ('lockstep', 'realtime', 'async')
-PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2')  # may change while running
+PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
 PACE_SLACK_NS = 2_000_000  # realtime: how far sim time may run ahead of the wall clock
 RING = 4096  # async: publish times kept for the latency of late answers
 
@@ -84,6 +86,7 @@ class PlantNode(Node):
         x0, y0, yaw0, v0, w0 = scaled_trajectory(sc)[0].at(0.0)
         params = sc.plant()
         self.plant = Plant(params, initial_state(params, x0, y0, yaw0, v0, w0))
+        self._schedule = self._payload_schedule()
         Plant(params, self.plant.state).step(0.0, 0.0)  # load the compiled kernels now, not at step 0
         self.period_ns = common.period_ns(sc)
         self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
@@ -215,8 +218,25 @@ class PlantNode(Node):
             self.on_finished()
 
     # ---- parameters -----------------------------------------------------------------------------------
+    def _payload_schedule(self) -> list[tuple[int, float]]:
+        """payload.changes as (step, kg), from the current step on."""
+        period = self.scenario.sim.control_period_s
+        steps = [(int(round(t_s / period)), kg) for t_s, kg in payload_changes(self.scenario.payload.changes)]
+        return [(k, kg) for k, kg in steps if k >= self.plant.step_index]
+
+    def _apply_schedule(self) -> None:
+        """A scheduled change is due: set payload.mass_kg (parameter service semantics, truth published)."""
+        kg = None
+        while self._schedule and self._schedule[0][0] <= self.plant.step_index:
+            kg = self._schedule.pop(0)[1]
+        if kg is not None:
+            self.set_parameters([Parameter('payload.mass_kg', value=float(kg))])
+
     def _on_params_set(self, params: list) -> None:
-        if any(p.name.startswith('payload.') for p in params):
+        if any(p.name == 'payload.changes' for p in params):
+            self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+            self._schedule = self._payload_schedule()
+        if any(p.name.startswith('payload.') and p.name != 'payload.changes' for p in params):
             self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
             self.plant.set_payload(self.scenario.payload)
             self.publish_inertia()
@@ -333,6 +353,8 @@ class PlantNode(Node):
         """Integrate one period with the current command and publish the new step."""
         if self.finished:
             return
+        if self._schedule and self._schedule[0][0] <= self.plant.step_index:
+            self._apply_schedule()
         left, right = self.command()
         if self.mode == 'realtime':
             self._pace()

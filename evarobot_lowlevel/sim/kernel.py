@@ -53,7 +53,7 @@ def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: n
 
 @kernel
 def simulate(
-    n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
+    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
     jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
@@ -69,8 +69,14 @@ def simulate(
     the torque is formed from the mean applied voltage since the previous sample and the mean reported
     wheel speed (EstimatorModel.torque_from_voltage).
 
+    Payload changes: plant constants `pcs[0]` until step `change_steps[0]`, then `pcs[1]`, ... (the
+    state, v and w included, is kept, as `Plant.set_payload` does).
+
     fa, fac, em: adaptive feedforward state, its constants and the estimate feed (sim/feed.py).
     """
+    pc = pcs[0]
+    seg = 0
+    next_change = change_steps[0] if change_steps.shape[0] > 0 else n_steps + 1
     h = pc[mk.PC_H]
     r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
     log_steps = step_log.shape[0] > 0
@@ -94,6 +100,10 @@ def simulate(
     adaptive = em[EM_ON] != 0.0
     feed_out = np.zeros(EO_SIZE)
     for k in range(n_steps + 1):
+        if k == next_change:
+            seg += 1
+            pc = pcs[seg]
+            next_change = change_steps[seg] if seg < change_steps.shape[0] else n_steps + 1
         t = k * h
         xr, yr, yawr, vr, wr = reference(t, tc)
         vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
@@ -185,7 +195,7 @@ def simulate(
 
 @parallel_kernel
 def simulate_batch(
-    n_steps: int, pc: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
+    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
     dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
     jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
@@ -195,6 +205,6 @@ def simulate_batch(
     empty = np.zeros((0, L_SIZE))
     empty_js = np.zeros((0, J_SIZE))
     for i in prange(state.shape[0]):
-        simulate(n_steps, pc[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], ds[i], cs[i], jc,
-                 jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty, empty_js,
-                 summary[i], fa[i], fac, em)
+        simulate(n_steps, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], ds[i],
+                 cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty,
+                 empty_js, summary[i], fa[i], fac, em)
