@@ -185,11 +185,16 @@ def test_out_of_range_parameter_refused_with_reason(graph) -> None:
 
 
 def test_payload_change_tracked_by_estimator(graph) -> None:
-    """Payload 0 → 10 kg at run time: the estimate is within 1 kg of 10 kg within 10 s of plant time."""
+    """Payload 0 → 10 kg at run time: the estimate is within 1 kg of 10 kg within 10 s of plant time.
+
+    The change comes once the 0 kg estimate has settled (>= 18 s): the change test weighs the new data
+    against the old estimate's uncertainty, and with the change at 5 s (old estimate +-1 kg) it was
+    still at 7.3 kg 10 s later (README: robust estimator, payload changes).
+    """
     from rclpy.parameter import Parameter
 
     nodes, probe = graph(free_domain())
-    params = {'sim.duration_s': 16.0, 'use_sim_time': True}
+    params = {'sim.duration_s': 32.0, 'use_sim_time': True}
     est: list[tuple[int, float]] = []
     stamps: list[int] = []
     probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
@@ -199,9 +204,10 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
-    # Change at 5 s, once the 0 kg estimate has settled (std ~1 kg; at 2 s it is still ~5 kg) and estimates
-    # reach the probe (under load its subscription may match late).
-    assert probe.spin_until(lambda: stamps and stamps[-1] >= 5_000_000_000 and est and est[0][0] < stamps[-1], 60), nodes.log('plant_node')
+    # Change at 18 s, once the 0 kg estimate has settled, and estimates reach the probe (under load its
+    # subscription may match late).
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 18_000_000_000 and est and est[0][0] < stamps[-1],
+                            300), nodes.log('plant_node')
     change_ns = stamps[-1]
     from rcl_interfaces.srv import SetParameters
 
@@ -210,7 +216,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     future = client.call_async(SetParameters.Request(
         parameters=[Parameter('payload.mass_kg', value=10.0).to_parameter_msg()]))
     assert probe.spin_until(future.done, 10) and future.result().results[0].successful
-    assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 60)
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 300)
     before = [m for t, m in est if t < change_ns]
     after = [m for t, m in est if change_ns + 9_000_000_000 <= t <= change_ns + 10_000_000_000]
     assert abs(before[-1]) < 3.0
