@@ -105,13 +105,13 @@ def test_stamp_tracker_recovers_sample_times_and_passes_exact_stamps() -> None:
     stamps = true + rng.normal(0.0, 0.001, len(true))
     t_hat, p_hat, times = 0.0, period, [0.0]
     for s in stamps[1:] - stamps[0]:
-        t_hat, p_hat = clock_step(t_hat, p_hat, s, alpha, beta)
+        t_hat, p_hat = clock_step(t_hat, p_hat, s, alpha, beta, 1.0 / period)
         times.append(t_hat)
     err = np.diff(np.array(times)) - np.diff(true)
     assert np.std(err[200:]) < 1e-4  # raw stamp intervals: 1.4e-3
     t_hat, p_hat = 0.0, period
     for s in true[1:200]:
-        t_hat, p_hat = clock_step(t_hat, p_hat, s, alpha, beta)
+        t_hat, p_hat = clock_step(t_hat, p_hat, s, alpha, beta, 1.0 / period)
         assert t_hat == pytest.approx(s, abs=1e-12)
 
 

@@ -141,7 +141,8 @@ class Estimator:
         if stamp_ns is None:
             stamp_ns = (self._last_ns + int(round(self.model.period_s * 1e9))) if have else 0
         if have:
-            clock = clock_step(*self._clock, (stamp_ns - self._first_ns) * 1e-9, *self._gains)
+            clock = clock_step(*self._clock, (stamp_ns - self._first_ns) * 1e-9, *self._gains,
+                               1.0 / self.model.period_s)
             dt = clock[0] - self._clock[0]
         else:
             clock, dt = (0.0, self._clock[1]), 0.0

@@ -33,11 +33,15 @@ def clock_gains(filter_s: float, period_s: float) -> tuple[float, float]:
 
 
 @kernel
-def clock_step(t_hat: float, period_hat: float, stamp: float, alpha: float, beta: float) -> tuple[float, float]:
-    """One stamp: the new (t_hat, period_hat); the sample's recovered time is the new t_hat."""
-    n = max(math.floor((stamp - t_hat) / period_hat + 0.5), 1.0)
+def clock_step(t_hat: float, period_hat: float, stamp: float, alpha: float, beta: float,
+               inv_nominal: float) -> tuple[float, float]:
+    """One stamp: the new (t_hat, period_hat); the sample's recovered time is the new t_hat.
+
+    n is counted in nominal periods (`inv_nominal` = 1 / nominal period): no division on the 1 kHz path.
+    """
+    n = max(math.floor((stamp - t_hat) * inv_nominal + 0.5), 1.0)
     pred = t_hat + n * period_hat
     e = stamp - pred
     if alpha >= 1.0 or abs(e) > 0.45 * period_hat:
         return stamp, period_hat
-    return pred + alpha * e, period_hat + beta * e / n
+    return pred + alpha * e, period_hat + (beta * e if n == 1.0 else beta * e / n)

@@ -37,18 +37,27 @@ def encoder_wheel(ds: np.ndarray, base: int, angle_rad: float, t0_s: float, h: f
                   method: float, timer_res_s: float) -> tuple[float, float]:
     """Count the edges of one wheel over [t0, t0 + h]; returns (position, speed) the driver reports."""
     q = 2.0 * math.pi / counts_per_rev
+    return encoder_step(ds, base, angle_rad, t0_s, h, q, counts_per_rev / (2.0 * math.pi), method, timer_res_s,
+                        1.0 / timer_res_s if timer_res_s > 0.0 else 0.0)
+
+
+@kernel
+def encoder_step(ds: np.ndarray, base: int, angle_rad: float, t0_s: float, h: float, q: float, inv_q: float,
+                 method: float, timer_res_s: float, inv_res: float) -> tuple[float, float]:
+    """`encoder_wheel` with the count step q = 2 pi / counts_per_rev, 1/q and 1/timer resolution given
+    (the 1 kHz path: no divisions but the edge's place and the M/T quotient)."""
     a0 = ds[base + DW_ANGLE]
     c0 = ds[base + DW_COUNT]
-    c1 = math.floor(angle_rad / q)
+    c1 = math.floor(angle_rad * inv_q)
     if c1 != c0 and angle_rad != a0:
         boundary = c1 * q if c1 > c0 else (c1 + 1.0) * q  # the last edge crossed in this period
         frac = min(max((boundary - a0) / (angle_rad - a0), 0.0), 1.0)
         t_edge = t0_s + frac * h
         if timer_res_s > 0.0:
-            t_edge = math.floor(t_edge / timer_res_s) * timer_res_s
+            t_edge = math.floor(t_edge * inv_res) * timer_res_s
         ds[base + DW_EDGE_T] = t_edge
     if method == METHOD_DIFFERENCE:
-        vel = (c1 - c0) * q / h
+        vel = (c1 - c0) * q * (1.0 / h)
     else:
         vel = ds[base + DW_VEL]
         if c1 != ds[base + DW_MT_COUNT]:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.model.encoder import DS_LEFT, DS_RIGHT, encoder_wheel
+from evarobot_lowlevel.model.encoder import DS_LEFT, DS_RIGHT, encoder_step
 
 # Layout of the plant constant vector (see model.plant.plant_constants).
 PC_PHI_S, PC_GAM_S, PC_PHI_D, PC_GAM_D = 0, 4, 8, 12
@@ -20,7 +20,8 @@ PC_R, PC_SEP, PC_M, PC_D, PC_VSUP, PC_ILIM = 16, 17, 18, 19, 20, 21
 PC_RES, PC_EMF, PC_KT, PC_H, PC_CPR, PC_MEFF, PC_JEFF, PC_VISC = 22, 23, 24, 25, 26, 27, 28, 29
 PC_INV_R = 30  # 1/r: the loop is latency-bound, multiplications beat divisions
 PC_VEL_METHOD, PC_TIMER_RES = 31, 32  # encoder speed method (model.encoder) and edge timer resolution
-PC_SIZE = 33
+PC_Q, PC_INV_Q, PC_INV_TIMER_RES = 33, 34, 35  # 2 pi / counts_per_rev, its inverse, 1 / timer resolution
+PC_SIZE = 36
 
 # Layout of the measurement vector a motor driver reports.
 MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6)
@@ -117,8 +118,9 @@ def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray,
     cpr = pc[PC_CPR]
     if cpr > 0.0:
         h, method, res = pc[PC_H], pc[PC_VEL_METHOD], pc[PC_TIMER_RES]
-        pos_l, vel_l = encoder_wheel(ds, DS_LEFT, state[8], t0_s, h, cpr, method, res)
-        pos_r, vel_r = encoder_wheel(ds, DS_RIGHT, state[7], t0_s, h, cpr, method, res)
+        q, inv_q, inv_res = pc[PC_Q], pc[PC_INV_Q], pc[PC_INV_TIMER_RES]
+        pos_l, vel_l = encoder_step(ds, DS_LEFT, state[8], t0_s, h, q, inv_q, method, res, inv_res)
+        pos_r, vel_r = encoder_step(ds, DS_RIGHT, state[7], t0_s, h, q, inv_q, method, res, inv_res)
         meas[MEAS_POS_L], meas[MEAS_VEL_L] = pos_l, vel_l
         meas[MEAS_POS_R], meas[MEAS_VEL_R] = pos_r, vel_r
     else:

@@ -104,6 +104,11 @@ def plant_constants(params: PlantParams) -> NDArray[np.float64]:
     pc[k.PC_INV_R] = 1.0 / r
     pc[k.PC_VEL_METHOD] = METHOD_CODES[params.encoder.velocity_method]
     pc[k.PC_TIMER_RES] = params.encoder.edge_timer_resolution_s
+    cpr = params.encoder.counts_per_rev
+    pc[k.PC_Q] = 2.0 * np.pi / cpr if cpr > 0 else 0.0
+    pc[k.PC_INV_Q] = cpr / (2.0 * np.pi)
+    res = params.encoder.edge_timer_resolution_s
+    pc[k.PC_INV_TIMER_RES] = 1.0 / res if res > 0 else 0.0
     return pc
 
 

@@ -81,6 +81,8 @@ def simulate(
     have_sample = False
     first_stamp, t_hat, period_hat = 0.0, 0.0, h_model
     alpha, beta = jc[JC_ALPHA], jc[JC_BETA]
+    inv_nominal = 1.0 / h_model
+    js_ratio = js_period / h  # sample j at step round(j * js_ratio)
     prev_vel_l, prev_vel_r = 0.0, 0.0
     acc_l, acc_r, acc_n = 0.0, 0.0, 0
     # Counters instead of a modulo and a floor-division per step (the loop is latency-bound).
@@ -107,7 +109,7 @@ def simulate(
                 tau_l = tau_per_v * acc_l / n_acc - tau_per_w * 0.5 * (prev_vel_l + vel_l)
                 tau_r = tau_per_v * acc_r / n_acc - tau_per_w * 0.5 * (prev_vel_r + vel_r)
             if have_sample:
-                t_new, period_new = clock_step(t_hat, period_hat, stamp - first_stamp, alpha, beta)
+                t_new, period_new = clock_step(t_hat, period_hat, stamp - first_stamp, alpha, beta, inv_nominal)
             else:
                 first_stamp, t_new, period_new = stamp, 0.0, period_hat
             dt = t_new - t_hat
@@ -132,7 +134,7 @@ def simulate(
                 row[J_VEL], row[J_VEL + 1] = vel_l, vel_r
                 row[J_EFF], row[J_EFF + 1] = eff_l, eff_r
             js_j += 1
-            js_next = int(round(js_j * js_period / h))
+            js_next = int(round(js_j * js_ratio))
         if snap_in == 0:
             _snapshot(est_log[k // est_every], mode, ps, bs, esv, esw)
             snap_in = est_every
