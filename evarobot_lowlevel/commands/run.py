@@ -74,6 +74,8 @@ def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | Non
     out['plant'].update(mode=args.mode, real_time_factor=float(args.real_time_factor))
     # Paired with the trajectory's cmd_vel by stamp in sim time; with no trajectory, the newest command.
     out['controller'].update(sync_cmd_vel=sim_time and wants_trajectory(args))
+    if not wants_trajectory(args):  # outside commands are not published ahead: use each sample at once
+        out['estimator'].update(max_pending=1)
     out['recorder'] = {'use_sim_time': sim_time, 'bag_path': bag or '', 'storage': args.storage}
     return out
 

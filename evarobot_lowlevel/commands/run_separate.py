@@ -77,7 +77,10 @@ class Monitor:
             if d is None or d.get('finished') != 'true':
                 return False
             est = r['est']
-            if est is None or _stamp_ns(est.header.stamp) < int(d['steps']) * _period_ns(r['scenario']):
+            # With no trajectory the estimator keeps its newest samples until a command (none comes at
+            # the end): any estimate will do, the final spin of run_separate collects the latest.
+            last = int(d['steps']) if self.track else 0
+            if est is None or _stamp_ns(est.header.stamp) < last * _period_ns(r['scenario']):
                 return False
         return True
 
