@@ -60,7 +60,7 @@ def test_robust_mode_meets_targets_under_default_disturbance() -> None:
 
 
 def test_paper_mode_fails_under_the_same_disturbance() -> None:
-    # The point of the robust mode: plain RLS is biased by the closed loop (NOTES.md).
+    # The point of the robust mode: plain RLS is biased by the closed loop (docs/model.md).
     _, log = _run(10.0, 'paper', **{'disturbance.seed': 0})
     assert abs(log.estimates.payload_kg[-1] - 10.0) > 2.0
 

@@ -16,7 +16,7 @@ BASE_FRAME = 'base_link'
 ODOM_FRAME = 'odom'
 DIAGNOSTIC_NAME = 'evarobot_lowlevel/estimator'
 HARDWARE_ID = 'evarobot'
-SUPPLY_V = 12.0  # default supply voltage (NOTES.md)
+SUPPLY_V = 12.0  # default supply voltage (docs/model.md)
 ROBOT_MASS_KG = 13.402  # default robot mass without payload, when a bag does not say
 # A standard deviation above these makes the diagnostic WARN.
 HUGE_STD = {'mass_std_kg': 5.0, 'd_std_m': 0.5, 'inertia_std_kg_m2': 5.0}

@@ -1,7 +1,7 @@
 """Model feedforward per wheel (eq. 24 with eq. 1-3) and the adaptive choice of the model's m, J_t, d.
 
 Readable formulation of `feedforward_voltages` (reference v, w and their rates a, alpha; m_eff and
-J_eff include the rotor reflected through the gearbox, NOTES.md):
+J_eff include the rotor reflected through the gearbox, docs/model.md):
 
     tau_sum  = r (m_eff a + m d w^2)                 eq. (24a) solved for the wheel torques
     tau_diff = (2 r / L) (J_eff alpha - m d v w)     eq. (24b)

@@ -1,4 +1,4 @@
-"""Physical parameters from the estimators' coefficients, corrected for the reflected rotor (NOTES.md).
+"""Physical parameters from the estimators' coefficients, corrected for the reflected rotor (docs/model.md).
 
 Vectorised: every function takes arrays of coefficient rows and returns arrays, so the simulator
 can extract a whole run at once and the node one sample at a time.

@@ -22,7 +22,7 @@ class EstimatorModel:
     robot_mass_kg: float
     robot_com_x_m: float
     robot_inertia_p_kg_m2: float  # bare robot about P
-    extra_mass_kg: float  # 2 eta^2 J_m / r^2 (NOTES.md)
+    extra_mass_kg: float  # 2 eta^2 J_m / r^2 (docs/model.md)
     extra_inertia_kg_m2: float  # eta^2 J_m L^2 / (2 r^2)
     wheel_viscous_nm_s_per_rad: float
     period_s: float

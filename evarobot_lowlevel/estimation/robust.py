@@ -1,6 +1,6 @@
 """Robust estimator: block-summed instrumental variables with regularised forgetting and change test.
 
-Closed-loop identification (NOTES.md): the PI answers the unmeasured disturbance torque, so the
+Closed-loop identification (docs/model.md): the PI answers the unmeasured disturbance torque, so the
 measured torque correlates with the equation error and least squares is biased. Here each equation
 of (24) is summed over blocks of `block_s` (so the held disturbance leaves nearly white block errors)
 and solved by instrumental variables built from the commanded reference, which the disturbance does

@@ -37,7 +37,7 @@ class BodyConstants:
 
     @classmethod
     def build(cls, motor: MotorParams, robot: RobotParams, payload: PayloadParams) -> BodyConstants:
-        """Derive from motor, robot and payload parameters (NOTES.md: reflected rotor)."""
+        """Derive from motor, robot and payload parameters (docs/model.md: reflected rotor)."""
         props = mass_properties(robot, payload)
         extra_m, extra_j = reflected_rotor(motor, robot)
         eta = motor.gear_ratio
@@ -66,7 +66,7 @@ def derivatives(
     r, sep = c.r, c.sep
     w_r = (v + sep * w / 2.0) / r  # eq. (7)
     w_l = (v - sep * w / 2.0) / r
-    # Wheel torque before the rotor's own inertia: eta*K_t*i - eta^2*b_m*w + disturbance (NOTES.md).
+    # Wheel torque before the rotor's own inertia: eta*K_t*i - eta^2*b_m*w + disturbance (docs/model.md).
     tau_r = c.torque_per_a * i_r - c.wheel_viscous * w_r + dist_r
     tau_l = c.torque_per_a * i_l - c.wheel_viscous * w_l + dist_l
     m, d = c.mass_kg, c.d_m

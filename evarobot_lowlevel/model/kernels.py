@@ -1,6 +1,6 @@
 """Discrete plant step at the control period: exact ZOH for the motor+body linear part, Heun for the rest.
 
-The electrical time constant L_a/R_a (1.16 ms) is about the 1 ms period (NOTES.md), so the linear part
+The electrical time constant L_a/R_a (1.16 ms) is about the 1 ms period (docs/model.md), so the linear part
 (v, i_r+i_l) and (w, i_r-i_l) is discretised exactly with the matrix exponential; the small nonlinear
 terms m*d*w^2 and m*d*v*w are averaged over the step by a predictor-corrector.
 """

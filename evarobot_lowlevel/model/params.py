@@ -1,4 +1,4 @@
-"""Parameter sets of the plant (Table I, Table II, NOTES.md defaults)."""
+"""Parameter sets of the plant (Table I, Table II, docs/model.md defaults)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from evarobot_lowlevel.parameters import Parameters, param
 
 @dataclasses.dataclass(frozen=True)
 class MotorParams(Parameters):
-    """One wheel's DC motor, gearbox and driver (Table I; gear ratio and supply from NOTES.md)."""
+    """One wheel's DC motor, gearbox and driver (Table I; gear ratio and supply from docs/model.md)."""
 
     section = 'motor'
     torque_constant_nm_per_a: float = param(0.018349, 1e-6, 10.0, 'K_t, Table I')
@@ -150,7 +150,7 @@ class MassProperties:
 
 
 def mass_properties(robot: RobotParams, payload: PayloadParams) -> MassProperties:
-    """m, x_G and J_t about P from robot and payload (NOTES.md, 'Which inertia')."""
+    """m, x_G and J_t about P from robot and payload (docs/model.md, 'Which inertia')."""
     m = robot.mass_kg + payload.mass_kg
     x_g = (robot.mass_kg * robot.com_x_m + payload.mass_kg * payload.com_x_m) / m
     j_t = (
