@@ -7,7 +7,6 @@ Then the cost: the 60 s offline run, warm, beside the same run with the change t
 
 from __future__ import annotations
 
-import statistics
 import sys
 import time
 
@@ -17,6 +16,7 @@ from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
 from evarobot_lowlevel.sim.summary import payload_figures, truth_at
+from run import timed  # bench/run.py, the same folder
 
 SEEDS = 100
 SEED0 = 5000  # seeds other than the tests'
@@ -90,14 +90,6 @@ def change_row(name: str, step: float, within_s: float) -> str:
             f'{detected}/{SEEDS} | {false} | {100 * inside / total:.1f} % |')
 
 
-def timed(func, repeats: int = 5) -> float:
-    """Median wall time of `repeats` calls."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> int:
