@@ -10,7 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 from evarobot_lowlevel.bag.mcap_read import scan
 from evarobot_lowlevel.bag.synthetic import synthetic_log

@@ -23,14 +23,15 @@ from evarobot_lowlevel.sim.run import simulate
 from evarobot_lowlevel.sim.summary import summarise
 
 # Recorded with the code before feedforward existed (commit 3dced59, numba): sha1 of true state,
-# applied voltages, wheel speeds and payload estimates, and the tracking RMS (repr). If a deliberate
-# change of the plant or the sensors moves them, record them again with controller.feedforward none.
+# applied voltages and wheel speeds, and the tracking RMS (repr). The estimates are left out: the robust
+# estimator's change test was rebuilt deliberately since. If a deliberate change of the plant or the
+# sensors moves them, record them again with controller.feedforward none.
 BEFORE = {
-    'default': ({}, '645074a0d24bf3270dc86550c8f0c1aef0ed4afb', '0.0076413325380180405'),
+    'default': ({}, 'f5cbaf25c54267baeac047fe9788d0e197738452', '0.0076413325380180405'),
     'p10_paper': ({'payload.mass_kg': 10.0, 'estimator.mode': 'paper', 'disturbance.seed': 3},
-                  '4c66af07c12be5ff567f9a5ba9bc5f0f1e1d8fe7', '0.006273496719182083'),
+                  '30efd4ad27ee199b70e1c3ccb1e323b3752aa307', '0.006273496719182083'),
     'p10_45': ({'payload.mass_kg': 10.0, 'payload.com_x_m': -0.1, 'trajectory.period_s': 45.0},
-               '2a70ea6a335d4df2ed88f6528e23139127963ba8', '0.007360225823159132'),
+               'ebb6d30d2706851a4bba6ecf08d55764fa89eef0', '0.007360225823159132'),
 }
 
 
@@ -40,7 +41,7 @@ def test_feedforward_none_is_todays_pi_bit_for_bit(case: str) -> None:
     overrides, sha1, rms = BEFORE[case]
     log = simulate(Scenario().with_overrides({**overrides, 'controller.feedforward': 'none'}))
     digest = hashlib.sha1()
-    for a in (log.true_state, log.voltage_v, log.joint_vel_rad_s, log.estimates.payload_kg):
+    for a in (log.true_state, log.voltage_v, log.joint_vel_rad_s):
         digest.update(np.ascontiguousarray(a).tobytes())
     assert digest.hexdigest() == sha1
     assert repr(summarise(log, 12.0)['tracking_rms_m']) == rms

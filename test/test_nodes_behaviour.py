@@ -194,13 +194,17 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     from rclpy.parameter import Parameter
 
     nodes, probe = graph(free_domain())
-    params = {'sim.duration_s': 32.0, 'use_sim_time': True}
+    params = {'sim.duration_s': 45.0, 'use_sim_time': True}
     est: list[tuple[int, float]] = []
     stamps: list[int] = []
     probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
                                    lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
     probe.node.create_subscription(Float64, 'estimator/payload_mass',
                                    lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
+    truth: list[tuple[int, float]] = []
+    probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
+                                   lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
+                                   common.LATCHED_QOS)
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
@@ -216,6 +220,10 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     future = client.call_async(SetParameters.Request(
         parameters=[Parameter('payload.mass_kg', value=10.0).to_parameter_msg()]))
     assert probe.spin_until(future.done, 10) and future.result().results[0].successful
+    # The plant takes the change at the step it is on when the request arrives (later than change_ns
+    # when lockstep runs faster than real time): time it by plant/true_inertia's stamp.
+    assert probe.spin_until(lambda: any(m > 20.0 for _, m in truth), 30), truth
+    change_ns = next(t for t, m in truth if m > 20.0)
     assert probe.spin_until(lambda: stamps and stamps[-1] >= change_ns + 10_000_000_000, 300)
     before = [m for t, m in est if t < change_ns]
     after = [m for t, m in est if change_ns + 9_000_000_000 <= t <= change_ns + 10_000_000_000]

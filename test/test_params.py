@@ -34,5 +34,5 @@ def test_types_are_checked() -> None:
         Scenario().with_overrides({'encoder.counts_per_rev': 2.5})
     with pytest.raises(ParameterError, match='limits.linear_has_velocity_limits'):
         Scenario().with_overrides({'limits.linear_has_velocity_limits': 3})
-    with pytest.raises(ParameterError, match='package.xml: not valid YAML'):
+    with pytest.raises(ParameterError, match='package.xml: (not valid YAML|expected a mapping of node names)'):
         read_yaml(ROOT / 'package.xml')

@@ -186,7 +186,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             if joint_states_every_step(sc):
                 expected.append((f'{prefix}/joint_states', 2 + traj + rec, 1))
             else:  # the PI takes the driver's every-step stream (joint_states come slower or jittered)
-                expected += [(f'{prefix}/joint_states', 1 + rec, 1), (f'{prefix}/{DRIVER_TOPIC}', 2, 1)]
+                expected += [(f'{prefix}/joint_states', 1 + rec, 1), (f'{prefix}/{DRIVER_TOPIC}', 1 + traj, 1)]
             clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
         monitor = Monitor(node, namespaces, scenarios, args.mode == 'async', track=wants_trajectory(args))
         end = time.monotonic() + 30.0
