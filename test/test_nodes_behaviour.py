@@ -10,14 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from test_nodes_harness import Nodes, Probe
+from test_nodes_harness import Nodes, Probe, start_estimating_graph
 
 pytest.importorskip('rclpy')
 
 from geometry_msgs.msg import InertiaStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from evarobot_lowlevel.nodes import common  # noqa: E402
 
@@ -195,19 +195,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
 
     nodes, probe = graph(free_domain())
     params = {'sim.duration_s': 45.0, 'use_sim_time': True}
-    est: list[tuple[int, float]] = []
-    stamps: list[int] = []
-    probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
-                                   lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
-    probe.node.create_subscription(Float64, 'estimator/payload_mass',
-                                   lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
-    truth: list[tuple[int, float]] = []
-    probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
-                                   lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
-                                   common.LATCHED_QOS)
-    for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
-        nodes.start(exe, params)
-    nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+    stamps, est, truth = start_estimating_graph(nodes, probe, params)
     # Change at 18 s, once the 0 kg estimate has settled, and estimates reach the probe (under load its
     # subscription may match late).
     assert probe.spin_until(lambda: stamps and stamps[-1] >= 18_000_000_000 and est and est[0][0] < stamps[-1],

@@ -94,3 +94,27 @@ class Probe:
         self.node.destroy_node()
         self.executor.shutdown()
         self.rclpy.shutdown(context=self.context)
+
+
+def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
+    """Plant, controller, estimator and trajectory in lockstep, with the probe recording what a payload-change
+    test needs: estimate stamps (ns), (stamp, payload estimate kg) and (stamp, true total mass kg)."""
+    from geometry_msgs.msg import InertiaStamped
+    from std_msgs.msg import Float64
+
+    from evarobot_lowlevel.nodes import common
+
+    stamps: list[int] = []
+    est: list[tuple[int, float]] = []
+    truth: list[tuple[int, float]] = []
+    probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
+                                   lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
+    probe.node.create_subscription(Float64, 'estimator/payload_mass',
+                                   lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
+    probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
+                                   lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
+                                   common.LATCHED_QOS)
+    for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
+        nodes.start(exe, params)
+    nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+    return stamps, est, truth

@@ -7,14 +7,9 @@ from pathlib import Path
 import pytest
 from dds_domains import free_domain
 
-from test_nodes_harness import Nodes, Probe
+from test_nodes_harness import Nodes, Probe, start_estimating_graph
 
 pytest.importorskip('rclpy')
-
-from geometry_msgs.msg import InertiaStamped  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
-
-from evarobot_lowlevel.nodes import common  # noqa: E402
 
 
 def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> None:
@@ -26,19 +21,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     try:
         params = {'sim.duration_s': 32.0, 'use_sim_time': True, 'payload.mass_kg': 2.0}
-        est: list[tuple[int, float]] = []
-        stamps: list[int] = []
-        truth: list[tuple[int, float]] = []
-        probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
-                                       lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
-        probe.node.create_subscription(Float64, 'estimator/payload_mass',
-                                       lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
-        probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
-                                       lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
-                                       common.LATCHED_QOS)
-        for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
-            nodes.start(exe, params)
-        nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+        stamps, est, truth = start_estimating_graph(nodes, probe, params)
         assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
                                 600), nodes.log('plant_node')
         change_s = round(stamps[-1] / 1e9) + 3.0  # a few seconds ahead of the plant
