@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped
 from nav_msgs.msg import Odometry
@@ -35,17 +34,16 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.model import kernels as mk
-from evarobot_lowlevel.model.encoder import stamp_jitter_ns
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant, initial_state
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
+from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 MODES = ('lockstep', 'realtime', 'async')
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
-PACE_SLACK_NS = 2_000_000  # realtime: how far sim time may run ahead of the wall clock
-RING = 4096  # async: publish times kept for the latency of late answers
 
 
 class PlantNode(Node):
@@ -94,15 +92,6 @@ class PlantNode(Node):
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
-        self.every_step = common.joint_states_every_step(sc)
-        self.js_ratio = sc.joint_states_period_s() / sc.sim.control_period_s
-        self.js_index = 0
-        self.js_next = 0
-        self.js_jitter_ns = stamp_jitter_ns(sc.joint_states.stamp_jitter_s, sc.disturbance.seed,
-                                            int(self.total_steps / self.js_ratio) + 3)
-        self.js_effort = sc.joint_states.effort
-        self.js_published = 0  # joint_states messages sent, and the stamp of the last one
-        self.js_last_stamp_ns = 0
 
         self.held = (0.0, 0.0)  # last command [left, right] V
         self.last_cmd_step = 0  # plant step of the last command received
@@ -119,17 +108,7 @@ class PlantNode(Node):
         self.spurious = 0
         self._last_advance = 0.0
         self.peak_v = 0.0
-        self.late_steps = 0
-        self.latencies_ns: list[int] = []
-        # async: wall-clock (monotonic) time of step 0, and when each recent step was published
-        self.t0_mono_ns = 0
-        self.sent_mono_ns = [0] * RING
-        self.max_lag_ns = 0
-        # realtime: monotonic time of step 0 and wall nanoseconds per step (pacing)
-        self.pace_t0_ns = 0
-        self.pace_period_ns = self.period_ns / self.rtf
-        self.wall_start = math.nan
-        self.wall_end = math.nan
+        self.timing = StepTiming(self.period_ns, self.rtf)
         self.on_finished = None  # optional callable, set by `evarobot run`
         self.step_hook = None  # optional callable(step, state) after each step, set by `evarobot run`
 
@@ -137,8 +116,9 @@ class PlantNode(Node):
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS)
                           if sim_time and self.publish_clock else None)
         self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
-        self.pub_driver = (None if self.every_step else
+        self.pub_driver = (None if common.joint_states_every_step(sc) else
                            self.create_publisher(JointState, common.DRIVER_TOPIC, common.STEP_QOS))
+        self.js_out = JointStatesOut(sc, self.total_steps, self.pub_js, self.pub_driver)
         self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
         self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
@@ -148,10 +128,6 @@ class PlantNode(Node):
         self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
 
         # Every-step messages serialized in place (nodes/wire.py); /clock reused.
-        self.js_encoder = wire.joint_state_encoder(common.JOINT_NAMES)
-        self.js_encoder_no_effort = wire.Encoder(
-            wire.layouts.joint_state('', common.JOINT_NAMES, 2, 2, 0),
-            [('header.stamp.sec', 'header.stamp.nanosec'), ('position',), ('velocity',)])
         self.volt_encoder = wire.multi_array_encoder('wheel', 2)
         self.clock_msg = ClockMsg()
 
@@ -190,9 +166,7 @@ class PlantNode(Node):
             self.start_timer.cancel()
         if self.mode == 'async':
             self.t0_ns = self.get_clock().now().nanoseconds
-            self.t0_mono_ns = time.monotonic_ns()
-        self.pace_t0_ns = time.monotonic_ns()
-        self.wall_start = time.monotonic()
+        self.timing.start(free_running=self.mode == 'async')
         self.stamp_ns = self.t0_ns
         self.publish_inertia()
         self.publish_step()
@@ -209,7 +183,7 @@ class PlantNode(Node):
     def stop(self) -> None:
         """Stop stepping (end of the run)."""
         self.finished = True
-        self.wall_end = time.monotonic()
+        self.timing.finish()
         for timer in (self.watchdog, self.step_timer, self.diag_timer):
             if timer is not None:
                 timer.cancel()
@@ -272,9 +246,7 @@ class PlantNode(Node):
             self.have_cmd = True
             self.last_cmd_step = self.plant.step_index
             if stamp is not None:
-                k = (stamp - self.t0_ns) // self.period_ns
-                if 0 <= self.plant.step_index - k < RING:  # latency from publishing step k to its answer
-                    self.latencies_ns.append(time.monotonic_ns() - self.sent_mono_ns[k % RING])
+                self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
 
     def _on_watchdog(self) -> None:
         if self.finished:
@@ -287,33 +259,34 @@ class PlantNode(Node):
                                   throttle_duration_sec=1.0)
         self.advance()
 
-    def _pace(self) -> None:
-        """Realtime: keep the next step's wall-clock time (absolute schedule: no drift).
+    # Wall-clock figures (nodes/plant_timing.py), under the names `evarobot run` reports.
+    @property
+    def late_steps(self) -> int:
+        """Steps taken more than one (wall) period after their time."""
+        return self.timing.late_steps
 
-        Sim time may run up to PACE_SLACK_NS ahead of the wall clock; beyond that the plant sleeps until
-        the step is due. Sleeping every few steps rather than before each one matters on a loaded
-        machine: each sleep gives the core away for a scheduler slice, which a per-step sleep would
-        pay a thousand times a second. A step that comes more than one wall period after its time (the
-        graph is slower than the factor) counts as late; the schedule is not shifted, so a graph that
-        catches up regains the factor.
-        """
-        due = self.pace_t0_ns + int((self.plant.step_index + 1) * self.pace_period_ns)
-        now = time.monotonic_ns()
-        if now < due:
-            if due - now > PACE_SLACK_NS:
-                time.sleep((due - now) * 1e-9)
-            return
-        lag = now - due
-        if lag > self.pace_period_ns:
-            self.late_steps += 1
-        if lag > self.max_lag_ns:
-            self.max_lag_ns = lag
+    @property
+    def max_lag_ns(self) -> int:
+        """Largest lag of a step behind its wall-clock time."""
+        return self.timing.max_lag_ns
+
+    @property
+    def js_published(self) -> int:
+        """joint_states messages sent."""
+        return self.js_out.published
+
+    @property
+    def js_last_stamp_ns(self) -> int:
+        """Stamp of the last joint_states sent."""
+        return self.js_out.last_stamp_ns
+
+    def latency_stats(self) -> tuple[float, float]:
+        """Command latency p50 and p99 in seconds (async; NaN without samples)."""
+        return self.timing.latency_stats()
 
     def achieved_rtf(self) -> float:
         """Plant time over wall time since the start (to the end once finished); NaN before the start."""
-        end = self.wall_end if self.finished else time.monotonic()
-        wall = end - self.wall_start
-        return self.plant.step_index * self.scenario.sim.control_period_s / wall if wall > 0 else math.nan
+        return self.timing.achieved_rtf(self.plant.step_index * self.scenario.sim.control_period_s, self.finished)
 
     def _on_tick(self) -> None:
         """Async: take every step whose wall-clock time has come (missed ones with the held command).
@@ -323,14 +296,9 @@ class PlantNode(Node):
         (a missed timer slot) counts as late.
         """
         now = time.monotonic_ns()
-        period = self.period_ns
-        due = (now - self.t0_mono_ns + period // 2) // period  # half a period of timer phase tolerated
+        due = self.timing.due_step(now)
         while self.plant.step_index < due and not self.finished:
-            lag = now - (self.t0_mono_ns + (self.plant.step_index + 1) * period)
-            if lag > period:
-                self.late_steps += 1
-            if lag > self.max_lag_ns:
-                self.max_lag_ns = lag
+            self.timing.take_step(self.plant.step_index, now)
             self.advance()
 
     def command(self) -> tuple[float, float]:
@@ -357,7 +325,7 @@ class PlantNode(Node):
             self._apply_schedule()
         left, right = self.command()
         if self.mode == 'realtime':
-            self._pace()
+            self.timing.pace(self.plant.step_index)
         applied = self.plant.step(left, right)
         self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))
         self.pub_volt.publish(self.volt_encoder.encode(applied[0], applied[1]))
@@ -381,21 +349,8 @@ class PlantNode(Node):
         if self.pub_clock is not None and self.plant.step_index % self.clock_every == 0:
             common.set_stamp(self.clock_msg.clock, stamp_ns)
             self.pub_clock.publish(self.clock_msg)
-        meas = self.plant.meas.tolist()
-        sec, nsec = divmod(stamp_ns, 1_000_000_000)
-        full = self.js_encoder.encode(
-            sec, nsec, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R],
-            meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R])
-        if self.every_step and self.js_effort:
-            self.pub_js.publish(full)
-            self.js_published += 1
-            self.js_last_stamp_ns = stamp_ns
-        else:
-            if self.pub_driver is not None:
-                self.pub_driver.publish(full)
-            self.publish_joint_states(meas, stamp_ns)
-        if self.t0_mono_ns:
-            self.sent_mono_ns[self.plant.step_index % RING] = time.monotonic_ns()
+        self.js_out.publish(self.plant.step_index, self.plant.meas.tolist(), stamp_ns)
+        self.timing.sent(self.plant.step_index)
         if self.step_hook is not None:
             self.step_hook(self.plant.step_index, self.plant.state)
         self._update_odom()
@@ -404,24 +359,6 @@ class PlantNode(Node):
             self.pub_gt.publish(self._odometry(stamp_ns, st[0], st[1], st[2], st[3], st[4]))
             o = self.odom
             self.pub_odom.publish(self._odometry(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *self.odom_vw))
-
-    def publish_joint_states(self, meas: list[float], stamp_ns: int) -> None:
-        """joint_states of this step if it is a sample step: stamp with its noise, effort if configured."""
-        step = self.plant.step_index
-        if step < self.js_next:
-            return
-        stamp_ns += int(self.js_jitter_ns[min(self.js_index, len(self.js_jitter_ns) - 1)])
-        self.js_index += 1
-        self.js_next = int(round(self.js_index * self.js_ratio))
-        self.js_published += 1
-        self.js_last_stamp_ns = stamp_ns
-        sec, nsec = divmod(stamp_ns, 1_000_000_000)
-        pos_vel = (meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R])
-        if self.js_effort:
-            self.pub_js.publish(self.js_encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L],
-                                                       meas[mk.MEAS_EFF_R]))
-        else:
-            self.pub_js.publish(self.js_encoder_no_effort.encode(sec, nsec, *pos_vel))
 
     @staticmethod
     def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
@@ -433,13 +370,6 @@ class PlantNode(Node):
         common.yaw_quaternion(msg.pose.pose.orientation, float(yaw))
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)
         return msg
-
-    def latency_stats(self) -> tuple[float, float]:
-        """Command latency p50 and p99 in seconds (async; NaN without samples)."""
-        if not self.latencies_ns:
-            return math.nan, math.nan
-        p50, p99 = np.percentile(np.asarray(self.latencies_ns[-100000:]) * 1e-9, [50, 99])
-        return float(p50), float(p99)
 
     def publish_diagnostics(self) -> None:
         """/diagnostics: late steps, command latency p50/p99 (async), real-time factor, timeouts, final pose."""
@@ -454,7 +384,7 @@ class PlantNode(Node):
             'mode': self.mode, 'namespace': self.get_namespace(), 'finished': str(self.finished).lower(),
             'steps': str(self.plant.step_index), 'late_steps': str(self.late_steps),
             'late_share': f'{self.late_steps / steps:.6f}', 'command_latency_p50_s': f'{p50:.6g}',
-            'command_latency_p99_s': f'{p99:.6g}', 'commands': str(len(self.latencies_ns)),
+            'command_latency_p99_s': f'{p99:.6g}', 'commands': str(len(self.timing.latencies_ns)),
             'max_step_lag_s': f'{self.max_lag_ns * 1e-9:.6g}', 'zero_voltage_steps': str(self.zeroed_steps),
             'timeout_hold_s': f'{self.timeout_hold_s:.6g}', 'timeouts': str(self.timeouts),
             'stale_commands': str(self.stale), 'peak_voltage_v': f'{self.peak_v:.9g}',
