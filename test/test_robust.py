@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation import robust_change
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
@@ -157,7 +158,7 @@ def test_candidate_wald_statistic_matches_numpy() -> None:
     p_old = np.diag([1e-4, 2e-4, 3e-4])
     es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()
     es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
-    wald = rb._candidate_wald(es, rc, rb.RC_EQ_V)
+    wald = robust_change._candidate_wald(es, rc, rb.RC_EQ_V)
     lam = np.diag(rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])
     a_inv = np.linalg.inv(z.T @ phi + lam)
     theta = a_inv @ (z.T @ y + lam @ es[rb.ES_OTHETA : rb.ES_OTHETA + 3])
@@ -187,3 +188,44 @@ def test_sim_payload_change_flag_and_json_fields(cli_env: dict[str, str]) -> Non
                               env=cli_env, timeout=120, cwd=ROOT)
         assert proc.returncode == 2, proc.stderr
         assert needle in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_candidate_starts_from_the_window_plus_what_the_old_data_know() -> None:
+    """Kernel against numpy: the friction ratio and the CoM term carried over as weighted pseudo-observations."""
+    rng = np.random.default_rng(8)
+    sc = Scenario()
+    from evarobot_lowlevel.estimation.estimator import EstimatorState
+
+    st = EstimatorState(sc.estimator, sc.estimator_model())
+    rc, es = st.rc, st.eq_v
+    z = rng.standard_normal((300, 3))
+    phi = z + 0.3 * rng.standard_normal((300, 3))
+    y = phi @ np.array([-0.3, 0.01, 0.65]) + 0.01 * rng.standard_normal(300)
+    for block, (zz, pp, yy) in ((rb.ES_SZP, (z, phi, y)), (rb.ES_WSZP, (z[-50:], phi[-50:], y[-50:]))):
+        es[block : block + 9] = (zz.T @ pp).ravel()
+        es[block + 9 : block + 12] = zz.T @ yy
+        es[block + 12 : block + 21] = (zz.T @ zz).ravel()
+    es[rb.ES_THETA : rb.ES_THETA + 3] = (-0.3, 0.012, 0.66)
+    # what is carried over comes from the older snapshot (before the change's misfit), not from theta
+    theta = np.array([-0.29, 0.011, 0.64])
+    p_snap = np.array([[4e-6, 1e-7, -2e-6], [1e-7, 9e-6, 3e-7], [-2e-6, 3e-7, 2e-6]])
+    es[rb.ES_SNAP : rb.ES_SNAP + 3] = theta
+    es[rb.ES_SNAP + 3 : rb.ES_SNAP + 12] = p_snap.ravel()
+    es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
+    robust_change._start_candidate(es, rc, rb.RC_EQ_V)
+    p_old = es[rb.ES_OCOV : rb.ES_OCOV + 9].reshape(3, 3)
+    k = theta[0] / theta[2]
+    u, e = np.array([1.0, 0.0, -k]), np.array([0.0, 1.0, 0.0])
+    var_u = u @ p_snap @ u + (rb.FRICTION_SLACK * theta[0]) ** 2
+    var_d = p_snap[1, 1] + sc.estimator.change_com_shift_m**2
+    pseudo = 1.5e-4 * (np.outer(u, u) / var_u + np.outer(e, e) / var_d)
+    assert np.allclose(es[rb.ES_CSZP : rb.ES_CSZP + 9].reshape(3, 3), z[-50:].T @ phi[-50:] + pseudo, rtol=1e-10)
+    assert np.allclose(es[rb.ES_CSZZ : rb.ES_CSZZ + 9].reshape(3, 3), z[-50:].T @ z[-50:] + pseudo, rtol=1e-10)
+    assert np.allclose(es[rb.ES_CSZY : rb.ES_CSZY + 3], z[-50:].T @ y[-50:] + 1.5e-4 * e * theta[1] / var_d,
+                       rtol=1e-10)
+    # the old estimate's covariance is the sandwich of the full sums
+    lam = np.diag(rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])
+    a_inv = np.linalg.inv(z.T @ phi + lam)
+    prior = np.diag(rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9])
+    expected = 1.5e-4 * a_inv @ (z.T @ z) @ a_inv.T + a_inv @ lam @ prior @ lam @ a_inv.T
+    assert np.allclose(p_old, expected, rtol=1e-10)

@@ -22,7 +22,7 @@ Payload changes: a score test on the recent window (scaled by the same noise lev
 raises an alarm; the current estimate is kept as the old hypothesis and a candidate is estimated
 from the data since the alarm. The candidate becomes the output only while its Wald statistic
 against the old estimate holds, and replaces the old data only when it is clearly better
-supported (`_change_test`); an alarm that was not a change costs nothing, and the output never
+supported (`robust_change`); an alarm that was not a change costs nothing, and the output never
 falls back to the prior.
 """
 
@@ -32,131 +32,11 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import cold_kernel, kernel
+from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
-
-# Block state.
-BS_COUNT, BS_HAVE, BS_PREV, BS_PREV_REF, BS_START = 0, 1, 2, 6, 8  # PREV: v, w, tau_sum, tau_diff; REF: v, w
-BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20  # time integrals over the block (s x signal)
-BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
-BS_OVER = 28  # consecutive blocks with the change statistic over its threshold
-BS_CAND = 29  # blocks since the candidate (new-payload hypothesis) started, 0 = none
-BS_WALD = 30  # Wald statistic of candidate against the old estimate (both equations)
-BS_WALD_OVER = 31  # consecutive blocks with the Wald statistic over its threshold
-BS_ALARMS = 32  # change alarms raised (candidates started), accepted or not
-BS_USE = 33  # 1 while the candidate is the better-supported hypothesis (it is the output)
-BS_SPAN = 34  # length of the open block (s), from the samples' stamps
-BS_SIZE = 35
-
-NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
-
-# Per-equation state.
-ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
-ES_SSE, ES_NW, ES_NNW, ES_EPREV = 24, 25, 26, 27  # NNW: weight of the noise statistics (SSE, lags)
-ES_G, ES_H, ES_STAT, ES_SIGMA2, ES_LRV = 28, 31, 40, 41, 42
-ES_WORK = 43  # scratch: 3x3 A, A^-1, H^-1 and a 3-vector
-ES_LAGS = ES_WORK + 30  # forgetting-weighted sums e_t e_{t-k}, k = 1..NW_LAGS
-ES_RING = ES_LAGS + NW_LAGS  # the last NW_LAGS residuals, newest at ES_RING_AT
-ES_RING_AT = ES_RING + NW_LAGS
-ES_WSZP = ES_RING_AT + 1  # recent data (`change_seed_s`): S_zphi, S_zy, S_zz, weight
-ES_WSZY, ES_WSZZ, ES_WNW = ES_WSZP + 9, ES_WSZP + 12, ES_WSZP + 21
-ES_CSZP = ES_WNW + 1  # candidate: data since the alarm (seeded with the recent window)
-ES_CSZY, ES_CSZZ, ES_CNW, ES_CTHETA = ES_CSZP + 9, ES_CSZP + 12, ES_CSZP + 21, ES_CSZP + 22
-ES_OTHETA, ES_OCOV = ES_CTHETA + 3, ES_CTHETA + 6  # old hypothesis at the alarm, and its covariance
-ES_CCOV = ES_OCOV + 9  # candidate covariance
-ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics keep their pre-alarm values
-ES_SIZE = ES_FROZEN + 1
-
-# Configuration.
-RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
-RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
-RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
-RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_CAND_MAX = 27, 28, 29  # candidate: Wald threshold, persistence, life
-RC_COMMIT = 30  # Wald statistic that replaces the old estimate at once
-RC_SEED_GAMMA = 31  # forgetting of the recent data a candidate starts from
-RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it replaces the old estimate
-RC_BLOCK_S = 33  # block length (s): a block closes at the first sample within half an interval of it
-RC_SIZE = 34
-CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
-CD_RIDGE = 0.1  # relative ridge on the change test's window information
-CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
-
-
-@kernel
-def _long_run(es: np.ndarray) -> float:
-    """Long-run variance factor of the residuals (Newey-West, Bartlett weights over NW_LAGS lags).
-
-    lrv = 1 + 2 sum_k (1 - k/(K+1)) r_k, r_k = sum e_t e_{t-k} / sum e_t^2: the variance of a sum of
-    n correlated residuals is n sigma^2 lrv. Bounded to [0.5, K + 1].
-    """
-    sse = es[ES_SSE]
-    if sse <= 0.0:
-        return 1.0
-    acc = 0.0
-    for k in range(NW_LAGS):
-        acc += (1.0 - (k + 1.0) / (NW_LAGS + 1.0)) * es[ES_LAGS + k]
-    return min(max(1.0 + 2.0 * acc / sse, 0.5), NW_LAGS + 1.0)
-
-
-@kernel
-def _sandwich(szp: np.ndarray, szz: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, scale: float,
-              a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> bool:
-    """out = scale A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T with A = S_zphi + Lambda; False if singular."""
-    for i in range(9):
-        a[i] = szp[i]
-    for i in range(3):
-        a[4 * i] += lam[i]
-    if inv3(a, ainv) == 0.0:
-        return False
-    for i in range(3):
-        for j in range(3):
-            acc = 0.0
-            for p in range(3):
-                for q in range(3):
-                    acc += ainv[3 * i + p] * szz[3 * p + q] * ainv[3 * j + q]
-            prior = 0.0
-            for p in range(3):
-                prior += ainv[3 * i + p] * lam[p] * lam[p] * prior_var[p] * ainv[3 * j + p]
-            out[3 * i + j] = scale * acc + prior
-    return True
-
-
-@kernel
-def _solve_sums(szp: np.ndarray, szy: np.ndarray, lam: np.ndarray, theta0: np.ndarray, a: np.ndarray,
-                ainv: np.ndarray, theta: np.ndarray) -> bool:
-    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); False (theta untouched) if singular or not finite."""
-    for i in range(9):
-        a[i] = szp[i]
-    for i in range(3):
-        a[4 * i] += lam[i]
-    if inv3(a, ainv) == 0.0:
-        return False
-    t0 = 0.0
-    t1 = 0.0
-    t2 = 0.0
-    for j in range(3):
-        b = szy[j] + lam[j] * theta0[j]
-        t0 += ainv[j] * b
-        t1 += ainv[3 + j] * b
-        t2 += ainv[6 + j] * b
-    if not math.isfinite(t0 + t1 + t2):
-        return False
-    theta[0], theta[1], theta[2] = t0, t1, t2
-    return True
-
-
-@kernel
-def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); residual variance and long-run factor.
-
-    The covariance is not needed on the 1 kHz path: `covariance` computes it from a state row.
-    """
-    w = es[ES_WORK : ES_WORK + 27]
-    _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
-                w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
-    dof = es[ES_NNW] - 3.0
-    es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
-    es[ES_LRV] = _long_run(es)
+from evarobot_lowlevel.estimation.robust_change import change_test
+from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
+from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
 
 
 @kernel
@@ -260,71 +140,6 @@ def _add_residual(es: np.ndarray, gamma: float, e: float) -> None:
 
 
 @kernel
-def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """Alarm: keep the current estimate as the old hypothesis; the candidate starts from the recent window."""
-    w = es[ES_WORK : ES_WORK + 18]
-    for i in range(3):
-        es[ES_OTHETA + i] = es[ES_THETA + i]
-        es[ES_CTHETA + i] = es[ES_THETA + i]
-        es[ES_CSZY + i] = es[ES_WSZY + i]
-    for i in range(9):
-        es[ES_CSZP + i] = es[ES_WSZP + i]
-        es[ES_CSZZ + i] = es[ES_WSZZ + i]
-    es[ES_CNW] = es[ES_WNW]
-    es[ES_FROZEN] = 1.0
-    scale = es[ES_SIGMA2] * es[ES_LRV]
-    if not _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
-                     scale, w[0:9], w[9:18], es[ES_OCOV : ES_OCOV + 9]):
-        for i in range(9):
-            es[ES_OCOV + i] = 0.0
-
-
-@kernel
-def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
-    """Candidate theta (data since the alarm, weak prior at the old estimate) and its Wald statistic.
-
-    W = d' (P_cand + P_old)^-1 d, d = theta_cand - theta_old: chi-square(3) if the payload did not change.
-    """
-    w = es[ES_WORK : ES_WORK + 27]
-    lam = rc[eq + 3 : eq + 6]
-    if not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
-                       w[0:9], w[9:18], es[ES_CTHETA : ES_CTHETA + 3]):
-        return 0.0
-    scale = es[ES_SIGMA2] * es[ES_LRV]
-    # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
-    # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
-    if not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam, rc[eq + 6 : eq + 9], scale,
-                     w[0:9], w[9:18],
-                     es[ES_CCOV : ES_CCOV + 9]):
-        return 0.0
-    s = w[0:9]
-    for i in range(9):
-        s[i] = es[ES_CCOV + i] + es[ES_OCOV + i]
-    if inv3(s, w[9:18]) == 0.0:
-        return 0.0
-    d0 = es[ES_CTHETA] - es[ES_OTHETA]
-    d1 = es[ES_CTHETA + 1] - es[ES_OTHETA + 1]
-    d2 = es[ES_CTHETA + 2] - es[ES_OTHETA + 2]
-    si = w[9:18]
-    return (d0 * (si[0] * d0 + si[1] * d1 + si[2] * d2) + d1 * (si[3] * d0 + si[4] * d1 + si[5] * d2)
-            + d2 * (si[6] * d0 + si[7] * d1 + si[8] * d2))
-
-
-@kernel
-def _discount(es: np.ndarray, kappa: float) -> None:
-    """Accepted change: the candidate's data (since the alarm) replace the old; `kappa` of the old is kept."""
-    for i in range(9):
-        es[ES_SZP + i] = kappa * es[ES_SZP + i] + es[ES_CSZP + i]
-        es[ES_SZZ + i] = kappa * kappa * es[ES_SZZ + i] + es[ES_CSZZ + i]
-        es[ES_H + i] = 0.0
-    for i in range(3):
-        es[ES_SZY + i] = kappa * es[ES_SZY + i] + es[ES_CSZY + i]
-        es[ES_G + i] = 0.0
-        es[ES_THETA + i] = es[ES_CTHETA + i]
-    es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
-
-
-@kernel
 def _open_block(bs: np.ndarray, v: float, w: float, v_ref: float, w_ref: float) -> None:
     """Start a block at this sample: empty integrals, the start values of the differenced signals."""
     for i in range(BS_ACC_PV, BS_ACC_ZW + 2):
@@ -332,71 +147,6 @@ def _open_block(bs: np.ndarray, v: float, w: float, v_ref: float, w_ref: float) 
     bs[BS_COUNT] = 0.0
     bs[BS_SPAN] = 0.0
     bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
-
-
-@kernel
-def _commit(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) -> None:
-    """The candidate replaces the old estimate (a detected change)."""
-    _discount(esv, rc[RC_DISCOUNT])
-    _discount(esw, rc[RC_DISCOUNT])
-    _solve(esv, rc, RC_EQ_V)
-    _solve(esw, rc, RC_EQ_W)
-    bs[BS_CHANGES] += 1.0
-    bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
-
-
-@cold_kernel  # once per block, and large: a call of its own keeps the 1 kHz loop small
-def _change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, stat: float) -> None:
-    """Alarm, candidate and decision: a detected change never throws the estimate back to the prior.
-
-    An alarm (score statistic over its threshold for CD_PERSIST_BLOCKS blocks) keeps the current
-    estimate as the old hypothesis and starts a candidate from the recent window's data; the old
-    estimate keeps learning from every block. While the candidate's Wald statistic against the old
-    estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks) the candidate is the output
-    (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
-    passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
-    end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
-    nothing was lost.
-    """
-    bs[BS_STAT] = stat
-    bs[BS_NBLOCKS] += 1.0
-    if bs[BS_CAND] > 0.0:
-        bs[BS_CAND] += 1.0
-        wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)
-        bs[BS_WALD] = wald
-        if wald > rc[RC_ACCEPT]:
-            bs[BS_WALD_OVER] += 1.0
-        else:
-            bs[BS_WALD_OVER] = 0.0
-            bs[BS_USE] = 0.0
-        if bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS]:
-            bs[BS_USE] = 1.0
-        end = bs[BS_CAND] > rc[RC_CAND_MAX]
-        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + rc[RC_COMMIT_BLOCKS]
-        if bs[BS_USE] > 0.0 and (wald > rc[RC_COMMIT] or held or end):
-            _commit(bs, esv, esw, rc)
-            end = True
-        if end:
-            esv[ES_FROZEN] = 0.0
-            esw[ES_FROZEN] = 0.0
-            bs[BS_CAND] = 0.0
-            bs[BS_USE] = 0.0
-            bs[BS_WALD] = 0.0
-            bs[BS_WALD_OVER] = 0.0
-            bs[BS_OVER] = 0.0
-        return
-    if bs[BS_HOLDOFF] > 0.0:
-        bs[BS_HOLDOFF] -= 1.0
-    elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
-        bs[BS_OVER] += 1.0
-    else:
-        bs[BS_OVER] = 0.0
-    if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
-        bs[BS_OVER] = 0.0
-        bs[BS_ALARMS] += 1.0
-        bs[BS_CAND] = 1.0
-        _start_candidate(esv, rc, RC_EQ_V)
-        _start_candidate(esw, rc, RC_EQ_W)
 
 
 def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, rc: np.ndarray
@@ -476,7 +226,7 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
                 bs[BS_ACC_PW] * inv, bs[BS_ACC_PW + 1] * inv, bs[BS_ACC_PW + 2] * inv,
                 bs[BS_ACC_ZW] * inv, bs[BS_ACC_ZW + 1] * inv, (w_ref - bs[BS_START + 3]) * inv,
             )
-            _change_test(bs, esv, esw, rc, max(stat_v, stat_w))
+            change_test(bs, esv, esw, rc, max(stat_v, stat_w))
             _open_block(bs, v, w, v_ref, w_ref)
     bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3] = v, w, tau_sum, tau_diff
     bs[BS_PREV_REF], bs[BS_PREV_REF + 1] = v_ref, w_ref

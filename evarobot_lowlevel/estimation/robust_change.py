@@ -1,0 +1,211 @@
+"""Payload-change decision of the robust estimator: alarm, candidate and Wald decision (see `robust`).
+
+An alarm (the score test of `robust._equation_block` over its threshold) keeps the current estimate
+as the old hypothesis and starts a candidate from the recent window's data; the candidate becomes
+the output only while its Wald statistic against the old estimate holds, and replaces the old data
+when clearly better supported. A detected change never throws the estimate back to the prior.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from evarobot_lowlevel._jit import cold_kernel, kernel
+from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
+from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
+
+
+@kernel
+def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """Alarm: keep the current estimate as the old hypothesis; the candidate starts from the recent window."""
+    w = es[ES_WORK : ES_WORK + 18]
+    for i in range(3):
+        es[ES_OTHETA + i] = es[ES_THETA + i]
+        es[ES_CTHETA + i] = es[ES_THETA + i]
+        es[ES_CSZY + i] = es[ES_WSZY + i]
+    for i in range(9):
+        es[ES_CSZP + i] = es[ES_WSZP + i]
+        es[ES_CSZZ + i] = es[ES_WSZZ + i]
+    es[ES_CNW] = es[ES_WNW]
+    es[ES_FROZEN] = 1.0
+    scale = es[ES_SIGMA2] * es[ES_LRV]
+    if not _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
+                     scale, w[0:9], w[9:18], es[ES_OCOV : ES_OCOV + 9]):
+        for i in range(9):
+            es[ES_OCOV + i] = 0.0
+        return
+    _carry_over(es, rc, eq, scale)
+
+
+@kernel
+def _carry_over(es: np.ndarray, rc: np.ndarray, eq: int, scale: float) -> None:
+    """What the old data know of the new payload's equation, as pseudo-observations of the candidate.
+
+    theta = (c_friction, c_com, c_inertia) per equation (c_v, c_d, c_m and c_w, c_j, c_t). Friction
+    does not depend on the payload: the ratio k = c_friction / c_inertia (-2 b / r in the v-equation)
+    is kept, u'theta = 0 with u = (1, 0, -k), within the old estimate's variance of u'theta plus
+    FRICTION_SLACK. In the v-equation the CoM term c_d = m d / m_eff moves by at most about
+    `change_com_shift_m`: c_d = c_d,old within that (plus its old variance). Nothing is carried over
+    before the first two snapshots (theta = 0 there).
+    """
+    # From an estimate of SNAP_S..2 SNAP_S before the alarm: by the alarm the current one has taken
+    # up some of the change's misfit (in c_v and c_d more than in c_m).
+    th = es[ES_SNAP : ES_SNAP + 3]
+    p = es[ES_SNAP + 3 : ES_SNAP + 12]
+    if th[2] != 0.0:
+        k = th[0] / th[2]
+        # u' P u with u = (1, 0, -k)
+        var_u = p[0] - k * (p[2] + p[6]) + k * k * p[8] + (FRICTION_SLACK * th[0]) ** 2
+        _pseudo(es, 1.0, 0.0, -k, 0.0, var_u, scale)
+    if eq == RC_EQ_V and rc[RC_COM_SHIFT] > 0.0:
+        _pseudo(es, 0.0, 1.0, 0.0, th[1], p[4] + rc[RC_COM_SHIFT] ** 2, scale)
+
+
+@kernel
+def _snapshot(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """Every SNAP_S without a candidate: the older snapshot takes the newer, the newer the current estimate."""
+    w = es[ES_WORK : ES_WORK + 18]
+    for i in range(12):
+        es[ES_SNAP + i] = es[ES_SNAP_NEW + i]
+    for i in range(3):
+        es[ES_SNAP_NEW + i] = es[ES_THETA + i]
+    if not _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
+                     es[ES_SIGMA2] * es[ES_LRV], w[0:9], w[9:18], es[ES_SNAP_NEW + 3 : ES_SNAP_NEW + 12]):
+        for i in range(12):
+            es[ES_SNAP_NEW + i] = 0.0
+
+
+@kernel
+def _pseudo(es: np.ndarray, u0: float, u1: float, u2: float, target: float, var: float, scale: float) -> None:
+    """Add u'theta = target (variance `var`) to the candidate's sums, as an observation its own instrument.
+
+    Weighted by c^2 = scale / var (scale = sigma^2 lrv, each block's noise variance), so the sandwich
+    covariance counts it with variance `var`: S_zphi += c^2 u u', S_zz += c^2 u u', S_zy += c^2 u target.
+    """
+    if not (var > 0.0 and scale > 0.0 and math.isfinite(var + target)):
+        return
+    c2 = scale / var
+    u = (u0, u1, u2)
+    for i in range(3):
+        es[ES_CSZY + i] += c2 * u[i] * target
+        for j in range(3):
+            es[ES_CSZP + 3 * i + j] += c2 * u[i] * u[j]
+            es[ES_CSZZ + 3 * i + j] += c2 * u[i] * u[j]
+
+
+@kernel
+def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
+    """Candidate theta (data since the alarm, weak prior at the old estimate) and its Wald statistic.
+
+    W = d' (P_cand + P_old)^-1 d, d = theta_cand - theta_old: chi-square(3) if the payload did not change.
+    """
+    w = es[ES_WORK : ES_WORK + 27]
+    lam = rc[eq + 3 : eq + 6]
+    if not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
+                       w[0:9], w[9:18], es[ES_CTHETA : ES_CTHETA + 3]):
+        return 0.0
+    scale = es[ES_SIGMA2] * es[ES_LRV]
+    # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
+    # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
+    if not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam, rc[eq + 6 : eq + 9], scale,
+                     w[0:9], w[9:18],
+                     es[ES_CCOV : ES_CCOV + 9]):
+        return 0.0
+    s = w[0:9]
+    for i in range(9):
+        s[i] = es[ES_CCOV + i] + es[ES_OCOV + i]
+    if inv3(s, w[9:18]) == 0.0:
+        return 0.0
+    d0 = es[ES_CTHETA] - es[ES_OTHETA]
+    d1 = es[ES_CTHETA + 1] - es[ES_OTHETA + 1]
+    d2 = es[ES_CTHETA + 2] - es[ES_OTHETA + 2]
+    si = w[9:18]
+    return (d0 * (si[0] * d0 + si[1] * d1 + si[2] * d2) + d1 * (si[3] * d0 + si[4] * d1 + si[5] * d2)
+            + d2 * (si[6] * d0 + si[7] * d1 + si[8] * d2))
+
+
+@kernel
+def _discount(es: np.ndarray, kappa: float) -> None:
+    """Accepted change: the candidate's data (since the alarm) replace the old; `kappa` of the old is kept."""
+    for i in range(9):
+        es[ES_SZP + i] = kappa * es[ES_SZP + i] + es[ES_CSZP + i]
+        es[ES_SZZ + i] = kappa * kappa * es[ES_SZZ + i] + es[ES_CSZZ + i]
+        es[ES_H + i] = 0.0
+    for i in range(3):
+        es[ES_SZY + i] = kappa * es[ES_SZY + i] + es[ES_CSZY + i]
+        es[ES_G + i] = 0.0
+        es[ES_THETA + i] = es[ES_CTHETA + i]
+    es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+
+
+
+@kernel
+def _commit(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) -> None:
+    """The candidate replaces the old estimate (a detected change)."""
+    _discount(esv, rc[RC_DISCOUNT])
+    _discount(esw, rc[RC_DISCOUNT])
+    _solve(esv, rc, RC_EQ_V)
+    _solve(esw, rc, RC_EQ_W)
+    bs[BS_CHANGES] += 1.0
+    bs[BS_HOLDOFF] = rc[RC_HOLDOFF]
+
+
+@cold_kernel  # once per block, and large: a call of its own keeps the 1 kHz loop small
+def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, stat: float) -> None:
+    """Alarm, candidate and decision: a detected change never throws the estimate back to the prior.
+
+    An alarm (score statistic over its threshold for CD_PERSIST_BLOCKS blocks) keeps the current
+    estimate as the old hypothesis and starts a candidate from the recent window's data; the old
+    estimate keeps learning from every block. While the candidate's Wald statistic against the old
+    estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks) the candidate is the output
+    (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
+    passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
+    end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
+    nothing was lost.
+    """
+    bs[BS_STAT] = stat
+    bs[BS_NBLOCKS] += 1.0
+    if bs[BS_CAND] == 0.0 and bs[BS_NBLOCKS] % max(round(SNAP_S / rc[RC_BLOCK_S]), 1) == 0.0:
+        _snapshot(esv, rc, RC_EQ_V)
+        _snapshot(esw, rc, RC_EQ_W)
+    if bs[BS_CAND] > 0.0:
+        bs[BS_CAND] += 1.0
+        wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)
+        bs[BS_WALD] = wald
+        if wald > rc[RC_ACCEPT]:
+            bs[BS_WALD_OVER] += 1.0
+        else:
+            bs[BS_WALD_OVER] = 0.0
+            bs[BS_USE] = 0.0
+        if bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS]:
+            bs[BS_USE] = 1.0
+        end = bs[BS_CAND] > rc[RC_CAND_MAX]
+        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + rc[RC_COMMIT_BLOCKS]
+        if bs[BS_USE] > 0.0 and (wald > rc[RC_COMMIT] or held or end):
+            _commit(bs, esv, esw, rc)
+            end = True
+        if end:
+            esv[ES_FROZEN] = 0.0
+            esw[ES_FROZEN] = 0.0
+            bs[BS_CAND] = 0.0
+            bs[BS_USE] = 0.0
+            bs[BS_WALD] = 0.0
+            bs[BS_WALD_OVER] = 0.0
+            bs[BS_OVER] = 0.0
+        return
+    if bs[BS_HOLDOFF] > 0.0:
+        bs[BS_HOLDOFF] -= 1.0
+    elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
+        bs[BS_OVER] += 1.0
+    else:
+        bs[BS_OVER] = 0.0
+    if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
+        bs[BS_OVER] = 0.0
+        bs[BS_ALARMS] += 1.0
+        bs[BS_CAND] = 1.0
+        _start_candidate(esv, rc, RC_EQ_V)
+        _start_candidate(esw, rc, RC_EQ_W)
+

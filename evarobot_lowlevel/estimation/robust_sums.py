@@ -1,0 +1,144 @@
+"""State layout of the robust estimator and the solvers of its block sums (see `robust`).
+
+Flat arrays with index constants: the block state (BS_), the per-equation state (ES_) and the
+configuration (RC_). The solvers turn the instrumental-variable sums into theta and its sandwich
+covariance; the noise's colour is the Newey-West long-run variance factor of the residuals.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.estimation.linalg import inv3
+
+# Block state.
+BS_COUNT, BS_HAVE, BS_PREV, BS_PREV_REF, BS_START = 0, 1, 2, 6, 8  # PREV: v, w, tau_sum, tau_diff; REF: v, w
+BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW = 12, 15, 18, 20  # time integrals over the block (s x signal)
+BS_E_V, BS_E_W, BS_NBLOCKS, BS_HOLDOFF, BS_CHANGES, BS_STAT = 22, 23, 24, 25, 26, 27
+BS_OVER = 28  # consecutive blocks with the change statistic over its threshold
+BS_CAND = 29  # blocks since the candidate (new-payload hypothesis) started, 0 = none
+BS_WALD = 30  # Wald statistic of candidate against the old estimate (both equations)
+BS_WALD_OVER = 31  # consecutive blocks with the Wald statistic over its threshold
+BS_ALARMS = 32  # change alarms raised (candidates started), accepted or not
+BS_USE = 33  # 1 while the candidate is the better-supported hypothesis (it is the output)
+BS_SPAN = 34  # length of the open block (s), from the samples' stamps
+BS_SIZE = 35
+
+NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
+
+# Per-equation state.
+ES_SZP, ES_SZY, ES_SZZ, ES_THETA = 0, 9, 12, 21
+ES_SSE, ES_NW, ES_NNW, ES_EPREV = 24, 25, 26, 27  # NNW: weight of the noise statistics (SSE, lags)
+ES_G, ES_H, ES_STAT, ES_SIGMA2, ES_LRV = 28, 31, 40, 41, 42
+ES_WORK = 43  # scratch: 3x3 A, A^-1, H^-1 and a 3-vector
+ES_LAGS = ES_WORK + 30  # forgetting-weighted sums e_t e_{t-k}, k = 1..NW_LAGS
+ES_RING = ES_LAGS + NW_LAGS  # the last NW_LAGS residuals, newest at ES_RING_AT
+ES_RING_AT = ES_RING + NW_LAGS
+ES_WSZP = ES_RING_AT + 1  # recent data (`change_seed_s`): S_zphi, S_zy, S_zz, weight
+ES_WSZY, ES_WSZZ, ES_WNW = ES_WSZP + 9, ES_WSZP + 12, ES_WSZP + 21
+ES_CSZP = ES_WNW + 1  # candidate: data since the alarm (seeded with the recent window)
+ES_CSZY, ES_CSZZ, ES_CNW, ES_CTHETA = ES_CSZP + 9, ES_CSZP + 12, ES_CSZP + 21, ES_CSZP + 22
+ES_OTHETA, ES_OCOV = ES_CTHETA + 3, ES_CTHETA + 6  # old hypothesis at the alarm, and its covariance
+ES_CCOV = ES_OCOV + 9  # candidate covariance
+ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics keep their pre-alarm values
+ES_SNAP = ES_FROZEN + 1  # theta and covariance SNAP_S to 2 SNAP_S ago (before a change's misfit), then newer
+ES_SNAP_NEW = ES_SNAP + 12
+ES_SIZE = ES_SNAP_NEW + 12
+SNAP_S = 3.0  # snapshot interval of the estimate that a candidate's carried-over knowledge comes from
+
+# Configuration.
+RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
+RC_EQ_V, RC_EQ_W = 7, 16  # each: theta0 (3), lambda diag (3), prior variance (3)
+RC_FLOOR_V, RC_FLOOR_W = 25, 26  # residual variance floors of the change test
+RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_CAND_MAX = 27, 28, 29  # candidate: Wald threshold, persistence, life
+RC_COMMIT = 30  # Wald statistic that replaces the old estimate at once
+RC_SEED_GAMMA = 31  # forgetting of the recent data a candidate starts from
+RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it replaces the old estimate
+RC_BLOCK_S = 33  # block length (s): a block closes at the first sample within half an interval of it
+RC_COM_SHIFT = 34  # how far a payload change may move the v-equation's CoM term c_d (m), 0 = free
+RC_SIZE = 35
+FRICTION_SLACK = 0.01  # relative slack of the payload-independent friction ratio carried over a change
+CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
+CD_RIDGE = 0.1  # relative ridge on the change test's window information
+CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
+
+
+@kernel
+def _long_run(es: np.ndarray) -> float:
+    """Long-run variance factor of the residuals (Newey-West, Bartlett weights over NW_LAGS lags).
+
+    lrv = 1 + 2 sum_k (1 - k/(K+1)) r_k, r_k = sum e_t e_{t-k} / sum e_t^2: the variance of a sum of
+    n correlated residuals is n sigma^2 lrv. Bounded to [0.5, K + 1].
+    """
+    sse = es[ES_SSE]
+    if sse <= 0.0:
+        return 1.0
+    acc = 0.0
+    for k in range(NW_LAGS):
+        acc += (1.0 - (k + 1.0) / (NW_LAGS + 1.0)) * es[ES_LAGS + k]
+    return min(max(1.0 + 2.0 * acc / sse, 0.5), NW_LAGS + 1.0)
+
+
+@kernel
+def _sandwich(szp: np.ndarray, szz: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, scale: float,
+              a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> bool:
+    """out = scale A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T with A = S_zphi + Lambda; False if singular."""
+    for i in range(9):
+        a[i] = szp[i]
+    for i in range(3):
+        a[4 * i] += lam[i]
+    if inv3(a, ainv) == 0.0:
+        return False
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for p in range(3):
+                for q in range(3):
+                    acc += ainv[3 * i + p] * szz[3 * p + q] * ainv[3 * j + q]
+            prior = 0.0
+            for p in range(3):
+                prior += ainv[3 * i + p] * lam[p] * lam[p] * prior_var[p] * ainv[3 * j + p]
+            out[3 * i + j] = scale * acc + prior
+    return True
+
+
+@kernel
+def _solve_sums(szp: np.ndarray, szy: np.ndarray, lam: np.ndarray, theta0: np.ndarray, a: np.ndarray,
+                ainv: np.ndarray, theta: np.ndarray) -> bool:
+    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); False (theta untouched) if singular or not finite."""
+    for i in range(9):
+        a[i] = szp[i]
+    for i in range(3):
+        a[4 * i] += lam[i]
+    if inv3(a, ainv) == 0.0:
+        return False
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    for j in range(3):
+        b = szy[j] + lam[j] * theta0[j]
+        t0 += ainv[j] * b
+        t1 += ainv[3 + j] * b
+        t2 += ainv[6 + j] * b
+    if not math.isfinite(t0 + t1 + t2):
+        return False
+    theta[0], theta[1], theta[2] = t0, t1, t2
+    return True
+
+
+@kernel
+def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); residual variance and long-run factor.
+
+    The covariance is not needed on the 1 kHz path: `covariance` computes it from a state row.
+    """
+    w = es[ES_WORK : ES_WORK + 27]
+    _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
+                w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
+    dof = es[ES_NNW] - 3.0
+    es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    es[ES_LRV] = _long_run(es)
+
