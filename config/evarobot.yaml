@@ -98,7 +98,6 @@
       change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
       change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
-      change_com_shift_m: 0.02  # robust mode: how far a payload change may move the CoM term m d/m_eff; the candidate starts from the old value within it (friction is carried over as well), 0 = free
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)
     sim:

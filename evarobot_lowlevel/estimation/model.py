@@ -105,7 +105,6 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
     rc[rb.RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
     rc[rb.RC_BLOCK_S] = block_s
-    rc[rb.RC_COM_SHIFT] = params.change_com_shift_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
     md = model.robot_mass_kg * -model.robot_com_x_m
     b_w = model.wheel_viscous_nm_s_per_rad

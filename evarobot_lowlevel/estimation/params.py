@@ -33,8 +33,6 @@ class EstimatorParams(Parameters):
                                  'long before its alarm')
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
                                       'estimate then if it is the output')
-    change_com_shift_m: float = param(0.02, 0.0, 1.0, 'robust mode: how far a payload change may move the CoM '
-                                      'term m d/m_eff; the candidate starts from the old value within it, 0 = free')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

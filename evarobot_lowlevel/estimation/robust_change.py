@@ -8,8 +8,6 @@ when clearly better supported. A detected change never throws the estimate back 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
@@ -36,64 +34,6 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
                      scale, w[0:9], w[9:18], es[ES_OCOV : ES_OCOV + 9]):
         for i in range(9):
             es[ES_OCOV + i] = 0.0
-        return
-    _carry_over(es, rc, eq, scale)
-
-
-@kernel
-def _carry_over(es: np.ndarray, rc: np.ndarray, eq: int, scale: float) -> None:
-    """What the old data know of the new payload's equation, as pseudo-observations of the candidate.
-
-    theta = (c_friction, c_com, c_inertia) per equation (c_v, c_d, c_m and c_w, c_j, c_t). Friction
-    does not depend on the payload: the ratio k = c_friction / c_inertia (-2 b / r in the v-equation)
-    is kept, u'theta = 0 with u = (1, 0, -k), within the old estimate's variance of u'theta plus
-    FRICTION_SLACK. In the v-equation the CoM term c_d = m d / m_eff moves by at most about
-    `change_com_shift_m`: c_d = c_d,old within that (plus its old variance). Nothing is carried over
-    before the first two snapshots (theta = 0 there).
-    """
-    # From an estimate of SNAP_S..2 SNAP_S before the alarm: by the alarm the current one has taken
-    # up some of the change's misfit (in c_v and c_d more than in c_m).
-    th = es[ES_SNAP : ES_SNAP + 3]
-    p = es[ES_SNAP + 3 : ES_SNAP + 12]
-    if th[2] != 0.0:
-        k = th[0] / th[2]
-        # u' P u with u = (1, 0, -k)
-        var_u = p[0] - k * (p[2] + p[6]) + k * k * p[8] + (FRICTION_SLACK * th[0]) ** 2
-        _pseudo(es, 1.0, 0.0, -k, 0.0, var_u, scale)
-    if eq == RC_EQ_V and rc[RC_COM_SHIFT] > 0.0:
-        _pseudo(es, 0.0, 1.0, 0.0, th[1], p[4] + rc[RC_COM_SHIFT] ** 2, scale)
-
-
-@kernel
-def _snapshot(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """Every SNAP_S without a candidate: the older snapshot takes the newer, the newer the current estimate."""
-    w = es[ES_WORK : ES_WORK + 18]
-    for i in range(12):
-        es[ES_SNAP + i] = es[ES_SNAP_NEW + i]
-    for i in range(3):
-        es[ES_SNAP_NEW + i] = es[ES_THETA + i]
-    if not _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
-                     es[ES_SIGMA2] * es[ES_LRV], w[0:9], w[9:18], es[ES_SNAP_NEW + 3 : ES_SNAP_NEW + 12]):
-        for i in range(12):
-            es[ES_SNAP_NEW + i] = 0.0
-
-
-@kernel
-def _pseudo(es: np.ndarray, u0: float, u1: float, u2: float, target: float, var: float, scale: float) -> None:
-    """Add u'theta = target (variance `var`) to the candidate's sums, as an observation its own instrument.
-
-    Weighted by c^2 = scale / var (scale = sigma^2 lrv, each block's noise variance), so the sandwich
-    covariance counts it with variance `var`: S_zphi += c^2 u u', S_zz += c^2 u u', S_zy += c^2 u target.
-    """
-    if not (var > 0.0 and scale > 0.0 and math.isfinite(var + target)):
-        return
-    c2 = scale / var
-    u = (u0, u1, u2)
-    for i in range(3):
-        es[ES_CSZY + i] += c2 * u[i] * target
-        for j in range(3):
-            es[ES_CSZP + 3 * i + j] += c2 * u[i] * u[j]
-            es[ES_CSZZ + 3 * i + j] += c2 * u[i] * u[j]
 
 
 @kernel
@@ -168,9 +108,6 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     """
     bs[BS_STAT] = stat
     bs[BS_NBLOCKS] += 1.0
-    if bs[BS_CAND] == 0.0 and bs[BS_NBLOCKS] % max(round(SNAP_S / rc[RC_BLOCK_S]), 1) == 0.0:
-        _snapshot(esv, rc, RC_EQ_V)
-        _snapshot(esw, rc, RC_EQ_W)
     if bs[BS_CAND] > 0.0:
         bs[BS_CAND] += 1.0
         wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)

@@ -44,10 +44,7 @@ ES_CSZY, ES_CSZZ, ES_CNW, ES_CTHETA = ES_CSZP + 9, ES_CSZP + 12, ES_CSZP + 21, E
 ES_OTHETA, ES_OCOV = ES_CTHETA + 3, ES_CTHETA + 6  # old hypothesis at the alarm, and its covariance
 ES_CCOV = ES_OCOV + 9  # candidate covariance
 ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics keep their pre-alarm values
-ES_SNAP = ES_FROZEN + 1  # theta and covariance SNAP_S to 2 SNAP_S ago (before a change's misfit), then newer
-ES_SNAP_NEW = ES_SNAP + 12
-ES_SIZE = ES_SNAP_NEW + 12
-SNAP_S = 3.0  # snapshot interval of the estimate that a candidate's carried-over knowledge comes from
+ES_SIZE = ES_FROZEN + 1
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -58,9 +55,7 @@ RC_COMMIT = 30  # Wald statistic that replaces the old estimate at once
 RC_SEED_GAMMA = 31  # forgetting of the recent data a candidate starts from
 RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it replaces the old estimate
 RC_BLOCK_S = 33  # block length (s): a block closes at the first sample within half an interval of it
-RC_COM_SHIFT = 34  # how far a payload change may move the v-equation's CoM term c_d (m), 0 = free
-RC_SIZE = 35
-FRICTION_SLACK = 0.01  # relative slack of the payload-independent friction ratio carried over a change
+RC_SIZE = 34
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
