@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation import robust_change
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
@@ -157,7 +158,7 @@ def test_candidate_wald_statistic_matches_numpy() -> None:
     p_old = np.diag([1e-4, 2e-4, 3e-4])
     es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()
     es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
-    wald = rb._candidate_wald(es, rc, rb.RC_EQ_V)
+    wald = robust_change._candidate_wald(es, rc, rb.RC_EQ_V)
     lam = np.diag(rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])
     a_inv = np.linalg.inv(z.T @ phi + lam)
     theta = a_inv @ (z.T @ y + lam @ es[rb.ES_OTHETA : rb.ES_OTHETA + 3])
