@@ -92,7 +92,24 @@ def main() -> None:
               f'({scenario.estimator.mode}): read {t_in:6.3f} s, estimator {t_est:6.3f} s '
               f'({1e6 * t_est / n_js:.2f} us/sample), write BAG2 {t_out:6.3f} s, total {t_in + t_est + t_out:6.3f} s '
               f'(simulating it took {t_sim:.3f} s)')
+        sim_bag_speed(root, scenario, args.storage)
         shutil.rmtree(root, ignore_errors=True)
+
+
+def sim_bag_speed(root: Path, scenario: object, storage: str, repeats: int = 3) -> None:
+    """`evarobot sim --bag` before (simulate all, then write) and now (in 0.25 s pieces), alternated."""
+    from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+    from evarobot_lowlevel.sim.run import simulate
+
+    once, pieces = [], []
+    for i in range(repeats):
+        t, _ = timed(lambda: write_sim_bag(root / f'once{i}', simulate(scenario), storage))  # type: ignore[arg-type]
+        once.append(t)
+        t, _ = timed(lambda: write_sim_bag_streaming(root / f'pieces{i}', scenario, storage))  # type: ignore[arg-type]
+        pieces.append(t)
+    a, b = min(once), min(pieces)
+    print(f'sim --bag  simulate then write {a:7.3f} s   in 0.25 s pieces (crash-safe) {b:7.3f} s   '
+          f'ratio {b / a:5.2f}x (best of {repeats}, alternated)')
 
 
 if __name__ == '__main__':

@@ -1,17 +1,20 @@
 """Crash study: SIGKILL a recording `evarobot run` (lockstep) or `evarobot sim --bag` at a random moment,
 `evarobot recover`, and measure the plant time lost and whether what is kept has a gap.
 
-    .venv/bin/python bench/bench_crash.py [--trials 20] [--domain 230] [--what run|sim|both]
+    .venv/bin/python bench/bench_crash.py [--trials 20] [--domain N] [--what run|sim|both]
 
 run: a probe on the run's domain follows /clock; the plant time at the kill is the newest /clock it had
 seen (the recorder can at best have that). Lost = that minus the newest /joint_states stamp recovered.
-sim: lost = the simulated duration minus the newest /joint_states stamp recovered (the simulator computes
-the whole run before it writes; see the report).
+sim: `evarobot sim --bag --progress` (60 s) reports on stderr the plant time simulated after every
+0.25 s piece; it is killed at a moment drawn uniformly over the length of a complete run (timed first),
+and lost = the last progress line it printed minus the newest /joint_states stamp recovered.
+--domain defaults to $ROS_DOMAIN_ID, else a free domain (test/dds_domains.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import random
 import shutil
@@ -19,6 +22,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -95,42 +99,97 @@ def trial_run(tmp: Path, domain: int, rng: random.Random) -> tuple[float, bool, 
     return (killed_ns - int(t_ns[-1])) / 1e9, _gapless(t_ns, 1_000_000), f'killed at {killed_ns / 1e9:.3f} s'
 
 
-def trial_sim(tmp: Path, domain: int, rng: random.Random) -> tuple[float, bool, str]:
-    """One killed `evarobot sim --bag` (60 s) during its bag writing: (plant seconds lost, gap-free, note)."""
-    bag = tmp / 'bag'
-    proc = subprocess.Popen([sys.executable, '-m', 'evarobot_lowlevel', 'sim', '--bag', str(bag)], env=_env(domain),
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    end = time.monotonic() + 120
-    while not list(tmp.glob('bag.partial-*/bag/*.mcap')) and time.monotonic() < end and proc.poll() is None:
+def _sim_cmd(bag: Path) -> list[str]:
+    return [sys.executable, '-m', 'evarobot_lowlevel', 'sim', '--progress', '--bag', str(bag)]
+
+
+def _progress_reader(proc: subprocess.Popen) -> tuple[threading.Thread, list[float]]:
+    """A thread keeping the plant times of the `progress:` lines on proc's stderr."""
+    seen: list[float] = []
+
+    def read() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            if line.startswith('progress: simulated '):
+                seen.append(float(line.split()[2]))
+
+    thread = threading.Thread(target=read, daemon=True)
+    thread.start()
+    return thread, seen
+
+
+def full_sim_wall_s(tmp: Path, domain: int) -> float:
+    """Wall time of one complete `evarobot sim --bag` from its first progress line to its exit."""
+    proc = subprocess.Popen(_sim_cmd(tmp / 'full'), env=_env(domain), cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    thread, seen = _progress_reader(proc)
+    while not seen and proc.poll() is None:
         time.sleep(0.002)
-    time.sleep(rng.uniform(0.0, 0.8))
+    start = time.monotonic()
+    proc.wait()
+    thread.join()
+    shutil.rmtree(tmp / 'full', ignore_errors=True)
+    return time.monotonic() - start
+
+
+def trial_sim(tmp: Path, domain: int, rng: random.Random, span_s: float) -> tuple[float, bool, str]:
+    """One `evarobot sim --bag` (60 s) killed at a random moment of its run: (plant s lost, gap-free, note)."""
+    bag = tmp / 'bag'
+    proc = subprocess.Popen(_sim_cmd(bag), env=_env(domain), cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    thread, seen = _progress_reader(proc)
+    end = time.monotonic() + 120
+    while not seen and time.monotonic() < end and proc.poll() is None:
+        time.sleep(0.002)
+    time.sleep(rng.uniform(0.0, span_s))
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    thread.join()  # every line printed before the kill
+    simulated = seen[-1] if seen else 0.0
     if bag.exists():
         return 0.0, True, 'finished before the kill'
     t_ns, text = _recovered(bag, domain)
     if not len(t_ns):
-        return 60.0, False, 'nothing recovered: ' + (text.strip().splitlines() or [''])[-1]
-    return 60.0 - int(t_ns[-1]) / 1e9, _gapless(t_ns, 1_000_000), f'kept {t_ns[-1] / 1e9:.3f} s'
+        return simulated, False, f'simulated {simulated:.3f} s, nothing recovered: ' + \
+            (text.strip().splitlines() or [''])[-1]
+    return simulated - int(t_ns[-1]) / 1e9, _gapless(t_ns, 1_000_000), \
+        f'simulated {simulated:.3f} s, kept {t_ns[-1] / 1e9:.3f} s'
+
+
+def _default_domain() -> int:
+    """$ROS_DOMAIN_ID, else a domain no other process holds."""
+    if os.environ.get('ROS_DOMAIN_ID', '').isdigit():
+        return int(os.environ['ROS_DOMAIN_ID'])
+    sys.path.insert(0, str(ROOT / 'test'))
+    from dds_domains import free_domain
+
+    return free_domain(keep=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--trials', type=int, default=20)
-    parser.add_argument('--domain', type=int, default=230)
+    parser.add_argument('--domain', type=int, default=None, help='DDS domain (default: $ROS_DOMAIN_ID or a free one)')
     parser.add_argument('--what', choices=('run', 'sim', 'both'), default='both')
     parser.add_argument('--seed', type=int, default=1)
     opts = parser.parse_args()
+    domain = opts.domain if opts.domain is not None else _default_domain()
     rng = random.Random(opts.seed)
     kinds = [('run', trial_run), ('sim', trial_sim)]
     for name, trial in kinds:
         if opts.what not in (name, 'both'):
             continue
+        if name == 'sim':
+            with tempfile.TemporaryDirectory(prefix='crash_full_') as tmp:
+                span = full_sim_wall_s(Path(tmp), domain)
+            print(f'  sim: a complete 60 s run with --bag takes {span:.2f} s of wall time after its first piece; '
+                  f'kills drawn uniformly over it', flush=True)
+            trial = functools.partial(trial_sim, span_s=span)
         lost, ok = [], 0
         for i in range(opts.trials):
             tmp = Path(tempfile.mkdtemp(prefix=f'crash_{name}_'))
             try:
-                loss, gapless, note = trial(tmp, opts.domain, rng)
+                loss, gapless, note = trial(tmp, domain, rng)
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
             lost.append(loss)

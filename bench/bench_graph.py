@@ -31,6 +31,12 @@ def run(args: list[str], domain: int) -> dict:
         return json.loads(out.read_text())
 
 
+def _load() -> str:
+    """The load averages (1, 5, 15 min): the machine is shared, so figures are read as ratios."""
+    one, five, fifteen = os.getloadavg()
+    return f'{one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} cores'
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='lockstep plant time (s)')
@@ -38,6 +44,7 @@ def main() -> None:
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID') or os.getpid() % 101 + 1),
                         help='DDS domain (default: $ROS_DOMAIN_ID)')
     parser.add_argument('--quick', action='store_true', help='skip the slower variants')
+    parser.add_argument('--recorder-repeats', type=int, default=3, help='alternated runs with and without recorder')
     opts = parser.parse_args()
     dur = str(opts.duration)
     print(f'lockstep, {opts.duration:g} s plant time')
@@ -51,8 +58,19 @@ def main() -> None:
         res = run(['--duration', dur, *extra], opts.domain)
         r = res['robots'][0]
         print(f'  {label:62s} {res["steps_per_s"]:8.0f} steps/s  ({r["timeouts"]} lockstep timeouts)')
-    res = run(['--duration', dur, '--bag', '{tmp}/bag'], opts.domain)
-    print(f'  {"one process, EventsExecutor, with recorder":62s} {res["steps_per_s"]:8.0f} steps/s')
+    print(f'  load before the recorder runs: {_load()}')
+    bare, rec = [], []
+    for _ in range(opts.recorder_repeats):  # alternated, so both see the same load
+        bare.append(run(['--duration', dur], opts.domain)['steps_per_s'])
+        res = run(['--duration', dur, '--bag', '{tmp}/bag'], opts.domain)
+        rec.append(res['steps_per_s'])
+    ratios = [r / b for r, b in zip(rec, bare)]
+    print(f'  {"one process, EventsExecutor, with recorder":62s} {max(rec):8.0f} steps/s (best of '
+          f'{len(rec)}: {", ".join(f"{v:.0f}" for v in rec)})')
+    print(f'  {"  the same without recorder, alternated":62s} {max(bare):8.0f} steps/s '
+          f'({", ".join(f"{v:.0f}" for v in bare)})')
+    print(f'  with / without recorder: median ratio {sorted(ratios)[len(ratios) // 2]:.3f} '
+          f'({", ".join(f"{v:.3f}" for v in ratios)}); load after: {_load()}')
     robot = res['robots'][0]
     steps = robot['steps']
     expected = {'/joint_states': steps + 1, '/clock': steps // 10 + 1, '/wheel_voltage': steps,

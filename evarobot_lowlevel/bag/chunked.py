@@ -195,6 +195,14 @@ class ChunkedBagWriter:
             self._sqlite.flush()
             self._last_flush = self._clock()
 
+    def flush(self) -> None:
+        """Close the open chunk (commit, for sqlite3) now, whatever its age."""
+        if self._mcap is not None:
+            self._mcap.flush_chunk()
+        elif self._sqlite is not None:
+            self._sqlite.flush()
+            self._last_flush = self._clock()
+
     def close(self) -> None:
         """Close the last file and write the final metadata.yaml."""
         if not self._is_open:

@@ -89,31 +89,8 @@ def write_series(
 
     Every topic must be a contract topic; `qos` gives offered QoS profiles per topic (default: the contract's).
     """
-    order = [t.name for t in contract.TOPICS if t.name in series]
-    order += [name for name in series if name not in contract.BY_NAME]
-    parts: list[list[bytes] | Sequence[bytes]] = []
-    times, topic_idx, row_idx = [], [], []
-    for i, name in enumerate(order):
-        t_ns, msgs = series[name]
-        if isinstance(msgs, np.ndarray):  # (n, size) fixed-layout messages → one bytes object per row
-            size = msgs.shape[1] if msgs.ndim == 2 else 0
-            flat = msgs.tobytes()
-            msgs = [flat[k * size:(k + 1) * size] for k in range(len(t_ns))]
-        if len(msgs) != len(t_ns):
-            raise BagError(f'{path}: {name} has {len(msgs)} messages for {len(t_ns)} times')
-        parts.append(msgs)
-        times.append(np.asarray(t_ns, np.int64))
-        topic_idx.append(np.full(len(t_ns), i, np.intp))
-        row_idx.append(np.arange(len(t_ns)))
-    all_t = np.concatenate(times) if times else np.zeros(0, np.int64)
-    all_topic = np.concatenate(topic_idx) if times else np.zeros(0, np.intp)
-    all_row = np.concatenate(row_idx) if times else np.zeros(0, np.intp)
-    sequence = np.lexsort((all_topic, all_t))
-    for name in order:
-        if name not in contract.BY_NAME:
-            raise BagError(f'{path}: {name} is not a contract topic')
-    sorted_t = all_t[sequence]
-    t_list, c_list, r_list = sorted_t.tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
+    order, parts, t_list, c_list, r_list = time_order(series, path)
+    sorted_t = np.asarray(t_list, np.int64)
     offered = {name: list((qos or {}).get(name) or [contract.BY_NAME[name].qos]) for name in order}
     if storage == 'mcap':
         enabled = gc.isenabled()
@@ -142,6 +119,36 @@ def write_series(
                 write(conns[ci], t, parts[ci][ri])
             if dbcon is not None:
                 dbcon.commit()
+
+
+def time_order(series: Mapping[str, tuple[np.ndarray, Sequence[bytes] | np.ndarray]],
+               path: str | os.PathLike[str] = 'bag') -> tuple[list[str], list, list[int], list[int], list[int]]:
+    """Topics (contract order, then the rest), their messages, and per message in (time, topic) order its
+    time, topic index and row. (n, size) uint8 arrays are split into one bytes object per row."""
+    order = [t.name for t in contract.TOPICS if t.name in series]
+    order += [name for name in series if name not in contract.BY_NAME]
+    parts: list[list[bytes] | Sequence[bytes]] = []
+    times, topic_idx, row_idx = [], [], []
+    for i, name in enumerate(order):
+        t_ns, msgs = series[name]
+        if isinstance(msgs, np.ndarray):  # (n, size) fixed-layout messages → one bytes object per row
+            size = msgs.shape[1] if msgs.ndim == 2 else 0
+            flat = msgs.tobytes()
+            msgs = [flat[k * size:(k + 1) * size] for k in range(len(t_ns))]
+        if len(msgs) != len(t_ns):
+            raise BagError(f'{path}: {name} has {len(msgs)} messages for {len(t_ns)} times')
+        parts.append(msgs)
+        times.append(np.asarray(t_ns, np.int64))
+        topic_idx.append(np.full(len(t_ns), i, np.intp))
+        row_idx.append(np.arange(len(t_ns)))
+    all_t = np.concatenate(times) if times else np.zeros(0, np.int64)
+    all_topic = np.concatenate(topic_idx) if times else np.zeros(0, np.intp)
+    all_row = np.concatenate(row_idx) if times else np.zeros(0, np.intp)
+    sequence = np.lexsort((all_topic, all_t))
+    for name in order:
+        if name not in contract.BY_NAME:
+            raise BagError(f'{path}: {name} is not a contract topic')
+    return order, parts, all_t[sequence].tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
 
 
 def _write_mcap(path: Path, order: list[str], offered: dict[str, list[object]], parts: list,

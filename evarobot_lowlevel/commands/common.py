@@ -69,6 +69,37 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --bag folder or --json file')
 
 
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1e9:  # also rejects NaN
+        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 1e9] s')
+    return value
+
+
+def _bytes(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text}: not a whole number of bytes') from None
+    if not 0 <= value <= 2**62:
+        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 2^62] bytes')
+    return value
+
+
+def add_split_arguments(parser: argparse.ArgumentParser) -> None:
+    """--max-bag-duration and --max-bag-size (rosbag2's splitting; default: one storage file per bag)."""
+    parser.add_argument('--max-bag-duration', type=_seconds, default=0.0, metavar='S',
+                        help='mcap: start a new storage file after S s of bag time (0 = one file, the default)')
+    parser.add_argument('--max-bag-size', type=_bytes, default=0, metavar='BYTES',
+                        help='mcap: start a new storage file once one reaches BYTES (0 = no limit, the default)')
+
+
+def check_split(args: argparse.Namespace) -> None:
+    """Splitting needs mcap storage (rosbags writes one sqlite3 file)."""
+    if (args.max_bag_duration or args.max_bag_size) and args.storage != 'mcap':
+        raise ParameterError('--max-bag-duration/--max-bag-size: only with --storage mcap')
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     """Before the run: --bag and --json FILE must be new (or --overwrite) in a writable folder."""
     from evarobot_lowlevel.commands.paths import prepare_output

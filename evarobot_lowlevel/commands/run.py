@@ -22,8 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, check_outputs, no_trajectory,
-                                               scenario_from_args, write_json)
+from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
+                                               check_outputs, check_split, no_trajectory, scenario_from_args,
+                                               write_json)
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -43,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot run`."""
     add_scenario_arguments(parser)  # --payload, --duration, --seed, ..., --params, --set (shared with sim)
     add_output_arguments(parser)  # --bag, --storage, --json [FILE] (shared with sim)
+    add_split_arguments(parser)  # --max-bag-duration, --max-bag-size (shared with sim)
     parser.add_argument('--mode', choices=MODES, default='lockstep',
                         help='lockstep: as fast as the graph allows, in sim time; realtime: lockstep paced to the '
                         'wall clock at --real-time-factor; async: free-running on the wall clock (jitter studies)')
@@ -78,7 +80,9 @@ def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | Non
     out['controller'].update(sync_cmd_vel=sim_time and wants_trajectory(args))
     if not wants_trajectory(args):  # outside commands are not published ahead: use each sample at once
         out['estimator'].update(max_pending=1)
-    out['recorder'] = {'use_sim_time': sim_time, 'bag_path': bag or '', 'storage': args.storage}
+    out['recorder'] = {'use_sim_time': sim_time, 'bag_path': bag or '', 'storage': args.storage,
+                       'max_bag_duration_s': float(getattr(args, 'max_bag_duration', 0.0)),
+                       'max_bag_size_bytes': int(getattr(args, 'max_bag_size', 0))}
     return out
 
 
@@ -137,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         if ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/')):
             raise ParameterError(f'--namespace {ns!r}: not a ROS name (letters, digits and _ in /-separated '
                                  'tokens that do not start with a digit)')
+    check_split(args)
     check_outputs(args)
     if args.processes == 'separate':
         from evarobot_lowlevel.commands.run_separate import run_separate

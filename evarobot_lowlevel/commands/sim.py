@@ -6,14 +6,23 @@ import argparse
 import sys
 import time
 
-from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, check_outputs,
-                                               scenario_from_args, write_json)
+from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
+                                               check_outputs, check_split, scenario_from_args, write_json)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `evarobot sim`."""
     add_scenario_arguments(parser)
     add_output_arguments(parser)
+    add_split_arguments(parser)
+    parser.add_argument('--progress', action='store_true',
+                        help='print "progress: simulated T s" on stderr after each 0.25 s piece of plant time')
+
+
+def _progress(t_s: float) -> None:
+    """One progress line on stderr (read by bench/bench_crash.py)."""
+    sys.stderr.write(f'progress: simulated {t_s:.3f} s\n')
+    sys.stderr.flush()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -22,9 +31,19 @@ def run(args: argparse.Namespace) -> int:
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
     scenario = scenario_from_args(args)
+    check_split(args)
     check_outputs(args)
     start = time.perf_counter()
-    log = simulate(scenario)
+    if args.bag:  # simulated and written in pieces of 0.25 s of plant time: a killed run leaves a recoverable bag
+        from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+
+        report = _progress if args.progress else None
+        log = write_sim_bag_streaming(args.bag, scenario, storage=args.storage, progress=report,
+                                      max_duration_s=args.max_bag_duration, max_size_bytes=args.max_bag_size)
+    else:
+        log = simulate(scenario)
+        if args.progress:
+            _progress(scenario.sim.duration_s)
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed
@@ -32,9 +51,6 @@ def run(args: argparse.Namespace) -> int:
         kind = 'note' if summary['reference_time_stretch'] > 1.0 else 'warning'
         print(f"{kind}: {summary['reference_warning']}", file=sys.stderr)
     if args.bag:
-        from evarobot_lowlevel.bag.writer import write_sim_bag
-
-        write_sim_bag(args.bag, log, storage=args.storage)
         summary['bag'] = args.bag
     if not write_json(args.json, summary):
         print(format_summary(summary))

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel, parallel_kernel, prange
+from evarobot_lowlevel._jit import cold_kernel, kernel, parallel_kernel, prange
 from evarobot_lowlevel.control import kernels as ck
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
@@ -30,6 +30,16 @@ JC_SIZE = 7
 # Per-sample joint_states log columns: stamp (s), position, velocity, effort, mean voltage since the last.
 J_STAMP, J_POS, J_VEL, J_EFF, J_VOLT = 0, 1, 3, 5, 7
 J_SIZE = 9
+# Loop state carried between steps (a resumable run, `simulate(k_start, k_stop)`): payload segment and the
+# step of the next change, wheel odometry (x, y, yaw, last wheel positions), the last applied voltages
+# [right, left], the joint_states sampler (next sample, its step), the estimator's clock tracker (a sample
+# taken yet, first stamp, time and period estimates), the wheel speeds of the last used sample, the
+# voltage accumulators since it, the snapshot countdown, the disturbance sample index and the time of the
+# next, and the adaptive feed's scratch (EO_SIZE).
+(LP_SEG, LP_NEXT_CHANGE, LP_OD, LP_E_R, LP_E_L, LP_JS_J, LP_JS_NEXT, LP_HAVE_SAMPLE, LP_FIRST_STAMP, LP_T_HAT,
+ LP_PERIOD_HAT, LP_PREV_VEL_L, LP_PREV_VEL_R, LP_ACC_L, LP_ACC_R, LP_ACC_N, LP_SNAP_IN, LP_DIST_J,
+ LP_NEXT_DIST_T, LP_FEED) = (0, 1, 2, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23)
+LP_SIZE = LP_FEED + EO_SIZE
 
 
 @kernel
@@ -52,16 +62,33 @@ def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: n
 
 
 @kernel
+def init_loop(loop: np.ndarray, n_steps: int, change_steps: np.ndarray, state: np.ndarray, meas: np.ndarray,
+              dist_sample_s: float, jc: np.ndarray) -> None:
+    """The loop state before step 0 (layout LP_* above): first payload segment, odometry at the start pose."""
+    loop[:] = 0.0
+    loop[LP_NEXT_CHANGE] = change_steps[0] if change_steps.shape[0] > 0 else n_steps + 1
+    loop[LP_OD + OD_X], loop[LP_OD + OD_Y], loop[LP_OD + OD_YAW] = state[0], state[1], state[2]
+    loop[LP_OD + 3], loop[LP_OD + 4] = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
+    loop[LP_PERIOD_HAT] = jc[JC_H_MODEL]
+    loop[LP_NEXT_DIST_T] = dist_sample_s
+
+
+@cold_kernel  # an entry point (called once per run or robot); numba cannot inline it into the prange loop
 def simulate(
-    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
-    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
-    jc: np.ndarray, jitter: np.ndarray,
+    n_steps: int, k_start: int, k_stop: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
+    lc: np.ndarray, tc: np.ndarray, dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray,
+    ds: np.ndarray, cs: np.ndarray, jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, step_log: np.ndarray, js_log: np.ndarray, summary: np.ndarray,
-    fa: np.ndarray, fac: np.ndarray, em: np.ndarray,
+    fa: np.ndarray, fac: np.ndarray, em: np.ndarray, loop: np.ndarray,
 ) -> None:
-    """Run n_steps periods in place. `step_log` has n_steps+1 rows or 0 (not logged), `js_log` one row
-    per joint_states sample or 0.
+    """Run steps k_start <= k < k_stop of an n_steps-period run in place (all of it: 0, n_steps + 1).
+
+    Resumable: everything the loop carries from one step to the next lives in the state arrays (`loop`,
+    layout LP_*, set up by `init_loop`), so runs in consecutive ranges give bit for bit what one call
+    gives. `step_log` has n_steps+1 rows or 0 (not logged), `js_log` one row per joint_states sample or
+    0; both are indexed by absolute step / sample, as est_log by absolute snapshot. summary[S_MAXERR]
+    holds the squared maximum until the range that ends the run.
 
     Plant, driver (encoder speed) and PI run every period h; joint_states are sampled at step
     round(j T / h) for sample j (T = jc[JC_PERIOD]), stamped t + jitter[j], and fed to the estimator
@@ -74,34 +101,35 @@ def simulate(
 
     fa, fac, em: adaptive feedforward state, its constants and the estimate feed (sim/feed.py).
     """
-    pc = pcs[0]
-    seg = 0
-    next_change = change_steps[0] if change_steps.shape[0] > 0 else n_steps + 1
-    h = pc[mk.PC_H]
-    r, sep = pc[mk.PC_R], pc[mk.PC_SEP]
+    k_stop = min(k_stop, n_steps + 1)
+    h = pcs[0][mk.PC_H]
+    r, sep = pcs[0][mk.PC_R], pcs[0][mk.PC_SEP]
+    supply = pcs[0][mk.PC_VSUP]
+    seg = int(loop[LP_SEG])
+    pc = pcs[seg]
+    next_change = int(loop[LP_NEXT_CHANGE])
     log_steps = step_log.shape[0] > 0
     log_js = js_log.shape[0] > 0
-    od = np.array([state[0], state[1], state[2], meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]])
-    supply = pc[mk.PC_VSUP]
-    e_r, e_l = 0.0, 0.0
+    od = loop[LP_OD : LP_OD + 5]
+    e_r, e_l = loop[LP_E_R], loop[LP_E_L]
     js_period, effort = jc[JC_PERIOD], jc[JC_EFFORT] > 0.0
     tau_per_v, tau_per_w, h_model = jc[JC_TAU_PER_V], jc[JC_TAU_PER_RAD_S], jc[JC_H_MODEL]
-    js_j = 0
-    js_next = 0
-    have_sample = False
-    first_stamp, t_hat, period_hat = 0.0, 0.0, h_model
+    js_j = int(loop[LP_JS_J])
+    js_next = int(loop[LP_JS_NEXT])
+    have_sample = loop[LP_HAVE_SAMPLE] != 0.0
+    first_stamp, t_hat, period_hat = loop[LP_FIRST_STAMP], loop[LP_T_HAT], loop[LP_PERIOD_HAT]
     alpha, beta = jc[JC_ALPHA], jc[JC_BETA]
     inv_nominal = 1.0 / h_model
     js_ratio = js_period / h  # sample j at step round(j * js_ratio)
-    prev_vel_l, prev_vel_r = 0.0, 0.0
-    acc_l, acc_r, acc_n = 0.0, 0.0, 0
+    prev_vel_l, prev_vel_r = loop[LP_PREV_VEL_L], loop[LP_PREV_VEL_R]
+    acc_l, acc_r, acc_n = loop[LP_ACC_L], loop[LP_ACC_R], int(loop[LP_ACC_N])
     # Counters instead of a modulo and a floor-division per step (the loop is latency-bound).
-    snap_in = 0
-    dist_j = 0
-    next_dist_t = dist_sample_s
+    snap_in = int(loop[LP_SNAP_IN])
+    dist_j = int(loop[LP_DIST_J])
+    next_dist_t = loop[LP_NEXT_DIST_T]
     adaptive = em[EM_ON] != 0.0
-    feed_out = np.zeros(EO_SIZE)
-    for k in range(n_steps + 1):
+    feed_out = loop[LP_FEED : LP_FEED + EO_SIZE]
+    for k in range(k_start, k_stop):
         if k == next_change:
             seg += 1
             pc = pcs[seg]
@@ -192,7 +220,16 @@ def simulate(
                 next_dist_t = (dist_j + 1) * dist_sample_s
             mk.plant_step(state, e_r, e_l, dist[dist_j, 0], dist[dist_j, 1], pc)
             mk.measure(state, meas, ds, pc, t)
-    summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
+    loop[LP_SEG], loop[LP_NEXT_CHANGE] = seg, next_change
+    loop[LP_E_R], loop[LP_E_L] = e_r, e_l
+    loop[LP_JS_J], loop[LP_JS_NEXT] = js_j, js_next
+    loop[LP_HAVE_SAMPLE] = 1.0 if have_sample else 0.0
+    loop[LP_FIRST_STAMP], loop[LP_T_HAT], loop[LP_PERIOD_HAT] = first_stamp, t_hat, period_hat
+    loop[LP_PREV_VEL_L], loop[LP_PREV_VEL_R] = prev_vel_l, prev_vel_r
+    loop[LP_ACC_L], loop[LP_ACC_R], loop[LP_ACC_N] = acc_l, acc_r, acc_n
+    loop[LP_SNAP_IN], loop[LP_DIST_J], loop[LP_NEXT_DIST_T] = snap_in, dist_j, next_dist_t
+    if k_start < k_stop and k_stop == n_steps + 1:
+        summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 
 
 @parallel_kernel
@@ -207,6 +244,8 @@ def simulate_batch(
     empty = np.zeros((0, L_SIZE))
     empty_js = np.zeros((0, J_SIZE))
     for i in prange(state.shape[0]):
-        simulate(n_steps, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], ds[i],
-                 cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i], empty,
-                 empty_js, summary[i], fa[i], fac, em)
+        loop = np.zeros(LP_SIZE)
+        init_loop(loop, n_steps, change_steps[i], state[i], meas[i], dist_sample_s, jc)
+        simulate(n_steps, 0, n_steps + 1, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i],
+                 meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every,
+                 est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)

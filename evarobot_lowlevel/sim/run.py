@@ -153,8 +153,12 @@ def mode_code(params: EstimatorParams) -> int:
     return sk.MODE_PAPER if params.mode == 'paper' else sk.MODE_ROBUST
 
 
-def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Array) -> tuple[Physical, dict]:
-    """Physical estimates (sanitised) and e_v, e_w, excitation, changes for snapshot rows."""
+def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Array,
+                      last_good: Physical | None = None) -> tuple[Physical, dict]:
+    """Physical estimates (sanitised) and e_v, e_w, excitation, changes for snapshot rows.
+
+    `last_good`: the sanitised rows before these (rows taken in pieces give what all at once give).
+    """
     if params.mode == 'paper':
         theta = snaps[:, rls.PS_THETA : rls.PS_THETA + 12]
         p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
@@ -179,28 +183,87 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
             'e_v': snaps[:, rb.BS_E_V], 'e_w': snaps[:, rb.BS_E_W],
             'excitation': np.min(np.hstack(ratios), axis=1), 'changes': snaps[:, rb.BS_CHANGES],
         }
-    phys, _ = sanitise(phys, None, model)
+    phys, _ = sanitise(phys, last_good, model)
     return phys, extra
+
+
+class Stepper:
+    """One offline run computed in pieces (`advance`), bit for bit the same as one `simulate` call.
+
+    The logs are allocated for the whole run and filled as the steps are computed: `step_log` row k
+    once `k_done > k`, `js_log` rows below `js_done`, `est_log` rows below `est_done`.
+    """
+
+    def __init__(self, scenario: Scenario, log_steps: bool = True) -> None:
+        """Set up the arrays of `scenario` (nothing is simulated yet)."""
+        self.scenario = scenario
+        self.prep = prep = prepare(scenario)
+        self.mode = mode_code(scenario.estimator)
+        n_est = prep.steps // prep.est_every + 1
+        self.est_log = np.zeros((n_est, sk.estimator_width(self.mode)))
+        self.step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
+        self.js_log = np.zeros((joint_states_count(scenario, prep.steps) if log_steps else 0, sk.J_SIZE))
+        self.summary = np.zeros(sk.S_SIZE)
+        self.loop = np.zeros(sk.LP_SIZE)
+        sk.init_loop(self.loop, prep.steps, prep.change_steps, prep.state, prep.meas, prep.dist_sample_s, prep.jc)
+        self.k_done = 0
+
+    @property
+    def steps(self) -> int:
+        """Control periods of the run (it has steps + 1 samples, 0..steps)."""
+        return self.prep.steps
+
+    @property
+    def finished(self) -> bool:
+        """Whether every step has been computed."""
+        return self.k_done > self.prep.steps
+
+    @property
+    def js_done(self) -> int:
+        """joint_states samples taken so far."""
+        return int(self.loop[sk.LP_JS_J])
+
+    @property
+    def est_done(self) -> int:
+        """Estimator snapshots taken so far."""
+        return -(-self.k_done // self.prep.est_every)
+
+    def advance(self, k_stop: int) -> None:
+        """Compute the steps up to (not including) `k_stop` (clipped to the run)."""
+        k_stop = min(int(k_stop), self.prep.steps + 1)
+        if k_stop <= self.k_done:
+            return
+        prep, st = self.prep, self.prep.est
+        sk.simulate(prep.steps, self.k_done, k_stop, prep.pc, prep.change_steps, prep.cc, prep.lc, prep.tc,
+                    prep.dist, prep.dist_sample_s, prep.state, prep.meas, prep.ds, prep.cs, prep.jc, prep.jitter,
+                    self.mode, self.scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v, st.eq_w,
+                    st.rc, prep.est_every, self.est_log, self.step_log, self.js_log, self.summary, prep.fa, prep.fac,
+                    prep.em, self.loop)
+        self.k_done = k_stop
+        if self.finished:
+            finish_step_log(self.step_log)
+
+    def log(self) -> SimLog:
+        """The SimLog of the finished run."""
+        if not self.finished:
+            raise RuntimeError('Stepper.log: the run is not finished')
+        log = build_log(self.scenario, self.prep, self.est_log, self.step_log, self.summary)
+        log.joint_states = self.js_log
+        return log
 
 
 def simulate(scenario: Scenario, log_steps: bool = True) -> SimLog:
     """Run one scenario offline; deterministic for a given scenario (seed included)."""
-    prep = prepare(scenario)
-    mode = mode_code(scenario.estimator)
-    n_est = prep.steps // prep.est_every + 1
-    width = sk.estimator_width(mode)
-    est_log = np.zeros((n_est, width))
-    step_log = np.zeros((prep.steps + 1 if log_steps else 0, sk.L_SIZE))
-    js_log = np.zeros((joint_states_count(scenario, prep.steps) if log_steps else 0, sk.J_SIZE))
-    summary = np.zeros(sk.S_SIZE)
-    st = prep.est
-    sk.simulate(prep.steps, prep.pc, prep.change_steps, prep.cc, prep.lc, prep.tc, prep.dist, prep.dist_sample_s,
-                prep.state, prep.meas, prep.ds, prep.cs, prep.jc, prep.jitter, mode,
-                scenario.estimator.forgetting_factor, st.paper, st.block, st.eq_v, st.eq_w, st.rc, prep.est_every,
-                est_log, step_log, js_log, summary, prep.fa, prep.fac, prep.em)
-    log = build_log(scenario, prep, est_log, step_log, summary)
-    log.joint_states = js_log
-    return log
+    run = Stepper(scenario, log_steps)
+    run.advance(run.steps + 1)
+    return run.log()
+
+
+def finish_step_log(step_log: Array) -> None:
+    """The last row has no step after it: it repeats the voltages of the one before (0 in a 0-step run)."""
+    n = len(step_log)
+    if n:
+        step_log[-1, sk.L_VOLT : sk.L_VOLT + 2] = step_log[-2, sk.L_VOLT : sk.L_VOLT + 2] if n > 1 else 0.0
 
 
 def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Array, summary: Array) -> SimLog:
@@ -216,8 +279,6 @@ def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Arra
     )
     truth = prep.truth
     n = len(step_log)
-    if n:
-        step_log[-1, sk.L_VOLT : sk.L_VOLT + 2] = step_log[-2, sk.L_VOLT : sk.L_VOLT + 2] if n > 1 else 0.0
     cols = step_log
     return SimLog(
         period_s=period, time_s=np.arange(n) * period,
