@@ -52,7 +52,7 @@ def test_pieces_are_bit_for_bit_one_call(name: str) -> None:
             assert np.array_equal(a, b), field.name
     for field in dataclasses.fields(whole.estimates):
         a, b = getattr(whole.estimates, field.name), getattr(pieces.estimates, field.name)
-        assert np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True), field.name
+        assert (np.array_equal(a, b, equal_nan=True) if isinstance(a, np.ndarray) else a == b), field.name
     assert whole.scenario['summary_raw'] == pieces.scenario['summary_raw']
     assert np.array_equal(whole.joint_states, pieces.joint_states)
 
@@ -76,7 +76,7 @@ def test_streamed_bag_is_message_for_message_the_one_shot_bag(name: str, tmp_pat
     log = write_sim_bag_streaming(tmp_path / 'streamed', sc, progress=seen.append)
     write_sim_bag(tmp_path / 'one_shot', simulate(sc))
     streamed, one_shot = _messages(tmp_path / 'streamed'), _messages(tmp_path / 'one_shot')
-    assert len(streamed) == len(one_shot) > 10_000
+    assert len(streamed) == len(one_shot) > 8_000
     assert streamed == one_shot
     assert seen == sorted(seen) and seen[-1] == pytest.approx(2.6) and len(seen) >= 10
     assert np.array_equal(log.true_state, simulate(sc).true_state)

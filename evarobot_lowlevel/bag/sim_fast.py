@@ -44,9 +44,18 @@ def _inertia(t_ns: Int64s, m: NDArray[np.float64], com_x: NDArray[np.float64], i
     })
 
 
+def joint_states_stamps(js: NDArray[np.float64]) -> tuple[Int64s, Int64s]:
+    """Header stamps (ns) of sampled joint_states rows, and their bag times: the stamps, but never before
+    0 (a jittered first stamp can be; MCAP log times are unsigned)."""
+    from evarobot_lowlevel.sim import kernel as sk
+
+    stamps = np.rint(js[:, sk.J_STAMP] * 1e9).astype(np.int64)
+    return stamps, np.maximum(stamps, 0)
+
+
 def _joint_states(log: SimLog, step: Int64s) -> tuple[Int64s, Bytes2D]:
-    """joint_states as published: every step, or the sampled rows of log.joint_states (stamp = bag time,
-    effort empty when joint_states.effort is false)."""
+    """joint_states as published: every step, or the sampled rows of log.joint_states (bag time = stamp,
+    from 0 on; effort empty when joint_states.effort is false)."""
     js = log.joint_states
     if js is None:
         return step, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2).encode(len(step), {
@@ -55,12 +64,12 @@ def _joint_states(log: SimLog, step: Int64s) -> tuple[Int64s, Bytes2D]:
         })
     from evarobot_lowlevel.sim import kernel as sk
 
-    stamps = np.rint(js[:, sk.J_STAMP] * 1e9).astype(np.int64)
+    stamps, bag_ns = joint_states_stamps(js)
     effort = bool(log.scenario.get('joint_states.effort', True))
     cols = {**stamp_fields('header.stamp', stamps), 'position': js[:, sk.J_POS:sk.J_POS + 2],
             'velocity': js[:, sk.J_VEL:sk.J_VEL + 2]}
     cols['effort'] = js[:, sk.J_EFF:sk.J_EFF + 2] if effort else np.zeros((len(stamps), 0))
-    return stamps, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2 if effort else 0).encode(len(stamps), cols)
+    return bag_ns, layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2 if effort else 0).encode(len(stamps), cols)
 
 
 def encode(log: SimLog, tm: Times | None = None) -> Series:

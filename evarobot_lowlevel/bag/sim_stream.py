@@ -95,8 +95,8 @@ def window_series(log: SimLog, tm: sim_common.Times, lo_ns: int, hi_ns: int, js_
     truth = [e for e, t in zip(log.true_inertia, tm.inertia_ns) if lo_ns <= t < hi_ns]
     js = log.joint_states[:js_done] if log.joint_states is not None else None
     if js is not None:
-        stamps = np.rint(js[:, sk.J_STAMP] * 1e9).astype(np.int64)
-        js = js[(stamps >= lo_ns) & (stamps < hi_ns)]
+        _, bag_ns = sim_fast.joint_states_stamps(js)
+        js = js[(bag_ns >= lo_ns) & (bag_ns < hi_ns)]
     est = log.estimates
     est_w = dataclasses.replace(est, **{f.name: getattr(est, f.name)[ests] for f in dataclasses.fields(est)
                                         if f.name != 'mode'})
