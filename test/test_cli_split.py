@@ -46,11 +46,11 @@ def test_run_splits_by_duration_and_the_bag_reads_whole(tmp_path: Path) -> None:
 def test_sim_splits_by_size(tmp_path: Path) -> None:
     domain = free_domain()
     bag = tmp_path / 'sim'
-    done = evarobot('sim', '--duration', '4', '--max-bag-size', '2000000', '--bag', bag, domain=domain)
+    done = evarobot('sim', '--duration', '4', '--max-bag-size', '1000000', '--bag', bag, domain=domain)
     assert done.returncode == 0, done.stderr
     files = _files(bag)
     assert len(files) >= 3, files
-    assert all(f.stat().st_size < 2_000_000 + 4_500_000 for f in files)
+    assert all(f.stat().st_size < 1_000_000 + 500_000 for f in files)  # one piece (0.25 s) past the limit at most
     from evarobot_lowlevel.bag.reader import read_bag
 
     js = read_bag(bag, ['/joint_states']).topics['/joint_states']

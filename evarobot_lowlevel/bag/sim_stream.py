@@ -151,12 +151,16 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
     inner = tmp / path.name
     writer = ChunkedBagWriter(inner, storage, contract_topics(names), chunk_s=piece_s, max_duration_s=max_duration_s,
                               max_size_bytes=max_size_bytes)
+    run.advance(piece)  # the first piece (and the kernels' loading) before anything is on disk
+    first = True
     try:
         tmp.mkdir()
         writer.open()
         lo, w = -2**62, 0  # window w: bag times [lo, (w + 1) piece); the first and the last are open-ended
         while True:
-            run.advance(run.k_done + piece)
+            if not first:
+                run.advance(run.k_done + piece)
+            first = False
             est.fill()
             if progress is not None:
                 progress((run.k_done - 1) * period)
