@@ -6,7 +6,7 @@
 run: a probe on the run's domain follows /clock; the plant time at the kill is the newest /clock it had
 seen (the recorder can at best have that). Lost = that minus the newest /joint_states stamp recovered.
 sim: `evarobot sim --bag --progress` (60 s) reports on stderr the plant time simulated after every
-0.25 s piece; it is killed at a moment drawn uniformly over the length of a complete run (timed first),
+0.25 s piece; it is killed at a moment drawn uniformly over 95 % of the length of a complete run (timed first),
 and lost = the last progress line it printed minus the newest /joint_states stamp recovered.
 --domain defaults to $ROS_DOMAIN_ID, else a free domain (test/dds_domains.py).
 """
@@ -141,7 +141,7 @@ def trial_sim(tmp: Path, domain: int, rng: random.Random, span_s: float) -> tupl
     end = time.monotonic() + 120
     while not seen and time.monotonic() < end and proc.poll() is None:
         time.sleep(0.002)
-    time.sleep(rng.uniform(0.0, span_s))
+    time.sleep(rng.uniform(0.0, 0.95 * span_s))  # inside the run (its length varies with the load)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     thread.join()  # every line printed before the kill
