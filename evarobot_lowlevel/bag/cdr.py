@@ -29,6 +29,7 @@ class Layout:
         self._payload = bytearray()
         self._const_mask = bytearray()  # 1 where the byte is a length, count or character
         self._fields: list[tuple[str, str, int, int | None]] = []  # name, kind, offset, count (None: scalar)
+        self._dtype_memo: tuple[int, int, np.dtype] | None = None  # (fields, payload bytes, dtype) of dtype()
 
     # -- building ---------------------------------------------------------------------------
     def _align(self, size: int) -> None:
@@ -108,13 +109,18 @@ class Layout:
 
     def dtype(self) -> np.dtype:
         """Structured dtype spanning one whole message."""
+        memo = self._dtype_memo
+        if memo is not None and memo[0] == len(self._fields) and memo[1] == len(self._payload):
+            return memo[2]
         formats = [f'<{kind}' if count is None else (f'<{kind}', (count,)) for _, kind, _, count in self._fields]
-        return np.dtype({
+        dtype = np.dtype({
             'names': self.names,
             'formats': formats,
             'offsets': [_HEADER_SIZE + off for _, _, off, _ in self._fields],
             'itemsize': self.size,
         })
+        self._dtype_memo = (len(self._fields), len(self._payload), dtype)
+        return dtype
 
     def template(self) -> bytes:
         """One message with every field zero."""

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer
 
@@ -186,6 +187,30 @@ class ChunkedBagWriter:
             if self._clock() - self._last_flush >= self.chunk_s:
                 self.poll()
         current.add(topic, t_ns)
+
+    def write_batch(self, topics: Sequence[str], times_ns: Sequence[int], topic_index: Sequence[int],
+                    messages: Sequence[Sequence[bytes | memoryview]], rows: Sequence[int]) -> None:
+        """Record many messages: message i is `messages[topic_index[i]][rows[i]]` on `topics[topic_index[i]]`
+        at `times_ns[i]`. As `write` one by one, with the bookkeeping done once (mcap, when no split is due)."""
+        mcap, current = self._mcap, self._current
+        if mcap is None or current is None or self.max_duration_ns or self.max_size_bytes or not self._is_open:
+            for t, ci, ri in zip(times_ns, topic_index, rows):
+                self.write(topics[ci], t, messages[ci][ri])
+            return
+        for name in topics:
+            if name not in self._topics:
+                raise BagError(f'{self.path}: topic {name} was not declared')
+        channels = [self._channels[name] for name in topics]
+        write = mcap.write
+        for t, ci, ri in zip(times_ns, topic_index, rows):
+            write(channels[ci], t, messages[ci][ri])
+        if len(times_ns):
+            counts = current.counts
+            for ci, n in enumerate(np.bincount(np.asarray(topic_index), minlength=len(topics)).tolist()):
+                if n:
+                    counts[topics[ci]] = counts.get(topics[ci], 0) + n
+            current.start_ns = min(current.start_ns, int(min(times_ns)))
+            current.end_ns = max(current.end_ns, int(max(times_ns)))
 
     def poll(self) -> None:
         """Close the open chunk (commit, for sqlite3) if it is due; call from a timer when messages may stop."""

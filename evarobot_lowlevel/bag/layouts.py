@@ -1,29 +1,57 @@
-"""`Layout`s of the contract's fixed-size message types, parametrised by their strings and lengths."""
+"""`Layout`s of the contract's fixed-size message types, parametrised by their strings and lengths.
+
+Each factory returns one shared, cached Layout per set of arguments (the bag writers encode window by
+window): use it, never extend it.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 from evarobot_lowlevel.bag.cdr import Layout
 
+F = TypeVar('F', bound=Callable[..., Layout])
 
+
+def _frozen(value: object) -> object:
+    """Lists (of lists) as tuples, so that they can key the cache."""
+    return tuple(_frozen(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+def _cached(factory: F) -> F:
+    """Cache a layout factory on its (hashable-made) arguments."""
+    cached = functools.lru_cache(maxsize=256)(factory)
+
+    @functools.wraps(factory)
+    def wrapper(*args: object) -> Layout:
+        return cached(*(_frozen(a) for a in args))
+
+    return wrapper  # type: ignore[return-value]
+
+
+@_cached
 def clock() -> Layout:
     """rosgraph_msgs/msg/Clock."""
     return Layout('rosgraph_msgs/msg/Clock').time('clock')
 
 
+@_cached
 def twist_stamped(frame_id: str) -> Layout:
     """geometry_msgs/msg/TwistStamped."""
     return (Layout('geometry_msgs/msg/TwistStamped').header(frame_id)
             .vector3('twist.linear').vector3('twist.angular'))
 
 
+@_cached
 def joint_state(frame_id: str, names: Sequence[str], n_pos: int, n_vel: int, n_eff: int) -> Layout:
     """sensor_msgs/msg/JointState with known names and sequence lengths."""
     return (Layout('sensor_msgs/msg/JointState').header(frame_id).strings(names)
             .f64_seq('position', n_pos).f64_seq('velocity', n_vel).f64_seq('effort', n_eff))
 
 
+@_cached
 def float64_multi_array(dims: Sequence[tuple[str, int, int]], data_offset: int, n: int) -> Layout:
     """std_msgs/msg/Float64MultiArray with known layout dims (label, size, stride) and length."""
     lay = Layout('std_msgs/msg/Float64MultiArray').u32(len(dims))
@@ -32,6 +60,7 @@ def float64_multi_array(dims: Sequence[tuple[str, int, int]], data_offset: int, 
     return lay.u32(data_offset).f64_seq('data', n)
 
 
+@_cached
 def odometry(frame_id: str, child_frame_id: str) -> Layout:
     """nav_msgs/msg/Odometry."""
     return (Layout('nav_msgs/msg/Odometry').header(frame_id).string(child_frame_id)
@@ -41,12 +70,14 @@ def odometry(frame_id: str, child_frame_id: str) -> Layout:
             .field('twist.covariance', 'f8', 36))
 
 
+@_cached
 def pose_stamped(frame_id: str) -> Layout:
     """geometry_msgs/msg/PoseStamped."""
     return (Layout('geometry_msgs/msg/PoseStamped').header(frame_id)
             .vector3('pose.position').quaternion('pose.orientation'))
 
 
+@_cached
 def inertia_stamped(frame_id: str) -> Layout:
     """geometry_msgs/msg/InertiaStamped."""
     lay = Layout('geometry_msgs/msg/InertiaStamped').header(frame_id).field('inertia.m').vector3('inertia.com')
@@ -55,6 +86,7 @@ def inertia_stamped(frame_id: str) -> Layout:
     return lay
 
 
+@_cached
 def float64() -> Layout:
     """std_msgs/msg/Float64."""
     return Layout('std_msgs/msg/Float64').field('data')

@@ -14,6 +14,7 @@ is computed, i.e. the joint_states whose jittered stamps fall in it and the esti
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import os
 import shutil
@@ -153,6 +154,8 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
                               max_size_bytes=max_size_bytes)
     run.advance(piece)  # the first piece (and the kernels' loading) before anything is on disk
     first = True
+    enabled = gc.isenabled()
+    gc.disable()  # no cycles among the messages; collections during the write only cost time (as write_series)
     try:
         tmp.mkdir()
         writer.open()
@@ -194,12 +197,13 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
             writer.close()
             shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if enabled:
+            gc.enable()
     return run.log()
 
 
 def _write(writer: ChunkedBagWriter, series: sim_fast.Series) -> None:
     """Write one window's messages in (time, topic) order."""
     order, parts, t_list, c_list, r_list = time_order(series)
-    write = writer.write
-    for t, ci, ri in zip(t_list, c_list, r_list):
-        write(order[ci], t, parts[ci][ri])
+    writer.write_batch(order, t_list, c_list, parts, r_list)
