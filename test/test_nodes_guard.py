@@ -75,3 +75,49 @@ def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path,
     finally:
         nodes.stop()
         probe.close()
+
+
+_GID_PROBE = '''
+import sys, time, rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental.events_executor import EventsExecutor
+from sensor_msgs.msg import JointState
+rclpy.init()
+nodes = [rclpy.create_node(n) for n in ('gid_plant', 'gid_forger', 'gid_reader')]
+infos = []
+nodes[2].create_subscription(JointState, 'joint_states', lambda msg, info: infos.append(info), 100)
+pubs = [n.create_publisher(JointState, 'joint_states', 100) for n in nodes[:2]]
+ex = EventsExecutor() if sys.argv[1] == 'events' else SingleThreadedExecutor()
+for n in nodes:
+    ex.add_node(n)
+try:
+    end = time.monotonic() + 10
+    while time.monotonic() < end and len({bytes(i['publisher_gid']['data']) for i in infos}) < 2:
+        for p in pubs:
+            p.publish(JointState())
+        ex.spin_once(timeout_sec=0.02)
+except Exception as err:
+    print('failed:', type(err).__name__, err)
+    sys.exit(0)
+graph = {bytes(i.endpoint_gid[:16]): i.node_name for i in nodes[2].get_publishers_info_by_topic('/joint_states')}
+print('senders:', sorted(graph.get(bytes(i['publisher_gid']['data'][:16]), '?') for i in {bytes(i['publisher_gid']['data']): i for i in infos}.values()))
+'''
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_per_message_publisher_gids_by_executor(tmp_path, executor):
+    """What keeps the guard from keeping the plant's samples while a forger publishes: the GIDs in a
+    subscription's MessageInfo name each sender (SingleThreadedExecutor), but the EventsExecutor, the
+    graph's default, fails on such a callback. When rclpy fixes that, this test fails: then use them."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT, ros_env
+
+    done = subprocess.run([sys.executable, '-c', _GID_PROBE, executor], cwd=ROOT, env=ros_env(free_domain()),
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    if executor == 'events':
+        assert 'failed: SystemError' in done.stdout, done.stdout
+    else:
+        assert "senders: ['gid_forger', 'gid_plant']" in done.stdout, done.stdout

@@ -1,12 +1,17 @@
 """JointStatesGuard: the controller and the estimator use joint_states only while one node publishes them.
 
 Every `guard.watch_period_s` (0.1 s) the guard looks at the topic's publishers in the ROS graph. While
-there is more than one, no sample can be told apart from a forgery (rclpy's per-message publisher GID is
-not available with the EventsExecutor), so every sample is counted and, by default
+there is more than one, no sample can be told apart from a forgery, so every sample is counted and, by default
 (`guard.ignore_suspect_joint_states`), ignored: the controller sends nothing and the estimator holds its
 estimate. Samples whose stamp does not increase are ignored too. Both raise a diagnostics ERROR on
 /diagnostics, once a second, naming the publishers. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
 DDS security's job (SROS2, see docs/security.md).
+
+Why not per message: rclpy (Kilted) hands a subscription callback `(msg, MessageInfo)` with the
+publisher's GID, and those GIDs match `get_publishers_info_by_topic(...).endpoint_gid`, so the plant's
+samples could be kept and a forger's dropped. But the EventsExecutor (the graph's default) fails on
+such a callback at the first message (`SystemError: null argument to internal routine`, raw or not);
+only the SingleThreadedExecutor delivers it.
 """
 
 from __future__ import annotations
