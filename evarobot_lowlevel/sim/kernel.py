@@ -110,7 +110,7 @@ def simulate(
     next_change = int(loop[LP_NEXT_CHANGE])
     log_steps = step_log.shape[0] > 0
     log_js = js_log.shape[0] > 0
-    od = loop[LP_OD : LP_OD + 5]
+    od = loop[LP_OD : LP_OD + 5].copy()  # local copies (stored back at the end): no aliasing in the loop
     e_r, e_l = loop[LP_E_R], loop[LP_E_L]
     js_period, effort = jc[JC_PERIOD], jc[JC_EFFORT] > 0.0
     tau_per_v, tau_per_w, h_model = jc[JC_TAU_PER_V], jc[JC_TAU_PER_RAD_S], jc[JC_H_MODEL]
@@ -128,7 +128,7 @@ def simulate(
     dist_j = int(loop[LP_DIST_J])
     next_dist_t = loop[LP_NEXT_DIST_T]
     adaptive = em[EM_ON] != 0.0
-    feed_out = loop[LP_FEED : LP_FEED + EO_SIZE]
+    feed_out = loop[LP_FEED : LP_FEED + EO_SIZE].copy()
     for k in range(k_start, k_stop):
         if k == next_change:
             seg += 1
@@ -220,6 +220,8 @@ def simulate(
                 next_dist_t = (dist_j + 1) * dist_sample_s
             mk.plant_step(state, e_r, e_l, dist[dist_j, 0], dist[dist_j, 1], pc)
             mk.measure(state, meas, ds, pc, t)
+    loop[LP_OD : LP_OD + 5] = od
+    loop[LP_FEED : LP_FEED + EO_SIZE] = feed_out
     loop[LP_SEG], loop[LP_NEXT_CHANGE] = seg, next_change
     loop[LP_E_R], loop[LP_E_L] = e_r, e_l
     loop[LP_JS_J], loop[LP_JS_NEXT] = js_j, js_next
