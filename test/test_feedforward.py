@@ -10,7 +10,7 @@ import pytest
 
 from evarobot_lowlevel import _jit
 from evarobot_lowlevel.control import feedforward as ff
-from evarobot_lowlevel.control.kernels import CS_MEFF, CS_SIZE
+from evarobot_lowlevel.control.kernels import CS_FF_L, CS_FF_R, CS_MEFF, CS_SIZE
 from evarobot_lowlevel.control.controller import ControllerParams, WheelController, adaptive_constants
 from evarobot_lowlevel.control.params import LimitParams, PIParams
 from evarobot_lowlevel.model.dynamics import BodyConstants, derivatives, steady_state_voltages
@@ -101,8 +101,11 @@ def test_adaptive_beats_the_pi_alone_with_10kg_behind_the_axle(period: float) ->
     assert np.all(adaptive < nominal), (adaptive, nominal)
 
 
-def test_adaptive_with_the_paper_estimators_wild_estimates_is_never_worse() -> None:
-    ov = {'estimator.mode': 'paper'}
+@pytest.mark.parametrize('period', [60.0, 45.0])
+def test_adaptive_with_the_paper_estimators_wild_estimates_is_never_worse(period: float) -> None:
+    """Its excitation stays low, so adaptive shrinks toward the PI alone (at 15 kg even the nominal
+    feedforward alone is worse than the PI, 1.04-1.22x)."""
+    ov = {'estimator.mode': 'paper', 'payload.com_x_m': -0.1, 'trajectory.period_s': period}
     none = _batch_rms('none', ov, payloads=(0.0, 10.0, 15.0))
     adaptive = _batch_rms('adaptive', ov, payloads=(0.0, 10.0, 15.0))
     assert np.all(adaptive <= 1.1 * none), adaptive / none
@@ -159,6 +162,33 @@ def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() ->
     assert wander[ff.FA_USED] < 10.0
 
 
+def test_adaptive_shrinks_the_feedforward_toward_the_pi_alone_while_in_doubt() -> None:
+    fa, fac, cs = _adaptive(feedforward_doubt_gain=0.25, feedforward_gain_rate_per_s=2.0)
+    j_nom = fac[ff.FAC_NOM + 1]
+    gain = lambda: cs[CS_MEFF + ff.GAIN_OFFSET]  # noqa: E731
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0)  # low excitation: in doubt
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
+    assert gain() == pytest.approx(0.25) and fa[ff.FA_REASON] == ff.REASON_EXCITATION  # starts in doubt
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0)  # excited: the estimates, at full gain
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
+    assert gain() == pytest.approx(0.45)  # rate-limited at 2 /s
+    for _ in range(3):
+        ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
+    assert gain() == pytest.approx(1.0) and fa[ff.FA_REASON] == ff.REASON_OK
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0)  # a change detected: in doubt for the hold time
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
+    assert gain() == pytest.approx(0.8)
+    # The gain scales the whole feedforward voltage in the controller step.
+    params = ControllerParams(pi=PIParams(feedforward='adaptive'))
+    full, half = WheelController(params), WheelController(params)
+    half.state[CS_MEFF + ff.GAIN_OFFSET] = 0.5
+    full.step(1.0, 0.5, 0.0, 0.0)
+    half.step(1.0, 0.5, 0.0, 0.0)
+    assert half.state[CS_FF_R : CS_FF_L + 1] == pytest.approx(0.5 * full.state[CS_FF_R : CS_FF_L + 1])
+    assert np.all(full.state[CS_FF_R : CS_FF_L + 1] != 0.0)
+    assert half.model_in_use()['gain'] == 0.5
+
+
 @pytest.mark.parametrize('mode', ['back_calculation', 'conditional'])
 def test_anti_windup_holds_with_feedforward(mode: str) -> None:
     """A 0 -> 2 m/s step that saturates: with feedforward in the loop the integrator does not wind up."""
@@ -186,10 +216,10 @@ def test_anti_windup_holds_with_feedforward(mode: str) -> None:
 
 @pytest.mark.parametrize('seed', [0, 2])
 def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
-    """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and in each
-    5 s window but the last. In the last window (55-60 s) the PI alone's oscillating error passes near
-    zero at the end of the lap while adaptive keeps the offset taken while the estimate converged: that
-    window is not asserted (README, issue 9 report)."""
+    """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and never
+    more than 10 % worse than the PI alone in any 5 s window. The last window used to fail (1.6-1.9x):
+    the offset taken at full nominal gain while the estimates were in doubt; the feedforward is now
+    shrunk toward the PI alone then (feedforward_doubt_gain)."""
     from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
 
     runs = {mode: run_streaming(Scenario().with_overrides({'controller.feedforward': mode, 'disturbance.seed': seed}),
@@ -198,6 +228,6 @@ def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     assert total['adaptive'] < 0.5 * total['none'], total
     ratio = window_rms(runs['adaptive'], 5.0) / window_rms(runs['none'], 5.0)
     assert len(ratio) == 12
-    assert np.all(ratio[:-1] <= 1.1), ratio
+    assert np.all(ratio <= 1.1), ratio
     used = runs['adaptive'].payload_used_kg
     assert used[29_000] < 1.0 and used[50_000] > 10.0  # the model follows the change

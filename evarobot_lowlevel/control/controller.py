@@ -70,6 +70,8 @@ def adaptive_constants(params: ControllerParams) -> NDArray[np.float64]:
     fac[ff.FAC_SPREAD_S] = pi.feedforward_spread_time_s
     fac[ff.FAC_HOLD_S] = pi.feedforward_change_hold_s
     fac[ff.FAC_MIN_EXC] = pi.feedforward_min_excitation
+    fac[ff.FAC_DOUBT_GAIN] = pi.feedforward_doubt_gain
+    fac[ff.FAC_GAIN_RATE] = pi.feedforward_gain_rate_per_s
     fac[ff.FAC_ROBOT_M] = params.robot.mass_kg
     fac[ff.FAC_EXTRA_M], fac[ff.FAC_EXTRA_J] = reflected_rotor(params.motor, params.robot)
     return fac
@@ -95,19 +97,19 @@ def initial_controller_state(params: ControllerParams, v_mps: float, w_radps: fl
                              voltages_rl: tuple[float, float]) -> NDArray[np.float64]:
     """Bumpless start: integrators hold the voltages (right, left) that keep the robot at (v, w).
 
-    With feedforward the integrators hold only what the (nominal) model's steady voltage leaves over.
+    With feedforward the integrators hold only what the (nominal) model's steady voltage leaves over, at
+    the gain it starts with (adaptive: `feedforward_doubt_gain`, until the estimates are trusted).
     """
     cs = empty_controller_state(params)
     pi = params.pi
     held = list(voltages_rl)
     if pi.feedforward != 'none':
         cc = controller_constants(params)
-        held[0] -= ff.feedforward_voltages(v_mps, w_radps, 0.0, 0.0, cs[k.CS_MEFF], cs[k.CS_JEFF], cs[k.CS_MD],
-                                           cc[k.CC_R], cc[k.CC_SEP], cc[k.CC_RES], cc[k.CC_EMF],
-                                           cc[k.CC_INV_KT], cc[k.CC_VISC])[0]
-        held[1] -= ff.feedforward_voltages(v_mps, w_radps, 0.0, 0.0, cs[k.CS_MEFF], cs[k.CS_JEFF], cs[k.CS_MD],
-                                           cc[k.CC_R], cc[k.CC_SEP], cc[k.CC_RES], cc[k.CC_EMF],
-                                           cc[k.CC_INV_KT], cc[k.CC_VISC])[1]
+        steady = ff.feedforward_voltages(v_mps, w_radps, 0.0, 0.0, cs[k.CS_MEFF], cs[k.CS_JEFF], cs[k.CS_MD],
+                                         cc[k.CC_R], cc[k.CC_SEP], cc[k.CC_RES], cc[k.CC_EMF],
+                                         cc[k.CC_INV_KT], cc[k.CC_VISC])
+        held[0] -= cs[k.CS_FF_GAIN] * steady[0]
+        held[1] -= cs[k.CS_FF_GAIN] * steady[1]
     cs[k.CS_I_R] = held[0] / pi.ki_right_v_per_rad if pi.ki_right_v_per_rad > 0 else 0.0
     cs[k.CS_I_L] = held[1] / pi.ki_left_v_per_rad if pi.ki_left_v_per_rad > 0 else 0.0
     cs[k.CS_V], cs[k.CS_W] = v_mps, w_radps
@@ -118,6 +120,7 @@ def empty_controller_state(params: ControllerParams) -> NDArray[np.float64]:
     """Controller state at rest, the feedforward model at the nominal robot."""
     cs = np.zeros(k.CS_SIZE)
     ff.model_into_state(cs, k.CS_MEFF, *nominal_model(params), adaptive_constants(params))
+    cs[k.CS_FF_GAIN] = params.pi.feedforward_doubt_gain if params.pi.feedforward == 'adaptive' else 1.0
     return cs
 
 
@@ -157,8 +160,10 @@ class WheelController:
         nominal = nominal_model(self.params)
         used = self.adaptive[ff.FA_USED : ff.FA_USED + 3] if mode == 'adaptive' else nominal
         source = ff.REASONS[int(self.adaptive[ff.FA_REASON])] if mode == 'adaptive' else mode
+        gain = 0.0 if mode == 'none' else float(self.state[k.CS_FF_GAIN])
         return {'feedforward': mode, 'source': 'PI alone' if mode == 'none' else source,
-                'payload_kg': float(used[0]), 'inertia_kg_m2': float(used[1]), 'd_m': float(used[2])}
+                'payload_kg': float(used[0]), 'inertia_kg_m2': float(used[1]), 'd_m': float(used[2]),
+                'gain': gain}
 
     def step(self, v_cmd: float, w_cmd: float, w_meas_right: float, w_meas_left: float) -> tuple[float, ...]:
         """One period: (E_right, E_left, w_ref_right, w_ref_left)."""

@@ -18,6 +18,12 @@ standard deviation, `spread` how much the estimate itself moved over the last `s
 estimate that wanders more than its interval says is not trusted). Used values are clamped to a
 physical range and rate-limited; with no excitation, a change just detected, or no standard deviation
 received yet, the target is the nominal robot; the spread is measured anew after a detected change.
+
+While the model is in doubt (any of those fallbacks) the whole feedforward is also scaled down toward
+the PI alone, to `doubt_gain` (0 = PI alone), at `gain_rate` per second each way: with the payload's
+CoM unknown, the nominal robot (and even its back-emf part alone) can track worse than the PI alone,
+whose inertial lag and Coriolis error partly cancel (README, issue 9). The gain lives in the
+controller state at `i_meff + GAIN_OFFSET` (control.kernels.CS_FF_GAIN).
 """
 
 from __future__ import annotations
@@ -36,7 +42,8 @@ FF_MODES = ('none', 'nominal', 'adaptive')
 # standard deviations, hold time left, last change count, excitation, whether stds came, fallback reason.
 FA_USED, FA_MEAN, FA_VAR, FA_STD = 0, 3, 6, 9
 FA_HOLD, FA_CHANGES, FA_EXC, FA_HAVE_STD, FA_REASON, FA_HAVE_VALUE = 12, 13, 14, 15, 16, 17
-FA_SIZE = 18
+FA_GAIN = 18  # share of the feedforward applied (1 = all, doubt_gain while the model is in doubt)
+FA_SIZE = 19
 REASON_OK, REASON_NO_STD, REASON_EXCITATION, REASON_CHANGE, REASON_NO_VALUE = 0.0, 1.0, 2.0, 3.0, 4.0
 REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload change in progress',
            'no estimate yet')
@@ -46,7 +53,9 @@ REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload 
 # the excitation below which the estimate is not used.
 FAC_NOM, FAC_S0, FAC_LOW, FAC_HIGH, FAC_RATE = 0, 3, 6, 9, 12
 FAC_SPREAD_S, FAC_HOLD_S, FAC_ROBOT_M, FAC_EXTRA_M, FAC_EXTRA_J, FAC_MIN_EXC = 15, 16, 17, 18, 19, 20
-FAC_SIZE = 21
+FAC_DOUBT_GAIN, FAC_GAIN_RATE = 21, 22  # feedforward share while in doubt, its rate of change (1/s)
+FAC_SIZE = 23
+GAIN_OFFSET = 5  # the feedforward gain's index in the controller state, after m_eff (CS_FF_GAIN - CS_MEFF)
 
 
 @kernel
@@ -131,11 +140,16 @@ def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, p
         used = fa[FA_USED + i]
         fa[FA_USED + i] = used + min(max(target - used, -step), step)
     model_into_state(cs, i_meff, fa[FA_USED], fa[FA_USED + 1], fa[FA_USED + 2], fac)
+    goal = 1.0 if reason == REASON_OK else fac[FAC_DOUBT_GAIN]
+    step = fac[FAC_GAIN_RATE] * dt
+    fa[FA_GAIN] += min(max(goal - fa[FA_GAIN], -step), step)
+    cs[i_meff + GAIN_OFFSET] = fa[FA_GAIN]
 
 
 def initial_adaptive_state(fac: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Adaptive state at start: the nominal robot, nothing received."""
+    """Adaptive state at start: the nominal robot at the in-doubt gain, nothing received."""
     fa = np.zeros(FA_SIZE)
     fa[FA_USED : FA_USED + 3] = fac[FAC_NOM : FAC_NOM + 3]
+    fa[FA_GAIN] = fac[FAC_DOUBT_GAIN]
     fa[FA_REASON] = REASON_NO_VALUE
     return fa

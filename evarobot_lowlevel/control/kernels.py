@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.feedforward import feedforward_voltages
 
 # Controller constant vector layout.
@@ -23,9 +24,11 @@ LC_V_MIN, LC_V_MAX, LC_A_MIN, LC_A_MAX, LC_W_MIN, LC_W_MAX, LC_AW_MIN, LC_AW_MAX
 LC_SIZE = 8
 
 # Controller state: integrators (rad) right/left, last limited command v/w, feedforward model
-# (m_eff, J_eff, m d; written by control.feedforward), last feedforward voltages right/left.
-CS_I_R, CS_I_L, CS_V, CS_W, CS_MEFF, CS_JEFF, CS_MD, CS_FF_R, CS_FF_L = range(9)
-CS_SIZE = 9
+# (m_eff, J_eff, m d; written by control.feedforward), last feedforward voltages right/left, the share
+# of the feedforward applied (1; adaptive mode lowers it while the model is in doubt).
+CS_I_R, CS_I_L, CS_V, CS_W, CS_MEFF, CS_JEFF, CS_MD, CS_FF_R, CS_FF_L, CS_FF_GAIN = range(10)
+CS_SIZE = 10
+assert CS_FF_GAIN == CS_MEFF + ff.GAIN_OFFSET
 
 
 @kernel
@@ -103,6 +106,7 @@ def control_step(
         ff_r, ff_l = feedforward_voltages(v, w, (v - v_prev) * inv_h, (w - w_prev) * inv_h, cs[CS_MEFF],
                                           cs[CS_JEFF], cs[CS_MD], cc[CC_R], cc[CC_SEP], cc[CC_RES], cc[CC_EMF],
                                           cc[CC_INV_KT], cc[CC_VISC])
+        ff_r, ff_l = ff_r * cs[CS_FF_GAIN], ff_l * cs[CS_FF_GAIN]
         cs[CS_FF_R], cs[CS_FF_L] = ff_r, ff_l
     e_r, e_l = pi_step(ref_r, ref_l, w_meas_r, w_meas_l, cs, cc, ff_r, ff_l)
     return e_r, e_l, ref_r, ref_l

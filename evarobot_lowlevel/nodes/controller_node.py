@@ -196,7 +196,7 @@ class ControllerNode(Node):
         status = DiagnosticStatus(name=CONTROLLER_DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
         status.level = DiagnosticStatus.OK
         status.message = (f"feedforward {used['feedforward']} from {used['source']}: payload "
-                          f"{used['payload_kg']:.3f} kg, J_t {used['inertia_kg_m2']:.4f} kg m2, d {used['d_m']:.4f} m")
+                          f"{used['payload_kg']:.3f} kg, J_t {used['inertia_kg_m2']:.4f} kg m2, d {used['d_m']:.4f} m, gain {used['gain']:.2f}")
         values = {**{k: (f'{v:.9g}' if isinstance(v, float) else str(v)) for k, v in used.items()},
                   'namespace': self.get_namespace(), 'estimates_received': str(self.estimates_used)}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
