@@ -58,7 +58,7 @@
       feedforward_min_excitation: 1.0  # adaptive: nominal model while the estimator's excitation figure is below this
       feedforward_change_hold_s: 0.5  # adaptive: nominal model for this long after a detected payload change
       feedforward_doubt_gain: 0.5  # adaptive: share of the (nominal) feedforward kept while the model is in doubt (no std yet, low excitation, change in progress); 0 = PI alone
-      feedforward_gain_rate_per_s: 2.0  # adaptive: fastest change of that share (1/s)
+      feedforward_gain_rate_per_s: 0.1  # adaptive: fastest change of that share (1/s)
     limits:
       linear_has_velocity_limits: true  # clamp v
       linear_max_velocity_mps: 2.0  # v upper limit

@@ -98,7 +98,7 @@ def initial_controller_state(params: ControllerParams, v_mps: float, w_radps: fl
     """Bumpless start: integrators hold the voltages (right, left) that keep the robot at (v, w).
 
     With feedforward the integrators hold only what the (nominal) model's steady voltage leaves over, at
-    the gain it starts with (adaptive: `feedforward_doubt_gain`, until the estimates are trusted).
+    the gain it starts with (1).
     """
     cs = empty_controller_state(params)
     pi = params.pi
@@ -120,7 +120,7 @@ def empty_controller_state(params: ControllerParams) -> NDArray[np.float64]:
     """Controller state at rest, the feedforward model at the nominal robot."""
     cs = np.zeros(k.CS_SIZE)
     ff.model_into_state(cs, k.CS_MEFF, *nominal_model(params), adaptive_constants(params))
-    cs[k.CS_FF_GAIN] = params.pi.feedforward_doubt_gain if params.pi.feedforward == 'adaptive' else 1.0
+    cs[k.CS_FF_GAIN] = 1.0
     return cs
 
 

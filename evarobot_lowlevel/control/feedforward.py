@@ -147,9 +147,9 @@ def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, p
 
 
 def initial_adaptive_state(fac: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Adaptive state at start: the nominal robot at the in-doubt gain, nothing received."""
+    """Adaptive state at start: the nominal robot at full gain, nothing received."""
     fa = np.zeros(FA_SIZE)
     fa[FA_USED : FA_USED + 3] = fac[FAC_NOM : FAC_NOM + 3]
-    fa[FA_GAIN] = fac[FAC_DOUBT_GAIN]
+    fa[FA_GAIN] = 1.0
     fa[FA_REASON] = REASON_NO_VALUE
     return fa

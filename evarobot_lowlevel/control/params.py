@@ -40,7 +40,7 @@ class PIParams(Parameters):
     feedforward_doubt_gain: float = param(0.5, 0.0, 1.0, 'adaptive: share of the (nominal) feedforward kept while '
                                           'the model is in doubt (no standard deviation yet, low excitation, change '
                                           'in progress); 0 = PI alone')
-    feedforward_gain_rate_per_s: float = param(2.0, 1e-3, 1e6, 'adaptive: fastest change of that share (1/s)')
+    feedforward_gain_rate_per_s: float = param(0.1, 1e-3, 1e6, 'adaptive: fastest change of that share (1/s)')
 
 
 @dataclasses.dataclass(frozen=True)
