@@ -55,7 +55,8 @@
       feedforward_inertia_rate_kg_m2_per_s: 0.3  # adaptive: fastest change of J_t used
       feedforward_d_rate_m_per_s: 0.2  # adaptive: fastest change of d used
       feedforward_spread_time_s: 10.0  # adaptive: window over which an estimate's own wandering is measured and distrusted, 0 = off
-      feedforward_min_excitation: 1.0  # adaptive: nominal model while the estimator's excitation figure is below this
+      feedforward_min_excitation: 0.001  # adaptive: nominal model while the robust estimator's excitation figure (data weight over the prior's) is below this
+      feedforward_min_excitation_paper: 1.0  # adaptive: nominal model while the paper estimator's excitation figure (rho_0 over mean diag P) is below this
       feedforward_change_hold_s: 0.5  # adaptive: nominal model for this long after a detected payload change
       feedforward_doubt_gain: 0.5  # adaptive: share of the (nominal) feedforward kept while the model is in doubt (no std yet, low excitation, change in progress); 0 = PI alone
       feedforward_gain_rate_per_s: 0.1  # adaptive: fastest change of that share (1/s)

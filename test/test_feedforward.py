@@ -122,16 +122,23 @@ def test_adaptive_weighs_estimates_by_their_std_and_falls_back_to_nominal() -> N
     j_nom = fac[ff.FAC_NOM + 1]
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_NO_STD and fa[ff.FA_USED] == 0.0  # no std yet: nominal
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0)
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0, False)
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
-    assert fa[ff.FA_USED] == pytest.approx(10.0 * 100.0 / (100.0 + 0.25))  # sharp estimate: used
-    ff.adapt_health(fa, fac, 30.0, 0.01, 0.01, 5.0, 0.0)  # wide interval: hardly used
+    # sharp estimate: used, its std widened for the reciprocal form (1 - 2 std/m_eff)
+    m_eff = 10.0 + fac[ff.FAC_ROBOT_M] + fac[ff.FAC_EXTRA_M]
+    std = 0.5 / (1.0 - 2.0 * 0.5 / m_eff)
+    assert fa[ff.FA_USED] == pytest.approx(10.0 * 100.0 / (100.0 + std**2))
+    ff.adapt_health(fa, fac, 3.0, 0.01, 0.01, 5.0, 0.0, False)  # wide interval: less used
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
-    assert fa[ff.FA_USED] == pytest.approx(1.0, abs=1e-9)
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0)  # low excitation: nominal
+    std = 3.0 / (1.0 - 2.0 * 3.0 / m_eff)
+    assert fa[ff.FA_USED] == pytest.approx(10.0 * 100.0 / (100.0 + std**2))
+    ff.adapt_health(fa, fac, 0.6 * m_eff, 0.01, 0.01, 5.0, 0.0, False)  # the interval reaches c_m = 0: unused
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_USED] == 0.0
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.0, 0.0, False)  # no excitation: nominal
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_EXCITATION and fa[ff.FA_USED] == 0.0
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0)  # a change detected: nominal for the hold time
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0, False)  # a change detected: nominal for the hold time
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
     assert fa[ff.FA_REASON] == ff.REASON_CHANGE and fa[ff.FA_USED] == 0.0
     for _ in range(int(2.0 / 0.02) + 1):
@@ -144,7 +151,7 @@ def test_adaptive_weighs_estimates_by_their_std_and_falls_back_to_nominal() -> N
 
 def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() -> None:
     fa, fac, cs = _adaptive(feedforward_spread_time_s=0.0)
-    ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 0.0)
+    ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 0.0, False)
     ff.adapt_values(fa, fac, cs, CS_MEFF, 15.0, 5.0, 1.0, 0.5)  # 0.5 s at 5 kg/s
     assert fa[ff.FA_USED] == pytest.approx(2.5)
     for _ in range(100):
@@ -152,9 +159,9 @@ def test_adaptive_is_rate_limited_clamped_and_distrusts_wandering_estimates() ->
     assert fa[ff.FA_USED] == 20.0  # feedforward_max_payload_kg
     assert fa[ff.FA_USED + 1] == 2.0 and fa[ff.FA_USED + 2] == 0.2  # J_t and |d| bounds
     wander, fac_w, cs_w = _adaptive()
-    ff.adapt_health(wander, fac_w, 0.1, 0.001, 0.001, 5.0, 0.0)
+    ff.adapt_health(wander, fac_w, 0.1, 0.001, 0.001, 5.0, 0.0, False)
     steady, fac_s, cs_s = _adaptive()
-    ff.adapt_health(steady, fac_s, 0.1, 0.001, 0.001, 5.0, 0.0)
+    ff.adapt_health(steady, fac_s, 0.1, 0.001, 0.001, 5.0, 0.0, False)
     for k in range(1000):  # 20 s at 50 Hz: one estimate jumps between 5 and 25 kg, the other sits at 15
         ff.adapt_values(wander, fac_w, cs_w, CS_MEFF, 5.0 if (k // 50) % 2 else 25.0, fac_w[ff.FAC_NOM + 1], 0.0, 0.02)
         ff.adapt_values(steady, fac_s, cs_s, CS_MEFF, 15.0, fac_s[ff.FAC_NOM + 1], 0.0, 0.02)
@@ -166,17 +173,17 @@ def test_adaptive_shrinks_the_feedforward_toward_the_pi_alone_while_in_doubt() -
     fa, fac, cs = _adaptive(feedforward_doubt_gain=0.25, feedforward_gain_rate_per_s=2.0)
     j_nom = fac[ff.FAC_NOM + 1]
     gain = lambda: cs[CS_MEFF + ff.GAIN_OFFSET]  # noqa: E731
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0)  # low excitation: in doubt
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0, True)  # low excitation (paper figure): in doubt
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
     assert gain() == pytest.approx(0.8)  # rate-limited from 1 at 2 /s
     for _ in range(10):
         ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
     assert gain() == pytest.approx(0.25) and fa[ff.FA_REASON] == ff.REASON_EXCITATION
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0)  # excited: the estimates, at full gain
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 0.0, False)  # excited: the estimates, at full gain
     for _ in range(4):
         ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
     assert gain() == pytest.approx(1.0) and fa[ff.FA_REASON] == ff.REASON_OK
-    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0)  # a change detected: in doubt for the hold time
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 5.0, 1.0, False)  # a change detected: in doubt for the hold time
     ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.1)
     assert gain() == pytest.approx(0.8)
     # The gain scales the whole feedforward voltage in the controller step.
@@ -234,3 +241,39 @@ def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     assert np.all(ratio[:-1] <= 1.1), ratio
     used = runs['adaptive'].payload_used_kg
     assert used[29_000] < 1.0 and used[50_000] > 10.0  # the model follows the change
+
+
+def test_excitation_thresholds_follow_the_reporting_estimator() -> None:
+    """The robust and the paper estimator's excitation figures differ: each has its own threshold."""
+    fa, fac, cs = _adaptive(feedforward_payload_rate_kg_per_s=1000.0, feedforward_spread_time_s=0.0)
+    j_nom = fac[ff.FAC_NOM + 1]
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0, False)  # robust: 0.2 is well above its 0.001
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_OK and fa[ff.FA_USED] > 9.9
+    ff.adapt_health(fa, fac, 0.5, 0.01, 0.01, 0.2, 0.0, True)  # paper: below its 1.0
+    ff.adapt_values(fa, fac, cs, CS_MEFF, 10.0, j_nom, 0.0, 0.02)
+    assert fa[ff.FA_REASON] == ff.REASON_EXCITATION and fa[ff.FA_USED] == 0.0
+
+
+def test_m_d_of_both_equations_kernel_matches_the_vectorised_form() -> None:
+    """sim/feed.py's one-row m d combination is estimation/extract.combined_md."""
+    from evarobot_lowlevel.estimation.extract import combined_md
+    from evarobot_lowlevel.sim.feed import _combined_c_d
+
+    rng = np.random.default_rng(3)
+    r, sep = 0.05, 0.3
+    for _ in range(200):
+        c_m, c_t = rng.uniform(0.2, 2.0), rng.uniform(1.0, 20.0)
+        c_d, c_j = rng.normal(0.0, 0.05), rng.normal(0.0, 1.0)
+        var_cd, var_cj = 10.0 ** rng.uniform(-8, 0), 10.0 ** rng.uniform(-6, 2)
+        if rng.random() < 0.1:
+            var_cj = float('inf')
+        md, var = combined_md(np.array([c_m]), np.array([c_d]), np.array([c_t]), np.array([c_j]),
+                              np.array([var_cd]), np.array([var_cj]), r, sep)
+        c_d_k, var_k = _combined_c_d(c_m, c_d, c_t, c_j, var_cd, var_cj, r, sep)
+        assert c_d_k / (r * c_m) == pytest.approx(md[0], rel=1e-9, abs=1e-12)
+        assert var_k == pytest.approx(var[0], rel=1e-9)
+        # the combination lies between the two equations' values and is at least as precise as either
+        md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
+        assert min(md_v, md_w) - 1e-12 <= md[0] <= max(md_v, md_w) + 1e-12 or not np.isfinite(var_cj)
+        assert var[0] <= var_cd / (r * c_m) ** 2 * (1 + 1e-12)

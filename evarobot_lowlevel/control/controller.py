@@ -70,6 +70,7 @@ def adaptive_constants(params: ControllerParams) -> NDArray[np.float64]:
     fac[ff.FAC_SPREAD_S] = pi.feedforward_spread_time_s
     fac[ff.FAC_HOLD_S] = pi.feedforward_change_hold_s
     fac[ff.FAC_MIN_EXC] = pi.feedforward_min_excitation
+    fac[ff.FAC_MIN_EXC_PAPER] = pi.feedforward_min_excitation_paper
     fac[ff.FAC_DOUBT_GAIN] = pi.feedforward_doubt_gain
     fac[ff.FAC_GAIN_RATE] = pi.feedforward_gain_rate_per_s
     fac[ff.FAC_ROBOT_M] = params.robot.mass_kg
@@ -149,10 +150,10 @@ class WheelController:
             ff.adapt_values(self.adaptive, self.fac, self.state, k.CS_MEFF, payload_kg, inertia_kg_m2, d_m, dt_s)
 
     def estimate_health(self, std_payload_kg: float, std_inertia_kg_m2: float, std_d_m: float,
-                        excitation: float, changes: int) -> None:
+                        excitation: float, changes: int, paper: bool = False) -> None:
         """Adaptive mode: the estimator's standard deviations, excitation and change count (diagnostics)."""
         ff.adapt_health(self.adaptive, self.fac, std_payload_kg, std_inertia_kg_m2, std_d_m, excitation,
-                        float(changes))
+                        float(changes), paper)
 
     def model_in_use(self) -> dict[str, object]:
         """Which parameters the feedforward uses now, and why (for diagnostics)."""

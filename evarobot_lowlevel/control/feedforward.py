@@ -43,7 +43,8 @@ FF_MODES = ('none', 'nominal', 'adaptive')
 FA_USED, FA_MEAN, FA_VAR, FA_STD = 0, 3, 6, 9
 FA_HOLD, FA_CHANGES, FA_EXC, FA_HAVE_STD, FA_REASON, FA_HAVE_VALUE = 12, 13, 14, 15, 16, 17
 FA_GAIN = 18  # share of the feedforward applied (1 = all, doubt_gain while the model is in doubt)
-FA_SIZE = 19
+FA_MIN_EXC = 19  # the excitation threshold for the estimator that reports (its figures differ)
+FA_SIZE = 20
 REASON_OK, REASON_NO_STD, REASON_EXCITATION, REASON_CHANGE, REASON_NO_VALUE = 0.0, 1.0, 2.0, 3.0, 4.0
 REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload change in progress',
            'no estimate yet')
@@ -54,7 +55,8 @@ REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload 
 FAC_NOM, FAC_S0, FAC_LOW, FAC_HIGH, FAC_RATE = 0, 3, 6, 9, 12
 FAC_SPREAD_S, FAC_HOLD_S, FAC_ROBOT_M, FAC_EXTRA_M, FAC_EXTRA_J, FAC_MIN_EXC = 15, 16, 17, 18, 19, 20
 FAC_DOUBT_GAIN, FAC_GAIN_RATE = 21, 22  # feedforward share while in doubt, its rate of change (1/s)
-FAC_SIZE = 23
+FAC_MIN_EXC_PAPER = 23  # the excitation threshold for the paper estimator's figure
+FAC_SIZE = 24
 GAIN_OFFSET = 5  # the feedforward gain's index in the controller state, after m_eff (CS_FF_GAIN - CS_MEFF)
 
 
@@ -84,8 +86,8 @@ def feedforward_voltages(v: float, w: float, a: float, alpha: float, m_eff: floa
 
 @kernel
 def adapt_health(fa: np.ndarray, fac: np.ndarray, std_pl: float, std_j: float, std_d: float,
-                 excitation: float, changes: float) -> None:
-    """Standard deviations, excitation and change count (the estimator's diagnostics)."""
+                 excitation: float, changes: float, paper: bool) -> None:
+    """Standard deviations, excitation and change count (the estimator's diagnostics; `paper`: its mode)."""
     if not (math.isfinite(std_pl) and math.isfinite(std_j) and math.isfinite(std_d)):
         std_pl, std_j, std_d = 1e6, 1e6, 1e6
     fa[FA_STD], fa[FA_STD + 1], fa[FA_STD + 2] = std_pl, std_j, std_d
@@ -93,7 +95,30 @@ def adapt_health(fa: np.ndarray, fac: np.ndarray, std_pl: float, std_j: float, s
         fa[FA_HOLD] = fac[FAC_HOLD_S]
     fa[FA_CHANGES] = changes
     fa[FA_EXC] = excitation if math.isfinite(excitation) else 0.0
+    fa[FA_MIN_EXC] = fac[FAC_MIN_EXC_PAPER] if paper else fac[FAC_MIN_EXC]
     fa[FA_HAVE_STD] = 1.0
+
+
+@kernel
+def _reciprocal_std(std: float, value: float, i: int, fac: np.ndarray) -> float:
+    """The std of the payload (i = 0) or J_t (i = 1) made honest for the estimators' reciprocal form; d as is.
+
+    Both come from coefficients c = 1/(r m_eff) and L/(2 r J_eff), whose errors are the estimator's; a
+    std s of x_eff is rel = s/x_eff of c. The upper end of the coefficient's 2-sigma interval is then at
+    x_eff/(1 - 2 rel), so the std of x that this interval implies is s/(1 - 2 rel), and unbounded once the
+    interval reaches c = 0 (rel >= 1/2): a far-off early estimate with a small linearised std (a J_t of
+    0.003 +- 0.05 kg m^2 at 1 s, truth 0.36) then gets no weight.
+    """
+    if i == 0:
+        x_eff = value + fac[FAC_ROBOT_M] + fac[FAC_EXTRA_M]
+    elif i == 1:
+        x_eff = value + fac[FAC_EXTRA_J]
+    else:
+        return std
+    if not x_eff > 0.0:
+        return math.inf
+    rel = std / x_eff
+    return std / (1.0 - 2.0 * rel) if rel < 0.5 else math.inf
 
 
 @kernel
@@ -123,7 +148,7 @@ def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, p
         reason = REASON_NO_STD
     elif fa[FA_HOLD] > 0.0:
         reason = REASON_CHANGE
-    elif fa[FA_EXC] < fac[FAC_MIN_EXC]:
+    elif fa[FA_EXC] < fa[FA_MIN_EXC]:
         reason = REASON_EXCITATION
     fa[FA_REASON] = reason
     for i in range(3):
@@ -131,9 +156,10 @@ def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, p
         target = nominal
         if reason == REASON_OK:
             s0 = fac[FAC_S0 + i] * fac[FAC_S0 + i]
-            s2 = fa[FA_STD + i] * fa[FA_STD + i] + fa[FA_VAR + i]
-            weight = s0 / (s0 + s2) if s0 + s2 > 0.0 else 0.0
             value = est[i] if finite else fa[FA_MEAN + i]
+            std = _reciprocal_std(fa[FA_STD + i], value, i, fac)
+            s2 = std * std + fa[FA_VAR + i]
+            weight = s0 / (s0 + s2) if s0 + s2 > 0.0 and math.isfinite(s2) else 0.0
             target = nominal + weight * (value - nominal)
         target = min(max(target, fac[FAC_LOW + i]), fac[FAC_HIGH + i])
         step = fac[FAC_RATE + i] * dt
@@ -151,5 +177,6 @@ def initial_adaptive_state(fac: NDArray[np.float64]) -> NDArray[np.float64]:
     fa = np.zeros(FA_SIZE)
     fa[FA_USED : FA_USED + 3] = fac[FAC_NOM : FAC_NOM + 3]
     fa[FA_GAIN] = 1.0
+    fa[FA_MIN_EXC] = fac[FAC_MIN_EXC]
     fa[FA_REASON] = REASON_NO_VALUE
     return fa

@@ -33,8 +33,12 @@ class PIParams(Parameters):
     feedforward_d_rate_m_per_s: float = param(0.2, 0.0, 100.0, 'adaptive: fastest change of d used')
     feedforward_spread_time_s: float = param(10.0, 0.0, 1e4, 'adaptive: window over which an estimate\'s own '
                                              'wandering is measured and distrusted, 0 = off')
-    feedforward_min_excitation: float = param(1.0, 0.0, 1e6, 'adaptive: nominal model while the estimator\'s '
-                                              'excitation figure is below this')
+    feedforward_min_excitation: float = param(0.001, 0.0, 1e6, 'adaptive: nominal model while the robust '
+                                              'estimator\'s excitation figure (the data\'s weight over the '
+                                              'prior\'s, least direction) is below this')
+    feedforward_min_excitation_paper: float = param(1.0, 0.0, 1e6, 'adaptive: nominal model while the paper '
+                                                    'estimator\'s excitation figure (rho_0 over the mean '
+                                                    'diagonal of P) is below this')
     feedforward_change_hold_s: float = param(0.5, 0.0, 1e4, 'adaptive: nominal model for this long after a '
                                              'detected payload change')
     feedforward_doubt_gain: float = param(0.5, 0.0, 1.0, 'adaptive: share of the (nominal) feedforward kept while '

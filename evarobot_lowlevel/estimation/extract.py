@@ -73,14 +73,41 @@ def from_paper(model: EstimatorModel, theta: Array, p_diag: Array, sse: Array, c
     )
 
 
+def combined_md(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_d: Array, var_j: Array, r: float,
+                sep: float) -> tuple[Array, Array]:
+    """m d from both equations of (24), weighed by their variances: (m d, its variance).
+
+    The v-equation gives m d = c_d m_eff, the w-equation m d = c_j J_eff; their errors come from the sum
+    and the difference of the wheel torques, so they are independent, and the yaw one is usually the
+    better excited early in a run. Where a variance is not finite, the other equation's value stands.
+    """
+    md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
+    var_v, var_w = var_d / (r * c_m) ** 2, var_j * (sep / (2.0 * r * c_t)) ** 2
+    info_v = np.where(np.isfinite(var_v) & (var_v > 0.0), 1.0 / np.maximum(var_v, 1e-300), 0.0)
+    info_w = np.where(np.isfinite(var_w) & (var_w > 0.0) & np.isfinite(md_w), 1.0 / np.maximum(var_w, 1e-300), 0.0)
+    total = info_v + info_w
+    md = np.where(total > 0.0, (info_v * md_v + info_w * np.where(info_w > 0.0, md_w, 0.0)) / np.maximum(total, 1e-300),
+                  md_v)
+    var = np.where(total > 0.0, 1.0 / np.maximum(total, 1e-300), var_v)
+    return md, var
+
+
 def from_robust(model: EstimatorModel, theta_v: Array, theta_w: Array, cov_v: Array, cov_w: Array) -> Physical:
-    """Robust mode: theta_v = (c_v, c_d, c_m), theta_w = (c_w, c_j, c_t); cov rows of 9 (3x3)."""
+    """Robust mode: theta_v = (c_v, c_d, c_m), theta_w = (c_w, c_j, c_t); cov rows of 9 (3x3).
+
+    d comes from m d of both equations (`combined_md`), so its variance is that of the combination.
+    """
     tv = np.asarray(theta_v).reshape(-1, 3)
     tw = np.asarray(theta_w).reshape(-1, 3)
     cv = np.asarray(cov_v).reshape(-1, 9)
     cw = np.asarray(cov_w).reshape(-1, 9)
-    return _physical(model, c_m=tv[:, 2], c_d=tv[:, 1], c_t=tw[:, 2], c_j=tw[:, 1],
-                     var_m=cv[:, 8], var_d=cv[:, 4], var_t=cw[:, 8])
+    c_m, c_t, r = tv[:, 2], tw[:, 2], model.wheel_radius_m
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        md, var_md = combined_md(c_m, tv[:, 1], c_t, tw[:, 1], cv[:, 4], cw[:, 4], r, model.wheel_separation_m)
+        # the same m d as c_d' m_eff: c_d' = m d r c_m, var(c_d') = var(m d) (r c_m)^2
+        c_d, var_d = md * r * c_m, var_md * (r * c_m) ** 2
+    return _physical(model, c_m=c_m, c_d=c_d, c_t=c_t, c_j=tw[:, 1],
+                     var_m=cv[:, 8], var_d=var_d, var_t=cw[:, 8])
 
 
 # Fields that stand or fall together, and the test of the group's validity.

@@ -185,7 +185,7 @@ class ControllerNode(Node):
             try:
                 self.controller.estimate_health(float(values['mass_std_kg']), float(values['inertia_std_kg_m2']),
                                                 float(values['d_std_m']), float(values['excitation']),
-                                                int(values['changes_detected']))
+                                                int(values['changes_detected']), values.get('mode') == 'paper')
             except (KeyError, ValueError):
                 self.get_logger().warning('estimator diagnostics without standard deviations: ignored',
                                           throttle_duration_sec=10.0)

@@ -46,6 +46,23 @@ def estimate_model(params: EstimatorParams, model: EstimatorModel, adaptive: boo
 
 
 @kernel
+def _combined_c_d(c_m: float, c_d: float, c_t: float, c_j: float, var_cd: float, var_cj: float, r: float,
+                  sep: float) -> tuple[float, float]:
+    """c_d carrying m d of both equations and the variance of that m d (extract.combined_md, one row)."""
+    md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
+    var_v, var_w = var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
+    info_v = 1.0 / max(var_v, 1e-300) if (math.isfinite(var_v) and var_v > 0.0) else 0.0
+    info_w = 1.0 / max(var_w, 1e-300) if (math.isfinite(var_w) and var_w > 0.0 and math.isfinite(md_w)) else 0.0
+    total = info_v + info_w
+    if total > 0.0:
+        md = (info_v * md_v + info_w * (md_w if info_w > 0.0 else 0.0)) / max(total, 1e-300)
+        var = 1.0 / max(total, 1e-300)
+    else:
+        md, var = md_v, var_v
+    return md * r * c_m, var
+
+
+@kernel
 def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
                       rc: np.ndarray, em: np.ndarray, with_std: bool, out: np.ndarray) -> bool:
     """Fill `out` (EO_* layout; stds etc. only when with_std); False when the estimate is not physical."""
@@ -63,6 +80,16 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     inertia = sep / (2.0 * r * c_t) - em[EM_EXTRA_J]
     if not (mass > 1e-12 and inertia > 1e-12 and math.isfinite(mass) and math.isfinite(inertia)):
         return False
+    var_md = math.nan
+    if not paper:  # d from m d of both equations, as extract.combined_md
+        cov = np.empty((1, 9))
+        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6],
+                            rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
+        var_m, var_cd = cov[0, 8], cov[0, 4]
+        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6],
+                            rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
+        var_t, var_cj = cov[0, 8], cov[0, 4]
+        c_d, var_md = _combined_c_d(c_m, c_d, c_t, esw[rb.ES_THETA + 1], var_cd, var_cj, r, sep)
     d = c_d * m_eff / mass
     if not math.isfinite(d):
         return False
@@ -84,13 +111,7 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
         out[EO_EXC] = em[EM_RHO0] / max(trace / 6.0, 1e-300)
         out[EO_CHANGES] = 0.0
     else:
-        cov = np.empty((1, 9))
-        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6],
-                            rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
-        var_m, var_d = cov[0, 8], cov[0, 4]
-        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6],
-                            rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
-        var_t = cov[0, 8]
+        var_d = var_md * (r * c_m) ** 2
         exc = math.inf
         for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
             for i in range(3):
@@ -120,6 +141,7 @@ def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.n
     if ok:
         ff.adapt_values(fa, fac, cs, CS_MEFF, out[EO_PAYLOAD], out[EO_INERTIA], out[EO_D], dt)
         if diag:
-            ff.adapt_health(fa, fac, out[EO_STD], out[EO_STD + 1], out[EO_STD + 2], out[EO_EXC], out[EO_CHANGES])
+            ff.adapt_health(fa, fac, out[EO_STD], out[EO_STD + 1], out[EO_STD + 2], out[EO_EXC], out[EO_CHANGES],
+                            paper)
     else:
         ff.adapt_values(fa, fac, cs, CS_MEFF, math.nan, math.nan, math.nan, dt)

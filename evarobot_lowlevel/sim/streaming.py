@@ -66,7 +66,8 @@ def run_streaming(scenario: Scenario, payload_changes: tuple[tuple[float, float]
             e = est.estimate()
             ctrl.estimate(e.payload_kg, e.inertia_kg_m2, e.d_m, every * period if k > 0 else 0.0)
             if k % diag_every == 0:
-                ctrl.estimate_health(e.mass_std_kg, e.inertia_std_kg_m2, e.d_std_m, e.excitation, e.changes)
+                ctrl.estimate_health(e.mass_std_kg, e.inertia_std_kg_m2, e.d_std_m, e.excitation, e.changes,
+                                     scenario.estimator.mode == 'paper')
     volts[-1] = volts[-2] if steps > 0 else 0.0
     return StreamingRun(time_s=np.arange(steps + 1) * period, error_m=err, voltage_v=volts, payload_used_kg=used)
 
