@@ -25,7 +25,7 @@ import numpy as np
 
 from evarobot_lowlevel.bag import sim_common, sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
-from evarobot_lowlevel.bag.writer import _no_interrupts, partial_dir, time_order
+from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, partial_dir, time_order
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
@@ -133,10 +133,7 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
     max_duration_s, max_size_bytes: split into several storage files (ChunkedBagWriter); 0: one file.
     """
     path = Path(path)
-    if path.exists():
-        raise BagError(f'{path}: exists already, not overwriting')
-    if not path.parent.is_dir():
-        raise BagError(f'{path}: parent folder {path.parent} does not exist')
+    check_new_bag_path(path)
     run = Stepper(scenario)
     est = _Estimates(run)
     log = _live_log(run, est.log)

@@ -39,6 +39,14 @@ def _no_interrupts() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def check_new_bag_path(path: Path) -> None:
+    """BagError unless a bag can be made at `path`: nothing there yet, and its parent folder exists."""
+    if path.exists():
+        raise BagError(f'{path}: exists already, not overwriting')
+    if not path.parent.is_dir():
+        raise BagError(f'{path}: parent folder {path.parent} does not exist')
+
+
 def partial_dir(path: Path) -> Path:
     """The temp folder a bag at `path` is written into by this process."""
     return path.with_name(f'{path.name}.partial-{os.getpid()}')
@@ -52,10 +60,7 @@ def atomic_bag(path: str | os.PathLike[str], storage: str = 'mcap') -> Iterator[
     """
     path = Path(path)
     plugin = storage_plugin(storage)
-    if path.exists():
-        raise BagError(f'{path}: exists already, not overwriting')
-    if not path.parent.is_dir():
-        raise BagError(f'{path}: parent folder {path.parent} does not exist')
+    check_new_bag_path(path)
     tmp = partial_dir(path)
     try:
         tmp.mkdir()

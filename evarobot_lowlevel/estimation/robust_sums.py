@@ -78,14 +78,20 @@ def _long_run(es: np.ndarray) -> float:
 
 
 @kernel
-def _sandwich(szp: np.ndarray, szz: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, scale: float,
-              a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> bool:
-    """out = scale A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T with A = S_zphi + Lambda; False if singular."""
+def _regularised_inverse(szp: np.ndarray, lam: np.ndarray, a: np.ndarray, ainv: np.ndarray) -> bool:
+    """a = A = S_zphi + Lambda, ainv = A^-1; False if singular."""
     for i in range(9):
         a[i] = szp[i]
     for i in range(3):
         a[4 * i] += lam[i]
-    if inv3(a, ainv) == 0.0:
+    return inv3(a, ainv) != 0.0
+
+
+@kernel
+def _sandwich(szp: np.ndarray, szz: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, scale: float,
+              a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> bool:
+    """out = scale A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T with A = S_zphi + Lambda; False if singular."""
+    if not _regularised_inverse(szp, lam, a, ainv):
         return False
     for i in range(3):
         for j in range(3):
@@ -104,11 +110,7 @@ def _sandwich(szp: np.ndarray, szz: np.ndarray, lam: np.ndarray, prior_var: np.n
 def _solve_sums(szp: np.ndarray, szy: np.ndarray, lam: np.ndarray, theta0: np.ndarray, a: np.ndarray,
                 ainv: np.ndarray, theta: np.ndarray) -> bool:
     """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); False (theta untouched) if singular or not finite."""
-    for i in range(9):
-        a[i] = szp[i]
-    for i in range(3):
-        a[4 * i] += lam[i]
-    if inv3(a, ainv) == 0.0:
+    if not _regularised_inverse(szp, lam, a, ainv):
         return False
     t0 = 0.0
     t1 = 0.0
