@@ -25,7 +25,7 @@ import numpy as np
 
 from evarobot_lowlevel.bag import sim_common, sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
-from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, partial_dir, time_order
+from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, move_into_place, partial_dir, time_order
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
@@ -180,11 +180,7 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
             if run.finished:
                 break
         writer.close()
-        with _no_interrupts():
-            if path.exists():
-                raise BagError(f'{path}: appeared while writing, not overwriting')
-            os.rename(inner, path)
-            shutil.rmtree(tmp, ignore_errors=True)
+        move_into_place(inner, path, tmp)
     except OSError as err:
         writer.close()
         shutil.rmtree(tmp, ignore_errors=True)

@@ -47,6 +47,15 @@ def check_new_bag_path(path: Path) -> None:
         raise BagError(f'{path}: parent folder {path.parent} does not exist')
 
 
+def move_into_place(inner: Path, path: Path, tmp: Path) -> None:
+    """Rename the finished bag folder `inner` to `path` (never over something new there), drop `tmp`."""
+    with _no_interrupts():
+        if path.exists():
+            raise BagError(f'{path}: appeared while writing, not overwriting')
+        os.rename(inner, path)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def partial_dir(path: Path) -> Path:
     """The temp folder a bag at `path` is written into by this process."""
     return path.with_name(f'{path.name}.partial-{os.getpid()}')
@@ -194,11 +203,7 @@ def _write_mcap(path: Path, order: list[str], offered: dict[str, list[object]], 
         stats = FileStats(name, min(t_list, default=2**63 - 1), max(t_list, default=0),
                           {t.name: n for t, n in zip(topics, np.bincount(c_list, minlength=len(topics)).tolist())})
         write_metadata(inner, 'mcap', topics, [stats])
-        with _no_interrupts():
-            if path.exists():
-                raise BagError(f'{path}: appeared while writing, not overwriting')
-            os.rename(inner, path)
-            shutil.rmtree(tmp, ignore_errors=True)
+        move_into_place(inner, path, tmp)
     except OSError as err:
         if writer is not None:
             writer.abort()
