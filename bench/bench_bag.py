@@ -73,9 +73,12 @@ def main() -> None:
             from evarobot_lowlevel.bag.reader import read_bag
             t_read, _ = timed(lambda: read_bag(bag))
             out = root / 'analysis'
-            t_an, _ = timed(lambda: analyze_bags([bag], out, progress=False))
+            t_first, _ = timed(lambda: analyze_bags([bag], out, progress=False))
+            t_an = min(timed(lambda i=i: analyze_bags([bag], root / f'analysis{i}', progress=False))[0]
+                       for i in range(3))
             print(f'read     vectorised read_bag {t_read:7.3f} s   ratio {t_plain_read / t_read:6.1f}x')
-            print(f'analyze  metrics + figures {t_an:7.3f} s   (target <= 2.5 s)')
+            print(f'analyze  metrics + figures {t_an:7.3f} s best of 3, {t_first:.3f} s the first in this process '
+                  f'(target <= 2.5 s)')
         from evarobot_lowlevel.bag.estimate import read_input, run_estimator, write_estimate_bag
         from evarobot_lowlevel.sim.params import Scenario
         from evarobot_lowlevel.sim.run import simulate

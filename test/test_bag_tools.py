@@ -165,3 +165,21 @@ def test_bad_bags_give_one_line_and_exit_2(bags, tmp_path):
             assert res.returncode == 2, (command, name, res.stdout, res.stderr)
             assert len(lines) == 1 and 'Traceback' not in res.stderr, (command, name, res.stderr)
             assert str(path) in lines[0] and text in lines[0], (command, name, lines[0])
+
+
+def test_figure_envelope_keeps_every_bucket_extreme_and_short_lines_whole() -> None:
+    """Long lines are drawn through their min/max envelope: each bucket's extremes survive, in time order."""
+    from evarobot_lowlevel.analysis.figures import envelope
+
+    rng = np.random.default_rng(1)
+    t = np.arange(10_001) * 1e-3
+    y = rng.standard_normal(t.size)
+    tt, yy = envelope(t, y, max_points=100)
+    assert len(tt) == 100 and np.all(np.diff(tt) > 0)
+    edges = np.linspace(0, t.size, 51).astype(int)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = yy[(tt >= t[lo]) & (tt <= t[hi - 1])]
+        assert y[lo:hi].min() in inside and y[lo:hi].max() in inside
+    short_t, short_y = envelope(t[:50], y[:50], max_points=100)
+    assert np.array_equal(short_t, t[:50])
+    assert np.array_equal(short_y, y[:50])

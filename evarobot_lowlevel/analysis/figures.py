@@ -13,11 +13,30 @@ import numpy as np  # noqa: E402
 from evarobot_lowlevel.analysis.series import Estimate  # noqa: E402
 
 DPI = 110
+MAX_POINTS = 4000  # a line with more samples is drawn through its min/max envelope (same picture, faster)
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """t, y thinned to at most max_points: the minimum and the maximum of each of max_points/2 buckets."""
+    n = len(y)
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    edges = np.linspace(0, n, buckets + 1).astype(np.int64)
+    starts, width = edges[:-1], np.diff(edges)
+    pad = np.full((buckets, int(width.max())), np.nan)
+    cols = np.arange(pad.shape[1])
+    mask = cols[None, :] < width[:, None]
+    pad[mask] = y[(starts[:, None] + cols[None, :])[mask]]
+    i_min = starts + np.nanargmin(np.where(np.isnan(pad), np.inf, pad), axis=1)
+    i_max = starts + np.nanargmax(np.where(np.isnan(pad), -np.inf, pad), axis=1)
+    idx = np.sort(np.concatenate([i_min, i_max]))
+    return t[idx], y[idx]
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, pil_kwargs={'compress_level': 1})  # fast zlib level: PNG encoding was a third
     plt.close(fig)
     return path
 
@@ -41,9 +60,9 @@ def bag_figures(series: dict[str, object], out: Path, prefix: str = '') -> list[
     if pred is not None:
         fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
         t = pred.t_ns / 1e9
-        axes[0].plot(t, pred.cols['v'], lw=0.8)
+        axes[0].plot(*envelope(t, pred.cols['v']), lw=0.8)
         axes[0].set_ylabel('e_v (m/s)')
-        axes[1].plot(t, pred.cols['w'], lw=0.8)
+        axes[1].plot(*envelope(t, pred.cols['w']), lw=0.8)
         axes[1].set_ylabel('e_w (rad/s)')
         axes[1].set_xlabel('t (s)')
         for ax in axes:
@@ -97,7 +116,7 @@ def bag_figures(series: dict[str, object], out: Path, prefix: str = '') -> list[
         data = volt.cols['data']
         t = volt.t_ns / 1e9
         for k in range(data.shape[1]):
-            ax.plot(t, data[:, k], lw=0.6, label=('left', 'right')[k] if k < 2 else f'wheel {k}')
+            ax.plot(*envelope(t, data[:, k]), lw=0.6, label=('left', 'right')[k] if k < 2 else f'wheel {k}')
         ax.set_xlabel('t (s)')
         ax.set_ylabel('voltage (V)')
         ax.legend(loc='best')
@@ -139,8 +158,8 @@ def comparison_figures(labels: list[str], all_series: list[dict[str, object]], o
     if preds:
         fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
         for lab, p in preds:
-            axes[0].plot(p.t_ns / 1e9, np.abs(p.cols['v']), lw=0.7, label=lab)
-            axes[1].plot(p.t_ns / 1e9, np.abs(p.cols['w']), lw=0.7, label=lab)
+            axes[0].plot(*envelope(p.t_ns / 1e9, np.abs(p.cols['v'])), lw=0.7, label=lab)
+            axes[1].plot(*envelope(p.t_ns / 1e9, np.abs(p.cols['w'])), lw=0.7, label=lab)
         axes[0].set_ylabel('|e_v| (m/s)')
         axes[1].set_ylabel('|e_w| (rad/s)')
         axes[1].set_xlabel('t (s)')
