@@ -73,16 +73,21 @@ def init_loop(loop: np.ndarray, n_steps: int, change_steps: np.ndarray, state: n
     loop[LP_NEXT_DIST_T] = dist_sample_s
 
 
-@cold_kernel  # an entry point (called once per run or robot); numba cannot inline it into the prange loop
-def simulate(
-    n_steps: int, k_start: int, k_stop: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
+@kernel  # inlined into simulate_batch's prange loop, so that the batch keeps its specialisation
+def simulate_steps(
+    steps: tuple[int, int, int], pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
     lc: np.ndarray, tc: np.ndarray, dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray,
     ds: np.ndarray, cs: np.ndarray, jc: np.ndarray, jitter: np.ndarray,
     mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
     est_every: int, est_log: np.ndarray, step_log: np.ndarray, js_log: np.ndarray, summary: np.ndarray,
     fa: np.ndarray, fac: np.ndarray, em: np.ndarray, loop: np.ndarray,
 ) -> None:
-    """Run steps k_start <= k < k_stop of an n_steps-period run in place (all of it: 0, n_steps + 1).
+    """Run steps k_start <= k < k_stop of an n_steps-period run in place (all of it: 0, n_steps + 1);
+    `steps` = (n_steps, k_start, k_stop).
+
+    Inlined into `simulate_batch`'s prange loop: called as a function of its own (`simulate`) it cost
+    batch mode several per cent (bench/run.py); one tuple for the three step counts keeps the call
+    under 31 arguments, beyond which Python passes them as *args, which numba cannot inline.
 
     Resumable: everything the loop carries from one step to the next lives in the state arrays (`loop`,
     layout LP_*, set up by `init_loop`), so runs in consecutive ranges give bit for bit what one call
@@ -101,6 +106,7 @@ def simulate(
 
     fa, fac, em: adaptive feedforward state, its constants and the estimate feed (sim/feed.py).
     """
+    n_steps, k_start, k_stop = steps
     k_stop = min(k_stop, n_steps + 1)
     h = pcs[0][mk.PC_H]
     r, sep = pcs[0][mk.PC_R], pcs[0][mk.PC_SEP]
@@ -234,6 +240,21 @@ def simulate(
         summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 
 
+@cold_kernel  # an entry point (called once per piece of a run)
+def simulate(
+    n_steps: int, k_start: int, k_stop: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
+    lc: np.ndarray, tc: np.ndarray, dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray,
+    ds: np.ndarray, cs: np.ndarray, jc: np.ndarray, jitter: np.ndarray,
+    mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
+    est_every: int, est_log: np.ndarray, step_log: np.ndarray, js_log: np.ndarray, summary: np.ndarray,
+    fa: np.ndarray, fac: np.ndarray, em: np.ndarray, loop: np.ndarray,
+) -> None:
+    """`simulate_steps` as a function of its own: steps k_start <= k < k_stop of one run (see there)."""
+    simulate_steps((n_steps, k_start, k_stop), pcs, change_steps, cc, lc, tc, dist, dist_sample_s, state, meas, ds,
+                   cs, jc, jitter, mode, gamma, ps, bs, esv, esw, rc, est_every, est_log, step_log, js_log,
+                   summary, fa, fac, em, loop)
+
+
 @parallel_kernel
 def simulate_batch(
     n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
@@ -248,6 +269,6 @@ def simulate_batch(
     for i in prange(state.shape[0]):
         loop = np.zeros(LP_SIZE)
         init_loop(loop, n_steps, change_steps[i], state[i], meas[i], dist_sample_s, jc)
-        simulate(n_steps, 0, n_steps + 1, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i],
-                 meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every,
-                 est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)
+        simulate_steps((n_steps, 0, n_steps + 1), pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s,
+                       state[i], meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc,
+                       est_every, est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)
