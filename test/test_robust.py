@@ -143,7 +143,9 @@ def test_long_run_factor_is_newey_west_of_the_residuals() -> None:
 
 def test_candidate_wald_statistic_matches_numpy() -> None:
     rng = np.random.default_rng(5)
-    sc = Scenario()
+    # The IV form of the candidate (change_carry off); the GMM form with carried information is
+    # checked in test_robust_carry.py.
+    sc = Scenario().with_overrides({'estimator.change_carry': False})
     from evarobot_lowlevel.estimation.estimator import EstimatorState
 
     st = EstimatorState(sc.estimator, sc.estimator_model())
