@@ -1,8 +1,9 @@
 """Tracking error of the PI alone against adaptive feedforward, when `evarobot analyze` gets bags of both.
 
 A bag's feedforward mode comes from the controller's /diagnostics status (`evarobot_lowlevel/controller`,
-key `feedforward`, published by controller_node when feedforward is on); a bag without it is taken from
-its folder name when that names a mode (`...adaptive...`, `...nominal...`), else as the PI alone.
+key `feedforward`: published by controller_node when feedforward is on, and written by `evarobot sim`
+into every sim bag from its controller.feedforward setting); a bag without it is taken from its folder
+name when that names a mode (`...adaptive...`, `...nominal...`), else as the PI alone.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.reader import read_bag
 from evarobot_lowlevel.analysis.series import tracking
 
-CONTROLLER_STATUS = 'evarobot_lowlevel/controller'
+CONTROLLER_STATUS = contract.CONTROLLER_DIAGNOSTIC_NAME
 TOPICS = ('/reference/pose', '/ground_truth', '/odom')
 WINDOW_S = 5.0
 

@@ -15,6 +15,7 @@ JOINT_NAMES = ('left_wheel_joint', 'right_wheel_joint')
 BASE_FRAME = 'base_link'
 ODOM_FRAME = 'odom'
 DIAGNOSTIC_NAME = 'evarobot_lowlevel/estimator'
+CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'  # controller_node's status; sim bags: the feedforward mode
 HARDWARE_ID = 'evarobot'
 SUPPLY_V = 12.0  # default supply voltage (docs/model.md)
 ROBOT_MASS_KG = 13.402  # default robot mass without payload, when a bag does not say

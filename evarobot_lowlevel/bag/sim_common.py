@@ -83,8 +83,12 @@ def _fmt(value: float) -> str:
     return f'{float(value):.9g}'
 
 
-def diagnostic_message(est: EstimateLog, row: int, t_ns: int) -> object:
-    """The /diagnostics DiagnosticArray for estimate row `row`, stamped `t_ns`."""
+def diagnostic_message(est: EstimateLog, row: int, t_ns: int, feedforward: str | None = None) -> object:
+    """The /diagnostics DiagnosticArray for estimate row `row`, stamped `t_ns`.
+
+    With `feedforward` (a sim run's controller.feedforward) a second status, the controller's, records the
+    mode as controller_node's status names it, so `evarobot analyze` knows the bag's mode.
+    """
     ts = contract.typestore()
     types = ts.types
     stds = {name: float(getattr(est, name)[row]) for name in contract.HUGE_STD}
@@ -119,7 +123,12 @@ def diagnostic_message(est: EstimateLog, row: int, t_ns: int) -> object:
         hardware_id=contract.HARDWARE_ID,
         values=[kv(key=k, value=v) for k, v in values.items()],
     )
-    return types['diagnostic_msgs/msg/DiagnosticArray'](header=header(t_ns, ''), status=[status])
+    statuses = [status]
+    if feedforward is not None:
+        statuses.append(status_cls(level=status_cls.OK, name=contract.CONTROLLER_DIAGNOSTIC_NAME,
+                                   message=f'feedforward {feedforward}', hardware_id=contract.HARDWARE_ID,
+                                   values=[kv(key='feedforward', value=str(feedforward))]))
+    return types['diagnostic_msgs/msg/DiagnosticArray'](header=header(t_ns, ''), status=statuses)
 
 
 def header(t_ns: int, frame_id: str) -> object:
@@ -131,13 +140,21 @@ def header(t_ns: int, frame_id: str) -> object:
 
 def diagnostics(log: SimLog, tm: Times) -> list[bytes]:
     """Serialized /diagnostics messages at `tm.diag_ns`."""
-    return estimate_diagnostics(log.estimates, tm.diag_ns, tm.diag_rows)
+    return estimate_diagnostics(log.estimates, tm.diag_ns, tm.diag_rows, feedforward_of(log))
 
 
-def estimate_diagnostics(est: EstimateLog, diag_ns: Int64s, diag_rows: NDArray[np.intp]) -> list[bytes]:
+def feedforward_of(log: SimLog) -> str | None:
+    """The run's controller.feedforward as its settings record it, or None (not a sim run's log)."""
+    mode = log.scenario.get('controller.feedforward')
+    return str(mode) if mode is not None else None
+
+
+def estimate_diagnostics(est: EstimateLog, diag_ns: Int64s, diag_rows: NDArray[np.intp],
+                         feedforward: str | None = None) -> list[bytes]:
     """Serialized /diagnostics messages of estimate rows `diag_rows`, stamped `diag_ns`."""
     ts = contract.typestore()
     return [
-        bytes(ts.serialize_cdr(diagnostic_message(est, int(row), int(t)), 'diagnostic_msgs/msg/DiagnosticArray'))
+        bytes(ts.serialize_cdr(diagnostic_message(est, int(row), int(t), feedforward),
+                               'diagnostic_msgs/msg/DiagnosticArray'))
         for t, row in zip(diag_ns, diag_rows)
     ]

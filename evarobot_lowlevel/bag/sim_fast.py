@@ -8,7 +8,8 @@ from numpy.typing import NDArray
 
 from evarobot_lowlevel.bag import contract, layouts
 from evarobot_lowlevel.bag.cdr import Bytes2D, stamp_fields
-from evarobot_lowlevel.bag.sim_common import Int64s, Times, estimate_diagnostics, quaternion_zw, times
+from evarobot_lowlevel.bag.sim_common import (Int64s, Times, estimate_diagnostics, feedforward_of, quaternion_zw,
+                                              times)
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
 Series = dict[str, tuple[Int64s, 'Bytes2D | Sequence[bytes]']]
@@ -96,15 +97,17 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
     out['/plant/true_inertia'] = (tm.inertia_ns, _inertia(
         tm.inertia_ns, np.array([e.mass_kg for e in truth]), np.array([e.com_x_m for e in truth]),
         np.array([e.inertia_kg_m2 for e in truth])))
-    out.update(estimate_topics(est, tm.estimate_ns, tm.diag_ns, tm.diag_rows))
+    out.update(estimate_topics(est, tm.estimate_ns, tm.diag_ns, tm.diag_rows, feedforward_of(log)))
     return out
 
 
-def estimate_topics(est: EstimateLog, est_ns: Int64s, diag_ns: Int64s, diag_rows: NDArray[np.intp]) -> Series:
-    """The estimator's topics (/estimator/*, /diagnostics) of estimate rows stamped `est_ns`."""
+def estimate_topics(est: EstimateLog, est_ns: Int64s, diag_ns: Int64s, diag_rows: NDArray[np.intp],
+                    feedforward: str | None = None) -> Series:
+    """The estimator's topics (/estimator/*, /diagnostics) of estimate rows stamped `est_ns` (and the
+    controller's feedforward mode in /diagnostics when given)."""
     return {
         '/estimator/inertia': (est_ns, _inertia(est_ns, est.mass_kg, -np.asarray(est.d_m), est.inertia_kg_m2)),
         '/estimator/payload_mass': (est_ns, layouts.float64().encode(len(est_ns), {'data': est.payload_kg})),
         '/estimator/prediction_error': (est_ns, _twist(est_ns, est.e_v, est.e_w)),
-        '/diagnostics': (diag_ns, estimate_diagnostics(est, diag_ns, diag_rows)),
+        '/diagnostics': (diag_ns, estimate_diagnostics(est, diag_ns, diag_rows, feedforward)),
     }

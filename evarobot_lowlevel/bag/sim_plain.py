@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.sim_common import Times, diagnostic_message, header, times
+from evarobot_lowlevel.bag.sim_common import Times, diagnostic_message, feedforward_of, header, times
 from evarobot_lowlevel.sim.log import SimLog
 
 Builder = Callable[[int], object]
@@ -60,6 +60,7 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
     t = _types()
     step, slow, rows = tm.step_ns, tm.slow_ns, tm.slow_rows
     est, ens = log.estimates, tm.estimate_ns
+    feedforward = feedforward_of(log)
     truth = log.true_inertia
     layout = t['std_msgs/msg/MultiArrayLayout'](
         dim=[t['std_msgs/msg/MultiArrayDimension'](label='wheel', size=2, stride=2)], data_offset=0)
@@ -81,7 +82,8 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
         '/estimator/inertia': (ens, lambda i: inertia_stamped(ens[i], est.mass_kg[i], -est.d_m[i], est.inertia_kg_m2[i])),
         '/estimator/payload_mass': (ens, lambda i: t['std_msgs/msg/Float64'](data=float(est.payload_kg[i]))),
         '/estimator/prediction_error': (ens, lambda i: twist_stamped(ens[i], est.e_v[i], est.e_w[i])),
-        '/diagnostics': (tm.diag_ns, lambda i: diagnostic_message(est, int(tm.diag_rows[i]), int(tm.diag_ns[i]))),
+        '/diagnostics': (tm.diag_ns, lambda i: diagnostic_message(est, int(tm.diag_rows[i]), int(tm.diag_ns[i]),
+                                                                         feedforward)),
     }
 
 

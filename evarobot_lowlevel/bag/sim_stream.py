@@ -76,7 +76,8 @@ def _live_log(run: Stepper, est: EstimateLog) -> SimLog:
         period_s=period, time_s=np.arange(len(sl)) * period, joint_pos_rad=col(sk.L_POS, 2),
         joint_vel_rad_s=col(sk.L_VEL, 2), joint_effort_nm=col(sk.L_EFF, 2), voltage_v=col(sk.L_VOLT, 2),
         cmd_vel=col(sk.L_CMD, 2), ref_pose=col(sk.L_REF, 3), true_state=col(sk.L_TRUE, 5), odom=col(sk.L_ODOM, 5),
-        estimates=est, true_inertia=run.prep.truth, scenario={'joint_states.effort': run.scenario.joint_states.effort},
+        estimates=est, true_inertia=run.prep.truth, scenario={'joint_states.effort': run.scenario.joint_states.effort,
+                  'controller.feedforward': run.scenario.controller.feedforward},
         joint_states=run.js_log,
     )
 
@@ -111,7 +112,8 @@ def window_series(log: SimLog, tm: sim_common.Times, lo_ns: int, hi_ns: int, js_
                                diag_ns=empty, diag_rows=np.zeros(0, np.intp))
     out = sim_fast.encode(part, part_tm)
     out['/diagnostics'] = (tm.diag_ns[diags], sim_common.estimate_diagnostics(est, tm.diag_ns[diags],
-                                                                             tm.diag_rows[diags]))
+                                                                             tm.diag_rows[diags],
+                                                                             sim_common.feedforward_of(log)))
     return out
 
 
