@@ -3,13 +3,14 @@
 - tracking RMS (batch mode, default disturbance) for the 60 s and 45 s eights with payloads at 0.1 m
   behind the axle, robust and paper estimators: mean and worst over seeds, and the worst ratio to `none`
   on the same seed;
-- a payload change 0 -> 15 kg at 30 s (streaming loop, as the live graph): total RMS and the worst
-  5 s window against `none`;
+- a payload change 0 -> 15 kg at 30 s (`payload.changes`, the offline loop whose estimate feed is the
+  live controller's, sim/feed.py): total RMS and the worst 5 s window against `none`, per seed for the
+  first few and summed up over all;
 - time scaling: the 30 s eight and the paper's eight at gear 51;
 - the robust estimator's targets with adaptive feedforward;
 - cost: the offline 60 s run with adaptive feedforward against none, measured in this run.
 
-    .venv/bin/python bench/bench_adaptive.py [--seeds N] [--change-seeds N]
+    .venv/bin/python bench/bench_adaptive.py [--seeds N] [--change-seeds N] [--tables tracking,change,...]
 """
 
 from __future__ import annotations
@@ -23,10 +24,10 @@ import numpy as np
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
-from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
 from evarobot_lowlevel.sim.summary import summarise
 
 MODES = ('none', 'nominal', 'adaptive')
+TABLES = ('tracking', 'change', 'scaling', 'estimator', 'cost')
 
 
 def tracking_table(seeds: int) -> None:
@@ -34,6 +35,7 @@ def tracking_table(seeds: int) -> None:
     print('| eight | estimator | payload | none mean / worst (mm) | nominal mean / worst | adaptive mean / worst '
           '| adaptive / none worst (mean) |')
     print('|---|---|---|---|---|---|---|')
+    worst: list[str] = []
     for period in (60.0, 45.0):
         for estimator in ('robust', 'paper'):
             for payload in (0.0, 5.0, 10.0, 15.0):
@@ -48,21 +50,41 @@ def tracking_table(seeds: int) -> None:
                 cells = ' | '.join(f'{rms[m].mean():.2f} / {rms[m].max():.2f}' for m in MODES)
                 print(f'| {period:.0f} s | {estimator} | {payload:.0f} kg | {cells} | '
                       f'{ratio.max():.2f} ({ratio.mean():.2f}) |', flush=True)
+                worst.append(f'{period:.0f} s {estimator} {payload:.0f} kg: ' + ', '.join(
+                    f'seed {i} {ratio[i]:.2f}' for i in np.argsort(ratio)[::-1][:3]))
+    print('\nworst seeds (adaptive / none):\n' + '\n'.join(f'- {w}' for w in worst))
 
 
-def change_table(seeds: int) -> None:
-    """Payload 0 -> 15 kg at 30 s of a 60 s eight (robust estimator)."""
+def _window_rms(log, window_s: float = 5.0) -> tuple[float, np.ndarray]:
+    """Tracking RMS of a run and per consecutive window of `window_s` (the last partial one left out)."""
+    err = np.hypot(log.true_state[:, 0] - log.ref_pose[:, 0], log.true_state[:, 1] - log.ref_pose[:, 1])
+    n = int(round(window_s / log.period_s))
+    full = (len(err) - 1) // n
+    return float(np.sqrt(np.mean(err**2))), np.sqrt(np.mean(err[1 : 1 + full * n].reshape(full, n) ** 2, axis=1))
+
+
+def change_table(seeds: int, shown: int = 4) -> None:
+    """Payload 0 -> 15 kg at 30 s of a 60 s eight (robust estimator): per seed for the first `shown`."""
     print('\n| seed | none RMS (mm) | nominal RMS | adaptive RMS | worst 5 s window adaptive / none | '
           'worst 5 s window nominal / none |')
     print('|---|---|---|---|---|---|')
+    worst, total, failed = [], [], []
     for seed in range(seeds):
-        runs = {m: run_streaming(Scenario().with_overrides({'controller.feedforward': m, 'disturbance.seed': seed}),
-                                 ((30.0, 15.0),)) for m in MODES}
-        tot = {m: 1e3 * float(np.sqrt(np.mean(r.error_m**2))) for m, r in runs.items()}
-        win = {m: window_rms(r, 5.0) for m, r in runs.items()}
-        print(f"| {seed} | {tot['none']:.2f} | {tot['nominal']:.2f} | {tot['adaptive']:.2f} | "
-              f"{np.max(win['adaptive'] / win['none']):.2f} | {np.max(win['nominal'] / win['none']):.2f} |",
-              flush=True)
+        runs = {m: _window_rms(simulate(Scenario().with_overrides({
+            'controller.feedforward': m, 'disturbance.seed': seed, 'payload.changes': '30:15'}))) for m in MODES}
+        ratio = runs['adaptive'][1] / runs['none'][1]
+        worst.append(float(ratio.max()))
+        total.append(runs['adaptive'][0] / runs['none'][0])
+        if ratio.max() > 1.10:
+            failed.append(f'seed {seed} {ratio.max():.2f} in window {int(np.argmax(ratio)) + 1} of {len(ratio)}')
+        if seed < shown:
+            print(f"| {seed} | {1e3 * runs['none'][0]:.2f} | {1e3 * runs['nominal'][0]:.2f} | "
+                  f"{1e3 * runs['adaptive'][0]:.2f} | {ratio.max():.2f} | "
+                  f"{np.max(runs['nominal'][1] / runs['none'][1]):.2f} |", flush=True)
+    w = np.array(worst)
+    print(f'\n{seeds} seeds: every 5 s window within 1.10x of none on {int(np.sum(w <= 1.10))}; worst window '
+          f'{w.max():.2f} (median {np.median(w):.2f}); whole run adaptive / none {min(total):.2f}-{max(total):.2f}'
+          + (f"; over 1.10: {', '.join(failed)}" if failed else ''))
 
 
 def scaling_table(seeds: int) -> None:
@@ -122,13 +144,20 @@ def main() -> None:
     """Run every table."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--seeds', type=int, default=10)
-    parser.add_argument('--change-seeds', type=int, default=4)
+    parser.add_argument('--change-seeds', type=int, default=12)
+    parser.add_argument('--tables', default=','.join(TABLES),
+                        help=f'comma-separated subset of {",".join(TABLES)} (default: all)')
     args = parser.parse_args()
-    tracking_table(args.seeds)
-    change_table(args.change_seeds)
-    scaling_table(args.seeds)
-    estimator_table(args.seeds)
-    cost()
+    chosen = [t.strip() for t in args.tables.split(',') if t.strip()]
+    unknown = [t for t in chosen if t not in TABLES]
+    if unknown:
+        parser.exit(2, f'--tables: unknown table {unknown[0]!r}, choose from {",".join(TABLES)}\n')
+    runs = {'tracking': lambda: tracking_table(args.seeds), 'change': lambda: change_table(args.change_seeds),
+            'scaling': lambda: scaling_table(args.seeds), 'estimator': lambda: estimator_table(args.seeds),
+            'cost': cost}
+    for table in TABLES:
+        if table in chosen:
+            runs[table]()
 
 
 if __name__ == '__main__':
