@@ -224,12 +224,12 @@ def test_anti_windup_holds_with_feedforward(mode: str) -> None:
 
 @pytest.mark.parametrize('seed', [0, 2])
 def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
-    """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and in each
-    5 s window but the last. In the last window (55-60 s) the PI alone's error, periodic with the lap,
-    passes near zero at the end of the lap while adaptive keeps the lateral offset taken while the
-    estimates converged: 1.6-1.9x on some seeds. Starting at half feedforward gain passes it (0.7-1.10x,
-    4 seeds) but costs the 10 kg eights 0.71 worst instead of 0.44 over 100 seeds, so that window is
-    still not asserted (README, issue 9 report)."""
+    """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and within
+    1.10x of the PI alone in every 5 s window, the last included, on these seeds. Not on every seed: over
+    40 seeds (bench_adaptive --tables change) 3 exceed 1.10 in the last window (1.17-1.25): there the PI
+    alone's error, periodic with the lap, passes near zero at the end of the lap while adaptive keeps the
+    lateral offset taken in the 2-6 s after the change, when the estimator's m d is still low (README,
+    issue 9)."""
     from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
 
     runs = {mode: run_streaming(Scenario().with_overrides({'controller.feedforward': mode, 'disturbance.seed': seed}),
@@ -238,7 +238,7 @@ def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     assert total['adaptive'] < 0.5 * total['none'], total
     ratio = window_rms(runs['adaptive'], 5.0) / window_rms(runs['none'], 5.0)
     assert len(ratio) == 12
-    assert np.all(ratio[:-1] <= 1.1), ratio
+    assert np.all(ratio <= 1.1), ratio
     used = runs['adaptive'].payload_used_kg
     assert used[29_000] < 1.0 and used[50_000] > 10.0  # the model follows the change
 
