@@ -226,7 +226,7 @@ def test_anti_windup_holds_with_feedforward(mode: str) -> None:
 def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and within
     1.10x of the PI alone in every 5 s window, the last included, on these seeds. Not on every seed: over
-    40 seeds (bench_adaptive --tables change) 3 exceed 1.10 in the last window (1.17-1.25): there the PI
+    100 seeds (bench_adaptive --tables change) 4 exceed 1.10 in the last window (1.15-1.45): there the PI
     alone's error, periodic with the lap, passes near zero at the end of the lap while adaptive keeps the
     lateral offset taken in the 2-6 s after the change, when the estimator's m d is still low (README,
     issue 9)."""
