@@ -225,11 +225,10 @@ def test_anti_windup_holds_with_feedforward(mode: str) -> None:
 @pytest.mark.parametrize('seed', [0, 2])
 def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     """Streaming loop (as the live graph), 0 -> 15 kg at 30 s: adaptive better on the whole run and within
-    1.10x of the PI alone in every 5 s window, the last included, on these seeds. Not on every seed: over
-    100 seeds (bench_adaptive --tables change) 4 exceed 1.10 in the last window (1.15-1.45): there the PI
-    alone's error, periodic with the lap, passes near zero at the end of the lap while adaptive keeps the
-    lateral offset taken in the 2-6 s after the change, when the estimator's m d is still low (README,
-    issue 9)."""
+    1.10x of the PI alone in every 5 s window, the last included. Over 100 seeds (bench_adaptive --tables
+    change) 99 pass; seed 97 is 1.21x in the last window, where the PI alone's error, periodic with the
+    lap, passes near zero at the end of the lap while adaptive keeps the lateral offset taken in the 2-6 s
+    after the change, when the estimator's m d is still low (README, issue 9)."""
     from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
 
     runs = {mode: run_streaming(Scenario().with_overrides({'controller.feedforward': mode, 'disturbance.seed': seed}),
@@ -277,3 +276,22 @@ def test_m_d_of_both_equations_kernel_matches_the_vectorised_form() -> None:
         md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
         assert min(md_v, md_w) - 1e-12 <= md[0] <= max(md_v, md_w) + 1e-12 or not np.isfinite(var_cj)
         assert var[0] <= var_cd / (r * c_m) ** 2 * (1 + 1e-12)
+
+
+def test_spread_is_kept_through_a_detected_change() -> None:
+    """An estimate that jumps to a new payload at a detected change counts as wandering: held back, then
+    trusted as the spread fades (feedforward_spread_time_s 10 s)."""
+    fa, fac, cs = _adaptive(feedforward_payload_rate_kg_per_s=1000.0)
+    j_nom = fac[ff.FAC_NOM + 1]
+    ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 0.0, False)
+    for _ in range(500):  # 10 s at 0 kg
+        ff.adapt_values(fa, fac, cs, CS_MEFF, 0.0, j_nom, 0.0, 0.02)
+    ff.adapt_health(fa, fac, 0.1, 0.001, 0.001, 5.0, 1.0, False)  # a change detected: the estimate jumps
+    used = []
+    for _ in range(3000):  # 60 s at 50 Hz
+        ff.adapt_values(fa, fac, cs, CS_MEFF, 15.0, j_nom, 0.0, 0.02)
+        used.append(fa[ff.FA_USED])
+    assert used[10] == 0.0  # nominal while the change is in progress (0.5 s)
+    # the std alone would give 15 * 100 / 100.01 at once; the jump's spread holds it back for seconds
+    assert max(used[50:1000]) < 13.0 and min(used[50:1000]) < 10.5
+    assert used[-1] > 14.5  # and it fades

@@ -17,7 +17,8 @@ w = s0^2 / (s0^2 + s^2 + spread^2), s0 the prior spread of the nominal value, s 
 standard deviation, `spread` how much the estimate itself moved over the last `spread_time_s` (an
 estimate that wanders more than its interval says is not trusted). Used values are clamped to a
 physical range and rate-limited; with no excitation, a change just detected, or no standard deviation
-received yet, the target is the nominal robot; the spread is measured anew after a detected change.
+received yet, the target is the nominal robot. The spread is kept through a detected change, so an
+estimate that jumps to a new payload is trusted only as it settles.
 
 While the model is in doubt (any of those fallbacks) the whole feedforward is also scaled down toward
 the PI alone, to `doubt_gain` (0 = PI alone), at `gain_rate` per second each way: with the payload's
@@ -130,8 +131,10 @@ def adapt_values(fa: np.ndarray, fac: np.ndarray, cs: np.ndarray, i_meff: int, p
     if finite and inertia_kg_m2 > 0.0:
         beta = min(1.0, dt / fac[FAC_SPREAD_S]) if fac[FAC_SPREAD_S] > 0.0 else 1.0
         for i in range(3):
-            # A detected change explains the estimate's move: its spread is measured anew after it.
-            if fa[FA_HAVE_VALUE] == 0.0 or fa[FA_HOLD] > 0.0:
+            # The spread is kept through a detected change: the estimate's move to the new payload counts
+            # as wandering, so the new values are trusted as the estimate settles (measuring the spread anew
+            # trusted them at once, while the estimator's m d is still low: README, issue 9).
+            if fa[FA_HAVE_VALUE] == 0.0:
                 fa[FA_MEAN + i] = est[i]
                 fa[FA_VAR + i] = 0.0
             else:
