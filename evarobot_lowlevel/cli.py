@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 
 from evarobot_lowlevel.errors import EvarobotError
+from evarobot_lowlevel.interrupts import forget_handled_interrupt
 
 # name -> one-line help; the module evarobot_lowlevel.commands.<name> implements it.
 COMMANDS = {
@@ -57,6 +58,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse, run, turn our errors into one line on stderr and exit code 2."""
     try:
+        return _main(argv)
+    finally:  # Ctrl-C handled anywhere below (here, or in `run`) ends with our exit code, not SIGINT
+        forget_handled_interrupt()
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    """`main` without the interrupt bookkeeping."""
+    try:
         args = build_parser().parse_args(argv)
     except KeyboardInterrupt:  # Ctrl-C while the subcommands are being imported
         print('evarobot: interrupted', file=sys.stderr)
@@ -69,7 +78,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f'evarobot {args.command}: interrupted', file=sys.stderr)
         return 130
-
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -12,6 +12,8 @@ import os
 import signal
 import sys
 
+from evarobot_lowlevel.interrupts import forget_handled_interrupt
+
 NODES = ('plant_node', 'controller_node', 'estimator_node', 'trajectory_node', 'recorder_node')
 
 
@@ -30,7 +32,9 @@ def start(name: str, args: list[str] | None = None) -> int:
     try:
         module.main(args)
     except KeyboardInterrupt:  # a signal between two of rclpy's handlers' lifetimes
-        return 0
+        pass
+    finally:  # a handled Ctrl-C ends with exit 0, not SIGINT (evarobot_lowlevel/interrupts.py)
+        forget_handled_interrupt()
     return 0
 
 
