@@ -11,7 +11,6 @@ import pytest
 
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation import robust_change
-from evarobot_lowlevel.estimation.estimator import EstimatorState
 from evarobot_lowlevel.estimation.robust_gmm import CARRY_RATIO_REL, carried_information
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
@@ -40,16 +39,9 @@ def test_carried_information_constrains_only_the_friction_ratio() -> None:
 
 
 def test_gmm_candidate_and_its_wald_statistic_match_numpy() -> None:
-    rng = np.random.default_rng(7)
-    sc = Scenario().with_overrides(CARRY)
-    st = EstimatorState(sc.estimator, sc.estimator_model())
-    rc, es = st.rc, st.eq_v
-    z = rng.standard_normal((200, 3))
-    phi = z + 0.3 * rng.standard_normal((200, 3))
-    y = phi @ np.array([-0.1, 0.02, 0.4]) + 0.01 * rng.standard_normal(200)
-    es[rb.ES_CSZP : rb.ES_CSZP + 9] = (z.T @ phi).ravel()
-    es[rb.ES_CSZY : rb.ES_CSZY + 3] = z.T @ y
-    es[rb.ES_CSZZ : rb.ES_CSZZ + 9] = (z.T @ z).ravel()
+    from conftest import candidate_sums
+
+    rc, es, z, phi, y = candidate_sums(CARRY, seed=7)
     old = np.array([-0.11, 0.02, 0.3])
     es[rb.ES_OTHETA : rb.ES_OTHETA + 3] = old
     p_old = np.diag([1e-4, 2e-4, 3e-4])
