@@ -7,6 +7,7 @@ Then the cost: the 60 s offline run, warm, beside the same run with the change t
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
@@ -42,10 +43,13 @@ CHANGES = {
 CHANGE_AT_S = 30.0
 
 
+EXTRA: dict = {}  # --set overrides, applied to every scenario
+
+
 def steady_row(name: str, overrides: dict, from_s: float, tol: float) -> str:
     """One table row: constant payload."""
     payloads = [10.0 * (i % 11) / 10 for i in range(SEEDS)]
-    scenarios = [Scenario().with_overrides({**overrides, 'payload.mass_kg': p, 'disturbance.seed': SEED0 + i})
+    scenarios = [Scenario().with_overrides({**EXTRA, **overrides, 'payload.mass_kg': p, 'disturbance.seed': SEED0 + i})
                  for i, p in enumerate(payloads)]
     batch = simulate_batch(scenarios)
     ok, worst, false, inside, total, prior, j_worst = 0, 0.0, 0, 0, 0, 0, 0.0
@@ -67,7 +71,7 @@ def change_row(name: str, step: float, within_s: float) -> str:
     """One table row: the payload changes by `step` at 30 s of 60 s."""
     lo, hi = (0.0, 10.0 - step) if step > 0 else (-step, 10.0)
     payloads = [lo + (hi - lo) * (i % 11) / 10 for i in range(SEEDS)]
-    scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'payload.changes': f'{CHANGE_AT_S}:{p + step}',
+    scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{CHANGE_AT_S}:{p + step}',
                                             'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
     batch = simulate_batch(scenarios)
     ok, final_ok, detected, false, worst_final, inside, total, times = 0, 0, 0, 0, 0.0, 0, 0, []
@@ -92,8 +96,19 @@ def change_row(name: str, step: float, within_s: float) -> str:
 
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     """Print the study's tables and the cost."""
+    global SEEDS
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seeds', type=int, default=SEEDS, help='seeds per case (default %(default)s)')
+    ap.add_argument('--only', choices=('steady', 'changes', 'cost'), help='one part of the study')
+    ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                    help='scenario override for every run, e.g. estimator.change_carry=false (repeatable)')
+    args = ap.parse_args(argv)
+    SEEDS = args.seeds
+    for item in args.set:
+        key, _, value = item.partition('=')
+        EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
     start = time.perf_counter()
     simulate_batch([Scenario().with_overrides({'sim.duration_s': 1.0})])  # compile
     print(f'== robust estimator, {SEEDS} seeds per case (seeds {SEED0}-{SEED0 + SEEDS - 1}), payloads 0-10 kg ==')
@@ -101,14 +116,18 @@ def main() -> int:
           '| runs near the prior | worst J_t error at 60 s |')
     print('|---|---|---|---|---|---|---|')
     for name, (overrides, from_s, tol) in STEADY.items():
-        print(steady_row(name, overrides, from_s, tol), flush=True)
+        if args.only in (None, 'steady'):
+            print(steady_row(name, overrides, from_s, tol), flush=True)
     print()
     print('| change | target | time to stay within ±0.5 kg (median / 95th) | final error <= 0.3 kg | detected '
           '| false changes | time-coverage |')
     print('|---|---|---|---|---|---|---|')
     for name, (step, within_s) in CHANGES.items():
-        print(change_row(name, step, within_s), flush=True)
+        if args.only in (None, 'changes'):
+            print(change_row(name, step, within_s), flush=True)
     print(f'({time.perf_counter() - start:.1f} s for the study, compile included)')
+    if args.only not in (None, 'cost'):
+        return 0
     print('== cost: 60 s offline run (10 kg), warm ==')
     base = Scenario().with_overrides({'payload.mass_kg': 10.0})
     off = base.with_overrides({'estimator.change_threshold': 0.0})

@@ -78,3 +78,27 @@ def _compiled_kernels():
     machine can take minutes); later processes load them from the cache."""
     subprocess.run([PYTHON, '-c', WARM_UP], cwd=ROOT, check=False, capture_output=True)
     yield
+
+
+def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:
+    """A v-equation state whose candidate sums hold 200 random blocks (z, phi, y), for the solver tests.
+
+    Returns (rc, es, z, phi, y); the old estimate and its covariance are the caller's to set.
+    """
+    import numpy as np
+
+    from evarobot_lowlevel.estimation import robust as rb
+    from evarobot_lowlevel.estimation.estimator import EstimatorState
+    from evarobot_lowlevel.sim.params import Scenario
+
+    rng = np.random.default_rng(seed)
+    sc = Scenario().with_overrides(overrides)
+    st = EstimatorState(sc.estimator, sc.estimator_model())
+    rc, es = st.rc, st.eq_v
+    z = rng.standard_normal((200, 3))
+    phi = z + 0.3 * rng.standard_normal((200, 3))
+    y = phi @ np.array([-0.1, 0.02, 0.4]) + 0.01 * rng.standard_normal(200)
+    es[rb.ES_CSZP : rb.ES_CSZP + 9] = (z.T @ phi).ravel()
+    es[rb.ES_CSZY : rb.ES_CSZY + 3] = z.T @ y
+    es[rb.ES_CSZZ : rb.ES_CSZZ + 9] = (z.T @ z).ravel()
+    return rc, es, z, phi, y

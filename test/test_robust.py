@@ -142,18 +142,11 @@ def test_long_run_factor_is_newey_west_of_the_residuals() -> None:
 
 
 def test_candidate_wald_statistic_matches_numpy() -> None:
-    rng = np.random.default_rng(5)
-    sc = Scenario()
-    from evarobot_lowlevel.estimation.estimator import EstimatorState
+    from conftest import candidate_sums
 
-    st = EstimatorState(sc.estimator, sc.estimator_model())
-    rc, es = st.rc, st.eq_v
-    z = rng.standard_normal((200, 3))
-    phi = z + 0.3 * rng.standard_normal((200, 3))
-    y = phi @ np.array([-0.1, 0.02, 0.4]) + 0.01 * rng.standard_normal(200)
-    es[rb.ES_CSZP : rb.ES_CSZP + 9] = (z.T @ phi).ravel()
-    es[rb.ES_CSZY : rb.ES_CSZY + 3] = z.T @ y
-    es[rb.ES_CSZZ : rb.ES_CSZZ + 9] = (z.T @ z).ravel()
+    # The IV form of the candidate (change_carry off); the GMM form with carried information is
+    # checked in test_robust_carry.py.
+    rc, es, z, phi, y = candidate_sums({'estimator.change_carry': False}, seed=5)
     es[rb.ES_OTHETA : rb.ES_OTHETA + 3] = (-0.1, 0.02, 0.3)
     p_old = np.diag([1e-4, 2e-4, 3e-4])
     es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()

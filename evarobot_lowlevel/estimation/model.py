@@ -105,6 +105,8 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
     rc[rb.RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
     rc[rb.RC_BLOCK_S] = block_s
+    rc[rb.RC_CARRY] = 1.0 if params.change_carry else 0.0
+    rc[rb.RC_CARRY_CD] = params.change_carry_cd_std_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
     md = model.robot_mass_kg * -model.robot_com_x_m
     b_w = model.wheel_viscous_nm_s_per_rad

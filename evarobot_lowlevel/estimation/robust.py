@@ -35,6 +35,7 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_change import change_test
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
 from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
 
@@ -44,9 +45,16 @@ def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, o
     """Fill `out` (n, 9) with the covariance of each equation-state row (see `covariance`)."""
     a = np.empty(9)
     ainv = np.empty(9)
+    g = np.empty(GMM_WORK)
+    no_theta = np.zeros(3)
     for n in range(rows.shape[0]):
         row = rows[n]
         scale = row[ES_SIGMA2] * row[ES_LRV]
+        if row[ES_GMM] > 0.0:  # after a change that carried information: M^-1 of robust_gmm
+            floor_scale = max(row[ES_SIGMA2], 1e-300) * row[ES_LRV]
+            if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
+                         prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out[n]):
+                continue
         if not _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], lam, prior_var, scale, a, ainv,
                          out[n]):
             out[n, :] = np.nan
@@ -56,7 +64,8 @@ def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
     """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SIZE): IV sandwich + prior share.
 
     cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda,
-    with lrv the residuals' long-run variance factor (`_long_run`).
+    with lrv the residuals' long-run variance factor (`_long_run`); after a change that carried
+    information (ES_GMM) the inverse of the GMM normal matrix (`robust_gmm`).
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))

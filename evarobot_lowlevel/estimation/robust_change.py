@@ -13,6 +13,7 @@ import numpy as np
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
 
 
@@ -30,10 +31,21 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     es[ES_CNW] = es[ES_WNW]
     es[ES_FROZEN] = 1.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
-    if not _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
-                     scale, w[0:9], w[9:18], es[ES_OCOV : ES_OCOV + 9]):
+    ocov = es[ES_OCOV : ES_OCOV + 9]
+    g = es[ES_GWORK : ES_GWORK + GMM_WORK]
+    if es[ES_GMM] > 0.0:  # the old estimate itself carries information from before its own change
+        ok = gmm_solve(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_SZZ : ES_SZZ + 9],
+                       gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9],
+                       es[ES_OMTH : ES_OMTH + 3], g, w[9:12], ocov)
+    else:
+        ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
+                       scale, w[0:9], w[9:18], ocov)
+    if not ok:
         for i in range(9):
-            es[ES_OCOV + i] = 0.0
+            ocov[i] = 0.0
+    comega, comth = es[ES_COMEGA : ES_COMEGA + 9], es[ES_COMTH : ES_COMTH + 3]
+    cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
+    carried_information(es[ES_OTHETA : ES_OTHETA + 3], ocov, rc[eq + 2], cd_std, comega, comth)
 
 
 @kernel
@@ -44,13 +56,20 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     """
     w = es[ES_WORK : ES_WORK + 27]
     lam = rc[eq + 3 : eq + 6]
-    if not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
+    if rc[RC_CARRY] > 0.0:  # GMM form with the old segment's payload-independent ratios (robust_gmm)
+        # Its prior: the old estimate with the nominal prior's spread (a stronger prior measured worse).
+        if not gmm_solve(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], es[ES_CSZZ : ES_CSZZ + 9],
+                         gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], es[ES_OTHETA : ES_OTHETA + 3],
+                         es[ES_COMEGA : ES_COMEGA + 9], es[ES_COMTH : ES_COMTH + 3],
+                         es[ES_GWORK : ES_GWORK + GMM_WORK], es[ES_CTHETA : ES_CTHETA + 3], es[ES_CCOV : ES_CCOV + 9]):
+            return 0.0
+    elif not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
                        w[0:9], w[9:18], es[ES_CTHETA : ES_CTHETA + 3]):
         return 0.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
     # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
     # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
-    if not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam, rc[eq + 6 : eq + 9], scale,
+    if rc[RC_CARRY] == 0.0 and not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam, rc[eq + 6 : eq + 9], scale,
                      w[0:9], w[9:18],
                      es[ES_CCOV : ES_CCOV + 9]):
         return 0.0
@@ -68,8 +87,11 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
 
 
 @kernel
-def _discount(es: np.ndarray, kappa: float) -> None:
-    """Accepted change: the candidate's data (since the alarm) replace the old; `kappa` of the old is kept."""
+def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
+    """Accepted change: the candidate's data (since the alarm) replace the old; `kappa` of the old is kept.
+
+    With `carry` the candidate's carried information (robust_gmm) stays with the new estimate.
+    """
     for i in range(9):
         es[ES_SZP + i] = kappa * es[ES_SZP + i] + es[ES_CSZP + i]
         es[ES_SZZ + i] = kappa * kappa * es[ES_SZZ + i] + es[ES_CSZZ + i]
@@ -79,14 +101,20 @@ def _discount(es: np.ndarray, kappa: float) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+    if carry:  # the new estimate keeps the old segment's payload-independent information
+        for i in range(9):
+            es[ES_OMEGA + i] = es[ES_COMEGA + i]
+        for i in range(3):
+            es[ES_OMTH + i] = es[ES_COMTH + i]
+        es[ES_GMM] = 1.0
 
 
 
 @kernel
 def _commit(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) -> None:
     """The candidate replaces the old estimate (a detected change)."""
-    _discount(esv, rc[RC_DISCOUNT])
-    _discount(esw, rc[RC_DISCOUNT])
+    _discount(esv, rc[RC_DISCOUNT], rc[RC_CARRY] > 0.0)
+    _discount(esw, rc[RC_DISCOUNT], rc[RC_CARRY] > 0.0)
     _solve(esv, rc, RC_EQ_V)
     _solve(esw, rc, RC_EQ_W)
     bs[BS_CHANGES] += 1.0

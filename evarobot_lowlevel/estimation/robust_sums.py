@@ -13,6 +13,7 @@ import numpy as np
 
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
 
 # Block state.
 BS_COUNT, BS_HAVE, BS_PREV, BS_PREV_REF, BS_START = 0, 1, 2, 6, 8  # PREV: v, w, tau_sum, tau_diff; REF: v, w
@@ -44,7 +45,11 @@ ES_CSZY, ES_CSZZ, ES_CNW, ES_CTHETA = ES_CSZP + 9, ES_CSZP + 12, ES_CSZP + 21, E
 ES_OTHETA, ES_OCOV = ES_CTHETA + 3, ES_CTHETA + 6  # old hypothesis at the alarm, and its covariance
 ES_CCOV = ES_OCOV + 9  # candidate covariance
 ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics keep their pre-alarm values
-ES_SIZE = ES_FROZEN + 1
+ES_OMEGA, ES_OMTH = ES_FROZEN + 1, ES_FROZEN + 10  # carried information Omega and Omega theta_c (robust_gmm)
+ES_COMEGA, ES_COMTH = ES_OMTH + 3, ES_OMTH + 12  # the same for the open candidate
+ES_GMM = ES_COMTH + 3  # 1 once a change carried information: theta solves the GMM normal equations
+ES_GWORK = ES_GMM + 1  # scratch of robust_gmm
+ES_SIZE = ES_GWORK + GMM_WORK
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -55,7 +60,9 @@ RC_COMMIT = 30  # Wald statistic that replaces the old estimate at once
 RC_SEED_GAMMA = 31  # forgetting of the recent data a candidate starts from
 RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it replaces the old estimate
 RC_BLOCK_S = 33  # block length (s): a block closes at the first sample within half an interval of it
-RC_SIZE = 34
+RC_CARRY = 34  # 1: a candidate and the estimate after a change carry the payload-independent ratios
+RC_CARRY_CD = 35  # std of c_d's drift with which the v-equation's c_d is carried too, 0 = not carried
+RC_SIZE = 36
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
@@ -130,12 +137,27 @@ def _solve_sums(szp: np.ndarray, szy: np.ndarray, lam: np.ndarray, theta0: np.nd
 def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     """theta = (S_zphi + Lambda)^-1 (S_zy + Lambda theta0); residual variance and long-run factor.
 
-    The covariance is not needed on the 1 kHz path: `covariance` computes it from a state row.
+    After a change that carried information (ES_GMM) theta solves the GMM normal equations of
+    `robust_gmm` instead, with the prior Sigma_0 at theta0. The covariance is not needed on the
+    1 kHz path: `covariance` computes it from a state row.
     """
     w = es[ES_WORK : ES_WORK + 27]
-    _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
-                w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
+    if es[ES_GMM] > 0.0:
+        g = es[ES_GWORK : ES_GWORK + GMM_WORK]
+        gmm_solve(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_SZZ : ES_SZZ + 9], gmm_scale(es, rc, eq),
+                  rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9], es[ES_OMTH : ES_OMTH + 3], g,
+                  es[ES_THETA : ES_THETA + 3], g[30:39])
+    else:
+        _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
+                    w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     es[ES_LRV] = _long_run(es)
 
+
+
+@kernel
+def gmm_scale(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
+    """Data scale s2 = sigma^2 lrv of the GMM normal equations, at least the change test's floor."""
+    floor = rc[RC_FLOOR_V] if eq == RC_EQ_V else rc[RC_FLOOR_W]
+    return max(es[ES_SIGMA2], floor) * es[ES_LRV]
