@@ -89,14 +89,38 @@ def main() -> None:
         write_sim_bag(sim_bag, sim_log, args.storage)  # type: ignore[arg-type]
         t_in, inp = timed(lambda: read_input(sim_bag, copy=True))
         t_est, result = timed(lambda: run_estimator(inp, scenario))  # type: ignore[arg-type]
+        t_best = min(timed(lambda: run_estimator(inp, scenario))[0] for _ in range(3))  # type: ignore[arg-type]
         t_out, _ = timed(lambda: write_estimate_bag(root / 'again', inp, result))  # type: ignore[arg-type]
         n_js = result.samples  # type: ignore[union-attr]
+        t_class = per_sample_class(inp, scenario)
         print(f'estimate {n_js} joint_states of a {args.duration_s:g} s `evarobot sim` bag '
-              f'({scenario.estimator.mode}): read {t_in:6.3f} s, estimator {t_est:6.3f} s '
-              f'({1e6 * t_est / n_js:.2f} us/sample), write BAG2 {t_out:6.3f} s, total {t_in + t_est + t_out:6.3f} s '
-              f'(simulating it took {t_sim:.3f} s)')
+              f'({scenario.estimator.mode}): read {t_in:6.3f} s, estimator {t_est:6.3f} s the first in this process '
+              f'({1e6 * t_est / n_js:.2f} us/sample), {t_best:6.3f} s best of 3 ({1e6 * t_best / n_js:.2f} us/sample), '
+              f'write BAG2 {t_out:6.3f} s, total {t_in + t_est + t_out:6.3f} s (simulating it took {t_sim:.3f} s)')
+        print(f'estimate the same samples one Estimator.update each and Estimator.estimate at 50 Hz (the live node\'s '
+              f'path): {t_class:6.3f} s ({1e6 * t_class / n_js:.2f} us/sample; compiled loop '
+              f'{t_class / t_best:.1f}x faster)')
         sim_bag_speed(root, scenario, args.storage)
         shutil.rmtree(root, ignore_errors=True)
+
+
+def per_sample_class(bag: object, scenario: object) -> float:
+    """Wall time of feeding the bag's samples to `Estimator` one call at a time (as estimator_node does)."""
+    from evarobot_lowlevel.bag.estimate import publish_every
+    from evarobot_lowlevel.bag.inputs import estimator_inputs
+    from evarobot_lowlevel.estimation.estimator import Estimator
+
+    inp = estimator_inputs(bag)  # type: ignore[arg-type]
+    est = Estimator(scenario.estimator, scenario.estimator_model())  # type: ignore[attr-defined]
+    every = publish_every(scenario)  # type: ignore[arg-type]
+    cols = [inp[k].tolist() for k in ('vel_left', 'vel_right', 'effort_left', 'effort_right', 'v_ref', 'w_ref',
+                                      'stamp_ns')]
+    start = time.perf_counter()
+    for i, (vl, vr, el, er, v, w, stamp) in enumerate(zip(*cols)):
+        est.update(vl, vr, el, er, v, w, stamp_ns=stamp)
+        if i % every == 0:
+            est.estimate()
+    return time.perf_counter() - start
 
 
 def sim_bag_speed(root: Path, scenario: object, storage: str, repeats: int = 3) -> None:

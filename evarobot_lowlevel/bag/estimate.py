@@ -23,7 +23,8 @@ from evarobot_lowlevel.bag.inputs import estimator_inputs
 from evarobot_lowlevel.bag.reader import BagData, read_bag
 from evarobot_lowlevel.bag.sim_common import diagnostic_times
 from evarobot_lowlevel.errors import BagError
-from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
+from evarobot_lowlevel.estimation import stream
+from evarobot_lowlevel.estimation.estimator import Estimate, Estimator, estimates, snapshot_width
 from evarobot_lowlevel.sim.log import EstimateLog
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -31,6 +32,7 @@ ESTIMATE_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/
 INPUT_TOPICS = ('/joint_states', '/cmd_vel', '/wheel_voltage')
 FIELDS = [f.name for f in dataclasses.fields(Estimate)]
 _LOGGED = {f.name for f in dataclasses.fields(EstimateLog)}
+CHUNK = 2048  # at most this many published estimates per compiled piece of the loop
 FLOAT_FIELDS = [f.name for f in dataclasses.fields(Estimate) if f.type in ('float', float) and f.name in _LOGGED]
 
 
@@ -106,32 +108,36 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
     est = Estimator(scenario.estimator, scenario.estimator_model())
     every_ns = int(round(publish_every(scenario) * scenario.sim.control_period_s * 1e9))
     end_ns = int(round(scenario.sim.duration_s * 1e9))
-    update, estimate, add_voltage = est.update, est.estimate, est.add_voltage
-    keys = ('vel_left', 'vel_right', 'effort_left', 'effort_right', 'v_ref', 'w_ref', 'stamp_ns', 'volt_left',
-            'volt_right', 'volt_count')
-    cols = [inp[k].tolist() for k in keys]
+    # The whole loop runs compiled (estimation.stream.run_samples), in pieces of at most CHUNK published
+    # estimates, each piece's Estimates extracted at once: bit for bit what one Estimator.update per
+    # sample and one Estimator.estimate per publish time give.
+    cols = np.column_stack([np.asarray(inp[k], np.float64) for k in ('vel_left', 'vel_right', 'effort_left',
+                                                                        'effort_right', 'v_ref', 'w_ref',
+                                                                        'volt_left', 'volt_right', 'volt_count')])
+    stamps = np.ascontiguousarray(inp['stamp_ns'], np.int64)
+    publish = np.array([0, 0, 0, every_ns, end_ns], np.int64)
+    chunk = min(n, CHUNK)
+    snaps = np.zeros((chunk, snapshot_width(est.params)))
+    snap_ss = np.zeros((chunk, stream.SS_SIZE))
+    snap_rows = np.zeros(chunk, np.int64)
+    state = est.state
     out: list[Estimate] = []
-    rows: list[int] = []
-    step = max(1, n // 100)
-    next_ns = first_ns = None
-    for i, (vl, vr, el, er, v, w, stamp, ul, ur, un) in enumerate(zip(*cols)):
-        if un:
-            add_voltage(ul, ur, un)
-        if el != el and er != er:  # NaN: no effort
-            el = er = None
-        update(vl, vr, el, er, v, w, stamp_ns=stamp)
-        if next_ns is None:
-            next_ns = first_ns = stamp
-        if stamp >= next_ns or stamp - first_ns >= end_ns:
-            out.append(estimate())
-            rows.append(i)
-            while next_ns <= stamp:
-                next_ns += every_ns
-        if progress is not None and i % step == 0:
+    rows: list[np.ndarray] = []
+    last_good = None
+    i = 0
+    step = max(1, n // 100)  # samples between progress reports
+    while i < n:
+        i, got = stream.run_samples(est.stream, est.stamps, est.constants, state.paper, state.block, state.eq_v,
+                                    state.eq_w, state.rc, cols, stamps, i, min(n, i + step), publish, snaps,
+                                    snap_ss, snap_rows)
+        if got:
+            new, last_good = estimates(est.params, est.model, state.rc, snaps[:got], snap_ss[:got], last_good)
+            out.extend(new)
+            rows.append(snap_rows[:got].copy())
+        if progress is not None:
             progress(i, n)
-    if progress is not None:
-        progress(n, n)
-    return Reestimate(scenario, t_ns[np.asarray(rows, np.intp)], out, n, missing_ref, notes)
+    index = np.concatenate(rows).astype(np.intp) if rows else np.zeros(0, np.intp)
+    return Reestimate(scenario, t_ns[index], out, n, missing_ref, notes)
 
 
 def read_input(path: str | Path, *, copy: bool, progress: Callable[[int, int], None] | None = None) -> BagData:

@@ -9,10 +9,11 @@ import numpy as np
 
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
+from evarobot_lowlevel.estimation import stream as st
+from evarobot_lowlevel.estimation.extract import TINY, Physical, from_paper, from_robust, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, paper_theta0, robust_constants
 from evarobot_lowlevel.estimation.params import EstimatorParams
-from evarobot_lowlevel.estimation.stamps import clock_gains, clock_step
+from evarobot_lowlevel.estimation.stamps import clock_gains
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,28 +55,83 @@ class EstimatorState:
         self.eq_w[rb.ES_THETA : rb.ES_THETA + 3] = self.rc[rb.RC_EQ_W : rb.RC_EQ_W + 3]
 
 
-def excitation(params: EstimatorParams, state: EstimatorState) -> float:
-    """Smallest ratio of data information to prior weight over the robust parameters (>= 1: excited)."""
+def snapshot_width(params: EstimatorParams) -> int:
+    """Columns of one estimator-state snapshot (`snapshot`, `estimates`)."""
+    return rls.PS_SIZE if params.mode == 'paper' else rb.BS_SIZE + 2 * rb.ES_SIZE
+
+
+def snapshot(params: EstimatorParams, state: EstimatorState, out: np.ndarray) -> None:
+    """Copy the kernels' state into one snapshot row (paper: PS_*; robust: block, eq_v, eq_w)."""
     if params.mode == 'paper':
-        p = state.paper[rls.PS_P : rls.PS_P + 36].reshape(6, 6)
-        return float(params.initial_covariance / max(np.trace(p) / 6.0, 1e-300))
+        out[: rls.PS_SIZE] = state.paper
+    else:
+        b, e = rb.BS_SIZE, rb.ES_SIZE
+        out[:b], out[b : b + e], out[b + e : b + 2 * e] = state.block, state.eq_v, state.eq_w
+
+
+def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np.ndarray:
+    """Per snapshot row: the smallest ratio of data information to prior weight over the robust
+    parameters (>= 1: excited); paper mode: the initial covariance over the mean variance."""
+    if params.mode == 'paper':
+        p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
+        return params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300)
+    b, e = rb.BS_SIZE, rb.ES_SIZE
     ratios = []
-    for eq, base in ((state.eq_v, rb.RC_EQ_V), (state.eq_w, rb.RC_EQ_W)):
-        diag = np.abs(eq[rb.ES_SZP : rb.ES_SZP + 9].reshape(3, 3).diagonal())
-        lam = state.rc[base + 3 : base + 6]
-        ratios.extend(diag / np.maximum(lam, 1e-300))
-    return float(min(ratios))
+    for eq, base in ((snaps[:, b : b + e], rb.RC_EQ_V), (snaps[:, b + e : b + 2 * e], rb.RC_EQ_W)):
+        diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
+        ratios.append(diag / np.maximum(rc[base + 3 : base + 6], 1e-300))
+    ratio = np.hstack(ratios)
+    smallest = ratio[:, 0]
+    for j in range(1, ratio.shape[1]):  # as Python's min over the six: a NaN is kept only where it comes first
+        smallest = np.where(ratio[:, j] < smallest, ratio[:, j], smallest)
+    return smallest
 
 
-def physical(params: EstimatorParams, model: EstimatorModel, state: EstimatorState) -> Physical:
-    """Unsanitised physical parameters of the current state."""
+def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray) -> Physical:
+    """Unsanitised physical parameters of snapshot rows."""
     if params.mode == 'paper':
-        ps = state.paper
-        p_diag = ps[rls.PS_P : rls.PS_P + 36].reshape(6, 6).diagonal()
-        sse = ps[[rls.PS_SSE_V, rls.PS_SSE_W]]
-        return from_paper(model, ps[rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse[None, :],
-                          np.array([ps[rls.PS_COUNT]]), params.forgetting_factor)
-    return from_robust(model, *rb.output(state.block, state.eq_v, state.eq_w, state.rc))
+        p_diag = np.diagonal(snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6), axis1=1, axis2=2)
+        sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
+        return from_paper(model, snaps[:, rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse,
+                          np.ascontiguousarray(snaps[:, rls.PS_COUNT]), params.forgetting_factor)
+    b, e = rb.BS_SIZE, rb.ES_SIZE
+    return from_robust(model, *rb.output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc))
+
+
+def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray,
+              stream_rows: np.ndarray, last_good: Physical | None) -> tuple[list[Estimate], Physical]:
+    """The Estimate of each snapshot row (`snapshot`) with its streaming-state row (`stream.SS_*`).
+
+    `last_good`: the sanitised estimate before these rows (None: none yet). Returns the estimates and
+    the last row's sanitised parameters (the next call's `last_good`): rows taken one at a time give
+    what all at once give.
+    """
+    raw = physical(params, model, rc, snaps)
+    m, j = raw.mass_kg, raw.inertia_kg_m2
+    with np.errstate(invalid='ignore'):
+        replaced = ~(np.isfinite(m) & (m > TINY) & np.isfinite(j) & (j > TINY) & np.isfinite(raw.d_m))
+    phys, _ = sanitise(raw, last_good, model)
+    exc = excitation(params, rc, snaps).tolist()
+    if params.mode == 'paper':
+        e_v, e_w, changes = snaps[:, rls.PS_E_V].tolist(), snaps[:, rls.PS_E_W].tolist(), [0] * len(snaps)
+    else:
+        e_v, e_w = snaps[:, rb.BS_E_V].tolist(), snaps[:, rb.BS_E_W].tolist()
+        changes = [int(c) for c in snaps[:, rb.BS_CHANGES].tolist()]
+    cols = {f.name: getattr(phys, f.name).tolist() for f in dataclasses.fields(Physical)}
+    out = []
+    for i, (ss, bad) in enumerate(zip(stream_rows.tolist(), replaced.tolist())):
+        warnings = []
+        if bad:
+            warnings.append('estimate not physical yet: holding the last good one')
+        if exc[i] < 1.0:
+            warnings.append('trajectory does not excite every parameter: estimates lean on the prior')
+        dt_mean = ss[st.SS_DT_MEAN]
+        out.append(Estimate(params.mode, **{name: col[i] for name, col in cols.items()}, e_v=e_v[i], e_w=e_w[i], excitation=exc[i],
+                            changes=changes[i], samples=int(ss[st.SS_SAMPLES]), rejected=int(ss[st.SS_REJECTED]),
+                            warnings=tuple(warnings), input_rate_hz=1.0 / dt_mean if dt_mean > 0.0 else math.nan,
+                            torque_source='voltage' if ss[st.SS_VOLTAGE] else 'effort'))
+    last = Physical(**{f.name: getattr(phys, f.name)[-1:] for f in dataclasses.fields(Physical)})
+    return out, last
 
 
 class Estimator:
@@ -85,41 +141,57 @@ class Estimator:
         """Start from the nominal robot."""
         self.params = params
         self.model = model
+        self.constants = np.zeros(st.SK_SIZE)
+        k = self.constants
+        k[st.SK_ROBUST] = 0.0 if params.mode == 'paper' else 1.0
+        k[st.SK_GAMMA], k[st.SK_PERIOD], k[st.SK_INV_PERIOD] = (params.forgetting_factor, model.period_s,
+                                                                1.0 / model.period_s)
+        k[st.SK_ALPHA], k[st.SK_BETA] = clock_gains(params.stamp_filter_s, model.period_s)
+        k[st.SK_R], k[st.SK_SEP] = model.wheel_radius_m, model.wheel_separation_m
+        k[st.SK_TORQUE_PER_A], k[st.SK_EMF], k[st.SK_RESISTANCE] = (model.torque_per_a, model.emf_per_rad_s,
+                                                                    model.resistance_ohm)
         self.reset()
 
     def reset(self) -> None:
         """Forget all data (service `estimator/reset`)."""
         self.state = EstimatorState(self.params, self.model)
-        self.samples = 0
-        self.rejected = 0
+        self.stream = np.zeros(st.SS_SIZE)  # layout stream.SS_*
+        self.stream[st.SS_PERIOD] = self.model.period_s
+        self.stamps = np.zeros(st.NS_SIZE, np.int64)  # layout stream.NS_*
+        self.stamps[st.NS_PERIOD] = int(round(self.model.period_s * 1e9))
         self._last_good: Physical | None = None
-        self._last_ns: int | None = None  # stamp of the last sample used
-        self._first_ns = 0
-        self._clock = (0.0, self.model.period_s)  # recovered time of the last sample (s from the first), period
-        self._gains = clock_gains(self.params.stamp_filter_s, self.model.period_s)
-        self._prev = (0.0, 0.0, 0.0, 0.0)  # its velocities and positions (left, right)
-        self._volt = [0.0, 0.0, 0]  # sums of the applied voltages since then, and their count
-        self._dt_mean = math.nan
-        self._jitter_var = 0.0
-        self.torque_source = 'effort'
+        self._row = np.zeros((1, snapshot_width(self.params)))
+
+    @property
+    def samples(self) -> int:
+        """Samples used since the last reset."""
+        return int(self.stream[st.SS_SAMPLES])
+
+    @property
+    def rejected(self) -> int:
+        """Samples not used since the last reset."""
+        return int(self.stream[st.SS_REJECTED])
+
+    @property
+    def torque_source(self) -> str:
+        """Where the last sample used took its torque from: effort (measured current) or voltage."""
+        return 'voltage' if self.stream[st.SS_VOLTAGE] else 'effort'
 
     def add_voltage(self, left_v: float, right_v: float, periods: int = 1) -> None:
         """Applied armature voltage (/wheel_voltage) of one control period, or the sums of `periods` of
         them, for samples without effort."""
-        if math.isfinite(left_v) and math.isfinite(right_v) and periods > 0:
-            self._volt[0] += left_v
-            self._volt[1] += right_v
-            self._volt[2] += periods
+        st.add_voltage(self.stream, left_v, right_v, periods)
 
     @property
     def stamp_jitter_s(self) -> float:
         """Standard deviation of the stamps around the recovered sample times (smoothed; 0 with the tracker off)."""
-        return math.sqrt(self._jitter_var)
+        return math.sqrt(self.stream[st.SS_JITTER_VAR])
 
     @property
     def input_rate_hz(self) -> float:
         """Rate of the samples used, from their stamps (smoothed over about 100 samples)."""
-        return 1.0 / self._dt_mean if self._dt_mean > 0.0 else math.nan
+        dt_mean = self.stream[st.SS_DT_MEAN]
+        return 1.0 / dt_mean if dt_mean > 0.0 else math.nan
 
     def update(self, vel_left: float | None, vel_right: float | None, effort_left: float | None = None,
                effort_right: float | None = None, v_ref: float = 0.0, w_ref: float = 0.0, *,
@@ -131,97 +203,21 @@ class Estimator:
         velocities (None) the speed is the position difference over that interval (the first such
         sample only anchors the positions); without effort the torque comes from the mean /wheel_voltage since
         the previous sample (`add_voltage`) and the motor model. False (sample not used) for non-finite
-        input, a stamp not after the previous one, or no torque source.
+        input, a stamp not after the previous one, or no torque source. The steps: estimation.stream.
         """
-        have = self._last_ns is not None
-        if stamp_ns is None:
-            stamp_ns = (self._last_ns + int(round(self.model.period_s * 1e9))) if have else 0
-        if have:
-            clock = clock_step(*self._clock, (stamp_ns - self._first_ns) * 1e-9, *self._gains,
-                               1.0 / self.model.period_s)
-            dt = clock[0] - self._clock[0]
-        else:
-            clock, dt = (0.0, self._clock[1]), 0.0
-        if have and not dt > 0.0:
-            self.rejected += 1
-            return False
-        if vel_left is None or vel_right is None:
-            if not have:
-                self._first_ns = self._last_ns = stamp_ns
-                self._clock = clock
-                self._prev = (0.0, 0.0, pos_left, pos_right)
-                return False
-            vel_left = (pos_left - self._prev[2]) / dt
-            vel_right = (pos_right - self._prev[3]) / dt
-        tau_mean = effort_left is None or effort_right is None
-        if tau_mean:
-            n = self._volt[2]
-            if have and n == 0:
-                self.rejected += 1
-                return False
-            e_l, e_r = (self._volt[0] / n, self._volt[1] / n) if n else (0.0, 0.0)
-            effort_left = self.model.torque_from_voltage(e_l, 0.5 * (self._prev[0] + vel_left))
-            effort_right = self.model.torque_from_voltage(e_r, 0.5 * (self._prev[1] + vel_right))
-        r, sep = self.model.wheel_radius_m, self.model.wheel_separation_m
-        v = 0.5 * r * (vel_right + vel_left)  # inverse of eq. (7)
-        w = r * (vel_right - vel_left) / sep
-        tau_sum, tau_diff = effort_right + effort_left, effort_right - effort_left
-        st = self.state
-        if self.params.mode == 'paper':
-            ok = rls.paper_update(st.paper, dt, v, w, tau_sum, tau_diff, self.params.forgetting_factor,
-                                  self.model.period_s, tau_mean)
-        else:
-            ok = rb.robust_update(st.block, st.eq_v, st.eq_w, st.rc, dt, v, w, tau_sum, tau_diff, v_ref, w_ref,
-                                  tau_mean)
-        if ok:
-            self.samples += 1
-            if have:
-                self._dt_mean = dt if not self._dt_mean > 0.0 else self._dt_mean + 0.01 * (dt - self._dt_mean)
-                dev = (stamp_ns - self._last_ns) * 1e-9 - dt  # stamp interval minus recovered interval
-                self._jitter_var += 0.01 * (0.5 * dev * dev - self._jitter_var)
-            if not have:
-                self._first_ns = stamp_ns
-            self._last_ns = stamp_ns
-            self._clock = clock
-            self._prev = (vel_left, vel_right, pos_left, pos_right)
-            self._volt = [0.0, 0.0, 0]
-            self.torque_source = 'voltage' if tau_mean else 'effort'
-        else:
-            self.rejected += 1
-        return bool(ok)
+        has_vel = vel_left is not None and vel_right is not None
+        has_effort = effort_left is not None and effort_right is not None
+        st_ = self.state
+        return bool(st.update_one(
+            self.stream, self.stamps, self.constants, st_.paper, st_.block, st_.eq_v, st_.eq_w, st_.rc, has_vel,
+            float(vel_left) if has_vel else 0.0, float(vel_right) if has_vel else 0.0, has_effort,  # type: ignore[arg-type]
+            float(effort_left) if has_effort else 0.0, float(effort_right) if has_effort else 0.0,  # type: ignore[arg-type]
+            float(v_ref), float(w_ref), stamp_ns is not None, int(stamp_ns) if stamp_ns is not None else 0,
+            float(pos_left), float(pos_right)))
 
     def estimate(self) -> Estimate:
         """Current estimate; never NaN, inf or a negative mass (falls back to the last good one)."""
-        phys, replaced = sanitise(physical(self.params, self.model, self.state), self._last_good, self.model)
-        self._last_good = phys  # bad groups already hold their last good values
-        st = self.state
-        warnings = []
-        if replaced:
-            warnings.append('estimate not physical yet: holding the last good one')
-        exc = excitation(self.params, st)
-        if exc < 1.0:
-            warnings.append('trajectory does not excite every parameter: estimates lean on the prior')
-        if self.params.mode == 'paper':
-            e_v, e_w, changes = st.paper[rls.PS_E_V], st.paper[rls.PS_E_W], 0
-        else:
-            e_v, e_w, changes = st.block[rb.BS_E_V], st.block[rb.BS_E_W], int(st.block[rb.BS_CHANGES])
-        return Estimate(
-            mode=self.params.mode,
-            mass_kg=float(phys.mass_kg[0]),
-            payload_kg=float(phys.payload_kg[0]),
-            d_m=float(phys.d_m[0]),
-            inertia_kg_m2=float(phys.inertia_kg_m2[0]),
-            inertia_with_d_kg_m2=float(phys.inertia_with_d_kg_m2[0]),
-            mass_std_kg=float(phys.mass_std_kg[0]),
-            d_std_m=float(phys.d_std_m[0]),
-            inertia_std_kg_m2=float(phys.inertia_std_kg_m2[0]),
-            e_v=float(e_v),
-            e_w=float(e_w),
-            excitation=exc,
-            changes=changes,
-            samples=self.samples,
-            rejected=self.rejected,
-            warnings=tuple(warnings),
-            input_rate_hz=self.input_rate_hz,
-            torque_source=self.torque_source,
-        )
+        snapshot(self.params, self.state, self._row[0])
+        (est,), self._last_good = estimates(self.params, self.model, self.state.rc, self._row, self.stream[None, :],
+                                            self._last_good)
+        return est
