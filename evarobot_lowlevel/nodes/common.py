@@ -279,24 +279,34 @@ class Shutdown:
     coming) is ended by `watch(node, future)`: a 10 Hz steady timer that completes the future once a
     signal came. While `deferred` (building the nodes: a KeyboardInterrupt inside numba's compiler or
     rclpy would leave half-built objects whose finalizers print at exit), a first signal only sets the
-    request and a second one ends the process at once (exit 130). `ignore()` during the final cleanup:
-    a second Ctrl-C must not cut a bag short.
+    request and a second one ends the process at once (exit 130). With `exit_while_deferred` (a build
+    that owns no data: a cold start compiles the kernels for a minute or more) the first signal already
+    ends the process at once, quietly, exit 0. `ignore()` during the final cleanup: a second Ctrl-C must
+    not cut a bag short.
     """
 
-    def __init__(self, deferred: bool = False) -> None:
+    def __init__(self, deferred: bool = False, *, exit_while_deferred: bool = False) -> None:
         """Install the handlers for SIGINT and SIGTERM (also when SIGINT was ignored: background jobs)."""
         import signal
 
         self.requested = False
         self.deferred = deferred
+        self.exit_while_deferred = exit_while_deferred
         self.timer = None
         self._previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def _handler(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
-        if self.requested and self.deferred:
+        if self.deferred and (self.requested or self.exit_while_deferred):
             import os
+            import sys
 
-            os._exit(130)  # a second signal while starting: do not wait for the start to finish
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            # A second signal while starting, or a start with nothing to lose: do not wait for it to finish.
+            os._exit(130 if self.requested else 0)
         self.requested = True
 
     def watch(self, node, future) -> None:
@@ -329,11 +339,13 @@ class Shutdown:
             signal.signal(sig, handler)
 
 
-def run_node(node_cls, args: list[str] | None = None) -> None:
+def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool = False) -> None:
     """main() of every node: init, spin (executor of $EVAROBOT_EXECUTOR), clean shutdown on Ctrl-C/SIGTERM.
 
-    A signal is a request (`Shutdown`): seen once the node is built (a cold start compiles the kernels
-    for some seconds; a second signal ends it at once), then within one spin: the node is closed (the
+    A signal while the node is being built (a fresh install compiles the kernels there, for a minute or
+    more) ends the process at once with exit 0: nothing has run yet. A node whose build opens its data
+    (`build_owns_data`: the recorder's bag) instead sees the signal once built (a second one ends it at
+    once). Once running, a signal is a request (`Shutdown`) seen within one spin: the node is closed (the
     recorder's bag) and destroyed while its context is still valid, with further signals ignored. Exit
     code 0, no traceback.
     An EvarobotError (a bad parameter) prints one line and exits 2.
@@ -341,7 +353,7 @@ def run_node(node_cls, args: list[str] | None = None) -> None:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = Shutdown(deferred=True)
+    stop = Shutdown(deferred=True, exit_while_deferred=not build_owns_data)
     node = None
     code = 0
     try:

@@ -273,7 +273,7 @@ def _drain(writer: ChunkedBagWriter, queue: collections.deque) -> None:
 
 def main(args: list[str] | None = None) -> None:
     """Console script `recorder_node`."""
-    common.run_node(RecorderNode, args)
+    common.run_node(RecorderNode, args, build_owns_data=True)  # the bag is opened while building
 
 
 if __name__ == '__main__':
