@@ -11,6 +11,7 @@
 - cost: the offline 60 s run with adaptive feedforward against none, measured in this run.
 
     .venv/bin/python bench/bench_adaptive.py [--seeds N] [--change-seeds N] [--tables tracking,change,...]
+        [--payloads 0,5,10,15] [--estimators robust,paper]
 """
 
 from __future__ import annotations
@@ -30,15 +31,16 @@ MODES = ('none', 'nominal', 'adaptive')
 TABLES = ('tracking', 'change', 'scaling', 'estimator', 'cost')
 
 
-def tracking_table(seeds: int) -> None:
+def tracking_table(seeds: int, payloads: tuple[float, ...] = (0.0, 5.0, 10.0, 15.0),
+                   estimators: tuple[str, ...] = ('robust', 'paper')) -> None:
     """Tracking RMS per payload, estimator and eight period."""
     print('| eight | estimator | payload | none mean / worst (mm) | nominal mean / worst | adaptive mean / worst '
           '| adaptive / none worst (mean) |')
     print('|---|---|---|---|---|---|---|')
     worst: list[str] = []
     for period in (60.0, 45.0):
-        for estimator in ('robust', 'paper'):
-            for payload in (0.0, 5.0, 10.0, 15.0):
+        for estimator in estimators:
+            for payload in payloads:
                 rms = {}
                 for mode in MODES:
                     scs = [Scenario().with_overrides({
@@ -147,12 +149,21 @@ def main() -> None:
     parser.add_argument('--change-seeds', type=int, default=12)
     parser.add_argument('--tables', default=','.join(TABLES),
                         help=f'comma-separated subset of {",".join(TABLES)} (default: all)')
+    parser.add_argument('--payloads', default='0,5,10,15', help='tracking table: payloads in kg (default %(default)s)')
+    parser.add_argument('--estimators', default='robust,paper', help='tracking table: estimator modes (default %(default)s)')
     args = parser.parse_args()
+    try:
+        payloads = tuple(float(p) for p in args.payloads.split(','))
+    except ValueError:
+        parser.exit(2, f'--payloads: not a comma-separated list of numbers: {args.payloads!r}\n')
+    estimators = tuple(e.strip() for e in args.estimators.split(',') if e.strip())
+    if not estimators or any(e not in ('robust', 'paper') for e in estimators):
+        parser.exit(2, f'--estimators: choose from robust,paper: {args.estimators!r}\n')
     chosen = [t.strip() for t in args.tables.split(',') if t.strip()]
     unknown = [t for t in chosen if t not in TABLES]
     if unknown:
         parser.exit(2, f'--tables: unknown table {unknown[0]!r}, choose from {",".join(TABLES)}\n')
-    runs = {'tracking': lambda: tracking_table(args.seeds), 'change': lambda: change_table(args.change_seeds),
+    runs = {'tracking': lambda: tracking_table(args.seeds, payloads, estimators), 'change': lambda: change_table(args.change_seeds),
             'scaling': lambda: scaling_table(args.seeds), 'estimator': lambda: estimator_table(args.seeds),
             'cost': cost}
     for table in TABLES:

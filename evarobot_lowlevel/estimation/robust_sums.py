@@ -48,7 +48,9 @@ ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics kee
 ES_OMEGA, ES_OMTH = ES_FROZEN + 1, ES_FROZEN + 10  # carried information Omega and Omega theta_c (robust_gmm)
 ES_COMEGA, ES_COMTH = ES_OMTH + 3, ES_OMTH + 12  # the same for the open candidate
 ES_GMM = ES_COMTH + 3  # 1 once a change carried information: theta solves the GMM normal equations
-ES_GWORK = ES_GMM + 1  # scratch of robust_gmm
+# Output sums of the noise level at the current estimate (`fit_sigma2`): S_yy, S_phiy, S_phiphi, weight.
+ES_QYY, ES_QPY, ES_QPP, ES_QNW = ES_GMM + 1, ES_GMM + 2, ES_GMM + 5, ES_GMM + 14
+ES_GWORK = ES_QNW + 1  # scratch of robust_gmm
 ES_SIZE = ES_GWORK + GMM_WORK
 
 # Configuration.
@@ -66,6 +68,7 @@ RC_SIZE = 36
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
+FIT_MIN_BLOCKS = 50.0  # weight of the output sums before the noise level at the current estimate is used
 
 
 @kernel
@@ -151,8 +154,34 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
                     w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
     dof = es[ES_NNW] - 3.0
-    es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    s2 = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    fit = fit_sigma2(es)
+    if s2 > 0.0 and 0.0 <= fit < s2:  # the residuals of an estimate still far off inflate the running sums
+        s2 = fit
+    es[ES_SIGMA2] = s2
     es[ES_LRV] = _long_run(es)
+
+
+@kernel
+def fit_sigma2(es: np.ndarray) -> float:
+    """Noise level of the block equations at the current theta from the output sums; -1 if too few blocks.
+
+    sigma^2 = (S_yy - 2 theta' S_phiy + theta' S_phiphi theta) / (n - 3), all forgotten as S_zphi. The
+    running residual sums (ES_SSE) hold each block's residual at the estimate of its time, so an early
+    estimate far off (or a false alarm's freeze) keeps them high for the whole memory; this level
+    is re-evaluated with the current estimate. A change's misfit raises it instead, so the running
+    level (clipped, frozen during a candidate) stays the guard and the smaller of the two is used.
+    """
+    dof = es[ES_QNW] - 3.0
+    if dof < FIT_MIN_BLOCKS:
+        return -1.0
+    th = es[ES_THETA : ES_THETA + 3]
+    acc = es[ES_QYY]
+    for i in range(3):
+        acc -= 2.0 * th[i] * es[ES_QPY + i]
+        for j in range(3):
+            acc += th[i] * es[ES_QPP + 3 * i + j] * th[j]
+    return max(acc, 0.0) / dof
 
 
 
