@@ -124,12 +124,6 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_NW] = gamma * es[ES_NW] + 1.0
     es[ES_WNW] = sg * es[ES_WNW] + 1.0
     es[ES_CNW] += 1.0
-    es[ES_QYY] = gamma * es[ES_QYY] + y * y  # output sums of the noise level at the current theta
-    for i in range(3):
-        es[ES_QPY + i] = gamma * es[ES_QPY + i] + p[i] * y
-        for j in range(3):
-            es[ES_QPP + 3 * i + j] = gamma * es[ES_QPP + 3 * i + j] + p[i] * p[j]
-    es[ES_QNW] = gamma * es[ES_QNW] + 1.0
     _solve(es, rc, eq)
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour

@@ -101,8 +101,6 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
-    # The output sums (`fit_sigma2`) are kept: the old payload's blocks misfit the new estimate, so
-    # they cannot shrink the noise level until forgotten (afresh, a second of held noise could).
     if carry:  # the new estimate keeps the old segment's payload-independent information
         for i in range(9):
             es[ES_OMEGA + i] = es[ES_COMEGA + i]

@@ -48,9 +48,7 @@ ES_FROZEN = ES_CCOV + 9  # 1 while a candidate is open: the noise statistics kee
 ES_OMEGA, ES_OMTH = ES_FROZEN + 1, ES_FROZEN + 10  # carried information Omega and Omega theta_c (robust_gmm)
 ES_COMEGA, ES_COMTH = ES_OMTH + 3, ES_OMTH + 12  # the same for the open candidate
 ES_GMM = ES_COMTH + 3  # 1 once a change carried information: theta solves the GMM normal equations
-# Output sums of the noise level at the current estimate (`fit_sigma2`): S_yy, S_phiy, S_phiphi, weight.
-ES_QYY, ES_QPY, ES_QPP, ES_QNW = ES_GMM + 1, ES_GMM + 2, ES_GMM + 5, ES_GMM + 14
-ES_GWORK = ES_QNW + 1  # scratch of robust_gmm
+ES_GWORK = ES_GMM + 1  # scratch of robust_gmm
 ES_SIZE = ES_GWORK + GMM_WORK
 
 # Configuration.
@@ -68,8 +66,6 @@ RC_SIZE = 36
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
-FIT_MIN_BLOCKS = 50.0  # independent blocks in the output sums before the level at the current estimate counts
-FIT_REPAIR = 10.0  # the running noise level is capped at this many times the level at the current estimate
 
 
 @kernel
@@ -154,44 +150,10 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     else:
         _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
                     w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
-    es[ES_LRV] = _long_run(es)
     dof = es[ES_NNW] - 3.0
-    if dof > 1.0:
-        fit = fit_sigma2(es, es[ES_LRV])
-        if fit >= 0.0 and FIT_REPAIR * fit * dof < es[ES_SSE]:
-            # The running sums hold residuals of an estimate far off (early, or frozen by a false
-            # alarm): they are scaled down to FIT_REPAIR times the level at the current estimate, their
-            # colour (r_k) kept. Below that the running level stands as it is (the change test is
-            # calibrated on it; scaling it down to the level itself raised false changes 7 -> 29 per
-            # 100 runs with the disturbance held 200 ms).
-            shrink = FIT_REPAIR * fit * dof / es[ES_SSE]
-            es[ES_SSE] *= shrink
-            for k in range(NW_LAGS):
-                es[ES_LAGS + k] *= shrink
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
+    es[ES_LRV] = _long_run(es)
 
-
-@kernel
-def fit_sigma2(es: np.ndarray, lrv: float) -> float:
-    """Noise level of the block equations at the current theta from the output sums; -1 if too few blocks.
-
-    sigma^2 = (S_yy - 2 theta' S_phiy + theta' S_phiphi theta) / (n - 3), all forgotten as S_zphi;
-    -1 until (n - 3) / lrv, the weight in independent blocks, reaches FIT_MIN_BLOCKS. The running
-    residual sums (ES_SSE) hold each block's residual at the estimate of its time, so an early
-    estimate far off (kept by a false alarm's freeze) inflates them for the whole memory; `_solve`
-    caps them at FIT_REPAIR times this level. A change's misfit raises this
-    level instead, so the running sums (clipped, frozen while a candidate is open) stay the guard.
-    """
-    dof = es[ES_QNW] - 3.0
-    if dof < FIT_MIN_BLOCKS * max(lrv, 1.0):
-        return -1.0
-    th = es[ES_THETA : ES_THETA + 3]
-    acc = es[ES_QYY]
-    for i in range(3):
-        acc -= 2.0 * th[i] * es[ES_QPY + i]
-        for j in range(3):
-            acc += th[i] * es[ES_QPP + 3 * i + j] * th[j]
-    return max(acc, 0.0) / dof
 
 
 @kernel
