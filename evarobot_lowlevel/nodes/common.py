@@ -40,6 +40,7 @@ VOLTAGE_CMD_LABEL = 'left_v,right_v,stamp_sec,stamp_nanosec'
 
 # Every-step topics: reliable and deep enough that a reader lagging a few hundred steps loses nothing.
 STEP_DEPTH = 2000
+STOP_WATCHDOG_S = 10.0  # a node without data ends at the latest this long after a stop request
 STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 SLOW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -268,6 +269,19 @@ def make_executor(kind: str | None = None, context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def quiet_exit(code: int) -> None:
+    """End the process now with `code`, output flushed, no finalizer run (half-built or hung objects)."""
+    import os
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, RuntimeError):  # closed, or a flush already under way (reentrant)
+            pass
+    os._exit(code)
+
+
 class Shutdown:
     """SIGINT and SIGTERM as a request that the program checks between two spins.
 
@@ -282,32 +296,35 @@ class Shutdown:
     request and a second one ends the process at once (exit 130). With `exit_while_deferred` (a build
     that owns no data: a cold start compiles the kernels for a minute or more) the first signal already
     ends the process at once, quietly, exit 0. `ignore()` during the final cleanup: a second Ctrl-C must
-    not cut a bag short.
+    not cut a bag short. With `exit_after_s` (a running node that owns no data) a request also arms a
+    watchdog: if the program has not ended that many seconds later (a rare hang in rclpy's or the DDS
+    layer's teardown), it ends quietly with exit 0.
     """
 
-    def __init__(self, deferred: bool = False, *, exit_while_deferred: bool = False) -> None:
+    def __init__(self, deferred: bool = False, *, exit_while_deferred: bool = False,
+                 exit_after_s: float | None = None) -> None:
         """Install the handlers for SIGINT and SIGTERM (also when SIGINT was ignored: background jobs)."""
         import signal
 
         self.requested = False
         self.deferred = deferred
         self.exit_while_deferred = exit_while_deferred
+        self.exit_after_s = exit_after_s
         self.timer = None
+        self._watchdog = None
         self._previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def _handler(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
         if self.deferred and (self.requested or self.exit_while_deferred):
-            import os
-            import sys
-
-            for stream in (sys.stdout, sys.stderr):
-                try:
-                    stream.flush()
-                except (OSError, ValueError):
-                    pass
             # A second signal while starting, or a start with nothing to lose: do not wait for it to finish.
-            os._exit(130 if self.requested else 0)
+            quiet_exit(130 if self.requested else 0)
         self.requested = True
+        if self.exit_after_s is not None and self._watchdog is None and not self.deferred:
+            import threading
+
+            self._watchdog = threading.Timer(self.exit_after_s, quiet_exit, args=(0,))
+            self._watchdog.daemon = True
+            self._watchdog.start()
 
     def watch(self, node, future) -> None:
         """Complete `future` (result None) within 0.1 s of a signal, from a timer of `node`."""
@@ -347,13 +364,16 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
     (`build_owns_data`: the recorder's bag) instead sees the signal once built (a second one ends it at
     once). Once running, a signal is a request (`Shutdown`) seen within one spin: the node is closed (the
     recorder's bag) and destroyed while its context is still valid, with further signals ignored. Exit
-    code 0, no traceback.
+    code 0, no traceback. A node without data that has not ended STOP_WATCHDOG_S after the signal ends
+    then, quietly, exit 0.
     An EvarobotError (a bad parameter) prints one line and exits 2.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = Shutdown(deferred=True, exit_while_deferred=not build_owns_data)
+    # A node without data ends at the latest STOP_WATCHDOG_S after a stop request, even if a teardown hangs.
+    stop = Shutdown(deferred=True, exit_while_deferred=not build_owns_data,
+                    exit_after_s=None if build_owns_data else STOP_WATCHDOG_S)
     node = None
     code = 0
     try:
