@@ -371,7 +371,6 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    # A node without data ends at the latest STOP_WATCHDOG_S after a stop request, even if a teardown hangs.
     stop = Shutdown(deferred=True, exit_while_deferred=not build_owns_data,
                     exit_after_s=None if build_owns_data else STOP_WATCHDOG_S)
     node = None
