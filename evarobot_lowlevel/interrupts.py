@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 
 def forget_handled_interrupt() -> None:
     """Clear CPython's record of a KeyboardInterrupt that ended an exec'd string, once it is handled.
@@ -12,3 +15,13 @@ def forget_handled_interrupt() -> None:
     flag; this one cannot be interrupted before it does.
     """
     exec('pass', {})  # noqa: S102 - a constant string, run only for the reset described above
+
+
+def quiet_exit(code: int) -> None:
+    """End the process now with `code`, output flushed, no finalizer run (half-built or hung objects)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, RuntimeError):  # closed, or a flush already under way (reentrant)
+            pass
+    os._exit(code)

@@ -31,6 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
+from evarobot_lowlevel.interrupts import quiet_exit
 from evarobot_lowlevel.parameters import describe_range
 from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
 
@@ -267,19 +268,6 @@ def make_executor(kind: str | None = None, context=None):
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor(context=context)
-
-
-def quiet_exit(code: int) -> None:
-    """End the process now with `code`, output flushed, no finalizer run (half-built or hung objects)."""
-    import os
-    import sys
-
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError, RuntimeError):  # closed, or a flush already under way (reentrant)
-            pass
-    os._exit(code)
 
 
 class Shutdown:

@@ -8,17 +8,16 @@ rclpy, numpy and numba ends it quietly (exit 0) instead of with a KeyboardInterr
 from __future__ import annotations
 
 import importlib
-import os
 import signal
 import sys
 
-from evarobot_lowlevel.interrupts import forget_handled_interrupt
+from evarobot_lowlevel.interrupts import forget_handled_interrupt, quiet_exit
 
 NODES = ('plant_node', 'controller_node', 'estimator_node', 'trajectory_node', 'recorder_node')
 
 
 def _exit_now(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
-    os._exit(0)  # nothing to clean up yet; no finalizer of a half-imported module runs
+    quiet_exit(0)  # nothing to clean up yet; no finalizer of a half-imported module runs
 
 
 def start(name: str, args: list[str] | None = None) -> int:
