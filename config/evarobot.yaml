@@ -92,6 +92,8 @@
       block_s: 0.02  # robust mode: equations are summed over blocks this long
       memory_s: 120.0  # robust mode: forgetting time constant
       prior_blocks: 1.0  # robust mode: weight of the nominal-robot prior, in blocks
+      early_prior_blocks: 50.0  # robust mode: extra weight of the nominal robot's J_eff and yaw friction at the start, in blocks; fades over early_prior_s
+      early_prior_s: 10.0  # robust mode: time constant over which the early prior's extra weight fades
       change_threshold: 10.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
       change_window_s: 3.0  # robust mode: window of the change test
       change_discount: 0.0  # robust mode: weight kept of old data after a change

@@ -152,7 +152,7 @@ def test_candidate_wald_statistic_matches_numpy() -> None:
     es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()
     es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
     wald = robust_change._candidate_wald(es, rc, rb.RC_EQ_V)
-    lam = np.diag(rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])
+    lam = np.diag(es[rb.ES_LAM : rb.ES_LAM + 3])  # the prior's weight now (ES_LAM)
     a_inv = np.linalg.inv(z.T @ phi + lam)
     theta = a_inv @ (z.T @ y + lam @ es[rb.ES_OTHETA : rb.ES_OTHETA + 3])
     prior = np.diag(rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9])
@@ -181,3 +181,42 @@ def test_sim_payload_change_flag_and_json_fields(cli_env: dict[str, str]) -> Non
                               env=cli_env, timeout=120, cwd=ROOT)
         assert proc.returncode == 2, proc.stderr
         assert needle in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_early_prior_fades_as_its_formula() -> None:
+    """Kernel against the readable formulation: Lambda after n blocks = lambda + gamma^n lambda_early."""
+    sc = Scenario()
+    from evarobot_lowlevel.estimation.estimator import EstimatorState
+
+    st = EstimatorState(sc.estimator, sc.estimator_model())
+    rc, es = st.rc, st.eq_w
+    base, early = rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6], rc[rb.RC_EARLY_W : rb.RC_EARLY_W + 3]
+    assert early[1] == 0.0 and early[2] == pytest.approx(50.0 * base[2])  # J_eff and friction, not c_j
+    assert es[rb.ES_LAM : rb.ES_LAM + 3] == pytest.approx(base + early)
+    for _ in range(250):
+        rb.fade_early_prior(es, rc, rb.RC_EQ_W)
+    gamma = np.exp(-sc.estimator.block_s / sc.estimator.early_prior_s)
+    assert rc[rb.RC_EARLY_GAMMA] == pytest.approx(gamma)
+    assert es[rb.ES_LAM : rb.ES_LAM + 3] == pytest.approx(base + gamma**250 * early, rel=1e-12)
+    assert np.all(st.eq_v[rb.ES_LAM : rb.ES_LAM + 3] == rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])  # v-equation: none
+
+
+@pytest.mark.parametrize('early_blocks', [50.0, 0.0])
+def test_early_prior_keeps_j_eff_and_m_d_sane_in_the_first_seconds(early_blocks: float) -> None:
+    """45 s eight, 10 kg at 0.1 m: without the early prior J_t fell to 0.01-0.3 of the truth at 2-4 s and
+    m d to about half of it, which the adaptive feedforward then used; with it J_t stays near the nominal
+    robot's (0.74 of the truth) and m d comes within 25 % by 3 s."""
+    seeds = (7, 71)
+    scs = [Scenario().with_overrides({'payload.mass_kg': 10.0, 'payload.com_x_m': -0.1, 'trajectory.period_s': 45.0,
+                                      'sim.duration_s': 4.0, 'disturbance.seed': s,
+                                      'estimator.early_prior_blocks': early_blocks}) for s in seeds]
+    batch = simulate_batch(scs)
+    for sc, est in zip(scs, batch.estimates):
+        truth = sc.plant().mass_properties()
+        j = est.inertia_kg_m2[(est.time_s >= 2.0) & (est.time_s <= 4.0)] / truth.inertia_p_kg_m2
+        late = (est.time_s >= 3.0) & (est.time_s <= 4.0)
+        md = est.mass_kg[late] * est.d_m[late] / (truth.mass_kg * -truth.com_x_m)
+        if early_blocks > 0.0:
+            assert np.min(j) > 0.5 and np.min(md) > 0.75 and np.max(md) < 1.25, (np.min(j), np.min(md), np.max(md))
+        else:  # the test can fail: the old behaviour
+            assert np.min(j) < 0.3 and np.min(md) < 0.6, (np.min(j), np.min(md))

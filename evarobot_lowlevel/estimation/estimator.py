@@ -51,8 +51,8 @@ class EstimatorState:
         self.block[rb.BS_HOLDOFF] = self.rc[rb.RC_HOLDOFF]
         self.eq_v = np.zeros(rb.ES_SIZE)
         self.eq_w = np.zeros(rb.ES_SIZE)
-        self.eq_v[rb.ES_THETA : rb.ES_THETA + 3] = self.rc[rb.RC_EQ_V : rb.RC_EQ_V + 3]
-        self.eq_w[rb.ES_THETA : rb.ES_THETA + 3] = self.rc[rb.RC_EQ_W : rb.RC_EQ_W + 3]
+        rb.initial_prior(self.eq_v, self.rc, rb.RC_EQ_V)
+        rb.initial_prior(self.eq_w, self.rc, rb.RC_EQ_W)
 
 
 def snapshot_width(params: EstimatorParams) -> int:

@@ -123,4 +123,11 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
         rc[base : base + 3] = theta0
         rc[base + 3 : base + 6] = np.asarray(typical) * params.prior_blocks
         rc[base + 6 : base + 9] = np.asarray(spread) ** 2
+    # Early in a run the yaw equation barely separates J_eff from c_j (both scale together: J_eff fell to
+    # 0.006-0.07 kg m^2 at 2-4 s against 0.3-0.4), and m d and the noise statistics inherited that. A payload
+    # moves J_eff by tens of per cent, not tenfold: the nominal J_eff and yaw friction get extra weight
+    # that fades over early_prior_s, so it leaves no bias once the data carry J_eff (README, issue 9).
+    rc[rb.RC_EARLY_W : rb.RC_EARLY_W + 3] = np.asarray(typical_w) * (params.early_prior_blocks, 0.0,
+                                                                     params.early_prior_blocks)
+    rc[rb.RC_EARLY_GAMMA] = np.exp(-block_s / params.early_prior_s)
     return rc

@@ -19,6 +19,10 @@ class EstimatorParams(Parameters):
     block_s: float = param(0.02, 0.002, 1.0, 'robust mode: equations are summed over blocks this long')
     memory_s: float = param(120.0, 1.0, 1e6, 'robust mode: forgetting time constant')
     prior_blocks: float = param(1.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
+    early_prior_blocks: float = param(50.0, 0.0, 1e6, "robust mode: extra weight of the nominal robot's J_eff and "
+                                      'yaw friction at the start, in blocks; fades over early_prior_s')
+    early_prior_s: float = param(10.0, 0.02, 1e6, "robust mode: time constant over which the early prior's extra "
+                                 'weight fades')
     change_threshold: float = param(10.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
     change_window_s: float = param(3.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.0, 0.0, 1.0, 'robust mode: weight kept of old data after a change')

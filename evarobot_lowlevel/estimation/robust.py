@@ -11,7 +11,8 @@ not touch:
 
 with c_m = 1/(r m_eff), c_d = m d / m_eff, c_t = L/(2 r J_eff), c_j = m d / J_eff (eq. 24). The
 nominal robot is a weak prior that is never forgotten, so unexcited directions fall back to it
-instead of winding up.
+instead of winding up. At the start the yaw equation's J_eff and friction get extra prior weight that
+fades over `early_prior_s` (`fade_early_prior`): the first seconds barely separate J_eff from c_j.
 
 Noise: the residuals' level (sigma^2, from sums with residuals clipped at CLIP_SIGMAS) and colour
 (long-run variance factor, Newey-West over NW_LAGS lags) are estimated online, so a rougher floor
@@ -41,7 +42,7 @@ from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solv
 
 
 @kernel
-def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -> None:
+def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -> None:
     """Fill `out` (n, 9) with the covariance of each equation-state row (see `covariance`)."""
     a = np.empty(9)
     ainv = np.empty(9)
@@ -55,7 +56,7 @@ def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, o
             if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
                          prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out[n]):
                 continue
-        if not _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], lam, prior_var, scale, a, ainv,
+        if not _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var, scale, a, ainv,
                          out[n]):
             out[n, :] = np.nan
 
@@ -63,13 +64,13 @@ def _covariance_rows(rows: np.ndarray, lam: np.ndarray, prior_var: np.ndarray, o
 def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
     """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SIZE): IV sandwich + prior share.
 
-    cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda,
+    cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
     with lrv the residuals' long-run variance factor (`_long_run`); after a change that carried
     information (ES_GMM) the inverse of the GMM normal matrix (`robust_gmm`).
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))
-    _covariance_rows(rows, np.ascontiguousarray(rc[eq + 3 : eq + 6]), np.ascontiguousarray(rc[eq + 6 : eq + 9]), out)
+    _covariance_rows(rows, np.ascontiguousarray(rc[eq + 6 : eq + 9]), out)
     return out
 
 
@@ -124,6 +125,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_NW] = gamma * es[ES_NW] + 1.0
     es[ES_WNW] = sg * es[ES_WNW] + 1.0
     es[ES_CNW] += 1.0
+    fade_early_prior(es, rc, eq)
     _solve(es, rc, eq)
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour

@@ -38,7 +38,7 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
                        gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9],
                        es[ES_OMTH : ES_OMTH + 3], g, w[9:12], ocov)
     else:
-        ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], rc[eq + 3 : eq + 6], rc[eq + 6 : eq + 9],
+        ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], es[ES_LAM : ES_LAM + 3], rc[eq + 6 : eq + 9],
                        scale, w[0:9], w[9:18], ocov)
     if not ok:
         for i in range(9):
@@ -55,7 +55,7 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     W = d' (P_cand + P_old)^-1 d, d = theta_cand - theta_old: chi-square(3) if the payload did not change.
     """
     w = es[ES_WORK : ES_WORK + 27]
-    lam = rc[eq + 3 : eq + 6]
+    lam = es[ES_LAM : ES_LAM + 3]
     if rc[RC_CARRY] > 0.0:  # GMM form with the old segment's payload-independent ratios (robust_gmm)
         # Its prior: the old estimate with the nominal prior's spread (a stronger prior measured worse).
         if not gmm_solve(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], es[ES_CSZZ : ES_CSZZ + 9],

@@ -49,7 +49,9 @@ ES_OMEGA, ES_OMTH = ES_FROZEN + 1, ES_FROZEN + 10  # carried information Omega a
 ES_COMEGA, ES_COMTH = ES_OMTH + 3, ES_OMTH + 12  # the same for the open candidate
 ES_GMM = ES_COMTH + 3  # 1 once a change carried information: theta solves the GMM normal equations
 ES_GWORK = ES_GMM + 1  # scratch of robust_gmm
-ES_SIZE = ES_GWORK + GMM_WORK
+ES_LAM = ES_GWORK + GMM_WORK  # the prior's weight Lambda (diagonal) now: the nominal one + the fading early one
+ES_EARLY = ES_LAM + 3  # share left of the early prior's weight (1 at the start, x RC_EARLY_GAMMA per block)
+ES_SIZE = ES_EARLY + 1
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -62,7 +64,9 @@ RC_COMMIT_BLOCKS = 32  # blocks the candidate must stay the output before it rep
 RC_BLOCK_S = 33  # block length (s): a block closes at the first sample within half an interval of it
 RC_CARRY = 34  # 1: a candidate and the estimate after a change carry the payload-independent ratios
 RC_CARRY_CD = 35  # std of c_d's drift with which the v-equation's c_d is carried too, 0 = not carried
-RC_SIZE = 36
+RC_EARLY_V, RC_EARLY_W = 36, 39  # each: the early prior's extra weight (3), added to lambda at the start
+RC_EARLY_GAMMA = 42  # fade of the early prior's weight per block
+RC_SIZE = 43
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
@@ -82,6 +86,27 @@ def _long_run(es: np.ndarray) -> float:
     for k in range(NW_LAGS):
         acc += (1.0 - (k + 1.0) / (NW_LAGS + 1.0)) * es[ES_LAGS + k]
     return min(max(1.0 + 2.0 * acc / sse, 0.5), NW_LAGS + 1.0)
+
+
+@kernel
+def fade_early_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """One block on: ES_LAM = the nominal prior's weight + what is left of the early prior's extra weight.
+
+    Lambda_i = lambda_i + f lambda_early_i, f = RC_EARLY_GAMMA^blocks (`initial_prior` sets f = 1).
+    """
+    early = RC_EARLY_V if eq == RC_EQ_V else RC_EARLY_W
+    f = es[ES_EARLY] * rc[RC_EARLY_GAMMA]
+    es[ES_EARLY] = f
+    for i in range(3):
+        es[ES_LAM + i] = rc[eq + 3 + i] + f * rc[early + i]
+
+
+def initial_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """A fresh equation state: theta at the prior, the early prior at its full weight."""
+    early = RC_EARLY_V if eq == RC_EQ_V else RC_EARLY_W
+    es[ES_THETA : ES_THETA + 3] = rc[eq : eq + 3]
+    es[ES_EARLY] = 1.0
+    es[ES_LAM : ES_LAM + 3] = rc[eq + 3 : eq + 6] + rc[early : early + 3]
 
 
 @kernel
@@ -148,7 +173,7 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
                   rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9], es[ES_OMTH : ES_OMTH + 3], g,
                   es[ES_THETA : ES_THETA + 3], g[30:39])
     else:
-        _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], rc[eq + 3 : eq + 6], rc[eq : eq + 3],
+        _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_LAM : ES_LAM + 3], rc[eq : eq + 3],
                     w[0:9], w[9:18], es[ES_THETA : ES_THETA + 3])
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0

@@ -83,11 +83,9 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     var_md = math.nan
     if not paper:  # d from m d of both equations, as extract.combined_md
         cov = np.empty((1, 9))
-        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6],
-                            rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
+        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
         var_m, var_cd = cov[0, 8], cov[0, 4]
-        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6],
-                            rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
+        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
         var_t, var_cj = cov[0, 8], cov[0, 4]
         c_d, var_md = _combined_c_d(c_m, c_d, c_t, esw[rb.ES_THETA + 1], var_cd, var_cj, r, sep)
     d = c_d * m_eff / mass
