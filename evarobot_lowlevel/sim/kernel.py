@@ -13,7 +13,7 @@ from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.stamps import clock_step
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
-from evarobot_lowlevel.sim.feed import EM_ON, EO_SIZE, feed_adaptive
+from evarobot_lowlevel.sim.feed import EM_EVERY, EM_ON, EO_SIZE, feed_adaptive
 from evarobot_lowlevel.trajectory import reference
 
 MODE_PAPER, MODE_ROBUST = 0, 1
@@ -134,6 +134,7 @@ def simulate_steps(
     dist_j = int(loop[LP_DIST_J])
     next_dist_t = loop[LP_NEXT_DIST_T]
     adaptive = em[EM_ON] != 0.0
+    feed_every = int(em[EM_EVERY])
     feed_out = loop[LP_FEED : LP_FEED + EO_SIZE].copy()
     for k in range(k_start, k_stop):
         if k == next_change:
@@ -206,7 +207,9 @@ def simulate_steps(
             acc_n += 1
             if abs(e_r) >= supply * 0.999 or abs(e_l) >= supply * 0.999:
                 summary[S_SAT] += 1.0
-        if adaptive:  # the estimate of sample k reaches the controller for step k + 1, as on the live graph
+        # The estimate of sample k reaches the controller for step k + 1, as on the live graph; the rate
+        # is tested here: a call on every step (not inlined) made adaptive runs about 20 % slower.
+        if adaptive and k % feed_every == 0:
             feed_adaptive(k, mode == MODE_PAPER, ps, bs, esv, esw, rc, em, fa, fac, cs, feed_out)
         if log_steps:
             row = step_log[k]
