@@ -126,20 +126,25 @@ def estimator_table(seeds: int) -> None:
 
 
 def cost() -> None:
-    """Offline 60 s run (robust estimator, no step log kept aside) with and without adaptive feedforward."""
-    def timed(mode: str) -> float:
-        sc = Scenario().with_overrides({'controller.feedforward': mode, 'payload.mass_kg': 10.0})
+    """Offline 60 s run (robust estimator, no step log kept aside) with and without adaptive feedforward.
+
+    The two are timed in turns, 9 rounds, so a load that comes and goes on a shared machine falls on both.
+    """
+    scs = {mode: Scenario().with_overrides({'controller.feedforward': mode, 'payload.mass_kg': 10.0})
+           for mode in ('none', 'adaptive')}
+    times: dict[str, list[float]] = {mode: [] for mode in scs}
+    for sc in scs.values():
         simulate(sc)  # compiled before timing
-        times = []
-        for _ in range(7):
+    for _ in range(9):
+        for mode, sc in scs.items():
             start = time.perf_counter()
             simulate(sc)
-            times.append(time.perf_counter() - start)
-        return statistics.median(times)
-
-    base, adaptive = timed('none'), timed('adaptive')
+            times[mode].append(time.perf_counter() - start)
+    base, adaptive = statistics.median(times['none']), statistics.median(times['adaptive'])
+    best_base, best_adaptive = min(times['none']), min(times['adaptive'])
     print(f'\noffline 60 s run: none {base:.4f} s, adaptive {adaptive:.4f} s, ratio {adaptive / base:.2f} '
-          '(target <= 1.20)')
+          f'(target <= 1.20; medians of 9 rounds timed in turns); fastest of each {best_base:.4f} s, '
+          f'{best_adaptive:.4f} s, ratio {best_adaptive / best_base:.2f}')
 
 
 def main() -> None:
