@@ -104,7 +104,7 @@ def test_adaptive_beats_the_pi_alone_with_10kg_behind_the_axle(period: float) ->
 @pytest.mark.parametrize(('period', 'seeds'), [(60.0, (90, 97)), (45.0, (7, 19, 57, 71))])
 def test_adaptive_is_a_third_of_the_pi_alone_on_the_seeds_that_missed_it(period: float, seeds: tuple) -> None:
     """Issue 9's target, 10 kg at 0.1 m: the worst seeds before the robust estimator's early J_eff prior
-    (0.34-0.36 of the PI alone on the 60 s eight, 0.44-0.49 on the 45 s one; with the prior off they
+    (0.34-0.36 of the PI alone on the 60 s eight, 0.43-0.49 on the 45 s one; with the prior off they
     still are)."""
     ov = {'payload.com_x_m': -0.1, 'trajectory.period_s': period}
     ratio = _batch_rms('adaptive', ov, seeds=seeds) / _batch_rms('none', ov, seeds=seeds)
