@@ -13,7 +13,7 @@ from conftest import PYTHON, ROOT
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
-from evarobot_lowlevel.trajectory import Trajectory, TrajectoryParams
+from evarobot_lowlevel.trajectory import Trajectory, TrajectoryParams, trajectory_constants, velocities
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 
@@ -25,6 +25,17 @@ def test_stretch_keeps_the_path_and_slows_the_time() -> None:
         assert (xs, ys, yaws) == pytest.approx((x, y, yaw), abs=1e-12)
         assert (vs, ws) == pytest.approx((v / 1.7, w / 1.7), rel=1e-12)
     assert Trajectory(TrajectoryParams(), 1.0).at(12.3) == base.at(12.3)  # exactly unchanged
+
+
+@pytest.mark.parametrize('kind', ['eight', 'circle', 'line'])
+def test_velocities_in_one_call_are_the_streaming_reference_sample_by_sample(kind: str) -> None:
+    """The reference check samples a lap with `velocities`; it must be `Trajectory.at` exactly."""
+    params = TrajectoryParams(kind=kind, period_s=45.0)
+    times = np.linspace(-0.5, 50.0, 777)
+    rows = velocities(times, trajectory_constants(params, 1.3))
+    slow = Trajectory(params, 1.3)
+    assert rows.shape == (777, 2)
+    assert np.array_equal(rows, np.array([slow.at(t)[3:] for t in times]))
 
 
 def test_feasible_reference_is_left_alone() -> None:

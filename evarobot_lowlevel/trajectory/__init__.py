@@ -97,6 +97,16 @@ def _unscaled(t: float, tc: np.ndarray) -> tuple[float, float, float, float, flo
     return x0 + speed * t * math.cos(heading), y0 + speed * t * math.sin(heading), heading, speed, 0.0
 
 
+@kernel
+def velocities(times: np.ndarray, tc: np.ndarray) -> np.ndarray:
+    """(v, w) of the reference at each of `times`: rows of `reference(t, tc)[3:]`, in one call."""
+    out = np.empty((times.size, 2))
+    for i in range(times.size):
+        _, _, _, v, w = reference(times[i], tc)
+        out[i, 0], out[i, 1] = v, w
+    return out
+
+
 class Trajectory:
     """Streaming reference: `at(t)` gives (x, y, yaw, v, w)."""
 

@@ -19,7 +19,7 @@ from evarobot_lowlevel.control.params import LimitParams
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.model.dynamics import BodyConstants
 from evarobot_lowlevel.model.params import MotorParams, PayloadParams, RobotParams
-from evarobot_lowlevel.trajectory import Trajectory, TrajectoryParams
+from evarobot_lowlevel.trajectory import Trajectory, TrajectoryParams, trajectory_constants, velocities
 
 SAMPLES = 4000
 MAX_STRETCH = 100.0
@@ -64,15 +64,14 @@ def _horizon_s(params: TrajectoryParams, duration_s: float) -> float:
 
 def _sample(params: TrajectoryParams, duration_s: float) -> tuple[np.ndarray, ...]:
     """v, w, dv/dt, dw/dt of the unscaled reference over its horizon (central differences)."""
-    traj = Trajectory(params)
     horizon = _horizon_s(params, duration_s)
     times = np.linspace(0.0, horizon, SAMPLES)
     delta = 1e-4 * horizon
-    rows = np.array([[traj.at(t - delta)[3:], traj.at(t)[3:], traj.at(t + delta)[3:]] for t in times])
-    v, w = rows[:, 1, 0], rows[:, 1, 1]
-    a = (rows[:, 2, 0] - rows[:, 0, 0]) / (2.0 * delta)
-    alpha = (rows[:, 2, 1] - rows[:, 0, 1]) / (2.0 * delta)
-    return v, w, a, alpha
+    before, now, after = velocities(np.concatenate([times - delta, times, times + delta]),
+                                    trajectory_constants(params)).reshape(3, SAMPLES, 2)
+    a = (after[:, 0] - before[:, 0]) / (2.0 * delta)
+    alpha = (after[:, 1] - before[:, 1]) / (2.0 * delta)
+    return now[:, 0], now[:, 1], a, alpha
 
 
 def _voltage_terms(v, w, a, alpha, body: BodyConstants) -> tuple[np.ndarray, np.ndarray]:
