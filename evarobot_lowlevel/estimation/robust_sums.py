@@ -89,12 +89,18 @@ def _long_run(es: np.ndarray) -> float:
 
 
 @kernel
+def early_slot(eq: int) -> int:
+    """Where the early prior's weights of equation `eq` (RC_EQ_V or RC_EQ_W) start in rc."""
+    return RC_EARLY_V if eq == RC_EQ_V else RC_EARLY_W
+
+
+@kernel
 def fade_early_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     """One block on: ES_LAM = the nominal prior's weight + what is left of the early prior's extra weight.
 
     Lambda_i = lambda_i + f lambda_early_i, f = RC_EARLY_GAMMA^blocks (`initial_prior` sets f = 1).
     """
-    early = RC_EARLY_V if eq == RC_EQ_V else RC_EARLY_W
+    early = early_slot(eq)
     f = es[ES_EARLY] * rc[RC_EARLY_GAMMA]
     es[ES_EARLY] = f
     for i in range(3):
@@ -103,7 +109,7 @@ def fade_early_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
 
 def initial_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     """A fresh equation state: theta at the prior, the early prior at its full weight."""
-    early = RC_EARLY_V if eq == RC_EQ_V else RC_EARLY_W
+    early = early_slot(eq)
     es[ES_THETA : ES_THETA + 3] = rc[eq : eq + 3]
     es[ES_EARLY] = 1.0
     es[ES_LAM : ES_LAM + 3] = rc[eq + 3 : eq + 6] + rc[early : early + 3]

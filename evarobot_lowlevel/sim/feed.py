@@ -129,10 +129,8 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
 def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
                   rc: np.ndarray, em: np.ndarray, fa: np.ndarray, fac: np.ndarray, cs: np.ndarray,
                   out: np.ndarray) -> None:
-    """At step k, hand the controller what estimator_node would publish for this sample (if anything)."""
+    """At step k (a multiple of EM_EVERY: the caller tests it), hand the controller what estimator_node publishes."""
     every = int(em[EM_EVERY])
-    if k % every != 0:
-        return
     diag = k % int(em[EM_DIAG_EVERY]) == 0
     ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, diag, out)
     dt = every * em[EM_H] if k > 0 else 0.0
