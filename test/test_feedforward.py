@@ -266,7 +266,7 @@ def test_excitation_thresholds_follow_the_reporting_estimator() -> None:
 
 def test_m_d_of_both_equations_kernel_matches_the_vectorised_form() -> None:
     """sim/feed.py's one-row m d combination is estimation/extract.combined_md."""
-    from evarobot_lowlevel.estimation.extract import combined_md
+    from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR, combined_md
     from evarobot_lowlevel.sim.feed import _combined_c_d
 
     rng = np.random.default_rng(3)
@@ -285,7 +285,23 @@ def test_m_d_of_both_equations_kernel_matches_the_vectorised_form() -> None:
         # the combination lies between the two equations' values and is at least as precise as either
         md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
         assert min(md_v, md_w) - 1e-12 <= md[0] <= max(md_v, md_w) + 1e-12 or not np.isfinite(var_cj)
-        assert var[0] <= var_cd / (r * c_m) ** 2 * (1 + 1e-12)
+        assert var[0] <= FORWARD_MD_VAR_FACTOR * var_cd / (r * c_m) ** 2 * (1 + 1e-12)
+
+
+def test_forward_equation_m_d_counts_with_its_variance_inflated() -> None:
+    """Equal variances of m d in both equations: the forward one gets weight 1 / (1 + factor)."""
+    from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR, combined_md
+
+    r, sep, c_m, c_t = 0.05, 0.3, 1.0, 10.0
+    md_v, md_w, var_md = 2.0, 1.0, 0.01
+    c_d, c_j = md_v * r * c_m, md_w * 2.0 * r * c_t / sep
+    var_cd, var_cj = var_md * (r * c_m) ** 2, var_md * (2.0 * r * c_t / sep) ** 2
+    md, var = combined_md(np.array([c_m]), np.array([c_d]), np.array([c_t]), np.array([c_j]), np.array([var_cd]),
+                          np.array([var_cj]), r, sep)
+    k = FORWARD_MD_VAR_FACTOR
+    assert k > 1.0
+    assert md[0] == pytest.approx((md_v + k * md_w) / (1.0 + k), rel=1e-12)
+    assert var[0] == pytest.approx(var_md * k / (1.0 + k), rel=1e-12)
 
 
 def test_spread_is_kept_through_a_detected_change() -> None:

@@ -15,6 +15,11 @@ from evarobot_lowlevel.estimation.model import EstimatorModel
 
 Array = NDArray[np.float64]
 TINY = 1e-12
+# The forward equation's m d enters the combination with its variance times this. Measured (streaming
+# loop, 8 cases: eights of 45/60/120 s, payloads 0-15 kg at -0.2...+0.2 m, 50 seeds each): its errors
+# are about twice its std in the yaw equation's terms (error/std RMS 0.9-1.1 against 0.4-0.8), and
+# with the plain weights the combination was worse than the yaw equation alone in 5 of the 8 cases.
+FORWARD_MD_VAR_FACTOR = 4.0
 
 
 @dataclasses.dataclass
@@ -79,10 +84,11 @@ def combined_md(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_d: Array, va
 
     The v-equation gives m d = c_d m_eff, the w-equation m d = c_j J_eff; their errors come from the sum
     and the difference of the wheel torques, so they are independent, and the yaw one is usually the
-    better excited early in a run. Where a variance is not finite, the other equation's value stands.
+    better excited early in a run. The v-equation's variance counts FORWARD_MD_VAR_FACTOR times. Where
+    a variance is not finite, the other equation's value stands.
     """
     md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
-    var_v, var_w = var_d / (r * c_m) ** 2, var_j * (sep / (2.0 * r * c_t)) ** 2
+    var_v, var_w = FORWARD_MD_VAR_FACTOR * var_d / (r * c_m) ** 2, var_j * (sep / (2.0 * r * c_t)) ** 2
     info_v = np.where(np.isfinite(var_v) & (var_v > 0.0), 1.0 / np.maximum(var_v, 1e-300), 0.0)
     info_w = np.where(np.isfinite(var_w) & (var_w > 0.0) & np.isfinite(md_w), 1.0 / np.maximum(var_w, 1e-300), 0.0)
     total = info_v + info_w

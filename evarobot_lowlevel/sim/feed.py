@@ -18,6 +18,7 @@ from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.kernels import CS_MEFF
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR
 from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.params import EstimatorParams
 
@@ -50,7 +51,7 @@ def _combined_c_d(c_m: float, c_d: float, c_t: float, c_j: float, var_cd: float,
                   sep: float) -> tuple[float, float]:
     """c_d carrying m d of both equations and the variance of that m d (extract.combined_md, one row)."""
     md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
-    var_v, var_w = var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
+    var_v, var_w = FORWARD_MD_VAR_FACTOR * var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
     info_v = 1.0 / max(var_v, 1e-300) if (math.isfinite(var_v) and var_v > 0.0) else 0.0
     info_w = 1.0 / max(var_w, 1e-300) if (math.isfinite(var_w) and var_w > 0.0 and math.isfinite(md_w)) else 0.0
     total = info_v + info_w
