@@ -16,7 +16,7 @@ from evarobot_lowlevel.control.controller import (
 from evarobot_lowlevel.control.feedforward import initial_adaptive_state
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation.estimator import EstimatorState
+from evarobot_lowlevel.estimation.estimator import EstimatorState, excitation
 from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.params import EstimatorParams
@@ -167,21 +167,16 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
         phys = from_paper(model, theta, p_diag, sse, snaps[:, rls.PS_COUNT], params.forgetting_factor)
         extra = {
             'e_v': snaps[:, rls.PS_E_V], 'e_w': snaps[:, rls.PS_E_W],
-            'excitation': params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300),
-            'changes': np.zeros(len(snaps)),
+            'excitation': excitation(params, None, snaps), 'changes': np.zeros(len(snaps)),
         }
     else:
         b, e = rb.BS_SIZE, rb.ES_SIZE
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         rc = EstimatorState(params, model).rc
         phys = from_robust(model, *rb.output(snaps[:, :b], esv, esw, rc))
-        ratios = []
-        for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
-            diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
-            ratios.append(diag / np.maximum(rc[base + 3 : base + 6], 1e-300))
         extra = {
             'e_v': snaps[:, rb.BS_E_V], 'e_w': snaps[:, rb.BS_E_W],
-            'excitation': np.min(np.hstack(ratios), axis=1), 'changes': snaps[:, rb.BS_CHANGES],
+            'excitation': excitation(params, rc, snaps), 'changes': snaps[:, rb.BS_CHANGES],
         }
     phys, _ = sanitise(phys, last_good, model)
     return phys, extra
