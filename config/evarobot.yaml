@@ -101,9 +101,9 @@
       change_accept_s: 0.2  # robust mode: the Wald statistic must stay over it this long
       change_commit: 60.0  # robust mode: Wald statistic that makes the candidate replace the old estimate at once
       change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
-      change_seed_s: 0.5  # robust mode: a candidate starts from the data of about this long before its alarm
+      change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
-      change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); false: the data since the alarm alone (slower after a change, README)
+      change_carry: false  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); faster after a change, more false changes on rough floors (README); best with change_seed_s 0.5
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)

@@ -33,13 +33,13 @@ class EstimatorParams(Parameters):
                                  'the old estimate at once')
     change_commit_s: float = param(1.0, 0.0, 100.0, 'robust mode: the candidate also replaces the old estimate '
                                    'once it has been the output this long')
-    change_seed_s: float = param(0.5, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
+    change_seed_s: float = param(1.0, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
                                  'long before its alarm')
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
                                       'estimate then if it is the output')
-    change_carry: bool = param(True, doc='robust mode: a candidate and the estimate after a change keep the '
+    change_carry: bool = param(False, doc='robust mode: a candidate and the estimate after a change keep the '
                                "old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); "
-                               'false: the data since the alarm alone (slower after a change, README)')
+                               'faster after a change, more false changes on rough floors (README)')
     change_carry_cd_std_m: float = param(0.02, 0.0, 10.0, "robust mode: with change_carry, also keep the old c_d "
                                        'with this much drift allowed (m), 0 = not kept')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
