@@ -103,7 +103,7 @@
       change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
       change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
-      change_carry: false  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); faster after a change, more false changes on rough floors (README); best with change_seed_s 0.5
+      change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner after a change and less overshoot (README); false = from the data since the change alone
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)

@@ -64,7 +64,8 @@ def test_gmm_candidate_and_its_wald_statistic_match_numpy() -> None:
     assert wald == pytest.approx(d @ np.linalg.solve(p_cand + p_old, d), rel=1e-8)
 
 
-CARRY = {'estimator.change_carry': True, 'estimator.change_seed_s': 0.5}  # off by default (README)
+CARRY = {'estimator.change_carry': True}  # the default, named so the comparison with it off reads plainly
+NO_CARRY = {'estimator.change_carry': False}
 
 
 def _changes(overrides: dict, cases, seeds):
@@ -99,7 +100,7 @@ def test_carrying_the_friction_ratios_follows_3_and_6_kg_changes_sooner() -> Non
     cases = [(30.0, a, b) for a, b in ((1.0, 4.0), (7.0, 4.0), (2.0, 8.0), (9.0, 3.0))]
     seeds = range(5200, 5206)
     with_carry = _time_to_stay_within(_changes(CARRY, cases, seeds), 30.0)
-    without = _time_to_stay_within(_changes({}, cases, seeds), 30.0)
+    without = _time_to_stay_within(_changes(NO_CARRY, cases, seeds), 30.0)
     assert np.median(with_carry) < np.median(without), (np.median(with_carry), np.median(without))
     assert np.mean(with_carry) <= 0.9 * np.mean(without), (np.mean(with_carry), np.mean(without))
     assert np.median(with_carry) <= 5.0

@@ -37,9 +37,9 @@ class EstimatorParams(Parameters):
                                  'long before its alarm')
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
                                       'estimate then if it is the output')
-    change_carry: bool = param(False, doc='robust mode: a candidate and the estimate after a change keep the '
+    change_carry: bool = param(True, doc='robust mode: a candidate and the estimate after a change keep the '
                                "old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); "
-                               'faster after a change, more false changes on rough floors (README)')
+                               'sooner and less overshoot after a change (README); false = from the data alone')
     change_carry_cd_std_m: float = param(0.02, 0.0, 10.0, "robust mode: with change_carry, also keep the old c_d "
                                        'with this much drift allowed (m), 0 = not kept')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
