@@ -264,28 +264,43 @@ def test_excitation_thresholds_follow_the_reporting_estimator() -> None:
     assert fa[ff.FA_REASON] == ff.REASON_EXCITATION and fa[ff.FA_USED] == 0.0
 
 
-def test_m_d_of_both_equations_kernel_matches_the_vectorised_form() -> None:
-    """sim/feed.py's one-row m d combination is estimation/extract.combined_md."""
-    from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR, combined_md
-    from evarobot_lowlevel.sim.feed import _combined_c_d
+def _md_of_both_numpy(c_m, c_d, c_t, c_j, var_cd, var_cj, r, sep, factor):
+    """The readable form of extract.md_of_both: inverse-variance weights of the two m d values."""
+    md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
+    var_v, var_w = factor * var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
+    info_v = np.where(np.isfinite(var_v) & (var_v > 0.0), 1.0 / np.maximum(var_v, 1e-300), 0.0)
+    info_w = np.where(np.isfinite(var_w) & (var_w > 0.0) & np.isfinite(md_w), 1.0 / np.maximum(var_w, 1e-300), 0.0)
+    total = info_v + info_w
+    md = np.where(total > 0.0, (info_v * md_v + info_w * np.where(info_w > 0.0, md_w, 0.0)) / np.maximum(total, 1e-300),
+                  md_v)
+    return md, np.where(total > 0.0, 1.0 / np.maximum(total, 1e-300), var_v)
+
+
+def test_m_d_of_both_equations_kernel_matches_the_readable_form() -> None:
+    """extract.md_of_both (the kernel sim/feed.py calls per estimate, combined_md per row) is the NumPy form."""
+    from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR, combined_md, md_of_both
 
     rng = np.random.default_rng(3)
-    r, sep = 0.05, 0.3
-    for _ in range(200):
-        c_m, c_t = rng.uniform(0.2, 2.0), rng.uniform(1.0, 20.0)
-        c_d, c_j = rng.normal(0.0, 0.05), rng.normal(0.0, 1.0)
-        var_cd, var_cj = 10.0 ** rng.uniform(-8, 0), 10.0 ** rng.uniform(-6, 2)
-        if rng.random() < 0.1:
-            var_cj = float('inf')
-        md, var = combined_md(np.array([c_m]), np.array([c_d]), np.array([c_t]), np.array([c_j]),
-                              np.array([var_cd]), np.array([var_cj]), r, sep)
-        c_d_k, var_k = _combined_c_d(c_m, c_d, c_t, c_j, var_cd, var_cj, r, sep)
-        assert c_d_k / (r * c_m) == pytest.approx(md[0], rel=1e-9, abs=1e-12)
-        assert var_k == pytest.approx(var[0], rel=1e-9)
-        # the combination lies between the two equations' values and is at least as precise as either
-        md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
-        assert min(md_v, md_w) - 1e-12 <= md[0] <= max(md_v, md_w) + 1e-12 or not np.isfinite(var_cj)
-        assert var[0] <= FORWARD_MD_VAR_FACTOR * var_cd / (r * c_m) ** 2 * (1 + 1e-12)
+    r, sep, n = 0.05, 0.3, 200
+    c_m, c_t = rng.uniform(0.2, 2.0, n), rng.uniform(1.0, 20.0, n)
+    c_d, c_j = rng.normal(0.0, 0.05, n), rng.normal(0.0, 1.0, n)
+    var_cd, var_cj = 10.0 ** rng.uniform(-8, 0, n), 10.0 ** rng.uniform(-6, 2, n)
+    var_cj[rng.random(n) < 0.1] = np.inf
+    var_cd[:5] = np.nan  # the forward equation's variance missing: the yaw value stands
+    ref_md, ref_var = _md_of_both_numpy(c_m, c_d, c_t, c_j, var_cd, var_cj, r, sep, FORWARD_MD_VAR_FACTOR)
+    md, var = combined_md(c_m, c_d, c_t, c_j, var_cd, var_cj, r, sep)
+    assert md.shape == var.shape == (n,)
+    assert np.allclose(md, ref_md, rtol=1e-12, atol=1e-15) and np.allclose(var, ref_var, rtol=1e-12)
+    for i in range(n):
+        md_k, var_k = md_of_both(c_m[i], c_d[i], c_t[i], c_j[i], var_cd[i], var_cj[i], r, sep)
+        assert md_k == pytest.approx(ref_md[i], rel=1e-12, abs=1e-15) and var_k == pytest.approx(ref_var[i], rel=1e-12)
+    # the combination lies between the two equations' values and is at least as precise as either
+    md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
+    both = np.isfinite(var_cj) & np.isfinite(var_cd)
+    assert np.all((np.minimum(md_v, md_w) - 1e-12 <= md) & (md <= np.maximum(md_v, md_w) + 1e-12) | ~both)
+    assert np.all(var[both] <= FORWARD_MD_VAR_FACTOR * var_cd[both] / (r * c_m[both]) ** 2 * (1 + 1e-12))
+    yaw_only = np.isnan(var_cd) & np.isfinite(var_cj)
+    assert yaw_only.any() and np.allclose(md[yaw_only], md_w[yaw_only], rtol=1e-12)
 
 
 def test_forward_equation_m_d_counts_with_its_variance_inflated() -> None:

@@ -69,14 +69,12 @@ def snapshot(params: EstimatorParams, state: EstimatorState, out: np.ndarray) ->
         out[:b], out[b : b + e], out[b + e : b + 2 * e] = state.block, state.eq_v, state.eq_w
 
 
-def excitation(params: EstimatorParams, rc: np.ndarray | None, snaps: np.ndarray) -> np.ndarray:
+def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np.ndarray:
     """Per snapshot row: the smallest ratio of data information to prior weight over the robust
     parameters (>= 1: excited); paper mode (rc unused): the initial covariance over the mean variance."""
     if params.mode == 'paper':
         p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
         return params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300)
-    if rc is None:
-        raise ValueError('excitation: robust mode needs its constants (rc)')
     b, e = rb.BS_SIZE, rb.ES_SIZE
     ratios = []
     for eq, base in ((snaps[:, b : b + e], rb.RC_EQ_V), (snaps[:, b + e : b + 2 * e], rb.RC_EQ_W)):

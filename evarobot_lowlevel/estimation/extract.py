@@ -7,18 +7,21 @@ can extract a whole run at once and the node one sample at a time.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
+from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.model import EstimatorModel
 
 Array = NDArray[np.float64]
 TINY = 1e-12
 # The forward equation's m d enters the combination with its variance times this. Measured (streaming
-# loop, 8 cases: eights of 45/60/120 s, payloads 0-15 kg at -0.2...+0.2 m, 50 seeds each): its errors
-# are about twice its std in the yaw equation's terms (error/std RMS 0.9-1.1 against 0.4-0.8), and
-# with the plain weights the combination was worse than the yaw equation alone in 5 of the 8 cases.
+# loop, 8 cases: eights of 45/60/120 s, payloads 0-15 kg at -0.2...+0.2 m, seeds 100-149): over 45-60 s
+# the forward equation's error over its own std has an RMS of 0.83-1.13, the yaw equation's 0.38-0.96
+# (its std is about twice too wide), so with the plain weights the combination was worse than the yaw
+# equation alone in 5 of the 8 cases; with 4 it was the best of the rules tried in 7 of 8.
 FORWARD_MD_VAR_FACTOR = 4.0
 
 
@@ -78,24 +81,42 @@ def from_paper(model: EstimatorModel, theta: Array, p_diag: Array, sse: Array, c
     )
 
 
-def combined_md(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_d: Array, var_j: Array, r: float,
-                sep: float) -> tuple[Array, Array]:
-    """m d from both equations of (24), weighed by their variances: (m d, its variance).
+@kernel
+def md_of_both(c_m: float, c_d: float, c_t: float, c_j: float, var_cd: float, var_cj: float, r: float,
+               sep: float) -> tuple[float, float]:
+    """m d from both equations of (24), weighed by their variances, on one row: (m d, its variance).
 
-    The v-equation gives m d = c_d m_eff, the w-equation m d = c_j J_eff; their errors come from the sum
-    and the difference of the wheel torques, so they are independent, and the yaw one is usually the
-    better excited early in a run. The v-equation's variance counts FORWARD_MD_VAR_FACTOR times. Where
-    a variance is not finite, the other equation's value stands.
+    md_v = c_d / (r c_m), md_w = c_j L / (2 r c_t); var_v = FORWARD_MD_VAR_FACTOR var(c_d) / (r c_m)^2,
+    var_w = var(c_j) (L / (2 r c_t))^2; m d = (md_v / var_v + md_w / var_w) / (1 / var_v + 1 / var_w),
+    variance 1 / (1 / var_v + 1 / var_w). The errors come from the sum and the difference of the wheel
+    torques, so they are independent; the yaw one is usually the better excited early in a run. Where a
+    variance is not finite (or md_w is not), the other equation's value stands.
     """
     md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
-    var_v, var_w = FORWARD_MD_VAR_FACTOR * var_d / (r * c_m) ** 2, var_j * (sep / (2.0 * r * c_t)) ** 2
-    info_v = np.where(np.isfinite(var_v) & (var_v > 0.0), 1.0 / np.maximum(var_v, 1e-300), 0.0)
-    info_w = np.where(np.isfinite(var_w) & (var_w > 0.0) & np.isfinite(md_w), 1.0 / np.maximum(var_w, 1e-300), 0.0)
+    var_v, var_w = FORWARD_MD_VAR_FACTOR * var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
+    info_v = 1.0 / max(var_v, 1e-300) if (math.isfinite(var_v) and var_v > 0.0) else 0.0
+    info_w = 1.0 / max(var_w, 1e-300) if (math.isfinite(var_w) and var_w > 0.0 and math.isfinite(md_w)) else 0.0
     total = info_v + info_w
-    md = np.where(total > 0.0, (info_v * md_v + info_w * np.where(info_w > 0.0, md_w, 0.0)) / np.maximum(total, 1e-300),
-                  md_v)
-    var = np.where(total > 0.0, 1.0 / np.maximum(total, 1e-300), var_v)
-    return md, var
+    if total > 0.0:
+        return (info_v * md_v + info_w * (md_w if info_w > 0.0 else 0.0)) / max(total, 1e-300), 1.0 / max(total, 1e-300)
+    return md_v, var_v
+
+
+@kernel
+def _md_rows(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_cd: Array, var_cj: Array, r: float, sep: float,
+             md: Array, var: Array) -> None:
+    for i in range(md.shape[0]):
+        md[i], var[i] = md_of_both(c_m[i], c_d[i], c_t[i], c_j[i], var_cd[i], var_cj[i], r, sep)
+
+
+def combined_md(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_d: Array, var_j: Array, r: float,
+                sep: float) -> tuple[Array, Array]:
+    """m d from both equations of (24) for arrays of rows (`md_of_both` on each): (m d, its variance)."""
+    cols = [np.ascontiguousarray(a, dtype=np.float64).ravel() for a in np.broadcast_arrays(c_m, c_d, c_t, c_j, var_d, var_j)]
+    md, var = np.empty(cols[0].shape[0]), np.empty(cols[0].shape[0])
+    _md_rows(*cols, float(r), float(sep), md, var)
+    shape = np.broadcast(c_m, c_d, c_t, c_j, var_d, var_j).shape
+    return md.reshape(shape), var.reshape(shape)
 
 
 def from_robust(model: EstimatorModel, theta_v: Array, theta_w: Array, cov_v: Array, cov_w: Array) -> Physical:

@@ -18,7 +18,7 @@ from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.kernels import CS_MEFF
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation.extract import FORWARD_MD_VAR_FACTOR
+from evarobot_lowlevel.estimation.extract import md_of_both
 from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.params import EstimatorParams
 
@@ -47,23 +47,6 @@ def estimate_model(params: EstimatorParams, model: EstimatorModel, adaptive: boo
 
 
 @kernel
-def _combined_c_d(c_m: float, c_d: float, c_t: float, c_j: float, var_cd: float, var_cj: float, r: float,
-                  sep: float) -> tuple[float, float]:
-    """c_d carrying m d of both equations and the variance of that m d (extract.combined_md, one row)."""
-    md_v, md_w = c_d / (r * c_m), c_j * sep / (2.0 * r * c_t)
-    var_v, var_w = FORWARD_MD_VAR_FACTOR * var_cd / (r * c_m) ** 2, var_cj * (sep / (2.0 * r * c_t)) ** 2
-    info_v = 1.0 / max(var_v, 1e-300) if (math.isfinite(var_v) and var_v > 0.0) else 0.0
-    info_w = 1.0 / max(var_w, 1e-300) if (math.isfinite(var_w) and var_w > 0.0 and math.isfinite(md_w)) else 0.0
-    total = info_v + info_w
-    if total > 0.0:
-        md = (info_v * md_v + info_w * (md_w if info_w > 0.0 else 0.0)) / max(total, 1e-300)
-        var = 1.0 / max(total, 1e-300)
-    else:
-        md, var = md_v, var_v
-    return md * r * c_m, var
-
-
-@kernel
 def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
                       rc: np.ndarray, em: np.ndarray, with_std: bool, out: np.ndarray) -> bool:
     """Fill `out` (EO_* layout; stds etc. only when with_std); False when the estimate is not physical."""
@@ -82,13 +65,14 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     if not (mass > 1e-12 and inertia > 1e-12 and math.isfinite(mass) and math.isfinite(inertia)):
         return False
     var_md = math.nan
-    if not paper:  # d from m d of both equations, as extract.combined_md
+    if not paper:  # d from m d of both equations (extract.md_of_both)
         cov = np.empty((1, 9))
         rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
         var_m, var_cd = cov[0, 8], cov[0, 4]
         rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
         var_t, var_cj = cov[0, 8], cov[0, 4]
-        c_d, var_md = _combined_c_d(c_m, c_d, c_t, esw[rb.ES_THETA + 1], var_cd, var_cj, r, sep)
+        md, var_md = md_of_both(c_m, c_d, c_t, esw[rb.ES_THETA + 1], var_cd, var_cj, r, sep)
+        c_d = md * r * c_m
     d = c_d * m_eff / mass
     if not math.isfinite(d):
         return False

@@ -159,6 +159,7 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
 
     `last_good`: the sanitised rows before these (rows taken in pieces give what all at once give).
     """
+    rc = EstimatorState(params, model).rc
     if params.mode == 'paper':
         theta = snaps[:, rls.PS_THETA : rls.PS_THETA + 12]
         p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
@@ -167,12 +168,11 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
         phys = from_paper(model, theta, p_diag, sse, snaps[:, rls.PS_COUNT], params.forgetting_factor)
         extra = {
             'e_v': snaps[:, rls.PS_E_V], 'e_w': snaps[:, rls.PS_E_W],
-            'excitation': excitation(params, None, snaps), 'changes': np.zeros(len(snaps)),
+            'excitation': excitation(params, rc, snaps), 'changes': np.zeros(len(snaps)),
         }
     else:
         b, e = rb.BS_SIZE, rb.ES_SIZE
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
-        rc = EstimatorState(params, model).rc
         phys = from_robust(model, *rb.output(snaps[:, :b], esv, esw, rc))
         extra = {
             'e_v': snaps[:, rb.BS_E_V], 'e_w': snaps[:, rb.BS_E_W],
