@@ -2,6 +2,7 @@
 
 Every case x 100 seeds in batch mode, payloads spread over 0-10 kg; prints the table of the README.
 Settled samples: at least 20 s after the start (30 s for the slow eight) and 10 s after every change.
+Changes come at 20, 25, 30 and 35 s in turn (the eight excites the mass differently at each).
 Then the cost: the 60 s offline run, warm, beside the same run with the change test off.
 """
 
@@ -31,16 +32,16 @@ STEADY = {
     'std 0.2 N m': ({'disturbance.std_nm': 0.2}, 20.0, 1.0),
     'held 200 ms': ({'disturbance.sample_time_s': 0.2}, 20.0, 1.0),
 }
-# name: step (kg, sign gives the direction), within (s) of the change at 30 s
+# name: step (kg, sign gives the direction), within (s) of the change
 CHANGES = {
-    '+1 kg at 30 s': (1.0, 10.0),
-    '-1 kg at 30 s': (-1.0, 10.0),
-    '+3 kg at 30 s': (3.0, 5.0),
-    '-3 kg at 30 s': (-3.0, 5.0),
-    '+6 kg at 30 s': (6.0, 5.0),
-    '-6 kg at 30 s': (-6.0, 5.0),
+    '+1 kg': (1.0, 10.0),
+    '-1 kg': (-1.0, 10.0),
+    '+3 kg': (3.0, 5.0),
+    '-3 kg': (-3.0, 5.0),
+    '+6 kg': (6.0, 5.0),
+    '-6 kg': (-6.0, 5.0),
 }
-CHANGE_AT_S = 30.0
+CHANGE_TIMES_S = (20.0, 25.0, 30.0, 35.0)  # run i changes at CHANGE_TIMES_S[i % 4] (payloads cycle by 11)
 
 
 EXTRA: dict = {}  # --set overrides, applied to every scenario
@@ -68,25 +69,26 @@ def steady_row(name: str, overrides: dict, from_s: float, tol: float) -> str:
 
 
 def change_row(name: str, step: float, within_s: float) -> str:
-    """One table row: the payload changes by `step` at 30 s of 60 s."""
+    """One table row: the payload changes by `step` at 20-35 s of 60 s (CHANGE_TIMES_S in turn)."""
     lo, hi = (0.0, 10.0 - step) if step > 0 else (-step, 10.0)
     payloads = [lo + (hi - lo) * (i % 11) / 10 for i in range(SEEDS)]
-    scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{CHANGE_AT_S}:{p + step}',
+    at = [CHANGE_TIMES_S[i % len(CHANGE_TIMES_S)] for i in range(SEEDS)]
+    scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{at[i]}:{p + step}',
                                             'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
     batch = simulate_batch(scenarios)
     ok, final_ok, detected, false, worst_final, inside, total, times = 0, 0, 0, 0, 0.0, 0, 0, []
-    for est, truth in zip(batch.estimates, batch.true_inertia):
+    for change_at, est, truth in zip(at, batch.estimates, batch.true_inertia):
         err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
-        after = est.time_s >= CHANGE_AT_S
-        ok += bool(err[est.time_s >= CHANGE_AT_S + within_s].max() <= 0.5)
+        after = est.time_s >= change_at
+        ok += bool(err[est.time_s >= change_at + within_s].max() <= 0.5)
         final_ok += bool(err[-1] <= 0.3)
         worst_final = max(worst_final, float(err[-1]))
         bad = np.nonzero(after & (err > 0.5))[0]
-        times.append(float(est.time_s[bad[-1]] - CHANGE_AT_S + 0.1) if len(bad) else 0.0)
+        times.append(float(est.time_s[bad[-1]] - change_at + 0.1) if len(bad) else 0.0)
         fig = payload_figures(est, truth)
         detected += bool(fig['changes_detected'] - fig['false_changes'] >= 1)
         false += fig['false_changes']
-        mask = (est.time_s >= CHANGE_AT_S + 10.0) | ((est.time_s >= 20.0) & ~after)
+        mask = (est.time_s >= change_at + 10.0) | ((est.time_s >= 20.0) & ~after)
         inside += int(np.sum(err[mask] <= 1.96 * est.mass_std_kg[mask]))
         total += int(np.sum(mask))
     return (f'| {name} | {ok}/{SEEDS} within ±0.5 kg from {within_s:g} s after | '
@@ -119,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.only in (None, 'steady'):
             print(steady_row(name, overrides, from_s, tol), flush=True)
     print()
-    print('| change | target | time to stay within ±0.5 kg (median / 95th) | final error <= 0.3 kg | detected '
+    print('| change at 20, 25, 30, 35 s | target | time to stay within ±0.5 kg (median / 95th) | final error <= 0.3 kg | detected '
           '| false changes | time-coverage |')
     print('|---|---|---|---|---|---|---|')
     for name, (step, within_s) in CHANGES.items():

@@ -35,6 +35,8 @@ class EstimatorParams(Parameters):
                                    'once it has been the output this long')
     change_seed_s: float = param(1.0, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
                                  'long before its alarm')
+    change_seed_fade_s: float = param(2.0, 0.0, 1000.0, "robust mode: a candidate's seed fades out of its data, and "
+                                      "after a change out of the estimate's, with this time constant; 0 = kept")
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
                                       'estimate then if it is the output')
     change_carry: bool = param(True, doc='robust mode: a candidate and the estimate after a change keep the '

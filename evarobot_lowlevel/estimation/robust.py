@@ -125,6 +125,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_NW] = gamma * es[ES_NW] + 1.0
     es[ES_WNW] = sg * es[ES_WNW] + 1.0
     es[ES_CNW] += 1.0
+    fade_seed(es, rc, gamma)
     fade_early_prior(es, rc, eq)
     _solve(es, rc, eq)
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])

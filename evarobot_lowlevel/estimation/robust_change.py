@@ -29,6 +29,9 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         es[ES_CSZP + i] = es[ES_WSZP + i]
         es[ES_CSZZ + i] = es[ES_WSZZ + i]
     es[ES_CNW] = es[ES_WNW]
+    for i in range(22):  # the seed, to fade out again (robust_sums.fade_seed)
+        es[ES_SSZP + i] = es[ES_WSZP + i]
+    es[ES_SEED_IN] = SEED_IN_CANDIDATE
     es[ES_FROZEN] = 1.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
     ocov = es[ES_OCOV : ES_OCOV + 9]
@@ -101,6 +104,8 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+    if es[ES_SEED_IN] == SEED_IN_CANDIDATE:  # what is left of the seed goes with the candidate's data
+        es[ES_SEED_IN] = SEED_IN_ESTIMATE
     if carry:  # the new estimate keeps the old segment's payload-independent information
         for i in range(9):
             es[ES_OMEGA + i] = es[ES_COMEGA + i]
@@ -155,6 +160,10 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         if end:
             esv[ES_FROZEN] = 0.0
             esw[ES_FROZEN] = 0.0
+            if esv[ES_SEED_IN] == SEED_IN_CANDIDATE:  # a dropped candidate's seed went with it
+                esv[ES_SEED_IN] = SEED_IN_NONE
+            if esw[ES_SEED_IN] == SEED_IN_CANDIDATE:
+                esw[ES_SEED_IN] = SEED_IN_NONE
             bs[BS_CAND] = 0.0
             bs[BS_USE] = 0.0
             bs[BS_WALD] = 0.0

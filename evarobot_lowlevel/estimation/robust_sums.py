@@ -51,7 +51,12 @@ ES_GMM = ES_COMTH + 3  # 1 once a change carried information: theta solves the G
 ES_GWORK = ES_GMM + 1  # scratch of robust_gmm
 ES_LAM = ES_GWORK + GMM_WORK  # the prior's weight Lambda (diagonal) now: the nominal one + the fading early one
 ES_EARLY = ES_LAM + 3  # share left of the early prior's weight (1 at the start, x RC_EARLY_GAMMA per block)
-ES_SIZE = ES_EARLY + 1
+# What is left of a candidate's seed (the recent window at its alarm, partly from before the change):
+# S_zphi, S_zy, S_zz, weight, and where it sits (SEED_IN_*); it fades out of those sums (`fade_seed`).
+ES_SSZP = ES_EARLY + 1
+ES_SSZY, ES_SSZZ, ES_SNW, ES_SEED_IN = ES_SSZP + 9, ES_SSZP + 12, ES_SSZP + 21, ES_SSZP + 22
+ES_SIZE = ES_SEED_IN + 1
+SEED_IN_NONE, SEED_IN_CANDIDATE, SEED_IN_ESTIMATE = 0.0, 1.0, 2.0
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -66,7 +71,8 @@ RC_CARRY = 34  # 1: a candidate and the estimate after a change carry the payloa
 RC_CARRY_CD = 35  # std of c_d's drift with which the v-equation's c_d is carried too, 0 = not carried
 RC_EARLY_V, RC_EARLY_W = 36, 39  # each: the early prior's extra weight (3), added to lambda at the start
 RC_EARLY_GAMMA = 42  # fade of the early prior's weight per block
-RC_SIZE = 43
+RC_SEED_FADE = 43  # share of a candidate's seed kept per block (1 = kept for good)
+RC_SIZE = 44
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
@@ -192,3 +198,45 @@ def gmm_scale(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     """Data scale s2 = sigma^2 lrv of the GMM normal equations, at least the change test's floor."""
     floor = rc[RC_FLOOR_V] if eq == RC_EQ_V else rc[RC_FLOOR_W]
     return max(es[ES_SIGMA2], floor) * es[ES_LRV]
+
+
+@kernel
+def fade_seed(es: np.ndarray, rc: np.ndarray, gamma: float) -> None:
+    """Take the share 1 - RC_SEED_FADE of what is left of the seed out of the sums that hold it.
+
+    The seed (the recent window at the alarm) starts a candidate off, but part of it is from before the
+    change: kept for good, it biases the new estimate by seed weight / all weight of the step, ~10 % of
+    a 6 kg change 10 s after it. In the estimate's sums (after a commit) the seed also forgets by
+    `gamma` per block, as those sums do.
+    """
+    where = es[ES_SEED_IN]
+    fade = rc[RC_SEED_FADE]
+    if where == SEED_IN_NONE or fade >= 1.0:
+        return
+    if where == SEED_IN_ESTIMATE:
+        for i in range(9):
+            es[ES_SSZP + i] *= gamma
+            es[ES_SSZZ + i] *= gamma * gamma
+        for i in range(3):
+            es[ES_SSZY + i] *= gamma
+        es[ES_SNW] *= gamma
+        p, y, zz, nw = ES_SZP, ES_SZY, ES_SZZ, ES_NW
+    else:
+        p, y, zz, nw = ES_CSZP, ES_CSZY, ES_CSZZ, ES_CNW
+    out = 1.0 - fade
+    for i in range(9):
+        d = out * es[ES_SSZP + i]
+        es[p + i] -= d
+        es[ES_SSZP + i] -= d
+        d = out * es[ES_SSZZ + i]
+        es[zz + i] -= d
+        es[ES_SSZZ + i] -= d
+    for i in range(3):
+        d = out * es[ES_SSZY + i]
+        es[y + i] -= d
+        es[ES_SSZY + i] -= d
+    d = out * es[ES_SNW]
+    es[nw] -= d
+    es[ES_SNW] -= d
+    if es[ES_SNW] < 1e-3:  # under a thousandth of a block: gone
+        es[ES_SEED_IN] = SEED_IN_NONE

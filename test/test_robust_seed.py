@@ -1,0 +1,95 @@
+"""A change candidate's seed (the recent window at its alarm) fades out of the sums (robust_sums.fade_seed).
+
+The kernel against its formula, in the candidate's sums and in the estimate's after a commit; and a
+change during an acceleration, where the seed's pre-change part biased the new estimate for seconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.estimator import EstimatorState
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.summary import truth_at
+
+
+def _state(fade_s: float) -> tuple[np.ndarray, np.ndarray]:
+    sc = Scenario().with_overrides({'estimator.change_seed_fade_s': fade_s})
+    st = EstimatorState(sc.estimator, sc.estimator_model())
+    return st.rc, st.eq_v.copy()
+
+
+def _slots(es: np.ndarray, p: int, y: int, zz: int, nw: int) -> np.ndarray:
+    return np.concatenate([es[p : p + 9], es[y : y + 3], es[zz : zz + 9], [es[nw]]])
+
+
+@pytest.mark.parametrize('where', ['candidate', 'estimate'])
+def test_seed_fades_out_as_its_formula(where: str) -> None:
+    """n blocks without data: sums = gamma^n (S0 - seed) + gamma^n f^n seed (estimate), f^n in the candidate."""
+    rc, es = _state(2.0)
+    f = rc[rb.RC_SEED_FADE]
+    assert f == pytest.approx(np.exp(-rc[rb.RC_BLOCK_S] / 2.0))
+    rng = np.random.default_rng(1)
+    seed = rng.uniform(0.5, 2.0, 22)
+    es[rb.ES_SSZP : rb.ES_SSZP + 22] = seed
+    if where == 'candidate':
+        slots, gamma = (rb.ES_CSZP, rb.ES_CSZY, rb.ES_CSZZ, rb.ES_CNW), 1.0
+        es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE
+    else:
+        slots, gamma = (rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW), rc[rb.RC_GAMMA]
+        es[rb.ES_SEED_IN] = rb.SEED_IN_ESTIMATE
+    p, y, zz, nw = slots
+    base = rng.uniform(5.0, 10.0, 22)  # the candidate's own data, beside the seed
+    start = base + seed
+    es[p : p + 9], es[y : y + 3], es[zz : zz + 9], es[nw] = start[:9], start[9:12], start[12:21], start[21]
+    n = 150
+    decay = np.concatenate([np.full(12, gamma), np.full(9, gamma * gamma), [gamma]])
+    for _ in range(n):
+        es[p : p + 9] *= gamma  # what _equation_block does to the estimate's sums (the candidate's: nothing)
+        es[y : y + 3] *= gamma
+        es[zz : zz + 9] *= gamma * gamma
+        es[nw] *= gamma
+        rb.fade_seed(es, rc, gamma)
+    expected = decay**n * (base + f**n * seed)
+    assert _slots(es, *slots) == pytest.approx(expected, rel=1e-9)
+    assert es[rb.ES_SSZP : rb.ES_SSZP + 22] == pytest.approx(decay**n * f**n * seed, rel=1e-9)
+    assert es[rb.ES_SEED_IN] != rb.SEED_IN_NONE
+    for _ in range(3000):  # 60 s: the seed is gone, and the slot says so
+        rb.fade_seed(es, rc, gamma)
+    assert es[rb.ES_SEED_IN] == rb.SEED_IN_NONE
+
+
+def test_seed_kept_when_the_fade_is_off() -> None:
+    rc, es = _state(0.0)
+    assert rc[rb.RC_SEED_FADE] == 1.0
+    es[rb.ES_SSZP : rb.ES_SSZP + 22] = 1.0
+    es[rb.ES_CSZP : rb.ES_CSZP + 22] = 3.0
+    es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE
+    before = es.copy()
+    rb.fade_seed(es, rc, rc[rb.RC_GAMMA])
+    assert np.array_equal(es, before)
+
+
+def _error_10_s_after(fade_s: float, seeds: range) -> np.ndarray:
+    # 2 -> 8 kg at 25 s: the eight accelerates hard just before (the seed's pre-change part says 2 kg).
+    scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0, 'payload.changes': '25:8', 'sim.duration_s': 45.0,
+                                            'estimator.change_seed_fade_s': fade_s, 'disturbance.seed': s})
+                 for s in seeds]
+    batch = simulate_batch(scenarios)
+    worst = []
+    for est, truth in zip(batch.estimates, batch.true_inertia):
+        err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
+        worst.append(err[est.time_s >= 35.0].max())
+    return np.array(worst)
+
+
+def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration() -> None:
+    seeds = range(7100, 7112)
+    kept = _error_10_s_after(0.0, seeds)
+    faded = _error_10_s_after(Scenario().estimator.change_seed_fade_s or 2.0, seeds)
+    assert np.median(kept) > 0.5  # the bias this removes (0.6-1.3 kg measured)
+    assert np.median(faded) <= 0.5 * np.median(kept), (np.median(faded), np.median(kept))
+    assert np.all(np.isfinite(faded))
