@@ -1,7 +1,10 @@
-"""Exit codes after a handled Ctrl-C that stay what the code returns, under `python -m` too."""
+"""Exit codes after a handled Ctrl-C that stay what the code returns, under `python -m` too; a hard
+deadline for a teardown that hangs inside the DDS layer."""
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import sys
 
@@ -25,3 +28,62 @@ def quiet_exit(code: int) -> None:
         except (OSError, ValueError, RuntimeError):  # closed, or a flush already under way (reentrant)
             pass
     os._exit(code)
+
+
+# struct sigevent of Linux (64 bytes): sigev_value, sigev_signo, sigev_notify, then for SIGEV_THREAD the
+# function and its thread attributes.
+class _SigEvent(ctypes.Structure):
+    _fields_ = [('value', ctypes.c_void_p), ('signo', ctypes.c_int), ('notify', ctypes.c_int),
+                ('function', ctypes.c_void_p), ('attributes', ctypes.c_void_p), ('pad', ctypes.c_int * 8)]
+
+
+class _TimeSpec(ctypes.Structure):
+    _fields_ = [('sec', ctypes.c_long), ('nsec', ctypes.c_long)]
+
+
+class _ITimerSpec(ctypes.Structure):
+    _fields_ = [('interval', _TimeSpec), ('value', _TimeSpec)]
+
+
+_SIGEV_THREAD, _CLOCK_MONOTONIC = 2, 1
+_armed: list[ctypes.c_void_p] = []  # the timer of `exit_after`, kept alive
+
+
+def exit_after(seconds: float, code: int = 0) -> bool:
+    """End the process with `code` after `seconds`, from a thread that never needs the GIL.
+
+    A node's teardown can hang inside rcl or the DDS layer while holding the GIL (rclpy's
+    `destroy_node` does not release it), and then no Python thread, timer or signal handler runs again.
+    A POSIX timer whose expiry starts a C thread that calls `_exit(code)` directly still ends the
+    process. Output not flushed by then is lost: flush first. False where that is not available (not
+    Linux with glibc); `faulthandler`'s deadline is the fallback there (exit code 1, with the stacks).
+    """
+    if not sys.platform.startswith('linux'):
+        return _fallback(seconds)
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+        try:
+            create, settime = libc.timer_create, libc.timer_settime
+        except AttributeError:  # glibc before 2.34 keeps them in librt
+            librt = ctypes.CDLL(ctypes.util.find_library('rt') or 'librt.so.1', use_errno=True)
+            create, settime = librt.timer_create, librt.timer_settime
+        event = _SigEvent(value=code, notify=_SIGEV_THREAD,
+                          function=ctypes.cast(libc._exit, ctypes.c_void_p).value)
+        timer = ctypes.c_void_p()
+        if create(_CLOCK_MONOTONIC, ctypes.byref(event), ctypes.byref(timer)) != 0:
+            return _fallback(seconds)
+        whole = int(seconds)
+        spec = _ITimerSpec(value=_TimeSpec(whole, int((seconds - whole) * 1e9)))
+        if settime(timer, 0, ctypes.byref(spec), None) != 0:
+            return _fallback(seconds)
+    except (OSError, AttributeError, ValueError):
+        return _fallback(seconds)
+    _armed.append(timer)
+    return True
+
+
+def _fallback(seconds: float) -> bool:
+    import faulthandler
+
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    return False

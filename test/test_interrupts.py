@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,3 +64,32 @@ sys.exit(cli.main(['sim']))
     proc = subprocess.run([sys.executable, '-m', 'interrupted_cli'], cwd=tmp_path, capture_output=True, text=True,
                           env={'PYTHONPATH': f'{tmp_path}:{ROOT}', 'PATH': '/usr/bin:/bin'}, timeout=60)
     assert proc.returncode == 130, proc.stderr
+
+
+_HUNG = '''
+import ctypes, sys, threading, time
+from evarobot_lowlevel.interrupts import exit_after, quiet_exit
+threading.Timer(0.2, quiet_exit, args=(5,)).start()  # a Python timer: it needs the GIL
+{arm}
+print('waiting', flush=True)
+ctypes.PyDLL(None).sleep(4)  # libc's sleep with the GIL held, as rclpy's destroy_node in a DDS hang
+'''
+
+
+def _hung(arm: str) -> tuple[int, float, str]:
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, '-c', _HUNG.format(arm=arm)], capture_output=True, text=True,
+                          env={'PYTHONPATH': str(ROOT), 'PATH': '/usr/bin:/bin'}, timeout=60)
+    return proc.returncode, time.monotonic() - start, proc.stdout + proc.stderr
+
+
+def test_a_hang_holding_the_gil_stops_python_timers() -> None:
+    # What exit_after is for: the Python watchdog (exit 5 at 0.2 s) cannot run until the call returns.
+    code, took, out = _hung('')
+    assert code == 5 and took >= 3.9, (code, took, out)
+
+
+def test_exit_after_ends_a_process_hung_holding_the_gil() -> None:
+    code, took, out = _hung('assert exit_after(0.5, 3)')
+    assert code == 3 and took < 3.0, (code, took, out)
+    assert out.strip() == 'waiting', out

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # A real rclpy node run by run_node, as every installed node is; its close() hangs (as rclpy's or the DDS
 # layer's teardown once did in test_packaging), and the watchdog is shortened to keep the test quick.
 SCRIPT = """
-import sys, time
+import ctypes, sys, time
 from rclpy.node import Node
 from evarobot_lowlevel.nodes import common
 
@@ -37,6 +37,8 @@ class Hangs(Node):
 
     def close(self):
         print('closing', flush=True)
+        if sys.argv[1] == 'holds-gil':  # as rclpy's destroy_node hung in the DDS layer (test_packaging)
+            ctypes.PyDLL(None).sleep(120)
         time.sleep(120)
 
 common.run_node(Hangs, build_owns_data=sys.argv[1] == 'owns')
@@ -83,3 +85,15 @@ def test_the_recorder_kind_is_never_cut_short_by_the_watchdog(tmp_path: Path) ->
     code, _, text = _stop_after_running(tmp_path, 'owns', 6.0)
     assert 'closing' in text, text[-2000:]
     assert code is None, f'a node that owns data (a bag being closed) ended {code} while closing'
+
+
+def test_a_node_whose_teardown_hangs_holding_the_gil_still_ends(tmp_path: Path) -> None:
+    """No Python code runs again (the 2 s watchdog cannot); the C-level deadline ends it, exit 0."""
+    pytest.importorskip('rclpy')
+    from evarobot_lowlevel.nodes.common import HARD_EXIT_GRACE_S
+
+    code, waited_s, text = _stop_after_running(tmp_path, 'holds-gil', 30.0)
+    assert 'closing' in text, text[-2000:]
+    assert code == 0, (code, text[-2000:])
+    assert 2.0 + HARD_EXIT_GRACE_S - 0.5 < waited_s < 15.0, f'{waited_s:.1f} s from SIGINT to exit'
+    assert 'Traceback' not in text, text[-2000:]

@@ -31,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
-from evarobot_lowlevel.interrupts import quiet_exit
+from evarobot_lowlevel.interrupts import exit_after, quiet_exit
 from evarobot_lowlevel.parameters import describe_range
 from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
 
@@ -42,6 +42,7 @@ VOLTAGE_CMD_LABEL = 'left_v,right_v,stamp_sec,stamp_nanosec'
 # Every-step topics: reliable and deep enough that a reader lagging a few hundred steps loses nothing.
 STEP_DEPTH = 2000
 STOP_WATCHDOG_S = 10.0  # a node without data ends at the latest this long after a stop request
+HARD_EXIT_GRACE_S = 2.0  # ... or this much later, from C, if its teardown hangs holding the GIL
 STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 SLOW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -286,7 +287,8 @@ class Shutdown:
     ends the process at once, quietly, exit 0. `ignore()` during the final cleanup: a second Ctrl-C must
     not cut a bag short. With `exit_after_s` (a running node that owns no data) a request also arms a
     watchdog: if the program has not ended that many seconds later (a rare hang in rclpy's or the DDS
-    layer's teardown), it ends quietly with exit 0.
+    layer's teardown), it ends quietly with exit 0; if that hang holds the GIL, so that no Python code
+    runs again, a C-level timer (`interrupts.exit_after`) ends it HARD_EXIT_GRACE_S later, exit 0 too.
     """
 
     def __init__(self, deferred: bool = False, *, exit_while_deferred: bool = False,
@@ -313,6 +315,9 @@ class Shutdown:
             self._watchdog = threading.Timer(self.exit_after_s, quiet_exit, args=(0,))
             self._watchdog.daemon = True
             self._watchdog.start()
+            # rclpy's destroy_node can hang in the DDS layer holding the GIL (measured: 1 process in
+            # about 150 shutdowns); then the timer above never runs, this C-level deadline still does.
+            exit_after(self.exit_after_s + HARD_EXIT_GRACE_S, 0)
 
     def watch(self, node, future) -> None:
         """Complete `future` (result None) within 0.1 s of a signal, from a timer of `node`."""
