@@ -89,7 +89,7 @@ def _error_10_s_after(fade_s: float, seeds: range) -> np.ndarray:
 def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration() -> None:
     seeds = range(7100, 7112)
     kept = _error_10_s_after(0.0, seeds)
-    faded = _error_10_s_after(Scenario().estimator.change_seed_fade_s or 2.0, seeds)
+    faded = _error_10_s_after(Scenario().estimator.change_seed_fade_s, seeds)  # the default, 2 s
     assert np.median(kept) > 0.5  # the bias this removes (0.6-1.3 kg measured)
     assert np.median(faded) <= 0.5 * np.median(kept), (np.median(faded), np.median(kept))
     assert np.all(np.isfinite(faded))
