@@ -106,6 +106,8 @@
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
       change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner after a change and less overshoot (README); false = from the data since the change alone
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept
+      drift_memory_s: 7.0  # robust mode: the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off
+      drift_threshold: 1.5  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)
     sim:

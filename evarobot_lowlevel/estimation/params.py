@@ -44,6 +44,10 @@ class EstimatorParams(Parameters):
                                'sooner and less overshoot after a change (README); false = from the data alone')
     change_carry_cd_std_m: float = param(0.02, 0.0, 10.0, "robust mode: with change_carry, also keep the old c_d "
                                        'with this much drift allowed (m), 0 = not kept')
+    drift_memory_s: float = param(7.0, 0.0, 1e6, 'robust mode: the drift check compares the estimate with the data '
+                                  'of about this long (a change too small for the alarm widens the interval); 0 = off')
+    drift_threshold: float = param(1.5, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
+                                   'chi-square(3)) W below which the interval is not widened; share 1 - this/W')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

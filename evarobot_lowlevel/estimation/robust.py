@@ -36,6 +36,7 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_change import change_test
+from evarobot_lowlevel.estimation.robust_drift import drift_rows
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
 from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
@@ -109,10 +110,11 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
                 stat += es[ES_G + i] * hinv[3 * i + j] * es[ES_G + j]
         stat /= scale
     es[ES_STAT] = stat
-    gamma, sg = rc[RC_GAMMA], rc[RC_SEED_GAMMA]
+    gamma, sg, dg = rc[RC_GAMMA], rc[RC_SEED_GAMMA], rc[RC_DRIFT_GAMMA]
     for i in range(3):
         es[ES_SZY + i] = gamma * es[ES_SZY + i] + z[i] * y
         es[ES_WSZY + i] = sg * es[ES_WSZY + i] + z[i] * y
+        es[ES_DSZY + i] = dg * es[ES_DSZY + i] + z[i] * y
         es[ES_CSZY + i] += z[i] * y
         for j in range(3):
             zp, zz = z[i] * p[j], z[i] * z[j]
@@ -120,10 +122,13 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
             es[ES_SZZ + 3 * i + j] = gamma * gamma * es[ES_SZZ + 3 * i + j] + zz
             es[ES_WSZP + 3 * i + j] = sg * es[ES_WSZP + 3 * i + j] + zp
             es[ES_WSZZ + 3 * i + j] = sg * sg * es[ES_WSZZ + 3 * i + j] + zz
+            es[ES_DSZP + 3 * i + j] = dg * es[ES_DSZP + 3 * i + j] + zp
+            es[ES_DSZZ + 3 * i + j] = dg * dg * es[ES_DSZZ + 3 * i + j] + zz
             es[ES_CSZP + 3 * i + j] += zp
             es[ES_CSZZ + 3 * i + j] += zz
     es[ES_NW] = gamma * es[ES_NW] + 1.0
     es[ES_WNW] = sg * es[ES_WNW] + 1.0
+    es[ES_DNW] = dg * es[ES_DNW] + 1.0
     es[ES_CNW] += 1.0
     fade_seed(es, rc, gamma)
     fade_early_prior(es, rc, eq)
@@ -165,13 +170,17 @@ def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, r
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per row.
 
-    The old estimate, or the candidate while its Wald statistic holds (BS_USE).
+    The old estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's
+    covariance widened as far as the recent data disagree with it (`robust_drift`).
     """
     use = np.atleast_2d(block_rows)[:, BS_USE] > 0.0
+    rcc = np.ascontiguousarray(rc, dtype=np.float64)
     out = []
-    for rows, eq in ((np.atleast_2d(esv_rows), RC_EQ_V), (np.atleast_2d(esw_rows), RC_EQ_W)):
-        theta = np.where(use[:, None], rows[:, ES_CTHETA : ES_CTHETA + 3], rows[:, ES_THETA : ES_THETA + 3])
-        cov = np.where(use[:, None], rows[:, ES_CCOV : ES_CCOV + 9], covariance(rows, rc, eq))
+    for rows, eq in ((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W)):
+        rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
+        theta = np.ascontiguousarray(np.where(use[:, None], rows[:, ES_CTHETA : ES_CTHETA + 3], rows[:, ES_THETA : ES_THETA + 3]))
+        cov = np.ascontiguousarray(np.where(use[:, None], rows[:, ES_CCOV : ES_CCOV + 9], covariance(rows, rc, eq)))
+        drift_rows(rows, use, rcc, eq, theta, cov, np.empty(use.shape[0]))
         out.extend((theta, cov))
     return out[0], out[2], out[1], out[3]
 

@@ -29,7 +29,7 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         es[ES_CSZP + i] = es[ES_WSZP + i]
         es[ES_CSZZ + i] = es[ES_WSZZ + i]
     es[ES_CNW] = es[ES_WNW]
-    for i in range(22):  # the seed, to fade out again (robust_sums.fade_seed)
+    for i in range(SUMS_SIZE):  # the seed, to fade out again (robust_sums.fade_seed)
         es[ES_SSZP + i] = es[ES_WSZP + i]
     es[ES_SEED_IN] = SEED_IN_CANDIDATE
     es[ES_FROZEN] = 1.0
@@ -104,6 +104,8 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+    for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data
+        es[ES_DSZP + i] = es[ES_CSZP + i]
     if es[ES_SEED_IN] == SEED_IN_CANDIDATE:  # what is left of the seed goes with the candidate's data
         es[ES_SEED_IN] = SEED_IN_ESTIMATE
     if carry:  # the new estimate keeps the old segment's payload-independent information

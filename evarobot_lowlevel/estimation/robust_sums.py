@@ -55,7 +55,11 @@ ES_EARLY = ES_LAM + 3  # share left of the early prior's weight (1 at the start,
 # S_zphi, S_zy, S_zz, weight, and where it sits (SEED_IN_*); it fades out of those sums (`fade_seed`).
 ES_SSZP = ES_EARLY + 1
 ES_SSZY, ES_SSZZ, ES_SNW, ES_SEED_IN = ES_SSZP + 9, ES_SSZP + 12, ES_SSZP + 21, ES_SSZP + 22
-ES_SIZE = ES_SEED_IN + 1
+# Drift check (`robust_drift`): the same sums over `drift_memory_s`, reset to the candidate's at a change.
+ES_DSZP = ES_SEED_IN + 1
+ES_DSZY, ES_DSZZ, ES_DNW = ES_DSZP + 9, ES_DSZP + 12, ES_DSZP + 21
+ES_SIZE = ES_DNW + 1
+SUMS_SIZE = 22  # S_zphi (9), S_zy (3), S_zz (9) and the weight (1): one set of block sums
 SEED_IN_NONE, SEED_IN_CANDIDATE, SEED_IN_ESTIMATE = 0.0, 1.0, 2.0
 
 # Configuration.
@@ -72,7 +76,9 @@ RC_CARRY_CD = 35  # std of c_d's drift with which the v-equation's c_d is carrie
 RC_EARLY_V, RC_EARLY_W = 36, 39  # each: the early prior's extra weight (3), added to lambda at the start
 RC_EARLY_GAMMA = 42  # fade of the early prior's weight per block
 RC_SEED_FADE = 43  # share of a candidate's seed kept per block (1 = kept for good)
-RC_SIZE = 44
+RC_DRIFT_GAMMA = 44  # forgetting of the drift check's sums per block (0 = off)
+RC_DRIFT_K = 45  # the drift check's share of the recent hypothesis is 1 - RC_DRIFT_K / W
+RC_SIZE = 46
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised

@@ -1,0 +1,92 @@
+"""Drift check of the robust estimator: a change too small for the alarm widens the interval.
+
+The estimate forgets over `memory_s` (minutes). A payload change too small to raise the alarm (about
+1 kg) moves it only slowly, and its interval, as narrow as minutes of data make it, then misses the
+truth for tens of seconds. The drift check re-estimates each equation's theta from the recent data
+alone (the sums of `robust._equation_block` over `drift_memory_s`, in the GMM form of `robust_gmm`
+with the estimate's friction ratios carried, as a candidate has them) and compares:
+
+    d = theta_recent - theta,  W = d' P_recent^-1 d
+
+W stays small while nothing changed (the recent data are part of the estimate's). With the share
+pi = max(0, 1 - k / W) (k = `drift_threshold`) of the recent hypothesis, the output's covariance is
+the mixture's second moment about the estimate:
+
+    P_out = (1 - pi) P + pi (P_recent + d d')
+
+The estimate itself is not moved (a recent window is several times noisier): only its interval widens,
+as far as the recent data disagree with it. Not while a candidate is the output, and not while the
+recent data are more than half of the estimate's (early in a run, after a change). It runs on
+published rows only, not on the 1 kHz path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW, RC_CARRY_CD,
+                                                      RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V, gmm_scale)
+
+RECENT_SHARE_MAX = 0.5  # no check while the recent data weigh more than this share of the estimate's
+
+
+@kernel
+def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
+                    work: np.ndarray, theta_out: np.ndarray, cov_out: np.ndarray) -> float:
+    """theta_recent, P_recent of one equation-state row; returns d' P_recent^-1 d (-1 if not solvable).
+
+    `theta`, `cov`: the estimate and its covariance; `work`: GMM_WORK + 30 floats of scratch.
+    """
+    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
+    cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
+    carried_information(theta, cov, rc[eq + 2], cd_std, omega, omth)
+    if not gmm_solve(row[ES_DSZP : ES_DSZP + 9], row[ES_DSZY : ES_DSZY + 3], row[ES_DSZZ : ES_DSZZ + 9],
+                     gmm_scale(row, rc, eq), rc[eq + 6 : eq + 9], theta, omega, omth, g, theta_out, cov_out):
+        return -1.0
+    pinv = work[12 + GMM_WORK : 21 + GMM_WORK]
+    if inv3(cov_out, pinv) == 0.0:
+        return -1.0
+    wald = 0.0
+    for i in range(3):
+        for j in range(3):
+            wald += (theta_out[i] - theta[i]) * pinv[3 * i + j] * (theta_out[j] - theta[j])
+    return wald
+
+
+@kernel
+def _widen(cov: np.ndarray, d: np.ndarray, cov_recent: np.ndarray, pi: float) -> None:
+    """(1 - pi) P + pi (P_recent + d d') in place (module docstring)."""
+    for i in range(3):
+        for j in range(3):
+            cov[3 * i + j] = (1.0 - pi) * cov[3 * i + j] + pi * (cov_recent[3 * i + j] + d[i] * d[j])
+
+
+@kernel
+def drift_rows(rows: np.ndarray, skip: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
+               pi_out: np.ndarray) -> None:
+    """Widen each row's covariance of equation `eq` in place (module docstring); the share pi per row in pi_out.
+
+    Rows where `skip` is set (a candidate is the output), rows early in a run or after a change, and all
+    rows with the check off keep P.
+    """
+    work = np.empty(GMM_WORK + 30)
+    recent, d, p_recent = np.empty(3), np.empty(3), np.empty(9)
+    k = rc[RC_DRIFT_K]
+    for n in range(rows.shape[0]):
+        pi_out[n] = 0.0
+        row = rows[n]
+        if rc[RC_DRIFT_GAMMA] <= 0.0 or skip[n] or not row[ES_DNW] <= RECENT_SHARE_MAX * row[ES_NW]:
+            continue
+        if not np.isfinite(cov[n, 0] + cov[n, 4] + cov[n, 8]):
+            continue
+        wald = recent_estimate(row, rc, eq, theta[n], cov[n], work, recent, p_recent)
+        if not wald > k:  # also the not solvable (-1)
+            continue
+        pi = 1.0 - k / wald
+        for i in range(3):
+            d[i] = recent[i] - theta[n, i]
+        pi_out[n] = pi
+        _widen(cov[n], d, p_recent, pi)

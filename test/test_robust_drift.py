@@ -1,0 +1,118 @@
+"""The drift check (robust_drift): a change too small for the alarm widens the interval, nothing else.
+
+The kernel against its formula, the cases that leave the output as it is, and 1 kg changes: the 95 %
+interval holds the truth far more often than without the check, while the estimate itself is bit for
+bit the same.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.model import robust_constants
+from evarobot_lowlevel.estimation.robust_drift import RECENT_SHARE_MAX, drift_rows, recent_estimate
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.summary import truth_at
+
+EQS = (rb.RC_EQ_V, rb.RC_EQ_W)
+
+
+def _rc(overrides: dict | None = None) -> np.ndarray:
+    sc = Scenario().with_overrides(overrides or {})
+    return robust_constants(sc.estimator, sc.estimator_model())
+
+
+def _row(rng: np.random.Generator, rc: np.ndarray, eq: int, shift: float) -> np.ndarray:
+    """An equation-state row: 10 shares of data at theta, and recent data (1 share) at theta (1 + shift)."""
+    es = np.zeros(rb.ES_SIZE)
+    theta = rc[eq : eq + 3] * rng.uniform(0.8, 1.2, 3)
+    for slots, share, th in (((rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW), 10.0, theta),
+                             ((rb.ES_DSZP, rb.ES_DSZY, rb.ES_DSZZ, rb.ES_DNW), 1.0, theta * (1.0 + shift))):
+        z = rng.normal(size=(300, 3)) * np.array([1.0, 0.3, 0.5])
+        phi = z + 0.2 * rng.normal(size=(300, 3))
+        y = phi @ th + 0.05 * rng.normal(size=300)
+        es[slots[0] : slots[0] + 9] = share * (z.T @ phi).ravel()
+        es[slots[1] : slots[1] + 3] = share * (z.T @ y)
+        es[slots[2] : slots[2] + 9] = share * (z.T @ z).ravel()
+        es[slots[3]] = share * 300
+    es[rb.ES_THETA : rb.ES_THETA + 3] = theta
+    es[rb.ES_SIGMA2], es[rb.ES_LRV] = 2.5e-3, 1.3
+    es[rb.ES_LAM : rb.ES_LAM + 3] = rc[eq + 3 : eq + 6]
+    return es
+
+
+def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, skip: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    theta = np.ascontiguousarray(rows[:, rb.ES_THETA : rb.ES_THETA + 3])
+    cov = rb.covariance(rows, rc, eq)
+    out_t, out_c, pi = theta.copy(), cov.copy(), np.empty(len(rows))
+    drift_rows(rows, np.full(len(rows), skip), rc, eq, out_t, out_c, pi)
+    assert np.array_equal(out_t, theta)  # the estimate is never moved
+    return cov, out_c, pi
+
+
+@pytest.mark.parametrize('eq', EQS)
+def test_the_widening_is_its_formula(eq: int) -> None:
+    """P_out = (1 - pi) P + pi (P_recent + d d'), pi = max(0, 1 - k / W), W = d' P_recent^-1 d."""
+    rc = _rc()
+    k = rc[rb.RC_DRIFT_K]
+    rng = np.random.default_rng(3 + eq)
+    rows = np.array([_row(rng, rc, eq, shift) for shift in np.linspace(0.0, 0.3, 24)])
+    cov, out, pi = _widened(rows, rc, eq)
+    ramp = 0
+    for n in range(len(rows)):
+        theta = rows[n, rb.ES_THETA : rb.ES_THETA + 3]
+        recent, p_recent = np.empty(3), np.empty(9)
+        wald = recent_estimate(rows[n], rc, eq, theta.copy(), cov[n].copy(), np.empty(200), recent, p_recent)
+        d = recent - theta
+        assert wald == pytest.approx(d @ np.linalg.solve(p_recent.reshape(3, 3), d), rel=1e-9)
+        expected_pi = max(0.0, 1.0 - k / wald)
+        assert pi[n] == pytest.approx(expected_pi, abs=1e-12)
+        expected = (1 - expected_pi) * cov[n] + expected_pi * (p_recent + np.outer(d, d).ravel())
+        assert out[n] == pytest.approx(expected, rel=1e-9, abs=1e-300)
+        ramp += 0.0 < expected_pi < 0.9
+    assert pi[0] == 0.0 and pi[-1] > 0.5  # no shift: nothing; a large one: mostly the recent hypothesis
+    assert ramp >= 3
+
+
+@pytest.mark.parametrize('case', ['candidate is the output', 'check off', 'recent data are most of it'])
+def test_cases_that_keep_the_interval(case: str) -> None:
+    rc = _rc({'estimator.drift_memory_s': 0.0} if case == 'check off' else None)
+    rows = np.array([_row(np.random.default_rng(9), rc, rb.RC_EQ_V, 0.3)])
+    if case == 'recent data are most of it':
+        rows[0, rb.ES_DNW] = 1.01 * RECENT_SHARE_MAX * rows[0, rb.ES_NW]
+    cov, out, pi = _widened(rows, rc, rb.RC_EQ_V, skip=case == 'candidate is the output')
+    assert pi[0] == 0.0 and np.array_equal(out, cov)
+    if case == 'recent data are most of it':  # the same row with the usual weights is widened
+        rows[0, rb.ES_DNW] = 0.1 * rows[0, rb.ES_NW]
+        assert _widened(rows, rc, rb.RC_EQ_V)[2][0] > 0.0
+
+
+def _small_changes(drift_s: float, seeds: range) -> tuple[float, list[np.ndarray]]:
+    """Time-coverage from 10 s after a +-1 kg change (and 20 s on before it), and the payload rows."""
+    scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0 + (i % 5), 'sim.duration_s': 50.0,
+                                            'payload.changes': f'{20 + 5 * (i % 4)}:{2.0 + (i % 5) + (-1) ** i}',
+                                            'estimator.drift_memory_s': drift_s, 'disturbance.seed': s})
+                 for i, s in enumerate(seeds)]
+    batch = simulate_batch(scenarios)
+    inside, total = 0, 0
+    for sc, est, truth in zip(scenarios, batch.estimates, batch.true_inertia):
+        change_at = float(sc.payload.changes.split(':')[0])
+        t = est.time_s
+        mask = (t >= change_at + 10.0) | ((t >= 20.0) & (t < change_at))
+        err = np.abs(est.payload_kg - truth_at(truth, t))[mask]
+        inside += int(np.sum(err <= 1.96 * est.mass_std_kg[mask]))
+        total += int(mask.sum())
+    return inside / total, [est.payload_kg for est in batch.estimates]
+
+
+def test_a_small_change_widens_the_interval_until_it_holds_the_truth() -> None:
+    seeds = range(7300, 7316)
+    off, payload_off = _small_changes(0.0, seeds)
+    on, payload_on = _small_changes(Scenario().estimator.drift_memory_s, seeds)  # the default
+    assert off < 0.5  # what this is for: the interval missed the truth most of the time (26-31 % measured)
+    assert on >= 0.75, (on, off)
+    for a, b in zip(payload_off, payload_on):  # the estimate itself is the same
+        assert np.array_equal(a, b)
