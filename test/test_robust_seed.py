@@ -93,3 +93,25 @@ def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration(
     assert np.median(kept) > 0.5  # the bias this removes (0.6-1.3 kg measured)
     assert np.median(faded) <= 0.5 * np.median(kept), (np.median(faded), np.median(kept))
     assert np.all(np.isfinite(faded))
+
+
+def test_a_new_alarm_takes_the_last_seed_out_of_the_estimate_first() -> None:
+    """An alarm while the last change's seed still fades in the estimate: that rest leaves the sums at once."""
+    from evarobot_lowlevel.estimation.robust_change import _start_candidate
+
+    rc, es = _state(2.0)
+    rng = np.random.default_rng(5)
+    rest = rng.uniform(0.1, 0.5, 22)
+    es[rb.ES_SSZP : rb.ES_SSZP + 22] = rest
+    es[rb.ES_SEED_IN] = rb.SEED_IN_ESTIMATE
+    own = rng.uniform(5.0, 10.0, 22)
+    slots = (rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW)
+    total = own + rest
+    es[rb.ES_SZP : rb.ES_SZP + 9], es[rb.ES_SZY : rb.ES_SZY + 3] = total[:9], total[9:12]
+    es[rb.ES_SZZ : rb.ES_SZZ + 9], es[rb.ES_NW] = total[12:21], total[21]
+    recent = rng.uniform(1.0, 2.0, 22)
+    es[rb.ES_WSZP : rb.ES_WSZP + 22] = recent
+    _start_candidate(es, rc, rb.RC_EQ_V)
+    assert _slots(es, *slots) == pytest.approx(own, rel=1e-12)
+    assert np.array_equal(es[rb.ES_SSZP : rb.ES_SSZP + 22], recent)  # the new seed
+    assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE

@@ -112,10 +112,11 @@ def _md_rows(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_cd: Array, var_
 def combined_md(c_m: Array, c_d: Array, c_t: Array, c_j: Array, var_d: Array, var_j: Array, r: float,
                 sep: float) -> tuple[Array, Array]:
     """m d from both equations of (24) for arrays of rows (`md_of_both` on each): (m d, its variance)."""
-    cols = [np.ascontiguousarray(a, dtype=np.float64).ravel() for a in np.broadcast_arrays(c_m, c_d, c_t, c_j, var_d, var_j)]
+    arrays = np.broadcast_arrays(c_m, c_d, c_t, c_j, var_d, var_j)
+    shape = arrays[0].shape
+    cols = [np.ascontiguousarray(a, dtype=np.float64).ravel() for a in arrays]
     md, var = np.empty(cols[0].shape[0]), np.empty(cols[0].shape[0])
     _md_rows(*cols, float(r), float(sep), md, var)
-    shape = np.broadcast(c_m, c_d, c_t, c_j, var_d, var_j).shape
     return md.reshape(shape), var.reshape(shape)
 
 

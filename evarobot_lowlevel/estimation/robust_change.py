@@ -29,6 +29,8 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         es[ES_CSZP + i] = es[ES_WSZP + i]
         es[ES_CSZZ + i] = es[ES_WSZZ + i]
     es[ES_CNW] = es[ES_WNW]
+    if es[ES_SEED_IN] == SEED_IN_ESTIMATE:  # the last change's seed, still fading: out of the estimate at once
+        remove_seed(es)
     for i in range(SUMS_SIZE):  # the seed, to fade out again (robust_sums.fade_seed)
         es[ES_SSZP + i] = es[ES_WSZP + i]
     es[ES_SEED_IN] = SEED_IN_CANDIDATE

@@ -246,3 +246,17 @@ def fade_seed(es: np.ndarray, rc: np.ndarray, gamma: float) -> None:
     es[ES_SNW] -= d
     if es[ES_SNW] < 1e-3:  # under a thousandth of a block: gone
         es[ES_SEED_IN] = SEED_IN_NONE
+
+
+@kernel
+def remove_seed(es: np.ndarray) -> None:
+    """Take what is left of a seed out of the estimate's sums at once (a new alarm needs the seed slots)."""
+    for i in range(9):
+        es[ES_SZP + i] -= es[ES_SSZP + i]
+        es[ES_SZZ + i] -= es[ES_SSZZ + i]
+    for i in range(3):
+        es[ES_SZY + i] -= es[ES_SSZY + i]
+    es[ES_NW] -= es[ES_SNW]
+    for i in range(SUMS_SIZE):
+        es[ES_SSZP + i] = 0.0
+    es[ES_SEED_IN] = SEED_IN_NONE

@@ -18,7 +18,7 @@ from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import EstimatorState, excitation
 from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
-from evarobot_lowlevel.estimation.model import EstimatorModel
+from evarobot_lowlevel.estimation.model import EstimatorModel, robust_constants
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.stamps import clock_gains
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
@@ -159,7 +159,7 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
 
     `last_good`: the sanitised rows before these (rows taken in pieces give what all at once give).
     """
-    rc = EstimatorState(params, model).rc
+    rc = robust_constants(params, model)
     if params.mode == 'paper':
         theta = snaps[:, rls.PS_THETA : rls.PS_THETA + 12]
         p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
