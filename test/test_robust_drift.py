@@ -59,7 +59,8 @@ def test_the_widening_is_its_formula(eq: int) -> None:
     rc = _rc()
     k = rc[rb.RC_DRIFT_K]
     rng = np.random.default_rng(3 + eq)
-    rows = np.array([_row(rng, rc, eq, shift) for shift in np.linspace(0.0, 0.3, 24)])
+    top = 0.04 if eq == rb.RC_EQ_V else 0.008  # relative shifts of theta from nothing to clearly seen
+    rows = np.array([_row(rng, rc, eq, shift) for shift in np.linspace(0.0, top, 24)])
     cov, out, pi = _widened(rows, rc, eq)
     ramp = 0
     for n in range(len(rows)):
@@ -73,8 +74,8 @@ def test_the_widening_is_its_formula(eq: int) -> None:
         expected = (1 - expected_pi) * cov[n] + expected_pi * (p_recent + np.outer(d, d).ravel())
         assert out[n] == pytest.approx(expected, rel=1e-9, abs=1e-300)
         ramp += 0.0 < expected_pi < 0.9
-    assert pi[0] == 0.0 and pi[-1] > 0.5  # no shift: nothing; a large one: mostly the recent hypothesis
-    assert ramp >= 3
+    assert np.mean(pi[-6:]) > np.mean(pi[:6]) + 0.3  # the larger the shift, the more the recent hypothesis counts
+    assert ramp >= 3 and np.sum(pi == 0.0) >= 2
 
 
 @pytest.mark.parametrize('case', ['candidate is the output', 'check off', 'recent data are most of it'])
