@@ -366,7 +366,7 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
 
     stop = Shutdown(deferred=True, exit_while_deferred=not build_owns_data,
                     exit_after_s=None if build_owns_data else STOP_WATCHDOG_S)
-    node = None
+    node = executor = None
     code = 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -386,6 +386,10 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
         code = 2
     finally:
         stop.ignore()
+        if executor is not None:
+            # While the context is valid: left to Executor.__del__, its guard condition's destroy could
+            # come after the context's shutdown and print "Exception ignored ... InvalidHandle" at exit.
+            executor.shutdown(timeout_sec=0)
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:
