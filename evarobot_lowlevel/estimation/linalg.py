@@ -1,4 +1,4 @@
-"""Allocation-free 3x3 inverse for the estimator kernels (row-major length-9 slices)."""
+"""Allocation-free 3x3 inverse and quadratic form for the estimator kernels (row-major length-9 slices)."""
 
 from __future__ import annotations
 
@@ -27,3 +27,10 @@ def inv3(a: np.ndarray, out: np.ndarray) -> float:
     out[7] = (a[1] * a[6] - a[0] * a[7]) * inv
     out[8] = (a[0] * a[4] - a[1] * a[3]) * inv
     return det
+
+
+@kernel
+def quadratic3(d0: float, d1: float, d2: float, m: np.ndarray) -> float:
+    """d' M d for the 3x3 matrix `m` (row-major), summed row by row."""
+    return (d0 * (m[0] * d0 + m[1] * d1 + m[2] * d2) + d1 * (m[3] * d0 + m[4] * d1 + m[5] * d2)
+            + d2 * (m[6] * d0 + m[7] * d1 + m[8] * d2))

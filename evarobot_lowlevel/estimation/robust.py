@@ -178,8 +178,8 @@ def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, r
     out = []
     for rows, eq in ((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W)):
         rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
-        theta = np.ascontiguousarray(np.where(use[:, None], rows[:, ES_CTHETA : ES_CTHETA + 3], rows[:, ES_THETA : ES_THETA + 3]))
-        cov = np.ascontiguousarray(np.where(use[:, None], rows[:, ES_CCOV : ES_CCOV + 9], covariance(rows, rc, eq)))
+        theta = np.where(use[:, None], rows[:, ES_CTHETA : ES_CTHETA + 3], rows[:, ES_THETA : ES_THETA + 3])
+        cov = np.where(use[:, None], rows[:, ES_CCOV : ES_CCOV + 9], covariance(rows, rc, eq))  # new C arrays
         drift_rows(rows, use, rcc, eq, theta, cov, np.empty(use.shape[0]))
         out.extend((theta, cov))
     return out[0], out[2], out[1], out[3]

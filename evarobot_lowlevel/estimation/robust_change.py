@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
-from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
@@ -86,9 +86,7 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     d0 = es[ES_CTHETA] - es[ES_OTHETA]
     d1 = es[ES_CTHETA + 1] - es[ES_OTHETA + 1]
     d2 = es[ES_CTHETA + 2] - es[ES_OTHETA + 2]
-    si = w[9:18]
-    return (d0 * (si[0] * d0 + si[1] * d1 + si[2] * d2) + d1 * (si[3] * d0 + si[4] * d1 + si[5] * d2)
-            + d2 * (si[6] * d0 + si[7] * d1 + si[8] * d2))
+    return quadratic3(d0, d1, d2, w[9:18])
 
 
 @kernel

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW, RC_CARRY_CD,
                                                       RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V, gmm_scale)
@@ -49,11 +49,7 @@ def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray,
     pinv = work[12 + GMM_WORK : 21 + GMM_WORK]
     if inv3(cov_out, pinv) == 0.0:
         return -1.0
-    wald = 0.0
-    for i in range(3):
-        for j in range(3):
-            wald += (theta_out[i] - theta[i]) * pinv[3 * i + j] * (theta_out[j] - theta[j])
-    return wald
+    return quadratic3(theta_out[0] - theta[0], theta_out[1] - theta[1], theta_out[2] - theta[2], pinv)
 
 
 @kernel
