@@ -97,7 +97,7 @@
       change_threshold: 10.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off
       change_window_s: 3.0  # robust mode: window of the change test
       change_discount: 0.0  # robust mode: weight kept of old data after a change
-      change_accept: 20.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output
+      change_accept: 13.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output
       change_accept_s: 0.2  # robust mode: the Wald statistic must stay over it this long
       change_commit: 60.0  # robust mode: Wald statistic that makes the candidate replace the old estimate at once
       change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
@@ -108,6 +108,8 @@
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept
       drift_memory_s: 7.0  # robust mode: the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off
       drift_threshold: 1.5  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W
+      drift_alarm: 8.0  # robust mode: the drift check's W (v-equation) over which, held drift_alarm_s, a candidate starts from its data (a change too small for the change test); 0 = off
+      drift_alarm_s: 0.5  # robust mode: the drift alarm needs W over drift_alarm this long
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are
       publish_rate_hz: 50.0  # estimate topics rate (node and bags)
     sim:

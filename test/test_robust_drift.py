@@ -92,10 +92,14 @@ def test_cases_that_keep_the_interval(case: str) -> None:
 
 
 def _small_changes(drift_s: float, seeds: range) -> tuple[float, list[np.ndarray]]:
-    """Time-coverage from 10 s after a +-1 kg change (and 20 s on before it), and the payload rows."""
+    """Time-coverage from 10 s after a +-1 kg change (and 20 s on before it), and the payload rows.
+
+    Without the drift alarm (test_robust_drift_alarm), which moves the estimate: here only the widening.
+    """
     scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0 + (i % 5), 'sim.duration_s': 50.0,
                                             'payload.changes': f'{20 + 5 * (i % 4)}:{2.0 + (i % 5) + (-1) ** i}',
-                                            'estimator.drift_memory_s': drift_s, 'disturbance.seed': s})
+                                            'estimator.drift_memory_s': drift_s, 'disturbance.seed': s,
+                                            'estimator.drift_alarm': 0.0})  # the widening alone
                  for i, s in enumerate(seeds)]
     batch = simulate_batch(scenarios)
     inside, total = 0, 0

@@ -111,7 +111,7 @@ def test_a_new_alarm_takes_the_last_seed_out_of_the_estimate_first() -> None:
     es[rb.ES_SZZ : rb.ES_SZZ + 9], es[rb.ES_NW] = total[12:21], total[21]
     recent = rng.uniform(1.0, 2.0, 22)
     es[rb.ES_WSZP : rb.ES_WSZP + 22] = recent
-    _start_candidate(es, rc, rb.RC_EQ_V)
+    _start_candidate(es, rc, rb.RC_EQ_V, rb.ES_WSZP)
     assert _slots(es, *slots) == pytest.approx(own, rel=1e-12)
     assert np.array_equal(es[rb.ES_SSZP : rb.ES_SSZP + 22], recent)  # the new seed
     assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE

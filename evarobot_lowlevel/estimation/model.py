@@ -103,6 +103,8 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_SEED_FADE] = np.exp(-block_s / params.change_seed_fade_s) if params.change_seed_fade_s > 0.0 else 1.0
     rc[rb.RC_DRIFT_GAMMA] = np.exp(-block_s / params.drift_memory_s) if params.drift_memory_s > 0.0 else 0.0
     rc[rb.RC_DRIFT_K] = params.drift_threshold
+    rc[rb.RC_DRIFT_ALARM] = params.drift_alarm if params.drift_memory_s > 0.0 else 0.0
+    rc[rb.RC_DRIFT_ALARM_BLOCKS] = max(1, round(params.drift_alarm_s / block_s))
     rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
     rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual

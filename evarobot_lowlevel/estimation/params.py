@@ -26,7 +26,7 @@ class EstimatorParams(Parameters):
     change_threshold: float = param(10.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
     change_window_s: float = param(3.0, 0.02, 100.0, 'robust mode: window of the change test')
     change_discount: float = param(0.0, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
-    change_accept: float = param(20.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
+    change_accept: float = param(13.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
                                  '(new payload) is the output')
     change_accept_s: float = param(0.2, 0.0, 100.0, 'robust mode: the Wald statistic must stay over it this long')
     change_commit: float = param(60.0, 0.0, 1e6, 'robust mode: Wald statistic that makes the candidate replace '
@@ -48,6 +48,10 @@ class EstimatorParams(Parameters):
                                   'of about this long (a change too small for the alarm widens the interval); 0 = off')
     drift_threshold: float = param(1.5, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
                                    'chi-square(3)) W below which the interval is not widened; share 1 - this/W')
+    drift_alarm: float = param(8.0, 0.0, 1e6, "robust mode: the drift check's W (v-equation) over which, held "
+                               'drift_alarm_s, a candidate starts from its data (a change too small for the '
+                               'change test); 0 = off')
+    drift_alarm_s: float = param(0.5, 0.0, 100.0, 'robust mode: the drift alarm needs W over drift_alarm this long')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

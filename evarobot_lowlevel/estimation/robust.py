@@ -24,7 +24,8 @@ raises an alarm; the current estimate is kept as the old hypothesis and a candid
 from the data since the alarm. The candidate becomes the output only while its Wald statistic
 against the old estimate holds, and replaces the old data only when it is clearly better
 supported (`robust_change`); an alarm that was not a change costs nothing, and the output never
-falls back to the prior.
+falls back to the prior. A change too small for the score test widens the interval (the drift check,
+`robust_drift`) and, once the recent data disagree clearly, starts a candidate too (the drift alarm).
 """
 
 from __future__ import annotations
@@ -48,17 +49,8 @@ def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -
     a = np.empty(9)
     ainv = np.empty(9)
     g = np.empty(GMM_WORK)
-    no_theta = np.zeros(3)
     for n in range(rows.shape[0]):
-        row = rows[n]
-        scale = row[ES_SIGMA2] * row[ES_LRV]
-        if row[ES_GMM] > 0.0:  # after a change that carried information: M^-1 of robust_gmm
-            floor_scale = max(row[ES_SIGMA2], 1e-300) * row[ES_LRV]
-            if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
-                         prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out[n]):
-                continue
-        if not _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var, scale, a, ainv,
-                         out[n]):
+        if not estimate_covariance(rows[n], prior_var, a, ainv, g, out[n]):
             out[n, :] = np.nan
 
 

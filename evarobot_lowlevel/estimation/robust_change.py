@@ -4,6 +4,10 @@ An alarm (the score test of `robust._equation_block` over its threshold) keeps t
 as the old hypothesis and starts a candidate from the recent window's data; the candidate becomes
 the output only while its Wald statistic against the old estimate holds, and replaces the old data
 when clearly better supported. A detected change never throws the estimate back to the prior.
+
+A change too small for the score test (about 1 kg) is seen by the drift check (`robust_drift`): when
+its W of the v-equation stays over `drift_alarm` the drift alarm starts a candidate from the drift
+check's sums instead, which then faces the same decision.
 """
 
 from __future__ import annotations
@@ -12,28 +16,30 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
+from evarobot_lowlevel.estimation.robust_drift import DRIFT_WORK, drift_statistic
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
 
 
 @kernel
-def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """Alarm: keep the current estimate as the old hypothesis; the candidate starts from the recent window."""
+def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int) -> None:
+    """Alarm: keep the current estimate as the old hypothesis; the candidate starts from recent data.
+
+    `source`: ES_WSZP (the change alarm: the last `change_seed_s`, a seed that fades out again) or
+    ES_DSZP (the drift alarm: the drift check's `drift_memory_s`, kept; it is mostly after the change).
+    """
     w = es[ES_WORK : ES_WORK + 18]
     for i in range(3):
         es[ES_OTHETA + i] = es[ES_THETA + i]
         es[ES_CTHETA + i] = es[ES_THETA + i]
-        es[ES_CSZY + i] = es[ES_WSZY + i]
-    for i in range(9):
-        es[ES_CSZP + i] = es[ES_WSZP + i]
-        es[ES_CSZZ + i] = es[ES_WSZZ + i]
-    es[ES_CNW] = es[ES_WNW]
+    for i in range(SUMS_SIZE):  # S_zphi, S_zy, S_zz, weight
+        es[ES_CSZP + i] = es[source + i]
     if es[ES_SEED_IN] == SEED_IN_ESTIMATE:  # the last change's seed, still fading: out of the estimate at once
         remove_seed(es)
     for i in range(SUMS_SIZE):  # the seed, to fade out again (robust_sums.fade_seed)
-        es[ES_SSZP + i] = es[ES_WSZP + i]
-    es[ES_SEED_IN] = SEED_IN_CANDIDATE
+        es[ES_SSZP + i] = es[source + i]
+    es[ES_SEED_IN] = SEED_IN_CANDIDATE if source == ES_WSZP else SEED_IN_CANDIDATE_KEPT
     es[ES_FROZEN] = 1.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
     ocov = es[ES_OCOV : ES_OCOV + 9]
@@ -106,7 +112,7 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
     for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data
         es[ES_DSZP + i] = es[ES_CSZP + i]
-    if es[ES_SEED_IN] == SEED_IN_CANDIDATE:  # what is left of the seed goes with the candidate's data
+    if es[ES_SEED_IN] == SEED_IN_CANDIDATE or es[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:  # with the candidate's data
         es[ES_SEED_IN] = SEED_IN_ESTIMATE
     if carry:  # the new estimate keeps the old segment's payload-independent information
         for i in range(9):
@@ -139,10 +145,13 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
     passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
     end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
-    nothing was lost.
+    nothing was lost. The drift alarm (BS_DRIFT over RC_DRIFT_ALARM for RC_DRIFT_ALARM_BLOCKS blocks,
+    not counting blocks while the score test is over its threshold) starts the candidate from the
+    drift check's sums (`_start_candidate`).
     """
     bs[BS_STAT] = stat
     bs[BS_NBLOCKS] += 1.0
+    bs[BS_DRIFT] = -1.0
     if bs[BS_CAND] > 0.0:
         bs[BS_CAND] += 1.0
         wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)
@@ -162,10 +171,9 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         if end:
             esv[ES_FROZEN] = 0.0
             esw[ES_FROZEN] = 0.0
-            if esv[ES_SEED_IN] == SEED_IN_CANDIDATE:  # a dropped candidate's seed went with it
-                esv[ES_SEED_IN] = SEED_IN_NONE
-            if esw[ES_SEED_IN] == SEED_IN_CANDIDATE:
-                esw[ES_SEED_IN] = SEED_IN_NONE
+            for es in (esv, esw):
+                if es[ES_SEED_IN] == SEED_IN_CANDIDATE or es[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:
+                    es[ES_SEED_IN] = SEED_IN_NONE  # a dropped candidate's seed went with it
             bs[BS_CAND] = 0.0
             bs[BS_USE] = 0.0
             bs[BS_WALD] = 0.0
@@ -174,14 +182,27 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         return
     if bs[BS_HOLDOFF] > 0.0:
         bs[BS_HOLDOFF] -= 1.0
-    elif rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
-        bs[BS_OVER] += 1.0
     else:
-        bs[BS_OVER] = 0.0
+        if rc[RC_CD_THR] > 0.0 and stat > rc[RC_CD_THR]:
+            bs[BS_OVER] += 1.0
+        else:
+            bs[BS_OVER] = 0.0
+        if rc[RC_DRIFT_ALARM] > 0.0:
+            bs[BS_DRIFT] = drift_statistic(esv, rc, RC_EQ_V, np.empty(DRIFT_WORK))
+            if not bs[BS_DRIFT] > rc[RC_DRIFT_ALARM]:
+                bs[BS_DRIFT_OVER] = 0.0
+            elif bs[BS_OVER] == 0.0:  # while the change test sees something, its alarm comes first
+                bs[BS_DRIFT_OVER] += 1.0
+    source = -1
     if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
+        source = ES_WSZP
+    elif rc[RC_DRIFT_ALARM] > 0.0 and bs[BS_DRIFT_OVER] >= rc[RC_DRIFT_ALARM_BLOCKS]:
+        source = ES_DSZP  # a change too small for the alarm, seen by the drift check
+    if source >= 0:
         bs[BS_OVER] = 0.0
+        bs[BS_DRIFT_OVER] = 0.0
         bs[BS_ALARMS] += 1.0
         bs[BS_CAND] = 1.0
-        _start_candidate(esv, rc, RC_EQ_V)
-        _start_candidate(esw, rc, RC_EQ_W)
+        _start_candidate(esv, rc, RC_EQ_V, source)
+        _start_candidate(esw, rc, RC_EQ_W, source)
 

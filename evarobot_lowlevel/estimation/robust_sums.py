@@ -26,7 +26,9 @@ BS_WALD_OVER = 31  # consecutive blocks with the Wald statistic over its thresho
 BS_ALARMS = 32  # change alarms raised (candidates started), accepted or not
 BS_USE = 33  # 1 while the candidate is the better-supported hypothesis (it is the output)
 BS_SPAN = 34  # length of the open block (s), from the samples' stamps
-BS_SIZE = 35
+BS_DRIFT = 35  # the drift check's Wald statistic W of the v-equation at this block (-1 while it does not run)
+BS_DRIFT_OVER = 36  # consecutive blocks with BS_DRIFT over the drift alarm's threshold
+BS_SIZE = 37
 
 NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
 
@@ -61,6 +63,7 @@ ES_DSZY, ES_DSZZ, ES_DNW = ES_DSZP + 9, ES_DSZP + 12, ES_DSZP + 21
 ES_SIZE = ES_DNW + 1
 SUMS_SIZE = 22  # S_zphi (9), S_zy (3), S_zz (9) and the weight (1): one set of block sums
 SEED_IN_NONE, SEED_IN_CANDIDATE, SEED_IN_ESTIMATE = 0.0, 1.0, 2.0
+SEED_IN_CANDIDATE_KEPT = 3.0  # a drift alarm's seed: kept in the candidate, fades only after a commit
 
 # Configuration.
 RC_B, RC_H, RC_GAMMA, RC_CD_GAMMA, RC_CD_THR, RC_DISCOUNT, RC_HOLDOFF = range(7)
@@ -78,7 +81,9 @@ RC_EARLY_GAMMA = 42  # fade of the early prior's weight per block
 RC_SEED_FADE = 43  # share of a candidate's seed kept per block (1 = kept for good)
 RC_DRIFT_GAMMA = 44  # forgetting of the drift check's sums per block (0 = off)
 RC_DRIFT_K = 45  # the drift check's share of the recent hypothesis is 1 - RC_DRIFT_K / W
-RC_SIZE = 46
+RC_DRIFT_ALARM = 46  # drift alarm: W (v-equation) over which a candidate starts from the drift sums, 0 = off
+RC_DRIFT_ALARM_BLOCKS = 47  # blocks in a row W must stay over RC_DRIFT_ALARM
+RC_SIZE = 48
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
@@ -200,6 +205,25 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
 
 
 @kernel
+def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, a: np.ndarray, ainv: np.ndarray, g: np.ndarray,
+                        out: np.ndarray) -> bool:
+    """out = covariance of the estimate's theta in an equation-state row (`robust.covariance`); False if singular.
+
+    `a`, `ainv`: 9 floats of scratch each; `g`: GMM_WORK floats.
+    """
+    if row[ES_GMM] > 0.0:  # after a change that carried information: M^-1 of robust_gmm
+        floor_scale = max(row[ES_SIGMA2], 1e-300) * row[ES_LRV]
+        no_theta = ainv[0:3]  # M^-1 does not depend on the prior's mean
+        for i in range(3):
+            no_theta[i] = 0.0
+        if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
+                     prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out):
+            return True
+    return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var,
+                     row[ES_SIGMA2] * row[ES_LRV], a, ainv, out)
+
+
+@kernel
 def gmm_scale(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     """Data scale s2 = sigma^2 lrv of the GMM normal equations, at least the change test's floor."""
     floor = rc[RC_FLOOR_V] if eq == RC_EQ_V else rc[RC_FLOOR_W]
@@ -213,11 +237,12 @@ def fade_seed(es: np.ndarray, rc: np.ndarray, gamma: float) -> None:
     The seed (the recent window at the alarm) starts a candidate off, but part of it is from before the
     change: kept for good, it biases the new estimate by seed weight / all weight of the step, ~10 % of
     a 6 kg change 10 s after it. In the estimate's sums (after a commit) the seed also forgets by
-    `gamma` per block, as those sums do.
+    `gamma` per block, as those sums do. A drift alarm's seed (SEED_IN_CANDIDATE_KEPT: its data are
+    mostly after the change, and the candidate needs them to be decided) fades only after a commit.
     """
     where = es[ES_SEED_IN]
     fade = rc[RC_SEED_FADE]
-    if where == SEED_IN_NONE or fade >= 1.0:
+    if where == SEED_IN_NONE or where == SEED_IN_CANDIDATE_KEPT or fade >= 1.0:
         return
     if where == SEED_IN_ESTIMATE:
         for i in range(9):
