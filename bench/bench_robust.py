@@ -17,7 +17,7 @@ import numpy as np
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
-from evarobot_lowlevel.sim.summary import payload_figures, truth_at
+from evarobot_lowlevel.sim.summary import FALSE_CHANGE_S, payload_figures, truth_at
 from run import timed  # bench/run.py, the same folder
 
 SEEDS = 100
@@ -76,7 +76,7 @@ def change_row(name: str, step: float, within_s: float) -> str:
     scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{at[i]}:{p + step}',
                                             'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
     batch = simulate_batch(scenarios)
-    ok, final_ok, detected, false, worst_final, inside, total, times = 0, 0, 0, 0, 0.0, 0, 0, []
+    ok, final_ok, detected, late, false, worst_final, inside, total, times = 0, 0, 0, 0, 0, 0.0, 0, 0, []
     for change_at, est, truth in zip(at, batch.estimates, batch.true_inertia):
         err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
         after = est.time_s >= change_at
@@ -87,13 +87,17 @@ def change_row(name: str, step: float, within_s: float) -> str:
         times.append(float(est.time_s[bad[-1]] - change_at + 0.1) if len(bad) else 0.0)
         fig = payload_figures(est, truth)
         detected += bool(fig['changes_detected'] - fig['false_changes'] >= 1)
-        false += fig['false_changes']
+        # The summary counts a detection more than FALSE_CHANGE_S after the change as false; here one
+        # after it (the change found late, by the drift alarm or a slow decision) is told apart.
+        late_here = sum(1 for t in fig['change_times_s'] if t - change_at > FALSE_CHANGE_S)
+        late += bool(late_here and fig['changes_detected'] == fig['false_changes'])
+        false += fig['false_changes'] - late_here
         mask = (est.time_s >= change_at + 10.0) | ((est.time_s >= 20.0) & ~after)
         inside += int(np.sum(err[mask] <= 1.96 * est.mass_std_kg[mask]))
         total += int(np.sum(mask))
     return (f'| {name} | {ok}/{SEEDS} within ±0.5 kg from {within_s:g} s after | '
             f'{np.median(times):.1f} / {np.percentile(times, 95):.1f} s | {final_ok}/{SEEDS} (worst {worst_final:.2f}) | '
-            f'{detected}/{SEEDS} | {false} | {100 * inside / total:.1f} % |')
+            f'{detected}/{SEEDS} | {late}/{SEEDS} | {false} | {100 * inside / total:.1f} % |')
 
 
 
@@ -122,8 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             print(steady_row(name, overrides, from_s, tol), flush=True)
     print()
     print('| change at 20, 25, 30, 35 s | target | time to stay within ±0.5 kg (median / 95th) | final error <= 0.3 kg | detected '
-          '| false changes | time-coverage |')
-    print('|---|---|---|---|---|---|---|')
+          f'| found later | false changes (before it) | time-coverage |')
+    print('|---|---|---|---|---|---|---|---|')
     for name, (step, within_s) in CHANGES.items():
         if args.only in (None, 'changes'):
             print(change_row(name, step, within_s), flush=True)
