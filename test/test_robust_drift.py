@@ -12,7 +12,7 @@ import pytest
 
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.model import robust_constants
-from evarobot_lowlevel.estimation.robust_drift import RECENT_SHARE_MAX, drift_rows, recent_estimate
+from evarobot_lowlevel.estimation.robust_drift import RECENT_SHARE_MAX, recent_estimate
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.summary import truth_at
@@ -44,13 +44,16 @@ def _row(rng: np.random.Generator, rc: np.ndarray, eq: int, shift: float) -> np.
     return es
 
 
-def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, skip: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    theta = np.ascontiguousarray(rows[:, rb.ES_THETA : rb.ES_THETA + 3])
+def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, use: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each row's covariance before and after `output_row` (the drift check), and the share pi."""
     cov = rb.covariance(rows, rc, eq)
-    out_t, out_c, pi = theta.copy(), cov.copy(), np.empty(len(rows))
-    drift_rows(rows, np.full(len(rows), skip), rc, eq, out_t, out_c, pi)
-    assert np.array_equal(out_t, theta)  # the estimate is never moved
-    return cov, out_c, pi
+    theta, out, pi = np.empty((len(rows), 3)), np.empty((len(rows), 9)), np.empty(len(rows))
+    work = np.empty(rb.OUTPUT_WORK)
+    for n, row in enumerate(rows):
+        pi[n] = rb.output_row(use, row, rc, eq, theta[n], out[n], work)
+        slot = rb.ES_CTHETA if use else rb.ES_THETA
+        assert np.array_equal(theta[n], row[slot : slot + 3])  # the estimate is never moved
+    return cov, out, pi
 
 
 @pytest.mark.parametrize('eq', EQS)
@@ -84,7 +87,11 @@ def test_cases_that_keep_the_interval(case: str) -> None:
     rows = np.array([_row(np.random.default_rng(9), rc, rb.RC_EQ_V, 0.3)])
     if case == 'recent data are most of it':
         rows[0, rb.ES_DNW] = 1.01 * RECENT_SHARE_MAX * rows[0, rb.ES_NW]
-    cov, out, pi = _widened(rows, rc, rb.RC_EQ_V, skip=case == 'candidate is the output')
+    if case == 'candidate is the output':
+        rows[0, rb.ES_CCOV : rb.ES_CCOV + 9] = 0.5 * rb.covariance(rows, rc, rb.RC_EQ_V)[0]
+    cov, out, pi = _widened(rows, rc, rb.RC_EQ_V, use=case == 'candidate is the output')
+    if case == 'candidate is the output':  # the candidate's own covariance, as it is
+        cov = rows[:, rb.ES_CCOV : rb.ES_CCOV + 9]
     assert pi[0] == 0.0 and np.array_equal(out, cov)
     if case == 'recent data are most of it':  # the same row with the usual weights is widened
         rows[0, rb.ES_DNW] = 0.1 * rows[0, rb.ES_NW]

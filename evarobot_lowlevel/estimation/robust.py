@@ -37,7 +37,7 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_change import change_test
-from evarobot_lowlevel.estimation.robust_drift import drift_rows
+from evarobot_lowlevel.estimation.robust_drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
 from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
@@ -158,21 +158,56 @@ def _open_block(bs: np.ndarray, v: float, w: float, v_ref: float, w_ref: float) 
     bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
 
 
+OUTPUT_WORK = 18 + GMM_WORK + DRIFT_ROW_WORK  # scratch floats of `output_row`
+
+
+@kernel
+def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
+               work: np.ndarray) -> float:
+    """One equation of one state row as `output` has it: theta (3), cov (9); returns the drift share pi.
+
+    The candidate while it is the output (`use`, BS_USE); otherwise the estimate, its covariance widened
+    by the drift check (`robust_drift.drift_row`; NaN if singular). `work`: OUTPUT_WORK floats of scratch.
+    """
+    if use:
+        for i in range(3):
+            theta[i] = es[ES_CTHETA + i]
+        for i in range(9):
+            cov[i] = es[ES_CCOV + i]
+        return 0.0
+    for i in range(3):
+        theta[i] = es[ES_THETA + i]
+    if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18 : 18 + GMM_WORK], cov):
+        for i in range(9):
+            cov[i] = np.nan
+        return 0.0
+    return drift_row(es, rc, eq, theta, cov, work[18 + GMM_WORK : OUTPUT_WORK])
+
+
+@kernel
+def _output_rows(use: np.ndarray, rows: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
+                 pi: np.ndarray) -> None:
+    """`output_row` for every row."""
+    work = np.empty(OUTPUT_WORK)
+    for n in range(rows.shape[0]):
+        pi[n] = output_row(use[n], rows[n], rc, eq, theta[n], cov[n], work)
+
+
 def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, rc: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per row.
 
     The old estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's
-    covariance widened as far as the recent data disagree with it (`robust_drift`).
+    covariance widened as far as the recent data disagree with it (`robust_drift`). Row by row as
+    `output_row`, which the offline simulator's feed to the controller uses.
     """
-    use = np.atleast_2d(block_rows)[:, BS_USE] > 0.0
+    use = np.ascontiguousarray(np.atleast_2d(block_rows)[:, BS_USE] > 0.0)
     rcc = np.ascontiguousarray(rc, dtype=np.float64)
     out = []
     for rows, eq in ((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W)):
         rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
-        theta = np.where(use[:, None], rows[:, ES_CTHETA : ES_CTHETA + 3], rows[:, ES_THETA : ES_THETA + 3])
-        cov = np.where(use[:, None], rows[:, ES_CCOV : ES_CCOV + 9], covariance(rows, rc, eq))  # new C arrays
-        drift_rows(rows, use, rcc, eq, theta, cov, np.empty(use.shape[0]))
+        theta, cov = np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 9))
+        _output_rows(use, rows, rcc, eq, theta, cov, np.empty(rows.shape[0]))
         out.extend((theta, cov))
     return out[0], out[2], out[1], out[3]
 

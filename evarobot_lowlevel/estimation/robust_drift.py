@@ -34,6 +34,7 @@ from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, 
 
 RECENT_SHARE_MAX = 0.5  # no check while the recent data weigh more than this share of the estimate's
 DRIFT_WORK = 2 * GMM_WORK + 69  # scratch floats of `drift_statistic`
+DRIFT_ROW_WORK = GMM_WORK + 45  # scratch floats of `drift_row`
 
 
 @kernel
@@ -57,7 +58,7 @@ def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray,
 
 @kernel
 def drift_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) -> float:
-    """W of one equation's state against its estimate, as `drift_rows` has it; -1 where the check does not run.
+    """W of one equation's state against its estimate, as `drift_row` has it; -1 where the check does not run.
 
     `work`: DRIFT_WORK floats of scratch. The drift alarm (`robust_change.change_test`) reads it per block.
     """
@@ -82,28 +83,23 @@ def _widen(cov: np.ndarray, d: np.ndarray, cov_recent: np.ndarray, pi: float) ->
 
 
 @kernel
-def drift_rows(rows: np.ndarray, skip: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
-               pi_out: np.ndarray) -> None:
-    """Widen each row's covariance of equation `eq` in place (module docstring); the share pi per row in pi_out.
+def drift_row(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray, work: np.ndarray) -> float:
+    """Widen one row's covariance `cov` (9) of equation `eq` about `theta` in place; returns the share pi.
 
-    Rows where `skip` is set (a candidate is the output), rows early in a run or after a change, and all
-    rows with the check off keep P.
+    Rows early in a run or after a change, a covariance that is not finite, and every row with the check
+    off keep P (pi = 0). `work`: DRIFT_ROW_WORK floats of scratch.
     """
-    work = np.empty(GMM_WORK + 30)
-    recent, d, p_recent = np.empty(3), np.empty(3), np.empty(9)
+    if rc[RC_DRIFT_GAMMA] <= 0.0 or not row[ES_DNW] <= RECENT_SHARE_MAX * row[ES_NW]:
+        return 0.0
+    if not np.isfinite(cov[0] + cov[4] + cov[8]):
+        return 0.0
+    recent, d, p_recent = work[0:3], work[3:6], work[6:15]
+    wald = recent_estimate(row, rc, eq, theta, cov, work[15:DRIFT_ROW_WORK], recent, p_recent)
     k = rc[RC_DRIFT_K]
-    for n in range(rows.shape[0]):
-        pi_out[n] = 0.0
-        row = rows[n]
-        if rc[RC_DRIFT_GAMMA] <= 0.0 or skip[n] or not row[ES_DNW] <= RECENT_SHARE_MAX * row[ES_NW]:
-            continue
-        if not np.isfinite(cov[n, 0] + cov[n, 4] + cov[n, 8]):
-            continue
-        wald = recent_estimate(row, rc, eq, theta[n], cov[n], work, recent, p_recent)
-        if not wald > k:  # also the not solvable (-1)
-            continue
-        pi = 1.0 - k / wald
-        for i in range(3):
-            d[i] = recent[i] - theta[n, i]
-        pi_out[n] = pi
-        _widen(cov[n], d, p_recent, pi)
+    if not wald > k:  # also the not solvable (-1)
+        return 0.0
+    pi = 1.0 - k / wald
+    for i in range(3):
+        d[i] = recent[i] - theta[i]
+    _widen(cov, d, p_recent, pi)
+    return pi

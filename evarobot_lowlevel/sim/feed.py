@@ -3,7 +3,8 @@
 Offline, adaptive feedforward gets what controller_node gets on the live graph: payload, J_t and d
 (estimator/inertia) at the estimator's publish rate, and the standard deviations, excitation and change
 count (/diagnostics) once a second. Same formulas as estimation/extract.py (`from_paper`,
-`from_robust`), on one state row, without the vectorised NumPy.
+`from_robust`), on one state row, without the vectorised NumPy; the robust output through
+`robust.output_row`, as the node has it.
 """
 
 from __future__ import annotations
@@ -51,12 +52,16 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
                       rc: np.ndarray, em: np.ndarray, with_std: bool, out: np.ndarray) -> bool:
     """Fill `out` (EO_* layout; stds etc. only when with_std); False when the estimate is not physical."""
     r, sep, h = em[EM_R], em[EM_SEP], em[EM_H]
+    theta_v, cov_v, theta_w, cov_w = np.empty(3), np.empty(9), np.empty(3), np.empty(9)
     if paper:
         c_m, c_d = ps[rls.PS_THETA + 4] / h, ps[rls.PS_THETA + 2] / h
         c_t = ps[rls.PS_THETA + 11] / h
-    else:
-        c_m, c_d = esv[rb.ES_THETA + 2], esv[rb.ES_THETA + 1]
-        c_t = esw[rb.ES_THETA + 2]
+    else:  # what estimator_node publishes: the candidate while it is the output, the drift check's widening
+        use = bs[rb.BS_USE] > 0.0
+        work = np.empty(rb.OUTPUT_WORK)
+        rb.output_row(use, esv, rc, rb.RC_EQ_V, theta_v, cov_v, work)
+        rb.output_row(use, esw, rc, rb.RC_EQ_W, theta_w, cov_w, work)
+        c_m, c_d, c_t = theta_v[2], theta_v[1], theta_w[2]
     if not (c_m > 0.0 and c_t > 0.0):
         return False
     m_eff = 1.0 / (r * c_m)
@@ -66,12 +71,9 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
         return False
     var_md = math.nan
     if not paper:  # d from m d of both equations (extract.md_of_both)
-        cov = np.empty((1, 9))
-        rb._covariance_rows(esv.reshape(1, -1), rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9], cov)
-        var_m, var_cd = cov[0, 8], cov[0, 4]
-        rb._covariance_rows(esw.reshape(1, -1), rc[rb.RC_EQ_W + 6 : rb.RC_EQ_W + 9], cov)
-        var_t, var_cj = cov[0, 8], cov[0, 4]
-        md, var_md = md_of_both(c_m, c_d, c_t, esw[rb.ES_THETA + 1], var_cd, var_cj, r, sep)
+        var_m, var_cd = cov_v[8], cov_v[4]
+        var_t, var_cj = cov_w[8], cov_w[4]
+        md, var_md = md_of_both(c_m, c_d, c_t, theta_w[1], var_cd, var_cj, r, sep)
         c_d = md * r * c_m
     d = c_d * m_eff / mass
     if not math.isfinite(d):
