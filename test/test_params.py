@@ -36,3 +36,14 @@ def test_types_are_checked() -> None:
         Scenario().with_overrides({'limits.linear_has_velocity_limits': 3})
     with pytest.raises(ParameterError, match='package.xml: (not valid YAML|expected a mapping of node names)'):
         read_yaml(ROOT / 'package.xml')
+
+
+def test_robust_defaults_are_the_ones_the_study_measured() -> None:
+    # README's issue-8 tables were measured with exactly these; changing one needs the study rerun.
+    est = Scenario().estimator
+    studied = {'memory_s': 120.0, 'change_threshold': 10.0, 'change_window_s': 3.0, 'change_accept': 13.0,
+               'change_accept_s': 0.2, 'change_commit': 60.0, 'change_commit_s': 1.0, 'change_seed_s': 1.0,
+               'change_seed_fade_s': 2.0, 'change_candidate_s': 15.0, 'change_carry': True,
+               'change_carry_cd_std_m': 0.02, 'drift_memory_s': 7.0, 'drift_threshold': 1.5, 'drift_alarm': 8.0,
+               'drift_alarm_s': 0.5, 'early_prior_blocks': 50.0, 'early_prior_s': 10.0}
+    assert {name: getattr(est, name) for name in studied} == studied

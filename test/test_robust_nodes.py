@@ -17,11 +17,19 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
     from rcl_interfaces.srv import GetParameters, SetParameters
     from rclpy.parameter import Parameter
 
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from evarobot_lowlevel.nodes import common
+
     domain = free_domain()
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     try:
         params = {'sim.duration_s': 32.0, 'use_sim_time': True, 'payload.mass_kg': 2.0}
         stamps, est, truth = start_estimating_graph(nodes, probe, params)
+        diags: list[dict[str, str]] = []
+        probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'evarobot_lowlevel/estimator'),
+            common.SLOW_QOS)
         assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
                                 600), nodes.log('plant_node')
         change_s = round(stamps[-1] / 1e9) + 3.0  # a few seconds ahead of the plant
@@ -45,6 +53,10 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         # offline, 95 of 100 such changes are within 0.5 kg by 10.5 s: 1 kg here, as the other live test
         assert after and all(abs(m - 8.0) < 1.0 for m in after), after
         assert min(m for t, m in est if t >= change_ns - 2_000_000_000) > 1.0  # never back to the prior
+        # which hypothesis is published, and how far the drift check widened the interval
+        assert len(diags) >= 10 and all(d['candidate'] in ('0', '1') for d in diags), diags[-1:]
+        assert all(0.0 <= float(d[k]) < 1.0 for d in diags for k in ('mass_drift_share', 'inertia_drift_share'))
+        assert int(diags[-1]['changes_detected']) >= 1
     finally:
         nodes.stop()
         probe.close()

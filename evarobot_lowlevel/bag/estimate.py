@@ -51,7 +51,8 @@ class Reestimate:
         """As the EstimateLog the bag encoders take."""
         cols = {name: np.array([getattr(e, name) for e in self.estimates], np.float64) for name in FLOAT_FIELDS}
         return EstimateLog(mode=self.scenario.estimator.mode, time_s=self.t_ns / 1e9,
-                           changes=np.array([e.changes for e in self.estimates], np.float64), **cols)
+                           changes=np.array([e.changes for e in self.estimates], np.float64),
+                           candidate=np.array([e.candidate for e in self.estimates], np.float64), **cols)
 
 
 def recorded_mode(bag: BagData) -> str | None:

@@ -114,6 +114,9 @@ def diagnostic_message(est: EstimateLog, row: int, t_ns: int, feedforward: str |
         'excitation': _fmt(excitation),
         'changes_detected': str(int(est.changes[row])),
         'robot_mass_kg': _fmt(est.mass_kg[row] - est.payload_kg[row]),
+        'candidate': str(int(est.candidate[row] > 0.0)),
+        'mass_drift_share': _fmt(est.mass_drift_share[row]),
+        'inertia_drift_share': _fmt(est.inertia_drift_share[row]),
     }
     kv = types['diagnostic_msgs/msg/KeyValue']
     status = status_cls(

@@ -30,7 +30,7 @@ from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 from evarobot_lowlevel.sim.params import Scenario
-from evarobot_lowlevel.sim.run import Stepper, extract_snapshots
+from evarobot_lowlevel.sim.run import EXTRA_FIELDS, Stepper, extract_snapshots
 
 PIECE_S = 0.25  # plant time per piece; the MCAP chunks close at the same plant-time span
 _EST_FIELDS = ('mass_kg', 'payload_kg', 'd_m', 'inertia_kg_m2', 'inertia_with_d_kg_m2', 'mass_std_kg', 'd_std_m',
@@ -46,7 +46,7 @@ class _Estimates:
         period = sc.sim.control_period_s
         self.run = run
         self.log = EstimateLog(sc.estimator.mode, np.arange(n) * run.prep.est_every * period,
-                               *(np.zeros(n) for _ in range(len(_EST_FIELDS) + 4)))
+                               *(np.zeros(n) for _ in range(len(_EST_FIELDS) + len(EXTRA_FIELDS))))
         self.done = 0
         self._last = None
 
@@ -61,7 +61,7 @@ class _Estimates:
         rows = slice(self.done, upto)
         for name in _EST_FIELDS:
             getattr(self.log, name)[rows] = getattr(phys, name)
-        for name in ('e_v', 'e_w', 'excitation', 'changes'):
+        for name in EXTRA_FIELDS:
             getattr(self.log, name)[rows] = extra[name]
         self._last = phys
         self.done = upto

@@ -38,6 +38,9 @@ class Estimate:
     warnings: tuple[str, ...]
     input_rate_hz: float = math.nan  # from the stamps of the samples used
     torque_source: str = 'effort'  # effort (measured current) or voltage (wheel_voltage + motor model)
+    candidate: bool = False  # a change candidate is the output (robust), not yet committed
+    mass_drift_share: float = 0.0  # drift check's share pi in the mass and d interval (robust; 0: its own)
+    inertia_drift_share: float = 0.0  # the same for the inertia interval
 
 
 class EstimatorState:
@@ -87,15 +90,26 @@ def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np
     return smallest
 
 
-def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray) -> Physical:
-    """Unsanitised physical parameters of snapshot rows."""
+def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray,
+             share: np.ndarray | None = None) -> Physical:
+    """Unsanitised physical parameters of snapshot rows; `share` (n, 2), if given, receives the drift
+    check's shares of the v- and w-equation (`robust.output`; 0 in paper mode)."""
     if params.mode == 'paper':
+        if share is not None:
+            share[:] = 0.0
         p_diag = np.diagonal(snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6), axis1=1, axis2=2)
         sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
         return from_paper(model, snaps[:, rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse,
                           np.ascontiguousarray(snaps[:, rls.PS_COUNT]), params.forgetting_factor)
     b, e = rb.BS_SIZE, rb.ES_SIZE
-    return from_robust(model, *rb.output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc))
+    return from_robust(model, *rb.output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc, share))
+
+
+def candidate_rows(params: EstimatorParams, snaps: np.ndarray) -> np.ndarray:
+    """Per snapshot row: 1.0 where a change candidate is the output (robust BS_USE), else 0.0."""
+    if params.mode == 'paper':
+        return np.zeros(len(snaps))
+    return (snaps[:, rb.BS_USE] > 0.0).astype(np.float64)
 
 
 def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray,
@@ -106,7 +120,10 @@ def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sn
     the last row's sanitised parameters (the next call's `last_good`): rows taken one at a time give
     what all at once give.
     """
-    raw = physical(params, model, rc, snaps)
+    share = np.zeros((len(snaps), 2))
+    raw = physical(params, model, rc, snaps, share)
+    candidate = candidate_rows(params, snaps).tolist()
+    share_v, share_w = share[:, 0].tolist(), share[:, 1].tolist()
     m, j = raw.mass_kg, raw.inertia_kg_m2
     with np.errstate(invalid='ignore'):
         replaced = ~(np.isfinite(m) & (m > TINY) & np.isfinite(j) & (j > TINY) & np.isfinite(raw.d_m))
@@ -129,7 +146,8 @@ def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sn
         out.append(Estimate(params.mode, **{name: col[i] for name, col in cols.items()}, e_v=e_v[i], e_w=e_w[i], excitation=exc[i],
                             changes=changes[i], samples=int(ss[st.SS_SAMPLES]), rejected=int(ss[st.SS_REJECTED]),
                             warnings=tuple(warnings), input_rate_hz=1.0 / dt_mean if dt_mean > 0.0 else math.nan,
-                            torque_source='voltage' if ss[st.SS_VOLTAGE] else 'effort'))
+                            torque_source='voltage' if ss[st.SS_VOLTAGE] else 'effort',
+                            candidate=candidate[i] > 0.0, mass_drift_share=share_v[i], inertia_drift_share=share_w[i]))
     last = Physical(**{f.name: getattr(phys, f.name)[-1:] for f in dataclasses.fields(Physical)})
     return out, last
 

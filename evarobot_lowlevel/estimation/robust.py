@@ -193,21 +193,24 @@ def _output_rows(use: np.ndarray, rows: np.ndarray, rc: np.ndarray, eq: int, the
         pi[n] = output_row(use[n], rows[n], rc, eq, theta[n], cov[n], work)
 
 
-def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, rc: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, rc: np.ndarray,
+           share: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per row.
 
     The old estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's
     covariance widened as far as the recent data disagree with it (`robust_drift`). Row by row as
-    `output_row`, which the offline simulator's feed to the controller uses.
+    `output_row`, which the offline simulator's feed to the controller uses. `share` (n, 2), if given,
+    receives each row's drift share pi of the v- and w-equation (0: the interval is the estimate's own).
     """
     use = np.ascontiguousarray(np.atleast_2d(block_rows)[:, BS_USE] > 0.0)
     rcc = np.ascontiguousarray(rc, dtype=np.float64)
     out = []
-    for rows, eq in ((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W)):
+    for k, (rows, eq) in enumerate(((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W))):
         rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
-        theta, cov = np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 9))
-        _output_rows(use, rows, rcc, eq, theta, cov, np.empty(rows.shape[0]))
+        theta, cov, pi = np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 9)), np.empty(rows.shape[0])
+        _output_rows(use, rows, rcc, eq, theta, cov, pi)
+        if share is not None:
+            share[:, k] = pi
         out.extend((theta, cov))
     return out[0], out[2], out[1], out[3]
 

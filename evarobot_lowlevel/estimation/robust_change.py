@@ -112,7 +112,7 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
     for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data
         es[ES_DSZP + i] = es[ES_CSZP + i]
-    if es[ES_SEED_IN] == SEED_IN_CANDIDATE or es[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:  # with the candidate's data
+    if seed_in_candidate(es):  # with the candidate's data
         es[ES_SEED_IN] = SEED_IN_ESTIMATE
     if carry:  # the new estimate keeps the old segment's payload-independent information
         for i in range(9):
@@ -172,7 +172,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
             esv[ES_FROZEN] = 0.0
             esw[ES_FROZEN] = 0.0
             for es in (esv, esw):
-                if es[ES_SEED_IN] == SEED_IN_CANDIDATE or es[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:
+                if seed_in_candidate(es):
                     es[ES_SEED_IN] = SEED_IN_NONE  # a dropped candidate's seed went with it
             bs[BS_CAND] = 0.0
             bs[BS_USE] = 0.0

@@ -38,6 +38,18 @@ DRIFT_ROW_WORK = GMM_WORK + 45  # scratch floats of `drift_row`
 
 
 @kernel
+def drift_runs(row: np.ndarray, rc: np.ndarray) -> bool:
+    """The check is on and the recent data weigh at most RECENT_SHARE_MAX of the estimate's."""
+    return rc[RC_DRIFT_GAMMA] > 0.0 and row[ES_DNW] <= RECENT_SHARE_MAX * row[ES_NW]
+
+
+@kernel
+def finite_covariance(cov: np.ndarray) -> bool:
+    """The diagonal of a 3x3 covariance is finite."""
+    return bool(np.isfinite(cov[0] + cov[4] + cov[8]))
+
+
+@kernel
 def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
                     work: np.ndarray, theta_out: np.ndarray, cov_out: np.ndarray) -> float:
     """theta_recent, P_recent of one equation-state row; returns d' P_recent^-1 d (-1 if not solvable).
@@ -62,12 +74,12 @@ def drift_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) -
 
     `work`: DRIFT_WORK floats of scratch. The drift alarm (`robust_change.change_test`) reads it per block.
     """
-    if rc[RC_DRIFT_GAMMA] <= 0.0 or not es[ES_DNW] <= RECENT_SHARE_MAX * es[ES_NW]:
+    if not drift_runs(es, rc):
         return -1.0
     cov = work[0:9]
     if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[9:18], work[18:27], work[27 : 27 + GMM_WORK], cov):
         return -1.0
-    if not np.isfinite(cov[0] + cov[4] + cov[8]):
+    if not finite_covariance(cov):
         return -1.0
     at = 27 + GMM_WORK
     return recent_estimate(es, rc, eq, es[ES_THETA : ES_THETA + 3], cov, work[at : at + GMM_WORK + 30],
@@ -89,9 +101,7 @@ def drift_row(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: 
     Rows early in a run or after a change, a covariance that is not finite, and every row with the check
     off keep P (pi = 0). `work`: DRIFT_ROW_WORK floats of scratch.
     """
-    if rc[RC_DRIFT_GAMMA] <= 0.0 or not row[ES_DNW] <= RECENT_SHARE_MAX * row[ES_NW]:
-        return 0.0
-    if not np.isfinite(cov[0] + cov[4] + cov[8]):
+    if not drift_runs(row, rc) or not finite_covariance(cov):
         return 0.0
     recent, d, p_recent = work[0:3], work[3:6], work[6:15]
     wald = recent_estimate(row, rc, eq, theta, cov, work[15:DRIFT_ROW_WORK], recent, p_recent)

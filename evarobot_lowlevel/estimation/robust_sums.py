@@ -231,6 +231,12 @@ def gmm_scale(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
 
 
 @kernel
+def seed_in_candidate(es: np.ndarray) -> bool:
+    """True while the seed sits in the open candidate's sums (fading or kept)."""
+    return es[ES_SEED_IN] == SEED_IN_CANDIDATE or es[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT
+
+
+@kernel
 def fade_seed(es: np.ndarray, rc: np.ndarray, gamma: float) -> None:
     """Take the share 1 - RC_SEED_FADE of what is left of the seed out of the sums that hold it.
 

@@ -204,6 +204,8 @@ class EstimatorNode(Node):
             'inertia_std_kg_m2': _fmt(est.inertia_std_kg_m2),
             'inertia_with_d_kg_m2': _fmt(est.inertia_with_d_kg_m2), 'excitation': _fmt(est.excitation),
             'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
+            'candidate': str(int(est.candidate)), 'mass_drift_share': _fmt(est.mass_drift_share),
+            'inertia_drift_share': _fmt(est.inertia_drift_share),
             'samples': str(est.samples), 'rejected': str(est.rejected),
             'velocity_method': sensors['velocity_method'], 'input_rate_hz': _fmt(sensors['input_rate_hz']),
             'stamp_jitter_s': _fmt(self.estimator.stamp_jitter_s), 'torque_source': sensors['torque_source'],

@@ -10,7 +10,7 @@ from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
-from evarobot_lowlevel.sim.run import extract_snapshots, mode_code, prepare
+from evarobot_lowlevel.sim.run import estimate_log, extract_snapshots, mode_code, prepare
 
 
 @dataclasses.dataclass
@@ -73,12 +73,7 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     estimates = []
     for i in range(n):
         phys, extra = extract_snapshots(first.estimator, model, est_log[i])
-        estimates.append(EstimateLog(
-            mode=first.estimator.mode, time_s=times, mass_kg=phys.mass_kg, payload_kg=phys.payload_kg,
-            d_m=phys.d_m, inertia_kg_m2=phys.inertia_kg_m2, inertia_with_d_kg_m2=phys.inertia_with_d_kg_m2,
-            mass_std_kg=phys.mass_std_kg, d_std_m=phys.d_std_m, inertia_std_kg_m2=phys.inertia_std_kg_m2,
-            e_v=extra['e_v'], e_w=extra['e_w'], excitation=extra['excitation'], changes=extra['changes'],
-        ))
+        estimates.append(estimate_log(first.estimator.mode, times, phys, extra))
     samples = p0.steps + 1
     return BatchResult(
         scenarios=scenarios, estimates=estimates, true_inertia=[p.truth for p in preps],

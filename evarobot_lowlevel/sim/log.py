@@ -39,6 +39,15 @@ class EstimateLog:
     e_w: Array  # prediction error of w, rad/s
     excitation: Array  # smallest information ratio over parameters (robust), trace P (paper)
     changes: Array  # payload changes detected so far (robust)
+    candidate: Array | None = None  # 1 while a change candidate is the output (robust); None: zeros
+    mass_drift_share: Array | None = None  # drift check's share in the mass and d interval (robust); None: zeros
+    inertia_drift_share: Array | None = None  # the same for the inertia interval (robust); None: zeros
+
+    def __post_init__(self) -> None:
+        """Rows without the robust output's flags (paper mode, older bags) get zeros."""
+        for name in ('candidate', 'mass_drift_share', 'inertia_drift_share'):
+            if getattr(self, name) is None:
+                setattr(self, name, np.zeros(len(self.time_s)))
 
 
 @dataclasses.dataclass

@@ -16,8 +16,8 @@ from evarobot_lowlevel.control.controller import (
 from evarobot_lowlevel.control.feedforward import initial_adaptive_state
 from evarobot_lowlevel.estimation import rls
 from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation.estimator import EstimatorState, excitation
-from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, sanitise
+from evarobot_lowlevel.estimation.estimator import EstimatorState, candidate_rows, excitation, physical
+from evarobot_lowlevel.estimation.extract import Physical, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, robust_constants
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.stamps import clock_gains
@@ -153,33 +153,35 @@ def mode_code(params: EstimatorParams) -> int:
     return sk.MODE_PAPER if params.mode == 'paper' else sk.MODE_ROBUST
 
 
+EXTRA_FIELDS = ('e_v', 'e_w', 'excitation', 'changes', 'candidate', 'mass_drift_share', 'inertia_drift_share')
+
+
 def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Array,
                       last_good: Physical | None = None) -> tuple[Physical, dict]:
-    """Physical estimates (sanitised) and e_v, e_w, excitation, changes for snapshot rows.
+    """Physical estimates (sanitised) and the EXTRA_FIELDS (e_v, e_w, excitation, ...) of snapshot rows.
 
     `last_good`: the sanitised rows before these (rows taken in pieces give what all at once give).
     """
     rc = robust_constants(params, model)
+    share = np.zeros((len(snaps), 2))
+    phys = physical(params, model, rc, snaps, share)
     if params.mode == 'paper':
-        theta = snaps[:, rls.PS_THETA : rls.PS_THETA + 12]
-        p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
-        p_diag = np.diagonal(p, axis1=1, axis2=2)
-        sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
-        phys = from_paper(model, theta, p_diag, sse, snaps[:, rls.PS_COUNT], params.forgetting_factor)
-        extra = {
-            'e_v': snaps[:, rls.PS_E_V], 'e_w': snaps[:, rls.PS_E_W],
-            'excitation': excitation(params, rc, snaps), 'changes': np.zeros(len(snaps)),
-        }
+        e_v, e_w, changes = snaps[:, rls.PS_E_V], snaps[:, rls.PS_E_W], np.zeros(len(snaps))
     else:
-        b, e = rb.BS_SIZE, rb.ES_SIZE
-        esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
-        phys = from_robust(model, *rb.output(snaps[:, :b], esv, esw, rc))
-        extra = {
-            'e_v': snaps[:, rb.BS_E_V], 'e_w': snaps[:, rb.BS_E_W],
-            'excitation': excitation(params, rc, snaps), 'changes': snaps[:, rb.BS_CHANGES],
-        }
+        e_v, e_w, changes = snaps[:, rb.BS_E_V], snaps[:, rb.BS_E_W], snaps[:, rb.BS_CHANGES]
+    extra = {
+        'e_v': e_v, 'e_w': e_w, 'excitation': excitation(params, rc, snaps), 'changes': changes,
+        'candidate': candidate_rows(params, snaps), 'mass_drift_share': share[:, 0],
+        'inertia_drift_share': share[:, 1],
+    }
     phys, _ = sanitise(phys, last_good, model)
     return phys, extra
+
+
+def estimate_log(mode: str, time_s: Array, phys: Physical, extra: dict) -> EstimateLog:
+    """The EstimateLog of `extract_snapshots`'s output at times `time_s`."""
+    return EstimateLog(mode=mode, time_s=time_s, **{f.name: getattr(phys, f.name) for f in dataclasses.fields(Physical)},
+                       **{name: extra[name] for name in EXTRA_FIELDS})
 
 
 class Stepper:
@@ -265,13 +267,7 @@ def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Arra
     """SimLog from the kernel's raw output."""
     period = scenario.sim.control_period_s
     phys, extra = extract_snapshots(scenario.estimator, scenario.estimator_model(), est_log)
-    estimates = EstimateLog(
-        mode=scenario.estimator.mode, time_s=np.arange(len(est_log)) * prep.est_every * period,
-        mass_kg=phys.mass_kg, payload_kg=phys.payload_kg, d_m=phys.d_m, inertia_kg_m2=phys.inertia_kg_m2,
-        inertia_with_d_kg_m2=phys.inertia_with_d_kg_m2, mass_std_kg=phys.mass_std_kg, d_std_m=phys.d_std_m,
-        inertia_std_kg_m2=phys.inertia_std_kg_m2, e_v=extra['e_v'], e_w=extra['e_w'],
-        excitation=extra['excitation'], changes=extra['changes'],
-    )
+    estimates = estimate_log(scenario.estimator.mode, np.arange(len(est_log)) * prep.est_every * period, phys, extra)
     truth = prep.truth
     n = len(step_log)
     cols = step_log
