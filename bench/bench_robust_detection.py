@@ -17,8 +17,8 @@ Statistics (windows are sets of blocks in (a, b]; cumulative sums make every win
 * oracle: the same estimate with tau_hat = t_c (the change time known).
 Seeds: steady runs seed0 + i (payload 10 (i mod 11) / 10 kg); +1 kg seed0 + 1000 + i, -1 kg seed0 + 2000 + i,
 base payload U(1, 9) kg from default_rng(first seed), change at 20, 25, 30, 35 s in turn.
-The 99th percentile of 300 maxima is about the 3rd largest, so the defaults' thresholds are rough (a share moves by a
-few %, rect9's most); `--null 1000 --changes 200` is the study's set and gives its figures (about 70 s).
+The 99th percentile over 1000 maxima (the default) is about the 10th largest; with `--null 300` it is about the 3rd
+and the thresholds are rough (a share moves by a few %, rect9's most). The defaults take about 70 s.
 """
 
 from __future__ import annotations
@@ -130,8 +130,8 @@ def fmt(v: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Print the oracle and detector tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--null', type=int, default=300, help='steady runs for the thresholds (default %(default)s)')
-    ap.add_argument('--changes', type=int, default=100, help='change runs per direction (default %(default)s)')
+    ap.add_argument('--null', type=int, default=1000, help='steady runs for the thresholds (default %(default)s)')
+    ap.add_argument('--changes', type=int, default=200, help='change runs per direction (default %(default)s)')
     ap.add_argument('--seed0', type=int, default=7000,
                     help='first steady seed; the changes use +1000 and +2000 (default %(default)s)')
     ap.add_argument('--case', choices=tuple(CASES), default='default')

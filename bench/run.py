@@ -188,8 +188,8 @@ def main() -> int:
               f'{np.mean(np.abs(z_m) < 1.96):.0%}, J_t {np.mean(np.abs(z_j) < 1.96):.0%}; std of z: payload '
               f'{z_m.std():.2f}, J_t {z_j.std():.2f} (1 = calibrated); {elapsed:.2f} s for 100 runs')
 
-    for extra in ('bench_sensors.py', 'bench_robust.py', 'bench_robust_information.py', 'bench_adaptive.py',
-                  'bench_bag.py', 'bench_crash.py', 'bench_graph.py'):
+    for extra in ('bench_sensors.py', 'bench_robust.py', 'bench_robust_information.py', 'bench_robust_detection.py',
+                  'bench_adaptive.py', 'bench_bag.py', 'bench_crash.py', 'bench_graph.py'):
         path = HERE / extra
         if path.exists():
             print(f'== {extra} ==', flush=True)
