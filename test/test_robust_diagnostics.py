@@ -37,7 +37,7 @@ def test_flags_follow_the_output_row_by_row() -> None:
         sc, snaps = _rows(overrides)
         model = sc.estimator_model()
         rc = robust_constants(sc.estimator, model)
-        b, e = rb.BS_SIZE, rb.ES_SIZE
+        b, e = rb.BS_SIZE, rb.ES_SNAP
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         _, extra = extract_snapshots(sc.estimator, model, snaps)
         use = snaps[:, rb.BS_USE] > 0.0

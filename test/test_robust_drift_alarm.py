@@ -1,8 +1,9 @@
-"""The drift alarm (robust_change.change_test): a change too small for the change test starts a candidate.
+"""The drift alarm (robust_window, robust_change.change_test): a change too small for the change test.
 
-The alarm's statistic is the drift check's, it waits while the change test sees something, the candidate
-starts from the drift check's sums with a seed that fades only after a commit, and over seeds the alarm
-brings the estimate to ±1 kg changes where the forgetting alone does not.
+The window is the blocks since the oldest checkpoint, its statistic is the z^2 of c_m against the
+estimate at that checkpoint and behaves as a chi-square(1) on steady runs, the alarm waits while the
+change test sees something, its candidate is decided on the same z^2 (not on the change test's Wald
+statistic), and over seeds it brings the estimate to ±1 kg changes where the forgetting alone does not.
 """
 
 from __future__ import annotations
@@ -12,69 +13,177 @@ import pytest
 from test_robust_drift import EQS, _rc, _row
 
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation import robust_window as rw
 from evarobot_lowlevel.estimation.robust_change import change_test
-from evarobot_lowlevel.estimation.robust_drift import DRIFT_WORK, RECENT_SHARE_MAX, drift_statistic, recent_estimate
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import Stepper
 from evarobot_lowlevel.sim.summary import payload_figures, truth_at
+
+S = rb.SUMS_SIZE
 
 
 @pytest.mark.parametrize('eq', EQS)
-def test_the_alarm_reads_the_drift_check_s_statistic(eq: int) -> None:
+def test_the_window_is_the_blocks_since_its_oldest_checkpoint(eq: int) -> None:
     rc = _rc()
-    rng = np.random.default_rng(11 + eq)
+    rng = np.random.default_rng(21 + eq)
+    es = _row(rng, rc, eq, 0.0)
+    n_blocks = rb.N_CP * rb.CP_BLOCKS + 37
+    y, p, z = rng.normal(size=n_blocks), rng.normal(size=(n_blocks, 3)), rng.normal(size=(n_blocks, 3))
+    thetas = []
+    for n in range(n_blocks):
+        rw.add_block_sums(es, y[n], (p[n, 0], p[n, 1], p[n, 2]), (z[n, 0], z[n, 1], z[n, 2]))
+        rw.push_checkpoint(es, rc, eq)
+        thetas.append(es[rb.ES_THETA : rb.ES_THETA + 3].copy())
+        es[rb.ES_THETA : rb.ES_THETA + 3] *= 1.0 + 1e-3 * rng.normal(size=3)  # each checkpoint its own estimate
+        if n < rb.N_CP * rb.CP_BLOCKS - 1:
+            assert rw.window_sums(es) == -1  # not N_CP checkpoints yet
+    base = rw.window_sums(es)
+    assert base >= 0
+    first = rb.CP_BLOCKS  # the oldest checkpoint kept was taken after block CP_BLOCKS - 1
+    zp = np.einsum('ni,nj->ij', z[first:], p[first:]).ravel()
+    zy = z[first:].T @ y[first:]
+    zz = np.einsum('ni,nj->ij', z[first:], z[first:]).ravel()
+    np.testing.assert_allclose(es[rb.ES_WIN : rb.ES_WIN + S], [*zp, *zy, *zz, n_blocks - first], rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(es[base + S : base + S + 3], thetas[first - 1])
+    cov = es[base + S + 3 : base + rb.CP_SIZE].reshape(3, 3)
+    assert np.isfinite(cov).all() and (np.diag(cov) > 0.0).all()
+    rw.clear_checkpoints(es)  # a change: the window starts again
+    assert rw.window_sums(es) == -1
+
+
+def _windowed(rc: np.ndarray, eq: int, shift: float, seed: int) -> np.ndarray:
+    """A row whose window (the drift slots of `_row`) is at theta (1 + shift), its checkpoints at theta."""
+    es = _row(np.random.default_rng(seed), rc, eq, shift)
+    es[rb.ES_TSZP : rb.ES_TSZP + S] = es[rb.ES_DSZP : rb.ES_DSZP + S]
+    cov = rb.covariance(es[None, :], rc, eq)[0]
+    for slot in range(rb.N_CP):
+        base = rb.ES_CP + slot * rb.CP_SIZE
+        es[base : base + S] = 0.0
+        es[base + S : base + S + 3] = es[rb.ES_THETA : rb.ES_THETA + 3]
+        es[base + S + 3 : base + rb.CP_SIZE] = cov
+    es[rb.ES_CP_COUNT], es[rb.ES_CP_NEW] = rb.N_CP, rb.N_CP - 1
+    return es
+
+
+@pytest.mark.parametrize('eq', EQS)
+def test_the_statistic_is_the_z2_of_c_m_against_the_checkpoint(eq: int) -> None:
+    rc = _rc()
     for shift in (0.0, 0.01, 0.05):
-        row = _row(rng, rc, eq, shift)
-        theta = row[rb.ES_THETA : rb.ES_THETA + 3].copy()
-        cov = rb.covariance(row, rc, eq)[0]
-        wald = recent_estimate(row, rc, eq, theta, cov, np.empty(200), np.empty(3), np.empty(9))
-        assert wald > 0.0
-        assert drift_statistic(row, rc, eq, np.empty(DRIFT_WORK)) == pytest.approx(wald, rel=1e-12)
-    row[rb.ES_DNW] = 1.01 * RECENT_SHARE_MAX * row[rb.ES_NW]  # recent data are most of it: no check
-    assert drift_statistic(row, rc, eq, np.empty(DRIFT_WORK)) == -1.0
+        es = _windowed(rc, eq, shift, 11 + eq)
+        stat = rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK))
+        theta_ref = es[rb.ES_THETA : rb.ES_THETA + 3].copy()
+        cov_ref = rb.covariance(es[None, :], rc, eq)[0]
+        omega, omth, theta, cov = np.empty(9), np.empty(3), np.empty(3), np.empty(9)
+        carried_information(theta_ref, cov_ref, rc[eq + 2], rc[rb.RC_CARRY_CD] if eq == rb.RC_EQ_V else 0.0,
+                            omega, omth)
+        win = es[rb.ES_TSZP : rb.ES_TSZP + S]
+        assert gmm_solve(win[0:9], win[9:12], win[12:21], rb.gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref,
+                         omega, omth, np.empty(GMM_WORK), theta, cov)
+        assert stat == pytest.approx((theta[2] - theta_ref[2]) ** 2 / (cov[8] + cov_ref[8]), rel=1e-9)
+        if shift == 0.05:
+            assert stat > 50.0
+    es[rb.ES_DNW] = 1.01 * 0.5 * es[rb.ES_NW]  # recent data are most of the estimate's: no check
+    assert rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK)) == -1.0
+    es = _windowed(rc, eq, 0.0, 3)
+    es[rb.ES_CP_COUNT] = rb.N_CP - 1  # a window shorter than N_CP checkpoints: no check
+    assert rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK)) == -1.0
 
 
-def _blocks_to_alarm(rc: np.ndarray, stats: list[float]) -> tuple[int, np.ndarray, np.ndarray]:
-    """change_test on fixed states (the v-equation's recent data off its estimate) until a candidate starts."""
+def test_on_steady_runs_the_statistic_is_a_chi_square_1() -> None:
+    stats = []
+    for i, seed in enumerate(range(7640, 7646)):
+        sc = Scenario().with_overrides({'payload.mass_kg': 1.0 + 1.5 * i, 'disturbance.seed': seed})
+        run = Stepper(sc, log_steps=False)
+        run.advance(run.steps + 1)
+        rows = run.est_log[int(20.0 / 0.02) :]
+        assert (rows[:, rb.BS_CHANGES] == 0.0).all()
+        stats.append(rows[rows[:, rb.BS_DRIFT] >= 0.0, rb.BS_DRIFT])
+    stat = np.concatenate(stats)
+    assert len(stat) > 0.8 * 6 * 40 / 0.02  # the check runs from 20 s on
+    assert 0.6 < stat.mean() < 1.6, stat.mean()  # chi-square(1): mean 1
+    assert np.quantile(stat, 0.99) < Scenario().estimator.drift_alarm
+
+
+def _blocks_to_alarm(rc: np.ndarray, stats: list[float], shift: float = 0.3) -> tuple[int, np.ndarray, np.ndarray,
+                                                                                         np.ndarray]:
+    """change_test on fixed states (the v-equation's window off its estimate) until a candidate starts."""
+    esv, esw = _windowed(rc, rb.RC_EQ_V, shift, 4), _windowed(rc, rb.RC_EQ_W, 0.0, 5)
     rng = np.random.default_rng(4)
-    esv, esw = _row(rng, rc, rb.RC_EQ_V, 0.3), _row(rng, rc, rb.RC_EQ_W, 0.0)
-    esv[rb.ES_WSZP : rb.ES_WSZP + 22] = rng.uniform(1.0, 2.0, 22)  # the change alarm's recent window
-    before = esv.copy()
+    esv[rb.ES_WSZP : rb.ES_WSZP + S] = rng.uniform(1.0, 2.0, S)  # the change alarm's recent window
     bs = np.zeros(rb.BS_SIZE)
     for n, stat in enumerate(stats, start=1):
         change_test(bs, esv, esw, rc, stat)
         if bs[rb.BS_CAND] > 0.0:
-            return n, before, esv
-    return -1, before, esv
+            return n, bs, esv, esw
+    return -1, bs, esv, esw
 
 
-def test_the_alarm_starts_a_candidate_from_the_drift_sums_after_its_hold() -> None:
+def test_the_alarm_starts_a_candidate_from_the_window_after_its_hold() -> None:
     rc = _rc()
     hold = int(rc[rb.RC_DRIFT_ALARM_BLOCKS])
     assert hold == round(Scenario().estimator.drift_alarm_s / rc[rb.RC_BLOCK_S]) and hold > rb.CD_PERSIST_BLOCKS
-    n, before, esv = _blocks_to_alarm(rc, [0.0] * 200)
+    n, _, esv, esw = _blocks_to_alarm(rc, [0.0] * 200)
     assert n == hold
-    assert np.array_equal(esv[rb.ES_CSZP : rb.ES_CSZP + 22], before[rb.ES_DSZP : rb.ES_DSZP + 22])
-    assert np.array_equal(esv[rb.ES_SSZP : rb.ES_SSZP + 22], before[rb.ES_DSZP : rb.ES_DSZP + 22])
-    assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE_KEPT
+    for es in (esv, esw):
+        np.testing.assert_array_equal(es[rb.ES_CSZP : rb.ES_CSZP + S], es[rb.ES_TSZP : rb.ES_TSZP + S])
+        np.testing.assert_array_equal(es[rb.ES_SSZP : rb.ES_SSZP + S], es[rb.ES_TSZP : rb.ES_TSZP + S])
+        assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE_KEPT
+    base = rb.ES_CP  # the oldest checkpoint: its estimate is the candidate's reference
+    np.testing.assert_array_equal(esv[rb.ES_WREF : rb.ES_WREF + 12], esv[base + S : base + rb.CP_SIZE])
     off = rc.copy()
     off[rb.RC_DRIFT_ALARM] = 0.0
     assert _blocks_to_alarm(off, [0.0] * 200)[0] == -1
+    assert _blocks_to_alarm(rc, [0.0] * 200, shift=0.0)[0] == -1  # no drift: no alarm
 
 
 def test_the_change_test_s_alarm_comes_first_and_the_drift_alarm_waits_for_it() -> None:
     rc = _rc()
     over = 2.0 * rc[rb.RC_CD_THR]
-    n, before, esv = _blocks_to_alarm(rc, [over] * 200)  # the change test sees a change: its own alarm
+    n, _, esv, _ = _blocks_to_alarm(rc, [over] * 200)  # the change test sees a change: its own alarm
     assert n == rb.CD_PERSIST_BLOCKS
-    assert np.array_equal(esv[rb.ES_CSZP : rb.ES_CSZP + 22], before[rb.ES_WSZP : rb.ES_WSZP + 22])
+    np.testing.assert_array_equal(esv[rb.ES_CSZP : rb.ES_CSZP + S], esv[rb.ES_WSZP : rb.ES_WSZP + S])
     assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE
     # Over the threshold for 5 blocks in every 10 (never long enough for its alarm): the drift alarm
     # counts only the other blocks, so it needs twice its hold.
     hold = int(rc[rb.RC_DRIFT_ALARM_BLOCKS])
-    n, _, esv = _blocks_to_alarm(rc, ([over] * 5 + [0.0] * 5) * 40)
+    n, _, esv, _ = _blocks_to_alarm(rc, ([over] * 5 + [0.0] * 5) * 40)
     assert n == 2 * hold
     assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE_KEPT
+
+
+def _decide(rc: np.ndarray, blocks: int = 300) -> tuple[list[float], list[float], np.ndarray, np.ndarray]:
+    """After a drift alarm on fixed states: BS_USE and BS_CHANGES per block, and the rows as they end."""
+    n, bs, esv, esw = _blocks_to_alarm(rc, [0.0] * 200, shift=0.03)
+    assert n > 0
+    use, changes = [], []
+    for _ in range(blocks):
+        change_test(bs, esv, esw, rc, 0.0)
+        use.append(bs[rb.BS_USE])
+        changes.append(bs[rb.BS_CHANGES])
+        if bs[rb.BS_CHANGES] > 0.0:
+            break
+    return use, changes, esv, esw
+
+
+def test_a_window_candidate_is_decided_on_its_z2_not_on_the_wald_statistic() -> None:
+    rc = _rc()
+    accept, commit = int(rc[rb.RC_ACCEPT_BLOCKS]), int(rc[rb.RC_DRIFT_COMMIT_BLOCKS])
+    use, changes, esv, _ = _decide(rc)
+    z2 = rw.candidate_z2(esv)
+    d = esv[rb.ES_CTHETA + 2] - esv[rb.ES_WREF + 2]
+    assert z2 == pytest.approx(d * d / (esv[rb.ES_CCOV + 8] + esv[rb.ES_WREF + 3 + 8]), rel=1e-12)
+    assert z2 > rc[rb.RC_DRIFT_ACCEPT]
+    assert use.index(1.0) == accept - 1  # the output after change_accept_s over drift_accept
+    assert len(changes) == accept + commit and changes[-1] == 1.0  # replaced after drift_commit_s as the output
+    no_wald = rc.copy()
+    no_wald[rb.RC_ACCEPT] = no_wald[rb.RC_COMMIT] = 1e12  # the change test's decision could never pass
+    assert _decide(no_wald)[1][-1] == 1.0
+    strict = rc.copy()
+    strict[rb.RC_DRIFT_ACCEPT] = 2.0 * z2  # its own threshold out of reach: dropped at the end of its life
+    use, changes, _, _ = _decide(strict, blocks=int(rc[rb.RC_CAND_MAX]) + 5)
+    assert max(use) == 0.0 and max(changes) == 0.0
 
 
 def test_the_drift_seed_is_kept_in_the_candidate_and_fades_after_a_commit() -> None:
@@ -82,15 +191,17 @@ def test_the_drift_seed_is_kept_in_the_candidate_and_fades_after_a_commit() -> N
 
     rc = _rc()
     es = _row(np.random.default_rng(8), rc, rb.RC_EQ_V, 0.1)
-    seed = np.random.default_rng(9).uniform(1.0, 2.0, 22)
-    es[rb.ES_SSZP : rb.ES_SSZP + 22] = seed
-    es[rb.ES_CSZP : rb.ES_CSZP + 22] = seed + 1.0
+    seed = np.random.default_rng(9).uniform(1.0, 2.0, S)
+    es[rb.ES_SSZP : rb.ES_SSZP + S] = seed
+    es[rb.ES_CSZP : rb.ES_CSZP + S] = seed + 1.0
     es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE_KEPT
     before = es.copy()
     rb.fade_seed(es, rc, 1.0)
     assert np.array_equal(es, before)
+    es[rb.ES_CP_COUNT] = rb.N_CP
     _discount(es, 0.0, True)
     assert es[rb.ES_SEED_IN] == rb.SEED_IN_ESTIMATE
+    assert es[rb.ES_CP_COUNT] == 0.0  # the checkpoints held the old estimate
     nw = es[rb.ES_NW]
     rb.fade_seed(es, rc, rc[rb.RC_GAMMA])
     assert es[rb.ES_NW] < nw - 0.5 * (1.0 - rc[rb.RC_SEED_FADE]) * seed[21]  # now it fades out
@@ -112,9 +223,10 @@ def _one_kg_changes(alarm: float, seeds: range) -> tuple[int, int]:
 
 def test_the_drift_alarm_finds_one_kg_changes_the_forgetting_does_not() -> None:
     # Measured on seed sets 7600 / 7700 / 7800 / 7900 (24 runs each), found and final error <= 0.3 kg:
-    # without the alarm 2 / 1 / 1 / 0 and 6 / 10 / 5 / 6, with it 11 / 11 / 7 / 13 and 15 / 15 / 10 / 18.
+    # without the alarm 2 / 1 / 1 / 0 and 6 / 10 / 5 / 6, with it 16 / 19 / 16 / 18 and 18 / 19 / 18 / 22
+    # (the first drift alarm, on the drift check's W: 11 / 11 / 7 / 13 and 15 / 15 / 10 / 18).
     seeds = range(7600, 7624)
     found_off, final_off = _one_kg_changes(0.0, seeds)
     found_on, final_on = _one_kg_changes(Scenario().estimator.drift_alarm, seeds)  # the default
-    assert found_on >= found_off + 5, (found_on, found_off)
-    assert final_on >= final_off + 4, (final_on, final_off)
+    assert found_on >= found_off + 10, (found_on, found_off)
+    assert final_on >= final_off + 7, (final_on, final_off)

@@ -33,7 +33,7 @@ def test_the_feed_gives_what_the_node_publishes_through_a_change() -> None:
         sc, snaps = _rows(payload, change, seed)
         model = sc.estimator_model()
         rc = robust_constants(sc.estimator, model)
-        b, e = rb.BS_SIZE, rb.ES_SIZE
+        b, e = rb.BS_SIZE, rb.ES_SNAP
         bs_rows, esv_rows, esw_rows = snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         phys = from_robust(model, *rb.output(bs_rows, esv_rows, esw_rows, rc))
         plain = from_robust(model, esv_rows[:, rb.ES_THETA : rb.ES_THETA + 3], esw_rows[:, rb.ES_THETA : rb.ES_THETA + 3],

@@ -60,16 +60,16 @@ class EstimatorState:
 
 def snapshot_width(params: EstimatorParams) -> int:
     """Columns of one estimator-state snapshot (`snapshot`, `estimates`)."""
-    return rls.PS_SIZE if params.mode == 'paper' else rb.BS_SIZE + 2 * rb.ES_SIZE
+    return rls.PS_SIZE if params.mode == 'paper' else rb.BS_SIZE + 2 * rb.ES_SNAP
 
 
 def snapshot(params: EstimatorParams, state: EstimatorState, out: np.ndarray) -> None:
-    """Copy the kernels' state into one snapshot row (paper: PS_*; robust: block, eq_v, eq_w)."""
+    """Copy the kernels' state into one snapshot row (paper: PS_*; robust: block, eq_v, eq_w up to ES_SNAP)."""
     if params.mode == 'paper':
         out[: rls.PS_SIZE] = state.paper
     else:
-        b, e = rb.BS_SIZE, rb.ES_SIZE
-        out[:b], out[b : b + e], out[b + e : b + 2 * e] = state.block, state.eq_v, state.eq_w
+        b, e = rb.BS_SIZE, rb.ES_SNAP
+        out[:b], out[b : b + e], out[b + e : b + 2 * e] = state.block, state.eq_v[:e], state.eq_w[:e]
 
 
 def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np.ndarray:
@@ -78,7 +78,7 @@ def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np
     if params.mode == 'paper':
         p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
         return params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300)
-    b, e = rb.BS_SIZE, rb.ES_SIZE
+    b, e = rb.BS_SIZE, rb.ES_SNAP
     ratios = []
     for eq, base in ((snaps[:, b : b + e], rb.RC_EQ_V), (snaps[:, b + e : b + 2 * e], rb.RC_EQ_W)):
         diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
@@ -101,7 +101,7 @@ def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sna
         sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
         return from_paper(model, snaps[:, rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse,
                           np.ascontiguousarray(snaps[:, rls.PS_COUNT]), params.forgetting_factor)
-    b, e = rb.BS_SIZE, rb.ES_SIZE
+    b, e = rb.BS_SIZE, rb.ES_SNAP
     return from_robust(model, *rb.output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc, share))
 
 

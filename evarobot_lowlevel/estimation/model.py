@@ -105,6 +105,9 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_DRIFT_K] = params.drift_threshold
     rc[rb.RC_DRIFT_ALARM] = params.drift_alarm if params.drift_memory_s > 0.0 else 0.0
     rc[rb.RC_DRIFT_ALARM_BLOCKS] = max(1, round(params.drift_alarm_s / block_s))
+    rc[rb.RC_DRIFT_ACCEPT] = params.drift_accept
+    rc[rb.RC_DRIFT_COMMIT_BLOCKS] = max(0, round(params.drift_commit_s / block_s))
+    rc[rb.RC_DRIFT_STD_R] = params.drift_max_std_kg * r
     rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
     rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual

@@ -48,10 +48,18 @@ class EstimatorParams(Parameters):
                                   'of about this long (a change too small for the alarm widens the interval); 0 = off')
     drift_threshold: float = param(1.5, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
                                    'chi-square(3)) W below which the interval is not widened; share 1 - this/W')
-    drift_alarm: float = param(8.0, 0.0, 1e6, "robust mode: the drift check's W (v-equation) over which, held "
-                               'drift_alarm_s, a candidate starts from its data (a change too small for the '
-                               'change test); 0 = off')
-    drift_alarm_s: float = param(0.5, 0.0, 100.0, 'robust mode: the drift alarm needs W over drift_alarm this long')
+    drift_alarm: float = param(12.0, 0.0, 1e6, "robust mode: z^2 of c_m, the last 8-9 s against the estimate "
+                               'before them, over which, held drift_alarm_s, a candidate starts from their data '
+                               '(a change too small for the change test); 0 = off')
+    drift_alarm_s: float = param(0.5, 0.0, 100.0, 'robust mode: the drift alarm needs z^2 over drift_alarm this long')
+    drift_accept: float = param(16.0, 0.0, 1e6, "robust mode: a drift alarm's candidate is the output while its "
+                                'z^2 of c_m against the estimate before the window stays over this '
+                                '(held change_accept_s)')
+    drift_commit_s: float = param(1.0, 0.0, 100.0, "robust mode: a drift alarm's candidate replaces the old estimate "
+                                  'once it has been the output this long')
+    drift_max_std_kg: float = param(0.45, 0.0, 100.0, "robust mode: a drift alarm's candidate is used only while its "
+                                    'payload std is at most this (a window too noisy to resolve a small change); '
+                                    '0 = no limit')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

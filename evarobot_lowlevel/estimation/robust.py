@@ -39,6 +39,7 @@ from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_change import change_test
 from evarobot_lowlevel.estimation.robust_drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
+from evarobot_lowlevel.estimation.robust_window import add_block_sums, push_checkpoint
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
 from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
 
@@ -55,7 +56,7 @@ def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -
 
 
 def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
-    """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SIZE): IV sandwich + prior share.
+    """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SNAP or more): IV sandwich + prior share.
 
     cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
     with lrv the residuals' long-run variance factor (`_long_run`); after a change that carried
@@ -122,9 +123,11 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_WNW] = sg * es[ES_WNW] + 1.0
     es[ES_DNW] = dg * es[ES_DNW] + 1.0
     es[ES_CNW] += 1.0
+    add_block_sums(es, y, p, z)
     fade_seed(es, rc, gamma)
     fade_early_prior(es, rc, eq)
     _solve(es, rc, eq)
+    push_checkpoint(es, rc, eq)
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour
         _add_residual(es, gamma, e_post)

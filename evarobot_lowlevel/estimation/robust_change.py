@@ -5,9 +5,9 @@ as the old hypothesis and starts a candidate from the recent window's data; the 
 the output only while its Wald statistic against the old estimate holds, and replaces the old data
 when clearly better supported. A detected change never throws the estimate back to the prior.
 
-A change too small for the score test (about 1 kg) is seen by the drift check (`robust_drift`): when
-its W of the v-equation stays over `drift_alarm` the drift alarm starts a candidate from the drift
-check's sums instead, which then faces the same decision.
+A change too small for the score test (about 1 kg) is seen by the window check (`robust_window`): when
+its z^2 of c_m stays over `drift_alarm` the drift alarm starts a candidate from the window's sums
+instead. That candidate is decided on the same z^2, continued on its data, against `drift_accept`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,9 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
-from evarobot_lowlevel.estimation.robust_drift import DRIFT_WORK, drift_statistic
+from evarobot_lowlevel.estimation.robust_window import (WINDOW_WORK, candidate_resolves, candidate_z2,
+                                                        clear_checkpoints, keep_window_reference, window_statistic,
+                                                        window_sums)
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
@@ -27,7 +29,7 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int) -> No
     """Alarm: keep the current estimate as the old hypothesis; the candidate starts from recent data.
 
     `source`: ES_WSZP (the change alarm: the last `change_seed_s`, a seed that fades out again) or
-    ES_DSZP (the drift alarm: the drift check's `drift_memory_s`, kept; it is mostly after the change).
+    ES_WIN (the drift alarm: the window's last 8-9 s, kept; it is mostly after the change).
     """
     w = es[ES_WORK : ES_WORK + 18]
     for i in range(3):
@@ -110,6 +112,7 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+    clear_checkpoints(es)
     for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data
         es[ES_DSZP + i] = es[ES_CSZP + i]
     if seed_in_candidate(es):  # with the candidate's data
@@ -145,9 +148,11 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
     passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
     end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
-    nothing was lost. The drift alarm (BS_DRIFT over RC_DRIFT_ALARM for RC_DRIFT_ALARM_BLOCKS blocks,
-    not counting blocks while the score test is over its threshold) starts the candidate from the
-    drift check's sums (`_start_candidate`).
+    nothing was lost. The drift alarm (BS_DRIFT, the window's z^2, over RC_DRIFT_ALARM for
+    RC_DRIFT_ALARM_BLOCKS blocks, not counting blocks while the score test is over its threshold) starts
+    the candidate from the window's sums; its decision is the same but on the candidate's z^2 against the
+    estimate before the window (`robust_window.candidate_z2`, RC_DRIFT_ACCEPT, RC_DRIFT_COMMIT_BLOCKS, no
+    commit at once).
     """
     bs[BS_STAT] = stat
     bs[BS_NBLOCKS] += 1.0
@@ -156,7 +161,11 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         bs[BS_CAND] += 1.0
         wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)
         bs[BS_WALD] = wald
-        if wald > rc[RC_ACCEPT]:
+        accept, commit, commit_blocks = rc[RC_ACCEPT], rc[RC_COMMIT], rc[RC_COMMIT_BLOCKS]
+        if esv[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:  # a window candidate: the window's test, continued
+            wald = candidate_z2(esv) if candidate_resolves(esv, rc) else 0.0  # too noisy: never the output
+            accept, commit, commit_blocks = rc[RC_DRIFT_ACCEPT], np.inf, rc[RC_DRIFT_COMMIT_BLOCKS]
+        if wald > accept:
             bs[BS_WALD_OVER] += 1.0
         else:
             bs[BS_WALD_OVER] = 0.0
@@ -164,8 +173,8 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         if bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS]:
             bs[BS_USE] = 1.0
         end = bs[BS_CAND] > rc[RC_CAND_MAX]
-        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + rc[RC_COMMIT_BLOCKS]
-        if bs[BS_USE] > 0.0 and (wald > rc[RC_COMMIT] or held or end):
+        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + commit_blocks
+        if bs[BS_USE] > 0.0 and (wald > commit or held or end):
             _commit(bs, esv, esw, rc)
             end = True
         if end:
@@ -188,7 +197,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         else:
             bs[BS_OVER] = 0.0
         if rc[RC_DRIFT_ALARM] > 0.0:
-            bs[BS_DRIFT] = drift_statistic(esv, rc, RC_EQ_V, np.empty(DRIFT_WORK))
+            bs[BS_DRIFT] = window_statistic(esv, rc, RC_EQ_V, np.empty(WINDOW_WORK))
             if not bs[BS_DRIFT] > rc[RC_DRIFT_ALARM]:
                 bs[BS_DRIFT_OVER] = 0.0
             elif bs[BS_OVER] == 0.0:  # while the change test sees something, its alarm comes first
@@ -196,13 +205,15 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     source = -1
     if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
         source = ES_WSZP
-    elif rc[RC_DRIFT_ALARM] > 0.0 and bs[BS_DRIFT_OVER] >= rc[RC_DRIFT_ALARM_BLOCKS]:
-        source = ES_DSZP  # a change too small for the alarm, seen by the drift check
+    elif rc[RC_DRIFT_ALARM] > 0.0 and bs[BS_DRIFT_OVER] >= rc[RC_DRIFT_ALARM_BLOCKS] and window_sums(esw) >= 0:
+        source = ES_WIN  # a change too small for the alarm, seen by the window check (ES_WIN of both)
     if source >= 0:
         bs[BS_OVER] = 0.0
         bs[BS_DRIFT_OVER] = 0.0
         bs[BS_ALARMS] += 1.0
         bs[BS_CAND] = 1.0
+        if source == ES_WIN:
+            keep_window_reference(esv)
         _start_candidate(esv, rc, RC_EQ_V, source)
         _start_candidate(esw, rc, RC_EQ_W, source)
 

@@ -17,8 +17,8 @@ the mixture's second moment about the estimate:
 The estimate itself is not moved (a recent window is several times noisier): only its interval widens,
 as far as the recent data disagree with it. Not while a candidate is the output, and not while the
 recent data are more than half of the estimate's (early in a run, after a change). It runs on
-published rows only, not on the 1 kHz path. Per block, `drift_statistic` gives the v-equation's W to
-the drift alarm (`robust_change.change_test`), which starts a candidate from these sums.
+published rows only, not on the 1 kHz path. The drift alarm, which starts a candidate, has a test of
+its own (`robust_window`).
 """
 
 from __future__ import annotations
@@ -28,12 +28,10 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW, ES_THETA,
-                                                      RC_CARRY_CD, RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V,
-                                                      estimate_covariance, gmm_scale)
+from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW,
+                                                      RC_CARRY_CD, RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V, gmm_scale)
 
 RECENT_SHARE_MAX = 0.5  # no check while the recent data weigh more than this share of the estimate's
-DRIFT_WORK = 2 * GMM_WORK + 69  # scratch floats of `drift_statistic`
 DRIFT_ROW_WORK = GMM_WORK + 45  # scratch floats of `drift_row`
 
 
@@ -66,24 +64,6 @@ def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray,
     if inv3(cov_out, pinv) == 0.0:
         return -1.0
     return quadratic3(theta_out[0] - theta[0], theta_out[1] - theta[1], theta_out[2] - theta[2], pinv)
-
-
-@kernel
-def drift_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) -> float:
-    """W of one equation's state against its estimate, as `drift_row` has it; -1 where the check does not run.
-
-    `work`: DRIFT_WORK floats of scratch. The drift alarm (`robust_change.change_test`) reads it per block.
-    """
-    if not drift_runs(es, rc):
-        return -1.0
-    cov = work[0:9]
-    if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[9:18], work[18:27], work[27 : 27 + GMM_WORK], cov):
-        return -1.0
-    if not finite_covariance(cov):
-        return -1.0
-    at = 27 + GMM_WORK
-    return recent_estimate(es, rc, eq, es[ES_THETA : ES_THETA + 3], cov, work[at : at + GMM_WORK + 30],
-                           work[at + GMM_WORK + 30 : at + GMM_WORK + 33], work[at + GMM_WORK + 33 : at + GMM_WORK + 42])
 
 
 @kernel

@@ -26,7 +26,7 @@ BS_WALD_OVER = 31  # consecutive blocks with the Wald statistic over its thresho
 BS_ALARMS = 32  # change alarms raised (candidates started), accepted or not
 BS_USE = 33  # 1 while the candidate is the better-supported hypothesis (it is the output)
 BS_SPAN = 34  # length of the open block (s), from the samples' stamps
-BS_DRIFT = 35  # the drift check's Wald statistic W of the v-equation at this block (-1 while it does not run)
+BS_DRIFT = 35  # the window check's z^2 of c_m (robust_window) at this block (-1 while it does not run)
 BS_DRIFT_OVER = 36  # consecutive blocks with BS_DRIFT over the drift alarm's threshold
 BS_SIZE = 37
 
@@ -60,8 +60,21 @@ ES_SSZY, ES_SSZZ, ES_SNW, ES_SEED_IN = ES_SSZP + 9, ES_SSZP + 12, ES_SSZP + 21, 
 # Drift check (`robust_drift`): the same sums over `drift_memory_s`, reset to the candidate's at a change.
 ES_DSZP = ES_SEED_IN + 1
 ES_DSZY, ES_DSZZ, ES_DNW = ES_DSZP + 9, ES_DSZP + 12, ES_DSZP + 21
-ES_SIZE = ES_DNW + 1
 SUMS_SIZE = 22  # S_zphi (9), S_zy (3), S_zz (9) and the weight (1): one set of block sums
+# Window check (`robust_window`): every block's sums since the start (never forgotten), checkpoints of them
+# every CP_BLOCKS blocks with the estimate as it stood (theta, covariance), and the window's sums.
+CP_BLOCKS = 50  # blocks between checkpoints (1 s at 20 ms blocks)
+N_CP = 9  # checkpoints kept: the window spans the last 8-9 s
+CP_SIZE = SUMS_SIZE + 12  # one checkpoint: the sums, theta (3), covariance (9)
+ES_SNAP = ES_DNW + 1  # a snapshot keeps an equation row up to here: all that an estimate is computed from
+ES_TSZP = ES_SNAP  # sums since the start
+ES_CP_NEW = ES_TSZP + SUMS_SIZE  # ring slot of the newest checkpoint
+ES_CP_BLOCKS = ES_CP_NEW + 1  # blocks since the newest checkpoint
+ES_CP_COUNT = ES_CP_BLOCKS + 1  # checkpoints stored since the start or the last change (at most N_CP)
+ES_CP = ES_CP_COUNT + 1  # the ring: N_CP checkpoints
+ES_WIN = ES_CP + N_CP * CP_SIZE  # the window's sums (since the oldest checkpoint), a drift alarm's seed
+ES_WREF = ES_WIN + SUMS_SIZE  # a window candidate's reference: the estimate at the window's start (theta, cov)
+ES_SIZE = ES_WREF + 12
 SEED_IN_NONE, SEED_IN_CANDIDATE, SEED_IN_ESTIMATE = 0.0, 1.0, 2.0
 SEED_IN_CANDIDATE_KEPT = 3.0  # a drift alarm's seed: kept in the candidate, fades only after a commit
 
@@ -81,9 +94,11 @@ RC_EARLY_GAMMA = 42  # fade of the early prior's weight per block
 RC_SEED_FADE = 43  # share of a candidate's seed kept per block (1 = kept for good)
 RC_DRIFT_GAMMA = 44  # forgetting of the drift check's sums per block (0 = off)
 RC_DRIFT_K = 45  # the drift check's share of the recent hypothesis is 1 - RC_DRIFT_K / W
-RC_DRIFT_ALARM = 46  # drift alarm: W (v-equation) over which a candidate starts from the drift sums, 0 = off
-RC_DRIFT_ALARM_BLOCKS = 47  # blocks in a row W must stay over RC_DRIFT_ALARM
-RC_SIZE = 48
+RC_DRIFT_ALARM = 46  # drift alarm: the window's z^2 over which a candidate starts from its sums, 0 = off
+RC_DRIFT_ALARM_BLOCKS = 47  # blocks in a row z^2 must stay over RC_DRIFT_ALARM
+RC_DRIFT_ACCEPT, RC_DRIFT_COMMIT_BLOCKS = 48, 49  # a drift alarm's candidate: its z^2 threshold, blocks to commit
+RC_DRIFT_STD_R = 50  # and its largest payload std (kg) times the wheel radius (m); 0 = no limit
+RC_SIZE = 51
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised

@@ -185,8 +185,8 @@ def run_samples(ss: np.ndarray, ns: np.ndarray, sk: np.ndarray, ps: np.ndarray, 
             out = snaps[n_snap]
             if robust:
                 out[: rb.BS_SIZE] = bs
-                out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SIZE] = esv
-                out[rb.BS_SIZE + rb.ES_SIZE : rb.BS_SIZE + 2 * rb.ES_SIZE] = esw
+                out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SNAP] = esv[: rb.ES_SNAP]
+                out[rb.BS_SIZE + rb.ES_SNAP : rb.BS_SIZE + 2 * rb.ES_SNAP] = esw[: rb.ES_SNAP]
             else:
                 out[: rls.PS_SIZE] = ps
             snap_ss[n_snap] = ss

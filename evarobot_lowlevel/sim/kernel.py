@@ -47,7 +47,7 @@ def estimator_width(mode: int) -> int:
     """Columns of one estimator snapshot."""
     if mode == MODE_PAPER:
         return rls.PS_SIZE
-    return rb.BS_SIZE + 2 * rb.ES_SIZE
+    return rb.BS_SIZE + 2 * rb.ES_SNAP
 
 
 @kernel
@@ -57,8 +57,8 @@ def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: n
         out[: rls.PS_SIZE] = ps
     else:
         out[: rb.BS_SIZE] = bs
-        out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SIZE] = esv
-        out[rb.BS_SIZE + rb.ES_SIZE :] = esw
+        out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SNAP] = esv[: rb.ES_SNAP]
+        out[rb.BS_SIZE + rb.ES_SNAP :] = esw[: rb.ES_SNAP]
 
 
 @kernel

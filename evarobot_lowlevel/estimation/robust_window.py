@@ -1,0 +1,147 @@
+"""Window check of the robust estimator: the last 8-9 s of data against the estimate as it stood before them.
+
+A change too small for the score test (about 1 kg) is found soonest by a rectangular window of recent data
+tested against the data before it (bench/bench_robust_detection.py). The state keeps every block's sums
+since the start (ES_TSZP, never forgotten) and, every CP_BLOCKS blocks, a checkpoint of them with the
+estimate's theta and covariance. The window is the data since the oldest of N_CP checkpoints:
+
+    S_win = S(now) - S(checkpoint),  theta_ref, P_ref = the estimate at the checkpoint
+
+solved in the GMM form of `robust_gmm` with theta_ref's friction ratio and c_d carried, as a candidate
+is. Its statistic is the squared z of c_m alone, z^2 = (c_m,win - c_m,ref)^2 / (P_win,cc + P_ref,cc):
+the window and the reference hold no block in common. The drift alarm (`robust_change.change_test`)
+starts a candidate from S_win (ES_WIN) and keeps theta_ref, P_ref (ES_WREF). The candidate is decided on
+the same z^2, continued on its data (`candidate_z2`), and only while its payload std is small enough to
+resolve a small change (`candidate_resolves`: on rough floors a window is too noisy for that, and its
+rare large excursions are not changes). A change clears the checkpoints, which hold the old estimate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.estimation.robust_drift import drift_runs, finite_covariance
+from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust_sums import (CP_BLOCKS, CP_SIZE, ES_CP, ES_CP_BLOCKS, ES_CP_COUNT,
+                                                      ES_CCOV, ES_CP_NEW, ES_CTHETA, ES_THETA, ES_TSZP, ES_WIN,
+                                                      ES_WREF, N_CP, RC_CARRY_CD, RC_DRIFT_STD_R,
+                                                      RC_EQ_V, SUMS_SIZE, estimate_covariance, gmm_scale)
+
+WINDOW_WORK = 2 * GMM_WORK + 42  # scratch floats of `window_statistic`
+C_M = 2  # theta index of c_m (both equations' input gain)
+
+
+@kernel
+def add_block_sums(es: np.ndarray, y: float, p: tuple, z: tuple) -> None:
+    """Add one block (output y, regressors p, instruments z) to the sums since the start."""
+    for i in range(3):
+        es[ES_TSZP + 9 + i] += z[i] * y
+        for j in range(3):
+            es[ES_TSZP + 3 * i + j] += z[i] * p[j]
+            es[ES_TSZP + 12 + 3 * i + j] += z[i] * z[j]
+    es[ES_TSZP + 21] += 1.0
+
+
+@kernel
+def push_checkpoint(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
+    """Every CP_BLOCKS blocks: store the sums since the start with the estimate's theta and covariance."""
+    es[ES_CP_BLOCKS] += 1.0
+    if es[ES_CP_BLOCKS] < CP_BLOCKS:
+        return
+    es[ES_CP_BLOCKS] = 0.0
+    slot = (int(es[ES_CP_NEW]) + 1) % N_CP
+    base = ES_CP + slot * CP_SIZE
+    for i in range(SUMS_SIZE):
+        es[base + i] = es[ES_TSZP + i]
+    for i in range(3):
+        es[base + SUMS_SIZE + i] = es[ES_THETA + i]
+    cov = es[base + SUMS_SIZE + 3 : base + CP_SIZE]
+    work = np.empty(18 + GMM_WORK)
+    if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18:], cov):
+        for i in range(9):
+            cov[i] = np.nan
+    es[ES_CP_NEW] = slot
+    es[ES_CP_COUNT] = min(es[ES_CP_COUNT] + 1.0, N_CP)
+
+
+@kernel
+def clear_checkpoints(es: np.ndarray) -> None:
+    """A change: the checkpoints hold the old estimate; the window starts again."""
+    es[ES_CP_COUNT] = 0.0
+    es[ES_CP_BLOCKS] = 0.0
+
+
+@kernel
+def window_sums(es: np.ndarray) -> int:
+    """ES_WIN = the sums since the oldest checkpoint; returns that checkpoint's offset (-1 if not N_CP yet)."""
+    if es[ES_CP_COUNT] < N_CP:
+        return -1
+    base = ES_CP + ((int(es[ES_CP_NEW]) + 1) % N_CP) * CP_SIZE
+    for i in range(SUMS_SIZE):
+        es[ES_WIN + i] = es[ES_TSZP + i] - es[base + i]
+    return base
+
+
+@kernel
+def keep_window_reference(es: np.ndarray) -> None:
+    """A window candidate starts: keep the estimate at the window's start (theta, covariance) in ES_WREF."""
+    base = ES_CP + ((int(es[ES_CP_NEW]) + 1) % N_CP) * CP_SIZE
+    for i in range(12):
+        es[ES_WREF + i] = es[base + SUMS_SIZE + i]
+
+
+@kernel
+def candidate_z2(es: np.ndarray) -> float:
+    """z^2 of c_m, a window candidate (ES_CTHETA, ES_CCOV as `_candidate_wald` left them) against ES_WREF.
+
+    The window's statistic continued on the candidate's data: chi-square(1) if the payload did not change.
+    """
+    var = es[ES_CCOV + 3 * C_M + C_M] + es[ES_WREF + 3 + 3 * C_M + C_M]
+    if not var > 0.0:
+        return 0.0
+    d = es[ES_CTHETA + C_M] - es[ES_WREF + C_M]
+    return d * d / var
+
+
+@kernel
+def candidate_resolves(es: np.ndarray, rc: np.ndarray) -> bool:
+    """A window candidate's payload std is at most `drift_max_std_kg` (RC_DRIFT_STD_R; 0: no limit).
+
+    c_m = 1 / (r m_eff) (the v-equation), so std(m_eff) = std(c_m) / (r c_m^2).
+    """
+    if not rc[RC_DRIFT_STD_R] > 0.0:
+        return True
+    c_m = es[ES_CTHETA + C_M]
+    return math.sqrt(max(es[ES_CCOV + 3 * C_M + C_M], 0.0)) <= rc[RC_DRIFT_STD_R] * c_m * c_m
+
+
+@kernel
+def window_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) -> float:
+    """z^2 of c_m, the window against the estimate at its start (module docstring); -1 where it does not run.
+
+    Fills ES_WIN. `work`: WINDOW_WORK floats of scratch.
+    """
+    if not drift_runs(es, rc):
+        return -1.0
+    base = window_sums(es)
+    if base < 0:
+        return -1.0
+    theta_ref = es[base + SUMS_SIZE : base + SUMS_SIZE + 3]
+    cov_ref = es[base + SUMS_SIZE + 3 : base + CP_SIZE]
+    if not finite_covariance(cov_ref):
+        return -1.0
+    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
+    theta, cov = work[12 + GMM_WORK : 15 + GMM_WORK], work[15 + GMM_WORK : 24 + GMM_WORK]
+    cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
+    carried_information(theta_ref, cov_ref, rc[eq + 2], cd_std, omega, omth)
+    if not gmm_solve(es[ES_WIN : ES_WIN + 9], es[ES_WIN + 9 : ES_WIN + 12], es[ES_WIN + 12 : ES_WIN + 21],
+                     gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref, omega, omth, g, theta, cov):
+        return -1.0
+    var = cov[3 * C_M + C_M] + cov_ref[3 * C_M + C_M]
+    if not var > 0.0:
+        return -1.0
+    d = theta[C_M] - theta_ref[C_M]
+    return d * d / var
