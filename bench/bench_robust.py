@@ -112,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                     help='scenario override for every run, e.g. estimator.change_carry=false (repeatable)')
     args = ap.parse_args(argv)
     SEEDS = args.seeds
+    EXTRA.clear()  # a second main() in one process starts from its own --set values only
     for item in args.set:
         key, _, value = item.partition('=')
         EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
