@@ -103,6 +103,7 @@
       change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long
       change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm
       change_seed_fade_s: 2.0  # robust mode: a candidate's seed fades out of its data, and after a change out of the estimate's, with this time constant (s); 0 = kept
+      change_relocate_s: 6.0  # robust mode: a change alarm looks this far back for the most likely change time and starts its candidate from the data since then (at most 6 s at 20 ms blocks); 0 = from the seed (change_seed_s)
       change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output
       change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner after a change and less overshoot (README); false = from the data since the change alone
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept

@@ -19,9 +19,10 @@ from evarobot_lowlevel.estimation.model import robust_constants
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import Stepper, extract_snapshots, simulate
 
-# 4 -> 5 kg at 20 s: the drift check widens the interval; 2 -> 8 kg at 25 s: a candidate is the output.
+# 4 -> 5 kg at 20 s: the drift check widens the interval; 2 -> 6 kg at 25 s: a candidate is the output
+# (a 6 kg change's Wald statistic is over change_commit once its candidate holds enough data: no output phase).
 CHANGE = {'payload.mass_kg': 4.0, 'payload.changes': '20:5', 'sim.duration_s': 50.0, 'disturbance.seed': 7601}
-BIG_CHANGE = {**CHANGE, 'payload.mass_kg': 2.0, 'payload.changes': '25:8', 'disturbance.seed': 31}
+BIG_CHANGE = {**CHANGE, 'payload.mass_kg': 2.0, 'payload.changes': '25:6', 'disturbance.seed': 31}
 
 
 def _rows(overrides: dict) -> tuple[Scenario, np.ndarray]:

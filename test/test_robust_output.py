@@ -29,7 +29,7 @@ def _rows(payload: float, change: str, seed: int) -> tuple[Scenario, np.ndarray]
 
 def test_the_feed_gives_what_the_node_publishes_through_a_change() -> None:
     used, widened, compared = 0, 0, 0
-    for payload, change, seed in ((2.0, '25:8', 31), (4.0, '20:5', 7601)):
+    for payload, change, seed in ((2.0, '25:6', 31), (4.0, '20:5', 7601)):  # 2 -> 6 kg: the candidate is the output
         sc, snaps = _rows(payload, change, seed)
         model = sc.estimator_model()
         rc = robust_constants(sc.estimator, model)

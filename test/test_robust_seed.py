@@ -73,10 +73,11 @@ def test_seed_kept_when_the_fade_is_off() -> None:
     assert np.array_equal(es, before)
 
 
-def _error_10_s_after(fade_s: float, seeds: range) -> np.ndarray:
-    # 2 -> 8 kg at 25 s: the eight accelerates hard just before (the seed's pre-change part says 2 kg).
+def error_10_s_after(overrides: dict, seeds: range) -> np.ndarray:
+    """Worst payload error from 10 s after a 2 -> 8 kg change at 25 s, one per seed."""
+    # The eight accelerates hard just before the change (the seed's pre-change part says 2 kg).
     scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0, 'payload.changes': '25:8', 'sim.duration_s': 45.0,
-                                            'estimator.change_seed_fade_s': fade_s, 'disturbance.seed': s})
+                                            **overrides, 'disturbance.seed': s})
                  for s in seeds]
     batch = simulate_batch(scenarios)
     worst = []
@@ -88,8 +89,9 @@ def _error_10_s_after(fade_s: float, seeds: range) -> np.ndarray:
 
 def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration() -> None:
     seeds = range(7100, 7112)
-    kept = _error_10_s_after(0.0, seeds)
-    faded = _error_10_s_after(Scenario().estimator.change_seed_fade_s, seeds)  # the default, 2 s
+    seeded = {'estimator.change_relocate_s': 0.0}  # the candidate starts from the seed, not the change time
+    kept = error_10_s_after({**seeded, 'estimator.change_seed_fade_s': 0.0}, seeds)
+    faded = error_10_s_after(seeded, seeds)  # the default fade, 2 s
     assert np.median(kept) > 0.5  # the bias this removes (0.6-1.3 kg measured)
     assert np.median(faded) <= 0.5 * np.median(kept), (np.median(faded), np.median(kept))
     assert np.all(np.isfinite(faded))
@@ -111,7 +113,7 @@ def test_a_new_alarm_takes_the_last_seed_out_of_the_estimate_first() -> None:
     es[rb.ES_SZZ : rb.ES_SZZ + 9], es[rb.ES_NW] = total[12:21], total[21]
     recent = rng.uniform(1.0, 2.0, 22)
     es[rb.ES_WSZP : rb.ES_WSZP + 22] = recent
-    _start_candidate(es, rc, rb.RC_EQ_V, rb.ES_WSZP)
+    _start_candidate(es, rc, rb.RC_EQ_V, rb.ES_WSZP, rb.SEED_IN_CANDIDATE)
     assert _slots(es, *slots) == pytest.approx(own, rel=1e-12)
     assert np.array_equal(es[rb.ES_SSZP : rb.ES_SSZP + 22], recent)  # the new seed
     assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE

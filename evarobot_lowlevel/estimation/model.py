@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation import robust_relocate
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
@@ -108,6 +109,9 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_DRIFT_ACCEPT] = params.drift_accept
     rc[rb.RC_DRIFT_COMMIT_BLOCKS] = max(0, round(params.drift_commit_s / block_s))
     rc[rb.RC_DRIFT_STD_R] = params.drift_max_std_kg * r
+    rc[rb.RC_RELOCATE_SLOTS] = min(rb.N_RING, round(params.change_relocate_s / (rb.RING_BLOCKS * block_s)))
+    rc[rb.RC_RELOCATE_MARGIN] = robust_relocate.RELOCATE_MARGIN
+    rc[rb.RC_CAND_MIN_BLOCKS] = round(robust_relocate.CANDIDATE_MIN_S / block_s)
     rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
     rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
     rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual

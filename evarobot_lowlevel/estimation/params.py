@@ -37,6 +37,9 @@ class EstimatorParams(Parameters):
                                  'long before its alarm')
     change_seed_fade_s: float = param(2.0, 0.0, 1000.0, "robust mode: a candidate's seed fades out of its data, and "
                                       "after a change out of the estimate's, with this time constant; 0 = kept")
+    change_relocate_s: float = param(6.0, 0.0, 100.0, 'robust mode: a change alarm looks this far back for the most '
+                                     'likely change time and starts its candidate from the data since then '
+                                     '(at most 6 s at 20 ms blocks); 0 = from the seed (change_seed_s)')
     change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
                                       'estimate then if it is the output')
     change_carry: bool = param(True, doc='robust mode: a candidate and the estimate after a change keep the '

@@ -21,7 +21,7 @@ both, plus the prior's share.
 
 Payload changes: a score test on the recent window (scaled by the same noise level and colour)
 raises an alarm; the current estimate is kept as the old hypothesis and a candidate is estimated
-from the data since the alarm. The candidate becomes the output only while its Wald statistic
+from the data since the most likely change time (`robust_relocate`). The candidate becomes the output only while its Wald statistic
 against the old estimate holds, and replaces the old data only when it is clearly better
 supported (`robust_change`); an alarm that was not a change costs nothing, and the output never
 falls back to the prior. A change too small for the score test widens the interval (the drift check,
@@ -39,6 +39,7 @@ from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust_change import change_test
 from evarobot_lowlevel.estimation.robust_drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
+from evarobot_lowlevel.estimation.robust_relocate import push_ring
 from evarobot_lowlevel.estimation.robust_window import add_block_sums, push_checkpoint
 from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
 from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
@@ -124,6 +125,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_DNW] = dg * es[ES_DNW] + 1.0
     es[ES_CNW] += 1.0
     add_block_sums(es, y, p, z)
+    push_ring(es)
     fade_seed(es, rc, gamma)
     fade_early_prior(es, rc, eq)
     _solve(es, rc, eq)

@@ -1,7 +1,8 @@
 """Payload-change decision of the robust estimator: alarm, candidate and Wald decision (see `robust`).
 
 An alarm (the score test of `robust._equation_block` over its threshold) keeps the current estimate
-as the old hypothesis and starts a candidate from the recent window's data; the candidate becomes
+as the old hypothesis and starts a candidate from the data since the most likely change time
+(`robust_relocate`; or, with `change_relocate_s` 0, from the recent window's data); the candidate becomes
 the output only while its Wald statistic against the old estimate holds, and replaces the old data
 when clearly better supported. A detected change never throws the estimate back to the prior.
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
+from evarobot_lowlevel.estimation.robust_relocate import clear_ring, relocate
 from evarobot_lowlevel.estimation.robust_window import (WINDOW_WORK, candidate_resolves, candidate_z2,
                                                         clear_checkpoints, keep_window_reference, window_statistic,
                                                         window_sums)
@@ -25,11 +27,13 @@ from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_s
 
 
 @kernel
-def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int) -> None:
+def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed: float) -> None:
     """Alarm: keep the current estimate as the old hypothesis; the candidate starts from recent data.
 
-    `source`: ES_WSZP (the change alarm: the last `change_seed_s`, a seed that fades out again) or
-    ES_WIN (the drift alarm: the window's last 8-9 s, kept; it is mostly after the change).
+    `source`, `seed`: ES_WSZP, SEED_IN_CANDIDATE (the change alarm: the last `change_seed_s`, a seed that
+    fades out again); ES_WIN, SEED_IN_NONE (the change alarm: the data since the change time,
+    `robust_relocate`, all the candidate's own); ES_WIN, SEED_IN_CANDIDATE_KEPT (the drift alarm: the
+    window's last 8-9 s, kept; it is mostly after the change).
     """
     w = es[ES_WORK : ES_WORK + 18]
     for i in range(3):
@@ -40,8 +44,8 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int) -> No
     if es[ES_SEED_IN] == SEED_IN_ESTIMATE:  # the last change's seed, still fading: out of the estimate at once
         remove_seed(es)
     for i in range(SUMS_SIZE):  # the seed, to fade out again (robust_sums.fade_seed)
-        es[ES_SSZP + i] = es[source + i]
-    es[ES_SEED_IN] = SEED_IN_CANDIDATE if source == ES_WSZP else SEED_IN_CANDIDATE_KEPT
+        es[ES_SSZP + i] = es[source + i] if seed != SEED_IN_NONE else 0.0
+    es[ES_SEED_IN] = seed
     es[ES_FROZEN] = 1.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
     ocov = es[ES_OCOV : ES_OCOV + 9]
@@ -113,6 +117,7 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
     clear_checkpoints(es)
+    clear_ring(es)
     for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data
         es[ES_DSZP + i] = es[ES_CSZP + i]
     if seed_in_candidate(es):  # with the candidate's data
@@ -142,9 +147,11 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     """Alarm, candidate and decision: a detected change never throws the estimate back to the prior.
 
     An alarm (score statistic over its threshold for CD_PERSIST_BLOCKS blocks) keeps the current
-    estimate as the old hypothesis and starts a candidate from the recent window's data; the old
+    estimate as the old hypothesis and starts a candidate from the data since the most likely change
+    time (`robust_relocate.relocate`; the recent window's if none is found); the old
     estimate keeps learning from every block. While the candidate's Wald statistic against the old
-    estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks) the candidate is the output
+    estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks, counted once the candidate holds
+    RC_CAND_MIN_BLOCKS blocks of data) the candidate is the output
     (BS_USE). It replaces the old estimate for good (a change, BS_CHANGES) when the statistic
     passes RC_COMMIT, or once it has been the output for RC_COMMIT_BLOCKS blocks in a row, or at the
     end of its life (RC_CAND_MAX blocks) if it is the output then; otherwise it is dropped and
@@ -165,7 +172,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         if esv[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:  # a window candidate: the window's test, continued
             wald = candidate_z2(esv) if candidate_resolves(esv, rc) else 0.0  # too noisy: never the output
             accept, commit, commit_blocks = rc[RC_DRIFT_ACCEPT], np.inf, rc[RC_DRIFT_COMMIT_BLOCKS]
-        if wald > accept:
+        if wald > accept and esv[ES_CNW] >= rc[RC_CAND_MIN_BLOCKS]:
             bs[BS_WALD_OVER] += 1.0
         else:
             bs[BS_WALD_OVER] = 0.0
@@ -202,18 +209,20 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
                 bs[BS_DRIFT_OVER] = 0.0
             elif bs[BS_OVER] == 0.0:  # while the change test sees something, its alarm comes first
                 bs[BS_DRIFT_OVER] += 1.0
-    source = -1
+    source, seed = -1, SEED_IN_NONE
     if bs[BS_OVER] >= CD_PERSIST_BLOCKS:
-        source = ES_WSZP
+        source, seed = ES_WSZP, SEED_IN_CANDIDATE
+        if rc[RC_RELOCATE_SLOTS] > 0.0 and relocate(esv, esw, rc):
+            source, seed = ES_WIN, SEED_IN_NONE  # the data since the most likely change time (ES_WIN of both)
     elif rc[RC_DRIFT_ALARM] > 0.0 and bs[BS_DRIFT_OVER] >= rc[RC_DRIFT_ALARM_BLOCKS] and window_sums(esw) >= 0:
-        source = ES_WIN  # a change too small for the alarm, seen by the window check (ES_WIN of both)
+        source, seed = ES_WIN, SEED_IN_CANDIDATE_KEPT  # a change too small for the alarm, seen by the window check
     if source >= 0:
         bs[BS_OVER] = 0.0
         bs[BS_DRIFT_OVER] = 0.0
         bs[BS_ALARMS] += 1.0
         bs[BS_CAND] = 1.0
-        if source == ES_WIN:
+        if seed == SEED_IN_CANDIDATE_KEPT:
             keep_window_reference(esv)
-        _start_candidate(esv, rc, RC_EQ_V, source)
-        _start_candidate(esw, rc, RC_EQ_W, source)
+        _start_candidate(esv, rc, RC_EQ_V, source, seed)
+        _start_candidate(esw, rc, RC_EQ_W, source, seed)
 

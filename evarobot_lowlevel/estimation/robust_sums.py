@@ -74,7 +74,14 @@ ES_CP_COUNT = ES_CP_BLOCKS + 1  # checkpoints stored since the start or the last
 ES_CP = ES_CP_COUNT + 1  # the ring: N_CP checkpoints
 ES_WIN = ES_CP + N_CP * CP_SIZE  # the window's sums (since the oldest checkpoint), a drift alarm's seed
 ES_WREF = ES_WIN + SUMS_SIZE  # a window candidate's reference: the estimate at the window's start (theta, cov)
-ES_SIZE = ES_WREF + 12
+# Change time (`robust_relocate`): the sums since the start every RING_BLOCKS blocks, the last N_RING of them.
+RING_BLOCKS = 5  # blocks between ring entries (0.1 s at 20 ms blocks)
+N_RING = 60  # entries kept: a change up to 6 s before its alarm can be located
+ES_RING_NEW = ES_WREF + 12  # ring slot of the newest entry
+ES_RING_BLOCKS = ES_RING_NEW + 1  # blocks since the newest entry
+ES_RING_COUNT = ES_RING_BLOCKS + 1  # entries stored since the start or the last change (at most N_RING)
+ES_SUMS_RING = ES_RING_COUNT + 1  # the ring: N_RING sets of sums
+ES_SIZE = ES_SUMS_RING + N_RING * SUMS_SIZE
 SEED_IN_NONE, SEED_IN_CANDIDATE, SEED_IN_ESTIMATE = 0.0, 1.0, 2.0
 SEED_IN_CANDIDATE_KEPT = 3.0  # a drift alarm's seed: kept in the candidate, fades only after a commit
 
@@ -98,7 +105,10 @@ RC_DRIFT_ALARM = 46  # drift alarm: the window's z^2 over which a candidate star
 RC_DRIFT_ALARM_BLOCKS = 47  # blocks in a row z^2 must stay over RC_DRIFT_ALARM
 RC_DRIFT_ACCEPT, RC_DRIFT_COMMIT_BLOCKS = 48, 49  # a drift alarm's candidate: its z^2 threshold, blocks to commit
 RC_DRIFT_STD_R = 50  # and its largest payload std (kg) times the wheel radius (m); 0 = no limit
-RC_SIZE = 51
+RC_RELOCATE_SLOTS = 51  # ring entries a change alarm searches for the change time (0 = the seed instead)
+RC_RELOCATE_MARGIN = 52  # the change time is the latest entry whose z^2 is within this of the largest
+RC_CAND_MIN_BLOCKS = 53  # a candidate is the output only once it holds this many blocks of data
+RC_SIZE = 54
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised

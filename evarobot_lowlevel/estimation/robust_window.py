@@ -30,8 +30,9 @@ from evarobot_lowlevel.estimation.robust_sums import (CP_BLOCKS, CP_SIZE, ES_CP,
                                                       ES_WREF, N_CP, RC_CARRY_CD, RC_DRIFT_STD_R,
                                                       RC_EQ_V, SUMS_SIZE, estimate_covariance, gmm_scale)
 
-WINDOW_WORK = 2 * GMM_WORK + 42  # scratch floats of `window_statistic`
+WINDOW_WORK = GMM_WORK + 24  # scratch floats of `c_m_z2` and `window_statistic`
 C_M = 2  # theta index of c_m (both equations' input gain)
+C_MM = 3 * C_M + C_M  # c_m's variance in a flat 3x3 covariance
 
 
 @kernel
@@ -75,11 +76,17 @@ def clear_checkpoints(es: np.ndarray) -> None:
 
 
 @kernel
+def _oldest(es: np.ndarray) -> int:
+    """Offset of the oldest checkpoint (the window's start)."""
+    return ES_CP + ((int(es[ES_CP_NEW]) + 1) % N_CP) * CP_SIZE
+
+
+@kernel
 def window_sums(es: np.ndarray) -> int:
     """ES_WIN = the sums since the oldest checkpoint; returns that checkpoint's offset (-1 if not N_CP yet)."""
     if es[ES_CP_COUNT] < N_CP:
         return -1
-    base = ES_CP + ((int(es[ES_CP_NEW]) + 1) % N_CP) * CP_SIZE
+    base = _oldest(es)
     for i in range(SUMS_SIZE):
         es[ES_WIN + i] = es[ES_TSZP + i] - es[base + i]
     return base
@@ -88,9 +95,19 @@ def window_sums(es: np.ndarray) -> int:
 @kernel
 def keep_window_reference(es: np.ndarray) -> None:
     """A window candidate starts: keep the estimate at the window's start (theta, covariance) in ES_WREF."""
-    base = ES_CP + ((int(es[ES_CP_NEW]) + 1) % N_CP) * CP_SIZE
+    base = _oldest(es)
     for i in range(12):
         es[ES_WREF + i] = es[base + SUMS_SIZE + i]
+
+
+@kernel
+def _z2(theta: float, var: float, theta_ref: float, var_ref: float) -> float:
+    """(theta - theta_ref)^2 / (var + var_ref), -1 if that variance is not positive."""
+    v = var + var_ref
+    if not v > 0.0:
+        return -1.0
+    d = theta - theta_ref
+    return d * d / v
 
 
 @kernel
@@ -99,11 +116,7 @@ def candidate_z2(es: np.ndarray) -> float:
 
     The window's statistic continued on the candidate's data: chi-square(1) if the payload did not change.
     """
-    var = es[ES_CCOV + 3 * C_M + C_M] + es[ES_WREF + 3 + 3 * C_M + C_M]
-    if not var > 0.0:
-        return 0.0
-    d = es[ES_CTHETA + C_M] - es[ES_WREF + C_M]
-    return d * d / var
+    return max(_z2(es[ES_CTHETA + C_M], es[ES_CCOV + C_MM], es[ES_WREF + C_M], es[ES_WREF + 3 + C_MM]), 0.0)
 
 
 @kernel
@@ -115,7 +128,25 @@ def candidate_resolves(es: np.ndarray, rc: np.ndarray) -> bool:
     if not rc[RC_DRIFT_STD_R] > 0.0:
         return True
     c_m = es[ES_CTHETA + C_M]
-    return math.sqrt(max(es[ES_CCOV + 3 * C_M + C_M], 0.0)) <= rc[RC_DRIFT_STD_R] * c_m * c_m
+    return math.sqrt(max(es[ES_CCOV + C_MM], 0.0)) <= rc[RC_DRIFT_STD_R] * c_m * c_m
+
+
+@kernel
+def c_m_z2(es: np.ndarray, rc: np.ndarray, eq: int, sums: np.ndarray, theta_ref: np.ndarray, cov_ref: np.ndarray,
+           work: np.ndarray) -> float:
+    """z^2 of c_m, the data in `sums` (SUMS_SIZE) against theta_ref, cov_ref, which carry their friction ratio
+    and c_d (`robust_gmm`); -1 if it cannot be solved. `work`: WINDOW_WORK floats of scratch.
+    """
+    if not finite_covariance(cov_ref):
+        return -1.0
+    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
+    theta, cov = work[12 + GMM_WORK : 15 + GMM_WORK], work[15 + GMM_WORK : WINDOW_WORK]
+    cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
+    carried_information(theta_ref, cov_ref, rc[eq + 2], cd_std, omega, omth)
+    if not gmm_solve(sums[0:9], sums[9:12], sums[12:21], gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref,
+                     omega, omth, g, theta, cov):
+        return -1.0
+    return _z2(theta[C_M], cov[C_MM], theta_ref[C_M], cov_ref[C_MM])
 
 
 @kernel
@@ -129,19 +160,5 @@ def window_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) 
     base = window_sums(es)
     if base < 0:
         return -1.0
-    theta_ref = es[base + SUMS_SIZE : base + SUMS_SIZE + 3]
-    cov_ref = es[base + SUMS_SIZE + 3 : base + CP_SIZE]
-    if not finite_covariance(cov_ref):
-        return -1.0
-    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
-    theta, cov = work[12 + GMM_WORK : 15 + GMM_WORK], work[15 + GMM_WORK : 24 + GMM_WORK]
-    cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
-    carried_information(theta_ref, cov_ref, rc[eq + 2], cd_std, omega, omth)
-    if not gmm_solve(es[ES_WIN : ES_WIN + 9], es[ES_WIN + 9 : ES_WIN + 12], es[ES_WIN + 12 : ES_WIN + 21],
-                     gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref, omega, omth, g, theta, cov):
-        return -1.0
-    var = cov[3 * C_M + C_M] + cov_ref[3 * C_M + C_M]
-    if not var > 0.0:
-        return -1.0
-    d = theta[C_M] - theta_ref[C_M]
-    return d * d / var
+    return c_m_z2(es, rc, eq, es[ES_WIN : ES_WIN + SUMS_SIZE], es[base + SUMS_SIZE : base + SUMS_SIZE + 3],
+                  es[base + SUMS_SIZE + 3 : base + CP_SIZE], work)
