@@ -150,9 +150,11 @@ def test_console_scripts_stay_up_and_stop_on_sigint(installed: Layout, tmp_path:
 def test_evarobot_run_from_the_installed_wheel(installed: Layout, tmp_path: Path) -> None:
     """`evarobot run` for a 2 s scenario from the venv, away from the source tree."""
     out = tmp_path / 'run.json'
+    # A hang guard, not a speed target: the first run in a fresh venv compiles every kernel it reaches
+    # (measured 145 s before the change-time search, 206 s with it, one core each; README Known limits).
     proc = subprocess.run([*installed.evarobot_cmd, 'run', '--duration', '2', '--quiet', '--json', str(out)],
                           cwd=installed.cwd, env=installed.env(free_domain()), capture_output=True, text=True,
-                          timeout=180)
+                          timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     import json
 
