@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 
 GMM_WORK = 42  # scratch: L (9), L^-1 A (9), L^-1 b (3), M (9), M^-1 (9), rhs (3)
@@ -78,7 +78,7 @@ def gmm_system(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, 
     return math.isfinite(m[0] + m[4] + m[8] + rhs[0] + rhs[1] + rhs[2])
 
 
-@kernel
+@cold_kernel  # at most a few calls per block: one compiled copy, not one inlined per call site
 def gmm_solve(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, prior_var: np.ndarray,
               theta_prior: np.ndarray, omega: np.ndarray, omth: np.ndarray, g: np.ndarray,
               theta: np.ndarray, cov: np.ndarray) -> bool:
