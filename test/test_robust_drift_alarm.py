@@ -48,7 +48,10 @@ def test_the_window_is_the_blocks_since_its_oldest_checkpoint(eq: int) -> None:
     np.testing.assert_allclose(es[rb.ES_WIN : rb.ES_WIN + S], [*zp, *zy, *zz, n_blocks - first], rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(es[base + S : base + S + 3], thetas[first - 1])
     cov = es[base + S + 3 : base + rb.CP_SIZE].reshape(3, 3)
-    assert np.isfinite(cov).all() and (np.diag(cov) > 0.0).all()
+    if eq == rb.RC_EQ_V:  # the window's reference (keep_window_reference)
+        assert np.isfinite(cov).all() and (np.diag(cov) > 0.0).all()
+    else:  # nothing reads the w-equation's
+        assert np.isnan(cov).all()
     rw.clear_checkpoints(es)  # a change: the window starts again
     assert rw.window_sums(es) == -1
 

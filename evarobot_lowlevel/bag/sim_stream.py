@@ -27,14 +27,14 @@ from evarobot_lowlevel.bag import sim_common, sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
 from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, move_into_place, partial_dir, time_order
 from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.estimation.extract import Physical
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import EXTRA_FIELDS, Stepper, extract_snapshots
 
 PIECE_S = 0.25  # plant time per piece; the MCAP chunks close at the same plant-time span
-_EST_FIELDS = ('mass_kg', 'payload_kg', 'd_m', 'inertia_kg_m2', 'inertia_with_d_kg_m2', 'mass_std_kg', 'd_std_m',
-               'inertia_std_kg_m2')
+_EST_FIELDS = tuple(field.name for field in dataclasses.fields(Physical))
 
 
 class _Estimates:

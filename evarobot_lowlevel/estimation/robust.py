@@ -21,11 +21,12 @@ both, plus the prior's share.
 
 Payload changes: a score test on the recent window (scaled by the same noise level and colour)
 raises an alarm; the current estimate is kept as the old hypothesis and a candidate is estimated
-from the data since the most likely change time (`robust_relocate`). The candidate becomes the output only while its Wald statistic
-against the old estimate holds, and replaces the old data only when it is clearly better
-supported (`robust_change`); an alarm that was not a change costs nothing, and the output never
-falls back to the prior. A change too small for the score test widens the interval (the drift check,
-`robust_drift`) and, once the recent data disagree clearly, starts a candidate too (the drift alarm).
+from the data since the most likely change time (`robust_relocate`). The candidate becomes the
+output only while its Wald statistic against the old estimate holds, and replaces the old data only
+when it is clearly better supported (`robust_change`); an alarm that was not a change costs nothing,
+and the output never falls back to the prior. A change too small for the score test widens the
+interval (the drift check, `robust_drift`) and, once the recent data disagree clearly, starts a
+candidate too (the drift alarm).
 """
 
 from __future__ import annotations

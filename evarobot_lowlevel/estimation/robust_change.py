@@ -86,9 +86,8 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     scale = es[ES_SIGMA2] * es[ES_LRV]
     # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
     # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
-    if rc[RC_CARRY] == 0.0 and not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam, rc[eq + 6 : eq + 9], scale,
-                     w[0:9], w[9:18],
-                     es[ES_CCOV : ES_CCOV + 9]):
+    if rc[RC_CARRY] == 0.0 and not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam,
+                                             rc[eq + 6 : eq + 9], scale, w[0:9], w[9:18], es[ES_CCOV : ES_CCOV + 9]):
         return 0.0
     s = w[0:9]
     for i in range(9):

@@ -1,12 +1,12 @@
 """Change time of the robust estimator: where a change alarm's candidate starts (see `robust_change`).
 
-The change test raises its alarm some time after a change (0.5-4 s for 3-6 kg). A candidate seeded with
+The change test raises its alarm some time after a change (0.3-4 s for 3-6 kg). A candidate seeded with
 the data of about `change_seed_s` before the alarm holds part of the old payload and little of the new,
 so that seed must fade out again, and 5 s after the change the candidate knows 2-3 s of data. Instead,
 the alarm looks back for the most likely change time and starts the candidate from all the data since
 then, which are all the new payload's:
 
-    t_c = argmax over ring entries t of z^2(t),  z^2(t) = (c_m(data since t) - c_m,est)^2 / (P(t) + P_est)
+    z^2(t) = (c_m(data since t) - c_m,est)^2 / (P(t) + P_est)   for each ring entry t
 
 with c_m from the v-equation's data since t in the GMM form, the current estimate's friction ratio and
 c_d carried (`robust_window.c_m_z2`), against the current estimate. For a step in c_m this is the
@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.robust_window import WINDOW_WORK, c_m_z2
+from evarobot_lowlevel.estimation.robust_window import WINDOW_WORK, c_m_z2, ring_advance, ring_clear
 from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust_sums import (ES_RING_BLOCKS, ES_RING_COUNT, ES_RING_NEW, ES_SUMS_RING,
                                                       ES_THETA, ES_TSZP, ES_WIN, N_RING, RC_EQ_V, RC_RELOCATE_MARGIN,
@@ -41,23 +41,17 @@ CANDIDATE_MIN_S = 2.0  # a candidate is the output only once it holds this much 
 @kernel
 def push_ring(es: np.ndarray) -> None:
     """Every RING_BLOCKS blocks: store the sums since the start in the ring."""
-    es[ES_RING_BLOCKS] += 1.0
-    if es[ES_RING_BLOCKS] < RING_BLOCKS:
-        return
-    es[ES_RING_BLOCKS] = 0.0
-    slot = (int(es[ES_RING_NEW]) + 1) % N_RING
-    base = ES_SUMS_RING + slot * SUMS_SIZE
-    for i in range(SUMS_SIZE):
-        es[base + i] = es[ES_TSZP + i]
-    es[ES_RING_NEW] = slot
-    es[ES_RING_COUNT] = min(es[ES_RING_COUNT] + 1.0, N_RING)
+    slot = ring_advance(es, ES_RING_BLOCKS, ES_RING_NEW, ES_RING_COUNT, RING_BLOCKS, N_RING)
+    if slot >= 0:
+        base = ES_SUMS_RING + slot * SUMS_SIZE
+        for i in range(SUMS_SIZE):
+            es[base + i] = es[ES_TSZP + i]
 
 
 @kernel
 def clear_ring(es: np.ndarray) -> None:
     """A change: the data before it are no change time of the next one."""
-    es[ES_RING_COUNT] = 0.0
-    es[ES_RING_BLOCKS] = 0.0
+    ring_clear(es, ES_RING_BLOCKS, ES_RING_COUNT)
 
 
 @kernel
@@ -76,7 +70,7 @@ def entry_age_blocks(es: np.ndarray, k: int) -> float:
 
 @kernel
 def change_time(esv: np.ndarray, rc: np.ndarray) -> int:
-    """The ring entry (k-th newest) that maximises z^2 of c_m since it (module docstring); -1 if none."""
+    """The change time: k of the latest ring entry whose z^2 is within RELOCATE_MARGIN of the largest; -1 if none."""
     n = min(int(rc[RC_RELOCATE_SLOTS]), int(esv[ES_RING_COUNT]))
     cov, sums, work = np.empty(9), np.empty(SUMS_SIZE), np.empty(WINDOW_WORK)
     if n < 1 or not estimate_covariance(esv, rc[RC_EQ_V + 6 : RC_EQ_V + 9], np.empty(9), np.empty(9),

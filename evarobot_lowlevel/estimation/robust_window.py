@@ -47,13 +47,34 @@ def add_block_sums(es: np.ndarray, y: float, p: tuple, z: tuple) -> None:
 
 
 @kernel
+def ring_advance(es: np.ndarray, at_blocks: int, at_new: int, at_count: int, every: int, n: int) -> int:
+    """Count a block of a ring of n entries taken every `every` blocks; the slot due now, or -1."""
+    es[at_blocks] += 1.0
+    if es[at_blocks] < every:
+        return -1
+    es[at_blocks] = 0.0
+    slot = (int(es[at_new]) + 1) % n
+    es[at_new] = slot
+    es[at_count] = min(es[at_count] + 1.0, n)
+    return slot
+
+
+@kernel
+def ring_clear(es: np.ndarray, at_blocks: int, at_count: int) -> None:
+    """Empty a ring (`ring_advance`): its next entry comes `every` blocks from now."""
+    es[at_count] = 0.0
+    es[at_blocks] = 0.0
+
+
+@kernel
 def push_checkpoint(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
-    """Every CP_BLOCKS blocks: store the sums since the start with the estimate's theta and covariance."""
-    es[ES_CP_BLOCKS] += 1.0
-    if es[ES_CP_BLOCKS] < CP_BLOCKS:
+    """Every CP_BLOCKS blocks: store the sums since the start with the estimate's theta and covariance.
+
+    Only the v-equation's covariance is read (`keep_window_reference`); the w-equation's stays NaN.
+    """
+    slot = ring_advance(es, ES_CP_BLOCKS, ES_CP_NEW, ES_CP_COUNT, CP_BLOCKS, N_CP)
+    if slot < 0:
         return
-    es[ES_CP_BLOCKS] = 0.0
-    slot = (int(es[ES_CP_NEW]) + 1) % N_CP
     base = ES_CP + slot * CP_SIZE
     for i in range(SUMS_SIZE):
         es[base + i] = es[ES_TSZP + i]
@@ -61,18 +82,15 @@ def push_checkpoint(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         es[base + SUMS_SIZE + i] = es[ES_THETA + i]
     cov = es[base + SUMS_SIZE + 3 : base + CP_SIZE]
     work = np.empty(18 + GMM_WORK)
-    if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18:], cov):
+    if eq != RC_EQ_V or not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18:], cov):
         for i in range(9):
             cov[i] = np.nan
-    es[ES_CP_NEW] = slot
-    es[ES_CP_COUNT] = min(es[ES_CP_COUNT] + 1.0, N_CP)
 
 
 @kernel
 def clear_checkpoints(es: np.ndarray) -> None:
     """A change: the checkpoints hold the old estimate; the window starts again."""
-    es[ES_CP_COUNT] = 0.0
-    es[ES_CP_BLOCKS] = 0.0
+    ring_clear(es, ES_CP_BLOCKS, ES_CP_COUNT)
 
 
 @kernel
