@@ -108,7 +108,7 @@
       change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner after a change and less overshoot (README); false = from the data since the change alone
       change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept
       drift_memory_s: 7.0  # robust mode: the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off
-      drift_threshold: 1.5  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W
+      drift_threshold: 1.2  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W
       drift_alarm: 12.0  # robust mode: z^2 of c_m, the last 8-9 s against the estimate before them, over which, held drift_alarm_s, a candidate starts from their data (a change too small for the change test); 0 = off
       drift_alarm_s: 0.5  # robust mode: the drift alarm needs z^2 over drift_alarm this long
       drift_accept: 16.0  # robust mode: a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held change_accept_s)

@@ -58,7 +58,7 @@ def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, use: bool = False) -> tu
 
 @pytest.mark.parametrize('eq', EQS)
 def test_the_widening_is_its_formula(eq: int) -> None:
-    """P_out = (1 - pi) P + pi (P_recent + d d'), pi = max(0, 1 - k / W), W = d' P_recent^-1 d."""
+    """P_out = P + pi (P_recent + d d'), pi = max(0, 1 - k / W), W = d' P_recent^-1 d; never below P."""
     rc = _rc()
     k = rc[rb.RC_DRIFT_K]
     rng = np.random.default_rng(3 + eq)
@@ -74,8 +74,10 @@ def test_the_widening_is_its_formula(eq: int) -> None:
         assert wald == pytest.approx(d @ np.linalg.solve(p_recent.reshape(3, 3), d), rel=1e-9)
         expected_pi = max(0.0, 1.0 - k / wald)
         assert pi[n] == pytest.approx(expected_pi, abs=1e-12)
-        expected = (1 - expected_pi) * cov[n] + expected_pi * (p_recent + np.outer(d, d).ravel())
+        expected = cov[n] + expected_pi * (p_recent + np.outer(d, d).ravel())
         assert out[n] == pytest.approx(expected, rel=1e-9, abs=1e-300)
+        # Every linear combination's variance (the published stds are such) is at least the estimate's own.
+        assert np.linalg.eigvalsh((out[n] - cov[n]).reshape(3, 3)).min() >= -1e-12 * np.abs(cov[n]).max()
         ramp += 0.0 < expected_pi < 0.9
     assert np.mean(pi[-6:]) > np.mean(pi[:6]) + 0.3  # the larger the shift, the more the recent hypothesis counts
     assert ramp >= 3 and np.sum(pi == 0.0) >= 2

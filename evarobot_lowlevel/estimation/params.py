@@ -49,7 +49,7 @@ class EstimatorParams(Parameters):
                                        'with this much drift allowed (m), 0 = not kept')
     drift_memory_s: float = param(7.0, 0.0, 1e6, 'robust mode: the drift check compares the estimate with the data '
                                   'of about this long (a change too small for the alarm widens the interval); 0 = off')
-    drift_threshold: float = param(1.5, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
+    drift_threshold: float = param(1.2, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
                                    'chi-square(3)) W below which the interval is not widened; share 1 - this/W')
     drift_alarm: float = param(12.0, 0.0, 1e6, "robust mode: z^2 of c_m, the last 8-9 s against the estimate "
                                'before them, over which, held drift_alarm_s, a candidate starts from their data '

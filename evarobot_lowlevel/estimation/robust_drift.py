@@ -12,7 +12,12 @@ W stays small while nothing changed (the recent data are part of the estimate's)
 pi = max(0, 1 - k / W) (k = `drift_threshold`) of the recent hypothesis, the output's covariance is
 the mixture's second moment about the estimate:
 
-    P_out = (1 - pi) P + pi (P_recent + d d')
+    P_out = (1 - pi) P + pi (P + P_recent + d d') = P + pi (P_recent + d d')
+
+The recent hypothesis' spread is P + P_recent, not P_recent alone: the recent estimate borrows the
+estimate's friction ratios and c_d (and its prior is the estimate), so the estimate's error is in it
+too. P_recent alone can be smaller than P in a direction the borrowed ratios pin (J_t before a change,
+measured), and the mixture then narrowed the interval it was meant to widen; P_out >= P always.
 
 The estimate itself is not moved (a recent window is several times noisier): only its interval widens,
 as far as the recent data disagree with it. Not while a candidate is the output, and not while the
@@ -68,10 +73,10 @@ def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray,
 
 @kernel
 def _widen(cov: np.ndarray, d: np.ndarray, cov_recent: np.ndarray, pi: float) -> None:
-    """(1 - pi) P + pi (P_recent + d d') in place (module docstring)."""
+    """P + pi (P_recent + d d') in place (module docstring)."""
     for i in range(3):
         for j in range(3):
-            cov[3 * i + j] = (1.0 - pi) * cov[3 * i + j] + pi * (cov_recent[3 * i + j] + d[i] * d[j])
+            cov[3 * i + j] += pi * (cov_recent[3 * i + j] + d[i] * d[j])
 
 
 @kernel
