@@ -151,7 +151,8 @@ def test_evarobot_run_from_the_installed_wheel(installed: Layout, tmp_path: Path
     """`evarobot run` for a 2 s scenario from the venv, away from the source tree."""
     out = tmp_path / 'run.json'
     # A hang guard, not a speed target: the first run in a fresh venv compiles every kernel it reaches
-    # (measured 145 s before the change-time search, 206 s with it, one core each; README Known limits).
+    # (measured 74 s with gmm_solve compiled once, 244 s when it was inlined at every call site; README
+    # Known limits).
     proc = subprocess.run([*installed.evarobot_cmd, 'run', '--duration', '2', '--quiet', '--json', str(out)],
                           cwd=installed.cwd, env=installed.env(free_domain()), capture_output=True, text=True,
                           timeout=600)
