@@ -98,19 +98,27 @@ class Probe:
 
 def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
     """Plant, controller, estimator and trajectory in lockstep, with the probe recording what a payload-change
-    test needs: estimate stamps (ns), (stamp, payload estimate kg) and (stamp, true total mass kg)."""
-    from geometry_msgs.msg import InertiaStamped
-    from std_msgs.msg import Float64
+    test needs: estimate stamps (ns), (stamp, payload estimate kg) and (stamp, true total mass kg).
 
+    The payload estimate is estimator/inertia's total mass less the robot's: estimator/payload_mass
+    (Float64) has no stamp, and pairing it with the latest inertia stamp by arrival was off by one
+    message in about a fifth of the samples (up to 1.9 kg during a change).
+    """
+    from geometry_msgs.msg import InertiaStamped
+
+    from evarobot_lowlevel.model.params import RobotParams
     from evarobot_lowlevel.nodes import common
 
+    robot_kg = float(params.get('robot.mass_kg', RobotParams().mass_kg))
     stamps: list[int] = []
     est: list[tuple[int, float]] = []
     truth: list[tuple[int, float]] = []
-    probe.node.create_subscription(InertiaStamped, 'estimator/inertia',
-                                   lambda m: stamps.append(common.ns_of(m.header.stamp)), common.SLOW_QOS)
-    probe.node.create_subscription(Float64, 'estimator/payload_mass',
-                                   lambda m: est.append((stamps[-1] if stamps else 0, m.data)), common.SLOW_QOS)
+
+    def on_estimate(msg: InertiaStamped) -> None:
+        stamps.append(common.ns_of(msg.header.stamp))
+        est.append((stamps[-1], msg.inertia.m - robot_kg))
+
+    probe.node.create_subscription(InertiaStamped, 'estimator/inertia', on_estimate, common.SLOW_QOS)
     probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
                                    lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
                                    common.LATCHED_QOS)
