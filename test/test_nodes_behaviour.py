@@ -216,4 +216,41 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     before = [m for t, m in est if t < change_ns]
     after = [m for t, m in est if change_ns + 9_000_000_000 <= t <= change_ns + 10_000_000_000]
     assert abs(before[-1]) < 3.0
-    assert after and all(abs(m - 10.0) < 1.0 for m in after), after[-5:]
+    course = [(round((t - change_ns) / 1e9, 2), round(m, 2)) for t, m in est if t >= change_ns - 1_000_000_000][::25]
+    assert after and all(abs(m - 10.0) < 1.0 for m in after), (f'change at {change_ns / 1e9:.3f} s; '
+                                                              f'(s after it, kg) every 0.5 s: {course}')
+
+
+def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
+    """The estimator stopped (SIGSTOP) for 8 s while the lockstep plant runs on: the plant's history no
+    longer holds what it missed, and the estimator counts it (/diagnostics lost_joint_states, a WARN
+    naming the topic) and logs it, then goes on with finite estimates.
+
+    Before, its KEEP_LAST subscriptions overwrote what it had not read yet and nothing said so (a third
+    of 13 s of joint_states lost with the process starved of CPU, nodes/input_loss.py).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from evarobot_lowlevel.bag import contract
+
+    nodes, probe = graph(free_domain())
+    diags: list[dict] = []
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+        {'level': s.level, 'message': s.message, **{kv.key: kv.value for kv in s.values}}
+        for s in m.status if s.name == contract.DIAGNOSTIC_NAME), common.SLOW_QOS)
+    stamps, est, _ = start_estimating_graph(nodes, probe, {'sim.duration_s': 120.0, 'use_sim_time': True})
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and diags, 300), nodes.log('plant_node')
+    assert diags[-1]['lost_joint_states'] == '0', diags[-1]
+    estimator = nodes.procs['estimator_node']
+    estimator.send_signal(signal.SIGSTOP)
+    try:
+        probe.spin_until(lambda: False, 8.0)
+    finally:
+        estimator.send_signal(signal.SIGCONT)
+    assert probe.spin_until(lambda: any(int(d['lost_joint_states']) > 0 for d in diags), 60), diags[-1:]
+    said = next(d for d in diags if int(d['lost_joint_states']) > 0)
+    assert said['level'] == DiagnosticStatus.WARN and 'messages lost' in said['message'] and 'joint_states' in said['message'], said
+    assert 'messages lost before they reached estimator' in nodes.log('estimator_node')
+    seen = len(est)
+    assert probe.spin_until(lambda: len(est) > seen + 50, 60)
+    assert all(math.isfinite(m) for _, m in est)

@@ -42,6 +42,7 @@ def test_lockstep_graph_agrees_with_offline_simulation(tmp_path: Path) -> None:
     assert abs(robot['payload_estimate_kg'] - log.estimates.payload_kg[-1]) < 0.1
     # The estimate is the one of the last sample: the estimator saw every joint_states message.
     assert robot['estimator_samples'] == log.steps + 1
+    assert robot['estimator_lost'] == {'joint_states': 0, 'wheel_voltage': 0, 'cmd_vel': 0, 'cmd_vel_unstamped': 0}
     # Lockstep held: no step was taken without its command.
     assert robot['timeouts'] == 0 and robot['stale_commands'] == 0
     # The recorder lost nothing of the every-step topics.

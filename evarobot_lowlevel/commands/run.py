@@ -344,7 +344,8 @@ def _robot_result(robot: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
         e = est.last_estimate
         out.update(payload_estimate_kg=e.payload_kg, mass_std_kg=e.mass_std_kg, d_estimate_m=e.d_m,
                    inertia_estimate_kg_m2=e.inertia_kg_m2, estimator_samples=e.samples,
-                   estimator_mode=e.mode, estimate_stamp_s=est.last_stamp_ns * 1e-9)
+                   estimator_mode=e.mode, estimate_stamp_s=est.last_stamp_ns * 1e-9,
+                   estimator_lost=dict(est.lost.counts))
     ctrl = robot.get('controller')
     if ctrl is not None:
         out.update(controller_steps=ctrl.steps, controller_waits=ctrl.waits, commands_timed_by_arrival=ctrl.arrival_timed)

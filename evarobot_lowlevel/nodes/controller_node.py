@@ -38,6 +38,7 @@ from evarobot_lowlevel.model.dynamics import steady_state_voltages
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
+from evarobot_lowlevel.nodes.input_loss import LostInput
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'
@@ -76,9 +77,10 @@ STAMP_TOLERANCE_S = 5.0  # default: a cmd_vel stamp further than this from the g
 
 
 def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
-                         tolerance_s: float = STAMP_TOLERANCE_S) -> None:
+                         tolerance_s: float = STAMP_TOLERANCE_S, qos=common.STEP_QOS,
+                         lost: LostInput | None = None) -> None:
     """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
-    cmd_vel_unstamped (Twist); callback(t_ns or None, v, w).
+    cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` counts what DDS reports lost on both.
 
     t_ns is None (time it by arrival) for a Twist, a zero stamp, or a stamp more than `tolerance_s` from
     now_ns() (default: the node's clock), i.e. a stamp on another clock than the graph's.
@@ -93,12 +95,13 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
             t_ns = sec * 1_000_000_000 + nsec
             callback(t_ns if t_ns and abs(t_ns - now()) <= tolerance_ns else None, v, w)
 
-        node.create_subscription(TwistStamped, 'cmd_vel', on_raw, common.STEP_QOS, raw=True)
+        node.create_subscription(TwistStamped, 'cmd_vel', on_raw, qos, raw=True,
+                                 event_callbacks=lost.events('cmd_vel') if lost else None)
     else:
-        node.create_subscription(Twist, 'cmd_vel', lambda m: callback(None, m.linear.x, m.angular.z),
-                                 common.STEP_QOS)
-    node.create_subscription(Twist, 'cmd_vel_unstamped', lambda m: callback(None, m.linear.x, m.angular.z),
-                             common.STEP_QOS)
+        node.create_subscription(Twist, 'cmd_vel', lambda m: callback(None, m.linear.x, m.angular.z), qos,
+                                 event_callbacks=lost.events('cmd_vel') if lost else None)
+    node.create_subscription(Twist, 'cmd_vel_unstamped', lambda m: callback(None, m.linear.x, m.angular.z), qos,
+                             event_callbacks=lost.events('cmd_vel_unstamped') if lost else None)
 
 
 class ControllerNode(Node):

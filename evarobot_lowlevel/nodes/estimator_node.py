@@ -8,6 +8,10 @@ estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate and the warnings of estimation.sensors. Service
 estimator/reset.
+
+The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
+keep every sample received, and what DDS reports lost is counted per topic (`lost_<topic>` in
+/diagnostics, a WARN and a logged error; nodes/input_loss.py).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
+from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, LostInput
 
 
 def _fmt(value: float) -> str:
@@ -61,10 +66,14 @@ class EstimatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
         self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, common.STEP_QOS, raw=True)
+        self.lost = LostInput(self)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, BEHIND_QOS, raw=True,
+                                 event_callbacks=self.lost.events('joint_states'))
         self.volt_decoder = wire.multi_array_decoder('wheel', 2)
-        self.create_subscription(Float64MultiArray, 'wheel_voltage', self._on_voltage, common.STEP_QOS, raw=True)
-        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel)
+        self.create_subscription(Float64MultiArray, 'wheel_voltage', self._on_voltage, BEHIND_QOS, raw=True,
+                                 event_callbacks=self.lost.events('wheel_voltage'))
+        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self._input_now_ns, qos=BEHIND_QOS,
+                             lost=self.lost)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
 
     def _build(self) -> None:
@@ -97,6 +106,13 @@ class EstimatorNode(Node):
         response.message = f'{self.scenario.estimator.mode} estimator restarted from the nominal robot'
         self.get_logger().info(response.message)
         return response
+
+    def _input_now_ns(self) -> int:
+        """The time of the input being read: the newest joint_states stamp, else the clock. A cmd_vel stamp
+        is judged against it, so an estimator seconds behind its clock still pairs cmd_vel by stamp."""
+        if self.pending:
+            return self.pending[-1][0]
+        return self.last_stamp_ns or self.get_clock().now().nanoseconds
 
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
         if not common.finite(v, w):
@@ -186,7 +202,8 @@ class EstimatorNode(Node):
         sensors = sensor_report(sc.encoder, sc.joint_states, sc.estimator, sc.sim.control_period_s,
                                 sc.robot.wheel_radius_m, measured_rate_hz=est.input_rate_hz,
                                 measured_jitter_s=self.estimator.stamp_jitter_s, torque_source=est.torque_source)
-        warnings = (*est.warnings, *sensors['warnings'])
+        lost = self.lost.warning()
+        warnings = (*est.warnings, *sensors['warnings'], *([lost] if lost else []))
         stds = {name: getattr(est, name) for name in contract.HUGE_STD}
         huge = [n for n, v in stds.items() if not v == v or v > contract.HUGE_STD[n]]
         status = DiagnosticStatus(name=contract.DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
@@ -211,6 +228,7 @@ class EstimatorNode(Node):
             'stamp_jitter_s': _fmt(self.estimator.stamp_jitter_s), 'torque_source': sensors['torque_source'],
             'warnings': '; '.join(warnings),
             'namespace': self.get_namespace(),
+            **{f'lost_{topic}': str(n) for topic, n in self.lost.counts.items()},
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

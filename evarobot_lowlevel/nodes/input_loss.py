@@ -1,0 +1,52 @@
+"""Input of a node that may fall behind its writers: every sample kept, every loss counted and said.
+
+The estimator is not part of the lockstep loop (the plant waits for the controller only), so on a loaded
+machine it can fall seconds behind joint_states. A KEEP_LAST reader then overwrites the oldest samples it
+has received and not yet taken, and DDS reports nothing: with its process starved of CPU (one core, nice
+10, beside a busy loop) the estimator lost a third of 13 s of joint_states that way, without a word.
+`BEHIND_QOS` keeps every sample received instead; what is lost is then what the writer's own history
+(`common.STEP_DEPTH` samples) dropped before delivery, which DDS reports as message_lost events.
+`LostInput` counts those per topic and logs them.
+"""
+
+from __future__ import annotations
+
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+BEHIND_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+
+class LostInput:
+    """Messages DDS reports lost on each subscribed topic (message_lost events), logged as they come."""
+
+    def __init__(self, node: Node) -> None:
+        """No topic yet."""
+        self.node = node
+        self.counts: dict[str, int] = {}
+
+    def events(self, topic: str) -> SubscriptionEventCallbacks:
+        """Event callbacks for the subscription of `topic` (as named in the counts)."""
+        self.counts[topic] = 0
+
+        def on_lost(info) -> None:
+            if info.total_count_change <= 0:  # Fast DDS repeats the event with no change
+                return
+            self.counts[topic] += int(info.total_count_change)
+            self.node.get_logger().error(f'{topic}: {info.total_count_change} messages lost before they reached '
+                                         f'{self.node.get_name()} ({self.counts[topic]} so far): it fell behind',
+                                         throttle_duration_sec=1.0)
+
+        return SubscriptionEventCallbacks(message_lost=on_lost)
+
+    @property
+    def total(self) -> int:
+        """Messages lost on every topic."""
+        return sum(self.counts.values())
+
+    def warning(self) -> str | None:
+        """One line naming the topics with losses, None without any."""
+        lost = [f'{t} {n}' for t, n in self.counts.items() if n]
+        return f'messages lost (the node fell behind): {", ".join(lost)}' if lost else None
