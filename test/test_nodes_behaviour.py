@@ -222,9 +222,10 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
 
 
 def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
-    """The estimator stopped (SIGSTOP) for 8 s while the lockstep plant runs on: the plant's history no
-    longer holds what it missed, and the estimator counts it (/diagnostics lost_joint_states, a WARN
-    naming the topic) and logs it, then goes on with finite estimates.
+    """The estimator stopped (SIGSTOP) for 6 s of plant time while the lockstep plant runs on: the plant's
+    history no longer holds what it missed, and the estimator says so (/diagnostics lost_<topic>, a WARN
+    naming the topic, a logged error). Every joint_states sample is either used or counted lost, and the
+    estimates stay finite.
 
     Before, its KEEP_LAST subscriptions overwrote what it had not read yet and nothing said so (a third
     of 13 s of joint_states lost with the process starved of CPU, nodes/input_loss.py).
@@ -236,21 +237,40 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     nodes, probe = graph(free_domain())
     diags: list[dict] = []
     probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-        {'level': s.level, 'message': s.message, **{kv.key: kv.value for kv in s.values}}
-        for s in m.status if s.name == contract.DIAGNOSTIC_NAME), common.SLOW_QOS)
-    stamps, est, _ = start_estimating_graph(nodes, probe, {'sim.duration_s': 120.0, 'use_sim_time': True})
-    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and diags, 300), nodes.log('plant_node')
+        {'stamp_ns': common.ns_of(m.header.stamp), 'level': s.level, 'message': s.message,
+         **{kv.key: kv.value for kv in s.values}} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
+        common.SLOW_QOS)
+    plant_ns: list[int] = []  # the plant's progress, from odom (50 Hz of plant time)
+    probe.node.create_subscription(Odometry, 'odom', lambda m: plant_ns.append(common.ns_of(m.header.stamp)),
+                                   common.SLOW_QOS)
+    duration_s = 20.0
+    stamps, est, _ = start_estimating_graph(nodes, probe, {'sim.duration_s': duration_s, 'use_sim_time': True})
+    assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and diags and plant_ns, 300), \
+        nodes.log('plant_node')
     assert diags[-1]['lost_joint_states'] == '0', diags[-1]
+    timed_by_arrival = diags[-1]['cmd_vel_timed_by_arrival']
     estimator = nodes.procs['estimator_node']
     estimator.send_signal(signal.SIGSTOP)
-    try:
-        probe.spin_until(lambda: False, 8.0)
+    try:  # stopped while the plant takes 6000 steps, three times its joint_states history
+        stop_ns = plant_ns[-1]
+        assert probe.spin_until(lambda: plant_ns[-1] >= stop_ns + 6_000_000_000, 120)
     finally:
         estimator.send_signal(signal.SIGCONT)
-    assert probe.spin_until(lambda: any(int(d['lost_joint_states']) > 0 for d in diags), 60), diags[-1:]
-    said = next(d for d in diags if int(d['lost_joint_states']) > 0)
-    assert said['level'] == DiagnosticStatus.WARN and 'messages lost' in said['message'] and 'joint_states' in said['message'], said
-    assert 'messages lost before they reached estimator' in nodes.log('estimator_node')
-    seen = len(est)
-    assert probe.spin_until(lambda: len(est) > seen + 50, 60)
-    assert all(math.isfinite(m) for _, m in est)
+    end_ns = int(duration_s * 1e9)
+    assert probe.spin_until(lambda: diags[-1]['stamp_ns'] >= end_ns, 300), diags[-1]
+    final = diags[-1]
+    lost = int(final['lost_joint_states'])
+    assert lost > 0 and final['level'] == DiagnosticStatus.WARN, final
+    assert 'messages lost' in final['message'] and 'joint_states' in final['message'], final['message']
+    # Every sample is used or counted missing by the stamps. DDS's own count falls short on joint_states
+    # (5930 reported where the stamps and wheel_voltage's count say 6084), so it is a lower bound.
+    missing = int(final['joint_states_missing'])
+    assert int(final['samples']) + int(final['rejected']) + missing == end_ns // 1_000_000 + 1, final
+    assert 0 < lost <= missing and 'missing by their stamps' in final['message'], final
+    log = nodes.log('estimator_node')
+    assert 'joint_states: ' in log and 'messages lost before they reached estimator' in log, log
+    # After the stall the backlog it reads is seconds behind the plant: cmd_vel stamps are judged against the
+    # clock and against the joint_states being read, so the backlog is paired by stamp. The first cmd_vel
+    # after the hole can come before either has caught up (1 run in 3): at most that one is timed by arrival.
+    assert int(final['cmd_vel_timed_by_arrival']) <= int(timed_by_arrival) + 1, final
+    assert est and all(math.isfinite(m) for _, m in est)

@@ -78,22 +78,26 @@ STAMP_TOLERANCE_S = 5.0  # default: a cmd_vel stamp further than this from the g
 
 def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
                          tolerance_s: float = STAMP_TOLERANCE_S, qos=common.STEP_QOS,
-                         lost: LostInput | None = None) -> None:
+                         lost: LostInput | None = None, input_ns=None) -> None:
     """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
     cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` counts what DDS reports lost on both.
 
     t_ns is None (time it by arrival) for a Twist, a zero stamp, or a stamp more than `tolerance_s` from
-    now_ns() (default: the node's clock), i.e. a stamp on another clock than the graph's.
+    now_ns() (default: the node's clock) and from input_ns() if given (the time of the input a node that
+    may lag is reading), i.e. a stamp on another clock than the graph's.
     """
     now = now_ns or (lambda: node.get_clock().now().nanoseconds)
     tolerance_ns = tolerance_s * 1e9
+
+    def on_clock(t_ns: int) -> bool:
+        return abs(t_ns - now()) <= tolerance_ns or (input_ns is not None and abs(t_ns - input_ns()) <= tolerance_ns)
     if stamped:
         decode = wire.twist_stamped_decoder(common.BASE_FRAME).decode
 
         def on_raw(raw: bytes) -> None:
             sec, nsec, v, w = decode(raw)
             t_ns = sec * 1_000_000_000 + nsec
-            callback(t_ns if t_ns and abs(t_ns - now()) <= tolerance_ns else None, v, w)
+            callback(t_ns if t_ns and on_clock(t_ns) else None, v, w)
 
         node.create_subscription(TwistStamped, 'cmd_vel', on_raw, qos, raw=True,
                                  event_callbacks=lost.events('cmd_vel') if lost else None)

@@ -59,6 +59,9 @@ class EstimatorNode(Node):
         self.volt = [0.0, 0.0, 0]  # wheel_voltage sums since the last joint_states, and their count
         self.last_estimate: Estimate | None = None
         self.last_stamp_ns = 0
+        self.arrival_timed = 0  # cmd_vel without a usable stamp, timed by arrival
+        self.prev_js_ns: int | None = None
+        self.js_missing = 0
 
         self.pub_inertia = self.create_publisher(InertiaStamped, 'estimator/inertia', common.SLOW_QOS)
         self.pub_mass = self.create_publisher(Float64, 'estimator/payload_mass', common.SLOW_QOS)
@@ -72,8 +75,8 @@ class EstimatorNode(Node):
         self.volt_decoder = wire.multi_array_decoder('wheel', 2)
         self.create_subscription(Float64MultiArray, 'wheel_voltage', self._on_voltage, BEHIND_QOS, raw=True,
                                  event_callbacks=self.lost.events('wheel_voltage'))
-        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self._input_now_ns, qos=BEHIND_QOS,
-                             lost=self.lost)
+        cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, qos=BEHIND_QOS, lost=self.lost,
+                             input_ns=self._input_ns)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
 
     def _build(self) -> None:
@@ -85,6 +88,7 @@ class EstimatorNode(Node):
         warm.estimate()
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
+        self.js_period_ns = 1e9 * sc.joint_states_period_s()
         self.publish_ns = int(round(1e9 * common.decimation(sc, sc.estimator.publish_rate_hz) * period_s))
         self.diag_ns = int(round(1e9 * common.decimation(sc, self.diag_rate_hz) * period_s))
         self.end_ns = int(round(sc.sim.duration_s * 1e9))
@@ -107,9 +111,10 @@ class EstimatorNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _input_now_ns(self) -> int:
+    def _input_ns(self) -> int:
         """The time of the input being read: the newest joint_states stamp, else the clock. A cmd_vel stamp
-        is judged against it, so an estimator seconds behind its clock still pairs cmd_vel by stamp."""
+        near it or near the clock is this graph's, so an estimator seconds behind its clock (/clock is read
+        at depth 1) still pairs its backlog of cmd_vel by stamp."""
         if self.pending:
             return self.pending[-1][0]
         return self.last_stamp_ns or self.get_clock().now().nanoseconds
@@ -118,6 +123,7 @@ class EstimatorNode(Node):
         if not common.finite(v, w):
             return
         if t_ns is None:
+            self.arrival_timed += 1
             t_ns = self.get_clock().now().nanoseconds
         self.cmd.add(t_ns, v, w)
         self._drain(force=False)
@@ -139,6 +145,9 @@ class EstimatorNode(Node):
         t_ns = sample[0] * 1_000_000_000 + sample[1]
         if not self.guard.accept_stamp(t_ns):
             return
+        if self.prev_js_ns is not None:  # samples missing by the stamps, at the nominal rate
+            self.js_missing += max(int((t_ns - self.prev_js_ns) / self.js_period_ns + 0.5) - 1, 0)
+        self.prev_js_ns = t_ns
         volts = tuple(self.volt)
         self.volt = [0.0, 0.0, 0]
         self.pending.append((t_ns, sample[2:], volts))
@@ -203,7 +212,8 @@ class EstimatorNode(Node):
                                 sc.robot.wheel_radius_m, measured_rate_hz=est.input_rate_hz,
                                 measured_jitter_s=self.estimator.stamp_jitter_s, torque_source=est.torque_source)
         lost = self.lost.warning()
-        warnings = (*est.warnings, *sensors['warnings'], *([lost] if lost else []))
+        missing = f'{self.js_missing} joint_states missing by their stamps' if self.js_missing else None
+        warnings = (*est.warnings, *sensors['warnings'], *(w for w in (lost, missing) if w))
         stds = {name: getattr(est, name) for name in contract.HUGE_STD}
         huge = [n for n, v in stds.items() if not v == v or v > contract.HUGE_STD[n]]
         status = DiagnosticStatus(name=contract.DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
@@ -229,6 +239,8 @@ class EstimatorNode(Node):
             'warnings': '; '.join(warnings),
             'namespace': self.get_namespace(),
             **{f'lost_{topic}': str(n) for topic, n in self.lost.counts.items()},
+            'cmd_vel_timed_by_arrival': str(self.arrival_timed),
+            'joint_states_missing': str(self.js_missing),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

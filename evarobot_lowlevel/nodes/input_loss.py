@@ -11,9 +11,13 @@ has received and not yet taken, and DDS reports nothing: with its process starve
 
 from __future__ import annotations
 
+import time
+
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOG_EVERY_S = 1.0  # at most one log line per topic this often
 
 BEHIND_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
@@ -31,13 +35,18 @@ class LostInput:
         """Event callbacks for the subscription of `topic` (as named in the counts)."""
         self.counts[topic] = 0
 
+        logged = [-LOG_EVERY_S]  # steady time of this topic's last line
+
         def on_lost(info) -> None:
             if info.total_count_change <= 0:  # Fast DDS repeats the event with no change
                 return
             self.counts[topic] += int(info.total_count_change)
-            self.node.get_logger().error(f'{topic}: {info.total_count_change} messages lost before they reached '
-                                         f'{self.node.get_name()} ({self.counts[topic]} so far): it fell behind',
-                                         throttle_duration_sec=1.0)
+            now = time.monotonic()
+            if now - logged[0] >= LOG_EVERY_S:
+                logged[0] = now
+                self.node.get_logger().error(f'{topic}: {info.total_count_change} messages lost before they '
+                                             f'reached {self.node.get_name()} ({self.counts[topic]} so far): it '
+                                             'fell behind')
 
         return SubscriptionEventCallbacks(message_lost=on_lost)
 
