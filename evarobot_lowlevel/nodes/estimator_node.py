@@ -11,7 +11,10 @@ estimator/reset.
 
 The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
 keep every sample received, and what DDS reports lost is counted per topic (`lost_<topic>` in
-/diagnostics, a WARN and a logged error; nodes/input_loss.py).
+/diagnostics, a WARN and a logged error; nodes/input_loss.py). `joint_states_missing` counts the samples
+missing by their stamps at joint_states.rate_hz (the rate the core's stamp filter assumes too): exact for
+a regular stream, where DDS's count fell short; a wrong rate_hz or stamps jittered by more than about a
+third of a period make it count samples that were never sent.
 """
 
 from __future__ import annotations
