@@ -224,8 +224,8 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
 def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     """The estimator stopped (SIGSTOP) for 6 s of plant time while the lockstep plant runs on: the plant's
     history no longer holds what it missed, and the estimator says so (/diagnostics lost_<topic>, a WARN
-    naming the topic, a logged error). Every joint_states sample is either used or counted lost, and the
-    estimates stay finite.
+    naming the topic, a logged error). Every joint_states sample is either used or counted missing by its
+    stamp, and the estimates stay finite.
 
     Before, its KEEP_LAST subscriptions overwrote what it had not read yet and nothing said so (a third
     of 13 s of joint_states lost with the process starved of CPU, nodes/input_loss.py).

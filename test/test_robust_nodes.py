@@ -57,7 +57,8 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         assert len(diags) >= 10 and all(d['candidate'] in ('0', '1') for d in diags), diags[-1:]
         assert all(0.0 <= float(d[k]) < 1.0 for d in diags for k in ('mass_drift_share', 'inertia_drift_share'))
         assert int(diags[-1]['changes_detected']) >= 1
-        assert diags[-1]['lost_joint_states'] == '0', diags[-1]  # the estimate had all of its input
+        # the estimate had all of its input
+        assert diags[-1]['lost_joint_states'] == diags[-1]['joint_states_missing'] == '0', diags[-1]
     finally:
         nodes.stop()
         probe.close()
