@@ -6,7 +6,7 @@ has received and not yet taken, and DDS reports nothing: with its process starve
 10, beside a busy loop) the estimator lost a third of 13 s of joint_states that way, without a word.
 `BEHIND_QOS` keeps every sample received instead; what is lost is then what the writer's own history
 (`common.STEP_DEPTH` samples) dropped before delivery, which DDS reports as message_lost events.
-`LostInput` counts those per topic and logs them.
+`LostInput` counts those per topic and logs them (the estimator's and the recorder's subscriptions).
 """
 
 from __future__ import annotations

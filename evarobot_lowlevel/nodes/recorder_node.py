@@ -24,7 +24,6 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -33,6 +32,7 @@ from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes.input_loss import LostInput
 
 # Relative names are resolved in the recorder's namespace; absolute ones are global.
 TOPICS: dict[str, str] = {
@@ -128,7 +128,7 @@ class RecorderNode(Node):
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
-        self.lost: dict[str, int] = {}  # messages DDS reports lost before they reached the recorder
+        self.lost = LostInput(self)  # messages DDS reports lost before they reached the recorder
         self.latest_ns = 0
         self.closed = False
         for name, msgtype in TOPICS.items():
@@ -140,8 +140,7 @@ class RecorderNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
-            self.lost[resolved] = 0
-            events = SubscriptionEventCallbacks(message_lost=self._on_lost(resolved))
+            events = self.lost.events(resolved)
             self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True,
                                      event_callbacks=events)
         self.queue: collections.deque[tuple] = collections.deque()
@@ -158,22 +157,15 @@ class RecorderNode(Node):
         self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
 
-    def _on_lost(self, topic: str):
-        def on_lost(info) -> None:
-            self.lost[topic] += int(info.total_count_change)
-            self.get_logger().error(f'{topic}: {info.total_count_change} messages lost before recording',
-                                    throttle_duration_sec=1.0)
-        return on_lost
-
     @property
     def lost_total(self) -> int:
         """Messages reported lost on every topic."""
-        return sum(self.lost.values())
+        return self.lost.total
 
     def publish_diagnostics(self) -> None:
         """Recorded and lost messages on /diagnostics (ERROR once any is lost)."""
         status = DiagnosticStatus(name=f'evarobot: recorder ({self.get_fully_qualified_name()})', hardware_id='evarobot')
-        lost = {t: n for t, n in self.lost.items() if n}
+        lost = {t: n for t, n in self.lost.counts.items() if n}
         status.level = DiagnosticStatus.ERROR if lost else DiagnosticStatus.OK
         status.message = (f'{self.lost_total} messages lost: ' + ', '.join(f'{t} {n}' for t, n in lost.items())
                           if lost else f'{sum(self.counts.values())} messages recorded, none lost')
