@@ -111,7 +111,8 @@
       drift_threshold: 1.2  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W
       drift_alarm: 12.0  # robust mode: z^2 of c_m, the last 8-9 s against the estimate before them, over which, held drift_alarm_s, a candidate starts from their data (a change too small for the change test); 0 = off
       drift_alarm_s: 0.5  # robust mode: the drift alarm needs z^2 over drift_alarm this long
-      drift_accept: 16.0  # robust mode: a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held change_accept_s)
+      drift_accept: 12.0  # robust mode: a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held drift_accept_s)
+      drift_accept_s: 1.0  # robust mode: a drift alarm's candidate must stay over drift_accept this long before it is the output (a rough floor's brief window excursions are not changes)
       drift_commit_s: 1.0  # robust mode: a drift alarm's candidate replaces the old estimate once it has been the output this long
       drift_max_std_kg: 0.45  # robust mode: a drift alarm's candidate is used only while its payload std is at most this (a window too noisy to resolve a small change); 0 = no limit
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are

@@ -172,13 +172,14 @@ def _decide(rc: np.ndarray, blocks: int = 300) -> tuple[list[float], list[float]
 
 def test_a_window_candidate_is_decided_on_its_z2_not_on_the_wald_statistic() -> None:
     rc = _rc()
-    accept, commit = int(rc[rb.RC_ACCEPT_BLOCKS]), int(rc[rb.RC_DRIFT_COMMIT_BLOCKS])
+    accept, commit = int(rc[rb.RC_DRIFT_ACCEPT_BLOCKS]), int(rc[rb.RC_DRIFT_COMMIT_BLOCKS])
     use, changes, esv, _ = _decide(rc)
     z2 = rw.candidate_z2(esv)
     d = esv[rb.ES_CTHETA + 2] - esv[rb.ES_WREF + 2]
     assert z2 == pytest.approx(d * d / (esv[rb.ES_CCOV + 8] + esv[rb.ES_WREF + 3 + 8]), rel=1e-12)
     assert z2 > rc[rb.RC_DRIFT_ACCEPT]
-    assert use.index(1.0) == accept - 1  # the output after change_accept_s over drift_accept
+    assert accept == 50 and accept != int(rc[rb.RC_ACCEPT_BLOCKS])  # drift_accept_s 1 s, not change_accept_s
+    assert use.index(1.0) == accept - 1  # the output after drift_accept_s over drift_accept
     assert len(changes) == accept + commit and changes[-1] == 1.0  # replaced after drift_commit_s as the output
     no_wald = rc.copy()
     no_wald[rb.RC_ACCEPT] = no_wald[rb.RC_COMMIT] = 1e12  # the change test's decision could never pass

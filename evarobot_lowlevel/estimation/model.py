@@ -107,6 +107,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[rb.RC_DRIFT_ALARM] = params.drift_alarm if params.drift_memory_s > 0.0 else 0.0
     rc[rb.RC_DRIFT_ALARM_BLOCKS] = max(1, round(params.drift_alarm_s / block_s))
     rc[rb.RC_DRIFT_ACCEPT] = params.drift_accept
+    rc[rb.RC_DRIFT_ACCEPT_BLOCKS] = max(1, round(params.drift_accept_s / block_s))
     rc[rb.RC_DRIFT_COMMIT_BLOCKS] = max(0, round(params.drift_commit_s / block_s))
     rc[rb.RC_DRIFT_STD_R] = params.drift_max_std_kg * r
     rc[rb.RC_RELOCATE_SLOTS] = min(rb.N_RING, round(params.change_relocate_s / (rb.RING_BLOCKS * block_s)))

@@ -55,9 +55,12 @@ class EstimatorParams(Parameters):
                                'before them, over which, held drift_alarm_s, a candidate starts from their data '
                                '(a change too small for the change test); 0 = off')
     drift_alarm_s: float = param(0.5, 0.0, 100.0, 'robust mode: the drift alarm needs z^2 over drift_alarm this long')
-    drift_accept: float = param(16.0, 0.0, 1e6, "robust mode: a drift alarm's candidate is the output while its "
+    drift_accept: float = param(12.0, 0.0, 1e6, "robust mode: a drift alarm's candidate is the output while its "
                                 'z^2 of c_m against the estimate before the window stays over this '
-                                '(held change_accept_s)')
+                                '(held drift_accept_s)')
+    drift_accept_s: float = param(1.0, 0.0, 100.0, "robust mode: a drift alarm's candidate must stay over "
+                                  'drift_accept this long before it is the output (a rough floor\'s brief window '
+                                  'excursions are not changes)')
     drift_commit_s: float = param(1.0, 0.0, 100.0, "robust mode: a drift alarm's candidate replaces the old estimate "
                                   'once it has been the output this long')
     drift_max_std_kg: float = param(0.45, 0.0, 100.0, "robust mode: a drift alarm's candidate is used only while its "

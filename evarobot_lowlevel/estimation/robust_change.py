@@ -157,8 +157,8 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     nothing was lost. The drift alarm (BS_DRIFT, the window's z^2, over RC_DRIFT_ALARM for
     RC_DRIFT_ALARM_BLOCKS blocks, not counting blocks while the score test is over its threshold) starts
     the candidate from the window's sums; its decision is the same but on the candidate's z^2 against the
-    estimate before the window (`robust_window.candidate_z2`, RC_DRIFT_ACCEPT, RC_DRIFT_COMMIT_BLOCKS, no
-    commit at once).
+    estimate before the window (`robust_window.candidate_z2`, RC_DRIFT_ACCEPT held RC_DRIFT_ACCEPT_BLOCKS,
+    RC_DRIFT_COMMIT_BLOCKS, no commit at once).
     """
     bs[BS_STAT] = stat
     bs[BS_NBLOCKS] += 1.0
@@ -168,18 +168,20 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
         wald = _candidate_wald(esv, rc, RC_EQ_V) + _candidate_wald(esw, rc, RC_EQ_W)
         bs[BS_WALD] = wald
         accept, commit, commit_blocks = rc[RC_ACCEPT], rc[RC_COMMIT], rc[RC_COMMIT_BLOCKS]
+        accept_blocks = rc[RC_ACCEPT_BLOCKS]
         if esv[ES_SEED_IN] == SEED_IN_CANDIDATE_KEPT:  # a window candidate: the window's test, continued
             wald = candidate_z2(esv) if candidate_resolves(esv, rc) else 0.0  # too noisy: never the output
             accept, commit, commit_blocks = rc[RC_DRIFT_ACCEPT], np.inf, rc[RC_DRIFT_COMMIT_BLOCKS]
+            accept_blocks = rc[RC_DRIFT_ACCEPT_BLOCKS]
         if wald > accept and esv[ES_CNW] >= rc[RC_CAND_MIN_BLOCKS]:
             bs[BS_WALD_OVER] += 1.0
         else:
             bs[BS_WALD_OVER] = 0.0
             bs[BS_USE] = 0.0
-        if bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS]:
+        if bs[BS_WALD_OVER] >= accept_blocks:
             bs[BS_USE] = 1.0
         end = bs[BS_CAND] > rc[RC_CAND_MAX]
-        held = bs[BS_WALD_OVER] >= rc[RC_ACCEPT_BLOCKS] + commit_blocks
+        held = bs[BS_WALD_OVER] >= accept_blocks + commit_blocks
         if bs[BS_USE] > 0.0 and (wald > commit or held or end):
             _commit(bs, esv, esw, rc)
             end = True

@@ -108,7 +108,8 @@ RC_DRIFT_STD_R = 50  # and its largest payload std (kg) times the wheel radius (
 RC_RELOCATE_SLOTS = 51  # ring entries a change alarm searches for the change time (0 = the seed instead)
 RC_RELOCATE_MARGIN = 52  # the change time is the latest entry whose z^2 is within this of the largest
 RC_CAND_MIN_BLOCKS = 53  # a candidate is the output only once it holds this many blocks of data
-RC_SIZE = 54
+RC_DRIFT_ACCEPT_BLOCKS = 54  # blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT to be the output
+RC_SIZE = 55
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised

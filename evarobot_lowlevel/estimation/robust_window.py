@@ -61,7 +61,7 @@ def ring_advance(es: np.ndarray, at_blocks: int, at_new: int, at_count: int, eve
 
 @kernel
 def ring_clear(es: np.ndarray, at_blocks: int, at_count: int) -> None:
-    """Empty a ring (`ring_advance`): its next entry comes `every` blocks from now."""
+    """Empty a ring (`ring_advance`): its next entry comes a full period (that call's `every` blocks) from now."""
     es[at_count] = 0.0
     es[at_blocks] = 0.0
 
