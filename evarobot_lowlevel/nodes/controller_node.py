@@ -33,13 +33,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from evarobot_lowlevel.control.controller import WheelController, initial_controller_state
-from evarobot_lowlevel.model.dynamics import steady_state_voltages
+from evarobot_lowlevel.control.controller import WheelController
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.input_loss import LostInput
-from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
+from evarobot_lowlevel.nodes.warm import controller_start_state, start_reference, warm_controller
 
 CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'
 
@@ -135,10 +134,9 @@ class ControllerNode(Node):
         ctrl = sc.controller_params()
         state = None
         if self.bumpless:
-            _, _, _, v0, w0 = scaled_trajectory(sc)[0].at(0.0)
-            state = initial_controller_state(ctrl, v0, w0, steady_state_voltages(v0, w0, sc.plant().body()))
+            state = controller_start_state(sc, start_reference(sc))
         self.controller = WheelController(ctrl, state)
-        WheelController(ctrl, state).step(0.0, 0.0, 0.0, 0.0)  # load the compiled kernels now
+        warm_controller(ctrl, state)  # load the compiled kernels now
         self.cmd = CmdVelBuffer()
         self.rejected = 0
         self.steps = 0

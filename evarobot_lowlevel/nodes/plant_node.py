@@ -36,11 +36,11 @@ from std_srvs.srv import Trigger
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes
-from evarobot_lowlevel.model.plant import Plant, initial_state
+from evarobot_lowlevel.model.plant import Plant
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
-from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
+from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
 
 MODES = ('lockstep', 'realtime', 'async')
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
@@ -81,11 +81,12 @@ class PlantNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
-        x0, y0, yaw0, v0, w0 = scaled_trajectory(sc)[0].at(0.0)
+        reference = start_reference(sc)
+        x0, y0, yaw0 = reference[:3]
         params = sc.plant()
-        self.plant = Plant(params, initial_state(params, x0, y0, yaw0, v0, w0))
+        self.plant = Plant(params, plant_start_state(sc, reference))
         self._schedule = self._payload_schedule()
-        Plant(params, self.plant.state).step(0.0, 0.0)  # load the compiled kernels now, not at step 0
+        warm_plant(params, self.plant.state)  # load the compiled kernels now, not at step 0
         self.period_ns = common.period_ns(sc)
         self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
         self.odom_every = common.decimation(sc, self.odom_rate_hz)
