@@ -18,6 +18,7 @@ import argparse
 import gc
 import math
 import re
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -25,10 +26,13 @@ from typing import Any
 from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
                                                check_outputs, check_split, no_trajectory, scenario_from_args,
                                                write_json)
+from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
+from evarobot_lowlevel.nodes.warm import cache_is_cold, warm_kernels
 from evarobot_lowlevel.sim.params import Scenario
 
 NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
+ESTIMATE_WAIT_S = 5.0  # after the plants finished, wall time to wait for the estimators' last estimates
 MODES = ('lockstep', 'realtime', 'async')
 NAMESPACE_RE = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
 
@@ -79,7 +83,7 @@ def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | Non
     # Paired with the trajectory's cmd_vel by stamp in sim time; with no trajectory, the newest command.
     out['controller'].update(sync_cmd_vel=sim_time and wants_trajectory(args))
     if not wants_trajectory(args):  # outside commands are not published ahead: use each sample at once
-        out['estimator'].update(max_pending=1)
+        out['estimator'].update(reference_wait_s=0.0)
     out['recorder'] = {'use_sim_time': sim_time, 'bag_path': bag or '', 'storage': args.storage,
                        'max_bag_duration_s': float(getattr(args, 'max_bag_duration', 0.0)),
                        'max_bag_size_bytes': int(getattr(args, 'max_bag_size', 0))}
@@ -143,6 +147,10 @@ def run(args: argparse.Namespace) -> int:
                                  'tokens that do not start with a digit)')
     check_split(args)
     check_outputs(args)
+    if cache_is_cold():
+        print('evarobot run: the first start of this version compiles its kernels (a minute or more) ...',
+              file=sys.stderr, flush=True)
+    warm_kernels(scenario)  # before any node: separate node processes would miss the start-up wait compiling
     if args.processes == 'separate':
         from evarobot_lowlevel.commands.run_separate import run_separate
 
@@ -218,6 +226,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         stop.deferred = False
         stop.check()
         _wait_for_discovery(executor, robots, stop)
+        own = own_names([(r['namespace'], [k for k in NODE_NAMES if k in r]) for r in robots])
+        watch = refuse_other_graph(executor, robots[0]['plant'], own, sole_topics(namespaces), stop)
         gc.collect()
         gc.freeze()  # the nodes' long-lived objects leave the collector's generations: no long gen-2 pauses
         for robot in robots:
@@ -243,6 +253,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
         while not all_done.done() and time.monotonic() < deadline:
             executor.spin_until_future_complete(all_done, timeout_sec=0.2)
             stop.check()
+            watch.check()
         stepping_s = time.perf_counter() - t_start
         _drain(executor, robots, stop)
     except KeyboardInterrupt:
@@ -293,7 +304,7 @@ def _wait_for_discovery(executor, robots: list[dict[str, Any]], stop, timeout_s:
     raise EvarobotError('the nodes did not discover each other within 10 s (DDS on this machine?)')
 
 
-def _drain(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 5.0) -> None:
+def _drain(executor, robots: list[dict[str, Any]], stop, timeout_s: float = ESTIMATE_WAIT_S) -> None:
     """After the plant stopped: spin until the estimator and the recorder have everything it sent."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:

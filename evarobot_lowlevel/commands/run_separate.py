@@ -11,9 +11,16 @@ from typing import Any
 
 import yaml
 
-from evarobot_lowlevel.commands.run import NODE_NAMES, Tracker, _result, bag_of, node_parameters, wants_trajectory
+from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
+from evarobot_lowlevel.commands.run import (ESTIMATE_WAIT_S, NODE_NAMES, Tracker, _result, bag_of, node_parameters,
+                                            wants_trajectory)
 from evarobot_lowlevel.errors import EvarobotError
 from evarobot_lowlevel.sim.params import Scenario
+
+MONITOR_NAME = ('evarobot_run_monitor', '/')  # this process's node (name, namespace)
+DISCOVERY_WAIT_S = 120.0  # wall time for the node processes to load their kernels and find each other
+ESTIMATE_SILENCE_S = 5.0  # wall time without an estimate while the plant runs that the run reports
+
 
 class Monitor:
     """This process's node in a separate-processes run: starts the plants, follows the run, reads the summary.
@@ -39,7 +46,8 @@ class Monitor:
         for ns, sc in zip(namespaces, scenarios):
             key = '/' + ns.strip('/') if ns.strip('/') else '/'
             r: dict[str, Any] = {'namespace': ns, 'tracker': Tracker(sc), 'diag': None, 'est': None,
-                                 'payload': math.nan, 'est_diag': None, 'scenario': sc}
+                                 'payload': math.nan, 'est_diag': None, 'scenario': sc,
+                                 'est_wall_s': None, 'gt_wall_s': None, 'gt_first_s': None, 'silence_said': False}
             if not realtime:
                 r['t0_ns'] = 0  # sim-time stamps count from 0; async ones from the first ground_truth
             self.robots[key] = r
@@ -47,14 +55,21 @@ class Monitor:
             node.create_subscription(Odometry, f'{prefix}/ground_truth', lambda m, r=r: self._on_gt(r, m),
                                      common.SLOW_QOS)
             node.create_subscription(InertiaStamped, f'{prefix}/estimator/inertia',
-                                     lambda m, r=r: r.__setitem__('est', m), common.SLOW_QOS)
+                                     lambda m, r=r: self._on_estimate(r, m), common.SLOW_QOS)
             node.create_subscription(Float64, f'{prefix}/estimator/payload_mass',
                                      lambda m, r=r: r.__setitem__('payload', m.data), common.SLOW_QOS)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
 
+    def _on_estimate(self, robot: dict[str, Any], msg) -> None:
+        robot['est'] = msg
+        robot['est_wall_s'] = time.monotonic()
+        robot['silence_said'] = False
+
     def _on_gt(self, robot: dict[str, Any], msg) -> None:
         from evarobot_lowlevel.nodes import common
 
+        robot['gt_wall_s'] = time.monotonic()
+        robot['gt_first_s'] = robot['gt_first_s'] or robot['gt_wall_s']
         stamp = common.ns_of(msg.header.stamp)
         t = stamp - robot.setdefault('t0_ns', stamp)
         period_ns = int(round(robot['scenario'].sim.control_period_s * 1e9))
@@ -70,12 +85,29 @@ class Monitor:
             elif st.name == contract.DIAGNOSTIC_NAME and len(self.robots) == 1:
                 next(iter(self.robots.values()))['est_diag'] = values
 
+    def silent_estimators(self) -> list[str]:
+        """Namespaces whose estimator has sent nothing for ESTIMATE_SILENCE_S (since its latest estimate, or
+        the plant's start) while their plant runs, each once per silence."""
+        now = time.monotonic()
+        silent = []
+        for r in self.robots.values():
+            since_s, gt_s = r['est_wall_s'] or r['gt_first_s'], r['gt_wall_s']
+            if r['silence_said'] or gt_s is None or now - since_s < ESTIMATE_SILENCE_S or now - gt_s >= 1.0:
+                continue
+            r['silence_said'] = True
+            silent.append(r['namespace'] or '/')
+        return silent
+
+    def plants_finished(self) -> bool:
+        """Every plant reported its end."""
+        return all(r['diag'] is not None and r['diag'].get('finished') == 'true' for r in self.robots.values())
+
     def finished(self) -> bool:
         """Every plant reported its end and every estimator its last sample."""
+        if not self.plants_finished():
+            return False
         for r in self.robots.values():
             d = r['diag']
-            if d is None or d.get('finished') != 'true':
-                return False
             est = r['est']
             # With no trajectory the estimator keeps its newest samples until a command (none comes at
             # the end): any estimate will do, the final spin of run_separate collects the latest.
@@ -143,6 +175,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     from std_srvs.srv import Trigger
 
     from evarobot_lowlevel.nodes.common import Shutdown
+    from evarobot_lowlevel.nodes.entry import PARENT_PID_ENV
 
     stop = Shutdown()  # a request, checked between spins
     procs: list[subprocess.Popen] = []
@@ -150,16 +183,19 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     wall0 = time.perf_counter()
     stepping_s = 0.0
     tmp = tempfile.TemporaryDirectory(prefix='evarobot_run_')
-    env = dict(os.environ, EVAROBOT_EXECUTOR=args.executor)
+    env = dict(os.environ, EVAROBOT_EXECUTOR=args.executor, **{PARENT_PID_ENV: str(os.getpid())})
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('evarobot_run_monitor')
+    node = rclpy.create_node(MONITOR_NAME[0])
     results: list[dict[str, Any]] = []
     try:
         from evarobot_lowlevel.nodes.common import make_executor
 
         executor = make_executor('single')
         executor.add_node(node)
-        scenarios, clients, expected = [], [], []
+        scenarios, clients, expected, own = [], [], [], {MONITOR_NAME: 1}
+        # before any node process: another graph that is up would pass the start-up wait below on its own
+        none_yet = own_names([(ns, list(NODE_NAMES)) for ns in namespaces], 0)
+        refuse_other_graph(executor, node, {MONITOR_NAME: 1, **none_yet}, sole_topics(namespaces, 0), stop)
         for i, ns in enumerate(namespaces):
             sc = scenario
             if args.robot_payload:
@@ -169,6 +205,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             params = node_parameters(sc, args, bag)
             params['plant'].update(autostart=False, clock_every_steps=args.clock_every, publish_clock=i == 0)
             names = [n for n in NODE_NAMES if (n != 'recorder' or bag) and (n != 'trajectory' or wants_trajectory(args))]
+            own.update(own_names([(ns, names)]))
             for name in names:
                 pfile = Path(tmp.name) / f'{i}_{name}.yaml'
                 pfile.write_text(yaml.safe_dump({'/**': {'ros__parameters': params[name]}}))
@@ -189,22 +226,21 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
                 expected += [(f'{prefix}/joint_states', 1 + rec, 1), (f'{prefix}/{DRIVER_TOPIC}', 1 + traj, 1)]
             clients.append(node.create_client(Trigger, f'{prefix}/plant/start'))
         monitor = Monitor(node, namespaces, scenarios, args.mode == 'async', track=wants_trajectory(args))
-        end = time.monotonic() + 30.0
+        end = time.monotonic() + DISCOVERY_WAIT_S
         while time.monotonic() < end:
-            ok = all(c.service_is_ready() for c in clients) and all(
-                node.count_subscribers(t) >= subs and node.count_publishers(t) >= pubs for t, subs, pubs in expected)
-            if ok:
+            missing = [c.srv_name for c in clients if not c.service_is_ready()] + [
+                t for t, subs, pubs in expected if node.count_subscribers(t) < subs or node.count_publishers(t) < pubs]
+            if not missing:
                 break
             if any(p.poll() is not None for p in procs):
                 raise EvarobotError('a node process ended during start-up')
             executor.spin_once(timeout_sec=0.05)
             stop.check()
         else:
-            raise EvarobotError('the node processes did not discover each other within 30 s')
-        end = time.monotonic() + 0.5  # the graph is known to this process; give every pair time to match
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-            stop.check()
+            raise EvarobotError(f'the node processes did not discover each other within {DISCOVERY_WAIT_S:g} s '
+                                f'(still missing: {", ".join(missing)})')
+        # the graph is known to this process; give every pair time to match, and look for another graph
+        watch = refuse_other_graph(executor, node, own, sole_topics(namespaces), stop)
         t_start = time.perf_counter()
         futures = [c.call_async(Trigger.Request()) for c in clients]
         deadline = time.monotonic() + (scenario.sim.duration_s + 30.0 if args.mode == 'async' else math.inf)
@@ -213,6 +249,15 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             stop.check()
             if any(p.poll() is not None for p in procs):
                 raise EvarobotError('a node process ended during the run')
+            watch.check()
+            for ns in monitor.silent_estimators():
+                print(f'evarobot run: the estimator of {ns} has sent no estimate for {ESTIMATE_SILENCE_S:g} s '
+                      'while its plant runs (stopped, far behind, or its input cut off)', file=sys.stderr)
+            if monitor.plants_finished():  # the estimators' last estimates: a few seconds, not for ever
+                deadline = min(deadline, time.monotonic() + ESTIMATE_WAIT_S)
+        if monitor.plants_finished() and not monitor.finished():
+            print(f'evarobot run: an estimator had not sent the estimate of the last step {ESTIMATE_WAIT_S:g} s '
+                  'after its plant finished (its input lost or late); the summary has its latest', file=sys.stderr)
         stepping_s = time.perf_counter() - t_start
         del futures
         end = time.monotonic() + 0.5  # the recorder's last messages
