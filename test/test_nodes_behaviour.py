@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from test_nodes_harness import Nodes, Probe, start_estimating_graph
+from test_nodes_harness import Nodes, Probe, start_estimating_graph, watch_diagnostics
 
 pytest.importorskip('rclpy')
 
@@ -196,6 +196,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     nodes, probe = graph(free_domain())
     params = {'sim.duration_s': 45.0, 'use_sim_time': True}
     stamps, est, truth = start_estimating_graph(nodes, probe, params)
+    diagnostics = watch_diagnostics(probe)
     # Change at 18 s, once the 0 kg estimate has settled, and estimates reach the probe (under load its
     # subscription may match late).
     assert probe.spin_until(lambda: stamps and stamps[-1] >= 18_000_000_000 and est and est[0][0] < stamps[-1],
@@ -218,7 +219,8 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     assert abs(before[-1]) < 3.0
     course = [(round((t - change_ns) / 1e9, 2), round(m, 2)) for t, m in est if t >= change_ns - 1_000_000_000][::25]
     assert after and all(abs(m - 10.0) < 1.0 for m in after), (f'change at {change_ns / 1e9:.3f} s; '
-                                                              f'(s after it, kg) every 0.5 s: {course}')
+                                                              f'(s after it, kg) every 0.5 s: {course}; '
+                                                              f'diagnostics: {diagnostics}')
 
 
 def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
@@ -273,4 +275,10 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     # clock and against the joint_states being read, so the backlog is paired by stamp. The first cmd_vel
     # after the hole can come before either has caught up (1 run in 3): at most that one is timed by arrival.
     assert int(final['cmd_vel_timed_by_arrival']) <= int(timed_by_arrival) + 1, final
+    # The backlog's joint_states come ahead of its cmd_vel: each sample waits for its own (reference_wait_s
+    # of wall time). With the old 200-sample wait, 618 samples were paired with cmd_vel up to 0.74 s old,
+    # and a 2 -> 8 kg change after such a stall went unseen for over 10 s.
+    assert final['reference_late'] == '0', final
+    # The backlog brings cmd_vel ahead of joint_states within moments: not a silence of joint_states.
+    assert final['joint_states_silences'] == '0' and 'no joint_states for' not in log, final
     assert est and all(math.isfinite(m) for _, m in est)

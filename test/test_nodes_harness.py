@@ -126,3 +126,41 @@ def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
     return stamps, est, truth
+
+
+def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
+    """The latest /diagnostics values of the estimator and of the plant (keys 'estimator', 'plant'): what a
+    failing estimate test says about its input (lost samples, command timeouts)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.nodes import common
+
+    latest: dict[str, dict[str, str]] = {}
+
+    def on_diag(msg) -> None:
+        for st in msg.status:
+            key = {contract.DIAGNOSTIC_NAME: 'estimator', 'evarobot_lowlevel/plant': 'plant'}.get(st.name)
+            if key:
+                latest[key] = {kv.key: kv.value for kv in st.values}
+
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, common.SLOW_QOS)
+    return latest
+
+
+def wait_for_plant_start(proc: subprocess.Popen) -> None:
+    """Read an `evarobot run`'s stderr (text) up to its plant's start line; fail with what it printed if the
+    run ended first."""
+    seen: list[str] = []
+    for line in proc.stderr:  # the plant's log goes to the run's stderr
+        seen.append(line)
+        if 'started in lockstep mode' in line or 'started in realtime mode' in line:
+            return
+    raise AssertionError('the run ended before its plant started:\n' + ''.join(seen))
+
+
+def child_processes(proc: subprocess.Popen) -> list[tuple[int, str]]:
+    """(pid, command line) of each child process of `proc`."""
+    lines = subprocess.run(['ps', '-ww', '-o', 'pid=,args=', '--ppid', str(proc.pid)], capture_output=True,
+                           text=True).stdout.splitlines()
+    return [(int(line.split(None, 1)[0]), line.split(None, 1)[1]) for line in lines]

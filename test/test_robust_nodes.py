@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from dds_domains import free_domain
 
-from test_nodes_harness import Nodes, Probe, start_estimating_graph
+from test_nodes_harness import Nodes, Probe, start_estimating_graph, watch_diagnostics
 
 pytest.importorskip('rclpy')
 
@@ -26,6 +26,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
     try:
         params = {'sim.duration_s': 32.0, 'use_sim_time': True, 'payload.mass_kg': 2.0}
         stamps, est, truth = start_estimating_graph(nodes, probe, params)
+        diagnostics = watch_diagnostics(probe)
         diags: list[dict[str, str]] = []
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
             {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'evarobot_lowlevel/estimator'),
@@ -51,7 +52,9 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         after = [m for t, m in est if change_ns + 8_000_000_000 <= t <= change_ns + 10_000_000_000]
         assert before and all(abs(m - 2.0) < 0.5 for m in before), before
         # offline, 95 of 100 such changes are within 0.5 kg by 10.5 s: 1 kg here, as the other live test
-        assert after and all(abs(m - 8.0) < 1.0 for m in after), after
+        course = [(round((t - change_ns) / 1e9, 2), round(m, 2)) for t, m in est if t >= change_ns - 1_000_000_000]
+        assert after and all(abs(m - 8.0) < 1.0 for m in after), (f'change at {change_s} s; (s after it, kg) '
+                                                                 f'every 0.5 s: {course[::25]}; diagnostics: {diagnostics}')
         assert min(m for t, m in est if t >= change_ns - 2_000_000_000) > 1.0  # never back to the prior
         # which hypothesis is published, and how far the drift check widened the interval
         assert len(diags) >= 10 and all(d['candidate'] in ('0', '1') for d in diags), diags[-1:]

@@ -2,8 +2,10 @@
 
 Subscribes joint_states at whatever rate and stamps they come (the intervals come from the stamps),
 cmd_vel (the reference the robust mode needs; each joint_states sample is paired with the cmd_vel of
-its stamp) and wheel_voltage (applied armature voltage, every control period: samples without effort
-get their torque from its mean since the previous sample and the motor model). Publishes
+its stamp, and waits for it while cmd_vel still comes: `reference_late` counts the samples used without
+it, after reference_wait_s of wall time with no cmd_vel) and wheel_voltage (applied armature voltage,
+every control period: samples without effort get their torque from its mean since the previous sample
+and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate and the warnings of estimation.sensors. Service
@@ -14,15 +16,19 @@ keep every sample received, and what DDS reports lost is counted per topic (`los
 /diagnostics, a WARN and a logged error; nodes/input_loss.py). `joint_states_missing` counts the samples
 missing by their stamps at joint_states.rate_hz (the rate the core's stamp filter assumes too): exact for
 a regular stream, where DDS's count fell short; a wrong rate_hz or stamps jittered by more than about a
-third of a period make it count samples that were never sent.
+third of a period make it count samples that were never sent. joint_states that stop while cmd_vel still
+comes (`joint_states_silence_s` of wall time) are a logged error and count in `joint_states_silences`: DDS
+reports nothing when it stops delivering a reader's input (README, Known limits).
 """
 
 from __future__ import annotations
 
 import collections
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, TwistStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -34,7 +40,8 @@ from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
-from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, LostInput
+from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, InputSilence, LostInput
+from evarobot_lowlevel.nodes.warm import warm_estimator
 
 
 def _fmt(value: float) -> str:
@@ -48,8 +55,16 @@ class EstimatorNode(Node):
         """Declare parameters and start from the nominal robot."""
         super().__init__('estimator', **kwargs)
         self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
-        self.max_pending = common.declare(self, 'max_pending', 200, 'samples waiting for their cmd_vel '
-                                          'before they are used with the latest one', low=1, high=100000)
+        self.max_pending = common.declare(self, 'max_pending', 20000, 'at most this many samples wait for '
+                                          'their cmd_vel (a memory bound); then the oldest is used with the '
+                                          'latest cmd_vel before it', low=1, high=100000)
+        self.reference_wait_s = common.declare(
+            self, 'reference_wait_s', 0.5, 'a sample waits for the cmd_vel of its stamp until it has waited this '
+            'wall time with no cmd_vel coming, then takes the latest one before it (a backlog after a stall '
+            'brings its cmd_vel late)', low=0.0, high=60.0)
+        self.silence_s = common.declare(
+            self, 'joint_states_silence_s', 2.0, 'an error is logged when no joint_states came for this wall time '
+            'while cmd_vel still comes', low=0.1, high=3600.0)
         self.diag_rate_hz = common.declare(self, 'diagnostics_rate_hz', 1.0, '/diagnostics rate (samples)',
                                            low=0.01, high=100.0)
         common.declare_sections(self, common.ESTIMATOR_SECTIONS, runtime=('estimator.',))
@@ -58,7 +73,10 @@ class EstimatorNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
         self._build()
         self.cmd = CmdVelBuffer()
-        self.pending: collections.deque[tuple[int, tuple, tuple[float, float, int]]] = collections.deque()
+        # (stamp ns, sample, wheel_voltage sums, arrival in wall seconds)
+        self.pending: collections.deque[tuple[int, tuple, tuple[float, float, int], float]] = collections.deque()
+        self.last_cmd_wall_s = time.monotonic()  # when the latest cmd_vel came
+        self.reference_late = 0  # samples used before the cmd_vel of their stamp came
         self.volt = [0.0, 0.0, 0]  # wheel_voltage sums since the last joint_states, and their count
         self.last_estimate: Estimate | None = None
         self.last_stamp_ns = 0
@@ -80,15 +98,17 @@ class EstimatorNode(Node):
                                  event_callbacks=self.lost.events('wheel_voltage'))
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, qos=BEHIND_QOS, lost=self.lost,
                              input_ns=self._input_ns)
+        self.silence = InputSilence(self, 'joint_states', 'cmd_vel', self.silence_s)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
+        # the waits also end when no message comes at all (the end of a run)
+        self.create_timer(0.1, lambda: self._drain(force=False), clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0, self.silence.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _build(self) -> None:
         sc = common.scenario_of(self, common.ESTIMATOR_SECTIONS)
         self.scenario = sc
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
-        warm = Estimator(sc.estimator, sc.estimator_model())  # load the compiled kernels now
-        warm.update(1.0, 1.0, 0.1, 0.1, 1.0, 0.0)
-        warm.estimate()
+        warm_estimator(sc)  # load the compiled kernels now
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
         self.js_period_ns = 1e9 * sc.joint_states_period_s()
@@ -123,6 +143,7 @@ class EstimatorNode(Node):
         return self.last_stamp_ns or self.get_clock().now().nanoseconds
 
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
+        self.last_cmd_wall_s = self.silence.heard('cmd_vel')
         if not common.finite(v, w):
             return
         if t_ns is None:
@@ -140,6 +161,7 @@ class EstimatorNode(Node):
         self.volt[2] += 1
 
     def _on_joint_states(self, raw: bytes) -> None:
+        arrived_s = self.silence.heard('joint_states')
         if not self.guard.accept():
             return
         sample = self.js_decoder.decode(raw)
@@ -153,17 +175,30 @@ class EstimatorNode(Node):
         self.prev_js_ns = t_ns
         volts = tuple(self.volt)
         self.volt = [0.0, 0.0, 0]
-        self.pending.append((t_ns, sample[2:], volts))
+        self.pending.append((t_ns, sample[2:], volts, arrived_s))
         self._drain(force=self.scenario.estimator.mode == 'paper')
 
     def _drain(self, force: bool) -> None:
+        """Use the waiting samples whose cmd_vel came; without it, those that waited reference_wait_s while no
+        cmd_vel came (since their arrival and since the latest cmd_vel), and the oldest beyond max_pending.
+
+        A sample paired with an older cmd_vel than its own gives the robust estimator wrong instruments (the
+        reference and its rate), so a backlog's samples wait for their cmd_vel, which comes behind them
+        (README, Live).
+        """
         pending = self.pending
+        if not pending:
+            return
         newest = self.cmd.newest_ns
         est = self.estimator
+        quiet_since = time.monotonic() - self.reference_wait_s  # no cmd_vel came after this
         while pending:
-            t_ns, sample, volts = pending[0]
-            if not (force or len(pending) > self.max_pending or (newest is not None and newest >= t_ns)):
-                break
+            t_ns, sample, volts, arrived_s = pending[0]
+            if not (force or (newest is not None and newest >= t_ns)):
+                if not (max(arrived_s, self.last_cmd_wall_s) <= quiet_since or len(pending) > self.max_pending):
+                    break
+                if self.reference_wait_s > 0.0:  # 0: outside commands, not waited for
+                    self.reference_late += 1
             pending.popleft()
             ref = self.cmd.at(t_ns)
             v_ref, w_ref = (ref[1], ref[2]) if ref is not None else (0.0, 0.0)
@@ -243,7 +278,9 @@ class EstimatorNode(Node):
             'namespace': self.get_namespace(),
             **{f'lost_{topic}': str(n) for topic, n in self.lost.counts.items()},
             'cmd_vel_timed_by_arrival': str(self.arrival_timed),
+            'reference_late': str(self.reference_late),
             'joint_states_missing': str(self.js_missing),
+            'joint_states_silences': str(self.silence.silences),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

@@ -7,6 +7,7 @@ has received and not yet taken, and DDS reports nothing: with its process starve
 `BEHIND_QOS` keeps every sample received instead; what is lost is then what the writer's own history
 (`common.STEP_DEPTH` samples) dropped before delivery, which DDS reports as message_lost events.
 `LostInput` counts those per topic and logs them (the estimator's and the recorder's subscriptions).
+`InputSilence` says when one topic stops while another still comes, which DDS does not report at all.
 """
 
 from __future__ import annotations
@@ -59,3 +60,41 @@ class LostInput:
         """One line naming the topics with losses, None without any."""
         lost = [f'{t} {n}' for t, n in self.counts.items() if n]
         return f'messages lost (the node fell behind): {", ".join(lost)}' if lost else None
+
+
+class InputSilence:
+    """A topic that stopped coming while another one kept coming: the node's input is cut off (its writer
+    gone, or a transport that dropped this reader), which DDS does not report. One logged error per silence.
+
+    The other topic must have come over a span of after_s / 2 since the last message of the watched one, so
+    a stalled node's backlog, which brings many messages of one topic at once, is not a silence.
+    """
+
+    def __init__(self, node: Node, topic: str, beside: str, after_s: float) -> None:
+        """Watch `topic` against `beside`; silent after `after_s` of wall time without it."""
+        self.node, self.topic, self.beside, self.after_s = node, topic, beside, after_s
+        self.last_s: float | None = None  # the watched topic's latest message
+        self.beside_s: tuple[float, float] | None = None  # the first and the latest other message since
+        self.silences = 0  # silences said so far
+        self._said = False
+
+    def heard(self, topic: str) -> float:
+        """A message of `topic` came now; returns now (monotonic seconds)."""
+        now = time.monotonic()
+        if topic == self.topic:
+            self.last_s, self.beside_s, self._said = now, None, False
+        elif self.last_s is not None:
+            self.beside_s = (self.beside_s[0] if self.beside_s else now, now)
+        return now
+
+    def check(self) -> None:
+        """Say a new silence (call about once a second)."""
+        if self._said or self.last_s is None or self.beside_s is None:
+            return
+        now = time.monotonic()
+        first_s, latest_s = self.beside_s
+        if now - self.last_s >= self.after_s and latest_s - first_s >= 0.5 * self.after_s and now - latest_s < 1.0:
+            self._said = True
+            self.silences += 1
+            self.node.get_logger().error(f'no {self.topic} for {now - self.last_s:.1f} s while {self.beside} still '
+                                         f'comes: the input of {self.node.get_name()} is cut off')

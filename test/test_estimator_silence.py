@@ -1,0 +1,74 @@
+"""The estimator says when joint_states stop while cmd_vel still comes: its input is cut off (the plant gone,
+or a transport that dropped this reader), which DDS does not report and the estimator's diagnostics,
+published per sample, cannot show."""
+
+from __future__ import annotations
+
+from dds_domains import free_domain
+
+import pytest
+
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import TwistStamped  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from evarobot_lowlevel.bag import contract  # noqa: E402
+from evarobot_lowlevel.nodes import common  # noqa: E402
+
+PERIOD_NS = 10_000_000  # joint_states every 10 ms, stamped as they are sent
+LINE = 'no joint_states for'
+
+
+def test_joint_states_that_stop_while_cmd_vel_comes_are_said_once(tmp_path) -> None:
+    """1.5 s of both, 4 s of cmd_vel alone, 2.5 s of both, 3 s of neither (a run's end): one logged error
+    at the silence, `joint_states_silences` 1 in the diagnostics after it, and nothing at the end."""
+    domain = free_domain()
+    nodes, probe = Nodes(domain, tmp_path), Probe(domain)
+    try:
+        nodes.start('estimator_node', {'joint_states.rate_hz': 100.0, 'joint_states_silence_s': 2.0})
+        diags: list[dict[str, str]] = []
+        probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
+            common.SLOW_QOS)
+        js_pub = probe.node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', common.STEP_QOS)
+        assert probe.spin_until(lambda: js_pub.get_subscription_count() >= 1 and cmd_pub.get_subscription_count() >= 1,
+                                30), nodes.log('estimator_node')
+        t_ns = [1_000_000_000]
+
+        def send(seconds: float, joint_states: bool) -> None:
+            for _ in range(int(seconds * 1e9 / PERIOD_NS)):
+                t_ns[0] += PERIOD_NS
+                cmd = TwistStamped()
+                common.set_stamp(cmd.header.stamp, t_ns[0])
+                cmd.twist.linear.x = 0.2
+                cmd_pub.publish(cmd)
+                if joint_states:
+                    js = JointState()
+                    common.set_stamp(js.header.stamp, t_ns[0])
+                    js.name = list(common.JOINT_NAMES)
+                    js.position, js.velocity, js.effort = [0.0, 0.0], [2.0, 2.0], [0.1, 0.1]
+                    js_pub.publish(js)
+                probe.spin_until(lambda: False, PERIOD_NS * 1e-9)
+
+        send(1.5, joint_states=True)
+        assert probe.spin_until(lambda: bool(diags), 10), nodes.log('estimator_node')
+        assert diags[-1]['joint_states_silences'] == '0', diags[-1]
+        assert LINE not in nodes.log('estimator_node')
+        send(4.0, joint_states=False)
+        probe.spin_until(lambda: False, 1.5)  # the check runs once a second
+        log = nodes.log('estimator_node')
+        assert log.count(LINE) == 1 and 'while cmd_vel still comes' in log, log
+        count = len(diags)
+        send(2.5, joint_states=True)
+        assert probe.spin_until(lambda: len(diags) > count, 10), nodes.log('estimator_node')
+        assert diags[-1]['joint_states_silences'] == '1', diags[-1]
+        probe.spin_until(lambda: False, 3.0)  # neither comes: a run's end, not a silence
+        assert nodes.log('estimator_node').count(LINE) == 1, nodes.log('estimator_node')
+    finally:
+        nodes.stop()
+        probe.close()
