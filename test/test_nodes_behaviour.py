@@ -221,6 +221,15 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     assert after and all(abs(m - 10.0) < 1.0 for m in after), (f'change at {change_ns / 1e9:.3f} s; '
                                                               f'(s after it, kg) every 0.5 s: {course}; '
                                                               f'diagnostics: {diagnostics}')
+    # The offline simulator with the same seed and the change at the live change's stamp estimates the same.
+    from evarobot_lowlevel.sim.params import load_scenario
+    from evarobot_lowlevel.sim.run import simulate
+
+    end_s = (change_ns + 10_000_000_000) / 1e9
+    log = simulate(load_scenario(None, {'sim.duration_s': end_s, 'payload.changes': f'{change_ns / 1e9!r}:10'}))
+    live_at_end = next(m for t, m in est if t >= change_ns + 10_000_000_000)
+    assert abs(live_at_end - log.estimates.payload_kg[-1]) < 0.05, (live_at_end, log.estimates.payload_kg[-1],
+                                                                    course, diagnostics)
 
 
 def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:

@@ -3,7 +3,8 @@
 Subscribes joint_states at whatever rate and stamps they come (the intervals come from the stamps),
 cmd_vel (the reference the robust mode needs; each joint_states sample is paired with the cmd_vel of
 its stamp, and waits for it while cmd_vel still comes: `reference_late` counts the samples used without
-it, after reference_wait_s of wall time with no cmd_vel) and wheel_voltage (applied armature voltage,
+it, after reference_wait_s of free time with no cmd_vel: wall time outside its own callbacks, its process
+running; nodes/free_time.py) and wheel_voltage (applied armature voltage,
 every control period: samples without effort get their torque from its mean since the previous sample
 and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
@@ -24,7 +25,6 @@ reports nothing when it stops delivering a reader's input (README, Known limits)
 from __future__ import annotations
 
 import collections
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, TwistStamped
@@ -40,6 +40,7 @@ from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
+from evarobot_lowlevel.nodes.free_time import FreeTime
 from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, InputSilence, LostInput
 from evarobot_lowlevel.nodes.warm import warm_estimator
 
@@ -60,8 +61,8 @@ class EstimatorNode(Node):
                                           'latest cmd_vel before it', low=1, high=100000)
         self.reference_wait_s = common.declare(
             self, 'reference_wait_s', 0.5, 'a sample waits for the cmd_vel of its stamp until it has waited this '
-            'wall time with no cmd_vel coming, then takes the latest one before it (a backlog after a stall '
-            'brings its cmd_vel late)', low=0.0, high=60.0)
+            'wall time with no cmd_vel coming (time outside this node\'s callbacks, its process running), then '
+            'takes the latest one before it (a backlog after a stall brings its cmd_vel late)', low=0.0, high=60.0)
         self.silence_s = common.declare(
             self, 'joint_states_silence_s', 2.0, 'an error is logged when no joint_states came for this wall time '
             'while cmd_vel still comes', low=0.1, high=3600.0)
@@ -73,9 +74,10 @@ class EstimatorNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
         self._build()
         self.cmd = CmdVelBuffer()
-        # (stamp ns, sample, wheel_voltage sums, arrival in wall seconds)
+        # (stamp ns, sample, wheel_voltage sums, arrival in free seconds)
         self.pending: collections.deque[tuple[int, tuple, tuple[float, float, int], float]] = collections.deque()
-        self.last_cmd_wall_s = time.monotonic()  # when the latest cmd_vel came
+        self.free = FreeTime()  # the waits count only time this node was free to read its input
+        self.last_cmd_free_s = 0.0  # when the latest cmd_vel came (free seconds)
         self.reference_late = 0  # samples used before the cmd_vel of their stamp came
         self.volt = [0.0, 0.0, 0]  # wheel_voltage sums since the last joint_states, and their count
         self.last_estimate: Estimate | None = None
@@ -101,7 +103,7 @@ class EstimatorNode(Node):
         self.silence = InputSilence(self, 'joint_states', 'cmd_vel', self.silence_s)
         self.create_service(Trigger, 'estimator/reset', self._on_reset)
         # the waits also end when no message comes at all (the end of a run)
-        self.create_timer(0.1, lambda: self._drain(force=False), clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(0.1, self._on_wait_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self.silence.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _build(self) -> None:
@@ -142,26 +144,48 @@ class EstimatorNode(Node):
             return self.pending[-1][0]
         return self.last_stamp_ns or self.get_clock().now().nanoseconds
 
+    def _on_wait_timer(self) -> None:
+        self.free.begin()
+        try:
+            self._drain(force=False)
+        finally:
+            self.free.end()
+
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
-        self.last_cmd_wall_s = self.silence.heard('cmd_vel')
-        if not common.finite(v, w):
-            return
-        if t_ns is None:
-            self.arrival_timed += 1
-            t_ns = self.get_clock().now().nanoseconds
-        self.cmd.add(t_ns, v, w)
-        self._drain(force=False)
+        self.last_cmd_free_s = self.free.begin()
+        try:
+            self.silence.heard('cmd_vel')
+            if not common.finite(v, w):
+                return
+            if t_ns is None:
+                self.arrival_timed += 1
+                t_ns = self.get_clock().now().nanoseconds
+            self.cmd.add(t_ns, v, w)
+            self._drain(force=False)
+        finally:
+            self.free.end()
 
     def _on_voltage(self, raw: bytes) -> None:
-        values = self.volt_decoder.decode(raw)
-        if values is None or len(values) < 2 or not common.finite(values[0], values[1]):
-            return
-        self.volt[0] += values[0]
-        self.volt[1] += values[1]
-        self.volt[2] += 1
+        self.free.begin()
+        try:
+            values = self.volt_decoder.decode(raw)
+            if values is None or len(values) < 2 or not common.finite(values[0], values[1]):
+                return
+            self.volt[0] += values[0]
+            self.volt[1] += values[1]
+            self.volt[2] += 1
+        finally:
+            self.free.end()
 
     def _on_joint_states(self, raw: bytes) -> None:
-        arrived_s = self.silence.heard('joint_states')
+        arrived_s = self.free.begin()
+        try:
+            self._take_joint_states(raw, arrived_s)
+        finally:
+            self.free.end()
+
+    def _take_joint_states(self, raw: bytes, arrived_s: float) -> None:
+        self.silence.heard('joint_states')
         if not self.guard.accept():
             return
         sample = self.js_decoder.decode(raw)
@@ -183,19 +207,20 @@ class EstimatorNode(Node):
         cmd_vel came (since their arrival and since the latest cmd_vel), and the oldest beyond max_pending.
 
         A sample paired with an older cmd_vel than its own gives the robust estimator wrong instruments (the
-        reference and its rate), so a backlog's samples wait for their cmd_vel, which comes behind them
-        (README, Live).
+        reference and its rate), so a backlog's samples wait for their cmd_vel, which comes behind them.
+        The wait is free time (`nodes/free_time.py`): time in this node's own callbacks, or with its process
+        stopped or off the CPU, is time it could not have read a cmd_vel, and does not count.
         """
         pending = self.pending
         if not pending:
             return
         newest = self.cmd.newest_ns
         est = self.estimator
-        quiet_since = time.monotonic() - self.reference_wait_s  # no cmd_vel came after this
+        quiet_since = self.free.free_s - self.reference_wait_s  # no cmd_vel came after this (free seconds)
         while pending:
             t_ns, sample, volts, arrived_s = pending[0]
             if not (force or (newest is not None and newest >= t_ns)):
-                if not (max(arrived_s, self.last_cmd_wall_s) <= quiet_since or len(pending) > self.max_pending):
+                if not (max(arrived_s, self.last_cmd_free_s) <= quiet_since or len(pending) > self.max_pending):
                     break
                 if self.reference_wait_s > 0.0:  # 0: outside commands, not waited for
                     self.reference_late += 1
