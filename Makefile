@@ -1,4 +1,5 @@
 # Newcomer commands: `make demo` and `make test`. Both create .venv/ and install from nothing.
+# `make test` is the fast tier (no ROS graph, no build: minutes); `make test-all` is every test (CI).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -10,7 +11,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 # Domains 1-101 keep Fast DDS ports below Linux's ephemeral range; tests take free ones of their own.
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 101 + 1 )))
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test test-all bench clean
+
+# The fast tier: tests marked neither ros, slow nor packaging (test/conftest.py gives the marks by file).
+FAST := not ros and not slow and not packaging
 
 install: $(STAMP)
 
@@ -24,6 +28,9 @@ demo: install
 	$(VENV)/bin/evarobot demo --out $(OUT)/demo
 
 test: install
+	$(PY) -m pytest -q -m "$(FAST)" test
+
+test-all: install
 	$(PY) -m pytest -q test
 
 bench: install

@@ -1,5 +1,8 @@
-"""The `evarobot` command line. Each subcommand lives in `commands/<name>.py` and is imported lazily,
-so `evarobot sim` and the bag tools never import rclpy."""
+"""The `evarobot` command line.
+
+Each subcommand lives in `commands/<name>.py` and is imported lazily, so `evarobot sim` and the bag tools
+never import rclpy.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +13,9 @@ from collections.abc import Sequence
 
 from evarobot_lowlevel.errors import EvarobotError
 from evarobot_lowlevel.interrupts import forget_handled_interrupt
+
+DESCRIPTION = ('evarobot simulates, runs (as a live ROS 2 graph) and analyses a differential-drive robot '
+               'whose controller estimates its payload online, and records and replays its rosbag2 bags.')
 
 # name -> one-line help; the module evarobot_lowlevel.commands.<name> implements it.
 COMMANDS = {
@@ -46,7 +52,7 @@ def available() -> dict[str, object]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Parser with every available subcommand."""
-    parser = _Parser(prog='evarobot', description=__doc__.splitlines()[0])
+    parser = _Parser(prog='evarobot', description=DESCRIPTION)
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     for name, module in available().items():
         cmd = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])

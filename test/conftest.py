@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -71,13 +72,128 @@ simulate(short.with_overrides({'estimator.mode': 'paper'}))
 simulate_batch([short, short])
 """
 
+# Test tiers. `make test` runs the fast tier (no mark); `make test-all` runs every tier.
+#   ros:       starts rclpy nodes or a DDS graph (subprocess or in process)
+#   slow:      takes minutes (a demo, an empty numba cache)
+#   packaging: builds a wheel, a venv or a colcon workspace
+# A file not in TIERS is `ros` when its source matches ROS_HINT (it starts nodes), else fast: a new test
+# file gets a tier without editing it or this table.
+TIERS: dict[str, tuple[str, ...]] = {
+    'test_packaging.py': ('packaging', 'slow'),
+    'test_launch.py': ('packaging', 'ros'),
+    'test_demo.py': ('ros', 'slow'),
+    'test_run_cold_cache.py': ('ros', 'slow'),
+    'test_node_start_signal.py': ('ros', 'slow'),
+    'test_bag_play.py': ('ros',),
+    'test_bag_recover.py': ('ros',),
+    'test_cli_split.py': ('ros',),
+    'test_estimator_silence.py': ('ros',),
+    'test_node_params.py': ('ros',),
+    'test_node_stop_watchdog.py': ('ros',),
+    'test_realtime.py': ('ros',),
+    'test_robust_nodes.py': ('ros',),
+    'test_run_other_graph.py': ('ros',),
+    'test_run_stalled_nodes.py': ('ros',),
+    'test_sensors_graph.py': ('ros',),
+    'test_teleop.py': ('ros',),
+    # fast although their source names nodes: a DDS-free environment helper, refusals before any graph
+    'test_sim_bag_feedforward.py': (),
+    'test_cli_outputs.py': (),
+    'test_params.py': (),
+    'test_robust_diagnostics.py': (),
+    'test_first_run.py': (),
+    'test_docs.py': (),
+}
+TIER_PREFIXES = {'test_nodes_': ('ros',), 'test_run_': ('ros',), 'test_attack_live': ('ros',)}
+ROS_HINT = re.compile(r'^\s*(import rclpy\s*$|from rclpy import|from test_nodes_harness import|'
+                      r'from evarobot_lowlevel\.nodes|import launch_ros)|rclpy\.init\(|[\'"]run[\'"],', re.M)
+MARKS = {'ros': 'starts rclpy nodes or a DDS graph',
+         'slow': 'takes minutes: a demo, an empty numba cache, a build',
+         'packaging': 'builds a wheel, a venv or a colcon workspace'}
+WARM_UP_TIMEOUT_S = 1800
 
-@pytest.fixture(scope='session', autouse=True)
-def _compiled_kernels():
-    """Compile the numba kernels once, before any test times a subprocess (a cold cache on a loaded
-    machine can take minutes); later processes load them from the cache."""
-    subprocess.run([PYTHON, '-c', WARM_UP], cwd=ROOT, check=False, capture_output=True)
-    yield
+
+def tiers_of(path: Path) -> tuple[str, ...]:
+    """The tier marks of a test file: from TIERS, its name's prefix, or what its source imports."""
+    if path.name in TIERS:
+        return TIERS[path.name]
+    for prefix, marks in TIER_PREFIXES.items():
+        if path.name.startswith(prefix):
+            return marks
+    try:
+        source = path.read_text(encoding='utf-8')
+    except OSError:
+        return ()
+    return ('ros',) if ROS_HINT.search(source) else ()
+
+
+# Files that start processes of their own and need no compiled kernel in them.
+NO_KERNELS = {'test_first_run.py', 'test_docs.py'}
+
+
+def needs_kernels(path: Path) -> bool:
+    """Whether a test file's tests want the kernels compiled first: every tier but the fast one, and fast
+    tests that start processes of their own (which must not compile inside their timeouts)."""
+    if path.name in NO_KERNELS:
+        return False
+    if tiers_of(path):
+        return True
+    try:
+        return 'subprocess' in path.read_text(encoding='utf-8')
+    except OSError:
+        return False
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Register the tier marks (the suite runs with --strict-markers)."""
+    for name, what in MARKS.items():
+        config.addinivalue_line('markers', f'{name}: {what}')
+    if not config.pluginmanager.hasplugin('timeout'):  # keep @pytest.mark.timeout valid without the plugin
+        config.addinivalue_line('markers', 'timeout(seconds): needs pytest-timeout (requirements-dev.txt)')
+
+
+def pytest_report_header(config: pytest.Config) -> str | None:
+    """Say so when nothing bounds a hanging test."""
+    if config.pluginmanager.hasplugin('timeout'):
+        return None
+    return 'pytest-timeout is not installed: tests have no time limit (pip install -r requirements-dev.txt)'
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Give every test its file's tier marks."""
+    marks: dict[Path, tuple[str, ...]] = {}
+    for item in items:
+        path = Path(str(item.path))
+        if path not in marks:
+            marks[path] = tiers_of(path)
+        for name in marks[path]:
+            item.add_marker(getattr(pytest.mark, name))
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtestloop(session: pytest.Session) -> None:
+    """Compile the numba kernels once, before the first test, when a selected test needs them (a cold
+    cache on a loaded machine takes minutes; later processes load them from the cache). Outside every
+    test's timeout; a selection that needs none (most of the fast tier) compiles nothing."""
+    if session.config.option.collectonly:
+        return
+    if not any(needs_kernels(path) for path in {Path(str(item.path)) for item in session.items}):
+        return
+    from evarobot_lowlevel.first_run import cache_is_cold
+
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    cold = cache_is_cold()
+    if cold and reporter is not None:
+        reporter.write_line('compiling the numba kernels for the tests that start processes (an empty '
+                            'cache: minutes on 2 cores) ...')
+    start = time.monotonic()
+    try:
+        subprocess.run([PYTHON, '-c', WARM_UP], cwd=ROOT, check=False, capture_output=True, timeout=WARM_UP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        if reporter is not None:
+            reporter.write_line(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
+    if cold and reporter is not None:
+        reporter.write_line(f'compiled in {time.monotonic() - start:.0f} s')
 
 
 def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:

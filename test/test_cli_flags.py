@@ -7,6 +7,8 @@ import json
 import subprocess
 from pathlib import Path
 
+import pytest
+
 from conftest import PYTHON, ROOT
 
 SHARED = ('--payload', '--duration', '--seed', '--trajectory', '--params', '--set', '--bag', '--storage', '--json')
@@ -52,3 +54,14 @@ def test_bad_set_items_are_one_line_and_exit_2() -> None:
         out = _evarobot('sim', '--duration', '0.2', '--set', item)
         assert out.returncode == 2, (item, out.stderr)
         assert needle in out.stderr and len(out.stderr.strip().splitlines()) == 1, (item, out.stderr)
+
+
+@pytest.mark.timeout(60)
+def test_help_opens_with_one_sentence_saying_what_the_tool_is() -> None:
+    out = _evarobot('--help', timeout=60)
+    assert out.returncode == 0, out.stderr
+    paragraphs = out.stdout.split('\n\n')
+    assert paragraphs[0].startswith('usage: evarobot')
+    first = ' '.join(paragraphs[1].split())  # argparse wraps the description
+    assert first.startswith('evarobot ') and first.endswith('.') and first.count('. ') == 0, first
+    assert 'ROS 2' in first and 'payload' in first and 'lazily' not in out.stdout

@@ -36,7 +36,7 @@ def test_a_first_start_compiles_before_the_node_processes_and_then_runs(tmp_path
         cmd = [*EVAROBOT, 'run', '--processes', 'separate', '--duration', '1', '--quiet', '--json', str(out)]
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
         assert proc.returncode == 0, proc.stderr
-        said = 'compiles its kernels' in proc.stderr
+        said = 'compiling kernels for the first run' in proc.stderr
         assert said == (start == 'first'), proc.stderr
         assert json.loads(out.read_text())['robots'][0]['steps'] == 1000
     assert any((tmp_path / 'numba').rglob('*.nbi'))

@@ -65,9 +65,24 @@ def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: P
     return json.loads(summary_file.read_text())
 
 
+def _compile_kernels(live: bool) -> None:
+    """What the cases call: both estimator modes offline and, for the live cases, what the nodes warm."""
+    from evarobot_lowlevel.sim.params import Scenario
+    from evarobot_lowlevel.sim.run import simulate
+
+    short = Scenario().with_overrides({'sim.duration_s': 0.05})
+    for mode in ('robust', 'paper'):
+        simulate(short.with_overrides({'estimator.mode': mode}))
+    if live:
+        from evarobot_lowlevel.nodes.warm import warm_kernels
+
+        warm_kernels(Scenario())
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the cases (live where possible), write their bags, analyze them together."""
     from evarobot_lowlevel.analysis.report import analyze_bags
+    from evarobot_lowlevel.first_run import compile_notice
     from evarobot_lowlevel.bag.writer import write_sim_bag
     from evarobot_lowlevel.sim.params import Scenario
     from evarobot_lowlevel.sim.run import simulate
@@ -78,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
     live = not args.offline and importlib.util.find_spec('rclpy') is not None
     if not args.offline and not live:
         print('rclpy is not importable: running every case offline')
+    with compile_notice('demo') as cold:
+        if cold:  # compiled here, where it is said: a live case's child process would compile silently
+            _compile_kernels(live)
     summaries: dict[str, dict] = {}
     bags = []
     for name, payload, mode, live_case in CASES:

@@ -18,7 +18,6 @@ import argparse
 import gc
 import math
 import re
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,8 @@ from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenari
                                                write_json)
 from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
-from evarobot_lowlevel.nodes.warm import cache_is_cold, warm_kernels
+from evarobot_lowlevel.first_run import compile_notice
+from evarobot_lowlevel.nodes.warm import warm_kernels
 from evarobot_lowlevel.sim.params import Scenario
 
 NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
@@ -147,10 +147,8 @@ def run(args: argparse.Namespace) -> int:
                                  'tokens that do not start with a digit)')
     check_split(args)
     check_outputs(args)
-    if cache_is_cold():
-        print('evarobot run: the first start of this version compiles its kernels (a minute or more) ...',
-              file=sys.stderr, flush=True)
-    warm_kernels(scenario)  # before any node: separate node processes would miss the start-up wait compiling
+    with compile_notice('run'):  # one line and ticks from an empty cache
+        warm_kernels(scenario)  # before any node: separate node processes would miss the start-up wait compiling
     if args.processes == 'separate':
         from evarobot_lowlevel.commands.run_separate import run_separate
 

@@ -27,6 +27,7 @@ def _progress(t_s: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, print the summary, write the bag if asked."""
+    from evarobot_lowlevel.first_run import compile_notice
     from evarobot_lowlevel.sim.run import simulate
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
@@ -34,16 +35,17 @@ def run(args: argparse.Namespace) -> int:
     check_split(args)
     check_outputs(args)
     start = time.perf_counter()
-    if args.bag:  # simulated and written in pieces of 0.25 s of plant time: a killed run leaves a recoverable bag
-        from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+    with compile_notice('sim'):  # one line and ticks from an empty cache
+        if args.bag:  # simulated and written in pieces of 0.25 s of plant time: a killed run leaves a recoverable bag
+            from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
 
-        report = _progress if args.progress else None
-        log = write_sim_bag_streaming(args.bag, scenario, storage=args.storage, progress=report,
-                                      max_duration_s=args.max_bag_duration, max_size_bytes=args.max_bag_size)
-    else:
-        log = simulate(scenario)
-        if args.progress:
-            _progress(scenario.sim.duration_s)
+            report = _progress if args.progress else None
+            log = write_sim_bag_streaming(args.bag, scenario, storage=args.storage, progress=report,
+                                          max_duration_s=args.max_bag_duration, max_size_bytes=args.max_bag_size)
+        else:
+            log = simulate(scenario)
+            if args.progress:
+                _progress(scenario.sim.duration_s)
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed

@@ -9,26 +9,19 @@ timeout. No ROS here: the same calls serve any node and the command line.
 
 from __future__ import annotations
 
-import os
 import time
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from evarobot_lowlevel.first_run import cache_is_cold
 from evarobot_lowlevel.sim.params import Scenario
+
+__all__ = ['cache_is_cold', 'warm_kernels']
 
 if TYPE_CHECKING:
     from evarobot_lowlevel.control.controller import ControllerParams
     from evarobot_lowlevel.model.plant import PlantParams
-
-
-def cache_is_cold() -> bool:
-    """Whether numba's cache folder of this source version holds no kernel yet (False with numba off)."""
-    folder = os.environ.get('NUMBA_CACHE_DIR')
-    if not folder:
-        return False
-    return not any(Path(folder).rglob('*.nbi'))
 
 
 def warm_plant(params: PlantParams, state: np.ndarray) -> None:

@@ -1,0 +1,72 @@
+"""A first run that talks: with an empty numba cache, say that the kernels compile, for how long, and tick.
+
+numba compiles a kernel the first time it is called and caches it (`_jit._cache_dir`, one folder per
+version of the kernel sources). From an empty cache that takes a minute or more, in which a command
+would otherwise print nothing. No ROS here, and no kernel: importing this module compiles nothing.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TextIO
+
+# Seconds a command's first run compiles from an empty cache on the project's 2-core machine, otherwise
+# idle (docs/performance.md, "First run"). A loaded machine takes longer; the ticks say how long so far.
+EXPECTED_S = {'sim': 60, 'run': 70, 'demo': 120}
+TICK_S = 15.0
+
+
+def cache_is_cold() -> bool:
+    """Whether numba's cache folder of this source version holds no kernel yet (False with numba off)."""
+    import evarobot_lowlevel._jit as jit  # sets NUMBA_CACHE_DIR
+
+    folder = os.environ.get('NUMBA_CACHE_DIR')
+    if not jit.ENABLED or not folder:
+        return False
+    return not any(Path(folder).rglob('*.nbi'))
+
+
+@contextmanager
+def compile_notice(command: str, cold: bool | None = None, stream: TextIO | None = None,
+                   tick_s: float = TICK_S) -> Iterator[bool]:
+    """Around a command's first kernel calls: with a cold cache, one line before, a tick every `tick_s`
+    seconds while they last, and one line after. Yields whether the cache was cold."""
+    cold = cache_is_cold() if cold is None else cold
+    if not cold:
+        yield False
+        return
+    out = sys.stderr if stream is None else stream
+    expected = EXPECTED_S.get(command, 60)
+    _say(out, f'evarobot {command}: compiling kernels for the first run, about {expected} s '
+              f'(once per install; later runs load them from the cache) ...')
+    start = time.monotonic()
+    stop = threading.Event()
+
+    def tick() -> None:
+        """A line every tick_s seconds until the compile is done."""
+        while not stop.wait(tick_s):
+            _say(out, f'evarobot {command}: still compiling, {time.monotonic() - start:.0f} s so far ...')
+
+    ticker = threading.Thread(target=tick, name='compile-notice', daemon=True)
+    ticker.start()
+    try:
+        yield True
+    finally:
+        stop.set()
+        ticker.join()
+    _say(out, f'evarobot {command}: kernels compiled and cached in {time.monotonic() - start:.0f} s')
+
+
+def _say(stream: TextIO, line: str) -> None:
+    """One line, flushed at once (stderr may be a pipe)."""
+    try:
+        stream.write(line + '\n')
+        stream.flush()
+    except (OSError, ValueError):  # a closed pipe must not end the run
+        pass
