@@ -111,6 +111,7 @@ MARKS = {'ros': 'starts rclpy nodes or a DDS graph',
          'slow': 'takes minutes: a demo, an empty numba cache, a build',
          'packaging': 'builds a wheel, a venv or a colcon workspace'}
 WARM_UP_TIMEOUT_S = 1800
+WARM_UP_TICK_S = 30
 
 
 def tiers_of(path: Path) -> tuple[str, ...]:
@@ -179,21 +180,32 @@ def pytest_runtestloop(session: pytest.Session) -> None:
         return
     if not any(needs_kernels(path) for path in {Path(str(item.path)) for item in session.items}):
         return
-    from evarobot_lowlevel.first_run import cache_is_cold
-
     reporter = session.config.pluginmanager.get_plugin('terminalreporter')
-    cold = cache_is_cold()
-    if cold and reporter is not None:
-        reporter.write_line('compiling the numba kernels for the tests that start processes (an empty '
-                            'cache: minutes on 2 cores) ...')
+    say = reporter.write_line if reporter is not None else print
     start = time.monotonic()
+    proc = subprocess.Popen([PYTHON, '-c', WARM_UP], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    said = False
     try:
-        subprocess.run([PYTHON, '-c', WARM_UP], cwd=ROOT, check=False, capture_output=True, timeout=WARM_UP_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        if reporter is not None:
-            reporter.write_line(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
-    if cold and reporter is not None:
-        reporter.write_line(f'compiled in {time.monotonic() - start:.0f} s')
+        while True:
+            try:
+                proc.wait(timeout=WARM_UP_TICK_S)
+                break
+            except subprocess.TimeoutExpired:
+                elapsed = time.monotonic() - start
+                if elapsed > WARM_UP_TIMEOUT_S:
+                    proc.kill()
+                    proc.wait()
+                    say(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
+                    return
+                say(f'compiling the numba kernels for the tests that start processes (not all in the cache '
+                    f'yet), {elapsed:.0f} s so far ...')
+                said = True
+    finally:
+        if proc.poll() is None:  # Ctrl-C while compiling
+            proc.kill()
+            proc.wait()
+    if said:
+        say(f'kernels compiled in {time.monotonic() - start:.0f} s')
 
 
 def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:
