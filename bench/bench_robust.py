@@ -1,6 +1,6 @@
 """Study of the robust estimator on rough floors, slow trajectories and payload changes (issue 8).
 
-Every case x 100 seeds in batch mode, payloads spread over 0-10 kg; prints the table of the README.
+Every case x 100 seeds in batch mode, payloads spread over 0-10 kg; prints the table of docs/studies/robust.md.
 Settled samples: at least 20 s after the start (30 s for the slow eight) and 10 s after every change.
 Changes come at 20, 25, 30 and 35 s in turn (the eight excites the mass differently at each).
 Then the cost: the 60 s offline run, warm, beside the same run with the change test off.

@@ -103,6 +103,7 @@ TIERS: dict[str, tuple[str, ...]] = {
     'test_robust_diagnostics.py': (),
     'test_first_run.py': (),
     'test_docs.py': (),
+    'test_tiers.py': (),
 }
 TIER_PREFIXES = {'test_nodes_': ('ros',), 'test_run_': ('ros',), 'test_attack_live': ('ros',)}
 ROS_HINT = re.compile(r'^\s*(import rclpy\s*$|from rclpy import|from test_nodes_harness import|'
@@ -111,6 +112,8 @@ MARKS = {'ros': 'starts rclpy nodes or a DDS graph',
          'slow': 'takes minutes: a demo, an empty numba cache, a build',
          'packaging': 'builds a wheel, a venv or a colcon workspace'}
 WARM_UP_TIMEOUT_S = 1800
+# The default timeout (setup.cfg, 600 s) is raised for tiers that build venvs or compile from an empty cache.
+TIER_TIMEOUT_S = {'slow': 1800, 'packaging': 1800}
 WARM_UP_TICK_S = 30
 
 
@@ -129,7 +132,7 @@ def tiers_of(path: Path) -> tuple[str, ...]:
 
 
 # Files that start processes of their own and need no compiled kernel in them.
-NO_KERNELS = {'test_first_run.py', 'test_docs.py'}
+NO_KERNELS = {'test_first_run.py', 'test_docs.py', 'test_tiers.py'}
 
 
 def needs_kernels(path: Path) -> bool:
@@ -169,6 +172,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             marks[path] = tiers_of(path)
         for name in marks[path]:
             item.add_marker(getattr(pytest.mark, name))
+        longest = max((TIER_TIMEOUT_S.get(name, 0) for name in marks[path]), default=0)
+        if longest and item.get_closest_marker('timeout') is None:  # a build or a cold compile: more than 600 s
+            item.add_marker(pytest.mark.timeout(longest))
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -238,7 +238,7 @@ def test_payload_change_0_to_15kg_mid_run(seed: int) -> None:
     1.10x of the PI alone in every 5 s window, the last included. Over 100 seeds (bench_adaptive --tables
     change) 99 pass; seed 97 is 1.21x in the last window, where the PI alone's error, periodic with the
     lap, passes near zero at the end of the lap while adaptive keeps the lateral offset taken in the 2-6 s
-    after the change, when the estimator's m d is still low (README, issue 9)."""
+    after the change, when the estimator's m d is still low (docs/feedforward.md, issue 9)."""
     from evarobot_lowlevel.sim.streaming import run_streaming, window_rms
 
     runs = {mode: run_streaming(Scenario().with_overrides({'controller.feedforward': mode, 'disturbance.seed': seed}),

@@ -189,7 +189,7 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
 
     The change comes once the 0 kg estimate has settled (>= 18 s): the change test weighs the new data
     against the old estimate's uncertainty, and with the change at 5 s (old estimate +-1 kg) it was
-    still at 7.3 kg 10 s later (README: robust estimator, payload changes).
+    still at 7.3 kg 10 s later (docs/studies/robust.md: payload changes).
     """
     from rclpy.parameter import Parameter
 

@@ -39,7 +39,7 @@ def test_types_are_checked() -> None:
 
 
 def test_robust_defaults_are_the_ones_the_study_measured() -> None:
-    # README's issue-8 tables were measured with exactly these; changing one needs the study rerun.
+    # docs/studies/robust.md's issue-8 tables were measured with exactly these; changing one needs the study rerun.
     est = Scenario().estimator
     studied = {'memory_s': 120.0, 'change_threshold': 10.0, 'change_window_s': 3.0, 'change_accept': 13.0,
                'change_accept_s': 0.2, 'change_commit': 60.0, 'change_commit_s': 1.0, 'change_seed_s': 1.0,

@@ -80,7 +80,7 @@ def test_6_kg_change_both_ways_is_found_and_followed(before: float, after: float
 
 @pytest.mark.parametrize('before, after', [(3.0, 4.0), (4.0, 3.0)])
 def test_1_kg_change_both_ways_moves_the_estimate_without_the_prior(before: float, after: float) -> None:
-    """1 kg is mostly not found in 30 s (README): the estimate still moves towards it and never via 0 kg."""
+    """1 kg is mostly not found in 30 s (docs/known_limits.md): the estimate still moves towards it and never via 0 kg."""
     scenarios = [Scenario().with_overrides({'payload.mass_kg': before, 'payload.changes': f'30:{after}',
                                             'disturbance.seed': s}) for s in (21, 22)]
     batch = simulate_batch(scenarios)

@@ -74,7 +74,7 @@ def test_a_run_whose_estimator_stops_ends_with_a_warning_not_a_hang(tmp_path: Pa
 def test_a_run_says_when_its_estimator_goes_silent_while_the_plant_runs(tmp_path: Path) -> None:
     """8 s in real time with the estimator stopped at the plant's start: once 5 s pass without an estimate
     while the plant's ground truth still comes, the run says so, once (an estimator whose input DDS cut off
-    says nothing itself, README Known limits)."""
+    says nothing itself, docs/known_limits.md)."""
     rest, _, robot = _run_with_a_stopped_node(tmp_path, 'estimator', 120.0, '--duration', '8', '--mode',
                                               'realtime')
     assert rest.count('has sent no estimate for 5 s while its plant runs') == 1, rest

@@ -19,7 +19,7 @@ from evarobot_lowlevel.trajectory import Trajectory
 def test_payload_change_is_detected_and_tracked_within_10_s(new_payload: float) -> None:
     # The change comes at 30 s, once the 0 kg estimate has settled: the change test weighs the new
     # data against the old estimate's own uncertainty, so a change at 10 s (old estimate still +-1 kg)
-    # takes ~12 s to be accepted (README, robust estimator: payload changes).
+    # takes ~12 s to be accepted (docs/estimator.md: payload changes).
     scenario = Scenario().with_overrides({'sim.duration_s': 50.0})
     plant_params = scenario.plant()
     traj = Trajectory(scenario.trajectory)
