@@ -135,7 +135,7 @@ def test_written_bag_reads_back(tmp_path, log, storage):
                 assert msg.inertia.m == log.true_inertia[1].mass_kg
             if conn.topic == '/diagnostics':
                 status = msg.status[0]
-                assert (status.name, status.hardware_id) == ('evarobot_lowlevel/estimator', 'evarobot')
+                assert (status.name, status.hardware_id) == ('/estimator', 'evarobot')
                 values = {kv.key: kv.value for kv in status.values}
                 row = int(np.argmin(np.abs(log.estimates.time_s - t_ns / 1e9)))
                 assert float(values['payload_kg']) == pytest.approx(log.estimates.payload_kg[row], rel=1e-8)

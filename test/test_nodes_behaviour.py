@@ -125,7 +125,7 @@ def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
                                    common.STEP_QOS)
     probe.node.create_subscription(
         DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-            {kv.key: kv.value for kv in st.values} for st in m.status if st.name == 'evarobot_lowlevel/plant'),
+            {kv.key: kv.value for kv in st.values} for st in m.status if st.name == '/plant'),
         common.SLOW_QOS)
     ctrl = nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
     nodes.start('trajectory_node', params)

@@ -140,7 +140,7 @@ def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
 
     def on_diag(msg) -> None:
         for st in msg.status:
-            key = {contract.DIAGNOSTIC_NAME: 'estimator', 'evarobot_lowlevel/plant': 'plant'}.get(st.name)
+            key = {contract.status_name(probe.node.get_namespace(), n): n for n in ('estimator', 'plant')}.get(st.name)
             if key:
                 latest[key] = {kv.key: kv.value for kv in st.values}
 

@@ -78,7 +78,7 @@ def test_bag_diagnostics_carry_the_flags(tmp_path) -> None:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']
         for conn, t_ns, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
-            status = next(s for s in msg.status if s.name == 'evarobot_lowlevel/estimator')
+            status = next(s for s in msg.status if s.name == '/estimator')
             values = {kv.key: kv.value for kv in status.values}
             row = int(np.argmin(np.abs(est.time_s - t_ns / 1e9)))
             assert values['candidate'] == str(int(est.candidate[row]))

@@ -29,7 +29,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         diagnostics = watch_diagnostics(probe)
         diags: list[dict[str, str]] = []
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'evarobot_lowlevel/estimator'),
+            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == '/estimator'),
             common.SLOW_QOS)
         assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
                                 600), nodes.log('plant_node')

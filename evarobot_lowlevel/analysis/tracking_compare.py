@@ -28,7 +28,7 @@ def feedforward_mode(diagnostics_raw: Sequence[bytes], name: str) -> str:
     for raw in diagnostics_raw:
         msg = ts.deserialize_cdr(bytes(raw), 'diagnostic_msgs/msg/DiagnosticArray')
         for status in msg.status:
-            if status.name == CONTROLLER_STATUS:
+            if contract.is_status_of(status.name, contract.CONTROLLER_NODE):
                 values = {kv.key: kv.value for kv in status.values}
                 if values.get('feedforward') in ('none', 'nominal', 'adaptive'):
                     return values['feedforward']

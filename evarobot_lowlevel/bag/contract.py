@@ -10,16 +10,51 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 BAG_VERSION = 9
+ROS_DISTRO = 'kilted'  # the distro whose message definitions every bag is written with (typestore below)
+# rclpy's major version per distro (the PyPI wheels carry no ROS_DISTRO): the bag's ros_distro without it.
+RCLPY_DISTROS = {3: 'humble', 7: 'jazzy', 9: 'kilted'}
 STORAGES = ('mcap', 'sqlite3')
 JOINT_NAMES = ('left_wheel_joint', 'right_wheel_joint')
 BASE_FRAME = 'base_link'
 ODOM_FRAME = 'odom'
-DIAGNOSTIC_NAME = 'evarobot_lowlevel/estimator'
-CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'  # controller_node's status; sim bags: the feedforward mode
-HARDWARE_ID = 'evarobot'
+# /diagnostics status names: the publishing node's full name (its namespace and node name), hardware_id the
+# robot's namespace (`evarobot` for the root namespace), so that robots on one domain never share a status.
+HARDWARE_ID = 'evarobot'  # hardware_id of the robot in the root namespace (offline bags)
+ESTIMATOR_NODE, CONTROLLER_NODE, PLANT_NODE = 'estimator', 'controller', 'plant'
+LEGACY_STATUS_PREFIX = 'evarobot_lowlevel/'  # bags of versions before per-robot names: evarobot_lowlevel/<node>
+
+
+def status_name(namespace: str, node: str) -> str:
+    """The status name of node `node` in `namespace`: its full name, e.g. /robot1/estimator."""
+    return '/' + '/'.join(part for part in (namespace.strip('/'), node) if part)
+
+
+def hardware_id(namespace: str) -> str:
+    """hardware_id of the robot in `namespace`: the namespace without slashes, `evarobot` for the root."""
+    return namespace.strip('/') or HARDWARE_ID
+
+
+def status_node(name: str) -> str:
+    """The node name a status name ends with (`estimator` of /robot1/estimator and of legacy names)."""
+    return name.rsplit('/', 1)[-1]
+
+
+def is_status_of(name: str, node: str, namespace: str | None = None) -> bool:
+    """Status `name` is node `node`'s (in `namespace`, if given; legacy names count as the root's)."""
+    if name == LEGACY_STATUS_PREFIX + node:
+        return namespace is None or not namespace.strip('/')
+    if namespace is not None:
+        return name == status_name(namespace, node)
+    return name.startswith('/') and status_node(name) == node
+
+
+DIAGNOSTIC_NAME = status_name('', ESTIMATOR_NODE)  # the estimator's status in the root namespace (offline bags)
+CONTROLLER_DIAGNOSTIC_NAME = status_name('', CONTROLLER_NODE)  # sim bags: the feedforward mode
 SUPPLY_V = 12.0  # default supply voltage (docs/model.md)
 ROBOT_MASS_KG = 13.402  # default robot mass without payload, when a bag does not say
 # A standard deviation above these makes the diagnostic WARN.
+# A command stamp further than this from the graph's time is on another clock: timed by its arrival.
+STAMP_TOLERANCE_S = 5.0
 HUGE_STD = {'mass_std_kg': 5.0, 'd_std_m': 0.5, 'inertia_std_kg_m2': 5.0}
 
 _INFINITE = QosTime(9223372036, 854775807)  # rosbag2 spelling of RMW_DURATION_INFINITE
@@ -68,6 +103,30 @@ TOPICS: tuple[Topic, ...] = (
 )
 
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+# Topics only a live graph has (the recorder records them; `evarobot sim` writes none): a teleop's Twist
+# commands, timed in the bag by their arrival (headerless), as the controller and the estimator time them.
+LIVE_TOPICS: tuple[Topic, ...] = (
+    Topic('/cmd_vel_unstamped', 'geometry_msgs/msg/Twist', qos(), None),
+)
+KNOWN: dict[str, Topic] = {**BY_NAME, **{t.name: t for t in LIVE_TOPICS}}  # every topic with a known type
+
+
+def ros_distro() -> str:
+    """The ROS 2 distro bags name in metadata.yaml: $ROS_DISTRO, else the installed rclpy's, else kilted.
+
+    rclpy's version is read from the package metadata, so this module still imports nothing of ROS.
+    """
+    import importlib.metadata
+    import os
+
+    named = os.environ.get('ROS_DISTRO', '').strip()
+    if named:
+        return named
+    try:
+        major = int(importlib.metadata.version('rclpy').split('.')[0])
+    except (importlib.metadata.PackageNotFoundError, ValueError):
+        return ROS_DISTRO
+    return RCLPY_DISTROS.get(major, ROS_DISTRO)
 
 
 @functools.cache

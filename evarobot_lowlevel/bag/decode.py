@@ -54,6 +54,8 @@ FIXED: dict[str, tuple[Callable[[object], Layout], Callable[[np.ndarray], Column
                                 lambda m: {}),
     'geometry_msgs/msg/TwistStamped': (lambda m: layouts.twist_stamped(_frame(m)), _twist_cols,
                                        lambda m: {'frame_id': _frame(m)}),
+    'geometry_msgs/msg/Twist': (lambda m: layouts.twist(), lambda r: {'v': r['linear.x'], 'w': r['angular.z']},
+                                lambda m: {}),
     'sensor_msgs/msg/JointState': (
         lambda m: layouts.joint_state(_frame(m), m.name, len(m.position), len(m.velocity), len(m.effort)),
         lambda r: {'stamp_ns': stamp_ns(r), 'position': r['position'], 'velocity': r['velocity'],
@@ -141,12 +143,19 @@ def decode_fixed(msgtype: str, msgs: Sequence[bytes | memoryview], typestore: ob
 
 
 def decode_diagnostics(msgs: Sequence[bytes | memoryview], typestore: object) -> tuple[Columns, Meta]:
-    """The estimator's DiagnosticStatus per message: level, message and every KeyValue (float or NaN)."""
+    """The estimator's DiagnosticStatus per message: level, message and every KeyValue (float or NaN).
+
+    The estimator's status is the first one named after an estimator node (/estimator, /robot1/estimator,
+    or a legacy evarobot_lowlevel/estimator); only statuses of that name are read (a namespaced robot's
+    bag holds the /diagnostics of every robot on its domain)."""
     rows: list[dict[str, str]] = []
+    name: str | None = None
     stamps, levels, texts = [], [], []
     for raw in msgs:
         msg = typestore.deserialize_cdr(bytes(raw), 'diagnostic_msgs/msg/DiagnosticArray')  # type: ignore[attr-defined]
-        status = next((s for s in msg.status if s.name == contract.DIAGNOSTIC_NAME), None)
+        if name is None:
+            name = next((s.name for s in msg.status if contract.is_status_of(s.name, contract.ESTIMATOR_NODE)), None)
+        status = next((s for s in msg.status if s.name == name), None) if name is not None else None
         if status is None:
             continue
         stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)

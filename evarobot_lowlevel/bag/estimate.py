@@ -1,7 +1,8 @@
 """`evarobot estimate`: run the streaming estimator over a bag's joint_states and cmd_vel, offline.
 
 The estimator is fed exactly as `evarobot sim` and `estimator_node` feed it: one `Estimator.update` per
-/joint_states sample, with its header stamp, the reference of the latest /cmd_vel at or before its time
+/joint_states sample, with its header stamp, the reference of the latest command at or before its time
+(/cmd_vel and a teleop's /cmd_vel_unstamped, timed as the live nodes time them: bag/inputs.py)
 and, for samples without effort, the /wheel_voltage since the previous sample; an estimate after the
 first sample and then at the first sample of each publish period (stamp time), stamped with that
 sample's time. On a bag from `evarobot sim` with the same settings this reproduces the recorded
@@ -29,7 +30,7 @@ from evarobot_lowlevel.sim.log import EstimateLog
 from evarobot_lowlevel.sim.params import Scenario
 
 ESTIMATE_TOPICS = ('/estimator/inertia', '/estimator/payload_mass', '/estimator/prediction_error', '/diagnostics')
-INPUT_TOPICS = ('/joint_states', '/cmd_vel', '/wheel_voltage')
+INPUT_TOPICS = ('/joint_states', '/cmd_vel', '/cmd_vel_unstamped', '/wheel_voltage')
 FIELDS = [f.name for f in dataclasses.fields(Estimate)]
 _LOGGED = {f.name for f in dataclasses.fields(EstimateLog)}
 CHUNK = 2048  # at most this many published estimates per compiled piece of the loop
@@ -102,10 +103,12 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
             notes.append(f'/joint_states period {dt:.6g} s differs from 1 / joint_states.rate_hz = {period:g} s '
                          'the estimator model assumes (pass --params)')
     missing_ref = int((~inp['has_ref']).sum())
-    if bag.get('/cmd_vel') is None:
-        notes.append('no /cmd_vel: the reference is taken as zero')
+    if bag.get('/cmd_vel') is None and bag.get('/cmd_vel_unstamped') is None:
+        notes.append('no /cmd_vel or /cmd_vel_unstamped: the reference is taken as zero')
     elif missing_ref:
-        notes.append(f'{missing_ref} joint_states before the first /cmd_vel: reference taken as zero there')
+        notes.append(f'{missing_ref} joint_states before the first command: reference taken as zero there')
+    if bag.get('/cmd_vel_unstamped') is not None:
+        notes.append('the reference includes /cmd_vel_unstamped (a teleop), timed by its arrival')
     est = Estimator(scenario.estimator, scenario.estimator_model())
     every_ns = int(round(publish_every(scenario) * scenario.sim.control_period_s * 1e9))
     end_ns = int(round(scenario.sim.duration_s * 1e9))
@@ -144,7 +147,7 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
 def read_input(path: str | Path, *, copy: bool, progress: Callable[[int, int], None] | None = None) -> BagData:
     """The bag's estimator inputs decoded (+ /diagnostics for the mode); the contract's other topics kept
     as bytes if `copy`."""
-    raw = [t.name for t in contract.TOPICS if t.name not in ESTIMATE_TOPICS] if copy else []
+    raw = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS) if t.name not in ESTIMATE_TOPICS] if copy else []
     return read_bag(path, [*INPUT_TOPICS, '/diagnostics'], progress=progress, raw_topics=raw)
 
 
@@ -174,7 +177,7 @@ def write_estimate_bag(out: str | Path, bag: BagData, result: Reestimate, storag
     series.update(estimate_series(bag, result))
     storage = storage or (bag.storage if bag.storage in contract.STORAGES else 'mcap')
     write_series(out, series, storage, qos)  # type: ignore[arg-type]
-    return sorted(n for n in bag.types if n not in contract.BY_NAME)
+    return sorted(n for n in bag.types if n not in contract.KNOWN)
 
 
 def write_csv(path: str | Path, result: Reestimate) -> None:

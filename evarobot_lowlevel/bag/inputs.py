@@ -26,8 +26,9 @@ def estimator_inputs(bag: BagData) -> dict[str, np.ndarray]:
     v_ref (m/s), w_ref (rad/s), volt_left/right (sums of /wheel_voltage since the previous joint state)
     and volt_count per joint state.
 
-    The reference is the latest /cmd_vel at or before each joint state (zero before the first one);
-    `has_ref` says whether one had arrived. The voltages of joint state j are those with bag times in
+    The reference is the latest command at or before each joint state (zero before the first one);
+    `has_ref` says whether one had arrived. Commands are /cmd_vel and a teleop's /cmd_vel_unstamped
+    (`command_times`). The voltages of joint state j are those with bag times in
     [t_j-1, t_j) (each is applied over the control period that starts at its time).
     """
     js = bag.get('/joint_states')
@@ -45,16 +46,43 @@ def estimator_inputs(bag: BagData) -> dict[str, np.ndarray]:
     out = {'t_ns': js.t_ns, 'stamp_ns': js.cols.get('stamp_ns', js.t_ns), 'vel_left': vel[:, left],
            'vel_right': vel[:, right], 'effort_left': eff_l, 'effort_right': eff_r}
     out.update(_voltages(bag, js.t_ns))
-    cmd = bag.get('/cmd_vel')
-    if cmd is None:
+    cmd_ns, cmd_v, cmd_w = command_times(bag)
+    if not len(cmd_ns):
         out.update(v_ref=np.zeros(n), w_ref=np.zeros(n), has_ref=np.zeros(n, bool))
         return out
-    idx = np.searchsorted(cmd.t_ns, js.t_ns, side='right') - 1
+    idx = np.searchsorted(cmd_ns, js.t_ns, side='right') - 1
     has = idx >= 0
     safe = np.clip(idx, 0, None)
-    out.update(v_ref=np.where(has, cmd.cols['v'][safe], 0.0), w_ref=np.where(has, cmd.cols['w'][safe], 0.0),
-               has_ref=has)
+    out.update(v_ref=np.where(has, cmd_v[safe], 0.0), w_ref=np.where(has, cmd_w[safe], 0.0), has_ref=has)
     return out
+
+
+COMMAND_TOPICS = ('/cmd_vel', '/cmd_vel_unstamped')
+
+
+def command_times(bag: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every command of /cmd_vel and /cmd_vel_unstamped as (time ns, v, w), in time order.
+
+    A command's time is the one the live nodes give it: a /cmd_vel stamp on the graph's clock (within
+    STAMP_TOLERANCE_S of its bag time), else its arrival, which is its bag time (the recorder times a
+    headerless message, or one stamped on another clock, by the newest stamp it has seen).
+    """
+    times, vs, ws = [], [], []
+    for name in COMMAND_TOPICS:
+        cmd = bag.get(name)
+        if cmd is None or 'v' not in cmd.cols:
+            continue
+        t_ns = np.asarray(cmd.t_ns, np.int64)
+        stamp = np.asarray(cmd.cols.get('stamp_ns', t_ns), np.int64)
+        on_clock = (stamp > 0) & (np.abs(stamp - t_ns) <= int(contract.STAMP_TOLERANCE_S * 1e9))
+        times.append(np.where(on_clock, stamp, t_ns))
+        vs.append(np.asarray(cmd.cols['v'], np.float64))
+        ws.append(np.asarray(cmd.cols['w'], np.float64))
+    if not times:
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    t_all = np.concatenate(times)
+    order = np.argsort(t_all, kind='stable')
+    return t_all[order], np.concatenate(vs)[order], np.concatenate(ws)[order]
 
 
 def _voltages(bag: BagData, t_ns: np.ndarray) -> dict[str, np.ndarray]:
@@ -75,5 +103,5 @@ def _voltages(bag: BagData, t_ns: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def read_estimator_inputs(path: str | Path) -> dict[str, np.ndarray]:
-    """`estimator_inputs` of the bag at `path`, reading only /joint_states, /cmd_vel and /wheel_voltage."""
-    return estimator_inputs(read_bag(path, ['/joint_states', '/cmd_vel', '/wheel_voltage']))
+    """`estimator_inputs` of the bag at `path`, reading only /joint_states, the commands and /wheel_voltage."""
+    return estimator_inputs(read_bag(path, ['/joint_states', *COMMAND_TOPICS, '/wheel_voltage']))

@@ -45,6 +45,12 @@ def twist_stamped(frame_id: str) -> Layout:
 
 
 @_cached
+def twist() -> Layout:
+    """geometry_msgs/msg/Twist."""
+    return Layout('geometry_msgs/msg/Twist').vector3('linear').vector3('angular')
+
+
+@_cached
 def joint_state(frame_id: str, names: Sequence[str], n_pos: int, n_vel: int, n_eff: int) -> Layout:
     """sensor_msgs/msg/JointState with known names and sequence lengths."""
     return (Layout('sensor_msgs/msg/JointState').header(frame_id).strings(names)

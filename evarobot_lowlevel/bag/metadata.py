@@ -73,7 +73,7 @@ def metadata_dict(storage: str, topics: list[TopicMeta], files: list[FileStats])
                    'duration': {'nanoseconds': _span(f.start_ns, f.end_ns)[1]}, 'message_count': f.count}
                   for f in files],
         'custom_data': None,
-        'ros_distro': 'rosbags',
+        'ros_distro': contract.ros_distro(),
     }}
 
 

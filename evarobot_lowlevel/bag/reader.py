@@ -164,7 +164,7 @@ def _decoded(path: Path, name: str, msgtype: str, t_ns: list[int], msgs: list, q
 
 def _check_types(path: Path, wanted: set[str], types: dict[str, str]) -> None:
     for name in sorted(wanted & set(types)):
-        expected = contract.BY_NAME.get(name)
+        expected = contract.KNOWN.get(name)
         if expected is not None and types[name] != expected.msgtype:
             raise BagError(f'{path}: topic {name} has type {types[name]}, expected {expected.msgtype}')
 

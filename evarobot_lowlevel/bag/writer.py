@@ -101,11 +101,11 @@ def write_series(
 ) -> None:
     """Write serialized messages (topic → (times in ns, messages)) in time order, atomically.
 
-    Every topic must be a contract topic; `qos` gives offered QoS profiles per topic (default: the contract's).
+    Every topic must be a contract topic (or a live one: contract.LIVE_TOPICS); `qos` gives offered QoS profiles per topic (default: the contract's).
     """
     order, parts, t_list, c_list, r_list = time_order(series, path)
     sorted_t = np.asarray(t_list, np.int64)
-    offered = {name: list((qos or {}).get(name) or [contract.BY_NAME[name].qos]) for name in order}
+    offered = {name: list((qos or {}).get(name) or [contract.KNOWN[name].qos]) for name in order}
     if storage == 'mcap':
         enabled = gc.isenabled()
         gc.disable()  # no cycles among the messages; collections during the write only cost time
@@ -117,7 +117,7 @@ def write_series(
         return
     ts = contract.typestore()
     with atomic_bag(path, storage) as writer:
-        conns = [writer.add_connection(name, contract.BY_NAME[name].msgtype, typestore=ts,
+        conns = [writer.add_connection(name, contract.KNOWN[name].msgtype, typestore=ts,
                                        offered_qos_profiles=offered[name]) for name in order]
         write = writer.write
         # sqlite3 keeps everything in one transaction until close: commit every 0.25 s of bag time so a
@@ -139,8 +139,8 @@ def time_order(series: Mapping[str, tuple[np.ndarray, Sequence[bytes] | np.ndarr
                path: str | os.PathLike[str] = 'bag') -> tuple[list[str], list, list[int], list[int], list[int]]:
     """Topics (contract order, then the rest), their messages, and per message in (time, topic) order its
     time, topic index and row. (n, size) uint8 arrays are split into one bytes object per row."""
-    order = [t.name for t in contract.TOPICS if t.name in series]
-    order += [name for name in series if name not in contract.BY_NAME]
+    order = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS) if t.name in series]
+    order += [name for name in series if name not in contract.KNOWN]
     parts: list[list[bytes] | Sequence[bytes]] = []
     times, topic_idx, row_idx = [], [], []
     for i, name in enumerate(order):
@@ -160,7 +160,7 @@ def time_order(series: Mapping[str, tuple[np.ndarray, Sequence[bytes] | np.ndarr
     all_row = np.concatenate(row_idx) if times else np.zeros(0, np.intp)
     sequence = np.lexsort((all_topic, all_t))
     for name in order:
-        if name not in contract.BY_NAME:
+        if name not in contract.KNOWN:
             raise BagError(f'{path}: {name} is not a contract topic')
     return order, parts, all_t[sequence].tolist(), all_topic[sequence].tolist(), all_row[sequence].tolist()
 
@@ -182,7 +182,7 @@ def _write_mcap(path: Path, order: list[str], offered: dict[str, list[object]], 
     tmp = partial_dir(path)
     inner = tmp / path.name
     name = f'{path.name}_0.mcap'
-    topics = [TopicMeta(t, contract.BY_NAME[t].msgtype, offered[t], ts.hash_rihs01(contract.BY_NAME[t].msgtype))
+    topics = [TopicMeta(t, contract.KNOWN[t].msgtype, offered[t], ts.hash_rihs01(contract.KNOWN[t].msgtype))
               for t in order]
     writer = None
     try:

@@ -115,12 +115,11 @@ def run(args: argparse.Namespace) -> int:
 
     import rclpy
     from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from rosbags.interfaces import QosReliability
     from rosgraph_msgs.msg import Clock
 
-    from evarobot_lowlevel.nodes.common import Shutdown
+    from evarobot_lowlevel.nodes.common import CLOCK_QOS, Shutdown
 
     # Ctrl-C and SIGTERM end the playback between two messages, with the context still valid: rclpy's own
     # handlers would shut it down under a publish() ("publisher's context is invalid").
@@ -138,9 +137,7 @@ def run(args: argparse.Namespace) -> int:
             raise BagError(f'{what} {t.out_name!r}: not a valid ROS topic name ({type(err).__name__})') from None
     clock_pub = None
     if args.clock > 0:  # as rosbag2's ClockQoS: keep last 1, best effort
-        clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE))
+        clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
     counts = [0] * len(publishers)
     ticks = 0
     reliable = [t.qos is None or t.qos.reliability == QosReliability.RELIABLE for t in playback.topics]

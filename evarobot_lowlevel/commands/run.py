@@ -90,14 +90,19 @@ def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | Non
     return out
 
 
+def bag_folder(namespace: str) -> str:
+    """The bag subfolder of a robot when there are several: its namespace (robot1, a_b for a/b; root)."""
+    return namespace.strip('/').replace('/', '_') or 'root'
+
+
 def bag_of(args: argparse.Namespace, namespaces: list[str], i: int) -> str | None:
-    """The bag folder of robot i (a subfolder per robot when there are several)."""
+    """The bag folder of robot i (a subfolder named after its namespace when there are several)."""
     if not args.bag:
         return None
     if len(namespaces) == 1:
         return args.bag
     Path(args.bag).mkdir(exist_ok=True)
-    return str(Path(args.bag) / f'robot{i}_{namespaces[i].strip("/") or "root"}')
+    return str(Path(args.bag) / bag_folder(namespaces[i]))
 
 
 def _parameters(values: dict[str, Any]) -> list:
@@ -135,8 +140,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the live graph for one scenario and print its summary."""
     scenario = scenario_from_args(args)
     namespaces = args.namespace or ['']
-    if len(set(namespaces)) != len(namespaces):
+    if len({ns.strip('/') for ns in namespaces}) != len(namespaces):
         raise ParameterError(f'--namespace: each robot needs its own namespace, got {namespaces}')
+    if args.bag and len({bag_folder(ns) for ns in namespaces}) != len(namespaces):
+        raise ParameterError(f'--namespace {namespaces}: two robots would share a bag folder '
+                             f'({", ".join(bag_folder(ns) for ns in namespaces)})')
     if args.robot_payload and len(args.robot_payload) != len(namespaces):
         raise ParameterError(f'--robot-payload given {len(args.robot_payload)} times for {len(namespaces)} robots')
     if args.clock_every < 1:

@@ -25,7 +25,8 @@ ESTIMATE_SILENCE_S = 5.0  # wall time without an estimate while the plant runs t
 class Monitor:
     """This process's node in a separate-processes run: starts the plants, follows the run, reads the summary.
 
-    Per robot it keeps the plant's /diagnostics (status named evarobot_lowlevel/plant, key `namespace`),
+    Per robot it keeps the plant's and the estimator's /diagnostics (statuses named by the nodes' full names,
+    /plant or /robot1/plant; bag/contract.py),
     ground_truth at 50 Hz (tracking error against the reference, so coarser than the per-step figure of
     one process) and the estimator's topics of its namespace.
     """
@@ -79,11 +80,11 @@ class Monitor:
         from evarobot_lowlevel.bag import contract
 
         for st in msg.status:
-            values = {kv.key: kv.value for kv in st.values}
-            if st.name == 'evarobot_lowlevel/plant' and values.get('namespace') in self.robots:
-                self.robots[values['namespace']]['diag'] = values
-            elif st.name == contract.DIAGNOSTIC_NAME and len(self.robots) == 1:
-                next(iter(self.robots.values()))['est_diag'] = values
+            for key, robot in self.robots.items():
+                if contract.is_status_of(st.name, contract.PLANT_NODE, key):
+                    robot['diag'] = {kv.key: kv.value for kv in st.values}
+                elif contract.is_status_of(st.name, contract.ESTIMATOR_NODE, key):
+                    robot['est_diag'] = {kv.key: kv.value for kv in st.values}
 
     def silent_estimators(self) -> list[str]:
         """Namespaces whose estimator has sent nothing for ESTIMATE_SILENCE_S (since its latest estimate, or
@@ -286,10 +287,9 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
         rclpy.try_shutdown()
         tmp.cleanup()
         stop.restore()
-    for r, ns in zip(results, namespaces):
+    for i, r in enumerate(results):
         if args.bag:
-            r['bag'] = args.bag if len(namespaces) == 1 else str(Path(args.bag) / f'robot{namespaces.index(ns)}_'
-                                                               f'{ns.strip("/") or "root"}')
+            r['bag'] = bag_of(args, namespaces, i)
             r['recorded'] = _bag_counts(Path(r['bag']))
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'separate, ' + args.executor)

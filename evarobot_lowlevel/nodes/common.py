@@ -49,7 +49,9 @@ SLOW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=Re
                       durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+# /clock as rosbag2 and rclcpp publish it (rclcpp::ClockQoS): keep last 1, best effort. Every use_sim_time
+# node's TimeSource reads it so; nodes compute on the message stamps, so a /clock lost costs nothing.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
 
 # Core parameter sections each node declares (names as in config/evarobot.yaml).
@@ -65,10 +67,46 @@ TRAJECTORY_SECTIONS = ('trajectory', 'limits', 'motor', 'robot', 'payload', 'joi
 _ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
 
 
+_KIND = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}  # ROS 2 names of parameter types
+
+
+def type_error(name: str, expected: type, value: Any) -> str | None:
+    """Why `value` is refused for parameter `name` of type `expected` (None: the type is right), e.g.
+    "sim.duration_s: expected a double, got integer 3"."""
+    if type(value) is expected:
+        return None
+    kind = _KIND.get(expected, expected.__name__)
+    got = _KIND.get(type(value), 'array' if isinstance(value, (list, tuple)) or hasattr(value, 'typecode')
+                    else type(value).__name__)
+    shown = str(value).lower() if isinstance(value, bool) else repr(value) if isinstance(value, str) else str(
+        list(value) if hasattr(value, 'typecode') else value)
+    return f'{name}: expected {"an" if kind[0] in "aeiou" else "a"} {kind}, got {got} {shown}'
+
+
+def _type_check(types: dict[str, type]):
+    """on-set-parameters callback refusing a value of the wrong type with `type_error`'s reason."""
+
+    def callback(params: list) -> SetParametersResult:
+        for p in params:
+            if p.name in types:
+                reason = type_error(p.name, types[p.name], p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    return callback
+
+
 def descriptor(doc: str, allowed: str = '', *, low: float | None = None, high: float | None = None,
                integer: bool = False, read_only: bool = False) -> ParameterDescriptor:
-    """A ParameterDescriptor with a description, the allowed values and a numeric range."""
-    desc = ParameterDescriptor(description=doc, additional_constraints=allowed, read_only=read_only)
+    """A ParameterDescriptor with a description, the allowed values and a numeric range.
+
+    Dynamically typed for rclpy, so that a value of the wrong type reaches this package's own check
+    (`type_error`: what was expected and what came) instead of rclpy's "Wrong parameter type, expected
+    '3' got '2'"; every node declares its parameters with `declare` or `declare_sections`, which check.
+    """
+    desc = ParameterDescriptor(description=doc, additional_constraints=allowed, read_only=read_only,
+                               dynamic_typing=True)
     if low is not None and high is not None:
         if integer:
             desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
@@ -95,6 +133,11 @@ def declare(node: Node, name: str, default: Any, doc: str, *, low: float | None 
     node.declare_parameter(name, default, descriptor(doc, allowed, low=low, high=high, integer=integer,
                                                      read_only=read_only))
     value = node.get_parameter(name).value
+    reason = type_error(name, type(default), value)
+    if reason:
+        raise ParameterError(reason)
+    if not read_only:
+        node.add_on_set_parameters_callback(_type_check({name: type(default)}))
     if choices and value not in choices:
         raise ParameterError(f'{node.get_name()}: {name} = {value!r} is invalid: must be {allowed}')
     if choices and not read_only:
@@ -122,6 +165,7 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
     read-only. None: all may change.
     """
     changeable = None if runtime is None else tuple(runtime)
+    types: dict[str, type] = {}
     for section in sections:
         cls = COMPONENTS[section]
         defaults = cls()
@@ -137,6 +181,12 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
                               integer=ftype is int, read_only=fixed)
             default = ftype(getattr(defaults, field.name))
             node.declare_parameter(name, default, desc)
+            types[name] = ftype
+    wrong = [reason for name, kind in types.items()
+             if (reason := type_error(name, kind, node.get_parameter(name).value))]
+    if wrong:
+        raise ParameterError('; '.join(wrong))
+    node.add_on_set_parameters_callback(_type_check(types))
 
 
 def _matches(name: str, allowed: Sequence[str]) -> bool:
@@ -359,6 +409,7 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
     recorder's bag) and destroyed while its context is still valid, with further signals ignored. Exit
     code 0, no traceback. A node without data that has not ended STOP_WATCHDOG_S after the signal ends
     then, quietly, exit 0.
+    A node that sets `exit_requested` (the plant with at_end: exit) ends as after a signal, exit 0.
     An EvarobotError (a bad parameter) prints one line and exits 2.
     """
     import rclpy
@@ -377,7 +428,7 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
         stop.check()  # a signal that came while the node was being built
         # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; spin_once returns
         # after each callback, or after 0.2 s without one.
-        while not stop.requested:
+        while not stop.requested and not getattr(node, 'exit_requested', False):  # a plant's at_end: exit
             executor.spin_once(timeout_sec=0.2)
     except KeyboardInterrupt:
         pass

@@ -16,10 +16,10 @@ In lockstep (sync_cmd_vel) the PI step of joint_states stamped t uses the cmd_ve
 for it up to cmd_vel_wait_s when the trajectory has been publishing ahead.
 
 Feedforward (controller.feedforward nominal or adaptive): once a second on /diagnostics, status
-`evarobot_lowlevel/controller`, which model the feedforward uses (payload, J_t, d) and why. In adaptive
+named by this node's full name (`/controller`, `/robot1/controller`), which model the feedforward uses (payload, J_t, d) and why. In adaptive
 mode it takes m, com.x = -d, izz = J_t from estimator/inertia and the standard deviations, excitation and
-change count from the estimator's /diagnostics status (`evarobot_lowlevel/estimator`, key `namespace`
-= this node's namespace, or no such key).
+change count from the estimator's /diagnostics status of this namespace (`/estimator`, `/robot1/estimator`;
+bag/contract.py, status names).
 """
 
 from __future__ import annotations
@@ -38,9 +38,9 @@ from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.input_loss import LostInput
+from evarobot_lowlevel.nodes.logs import RepeatedLog
 from evarobot_lowlevel.nodes.warm import controller_start_state, start_reference, warm_controller
 
-CONTROLLER_DIAGNOSTIC_NAME = 'evarobot_lowlevel/controller'
 
 
 class CmdVelBuffer:
@@ -72,7 +72,7 @@ class CmdVelBuffer:
         return found
 
 
-STAMP_TOLERANCE_S = 5.0  # default: a cmd_vel stamp further than this from the graph's time is another clock's
+STAMP_TOLERANCE_S = contract.STAMP_TOLERANCE_S  # default: a cmd_vel stamp this far from the graph's time is another clock's
 
 
 def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
@@ -145,6 +145,11 @@ class ControllerNode(Node):
         self.last_was_synced = False
         self.graph_ns: int | None = None  # newest joint_states stamp: the graph's time
         self.arrival_timed = 0  # commands timed by their arrival
+        # Conditions that last (an idle robot brakes every step): logged at once, then rarer, counted.
+        warn = self.get_logger().warning
+        self.log_timeout = RepeatedLog(warn, 'cmd_vel timed out: braking to rest')
+        self.log_late = RepeatedLog(warn, 'cmd_vel for this step did not come: using the latest')
+        self.log_not_finite = RepeatedLog(warn, 'cmd_vel is not finite: ignored')
 
         self.robot_mass_kg = sc.robot.mass_kg
         self.diag_every = common.decimation(sc, 1.0)
@@ -182,11 +187,9 @@ class ControllerNode(Node):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name != contract.DIAGNOSTIC_NAME:
-                continue
+            if not contract.is_status_of(st.name, contract.ESTIMATOR_NODE, self.get_namespace()):
+                continue  # another node's, or another robot's estimator
             values = {kv.key: kv.value for kv in st.values}
-            if values.get('namespace', self.get_namespace()) != self.get_namespace():
-                continue
             try:
                 self.controller.estimate_health(float(values['mass_std_kg']), float(values['inertia_std_kg_m2']),
                                                 float(values['d_std_m']), float(values['excitation']),
@@ -196,9 +199,10 @@ class ControllerNode(Node):
                                           throttle_duration_sec=10.0)
 
     def publish_diagnostics(self, t_ns: int) -> None:
-        """Which model the feedforward uses now (status evarobot_lowlevel/controller)."""
+        """Which model the feedforward uses now (status named by the node's full name, e.g. /controller)."""
         used = self.controller.model_in_use()
-        status = DiagnosticStatus(name=CONTROLLER_DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
+        status = DiagnosticStatus(name=self.get_fully_qualified_name(),
+                                  hardware_id=contract.hardware_id(self.get_namespace()))
         status.level = DiagnosticStatus.OK
         status.message = (f"feedforward {used['feedforward']} from {used['source']}: payload "
                           f"{used['payload_kg']:.3f} kg, J_t {used['inertia_kg_m2']:.4f} kg m2, d {used['d_m']:.4f} m, gain {used['gain']:.2f}")
@@ -222,7 +226,7 @@ class ControllerNode(Node):
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
         if not common.finite(v, w):
             self.rejected += 1
-            self.get_logger().warning(f'cmd_vel ({v}, {w}) is not finite: ignored', throttle_duration_sec=1.0)
+            self.log_not_finite(detail=f'({v}, {w})')
             return
         if t_ns is None:  # timed by arrival; never before the newest command, so it is not dropped
             self.arrival_timed += 1
@@ -260,8 +264,7 @@ class ControllerNode(Node):
         self.wait_timer.cancel()
         pending, self.pending = self.pending, None
         if pending is not None:
-            self.get_logger().warning('cmd_vel for this step did not come: using the latest',
-                                      throttle_duration_sec=1.0)
+            self.log_late(pending[0] * 1e-9)
             self._step(pending)
 
     def _step(self, step: tuple[int, float, float]) -> None:
@@ -271,9 +274,10 @@ class ControllerNode(Node):
         if sample is None or t_ns - sample[0] > self.cmd_vel_timeout_s * 1e9:
             v, w = 0.0, 0.0  # no or stale cmd_vel: brake within the acceleration limits
             if sample is not None:
-                self.get_logger().warning('cmd_vel timed out: braking', throttle_duration_sec=1.0)
+                self.log_timeout(t_ns * 1e-9, detail=f'no command for {self.cmd_vel_timeout_s:g} s')
         else:
             v, w = sample[1], sample[2]
+            self.log_timeout.clear()
         e_r, e_l, ref_r, ref_l = self.controller.step(v, w, vel_r, vel_l)
         if self.pub_diag is not None and self.steps % self.diag_every == 0:
             self.publish_diagnostics(t_ns)

@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.nodes import common
 
 
@@ -87,8 +88,8 @@ class JointStatesGuard:
 
     def status(self) -> DiagnosticStatus:
         """ERROR while suspect samples arrive (or ever did), else OK."""
-        status = DiagnosticStatus(name=f'evarobot: joint_states guard ({self.node.get_name()})',
-                                  hardware_id='evarobot')
+        status = DiagnosticStatus(name=f'{self.node.get_fully_qualified_name()}: joint_states guard',
+                                  hardware_id=contract.hardware_id(self.node.get_namespace()))
         if self.ok:
             status.level = DiagnosticStatus.OK
             status.message = 'one publisher, increasing stamps'

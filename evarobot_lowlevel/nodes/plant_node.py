@@ -43,6 +43,7 @@ from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
 
 MODES = ('lockstep', 'realtime', 'async')
+AT_END = ('hold', 'exit')  # what the plant does at the end of its scenario
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
 
 
@@ -74,6 +75,10 @@ class PlantNode(Node):
             'only one plant should)')
         self.autostart = common.declare(self, 'autostart', True, 'start by itself (else call start())')
         self.stop_at_end = common.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
+        self.at_end = common.declare(self, 'at_end', 'hold', 'after sim.duration_s: hold (stay up with the '
+                                     'final /diagnostics until stopped, as `evarobot run` needs) or exit (end '
+                                     'the process, exit 0)', choices=AT_END)
+        self.exit_requested = False  # at_end exit: run_node ends the process after this spin
         common.declare_sections(self, common.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME)
         self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
         self.add_on_set_parameters_callback(
@@ -138,6 +143,7 @@ class PlantNode(Node):
         self.step_timer = None
         self.diag_timer = None
         self.start_timer = None
+        self._wait_said = False
         if self.autostart:
             self.start_timer = self.create_timer(0.05, self._try_start, clock=self.steady)
 
@@ -150,6 +156,11 @@ class PlantNode(Node):
             count += self.pub_driver.get_subscription_count()
         if count >= self.wait_for_subscribers:
             self.start()
+        elif not self._wait_said:
+            self._wait_said = True
+            self.get_logger().info(f'waiting for {self.wait_for_subscribers} subscribers of joint_states '
+                                   f'(the controller, the estimator, ...; {count} so far) before step 0 '
+                                   '(wait_for_subscribers; 0: start at once)')
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         already = self.started
@@ -189,8 +200,20 @@ class PlantNode(Node):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()  # the final one: finished = true, with the run's totals
+        if self.plant.step_index >= self.total_steps:
+            self._log_end()
         if self.on_finished is not None:
             self.on_finished()
+
+    def _log_end(self) -> None:
+        """The scenario's end, what the node does now (at_end), and the run's figures."""
+        steps = self.plant.step_index
+        what = ('exiting (at_end: exit)' if self.at_end == 'exit' else
+                'holding: /clock stopped, the final /diagnostics sent; Ctrl-C ends it (at_end: hold)')
+        self.get_logger().info(f'scenario finished: {steps} steps, {steps * self.period_ns * 1e-9:g} s of plant '
+                               f'time, {self.timeouts} command timeouts, achieved real-time factor '
+                               f'{self.achieved_rtf():.3g}; {what}')
+        self.exit_requested = self.at_end == 'exit'
 
     # ---- parameters -----------------------------------------------------------------------------------
     def _payload_schedule(self) -> list[tuple[int, float]]:
@@ -376,8 +399,8 @@ class PlantNode(Node):
         """/diagnostics: late steps, command latency p50/p99 (async), real-time factor, timeouts, final pose."""
         p50, p99 = self.latency_stats()
         steps = max(1, self.plant.step_index)
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='evarobot_lowlevel/plant',
-                                  hardware_id=common.contract.HARDWARE_ID,
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
+                                  hardware_id=common.contract.hardware_id(self.get_namespace()),
                                   message=f'{self.mode}: {self.late_steps} late steps of {steps}')
         if self.late_steps / steps > 0.005:
             status.level = DiagnosticStatus.WARN

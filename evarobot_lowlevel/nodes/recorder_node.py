@@ -4,9 +4,12 @@ Raw subscriptions (no deserialisation) written with the bag layer's crash-safe `
 version 9, mcap by default, sqlite3 on request): one storage file, as `ros2 bag record` writes, whose
 checksummed chunks are closed every `chunk_s` (0.25 s) of plant time and of wall time, so a SIGKILLed
 recorder loses at most that (`evarobot recover` reindexes the file). A new file is started only with
-`max_bag_duration_s` or `max_bag_size_bytes`. Each topic carries the QoS its publishers offer. Bag time
-of a message is its header stamp (plant time), /clock's clock, or for headerless messages the newest
-stamp seen so far. SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment
+`max_bag_duration_s` or `max_bag_size_bytes`. Each topic carries the QoS its publishers offer; /clock
+is read best effort (rosbag2's ClockQoS, as the plant and `evarobot play` publish it, or reliable). Bag time
+of a message is its header stamp (plant time), /clock's clock, or, for headerless messages (a teleop's
+cmd_vel_unstamped) and stamps on another clock (a teleop's wall time in a sim-time graph: further than
+contract.STAMP_TOLERANCE_S from the newest stamp and from the recorder's clock), its arrival: the newest
+stamp seen so far. So the bag times a teleop's commands as the controller and the estimator do. SIGINT/SIGTERM close the bag complete; messages still queued in DDS at that moment
 are not recorded.
 
 The callbacks only queue the raw bytes; one writer thread owns the bag (serializing the storage files,
@@ -38,7 +41,9 @@ from evarobot_lowlevel.nodes.input_loss import LostInput
 TOPICS: dict[str, str] = {
     '/clock': 'rosgraph_msgs/msg/Clock',
     'cmd_vel': 'geometry_msgs/msg/TwistStamped',
+    'cmd_vel_unstamped': 'geometry_msgs/msg/Twist',  # a teleop's commands (the controller follows both)
     'joint_states': 'sensor_msgs/msg/JointState',
+    common.DRIVER_TOPIC: 'sensor_msgs/msg/JointState',  # the PI's input when joint_states are slower
     'wheel_voltage_cmd': 'std_msgs/msg/Float64MultiArray',
     'wheel_voltage': 'std_msgs/msg/Float64MultiArray',
     'wheel_speed_reference': 'sensor_msgs/msg/JointState',
@@ -50,13 +55,18 @@ TOPICS: dict[str, str] = {
     'estimator/inertia': 'geometry_msgs/msg/InertiaStamped',
     'estimator/payload_mass': 'std_msgs/msg/Float64',
     'estimator/prediction_error': 'geometry_msgs/msg/TwistStamped',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',  # also the adaptive controller's input
+    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',  # parameters changed while running
 }
 LATCHED = ('reference/path', 'plant/true_inertia')
+# Subscribed best effort, so that best-effort publishers (rosbag2's ClockQoS: the plant, `evarobot play`,
+# `ros2 bag play`) and reliable ones alike are recorded; a reliable reader would refuse the former.
+BEST_EFFORT = ('/clock',)
 # Types whose first field is a std_msgs/Header or builtin_interfaces/Time.
 STAMPED = {'rosgraph_msgs/msg/Clock', 'geometry_msgs/msg/TwistStamped', 'sensor_msgs/msg/JointState',
            'nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped', 'nav_msgs/msg/Path',
            'geometry_msgs/msg/InertiaStamped', 'diagnostic_msgs/msg/DiagnosticArray'}
+# (rcl_interfaces/ParameterEvent has a stamp, but on each node's own clock: timed by its arrival.)
 STORAGES = ('mcap', 'sqlite3')
 _INFINITE_NS = 9223372036854775807
 
@@ -137,7 +147,8 @@ class RecorderNode(Node):
             keep_all = depth == 0 and not latched
             qos = QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
                              depth=1 if latched or keep_all else depth,
-                             reliability=ReliabilityPolicy.RELIABLE,
+                             reliability=(ReliabilityPolicy.BEST_EFFORT if name in BEST_EFFORT
+                                          else ReliabilityPolicy.RELIABLE),
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
             events = self.lost.events(resolved)
@@ -164,7 +175,8 @@ class RecorderNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Recorded and lost messages on /diagnostics (ERROR once any is lost)."""
-        status = DiagnosticStatus(name=f'evarobot: recorder ({self.get_fully_qualified_name()})', hardware_id='evarobot')
+        status = DiagnosticStatus(name=self.get_fully_qualified_name(),
+                                  hardware_id=contract.hardware_id(self.get_namespace()))
         lost = {t: n for t, n in self.lost.counts.items() if n}
         status.level = DiagnosticStatus.ERROR if lost else DiagnosticStatus.OK
         status.message = (f'{self.lost_total} messages lost: ' + ', '.join(f'{t} {n}' for t, n in lost.items())
@@ -200,6 +212,13 @@ class RecorderNode(Node):
         finally:
             writer.close()
 
+    def _on_graph_clock(self, t_ns: int) -> bool:
+        """A stamp near the newest one (or the first), or near the recorder's clock: the graph's time."""
+        tolerance_ns = contract.STAMP_TOLERANCE_S * 1e9
+        if not self.latest_ns or abs(t_ns - self.latest_ns) <= tolerance_ns:
+            return True
+        return abs(t_ns - self.get_clock().now().nanoseconds) <= tolerance_ns
+
     def _callback(self, topic: str, msgtype: str):
         stamped = msgtype in STAMPED
         counts = self.counts
@@ -211,10 +230,10 @@ class RecorderNode(Node):
                 self._connect(topic, msgtype)
             if stamped:
                 t_ns = header_stamp_ns(raw)
-                if t_ns > self.latest_ns:
+                if t_ns <= 0 or not self._on_graph_clock(t_ns):
+                    t_ns = self.latest_ns  # no stamp, or another clock's: timed by its arrival
+                elif t_ns > self.latest_ns:
                     self.latest_ns = t_ns
-                elif t_ns <= 0:
-                    t_ns = self.latest_ns
             else:
                 t_ns = self.latest_ns
             self.queue.append((topic, t_ns, raw))
@@ -227,8 +246,8 @@ class RecorderNode(Node):
     def _connect(self, topic: str, msgtype: str):
         infos = self.get_publishers_info_by_topic(topic)
         offered = [to_bag_qos(info.qos_profile) for info in infos]
-        if not offered and topic in contract.BY_NAME:
-            offered = [contract.BY_NAME[topic].qos]
+        if not offered and topic in contract.KNOWN:
+            offered = [contract.KNOWN[topic].qos]
         self.queue.append((None, topic, msgtype, offered))
         self.connections[topic] = offered
 
