@@ -246,8 +246,12 @@ class RecorderNode(Node):
     def _connect(self, topic: str, msgtype: str):
         infos = self.get_publishers_info_by_topic(topic)
         offered = [to_bag_qos(info.qos_profile) for info in infos]
-        if not offered and topic in contract.KNOWN:
-            offered = [contract.KNOWN[topic].qos]
+        known = contract.KNOWN.get(topic)
+        if known is not None:
+            # Discovery does not carry a remote publisher's history (depth 0): the contract's, as the
+            # offline bags write it (/clock keep last 1, as rosbag2's ClockQoS).
+            offered = [q._replace(history=known.qos.history, depth=known.qos.depth) if q.depth == 0
+                       else q for q in offered] or [known.qos]
         self.queue.append((None, topic, msgtype, offered))
         self.connections[topic] = offered
 
