@@ -140,32 +140,6 @@ def test_recorder_takes_clock_from_best_effort_and_reliable_publishers(tmp_path:
         assert {c.topic: c.msgcount for c in reader.connections}['/clock'] == 20
 
 
-def _drive(probe, stamped, unstamped, phases, drive_s: float, rest_s: float, gt: list) -> None:
-    """test_teleop's phases: TwistStamped on wall time, Twist on cmd_vel_unstamped, TwistStamped on sim time."""
-    from geometry_msgs.msg import Twist, TwistStamped
-
-    from evarobot_lowlevel.nodes import common
-
-    import time
-
-    for kind, v, w in phases:
-        t_start = time.monotonic()
-        while time.monotonic() - t_start < drive_s:
-            if kind == 'unstamped':
-                msg = Twist()
-                msg.linear.x, msg.angular.z = v, w
-                unstamped.publish(msg)
-            else:
-                msg = TwistStamped()
-                now_ns = probe.node.get_clock().now().nanoseconds if kind == 'wall' else gt[-1]
-                common.set_stamp(msg.header.stamp, now_ns)
-                msg.twist.linear.x, msg.twist.angular.z = v, w
-                stamped.publish(msg)
-            probe.spin_until(lambda: False, 0.05)
-        last = gt[-1]
-        assert probe.spin_until(lambda: gt[-1] >= last + int(rest_s * 1e9), 30)
-
-
 @pytest.mark.timeout(240)
 def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
     """test_teleop's drive, recorded: the bag has cmd_vel_unstamped, and `evarobot estimate` of it gives
@@ -180,7 +154,7 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
 
     from evarobot_lowlevel.bag.reader import read_bag
     from evarobot_lowlevel.nodes import common
-    from test_nodes_harness import Probe
+    from test_nodes_harness import Probe, publish_command
 
     domain = free_domain()
     bag, out_csv = tmp_path / 'teleop', tmp_path / 'est.csv'
@@ -196,8 +170,10 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
         unstamped = probe.node.create_publisher(Twist, 'cmd_vel_unstamped', 10)
         assert probe.spin_until(lambda: len(gt) > 25 and stamped.get_subscription_count() >= 3
                                 and unstamped.get_subscription_count() >= 3, 90), proc.poll()
-        _drive(probe, stamped, unstamped, [('wall', 0.4, 0.3), ('unstamped', -0.3, -0.6), ('sim', 0.25, 0.8)],
-               2.0, 1.0, gt)
+        for kind, v, w in (('wall', 0.4, 0.3), ('unstamped', -0.3, -0.6), ('sim', 0.25, 0.8)):  # test_teleop's
+            publish_command(probe, stamped, unstamped, kind, v, w, 2.0, 20.0, lambda: gt[-1])
+            last = gt[-1]
+            assert probe.spin_until(lambda: gt[-1] >= last + 1_000_000_000, 30)  # 1 s at rest
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
         assert proc.returncode == 130, stderr
@@ -239,7 +215,7 @@ def test_a_condition_that_lasts_150_s_is_logged_at_most_five_times() -> None:
     for k in range(150_000):
         log(k * 1e-3)
     assert 1 <= len(lines) <= 5 and log.total == 150_000, lines
-    assert lines[-1].endswith(f'in all]') and '150000' not in lines[0]
+    assert lines[-1].endswith('in all]') and '150000' not in lines[0]
     log.clear()  # the condition ended (a command came): the next one is said at once
     assert log(150.5) and len(lines) in (2, 3, 4, 5, 6)
 

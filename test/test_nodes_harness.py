@@ -164,3 +164,26 @@ def child_processes(proc: subprocess.Popen) -> list[tuple[int, str]]:
     lines = subprocess.run(['ps', '-ww', '-o', 'pid=,args=', '--ppid', str(proc.pid)], capture_output=True,
                            text=True).stdout.splitlines()
     return [(int(line.split(None, 1)[0]), line.split(None, 1)[1]) for line in lines]
+
+
+def publish_command(probe: Probe, stamped, unstamped, kind: str, v: float, w: float, seconds: float,
+                    rate_hz: float, sim_ns) -> None:
+    """Drive as a teleop for `seconds` at `rate_hz`: kind 'wall' (TwistStamped on the probe's wall clock),
+    'unstamped' (Twist on cmd_vel_unstamped) or 'sim' (TwistStamped stamped sim_ns(), the graph's time)."""
+    from geometry_msgs.msg import Twist, TwistStamped
+
+    from evarobot_lowlevel.nodes import common
+
+    t_start = time.monotonic()
+    while time.monotonic() - t_start < seconds:
+        if kind == 'unstamped':
+            msg = Twist()
+            msg.linear.x, msg.angular.z = v, w
+            unstamped.publish(msg)
+        else:
+            msg = TwistStamped()
+            now_ns = probe.node.get_clock().now().nanoseconds if kind == 'wall' else sim_ns()
+            common.set_stamp(msg.header.stamp, now_ns)
+            msg.twist.linear.x, msg.twist.angular.z = v, w
+            stamped.publish(msg)
+        probe.spin_until(lambda: False, 1.0 / rate_hz)

@@ -11,14 +11,13 @@ import json
 import math
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
 from conftest import PYTHON, ROOT, ros_env
 from dds_domains import free_domain
-from test_nodes_harness import Probe
+from test_nodes_harness import Probe, publish_command
 
 pytest.importorskip('rclpy')
 
@@ -63,20 +62,8 @@ def test_teleop_commands_followed_and_robot_at_rest_after_they_stop(tmp_path: Pa
         assert max(abs(v) + abs(w) for _, v, w in gt) < 1e-6  # at rest before any command
         windows = []
         for kind, v, w in PHASES:
-            t_start = time.monotonic()
             first_ns = gt[-1][0]
-            while time.monotonic() - t_start < DRIVE_S:
-                if kind == 'unstamped':
-                    msg = Twist()
-                    msg.linear.x, msg.angular.z = v, w
-                    unstamped.publish(msg)
-                else:
-                    msg = TwistStamped()
-                    now_ns = probe.node.get_clock().now().nanoseconds if kind == 'wall' else gt[-1][0]
-                    common.set_stamp(msg.header.stamp, now_ns)
-                    msg.twist.linear.x, msg.twist.angular.z = v, w
-                    stamped.publish(msg)
-                probe.spin_until(lambda: False, 1.0 / RATE_HZ)
+            publish_command(probe, stamped, unstamped, kind, v, w, DRIVE_S, RATE_HZ, lambda: gt[-1][0])
             last_ns = gt[-1][0]  # sim time of (about) the last command
             windows.append((kind, v, w, first_ns, last_ns))
             # Rest in sim time (the graph may run slower than the wall clock on a loaded machine).

@@ -6,8 +6,7 @@ its stamp, and waits for it while cmd_vel still comes: `reference_late` counts t
 it, after reference_wait_s of wall time with no cmd_vel) and wheel_voltage (applied armature voltage,
 every control period: samples without effort get their torque from its mean since the previous sample
 and the motor model). Publishes
-estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass (m minus the robot's mass: the two always
-agree), estimator/prediction_error (e_v in
+estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate and the warnings of estimation.sensors. Service
 estimator/reset.
@@ -108,7 +107,6 @@ class EstimatorNode(Node):
     def _build(self) -> None:
         sc = common.scenario_of(self, common.ESTIMATOR_SECTIONS)
         self.scenario = sc
-        self.robot_mass_kg = sc.robot.mass_kg  # m = robot + payload on every topic (publish)
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
         warm_estimator(sc)  # load the compiled kernels now
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
@@ -232,9 +230,7 @@ class EstimatorNode(Node):
         msg = InertiaStamped()
         common.set_stamp(msg.header.stamp, t_ns)
         msg.header.frame_id = common.BASE_FRAME
-        # One estimate on both topics: payload_mass = m - robot mass. The core never reports a negative
-        # payload (an m below the bare robot's is taken as no payload), so m is the robot's mass then too.
-        msg.inertia.m = self.robot_mass_kg + est.payload_kg
+        msg.inertia.m = est.mass_kg
         msg.inertia.com.x = -est.d_m
         msg.inertia.izz = est.inertia_kg_m2
         self.pub_inertia.publish(msg)
@@ -273,7 +269,7 @@ class EstimatorNode(Node):
             'd_m': _fmt(est.d_m), 'd_std_m': _fmt(est.d_std_m), 'inertia_kg_m2': _fmt(est.inertia_kg_m2),
             'inertia_std_kg_m2': _fmt(est.inertia_std_kg_m2),
             'inertia_with_d_kg_m2': _fmt(est.inertia_with_d_kg_m2), 'excitation': _fmt(est.excitation),
-            'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(self.robot_mass_kg),
+            'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
             'candidate': str(int(est.candidate)), 'mass_drift_share': _fmt(est.mass_drift_share),
             'inertia_drift_share': _fmt(est.inertia_drift_share),
             'samples': str(est.samples), 'rejected': str(est.rejected),
