@@ -279,7 +279,8 @@ class EstimatorNode(Node):
         warnings = (*est.warnings, *sensors['warnings'], *(w for w in (lost, missing) if w))
         stds = {name: getattr(est, name) for name in contract.HUGE_STD}
         huge = [n for n, v in stds.items() if not v == v or v > contract.HUGE_STD[n]]
-        status = DiagnosticStatus(name=contract.DIAGNOSTIC_NAME, hardware_id=contract.HARDWARE_ID)
+        status = DiagnosticStatus(name=self.get_fully_qualified_name(),
+                                  hardware_id=contract.hardware_id(self.get_namespace()))
         if est.excitation < 1.0 or huge or warnings:
             status.level = DiagnosticStatus.WARN
             reasons = (['low excitation'] if est.excitation < 1.0 else []) + [f'large {n}' for n in huge]
