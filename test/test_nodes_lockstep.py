@@ -42,7 +42,8 @@ def test_lost_command_is_held_and_lockstep_goes_on(tmp_path: Path) -> None:
 
         probe.node.create_subscription(JointState, 'joint_states', on_js, common.STEP_QOS)
         nodes.start('plant_node', {'sim.duration_s': 0.2, 'use_sim_time': True, 'lockstep_timeout_s': 0.5,
-                                   'command_timeout_s': 0.1, 'wait_for_subscribers': 1})
+                                   'command_timeout_s': 0.1, 'wait_for_subscribers': 1,
+                                   'command_publisher': 'probe'})  # the probe plays the controller
         assert probe.spin_until(lambda: pub.get_subscription_count() >= 1 and len(stamps) >= 201, 40), \
             (len(stamps), nodes.log('plant_node'))
         period = 1_000_000

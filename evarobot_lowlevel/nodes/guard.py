@@ -4,7 +4,9 @@ Every `guard.watch_period_s` (0.1 s) the guard looks at the topic's publishers i
 there is more than one, no sample can be told apart from a forgery, so every sample is counted and, by default
 (`guard.ignore_suspect_joint_states`), ignored: the controller sends nothing and the estimator holds its
 estimate. Samples whose stamp does not increase are ignored too. Both raise a diagnostics ERROR on
-/diagnostics, once a second, naming the publishers. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
+/diagnostics, at once and then once a second, naming the publishers (node and GID). The status is OK again
+once one publisher is left and no suspect sample came for CLEAR_S (1 s); it is published a few times more
+and then, while all is well, not at all. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
 DDS security's job (SROS2, see docs/security.md).
 
 Why not per message: rclpy (Kilted) hands a subscription callback `(msg, MessageInfo)` with the
@@ -16,11 +18,26 @@ only the SingleThreadedExecutor delivers it.
 
 from __future__ import annotations
 
+import time
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from evarobot_lowlevel.nodes import common
+
+CLEAR_S = 1.0  # the ERROR clears this long after the last suspect sample (with one publisher left)
+OK_REPORTS = 3  # OK statuses published after an ERROR clears
+
+
+def node_fqn(info) -> str:
+    """Fully qualified node name of a TopicEndpointInfo."""
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+
+
+def describe_publisher(info) -> str:
+    """'<node> (gid <hex>)' of a TopicEndpointInfo (get_publishers_info_by_topic)."""
+    return f'{node_fqn(info)} (gid {bytes(info.endpoint_gid[:16]).hex()})'
 
 
 class JointStatesGuard:
@@ -46,11 +63,13 @@ class JointStatesGuard:
         self.watch_timer = node.create_timer(self.watch_s, self.watch, clock=steady)
         self.timer = node.create_timer(1.0, self.report, clock=steady)
         self._checked = False
+        self.last_suspect_s = -float('inf')  # monotonic time of the last suspect sample
+        self.ok_reports = OK_REPORTS  # OK statuses still to publish (after an ERROR cleared)
 
     def watch(self) -> None:
         """Look at the publishers of joint_states: more than one is an error."""
         infos = self.node.get_publishers_info_by_topic(self.topic)
-        self.publishers = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+        self.publishers = [describe_publisher(i) for i in infos]
         crowded = len(infos) > 1
         if crowded and not self.crowded:
             self.seen_crowded = list(self.publishers)
@@ -67,12 +86,14 @@ class JointStatesGuard:
         if not self.crowded:
             return True
         self.foreign += 1
+        self.last_suspect_s = time.monotonic()
         return not self.ignore
 
     def accept_stamp(self, t_ns: int) -> bool:
         """Whether a sample stamped `t_ns` is to be used (stamps must increase)."""
         if self.last_ns is not None and t_ns <= self.last_ns:
             self.stale += 1
+            self.last_suspect_s = time.monotonic()
             if self.stale == 1:
                 self.node.get_logger().error('joint_states: stamp does not increase'
                                              + (': sample ignored' if self.ignore else ''))
@@ -82,16 +103,17 @@ class JointStatesGuard:
 
     @property
     def ok(self) -> bool:
-        """No suspect sample so far."""
-        return not self.foreign and not self.stale
+        """One publisher and no suspect sample for CLEAR_S."""
+        return not self.crowded and time.monotonic() - self.last_suspect_s >= CLEAR_S
 
     def status(self) -> DiagnosticStatus:
-        """ERROR while suspect samples arrive (or ever did), else OK."""
+        """ERROR while a second publisher is there or suspect samples arrive, else OK (counts kept)."""
         status = DiagnosticStatus(name=f'evarobot: joint_states guard ({self.node.get_name()})',
                                   hardware_id='evarobot')
         if self.ok:
             status.level = DiagnosticStatus.OK
-            status.message = 'one publisher, increasing stamps'
+            status.message = (f'one publisher, increasing stamps ({self.foreign} samples from a second publisher '
+                              f'and {self.stale} with a stamp not increasing before)')
         else:
             status.level = DiagnosticStatus.ERROR
             parts = []
@@ -108,9 +130,13 @@ class JointStatesGuard:
         return status
 
     def report(self) -> None:
-        """Publish the guard's ERROR status on /diagnostics (every second while there is one)."""
+        """Publish the guard's status on /diagnostics: every second while ERROR, then OK_REPORTS times OK."""
         if self.ok:
-            return
+            if self.ok_reports >= OK_REPORTS:
+                return
+            self.ok_reports += 1
+        else:
+            self.ok_reports = 0
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.status = [self.status()]

@@ -38,6 +38,7 @@ from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state,
 from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.command_guard import CommandGuard
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
@@ -125,7 +126,7 @@ class PlantNode(Node):
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
         self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
-        self.cmd_decoder = wire.multi_array_decoder(common.VOLTAGE_CMD_LABEL, 4)
+        self.guard = CommandGuard(self, params.motor.supply_voltage_v, self._on_strangers)
         self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
 
         # Every-step messages serialized in place (nodes/wire.py); /clock reused.
@@ -135,6 +136,7 @@ class PlantNode(Node):
         self.create_service(Trigger, 'plant/start', self._on_start)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = None
+        self.own_timer = None  # lockstep, realtime: steps while a stranger publishes (nodes/command_guard.py)
         self.step_timer = None
         self.diag_timer = None
         self.start_timer = None
@@ -174,6 +176,10 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.mode != 'async':
             self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
+            pace_s = self.scenario.sim.control_period_s / (self.rtf if self.mode == 'realtime' else 1.0)
+            self.own_timer = self.create_timer(pace_s, self._on_own_step, clock=self.steady)
+            if not self.guard.stepping():
+                self.own_timer.cancel()
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
                                                 clock=self.steady)
@@ -185,7 +191,7 @@ class PlantNode(Node):
         """Stop stepping (end of the run)."""
         self.finished = True
         self.timing.finish()
-        for timer in (self.watchdog, self.step_timer, self.diag_timer):
+        for timer in (self.watchdog, self.own_timer, self.step_timer, self.diag_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()  # the final one: finished = true, with the run's totals
@@ -231,11 +237,12 @@ class PlantNode(Node):
 
     # ---- commands -------------------------------------------------------------------------------------
     def _on_cmd(self, raw: bytes) -> None:
-        left, right, stamp = common.voltage_cmd_values(self.cmd_decoder.decode(raw))
-        if not self.started or self.finished:
+        command = self.guard.check(raw)  # None: malformed, beyond the supply or while a stranger publishes
+        if command is None or not self.started or self.finished:
             return
+        left, right, stamp = command
         if self.mode != 'async':
-            if stamp is not None and stamp != self.stamp_ns:
+            if stamp != self.stamp_ns:
                 self.stale += 1  # a late answer to a step already taken
                 return
             self.held = (left, right)
@@ -246,8 +253,23 @@ class PlantNode(Node):
             self.held = (left, right)
             self.have_cmd = True
             self.last_cmd_step = self.plant.step_index
-            if stamp is not None:
-                self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
+            self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
+
+    def _on_strangers(self, crowded: bool) -> None:
+        """A stranger came or went (nodes/command_guard.py): 0 V at once, and the plant steps on its own."""
+        if crowded:
+            self.have_cmd = False
+        if self.own_timer is not None and not self.finished:
+            self.own_timer.reset()
+
+    def _on_own_step(self) -> None:
+        """One step at 0 V while a stranger publishes (the controller ignores joint_states then)."""
+        if self.finished or not self.guard.stepping():
+            self.own_timer.cancel()
+            return
+        if self.guard.crowded:
+            self.have_cmd = False
+        self.advance()
 
     def _on_watchdog(self) -> None:
         if self.finished:
@@ -394,6 +416,7 @@ class PlantNode(Node):
             'true_mass_kg': f'{self.plant.params.mass_properties().mass_kg:.9g}',
             'real_time_factor': f'{self.rtf:.9g}' if self.mode == 'realtime' else 'nan',
             'achieved_real_time_factor': f'{self.achieved_rtf():.6g}',
+            **self.guard.values(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])

@@ -1,0 +1,186 @@
+"""CommandGuard: which wheel_voltage_cmd the plant applies, and who else publishes on the plant's topics.
+
+A command is applied only when it is well formed and comes while the expected node is its only publisher:
+
+* layout: exactly the documented one (nodes/common.py): one dimension labelled ``VOLTAGE_CMD_LABEL``,
+  ``data = [left_V, right_V, stamp_sec, stamp_nanosec]``, the stamp whole non-negative numbers
+  (nanoseconds below 1e9);
+* voltages finite and within +-motor.supply_voltage_v;
+* publisher: every `watch_period_s` (0.1 s of wall time) the guard reads the publishers of
+  wheel_voltage_cmd and of joint_states from the ROS graph (`get_publishers_info_by_topic`). On
+  wheel_voltage_cmd only `command_publisher` (default: the controller of the plant's namespace) may
+  publish; on joint_states only the plant. Any other publisher is a stranger, named with its node and
+  its GID on /diagnostics (status ``evarobot: command guard (<plant>)``, ERROR) at once, and the status
+  is OK again at the first look after it has gone.
+
+While a stranger publishes on wheel_voltage_cmd every command is dropped (the graph's default executor,
+the EventsExecutor, gives no per-message publisher GID, nodes/guard.py), so none of the stranger's is
+applied. While a stranger publishes on either topic the plant holds 0 V (the safe state) and steps on its
+own at its pace (`stepping()`), since the controller ignores joint_states then: the plant never freezes.
+Every dropped command is counted by reason (`dropped_<reason>` in the plant's /diagnostics).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn
+
+REASONS = ('malformed', 'non_finite', 'over_supply', 'stranger')
+GRACE_S = 0.5  # the plant steps on its own this long after the last stranger went (the other nodes' guards
+# look at the graph every 0.1 s too)
+
+
+class PublisherWatch:
+    """The publishers of one topic other than the one expected node."""
+
+    def __init__(self, node: Node, topic: str, expected_fqn: str) -> None:
+        """Watch `topic` (resolved in the node's namespace); `expected_fqn` is the one node allowed."""
+        self.node = node
+        self.topic = node.resolve_topic_name(topic)
+        self.expected = expected_fqn
+        self.strangers: list[str] = []
+
+    def look(self) -> bool:
+        """Read the graph; True when the strangers changed."""
+        infos = self.node.get_publishers_info_by_topic(self.topic)
+        mine = [i for i in infos if node_fqn(i) == self.expected]
+        others = [i for i in infos if node_fqn(i) != self.expected]
+        # Two nodes under the expected name: no telling which is the right one, both are named.
+        strangers = sorted(describe_publisher(i) for i in others + (mine if len(mine) > 1 else []))
+        changed = strangers != self.strangers
+        self.strangers = strangers
+        return changed
+
+
+def _layout_values(msg) -> tuple | None:
+    """data of a wheel_voltage_cmd deserialized the slow way, None unless its layout is the documented one."""
+    dims = msg.layout.dim
+    if len(dims) != 1 or dims[0].label != common.VOLTAGE_CMD_LABEL or dims[0].size != 4 or len(msg.data) != 4:
+        return None
+    return tuple(msg.data)
+
+
+class CommandGuard:
+    """`check(raw)` -> (left V, right V, stamp ns) of a command to apply, or None (dropped, counted)."""
+
+    def __init__(self, node: Node, supply_voltage_v: float, on_change: Callable[[bool], None] | None = None) -> None:
+        """Declare the guard's parameters, watch the publishers, report once a second on /diagnostics."""
+        self.node = node
+        self.supply_v = float(supply_voltage_v)
+        ns = node.get_namespace().rstrip('/')
+        expected = common.declare(node, 'command_publisher', 'controller', 'the only node whose wheel_voltage_cmd '
+                                  'is applied: a name in the plant namespace, or a fully qualified one')
+        self.expected_cmd = expected if expected.startswith('/') else f'{ns}/{expected}'
+        watch_s = common.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at the '
+                                 'publishers of wheel_voltage_cmd and joint_states', low=0.01, high=60.0)
+        self.cmd_watch = PublisherWatch(node, 'wheel_voltage_cmd', self.expected_cmd)
+        self.js_watch = PublisherWatch(node, 'joint_states', node.get_fully_qualified_name())
+        self.decoder = wire.Decoder(wire.multi_array_layout(common.VOLTAGE_CMD_LABEL, 4), Float64MultiArray,
+                                    [('data',)], _layout_values)
+        self.dropped = dict.fromkeys(REASONS, 0)
+        self.accepted = 0
+        self.on_change = None
+        self.last_crowded_s = -math.inf
+        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watch_timer = node.create_timer(watch_s, self.watch, clock=steady)
+        self.report_timer = node.create_timer(1.0, self.report, clock=steady)
+        self.watch()
+        self.on_change = on_change
+
+    # ---- publishers -------------------------------------------------------------------------------------
+    @property
+    def crowded(self) -> bool:
+        """A stranger publishes on wheel_voltage_cmd or joint_states (at the latest look)."""
+        return bool(self.cmd_watch.strangers or self.js_watch.strangers)
+
+    def stepping(self) -> bool:
+        """The plant steps on its own: a stranger is there, or went less than GRACE_S ago."""
+        return self.crowded or time.monotonic() - self.last_crowded_s < GRACE_S
+
+    def watch(self) -> None:
+        """Look at the publishers; say at once when the strangers changed."""
+        changed = self.cmd_watch.look() | self.js_watch.look()
+        if self.crowded:
+            self.last_crowded_s = time.monotonic()
+        if not changed:
+            return
+        log = self.node.get_logger()
+        for watch in (self.cmd_watch, self.js_watch):
+            if watch.strangers:
+                log.error(f'{watch.topic}: published by {", ".join(watch.strangers)} besides the expected '
+                          'node: no command is applied (0 V) while it stays')
+        if not self.crowded:
+            log.info('no stranger publishes on wheel_voltage_cmd or joint_states any more')
+        self.report()
+        if self.on_change is not None:
+            self.on_change(self.crowded)
+
+    # ---- commands ---------------------------------------------------------------------------------------
+    def check(self, raw: bytes) -> tuple[float, float, int] | None:
+        """The command of a raw wheel_voltage_cmd if it is to be applied, else None (counted by reason)."""
+        data = self.decoder.decode(raw)
+        reason = self._refusal(data)
+        if reason is not None:
+            self.dropped[reason] += 1
+            self.node.get_logger().warning(f'wheel_voltage_cmd dropped ({reason})', throttle_duration_sec=1.0)
+            return None
+        self.accepted += 1
+        left, right, sec, nsec = data
+        return float(left), float(right), int(sec) * 1_000_000_000 + int(nsec)
+
+    def _refusal(self, data: tuple | None) -> str | None:
+        if data is None or len(data) != 4:
+            return 'malformed'
+        left, right, sec, nsec = data
+        if not common.finite(left, right):
+            return 'non_finite'
+        if not (common.finite(sec, nsec) and sec >= 0 and 0 <= nsec < 1e9 and sec == int(sec) and nsec == int(nsec)):
+            return 'malformed'
+        if abs(left) > self.supply_v or abs(right) > self.supply_v:
+            return 'over_supply'
+        if self.cmd_watch.strangers:
+            return 'stranger'
+        return None
+
+    @property
+    def dropped_total(self) -> int:
+        """Commands dropped so far."""
+        return sum(self.dropped.values())
+
+    def values(self) -> dict[str, str]:
+        """Counts for the plant's /diagnostics status."""
+        return {'commands_applied': str(self.accepted), 'commands_dropped': str(self.dropped_total),
+                **{f'dropped_{r}': str(n) for r, n in self.dropped.items()}}
+
+    # ---- report -----------------------------------------------------------------------------------------
+    def status(self) -> DiagnosticStatus:
+        """ERROR while a stranger publishes, else OK; the strangers named, the drops counted."""
+        status = DiagnosticStatus(name=f'evarobot: command guard ({self.node.get_fully_qualified_name()})',
+                                  hardware_id='evarobot')
+        parts = [f'{w.topic} also published by {", ".join(w.strangers)}'
+                 for w in (self.cmd_watch, self.js_watch) if w.strangers]
+        status.level = DiagnosticStatus.ERROR if parts else DiagnosticStatus.OK
+        drops = f'{self.dropped_total} commands dropped'
+        status.message = ('; '.join(parts) + f': 0 V ({drops})') if parts else f'one publisher each ({drops})'
+        status.values = [KeyValue(key=k, value=v) for k, v in {
+            **self.values(), 'expected_command_publisher': self.expected_cmd,
+            'strangers_wheel_voltage_cmd': ', '.join(self.cmd_watch.strangers),
+            'strangers_joint_states': ', '.join(self.js_watch.strangers)}.items()]
+        return status
+
+    def report(self) -> None:
+        """Publish the guard's status on /diagnostics."""
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.status = [self.status()]
+        self.pub_diag.publish(msg)
