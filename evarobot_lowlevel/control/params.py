@@ -66,15 +66,28 @@ class LimitParams(Parameters):
     angular_min_acceleration_radps2: float = param(-6.0, -1e3, 0.0, 'dw/dt lower limit')
 
     def __post_init__(self) -> None:
-        """Also check that each minimum lies below its maximum."""
+        """Also check the limits for meaning: min <= 0 < max (the robot can stand still and go forward) for
+        each velocity limit in use, and a rate limit in use lets the speed both rise and fall."""
         super().__post_init__()
         from evarobot_lowlevel.errors import ParameterError
 
         for axis, unit in (('linear', 'mps'), ('angular', 'radps')):
             low = getattr(self, f'{axis}_min_velocity_{unit}')
             high = getattr(self, f'{axis}_max_velocity_{unit}')
+            name_low, name_high = f'limits.{axis}_min_velocity_{unit}', f'limits.{axis}_max_velocity_{unit}'
             if low > high:
-                raise ParameterError(
-                    f'limits.{axis}_min_velocity_{unit} = {low} is invalid: must be <= '
-                    f'limits.{axis}_max_velocity_{unit} ({high})'
-                )
+                raise ParameterError(f'{name_low} = {low} is invalid: must be <= {name_high} ({high})')
+            if getattr(self, f'{axis}_has_acceleration_limits'):
+                for bound, sign, change in (('max', '>', 'rise'), ('min', '<', 'fall')):
+                    name = f'{axis}_{bound}_acceleration_{unit}2'
+                    if getattr(self, name) == 0.0:
+                        raise ParameterError(f'limits.{name} = 0.0 is invalid: must be {sign} 0 while '
+                                             f'{axis}_has_acceleration_limits (else the speed could never {change})')
+            if not getattr(self, f'{axis}_has_velocity_limits'):
+                continue
+            if high <= 0.0:
+                raise ParameterError(f'{name_high} = {high} is invalid: a maximum speed must be > 0 (else the '
+                                     'robot cannot move forward)')
+            if low > 0.0:
+                raise ParameterError(f'{name_low} = {low} is invalid: must be <= 0 (else the robot cannot stop: '
+                                     'a braking command would be raised to it)')

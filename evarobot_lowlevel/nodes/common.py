@@ -41,8 +41,8 @@ VOLTAGE_CMD_LABEL = 'left_v,right_v,stamp_sec,stamp_nanosec'
 
 # Every-step topics: reliable and deep enough that a reader lagging a few hundred steps loses nothing.
 STEP_DEPTH = 2000
-STOP_WATCHDOG_S = 10.0  # a node without data ends at the latest this long after a stop request
-HARD_EXIT_GRACE_S = 2.0  # ... or this much later, from C, if its teardown hangs holding the GIL
+STOP_WATCHDOG_S = 1.2  # a node without data ends at the latest this long after a stop request
+HARD_EXIT_GRACE_S = 0.7  # ... or this much later, from C, if its teardown hangs holding the GIL
 STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 SLOW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -122,6 +122,7 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
     read-only. None: all may change.
     """
     changeable = None if runtime is None else tuple(runtime)
+    lock_use_sim_time(node)
     for section in sections:
         cls = COMPONENTS[section]
         defaults = cls()
@@ -137,6 +138,23 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
                               integer=ftype is int, read_only=fixed)
             default = ftype(getattr(defaults, field.name))
             node.declare_parameter(name, default, desc)
+
+
+def lock_use_sim_time(node: Node) -> None:
+    """Refuse any later change of `use_sim_time` (the node's clock is chosen at start); idempotent."""
+    if getattr(node, '_evarobot_sim_time_locked', False):
+        return
+    node._evarobot_sim_time_locked = True  # noqa: SLF001 - a flag of ours on the node
+    start_value = node.get_parameter('use_sim_time').value
+
+    def callback(params: list) -> SetParametersResult:
+        for p in params:
+            if p.name == 'use_sim_time' and p.value != start_value:
+                return SetParametersResult(successful=False, reason=f'use_sim_time is read-only after start '
+                                           f'(it is {str(start_value).lower()}): restart the node to change it')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
 
 
 def _matches(name: str, allowed: Sequence[str]) -> bool:
