@@ -264,11 +264,11 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     lost = int(final['lost_joint_states'])
     assert lost > 0 and final['level'] == DiagnosticStatus.WARN, final
     assert 'messages lost' in final['message'] and 'joint_states' in final['message'], final['message']
-    # Every sample is used or counted missing by the stamps. DDS's own count falls short on joint_states
-    # (5930 reported where the stamps and wheel_voltage's count say 6084), so it is a lower bound.
+    # Every sample is used or counted missing by the stamps; lost_joint_states is that count (the nodes no
+    # longer use DDS's message_lost event, whose handling can deadlock: nodes/input_loss.py).
     missing = int(final['joint_states_missing'])
     assert int(final['samples']) + int(final['rejected']) + missing == end_ns // 1_000_000 + 1, final
-    assert 0 < lost <= missing and 'missing by their stamps' in final['message'], final
+    assert 0 < lost == missing and 'missing by their stamps' in final['message'], final
     log = nodes.log('estimator_node')
     assert 'joint_states: ' in log and 'messages lost before they reached estimator' in log, log
     # After the stall the backlog it reads is seconds behind the plant: cmd_vel stamps are judged against the

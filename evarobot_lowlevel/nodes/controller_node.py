@@ -79,7 +79,7 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
                          tolerance_s: float = STAMP_TOLERANCE_S, qos=common.STEP_QOS,
                          lost: LostInput | None = None, input_ns=None) -> None:
     """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
-    cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` counts what DDS reports lost on both.
+    cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` lists both in its counts.
 
     t_ns is None (time it by arrival) for a Twist, a zero stamp, or a stamp more than `tolerance_s` from
     now_ns() (default: the node's clock) and from input_ns() if given (the time of the input a node that

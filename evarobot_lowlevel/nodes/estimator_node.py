@@ -12,10 +12,10 @@ second, with the velocity method, the input rate and the warnings of estimation.
 estimator/reset.
 
 The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
-keep every sample received, and what DDS reports lost is counted per topic (`lost_<topic>` in
-/diagnostics, a WARN and a logged error; nodes/input_loss.py). `joint_states_missing` counts the samples
-missing by their stamps at joint_states.rate_hz (the rate the core's stamp filter assumes too): exact for
-a regular stream, where DDS's count fell short; a wrong rate_hz or stamps jittered by more than about a
+keep every sample received, and what is lost is counted per topic (`lost_<topic>` in /diagnostics, a
+WARN and a logged error; nodes/input_loss.py, without DDS's sample-lost event). `joint_states_missing`, and
+with it `lost_joint_states`, counts the samples missing by their stamps at joint_states.rate_hz (the rate
+the core's stamp filter assumes too): exact for a regular stream; a wrong rate_hz or stamps jittered by more than about a
 third of a period make it count samples that were never sent. joint_states that stop while cmd_vel still
 comes (`joint_states_silence_s` of wall time) are a logged error and count in `joint_states_silences`: DDS
 reports nothing when it stops delivering a reader's input (README, Known limits).
@@ -93,6 +93,7 @@ class EstimatorNode(Node):
         self.lost = LostInput(self)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, BEHIND_QOS, raw=True,
                                  event_callbacks=self.lost.events('joint_states'))
+        self.lost.count_from('joint_states', lambda: self.js_missing)  # by their stamps (nodes/input_loss.py)
         self.volt_decoder = wire.multi_array_decoder('wheel', 2)
         self.create_subscription(Float64MultiArray, 'wheel_voltage', self._on_voltage, BEHIND_QOS, raw=True,
                                  event_callbacks=self.lost.events('wheel_voltage'))

@@ -32,7 +32,7 @@ from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.nodes import common
-from evarobot_lowlevel.nodes.input_loss import LostInput
+from evarobot_lowlevel.nodes.input_loss import LostInput, StampGaps
 
 # Relative names are resolved in the recorder's namespace; absolute ones are global.
 TOPICS: dict[str, str] = {
@@ -53,6 +53,7 @@ TOPICS: dict[str, str] = {
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
 LATCHED = ('reference/path', 'plant/true_inertia')
+GAP_TOPICS = ('/clock', 'joint_states')  # regular streams whose losses are counted by their stamps
 # Types whose first field is a std_msgs/Header or builtin_interfaces/Time.
 STAMPED = {'rosgraph_msgs/msg/Clock', 'geometry_msgs/msg/TwistStamped', 'sensor_msgs/msg/JointState',
            'nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped', 'nav_msgs/msg/Path',
@@ -101,6 +102,7 @@ class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         """Open the bag and subscribe every contract topic."""
         super().__init__('recorder', **kwargs)
+        common.lock_use_sim_time(self)
         self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
                                        'empty = evarobot_<pid>')
         self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
@@ -128,7 +130,7 @@ class RecorderNode(Node):
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
-        self.lost = LostInput(self)  # messages DDS reports lost before they reached the recorder
+        self.lost = LostInput(self)  # messages lost before they reached the recorder, by stamps (GAP_TOPICS)
         self.latest_ns = 0
         self.closed = False
         for name, msgtype in TOPICS.items():
@@ -140,9 +142,9 @@ class RecorderNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
-            events = self.lost.events(resolved)
-            self.create_subscription(message_class(msgtype), name, self._callback(resolved, msgtype), qos, raw=True,
-                                     event_callbacks=events)
+            self.lost.events(resolved)  # no message_lost event callbacks (nodes/input_loss.py)
+            callback = self._callback(resolved, msgtype, StampGaps() if name in GAP_TOPICS else None)
+            self.create_subscription(message_class(msgtype), name, callback, qos, raw=True)
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
         self.error: BaseException | None = None
@@ -200,9 +202,10 @@ class RecorderNode(Node):
         finally:
             writer.close()
 
-    def _callback(self, topic: str, msgtype: str):
+    def _callback(self, topic: str, msgtype: str, gaps: StampGaps | None = None):
         stamped = msgtype in STAMPED
         counts = self.counts
+        lost = self.lost
 
         def on_message(raw: bytes) -> None:
             if self.writer is None:
@@ -211,6 +214,10 @@ class RecorderNode(Node):
                 self._connect(topic, msgtype)
             if stamped:
                 t_ns = header_stamp_ns(raw)
+                if gaps is not None and t_ns > 0:
+                    missing = gaps.missing(t_ns)
+                    if missing:
+                        lost.add(topic, missing)
                 if t_ns > self.latest_ns:
                     self.latest_ns = t_ns
                 elif t_ns <= 0:
