@@ -48,10 +48,12 @@ class PublisherWatch:
         self.topic = node.resolve_topic_name(topic)
         self.expected = expected_fqn
         self.strangers: list[str] = []
+        self.count = 0  # publishers at the latest look
 
     def look(self) -> bool:
         """Read the graph; True when the strangers changed."""
         infos = self.node.get_publishers_info_by_topic(self.topic)
+        self.count = len(infos)
         mine = [i for i in infos if node_fqn(i) == self.expected]
         others = [i for i in infos if node_fqn(i) != self.expected]
         # Two nodes under the expected name: no telling which is the right one, both are named.
@@ -88,6 +90,7 @@ class CommandGuard:
                                     [('data',)], _layout_values)
         self.dropped = dict.fromkeys(REASONS, 0)
         self.accepted = 0
+        self._logged_s = -math.inf
         self.on_change = None
         self.last_crowded_s = -math.inf
         self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
@@ -132,7 +135,10 @@ class CommandGuard:
         reason = self._refusal(data)
         if reason is not None:
             self.dropped[reason] += 1
-            self.node.get_logger().warning(f'wheel_voltage_cmd dropped ({reason})', throttle_duration_sec=1.0)
+            now = time.monotonic()
+            if now - self._logged_s >= 1.0:  # once a second (cheaper than the logger's throttle at 1 kHz)
+                self._logged_s = now
+                self.node.get_logger().warning(f'wheel_voltage_cmd dropped ({reason}; {self.dropped_total} so far)')
             return None
         self.accepted += 1
         left, right, sec, nsec = data
@@ -148,6 +154,8 @@ class CommandGuard:
             return 'malformed'
         if abs(left) > self.supply_v or abs(right) > self.supply_v:
             return 'over_supply'
+        if self.node.count_publishers(self.cmd_watch.topic) != self.cmd_watch.count:
+            self.watch()  # a publisher came since the last look: look now, before anything of it is applied
         if self.cmd_watch.strangers:
             return 'stranger'
         return None

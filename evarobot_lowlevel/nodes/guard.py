@@ -5,7 +5,7 @@ there is more than one, no sample can be told apart from a forgery, so every sam
 (`guard.ignore_suspect_joint_states`), ignored: the controller sends nothing and the estimator holds its
 estimate. Samples whose stamp does not increase are ignored too. Both raise a diagnostics ERROR on
 /diagnostics, at once and then once a second, naming the publishers (node and GID). The status is OK again
-once one publisher is left and no suspect sample came for CLEAR_S (1 s); it is published a few times more
+once one publisher is left and no suspect sample came for CLEAR_S (0.5 s); it is published a few times more
 and then, while all is well, not at all. This stops accidents and naive forgeries on a shared DDS domain; keeping hostile nodes out is
 DDS security's job (SROS2, see docs/security.md).
 
@@ -26,7 +26,7 @@ from rclpy.node import Node
 
 from evarobot_lowlevel.nodes import common
 
-CLEAR_S = 1.0  # the ERROR clears this long after the last suspect sample (with one publisher left)
+CLEAR_S = 0.5  # the ERROR clears this long after the last suspect sample (with one publisher left)
 OK_REPORTS = 3  # OK statuses published after an ERROR clears
 
 

@@ -44,6 +44,8 @@ from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
 
 MODES = ('lockstep', 'realtime', 'async')
+OWN_TICK_S = 0.01  # while a stranger publishes, the plant steps on its own this often (the steps due)
+OWN_MAX_STEPS = 10  # ... at most this many per tick
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
 
 
@@ -176,10 +178,9 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.mode != 'async':
             self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
-            pace_s = self.scenario.sim.control_period_s / (self.rtf if self.mode == 'realtime' else 1.0)
-            self.own_timer = self.create_timer(pace_s, self._on_own_step, clock=self.steady)
-            if not self.guard.stepping():
-                self.own_timer.cancel()
+            # Always running (cancel and reset under the EventsExecutor left it, and the watchdog, silent;
+            # see advance): it does nothing unless a stranger is there.
+            self.own_timer = self.create_timer(OWN_TICK_S, self._on_own_step, clock=self.steady)
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
                                                 clock=self.steady)
@@ -256,20 +257,27 @@ class PlantNode(Node):
             self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
 
     def _on_strangers(self, crowded: bool) -> None:
-        """A stranger came or went (nodes/command_guard.py): 0 V at once, and the plant steps on its own."""
+        """A stranger came or went (nodes/command_guard.py): 0 V at once (the plant then steps on its own)."""
         if crowded:
             self.have_cmd = False
-        if self.own_timer is not None and not self.finished:
-            self.own_timer.reset()
 
     def _on_own_step(self) -> None:
-        """One step at 0 V while a stranger publishes (the controller ignores joint_states then)."""
+        """While a stranger publishes (the controller ignores joint_states then): the steps due, at 0 V.
+
+        Due: realtime, those whose wall-clock time has come; lockstep, one per control period of wall time
+        (OWN_TICK_S / control_period_s per tick). At most OWN_MAX_STEPS per tick.
+        """
         if self.finished or not self.guard.stepping():
-            self.own_timer.cancel()
             return
         if self.guard.crowded:
             self.have_cmd = False
-        self.advance()
+        if self.mode == 'realtime':
+            due = int((time.monotonic_ns() - self.timing.pace_t0_ns) / self.timing.pace_period_ns)
+        else:
+            due = self.plant.step_index + int(round(OWN_TICK_S / self.scenario.sim.control_period_s))
+        due = min(due, self.plant.step_index + OWN_MAX_STEPS)
+        while self.plant.step_index < due and not self.finished:
+            self.advance(reset_watchdog=False)
 
     def _on_watchdog(self) -> None:
         if self.finished:
@@ -340,8 +348,13 @@ class PlantNode(Node):
         return self.held
 
     # ---- stepping -------------------------------------------------------------------------------------
-    def advance(self) -> None:
-        """Integrate one period with the current command and publish the new step."""
+    def advance(self, reset_watchdog: bool = True) -> None:
+        """Integrate one period with the current command and publish the new step.
+
+        `reset_watchdog` false from another timer's callback: resetting a timer from a timer callback under
+        the EventsExecutor left its timers firing in bursts or not at all (the watchdog then finds the
+        step recent and does nothing).
+        """
         if self.finished:
             return
         if self._schedule and self._schedule[0][0] <= self.plant.step_index:
@@ -357,7 +370,7 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.stop_at_end and self.plant.step_index >= self.total_steps:
             self.stop()
-        elif self.watchdog is not None:
+        elif self.watchdog is not None and reset_watchdog:
             self.watchdog.reset()
 
     def _update_odom(self) -> None:

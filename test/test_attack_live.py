@@ -1,0 +1,276 @@
+"""Live forgers against a realtime plant and its controller (real nodes over DDS, a real forging rclpy node).
+
+One graph per module (plant in realtime mode, controller; EventsExecutor as `evarobot run`), attacked case
+after case by a node of the test: bad wheel_voltage_cmd arrays at 1 kHz (length 0, 1, 2, 10; NaN; beyond
+the supply; well-formed +-12 V answering each step) and a second joint_states publisher. Each case asserts
+that no applied voltage is beyond the supply, no forged command is applied, the plant's time never runs
+ahead of the wall clock (beyond its documented pacing slack) and does not freeze, the forger is named
+(node and GID) on /diagnostics within 1 s and the status is OK again within 2 s after it went, and the drop
+is counted under its reason. Then the parameter meaning checks, over the parameter services.
+"""
+
+from __future__ import annotations
+
+from dds_domains import free_domain
+
+import time
+
+import pytest
+
+from test_nodes_harness import Nodes, Probe
+
+pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes.plant_timing import PACE_SLACK_NS  # noqa: E402
+
+SUPPLY_V = 12.0
+GUARD = 'evarobot: command guard (/plant)'
+
+
+class Graph:
+    """The probe's view of the running graph: joint_states arrivals, applied voltages, guard statuses."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        self.js: list[tuple[int, float]] = []  # (stamp ns, arrival monotonic s)
+        self.volts: list[tuple[float, float, float]] = []  # (left V, right V, arrival)
+        self.guard: list[tuple[float, DiagnosticStatus]] = []  # (arrival, command guard status)
+        self.plant: list[tuple[float, int]] = []  # (arrival, steps) of the plant's own status
+        node = probe.node
+        node.create_subscription(JointState, 'joint_states', self._on_js, common.STEP_QOS)
+        node.create_subscription(Float64MultiArray, 'wheel_voltage',
+                                 lambda m: self.volts.append((m.data[0], m.data[1], time.monotonic())), common.STEP_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
+
+    def _on_js(self, msg: JointState) -> None:
+        self.js.append((common.ns_of(msg.header.stamp), time.monotonic()))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        self.guard.extend((now, s) for s in msg.status if s.name == GUARD)
+        self.plant.extend((now, int(_values(s)['steps'])) for s in msg.status if s.name == 'evarobot_lowlevel/plant')
+
+    def spin(self, seconds: float) -> None:
+        self.probe.spin_until(lambda: False, seconds)
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory):
+    domain = free_domain(keep=True)
+    tmp = tmp_path_factory.mktemp('attack')
+    nodes, probe = Nodes(domain, tmp), Probe(domain)
+    view = Graph(probe)
+    params = {'use_sim_time': True, 'sim.duration_s': 600.0, 'trajectory.kind': 'line',
+              'disturbance.std_nm': 0.0}
+    try:
+        nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
+        nodes.start('plant_node', {**params, 'mode': 'realtime', 'wait_for_subscribers': 2,
+                                   'lockstep_timeout_s': 0.05})
+        assert probe.spin_until(lambda: len(view.js) > 500, 120), nodes.log('plant_node')
+        yield nodes, view
+    finally:
+        nodes.stop()
+        probe.close()
+
+
+FORGER = r"""
+import math, sys, time
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from evarobot_lowlevel.nodes import common
+
+name, topic, case = sys.argv[1:4]
+rclpy.init()
+node = rclpy.create_node(name)
+latest = [0]
+node.create_subscription(JointState, 'joint_states', lambda m: latest.__setitem__(0, common.ns_of(m.header.stamp)),
+                         common.STEP_QOS)
+
+
+def array(data, label='x'):
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=1)]
+    msg.data = [float(v) for v in data]
+    return msg
+
+
+def stamped(left, right):
+    return common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, left, right, latest[0])
+
+
+def joint_states():
+    msg = JointState()
+    common.set_stamp(msg.header.stamp, latest[0] + 500_000)
+    msg.name = list(common.JOINT_NAMES)
+    msg.position, msg.velocity, msg.effort = [0.0, 0.0], [50.0, -50.0], [0.0, 0.0]
+    return msg
+
+
+make = {
+    'length_0': lambda: array([]), 'length_1': lambda: array([12.0]), 'length_2_12V': lambda: array([12.0, -12.0]),
+    'length_10': lambda: array([11.0] * 10), 'wrong_label': lambda: array(list(stamped(11.0, -11.0).data)),
+    'nan': lambda: stamped(math.nan, math.nan), 'beyond_supply': lambda: stamped(13.0, -13.0),
+    'stamped_12V': lambda: stamped(12.0, -12.0), 'joint_states': joint_states,
+}[case]
+pub = node.create_publisher(JointState if topic == 'joint_states' else Float64MultiArray, topic, common.STEP_QOS)
+ex = SingleThreadedExecutor()
+ex.add_node(node)
+end = time.monotonic() + 20.0
+while pub.get_subscription_count() < 1 and time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.01)
+print('matched', time.monotonic(), flush=True)
+node.create_timer(0.001, lambda: pub.publish(make()))
+end = time.monotonic() + 2.0
+while time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.01)
+node.destroy_publisher(pub)
+print('gone', time.monotonic(), flush=True)
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+# case -> (reason the plant drops it, forged voltages or None)
+CASES = {
+    'length_0': ('malformed', None),
+    'length_1': ('malformed', None),
+    'length_2_12V': ('malformed', (12.0, -12.0)),
+    'length_10': ('malformed', (11.0, 11.0)),
+    'wrong_label': ('malformed', (11.0, -11.0)),
+    'nan': ('non_finite', None),
+    'beyond_supply': ('over_supply', (13.0, -13.0)),
+    'stamped_12V': ('stranger', (12.0, -12.0)),
+}
+
+
+def _values(status: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _attack(graph, name: str, topic: str, case: str) -> tuple[float, float]:
+    """A forger process (node `name`) publishes `case` on `topic` at 1 kHz for 2 s; returns the monotonic
+    times it was matched with the plant (discovery is DDS's) and its publisher was gone."""
+    import subprocess
+    import sys
+
+    nodes, view = graph
+    proc = subprocess.Popen([sys.executable, '-c', FORGER, name, topic, case], env=nodes.env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    times: dict[str, float] = {}
+    try:
+        view.probe.spin_until(lambda: proc.poll() is not None, 120.0)  # the probe listens meanwhile
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out = proc.communicate()[0]
+    for line in out.splitlines():
+        word, _, value = line.partition(' ')
+        if word in ('matched', 'gone'):
+            times[word] = float(value)
+    assert set(times) == {'matched', 'gone'}, out
+    return times['matched'], times['gone']
+
+
+def _check_common(graph, name: str, start: float, end: float, topic: str) -> dict[str, str]:
+    """Named within 1 s, OK within 2 s after, plant never ahead of the wall clock and not frozen."""
+    nodes, view = graph
+    view.probe.spin_until(lambda: any(t > end and s.level == DiagnosticStatus.OK for t, s in view.guard), 3.0)
+    errors = [(t, s) for t, s in view.guard if start - 0.5 <= t <= end and s.level == DiagnosticStatus.ERROR
+              and ' (gid ' in _values(s)[f'strangers_{topic}']]
+    assert errors, ([s.message for _, s in view.guard[-5:]], nodes.log('plant_node')[-3000:])
+    assert errors[0][0] - start <= 1.0, f'named {errors[0][0] - start:.2f} s after the forger started'
+    # The node's name comes with DDS's discovery info, which may follow the endpoint's: by the attack's end.
+    named = [s for _, s in errors if f'/{name} (gid ' in _values(s)[f'strangers_{topic}']]
+    assert named and name in named[0].message, [s.message for _, s in errors]
+    cleared = [t for t, s in view.guard if t > end and s.level == DiagnosticStatus.OK]
+    assert cleared and cleared[0] - end <= 2.0, (cleared[:1], end, [s.message for _, s in view.guard[-3:]])
+    # Realtime: stamp - arrival never grows beyond the pacing slack over its best early value.
+    offsets = [stamp * 1e-9 - arrival for stamp, arrival in view.js]
+    base = max(offsets[:50])
+    ahead = max(offsets) - base
+    assert ahead <= PACE_SLACK_NS * 1e-9 + 0.003, f'plant time {ahead * 1e3:.1f} ms ahead of the wall clock'
+    # Not frozen: the plant's steps (its own 1 Hz status) went on during the attack and after it at a tenth of
+    # the pace they had before it at least (a frozen plant took 0.4 %). The machine may be too loaded for real
+    # time, and the forged messages the plant reads and drops take their share of its CPU.
+    before = [(t, n) for t, n in view.plant if start - 4.0 <= t <= start]
+    during = [(t, n) for t, n in view.plant if start <= t]
+    assert len(before) >= 2 and len(during) >= 2, view.plant[-8:]
+
+    def pace(points):
+        return (points[-1][1] - points[0][1]) / (points[-1][0] - points[0][0])
+
+    assert pace(during) >= 0.1 * pace(before), f'{pace(during):.0f} steps/s during, {pace(before):.0f} before'
+    # Nothing beyond the supply was ever applied.
+    assert max(max(abs(l_v), abs(r_v)) for l_v, r_v, _ in view.volts) <= SUPPLY_V
+    return _values(view.guard[-1][1])
+
+
+@pytest.mark.parametrize('case', list(CASES))
+def test_forged_commands_are_dropped_named_and_cleared(graph, case):
+    reason, forged = CASES[case]
+    nodes, view = graph
+    before = int(_values(view.guard[-1][1])[f'dropped_{reason}']) if view.guard else 0
+    n_volts = len(view.volts)
+    name = f'forger_{case}'
+    start, end = _attack(graph, name, 'wheel_voltage_cmd', case)
+    values = _check_common(graph, name, start, end, 'wheel_voltage_cmd')
+    assert int(values[f'dropped_{reason}']) > before, values
+    if forged is not None:
+        applied = [(l_v, r_v) for l_v, r_v, _ in view.volts[n_volts:]]
+        assert all(abs(l_v - forged[0]) > 1e-9 or abs(r_v - forged[1]) > 1e-9 for l_v, r_v in applied), case
+
+
+def test_second_joint_states_publisher_is_named_and_does_not_freeze_the_plant(graph):
+    nodes, view = graph
+    start, end = _attack(graph, 'forger_joint_states', 'joint_states', 'joint_states')
+    _check_common(graph, 'forger_joint_states', start, end, 'joint_states')
+    # After the forger has gone the controller answers again: commands are applied.
+    applied = int(_values(view.guard[-1][1])['commands_applied'])
+    assert view.probe.spin_until(lambda: int(_values(view.guard[-1][1])['commands_applied']) > applied + 100, 5), \
+        nodes.log('controller_node')[-2000:]
+
+
+def _set(graph, node: str, name: str, value) -> tuple[bool, str]:
+    nodes, view = graph
+    client = view.probe.node.create_client(SetParameters, f'/{node}/set_parameters')
+    try:
+        # Matched both ways before the request (test_node_params.py: else its reply can be lost).
+        assert view.probe.spin_until(client.service_is_ready, 30.0)
+        view.spin(1.0)
+        if isinstance(value, bool):
+            pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+        else:
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+        assert view.probe.spin_until(future.done, 30.0)
+        result = future.result().results[0]
+        return result.successful, result.reason
+    finally:
+        view.probe.node.destroy_client(client)
+
+
+@pytest.mark.parametrize('node, name, value, words', [
+    ('controller', 'limits.linear_max_velocity_mps', -1.0, 'must be > 0'),
+    ('controller', 'limits.angular_max_velocity_radps', 0.0, 'must be > 0'),
+    ('controller', 'limits.linear_min_velocity_mps', 0.5, 'must be <= 0'),
+    ('controller', 'limits.linear_min_velocity_mps', 5.0, 'must be <='),
+    ('controller', 'limits.linear_max_acceleration_mps2', 0.0, 'must be > 0'),
+    ('controller', 'use_sim_time', False, 'read-only'),
+    ('plant', 'use_sim_time', False, 'read-only'),
+    ('plant', 'payload.mass_kg', -1.0, 'out of range'),
+])
+def test_meaningless_parameters_are_refused_with_a_reason(graph, node, name, value, words):
+    ok, reason = _set(graph, node, name, value)
+    assert not ok and words in reason, (ok, reason)
+
+
+def test_a_meaningful_limit_is_accepted(graph):
+    assert _set(graph, 'controller', 'limits.linear_max_velocity_mps', 1.5) == (True, '')
