@@ -200,9 +200,12 @@ def _check_common(graph, name: str, start: float, end: float, topic: str) -> dic
     # Not frozen: the plant's steps (its own 1 Hz status) went on during the attack and after it at a tenth of
     # the pace they had before it at least (a frozen plant took 0.4 %). The machine may be too loaded for real
     # time, and the forged messages the plant reads and drops take their share of its CPU.
+    # Its status may come in bursts (a loaded plant's timers catch up): the spans must cover a second.
+    view.probe.spin_until(lambda: view.plant[-1][0] - start >= 1.0 + (end - start), 5.0)
     before = [(t, n) for t, n in view.plant if start - 4.0 <= t <= start]
     during = [(t, n) for t, n in view.plant if start <= t]
     assert len(before) >= 2 and len(during) >= 2, view.plant[-8:]
+    assert before[-1][0] - before[0][0] >= 1.0 and during[-1][0] - during[0][0] >= 1.0, (before, during)
 
     def pace(points):
         return (points[-1][1] - points[0][1]) / (points[-1][0] - points[0][0])

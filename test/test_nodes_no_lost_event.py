@@ -1,0 +1,53 @@
+"""No node of the package subscribes DDS's message_lost event (its Fast DDS handling can deadlock with a
+shared-memory thread, nodes/input_loss.py); losses are counted from stamps instead."""
+
+from __future__ import annotations
+
+from dds_domains import free_domain
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from evarobot_lowlevel.nodes.input_loss import StampGaps  # noqa: E402
+
+
+def test_no_subscription_of_the_graph_has_event_handlers(tmp_path):
+    import rclpy
+
+    from evarobot_lowlevel.nodes.controller_node import ControllerNode
+    from evarobot_lowlevel.nodes.estimator_node import EstimatorNode
+    from evarobot_lowlevel.nodes.plant_node import PlantNode
+    from evarobot_lowlevel.nodes.recorder_node import RecorderNode
+    from evarobot_lowlevel.nodes.trajectory_node import TrajectoryNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=free_domain())
+    nodes = []
+    try:
+        from rclpy.parameter import Parameter
+
+        nodes = [cls(context=context) for cls in (ControllerNode, EstimatorNode, PlantNode, TrajectoryNode)]
+        nodes.append(RecorderNode(context=context, parameter_overrides=[
+            Parameter('bag_path', value=str(tmp_path / 'bag'))]))
+        subscriptions = [(n.get_name(), s.topic_name, s.event_handlers) for n in nodes for s in n.subscriptions]
+        assert len(subscriptions) >= 20, subscriptions
+        assert all(not handlers for _, _, handlers in subscriptions), [s for s in subscriptions if s[2]]
+    finally:
+        for n in nodes:
+            getattr(n, 'close', lambda: None)()
+            n.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('holes, jitter_ns, expected', [
+    ((), 0, 0), ((5,), 0, 1), ((5, 50, 51, 52), 0, 4), ((3, 30), 200_000, 2), ((), 200_000, 0),
+])
+def test_stamp_gaps_count_missing_samples(holes, jitter_ns, expected):
+    """A 1 kHz stream with the samples `holes` removed and stamps jittered by +-jitter_ns."""
+    import random
+
+    rng = random.Random(7)
+    gaps = StampGaps()
+    stamps = [k * 1_000_000 + rng.randint(-jitter_ns, jitter_ns) for k in range(200) if k not in holes]
+    assert sum(gaps.missing(t) for t in stamps) == expected
