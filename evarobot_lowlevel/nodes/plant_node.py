@@ -178,8 +178,8 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.mode != 'async':
             self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
-            # Always running (cancel and reset under the EventsExecutor left it, and the watchdog, silent;
-            # see advance): it does nothing unless a stranger is there.
+            # Always running (cancelled and reset from another timer's callback under the EventsExecutor it
+            # stayed silent, see advance): it does nothing unless a stranger is there.
             self.own_timer = self.create_timer(OWN_TICK_S, self._on_own_step, clock=self.steady)
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
@@ -351,9 +351,9 @@ class PlantNode(Node):
     def advance(self, reset_watchdog: bool = True) -> None:
         """Integrate one period with the current command and publish the new step.
 
-        `reset_watchdog` false from another timer's callback: resetting a timer from a timer callback under
-        the EventsExecutor left its timers firing in bursts or not at all (the watchdog then finds the
-        step recent and does nothing).
+        `reset_watchdog` false from another timer's callback: a timer reset from another timer's callback
+        under the EventsExecutor was seen to leave both silent; without the reset the watchdog finds the
+        step recent and does nothing.
         """
         if self.finished:
             return
