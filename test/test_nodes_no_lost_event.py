@@ -30,9 +30,15 @@ def test_no_subscription_of_the_graph_has_event_handlers(tmp_path):
         nodes = [cls(context=context) for cls in (ControllerNode, EstimatorNode, PlantNode, TrajectoryNode)]
         nodes.append(RecorderNode(context=context, parameter_overrides=[
             Parameter('bag_path', value=str(tmp_path / 'bag'))]))
-        subscriptions = [(n.get_name(), s.topic_name, s.event_handlers) for n in nodes for s in n.subscriptions]
+        from rclpy.event_handler import QoSSubscriptionEventType
+
+        lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
+        subscriptions = [(n.get_name(), s.topic_name, [h.event_type for h in s.event_handlers])
+                         for n in nodes for s in n.subscriptions]
         assert len(subscriptions) >= 20, subscriptions
-        assert all(not handlers for _, _, handlers in subscriptions), [s for s in subscriptions if s[2]]
+        # rclpy's default handlers (incompatible QoS and type) stay; no message_lost one anywhere.
+        assert any(types for _, _, types in subscriptions), subscriptions
+        assert [s for s in subscriptions if lost in s[2]] == []
     finally:
         for n in nodes:
             getattr(n, 'close', lambda: None)()
