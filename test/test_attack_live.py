@@ -42,7 +42,6 @@ class Graph:
         self.js: list[tuple[int, float]] = []  # (stamp ns, arrival monotonic s)
         self.volts: list[tuple[float, float, float]] = []  # (left V, right V, arrival)
         self.guard: list[tuple[float, DiagnosticStatus]] = []  # (arrival, command guard status)
-        self.plant: list[tuple[float, int]] = []  # (arrival, steps) of the plant's own status
         node = probe.node
         node.create_subscription(JointState, 'joint_states', self._on_js, common.STEP_QOS)
         node.create_subscription(Float64MultiArray, 'wheel_voltage',
@@ -55,7 +54,6 @@ class Graph:
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
         self.guard.extend((now, s) for s in msg.status if s.name == GUARD)
-        self.plant.extend((now, int(_values(s)['steps'])) for s in msg.status if s.name == 'evarobot_lowlevel/plant')
 
     def spin(self, seconds: float) -> None:
         self.probe.spin_until(lambda: False, seconds)
@@ -197,20 +195,17 @@ def _check_common(graph, name: str, start: float, end: float, topic: str) -> dic
     base = max(offsets[:50])
     ahead = max(offsets) - base
     assert ahead <= PACE_SLACK_NS * 1e-9 + 0.003, f'plant time {ahead * 1e3:.1f} ms ahead of the wall clock'
-    # Not frozen: the plant's steps (its own 1 Hz status) went on during the attack and after it at a tenth of
-    # the pace they had before it at least (a frozen plant took 0.4 %). The machine may be too loaded for real
-    # time, and the forged messages the plant reads and drops take their share of its CPU.
-    # Its status may come in bursts (a loaded plant's timers catch up): the spans must cover a second.
-    view.probe.spin_until(lambda: view.plant[-1][0] - start >= 1.0 + (end - start), 5.0)
-    before = [(t, n) for t, n in view.plant if start - 4.0 <= t <= start]
-    during = [(t, n) for t, n in view.plant if start <= t]
-    assert len(before) >= 2 and len(during) >= 2, view.plant[-8:]
-    assert before[-1][0] - before[0][0] >= 1.0 and during[-1][0] - during[0][0] >= 1.0, (before, during)
+    # Not frozen: plant time (joint_states stamps as they arrive) went on during the attack and the second
+    # after it at a tenth of its pace over the 3 s before it at least (a frozen plant took 0.4 %). The machine
+    # may be too loaded for real time, and the forged messages the plant reads and drops take their share.
+    before = [(arrival, stamp) for stamp, arrival in view.js if start - 3.0 <= arrival <= start]
+    during = [(arrival, stamp) for stamp, arrival in view.js if start <= arrival <= end + 1.0]
+    assert len(before) >= 2 and len(during) >= 2, (len(before), len(during), view.js[-3:])
 
-    def pace(points):
-        return (points[-1][1] - points[0][1]) / (points[-1][0] - points[0][0])
+    def pace(points):  # plant seconds per wall second
+        return (points[-1][1] - points[0][1]) * 1e-9 / max(points[-1][0] - points[0][0], 1e-3)
 
-    assert pace(during) >= 0.1 * pace(before), f'{pace(during):.0f} steps/s during, {pace(before):.0f} before'
+    assert pace(during) >= 0.1 * pace(before), f'plant time at {pace(during):.3f} during, {pace(before):.3f} before'
     # Nothing beyond the supply was ever applied.
     assert max(max(abs(l_v), abs(r_v)) for l_v, r_v, _ in view.volts) <= SUPPLY_V
     return _values(view.guard[-1][1])
