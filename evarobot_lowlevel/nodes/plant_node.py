@@ -38,12 +38,15 @@ from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state,
 from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant
 from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes.command_guard import CommandGuard
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
 
 MODES = ('lockstep', 'realtime', 'async')
 AT_END = ('hold', 'exit')  # what the plant does at the end of its scenario
+OWN_TICK_S = 0.01  # while a stranger publishes, the plant steps on its own this often (the steps due)
+OWN_MAX_STEPS = 10  # ... at most this many per tick
 PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
 
 
@@ -130,7 +133,7 @@ class PlantNode(Node):
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
         self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
-        self.cmd_decoder = wire.multi_array_decoder(common.VOLTAGE_CMD_LABEL, 4)
+        self.guard = CommandGuard(self, params.motor.supply_voltage_v, self._on_strangers)
         self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
 
         # Every-step messages serialized in place (nodes/wire.py); /clock reused.
@@ -140,6 +143,7 @@ class PlantNode(Node):
         self.create_service(Trigger, 'plant/start', self._on_start)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = None
+        self.own_timer = None  # lockstep, realtime: steps while a stranger publishes (nodes/command_guard.py)
         self.step_timer = None
         self.diag_timer = None
         self.start_timer = None
@@ -185,6 +189,9 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.mode != 'async':
             self.watchdog = self.create_timer(self.lockstep_timeout_s, self._on_watchdog, clock=self.steady)
+            # Always running (cancelled and reset from another timer's callback under the EventsExecutor it
+            # stayed silent, see advance): it does nothing unless a stranger is there.
+            self.own_timer = self.create_timer(OWN_TICK_S, self._on_own_step, clock=self.steady)
         else:
             self.step_timer = self.create_timer(self.scenario.sim.control_period_s, self._on_tick,
                                                 clock=self.steady)
@@ -196,7 +203,7 @@ class PlantNode(Node):
         """Stop stepping (end of the run)."""
         self.finished = True
         self.timing.finish()
-        for timer in (self.watchdog, self.step_timer, self.diag_timer):
+        for timer in (self.watchdog, self.own_timer, self.step_timer, self.diag_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()  # the final one: finished = true, with the run's totals
@@ -254,11 +261,12 @@ class PlantNode(Node):
 
     # ---- commands -------------------------------------------------------------------------------------
     def _on_cmd(self, raw: bytes) -> None:
-        left, right, stamp = common.voltage_cmd_values(self.cmd_decoder.decode(raw))
-        if not self.started or self.finished:
+        command = self.guard.check(raw)  # None: malformed, beyond the supply or while a stranger publishes
+        if command is None or not self.started or self.finished:
             return
+        left, right, stamp = command
         if self.mode != 'async':
-            if stamp is not None and stamp != self.stamp_ns:
+            if stamp != self.stamp_ns:
                 self.stale += 1  # a late answer to a step already taken
                 return
             self.held = (left, right)
@@ -269,8 +277,30 @@ class PlantNode(Node):
             self.held = (left, right)
             self.have_cmd = True
             self.last_cmd_step = self.plant.step_index
-            if stamp is not None:
-                self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
+            self.timing.answered(self.plant.step_index, stamp, self.t0_ns)
+
+    def _on_strangers(self, crowded: bool) -> None:
+        """A stranger came or went (nodes/command_guard.py): 0 V at once (the plant then steps on its own)."""
+        if crowded:
+            self.have_cmd = False
+
+    def _on_own_step(self) -> None:
+        """While a stranger publishes (the controller ignores joint_states then): the steps due, at 0 V.
+
+        Due: realtime, those whose wall-clock time has come; lockstep, one per control period of wall time
+        (OWN_TICK_S / control_period_s per tick). At most OWN_MAX_STEPS per tick.
+        """
+        if self.finished or not self.guard.stepping():
+            return
+        if self.guard.crowded:
+            self.have_cmd = False
+        if self.mode == 'realtime':
+            due = int((time.monotonic_ns() - self.timing.pace_t0_ns) / self.timing.pace_period_ns)
+        else:
+            due = self.plant.step_index + int(round(OWN_TICK_S / self.scenario.sim.control_period_s))
+        due = min(due, self.plant.step_index + OWN_MAX_STEPS)
+        while self.plant.step_index < due and not self.finished:
+            self.advance(reset_watchdog=False)
 
     def _on_watchdog(self) -> None:
         if self.finished:
@@ -341,8 +371,13 @@ class PlantNode(Node):
         return self.held
 
     # ---- stepping -------------------------------------------------------------------------------------
-    def advance(self) -> None:
-        """Integrate one period with the current command and publish the new step."""
+    def advance(self, reset_watchdog: bool = True) -> None:
+        """Integrate one period with the current command and publish the new step.
+
+        `reset_watchdog` false from another timer's callback: a timer reset from another timer's callback
+        under the EventsExecutor was seen to leave both silent; without the reset the watchdog finds the
+        step recent and does nothing.
+        """
         if self.finished:
             return
         if self._schedule and self._schedule[0][0] <= self.plant.step_index:
@@ -358,7 +393,7 @@ class PlantNode(Node):
         self._last_advance = time.monotonic()
         if self.stop_at_end and self.plant.step_index >= self.total_steps:
             self.stop()
-        elif self.watchdog is not None:
+        elif self.watchdog is not None and reset_watchdog:
             self.watchdog.reset()
 
     def _update_odom(self) -> None:
@@ -417,6 +452,7 @@ class PlantNode(Node):
             'true_mass_kg': f'{self.plant.params.mass_properties().mass_kg:.9g}',
             'real_time_factor': f'{self.rtf:.9g}' if self.mode == 'realtime' else 'nan',
             'achieved_real_time_factor': f'{self.achieved_rtf():.6g}',
+            **self.guard.values(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
