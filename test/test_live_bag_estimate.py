@@ -37,7 +37,10 @@ def test_estimate_of_a_live_bag_with_a_change_is_the_live_estimate(tmp_path: Pat
     assert res.returncode == 0, res.stderr
     topic = '/estimator/inertia'
     old, new = read_bag(live, [topic]).topics[topic], read_bag(again, [topic]).topics[topic]
-    np.testing.assert_array_equal(new.t_ns, old.t_ns)
+    # The first estimate is the prior, stamped with the first sample the estimator used: the live one can
+    # begin at the second joint_states (1 ms), the bag's first one having come before it matched.
+    assert old.t_ns[0] in (new.t_ns[0], new.t_ns[0] + 1_000_000), (old.t_ns[:2], new.t_ns[:2])
+    np.testing.assert_array_equal(new.t_ns[1:], old.t_ns[1:])
     for col in ('m', 'com_x', 'izz'):
         np.testing.assert_allclose(new.cols[col], old.cols[col], rtol=RTOL, atol=1e-12, err_msg=col)
     # the change is in it: the live estimate followed it (6 kg on a 13.4 kg robot)

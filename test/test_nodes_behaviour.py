@@ -281,13 +281,14 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     log = nodes.log('estimator_node')
     assert 'joint_states: ' in log and 'messages lost before they reached estimator' in log, log
     # After the stall the backlog it reads is seconds behind the plant: cmd_vel stamps are judged against the
-    # clock and against the joint_states being read, so the backlog is paired by stamp. The first cmd_vel
-    # after the hole can come before either has caught up (1 run in 3): at most that one is timed by arrival.
-    assert int(final['cmd_vel_timed_by_arrival']) <= int(timed_by_arrival) + 1, final
+    # clock and against the joint_states being read, so the backlog is paired by stamp.
     # The backlog's joint_states come ahead of its cmd_vel: each sample waits for its own (reference_wait_s
-    # of wall time). With the old 200-sample wait, 618 samples were paired with cmd_vel up to 0.74 s old,
+    # of free time, nodes/free_time.py; a wait on wall time paired 1110 late in a loaded CI run). With the old 200-sample wait, 618 samples were paired with cmd_vel up to 0.74 s old,
     # and a 2 -> 8 kg change after such a stall went unseen for over 10 s.
     assert final['reference_late'] == '0', final
+    # The first cmd_vel after the hole can come before the clock or the joint_states read have caught up:
+    # those few are timed by arrival (1 in 3 runs on a quiet machine, 2 on a loaded one).
+    assert int(final['cmd_vel_timed_by_arrival']) <= int(timed_by_arrival) + 5, final
     # The backlog brings cmd_vel ahead of joint_states within moments: not a silence of joint_states.
     assert final['joint_states_silences'] == '0' and 'no joint_states for' not in log, final
     assert est and all(math.isfinite(m) for _, m in est)
