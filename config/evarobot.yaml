@@ -36,7 +36,7 @@
     joint_states:
       rate_hz: 1000.0  # publish rate (20..1000); the estimator is fed at this rate, the PI stays at sim.control_period_s
       stamp_jitter_s: 0.0  # std of the stamps around the sample times (Gaussian, seeded by disturbance.seed)
-      effort: true  # true: effort = eta K_t i from the measured current; false: left empty (torque from wheel_voltage and the motor model)
+      effort: true  # true: effort = the model's eta K_t x the measured current (plant.current_sensor); false: left empty (torque from wheel_voltage and the motor model)
     controller:
       kp_right_v_s_per_rad: 14.7  # K_P right, eq. (28a)
       ki_right_v_per_rad: 70.25  # K_I right, eq. (28a)
@@ -120,6 +120,47 @@
     sim:
       control_period_s: 0.001  # controller and plant period (paper: 1 ms)
       duration_s: 60.0  # length of the run (paper: 60 s)
+    plant:  # the simulated robot apart from the model (docs/plant_mismatch.md); only the plant reads these
+      motor:
+        resistance_ohm: -1.0  # R_a of both plant motors (hot motor: higher); -1 = the model's
+        inductance_h: -1.0  # L_a of both plant motors; -1 = the model's
+        torque_constant_nm_per_a: -1.0  # K_t of both plant motors; -1 = the model's
+        back_emf_constant_v_s_per_rad: -1.0  # K_b of both plant motors; -1 = the model's
+        rotor_inertia_kg_m2: -1.0  # J_m of both plant motors; -1 = the model's
+        viscous_friction_nm_s_per_rad: -1.0  # b_m at the motor shaft of both plant motors; -1 = the model's
+        coulomb_friction_nm: 0.0  # constant friction torque at the motor shaft (the model has none; wheel side: eta times it, smoothed within 0.1 rad/s of standstill)
+        gear_efficiency: 1.0  # gearbox efficiency: the wheel gets efficiency x eta x K_t x i (the model: 1)
+      left:
+        wheel_radius_m: -1.0  # effective radius of this wheel (worn or compressed tyre); -1 = plant.robot's, then the model's
+        resistance_ohm: -1.0  # R_a of this wheel's motor; -1 = plant.motor's, then the model's
+        inductance_h: -1.0  # L_a of this wheel's motor; -1 = plant.motor's, then the model's
+        torque_constant_nm_per_a: -1.0  # K_t of this wheel's motor; -1 = plant.motor's, then the model's
+        back_emf_constant_v_s_per_rad: -1.0  # K_b of this wheel's motor; -1 = plant.motor's, then the model's
+        rotor_inertia_kg_m2: -1.0  # J_m of this wheel's motor; -1 = plant.motor's, then the model's
+        viscous_friction_nm_s_per_rad: -1.0  # b_m at this motor's shaft; -1 = plant.motor's, then the model's
+        coulomb_friction_nm: -1.0  # Coulomb friction at this motor's shaft; -1 = plant.motor's, then the model's
+        gear_efficiency: -1.0  # efficiency of this wheel's gearbox; -1 = plant.motor's, then the model's
+      right:
+        wheel_radius_m: -1.0  # effective radius of this wheel (worn or compressed tyre); -1 = plant.robot's, then the model's
+        resistance_ohm: -1.0  # R_a of this wheel's motor; -1 = plant.motor's, then the model's
+        inductance_h: -1.0  # L_a of this wheel's motor; -1 = plant.motor's, then the model's
+        torque_constant_nm_per_a: -1.0  # K_t of this wheel's motor; -1 = plant.motor's, then the model's
+        back_emf_constant_v_s_per_rad: -1.0  # K_b of this wheel's motor; -1 = plant.motor's, then the model's
+        rotor_inertia_kg_m2: -1.0  # J_m of this wheel's motor; -1 = plant.motor's, then the model's
+        viscous_friction_nm_s_per_rad: -1.0  # b_m at this motor's shaft; -1 = plant.motor's, then the model's
+        coulomb_friction_nm: -1.0  # Coulomb friction at this motor's shaft; -1 = plant.motor's, then the model's
+        gear_efficiency: -1.0  # efficiency of this wheel's gearbox; -1 = plant.motor's, then the model's
+      robot:
+        wheel_separation_m: -1.0  # effective wheel separation of the plant; -1 = the model's
+        wheel_radius_m: -1.0  # effective radius of both plant wheels (a wheel's own wins); -1 = the model's
+      thermal:
+        time_constant_s: 0.0  # tau of the winding temperature, 0 = off (R stays R_a)
+        thermal_resistance_k_per_w: 5.0  # R_th: steady temperature rise per watt of i^2 R
+        temperature_coefficient_per_k: 0.0039  # alpha of the winding (copper: 0.0039)
+        initial_rise_k: 0.0  # temperature rise over ambient at the start (R_a is at ambient)
+      current_sensor:
+        noise_std_a: 0.0  # white noise of each current sample (seeded by disturbance.seed)
+        offset_a: 0.0  # constant offset of both current readings
 
 # Node-local parameters (declared by the node itself; set them with `ros2 run ... --ros-args -p NAME:=VALUE`):
 #   recorder:   chunk_s 0.25 (an MCAP chunk closes at least this often in plant and in wall time: the most a

@@ -64,8 +64,13 @@ class ChunkedBagWriter:
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap', topics: Sequence[TopicSpec] = (),
                  *, chunk_s: float = 0.25, max_duration_s: float = 0.0, max_size_bytes: int = 0,
-                 typestore: object | None = None, clock: Callable[[], float] = time.monotonic) -> None:
-        """Configure; nothing touches the disk before `open`. 0 for max_duration_s/max_size_bytes: no split."""
+                 typestore: object | None = None, clock: Callable[[], float] = time.monotonic,
+                 custom_data: dict[str, str] | None = None) -> None:
+        """Configure; nothing touches the disk before `open`. 0 for max_duration_s/max_size_bytes: no split.
+
+        custom_data: metadata.yaml's custom_data (string to string), e.g. the simulated robot's truth.
+        """
+        self.custom_data = dict(custom_data or {})
         self.path = Path(path)
         self.storage = storage
         storage_plugin(storage)
@@ -143,7 +148,7 @@ class ChunkedBagWriter:
         if self.storage == 'mcap':
             self._mcap = McapWriter(self.path / self._current.name, chunk_plant_s=self.chunk_s,
                                     chunk_wall_s=self.chunk_s, clock=self._clock)
-            write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
+            write_metadata(self.path, self.storage, list(self._topics.values()), self._files, self.custom_data)
         else:
             if index:
                 raise BagError(f'{self.path}: sqlite3 bags are not split; use mcap with --max-bag-duration')
@@ -157,7 +162,7 @@ class ChunkedBagWriter:
         if self._mcap is not None:
             self._mcap.close()
             self._mcap = None
-            write_metadata(self.path, self.storage, list(self._topics.values()), self._files)
+            write_metadata(self.path, self.storage, list(self._topics.values()), self._files, self.custom_data)
         if self._sqlite is not None:
             self._sqlite.close()
             self._sqlite = None

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from io import StringIO
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rosbags.interfaces import Qos
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 
 from evarobot_lowlevel.bag import contract
+
+if TYPE_CHECKING:
+    from evarobot_lowlevel.sim.params import Scenario
 
 
 @dataclasses.dataclass
@@ -49,7 +54,44 @@ def _span(start_ns: int, end_ns: int) -> tuple[int, int]:
     return (0, 0) if end_ns < start_ns else (start_ns, end_ns - start_ns)
 
 
-def metadata_dict(storage: str, topics: list[TopicMeta], files: list[FileStats]) -> dict[str, object]:
+PLANT_KEY = 'evarobot_lowlevel.plant'  # custom_data: JSON {"parameters": plant.*, "truth": plant_truth.*}
+
+
+def plant_custom_data(parameters: dict[str, object], truth: dict[str, float]) -> dict[str, str]:
+    """custom_data recording how the simulated robot differs from the model (its resolved values too)."""
+    return {PLANT_KEY: json.dumps({'parameters': parameters, 'truth': truth}, sort_keys=True)}
+
+
+def scenario_custom_data(scenario: Scenario) -> dict[str, str]:
+    """custom_data of a bag recorded from `scenario`: its `plant.*` parameters and the plant's resolved truth."""
+    params = {k: v for k, v in scenario.to_flat().items() if k.startswith('plant.')}
+    return plant_custom_data(params, scenario.plant_truth())
+
+
+def read_custom_data(folder: str | os.PathLike[str]) -> dict[str, str]:
+    """custom_data of a bag folder's metadata.yaml ({} when absent or unreadable)."""
+    try:
+        info = YAML(typ='safe').load((Path(folder) / 'metadata.yaml').read_text(encoding='utf8'))
+        data = info['rosbag2_bagfile_information'].get('custom_data') or {}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
+def plant_of_bag(folder: str | os.PathLike[str]) -> dict[str, dict] | None:
+    """{"parameters": ..., "truth": ...} of the simulated robot a bag was recorded from (None if not recorded)."""
+    text = read_custom_data(folder).get(PLANT_KEY)
+    if text is None:
+        return None
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def metadata_dict(storage: str, topics: list[TopicMeta], files: list[FileStats],
+                  custom_data: dict[str, str] | None = None) -> dict[str, object]:
     """The metadata.yaml content for `files` (in order) holding `topics`."""
     used = [f for f in files if f.count]
     start = min((f.start_ns for f in used), default=0)
@@ -72,17 +114,18 @@ def metadata_dict(storage: str, topics: list[TopicMeta], files: list[FileStats])
         'files': [{'path': f.name, 'starting_time': {'nanoseconds_since_epoch': _span(f.start_ns, f.end_ns)[0]},
                    'duration': {'nanoseconds': _span(f.start_ns, f.end_ns)[1]}, 'message_count': f.count}
                   for f in files],
-        'custom_data': None,
+        'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': 'rosbags',
     }}
 
 
-def write_metadata(folder: Path, storage: str, topics: list[TopicMeta], files: list[FileStats]) -> None:
+def write_metadata(folder: Path, storage: str, topics: list[TopicMeta], files: list[FileStats],
+                   custom_data: dict[str, str] | None = None) -> None:
     """Replace `folder`/metadata.yaml atomically (write a temp file, fsync, rename)."""
     yaml = YAML(typ='safe')
     yaml.default_flow_style = False
     text = StringIO()
-    yaml.dump(metadata_dict(storage, topics, files), text)
+    yaml.dump(metadata_dict(storage, topics, files, custom_data), text)
     tmp = folder / 'metadata.yaml.tmp'
     with open(tmp, 'w', encoding='utf8') as fh:
         fh.write(text.getvalue())

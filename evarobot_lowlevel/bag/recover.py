@@ -19,7 +19,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.mcap_read import Corrupt, Scan, scan
 from evarobot_lowlevel.bag.mcap_write import McapWriter
-from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
+from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, read_custom_data, write_metadata
 from evarobot_lowlevel.bag.reader import _ROSBAGS_ERRORS, describe
 from evarobot_lowlevel.errors import BagError
 
@@ -214,6 +214,7 @@ def recover_bag(path: str | Path) -> RecoveryReport:
     if not path.is_dir():
         raise BagError(f'{path}: not a bag folder')
     report = RecoveryReport(path)
+    custom = read_custom_data(path)  # the run's custom_data (plant truth) survives the rewrite
     candidates = sorted((p for p in path.iterdir() if p.suffix in STORAGE_OF_SUFFIX and p.is_file()), key=_natural)
     hidden = sorted((d for d in path.iterdir() if d.is_dir() and d.name.startswith('.split-')), key=_natural)
     for folder in hidden:  # splits a killed ChunkedBagWriter left open
@@ -254,6 +255,6 @@ def recover_bag(path: str | Path) -> RecoveryReport:
         why = '; '.join(report.losses[:2] + [f'{k}: {v}' for k, v in report.dropped.items()][:2])
         raise BagError(f'{path}: no readable messages in {", ".join(p.name for p in candidates)}'
                        + (f' ({why})' if why else ''))
-    write_metadata(path, storage, list(topics.values()), [f for f in files if f.count])
+    write_metadata(path, storage, list(topics.values()), [f for f in files if f.count], custom)
     report.messages = sum(f.count for f in files)
     return report

@@ -25,6 +25,7 @@ import numpy as np
 
 from evarobot_lowlevel.bag import sim_common, sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
+from evarobot_lowlevel.bag.metadata import scenario_custom_data
 from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, move_into_place, partial_dir, time_order
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.estimation.extract import Physical
@@ -150,7 +151,7 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
     tmp = partial_dir(path)
     inner = tmp / path.name
     writer = ChunkedBagWriter(inner, storage, contract_topics(names), chunk_s=piece_s, max_duration_s=max_duration_s,
-                              max_size_bytes=max_size_bytes)
+                              max_size_bytes=max_size_bytes, custom_data=scenario_custom_data(scenario))
     run.advance(piece)  # the first piece (and the kernels' loading) before anything is on disk
     first = True
     enabled = gc.isenabled()

@@ -75,6 +75,10 @@ def wants_trajectory(args: argparse.Namespace) -> bool:
 
 def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | None) -> dict[str, dict[str, Any]]:
     """Parameters of each node (the scenario's values plus each node's own)."""
+    import json
+
+    from evarobot_lowlevel.bag.metadata import scenario_custom_data
+
     flat = scenario.to_flat()
     sim_time = args.mode != 'async'
     common = {**flat, 'use_sim_time': sim_time}
@@ -85,6 +89,7 @@ def node_parameters(scenario: Scenario, args: argparse.Namespace, bag: str | Non
     if not wants_trajectory(args):  # outside commands are not published ahead: use each sample at once
         out['estimator'].update(reference_wait_s=0.0)
     out['recorder'] = {'use_sim_time': sim_time, 'bag_path': bag or '', 'storage': args.storage,
+                       'custom_data': json.dumps(scenario_custom_data(scenario)),
                        'max_bag_duration_s': float(getattr(args, 'max_bag_duration', 0.0)),
                        'max_bag_size_bytes': int(getattr(args, 'max_bag_size', 0))}
     return out

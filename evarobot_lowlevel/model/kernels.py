@@ -21,7 +21,20 @@ PC_RES, PC_EMF, PC_KT, PC_H, PC_CPR, PC_MEFF, PC_JEFF, PC_VISC = 22, 23, 24, 25,
 PC_INV_R = 30  # 1/r: the loop is latency-bound, multiplications beat divisions
 PC_VEL_METHOD, PC_TIMER_RES = 31, 32  # encoder speed method (model.encoder) and edge timer resolution
 PC_Q, PC_INV_Q, PC_INV_TIMER_RES = 33, 34, 35  # 2 pi / counts_per_rev, its inverse, 1 / timer resolution
-PC_SIZE = 36
+# A plant that is not the model (model.plant_params): PC_GENERAL 1 takes the general path, a 4-state exact ZOH
+# of (v, w, i_r, i_l) with inputs (e_r, e_l, force, moment) in PC_PHI4 / PC_GAM4 (row-major 4 x 4); per-wheel
+# 1/radius (PC_INV_R is the right one), wheel-side Coulomb friction, the winding temperature model.
+PC_GENERAL, PC_INV_R_L, PC_PHI4, PC_GAM4 = 36, 37, 38, 54
+PC_COUL_R, PC_COUL_L, PC_INV_COUL_W = 70, 71, 72
+PC_THERM, PC_TH_DECAY, PC_TH_RTH, PC_TH_ALPHA, PC_RES0_R, PC_RES0_L = 73, 74, 75, 76, 77, 78
+# Effort = PC_EFF_PER_A (the MODEL's eta K_t) x measured current; PC_SENSOR 1 adds offset and seeded noise.
+PC_EFF_PER_A, PC_SENSOR, PC_I_OFFSET, PC_I_NOISE, PC_NOISE_SEED, PC_INV_H = 79, 80, 81, 82, 83, 84
+# The MODEL's radius and separation: the loop's odometry and measured (v, w) use them, not the plant's.
+PC_R_MODEL, PC_SEP_MODEL = 85, 86
+PC_SIZE = 87
+COULOMB_SMOOTH_RAD_S = 0.1  # Coulomb friction is tau_c tanh(w / this): smooth through standstill
+# Extra plant state beyond model.dynamics' 9: winding temperature rise (K) of the right and left motor.
+ST_TEMP_R, ST_TEMP_L = 9, 10
 
 # Layout of the measurement vector a motor driver reports.
 MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6)
@@ -53,8 +66,8 @@ def applied_voltage(command_v: float, wheel_speed_rad_s: float, pc: np.ndarray) 
 @kernel
 def wheel_speeds(v: float, w: float, pc: np.ndarray) -> tuple[float, float]:
     """Wheel angular speeds (right, left) from body velocities, eq. (7)."""
-    inv_r, sep = pc[PC_INV_R], pc[PC_SEP]
-    return (v + 0.5 * sep * w) * inv_r, (v - 0.5 * sep * w) * inv_r
+    sep = pc[PC_SEP]
+    return (v + 0.5 * sep * w) * pc[PC_INV_R], (v - 0.5 * sep * w) * pc[PC_INV_R_L]
 
 
 @kernel
@@ -66,8 +79,91 @@ def _mode_step(p: np.ndarray, base: int, gam: int, a: float, b: float, e_in: flo
 
 
 @kernel
+def _row4(pc: np.ndarray, row: int, v: float, w: float, i_r: float, i_l: float, e_r: float, e_l: float,
+          f_in: float, m_in: float) -> float:
+    """Row `row` of the general plant's ZOH step: (Phi4 x + Gamma4 u)[row]."""
+    p = PC_PHI4 + 4 * row
+    g = PC_GAM4 + 4 * row
+    return (pc[p] * v + pc[p + 1] * w + pc[p + 2] * i_r + pc[p + 3] * i_l
+            + pc[g] * e_r + pc[g + 1] * e_l + pc[g + 2] * f_in + pc[g + 3] * m_in)
+
+
+@kernel
+def _step4(pc: np.ndarray, v: float, w: float, i_r: float, i_l: float, e_r: float, e_l: float, f_in: float,
+           m_in: float) -> tuple[float, float, float, float]:
+    """One exact ZOH step of the general plant: x' = Phi4 x + Gamma4 u, x = (v, w, i_r, i_l), u = (e_r, e_l, F, M)."""
+    return (_row4(pc, 0, v, w, i_r, i_l, e_r, e_l, f_in, m_in), _row4(pc, 1, v, w, i_r, i_l, e_r, e_l, f_in, m_in),
+            _row4(pc, 2, v, w, i_r, i_l, e_r, e_l, f_in, m_in), _row4(pc, 3, v, w, i_r, i_l, e_r, e_l, f_in, m_in))
+
+
+@kernel
+def coulomb(wheel_speed_rad_s: float, amplitude_nm: float, pc: np.ndarray) -> float:
+    """Coulomb friction torque at a wheel, opposing its speed, smooth through standstill."""
+    if amplitude_nm == 0.0:
+        return 0.0
+    return -amplitude_nm * math.tanh(wheel_speed_rad_s * pc[PC_INV_COUL_W])
+
+
+@kernel
+def thermal_step(rise_k: float, i0: float, i1: float, res0_ohm: float, pc: np.ndarray) -> float:
+    """Winding temperature rise after one period: exact first order, driven by the mean i^2 R(T)."""
+    power = res0_ohm * (1.0 + pc[PC_TH_ALPHA] * rise_k) * 0.5 * (i0 * i0 + i1 * i1)
+    decay = pc[PC_TH_DECAY]
+    return decay * rise_k + (1.0 - decay) * pc[PC_TH_RTH] * power
+
+
+@kernel
+def _forces(v: float, w: float, dist_r: float, dist_l: float, pc: np.ndarray) -> tuple[float, float]:
+    """General plant: force and moment of the Coriolis terms, disturbances and Coulomb friction."""
+    inv_rr, inv_rl, half_sep = pc[PC_INV_R], pc[PC_INV_R_L], 0.5 * pc[PC_SEP]
+    md = pc[PC_M] * pc[PC_D]
+    tq_r = dist_r + coulomb((v + half_sep * w) * inv_rr, pc[PC_COUL_R], pc)
+    tq_l = dist_l + coulomb((v - half_sep * w) * inv_rl, pc[PC_COUL_L], pc)
+    return -md * w * w + tq_r * inv_rr + tq_l * inv_rl, md * v * w + half_sep * (tq_r * inv_rr - tq_l * inv_rl)
+
+
+@kernel
+def plant_step_general(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l: float,
+                       pc: np.ndarray) -> None:
+    """`plant_step` of a plant that is not the model: per-wheel constants, Coulomb friction, warming windings.
+
+    The linear part is exact (4-state ZOH); Coriolis, Coulomb and the resistance's rise over R_a (as a
+    voltage drop dR i) are averaged over the step by a predictor-corrector, as in the nominal path.
+    """
+    h, inv_rr, inv_rl, half_sep = pc[PC_H], pc[PC_INV_R], pc[PC_INV_R_L], 0.5 * pc[PC_SEP]
+    x, y, yaw, v, w, i_r, i_l = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+    therm = pc[PC_THERM] != 0.0
+    dr_r = pc[PC_RES0_R] * pc[PC_TH_ALPHA] * state[ST_TEMP_R] if therm else 0.0
+    dr_l = pc[PC_RES0_L] * pc[PC_TH_ALPHA] * state[ST_TEMP_L] if therm else 0.0
+    f0, m0 = _forces(v, w, dist_r, dist_l, pc)
+    v1, w1, ir1, il1 = _step4(pc, v, w, i_r, i_l, e_r - dr_r * i_r, e_l - dr_l * i_l, f0, m0)
+    f1, m1 = _forces(v1, w1, dist_r, dist_l, pc)
+    v1, w1, ir1, il1 = _step4(pc, v, w, i_r, i_l, e_r - dr_r * 0.5 * (i_r + ir1), e_l - dr_l * 0.5 * (i_l + il1),
+                              0.5 * (f0 + f1), 0.5 * (m0 + m1))
+    yaw1 = yaw + 0.5 * h * (w + w1)
+    yaw_mid = 0.5 * (yaw + yaw1)
+    v_avg = 0.5 * (v + v1)
+    w_avg = 0.5 * (w + w1)
+    state[0] = x + h * v_avg * math.cos(yaw_mid)
+    state[1] = y + h * v_avg * math.sin(yaw_mid)
+    state[2] = yaw1
+    state[3] = v1
+    state[4] = w1
+    if therm:
+        state[ST_TEMP_R] = thermal_step(state[ST_TEMP_R], i_r, ir1, pc[PC_RES0_R], pc)
+        state[ST_TEMP_L] = thermal_step(state[ST_TEMP_L], i_l, il1, pc[PC_RES0_L], pc)
+    state[5] = ir1
+    state[6] = il1
+    state[7] += h * (v_avg + half_sep * w_avg) * inv_rr
+    state[8] += h * (v_avg - half_sep * w_avg) * inv_rl
+
+
+@kernel
 def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l: float, pc: np.ndarray) -> None:
     """Advance `state` in place by one control period with applied voltages and disturbance torques."""
+    if pc[PC_GENERAL] != 0.0:
+        plant_step_general(state, e_r, e_l, dist_r, dist_l, pc)
+        return
     h, inv_r, sep = pc[PC_H], pc[PC_INV_R], pc[PC_SEP]
     md = pc[PC_M] * pc[PC_D]
     x, y, yaw, v, w, i_r, i_l = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
@@ -108,12 +204,43 @@ def quantise(angle_rad: float, counts_per_rev: float) -> float:
 
 
 @kernel
+def _hash32(x: int) -> int:
+    """A 32-bit integer hash (lowbias32): counter-based noise, the same in every process and thread."""
+    x = (x ^ (x >> 16)) & 0xFFFFFFFF
+    x = (x * 0x7FEB352D) & 0xFFFFFFFF
+    x = (x ^ (x >> 15)) & 0xFFFFFFFF
+    x = (x * 0x846CA68B) & 0xFFFFFFFF
+    return (x ^ (x >> 16)) & 0xFFFFFFFF
+
+
+@kernel
+def sensor_noise(seed: float, step: int, wheel: int) -> float:
+    """Standard normal sample of a current sensor at `step`, wheel 0 (left) or 1 (right): a pure function."""
+    key = _hash32((int(seed) & 0xFFFFFFFF) ^ _hash32((2 * step + wheel) & 0xFFFFFFFF))
+    u1 = (_hash32(key ^ 0x68E31DA4) + 0.5) * (1.0 / 4294967296.0)
+    u2 = (_hash32(key ^ 0x1B56C4E9) + 0.5) * (1.0 / 4294967296.0)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@kernel
+def efforts(i_l: float, i_r: float, step: int, pc: np.ndarray) -> tuple[float, float]:
+    """(left, right) effort as a driver reports it: the model's eta K_t x the measured current of `step`."""
+    k_eff = pc[PC_EFF_PER_A]
+    if pc[PC_SENSOR] == 0.0:
+        return k_eff * i_l, k_eff * i_r
+    off, std, seed = pc[PC_I_OFFSET], pc[PC_I_NOISE], pc[PC_NOISE_SEED]
+    noise_l = std * sensor_noise(seed, step, 0) if std > 0.0 else 0.0
+    noise_r = std * sensor_noise(seed, step, 1) if std > 0.0 else 0.0
+    return k_eff * (i_l + off + noise_l), k_eff * (i_r + off + noise_r)
+
+
+@kernel
 def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray, t0_s: float) -> None:
     """Update `meas` (left, right order, as joint_states) after the period [t0, t0 + h] of the plant.
 
     Position is the encoder reading and velocity the driver's estimate from the counts
     (model.encoder; `ds` is the driver state), or both exact for ideal encoders (counts_per_rev 0);
-    effort is eta*K_t*i (N m).
+    effort is the model's eta*K_t times the measured current (N m, `efforts`).
     """
     cpr = pc[PC_CPR]
     if cpr > 0.0:
@@ -129,5 +256,4 @@ def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray,
         meas[MEAS_VEL_R] = w_r
         meas[MEAS_POS_L] = state[8]
         meas[MEAS_POS_R] = state[7]
-    meas[MEAS_EFF_L] = pc[PC_KT] * state[6]
-    meas[MEAS_EFF_R] = pc[PC_KT] * state[5]
+    meas[MEAS_EFF_L], meas[MEAS_EFF_R] = efforts(state[6], state[5], int(t0_s * pc[PC_INV_H] + 0.5) + 1, pc)

@@ -126,7 +126,8 @@ class JointStatesParams(Parameters):
     rate_hz: float = param(1000.0, 20.0, 1000.0, 'publish rate; the estimator is fed at this rate')
     stamp_jitter_s: float = param(0.0, 0.0, 0.05, 'std of the stamps around the sample times (Gaussian, seeded '
                                   'by disturbance.seed)')
-    effort: bool = param(True, doc='true: effort = eta K_t i from the measured current; false: left empty '
+    effort: bool = param(True, doc='true: effort = the model\'s eta K_t x the measured current (plant.current_sensor); '
+                         'false: left empty '
                          '(the estimator forms the torque from wheel_voltage and the motor model)')
 
     @property

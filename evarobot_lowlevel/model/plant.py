@@ -20,6 +20,7 @@ from evarobot_lowlevel.model.params import (
     RobotParams,
     mass_properties,
 )
+from evarobot_lowlevel.model.plant_params import PlantMismatch, WheelTruth
 
 
 def _expm(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -57,10 +58,20 @@ class PlantParams:
     disturbance: DisturbanceParams = DisturbanceParams()
     encoder: EncoderParams = EncoderParams()
     period_s: float = 0.001
+    mismatch: PlantMismatch = PlantMismatch()  # how the plant differs from motor / robot (model.plant_params)
 
     def body(self) -> BodyConstants:
-        """Constants of the coupled equations for the current payload."""
+        """Constants of the coupled equations of the MODEL (motor, robot) for the current payload."""
         return BodyConstants.build(self.motor, self.robot, self.payload)
+
+    @property
+    def nominal(self) -> bool:
+        """True when the plant's dynamics are the model's (the kernel's nominal path)."""
+        return self.mismatch.dynamics_nominal()
+
+    def wheels(self) -> tuple[WheelTruth, WheelTruth]:
+        """(right, left) plant wheels, every value resolved."""
+        return self.mismatch.wheels(self.motor, self.robot)
 
     def mass_properties(self) -> MassProperties:
         """True m, CoM and J_t about P."""
@@ -109,16 +120,104 @@ def plant_constants(params: PlantParams) -> NDArray[np.float64]:
     pc[k.PC_INV_Q] = cpr / (2.0 * np.pi)
     res = params.encoder.edge_timer_resolution_s
     pc[k.PC_INV_TIMER_RES] = 1.0 / res if res > 0 else 0.0
+    pc[k.PC_INV_R_L] = pc[k.PC_INV_R]
+    pc[k.PC_R_MODEL], pc[k.PC_SEP_MODEL] = r, sep
+    pc[k.PC_INV_H] = 1.0 / h
+    pc[k.PC_INV_COUL_W] = 1.0 / k.COULOMB_SMOOTH_RAD_S
+    pc[k.PC_EFF_PER_A] = c.torque_per_a  # the model's eta K_t: what the driver multiplies its current by
+    sensor = params.mismatch.current_sensor
+    if not params.mismatch.sensor_nominal():
+        pc[k.PC_SENSOR] = 1.0
+        pc[k.PC_I_OFFSET], pc[k.PC_I_NOISE] = sensor.offset_a, sensor.noise_std_a
+        pc[k.PC_NOISE_SEED] = (params.disturbance.seed * 2654435761 + 0x5EED) % 2**32
+    if not params.nominal:
+        _general_constants(params, pc)
     return pc
+
+
+def general_matrices(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A, B) of the general plant: x = (v, w, i_r, i_l), u = (e_r, e_l, force N, moment N m).
+
+    Wheel speeds are G (v, w) with G = [[1/r_r, L/(2 r_r)], [1/r_l, -L/(2 r_l)]]; wheel torques tau act on
+    the body as G' tau; each rotor adds eta^2 J_m (G' G) to the mass matrix (docs/plant_mismatch.md).
+    """
+    right, left = params.wheels()
+    sep = params.mismatch.separation_m(params.robot)
+    props = params.mass_properties()
+    g = np.array([[1.0 / right.radius_m, 0.5 * sep / right.radius_m],
+                  [1.0 / left.radius_m, -0.5 * sep / left.radius_m]])
+    mass = np.diag([props.mass_kg, props.inertia_p_kg_m2]) + g.T @ np.diag(
+        [right.wheel_rotor_inertia, left.wheel_rotor_inertia]) @ g
+    m_inv = np.linalg.inv(mass)
+    inv_l = np.diag([1.0 / right.inductance_h, 1.0 / left.inductance_h])
+    a = np.zeros((4, 4))
+    a[:2, :2] = -m_inv @ g.T @ np.diag([right.wheel_viscous, left.wheel_viscous]) @ g
+    a[:2, 2:] = m_inv @ g.T @ np.diag([right.torque_per_a, left.torque_per_a])
+    a[2:, :2] = -inv_l @ np.diag([right.emf_per_rad_s, left.emf_per_rad_s]) @ g
+    a[2:, 2:] = -inv_l @ np.diag([right.resistance_ohm, left.resistance_ohm])
+    b = np.zeros((4, 4))
+    b[:2, 2:] = m_inv
+    b[2:, :2] = inv_l
+    return a, b
+
+
+def _general_constants(params: PlantParams, pc: NDArray[np.float64]) -> None:
+    """Fill the general path's constants (model.kernels PC_GENERAL ...) of a plant that is not the model."""
+    right, left = params.wheels()
+    phi, gam = _zoh(*general_matrices(params), params.period_s)
+    pc[k.PC_GENERAL] = 1.0
+    pc[k.PC_PHI4 : k.PC_PHI4 + 16] = phi.ravel()
+    pc[k.PC_GAM4 : k.PC_GAM4 + 16] = gam.ravel()
+    pc[k.PC_R] = right.radius_m
+    pc[k.PC_SEP] = params.mismatch.separation_m(params.robot)
+    pc[k.PC_INV_R], pc[k.PC_INV_R_L] = 1.0 / right.radius_m, 1.0 / left.radius_m
+    # The driver's current limit (applied_voltage) uses the mean of the two motors.
+    pc[k.PC_RES] = 0.5 * (right.resistance_ohm + left.resistance_ohm)
+    pc[k.PC_EMF] = 0.5 * (right.emf_per_rad_s + left.emf_per_rad_s)
+    pc[k.PC_COUL_R], pc[k.PC_COUL_L] = right.wheel_coulomb, left.wheel_coulomb
+    th = params.mismatch.thermal
+    if th.time_constant_s > 0.0:
+        pc[k.PC_THERM] = 1.0
+        pc[k.PC_TH_DECAY] = np.exp(-params.period_s / th.time_constant_s)
+        pc[k.PC_TH_RTH], pc[k.PC_TH_ALPHA] = th.thermal_resistance_k_per_w, th.temperature_coefficient_per_k
+    pc[k.PC_RES0_R], pc[k.PC_RES0_L] = right.resistance_ohm, left.resistance_ohm
+
+
+def general_steady_currents(params: PlantParams, v_mps: float, w_radps: float) -> tuple[float, float]:
+    """(right, left) currents that hold constant v and w in the general plant without disturbance."""
+    right, left = params.wheels()
+    sep = params.mismatch.separation_m(params.robot)
+    props = params.mass_properties()
+    md = props.mass_kg * props.d_m
+    g = np.array([[1.0 / right.radius_m, 0.5 * sep / right.radius_m],
+                  [1.0 / left.radius_m, -0.5 * sep / left.radius_m]])
+    tau = np.linalg.solve(g.T, [md * w_radps**2, -md * v_mps * w_radps])  # G' tau balances the Coriolis terms
+    speeds = g @ [v_mps, w_radps]
+    out = []
+    for wheel, t, ws in zip((right, left), tau, speeds):
+        friction = wheel.wheel_viscous * ws - k.coulomb(float(ws), wheel.wheel_coulomb, _COULOMB_PC)
+        out.append((t + friction) / wheel.torque_per_a)
+    return out[0], out[1]
+
+
+_COULOMB_PC = np.zeros(k.PC_SIZE)
+_COULOMB_PC[k.PC_INV_COUL_W] = 1.0 / k.COULOMB_SMOOTH_RAD_S
 
 
 def initial_state(
     params: PlantParams, x_m: float, y_m: float, yaw_rad: float, v_mps: float, w_radps: float
 ) -> NDArray[np.float64]:
     """Plant state at a pose moving steadily at (v, w): currents at their equilibrium, wheel angles 0."""
-    state = np.zeros(STATE_SIZE)
+    if params.nominal:
+        state = np.zeros(STATE_SIZE)
+        state[:5] = x_m, y_m, yaw_rad, v_mps, w_radps
+        state[5], state[6] = steady_state_currents(v_mps, w_radps, params.body())
+        return state
+    # The general plant carries its windings' temperature rise (model.kernels ST_TEMP_R, ST_TEMP_L).
+    state = np.zeros(k.ST_TEMP_L + 1)
     state[:5] = x_m, y_m, yaw_rad, v_mps, w_radps
-    state[5], state[6] = steady_state_currents(v_mps, w_radps, params.body())
+    state[5], state[6] = general_steady_currents(params, v_mps, w_radps)
+    state[k.ST_TEMP_R] = state[k.ST_TEMP_L] = params.mismatch.thermal.initial_rise_k
     return state
 
 
@@ -131,8 +230,7 @@ def initial_measurement(state: NDArray[np.float64], pc: NDArray[np.float64]) -> 
     meas[k.MEAS_POS_L] = k.quantise(state[8], pc[k.PC_CPR])
     meas[k.MEAS_POS_R] = k.quantise(state[7], pc[k.PC_CPR])
     meas[k.MEAS_VEL_L], meas[k.MEAS_VEL_R] = w_l, w_r
-    meas[k.MEAS_EFF_L] = pc[k.PC_KT] * state[6]
-    meas[k.MEAS_EFF_R] = pc[k.PC_KT] * state[5]
+    meas[k.MEAS_EFF_L], meas[k.MEAS_EFF_R] = k.efforts(state[6], state[5], 0, pc)
     return meas, ds
 
 

@@ -54,7 +54,7 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliab
 
 # Core parameter sections each node declares (names as in config/evarobot.yaml).
 PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'joint_states', 'trajectory', 'limits',
-                  'sim')
+                  'sim', 'plant_motor', 'plant_left', 'plant_right', 'plant_robot', 'plant_thermal', 'current_sensor')
 # The controller needs the trajectory's start and the plant's constants for its bumpless start only.
 CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'joint_states', 'sim')
 ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'encoder', 'joint_states', 'sim')

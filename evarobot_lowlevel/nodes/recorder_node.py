@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 import importlib
+import json
 import os
 import threading
 from pathlib import Path
@@ -30,7 +31,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
-from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.errors import BagError, ParameterError
 from evarobot_lowlevel.nodes import common
 from evarobot_lowlevel.nodes.input_loss import LostInput
 
@@ -95,6 +96,19 @@ def header_stamp_ns(raw: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
+def _custom_data(text: str) -> dict[str, str]:
+    """The `custom_data` parameter: '' or a JSON object of strings; anything else is a ParameterError."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except ValueError:
+        value = None
+    if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+        raise ParameterError(f'custom_data = {text[:60]!r} is invalid: must be a JSON object of strings')
+    return value
+
+
 class RecorderNode(Node):
     """Raw-subscription rosbag2 recorder of the Evarobot contract topics."""
 
@@ -115,6 +129,9 @@ class RecorderNode(Node):
                                   '(0: one file)', low=0, high=2**62)
         threaded = common.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
                                   'executor never waits for the disk; slower in one process: GIL)')
+        custom_json = common.declare(self, 'custom_data', '', 'JSON object of strings for metadata.yaml\'s '
+                                     'custom_data (evarobot run: the simulated robot\'s plant truth)')
+        custom_data = _custom_data(custom_json)
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
         if path.exists():
             raise BagError(f'{path}: exists already, not overwriting')
@@ -124,7 +141,7 @@ class RecorderNode(Node):
         self.ts = contract.typestore()
         self.writer: ChunkedBagWriter | None = ChunkedBagWriter(
             path, self.storage, (), chunk_s=chunk_s, max_duration_s=max_duration_s, max_size_bytes=max_size,
-            typestore=self.ts)
+            typestore=self.ts, custom_data=custom_data)
         self.writer.open()
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}

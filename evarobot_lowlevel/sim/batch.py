@@ -58,7 +58,10 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     n_est = p0.steps // est_every + 1
     est_log = np.zeros((n, n_est, sk.estimator_width(mode)))
     summary = np.zeros((n, sk.S_SIZE))
-    state, meas, cs, fa = stack('state'), stack('meas'), stack('cs'), stack('fa')
+    # A plant that is not the model carries two more states (winding temperatures): pad the others.
+    width = max(len(p.state) for p in preps)
+    state = np.ascontiguousarray(np.stack([np.concatenate([p.state, np.zeros(width - len(p.state))]) for p in preps]))
+    meas, cs, fa = stack('meas'), stack('cs'), stack('fa')
     ds, jitter = stack('ds'), stack('jitter')
     # Payload schedules padded to one length: the last segment repeated, from a step never reached.
     n_seg = max(len(p.pc) for p in preps)

@@ -109,7 +109,7 @@ def simulate_steps(
     n_steps, k_start, k_stop = steps
     k_stop = min(k_stop, n_steps + 1)
     h = pcs[0][mk.PC_H]
-    r, sep = pcs[0][mk.PC_R], pcs[0][mk.PC_SEP]
+    r, sep = pcs[0][mk.PC_R_MODEL], pcs[0][mk.PC_SEP_MODEL]  # odometry and measured (v, w): the model's
     supply = pcs[0][mk.PC_VSUP]
     seg = int(loop[LP_SEG])
     pc = pcs[seg]

@@ -19,6 +19,16 @@ from evarobot_lowlevel.model.params import (
     RobotParams,
 )
 from evarobot_lowlevel.model.plant import PlantParams
+from evarobot_lowlevel.model.plant_params import (
+    PLANT_SECTIONS,
+    CurrentSensorParams,
+    PlantLeftParams,
+    PlantMismatch,
+    PlantMotorParams,
+    PlantRightParams,
+    PlantRobotParams,
+    PlantThermalParams,
+)
 from evarobot_lowlevel.parameters import Parameters, check_known, config_dir, param, read_yaml
 from evarobot_lowlevel.trajectory import TrajectoryParams
 
@@ -44,6 +54,7 @@ COMPONENTS: dict[str, type[Parameters]] = {
     'trajectory': TrajectoryParams,
     'estimator': EstimatorParams,
     'sim': SimParams,
+    **PLANT_SECTIONS,  # plant.*: the simulated robot apart from the model (model.plant_params)
 }
 
 
@@ -62,6 +73,12 @@ class Scenario:
     trajectory: TrajectoryParams = TrajectoryParams()
     estimator: EstimatorParams = EstimatorParams()
     sim: SimParams = SimParams()
+    plant_motor: PlantMotorParams = PlantMotorParams()
+    plant_left: PlantLeftParams = PlantLeftParams()
+    plant_right: PlantRightParams = PlantRightParams()
+    plant_robot: PlantRobotParams = PlantRobotParams()
+    plant_thermal: PlantThermalParams = PlantThermalParams()
+    current_sensor: CurrentSensorParams = CurrentSensorParams()
 
     @classmethod
     def from_flat(cls, flat: dict[str, Any]) -> Scenario:
@@ -82,10 +99,19 @@ class Scenario:
         flat.update(overrides)
         return Scenario.from_flat(flat)
 
+    def mismatch(self) -> PlantMismatch:
+        """The `plant.*` sections: how the simulated robot differs from the model."""
+        return PlantMismatch(self.plant_motor, self.plant_left, self.plant_right, self.plant_robot, self.plant_thermal,
+                             self.current_sensor)
+
     def plant(self) -> PlantParams:
-        """Plant parameter bundle."""
+        """Plant parameter bundle: the model's motor and robot, and the `plant.*` sections over them."""
         return PlantParams(self.motor, self.robot, self.payload, self.disturbance, self.encoder,
-                           self.sim.control_period_s)
+                           self.sim.control_period_s, self.mismatch())
+
+    def plant_truth(self) -> dict[str, float]:
+        """The simulated robot's resolved values (`plant_truth.*`): what a bag records for an analysis."""
+        return self.mismatch().truth(self.motor, self.robot)
 
     def controller_params(self) -> ControllerParams:
         """Controller parameter bundle."""
