@@ -276,3 +276,22 @@ def test_recorder_custom_data_parameter_is_checked() -> None:
     assert _custom_data(json.dumps({'a': 'b'})) == {'a': 'b'}
     with pytest.raises(ParameterError, match='custom_data'):
         _custom_data('[1, 2]')
+
+
+@pytest.mark.timeout(120)
+def test_evarobot_run_records_the_plant_truth(tmp_path: Path) -> None:
+    """The live graph: the recorder writes the plant section and its truth into the bag's metadata."""
+    pytest.importorskip('rclpy')
+    from conftest import evarobot
+    from dds_domains import free_domain
+
+    bag = tmp_path / 'live'
+    res = evarobot('run', '--duration', '0.3', '--bag', bag, '--json', '--set', 'plant.right.wheel_radius_m=0.085',
+                   '--set', 'plant.thermal.time_constant_s=30', domain=free_domain())
+    assert res.returncode == 0, res.stderr[-2000:]
+    recorded = plant_of_bag(bag)
+    assert recorded is not None, (bag / 'metadata.yaml').read_text()
+    assert recorded['parameters']['plant.right.wheel_radius_m'] == 0.085
+    assert recorded['truth']['plant_truth.right.radius_m'] == 0.085
+    assert recorded['truth']['plant_truth.left.radius_m'] == Scenario().robot.wheel_radius_m
+    assert recorded['truth']['plant_truth.thermal.time_constant_s'] == 30.0
