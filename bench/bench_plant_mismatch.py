@@ -13,12 +13,15 @@ RMS against the reference.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import numpy as np
 
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import simulate
+from evarobot_lowlevel.sim import kernel as sk
 
 NOMINAL = Scenario()
 FIRST_SEED = 2900
@@ -39,14 +42,24 @@ ROWS = [
 ]
 
 
-def study(overrides: dict, seeds: int, duration_s: float) -> dict[float, dict[str, float]]:
+def _runs(scs: list[Scenario], single: bool) -> tuple[list, np.ndarray]:
+    """Estimate logs and tracking RMS of each scenario: one batch, or (--single) one offline run each."""
+    if not single:
+        batch = simulate_batch(scs)
+        return batch.estimates, batch.tracking_rms_m
+    logs = [simulate(sc, log_steps=False) for sc in scs]
+    rms = [math.sqrt(log.scenario['summary_raw'][sk.S_SUMSQ] / (log.scenario['steps'] + 1)) for log in logs]
+    return [log.estimates for log in logs], np.array(rms)
+
+
+def study(overrides: dict, seeds: int, duration_s: float, single: bool = False) -> dict[float, dict[str, float]]:
     """Figures per payload of one row (one batch of payloads x seeds)."""
     base = NOMINAL.with_overrides({**overrides, 'sim.duration_s': duration_s})
     scs = [base.with_overrides({'payload.mass_kg': kg, 'disturbance.seed': FIRST_SEED + s})
            for kg in PAYLOADS for s in range(seeds)]
-    batch = simulate_batch(scs)
+    estimates, rms = _runs(scs, single)
     rows: dict[float, dict[str, list[float]]] = {kg: {'pay': [], 'jt': [], 'cov': [], 'rms': []} for kg in PAYLOADS}
-    for i, (sc, est) in enumerate(zip(scs, batch.estimates)):
+    for i, (sc, est) in enumerate(zip(scs, estimates)):
         truth = sc.plant().mass_properties()
         late = est.time_s >= min(FROM_S, 0.5 * duration_s)
         err = est.payload_kg[late] - sc.payload.mass_kg
@@ -54,7 +67,7 @@ def study(overrides: dict, seeds: int, duration_s: float) -> dict[float, dict[st
         out['pay'].append(float(np.mean(err)))
         out['jt'].append(float(est.inertia_kg_m2[-1] / truth.inertia_p_kg_m2 - 1.0))
         out['cov'].append(float(np.mean(np.abs(err) <= 1.96 * est.mass_std_kg[late])))
-        out['rms'].append(float(batch.tracking_rms_m[i]))
+        out['rms'].append(float(rms[i]))
     return {kg: {k: float(np.mean(v)) for k, v in fig.items()} for kg, fig in rows.items()}
 
 
@@ -64,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seeds', type=int, default=10, help='seeds per payload and row (default 10)')
     parser.add_argument('--duration', type=float, default=60.0, help='run length, s (default 60)')
     parser.add_argument('--markdown', action='store_true', help='a markdown table')
+    parser.add_argument('--single', action='store_true', help='one offline run per robot instead of batch mode '
+                        '(the same figures: batch runs equal single runs)')
     args = parser.parse_args(argv)
     head = ('row', 'payload error kg (0 / 5 / 10)', 'J_t error (0 / 5 / 10)', '95 % coverage (0 / 5 / 10)',
             'tracking RMS m')
@@ -73,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(' ; '.join(head))
     for name, overrides in ROWS:
-        fig = study(overrides, args.seeds, args.duration)
+        fig = study(overrides, args.seeds, args.duration, args.single)
         cells = (name,
                  ' / '.join(f'{fig[kg]["pay"]:+.2f}' for kg in PAYLOADS),
                  ' / '.join(f'{100 * fig[kg]["jt"]:+.0f} %' for kg in PAYLOADS),
