@@ -22,6 +22,8 @@ setup(
     # rclpy and the message packages come from ROS 2 (colcon/apt) or requirements-ros.txt.
     # numba is optional at run time: without it the same kernels run as plain Python.
     install_requires=['numpy', 'PyYAML', 'ruamel.yaml', 'rosbags>=0.10', 'matplotlib', 'numba'],
+    # `evarobot study` (docs/studies.md): Dask tasks and Parquet results; nothing else imports them.
+    extras_require={'study': ['dask', 'distributed', 'pyarrow']},
     zip_safe=True,
     maintainer='evarobot_lowlevel developers',
     maintainer_email='dev@evarobot-lowlevel.invalid',

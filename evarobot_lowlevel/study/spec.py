@@ -63,8 +63,8 @@ def _number(value: Any, where: str, low: float, high: float, integer: bool = Fal
     if ok and integer and value != int(value):
         ok = False
     if not ok:
-        kind = 'a whole number' if integer else 'a number'
-        raise ParameterError(f'{where}: must be {kind} in [{low:g}, {high:g}], got {value!r}')
+        span = f'[{int(low)}, {int(high)}]' if integer else f'[{low:g}, {high:g}]'
+        raise ParameterError(f'{where}: must be {"a whole number" if integer else "a number"} in {span}, got {value!r}')
     return int(value) if integer else float(value)
 
 
