@@ -153,24 +153,29 @@ _StrictLoader.add_constructor('tag:yaml.org,2002:str', _StrictLoader.construct_y
 _StrictLoader.add_constructor('tag:yaml.org,2002:map', _StrictLoader.construct_mapping)
 
 
+def load_strict_yaml(path: Path, what: str) -> Any:
+    """A YAML file read with the strict loader; every failure is one ParameterError line naming the file."""
+    try:
+        return yaml.load(path.read_text(encoding='utf8'), Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
+    except OSError as err:
+        raise ParameterError(f'{path}: cannot read {what} ({err.strerror or err})') from None
+    except UnicodeDecodeError:
+        raise ParameterError(f'{path}: not a text file (not UTF-8): not a {what}') from None
+    except ParameterError as err:
+        raise ParameterError(f'{path}: {err}') from None
+    except yaml.YAMLError as err:
+        raise ParameterError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
+    except (RecursionError, ValueError, TypeError) as err:
+        raise ParameterError(f'{path}: not a {what} ({type(err).__name__})') from None
+
+
 def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it.
 
     Duplicate keys and quoted numbers are errors.
     """
     path = Path(path)
-    try:
-        tree = yaml.load(path.read_text(encoding='utf8'), Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
-    except OSError as err:
-        raise ParameterError(f'{path}: cannot read parameter file ({err.strerror or err})') from None
-    except UnicodeDecodeError:
-        raise ParameterError(f'{path}: not a text file (not UTF-8): not a parameter file') from None
-    except ParameterError as err:
-        raise ParameterError(f'{path}: {err}') from None
-    except yaml.YAMLError as err:
-        raise ParameterError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
-    except (RecursionError, ValueError, TypeError) as err:
-        raise ParameterError(f'{path}: not a parameter file ({type(err).__name__})') from None
+    tree = load_strict_yaml(path, 'parameter file')
     if not isinstance(tree, dict):
         raise ParameterError(f'{path}: expected a mapping of node names to ros__parameters')
     flat: dict[str, Any] = {}

@@ -224,7 +224,7 @@ def test_cli_errors_as_a_user_sees_them(tmp_path: Path) -> None:
     other.mkdir()
     (other / 'notes.txt').write_text('mine')
     cases = [
-        (('study', tmp_path / 'missing.yaml', '--out', tmp_path / 'o1'), 'cannot read the study file'),
+        (('study', tmp_path / 'missing.yaml', '--out', tmp_path / 'o1'), 'cannot read study file'),
         (('study', spec, '--out', other), 'holds files no study wrote (notes.txt)'),
         (('study', spec, '--out', tmp_path / 'o2', '--scheduler', 'localhost'), 'expected an address'),
         (('study', spec, '--out', tmp_path / 'o3', '--scheduler', 'tcp://127.0.0.1:1', '--workers', '2'),

@@ -6,10 +6,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from evarobot_lowlevel.errors import ParameterError
-from evarobot_lowlevel.parameters import _StrictLoader
+from evarobot_lowlevel.parameters import load_strict_yaml
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.study.metrics import Metric, parse_metric
 
@@ -170,17 +168,7 @@ def parse_study(tree: Any, origin: str = 'study') -> Study:
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file; errors name the file and fit on one line."""
     path = Path(path)
-    try:
-        tree = yaml.load(path.read_text(encoding='utf8'), Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
-    except OSError as err:
-        raise ParameterError(f'{path}: cannot read the study file ({err.strerror or err})') from None
-    except UnicodeDecodeError:
-        raise ParameterError(f'{path}: not a text file (not UTF-8)') from None
-    except yaml.YAMLError as err:
-        raise ParameterError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
-    except (RecursionError, ValueError, TypeError) as err:  # ParameterError (duplicate key) is a ValueError
-        raise ParameterError(f'{path}: {err}' if isinstance(err, ParameterError) else
-                             f'{path}: not a study file ({type(err).__name__})') from None
+    tree = load_strict_yaml(path, 'study file')
     try:
         return parse_study(tree, str(path))
     except ParameterError as err:
