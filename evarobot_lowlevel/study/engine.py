@@ -174,7 +174,6 @@ def run_study(study: Study, out: Path, *, scheduler: str | None = None, workers:
     runs_done = sum(len(r) for r in results.values())
     bar = Progress(len(chunks), study.runs)
     show = progress or bar.show
-    show(skipped, runs_done, skipped, False)
     timing = {'chunks': len(chunks), 'skipped_chunks': skipped, 'computed_chunks': len(todo)}
     start = time.perf_counter()
     if todo:
@@ -196,6 +195,7 @@ def _compute(todo: list[Chunk], out: Path, results: dict[str, np.ndarray], sched
     timing: dict[str, Any] = {'warm_s': time.perf_counter() - warm_start}
     with dask_client(scheduler, workers) as client:
         timing['workers'] = len(client.scheduler_info().get('workers', {}))
+        show(skipped, runs_done, skipped, False)
         by_key = {f'evarobot-chunk-{c.key}': c for c in todo}
         futures = [client.submit(run_chunk, c.definition, key=k, pure=False, retries=2)
                    for k, c in by_key.items()]
