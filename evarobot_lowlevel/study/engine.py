@@ -108,14 +108,16 @@ class Progress:
         self.total_chunks, self.total_runs = total_chunks, total_runs
         self.start = time.perf_counter()
         self.last = 0.0
+        self.shown: tuple[int, int] | None = None
         self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
 
     def show(self, chunks: int, runs: int, skipped: int, final: bool = False) -> None:
         """Print the line (forced when `final`)."""
         now = time.perf_counter()
-        if not final and now - self.last < (0.2 if self.tty else 1.0):
+        if (not final and now - self.last < (0.2 if self.tty else 1.0)) or (final and not self.tty
+                                                                                 and self.shown == (chunks, runs)):
             return
-        self.last = now
+        self.last, self.shown = now, (chunks, runs)
         elapsed = now - self.start
         done = runs / self.total_runs if self.total_runs else 1.0
         bar = '#' * int(20 * done) + '.' * (20 - int(20 * done))
