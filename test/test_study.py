@@ -59,7 +59,7 @@ def _table(out: Path):
 @pytest.mark.timeout(120)
 def test_a_run_does_not_depend_on_its_chunk(tmp_path: Path) -> None:
     """The same seeds in one chunk of 4 or in chunks of 1 and 3 give the same bits, in any thread count."""
-    study = load_study(_spec(tmp_path, STUDY.replace('duration_s: 20', 'duration_s: 8')))
+    study = load_study(_spec(tmp_path, STUDY.replace('duration_s: 20', 'duration_s: 11')))
     whole = make_chunks(study, chunk_size=4)[0]
     ones = make_chunks(study, chunk_size=1)[:4]
     rows_whole = run_chunk(whole.definition, threads=2)
@@ -195,6 +195,7 @@ BAD = [
     (STUDY.replace('saturated_share', '{kind: saturated_share, summary: [average]}'), 'summary must be a list'),
     (STUDY.replace('saturated_share', 'tracking_rms_mm'), 'two metrics have the same name'),
     (STUDY.replace("base: {estimator.mode: robust}", "base: {estimator.mode: [robust]}"), 'got a list'),
+    (STUDY.replace('duration_s: 20', 'duration_s: 10'), 'from_s 10 s is not before the end of the runs'),
     (b'\xff\xfe', 'not a text file'),
 ]
 

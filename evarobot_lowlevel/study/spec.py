@@ -151,6 +151,10 @@ def parse_study(tree: Any, origin: str = 'study') -> Study:
     names = [m.name for m in metrics]
     if len(set(names)) != len(names):
         raise ParameterError('metrics: two metrics have the same name (give one a name:)')
+    for i, metric in enumerate(metrics):
+        if dict(metric.params).get('from_s', 0.0) >= duration_s:
+            raise ParameterError(f'metrics[{i}]: from_s {dict(metric.params)["from_s"]:g} s is not before the end '
+                                 f'of the runs (duration_s {duration_s:g})')
     chunk = int(_number(tree.get('chunk_size', DEFAULT_CHUNK), 'chunk_size', 1, 4096, integer=True))
     rate = _number(tree.get('log_rate_hz', 10.0), 'log_rate_hz', 0.01, 1000.0)
     study = Study(name.strip(), base, cases, payloads_kg, seeds, duration_s, metrics, chunk, rate)
