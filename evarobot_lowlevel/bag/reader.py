@@ -75,8 +75,13 @@ def require_bag(path: Path) -> None:
     """BagError unless `path` is a storage file or a folder with metadata.yaml."""
     if not path.exists():
         raise BagError(f'{path}: no such file or folder')
-    if path.is_dir() and not (path / 'metadata.yaml').exists():
-        files = sorted(p.name for p in path.iterdir())
+    if not path.is_dir() and not path.is_file():
+        raise BagError(f'{path}: not a bag folder or .mcap/.db3 file (a device, pipe or socket)')
+    if path.is_dir() and not (path / 'metadata.yaml').is_file():
+        try:
+            files = sorted(p.name for p in path.iterdir())
+        except OSError as err:
+            raise BagError(f'{path}: cannot list the folder: {err.strerror or err}') from None
         hint = ' (try `evarobot recover`)' if any(f.endswith(('.mcap', '.db3')) for f in files) else ''
         raise BagError(f'{path}: not a rosbag2 bag: no metadata.yaml{hint}')
     if path.is_file() and path.suffix not in ('.mcap', '.db3'):

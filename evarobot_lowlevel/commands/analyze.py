@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from evarobot_lowlevel.commands.paths import add_overwrite, nonempty
+from evarobot_lowlevel.commands.paths import add_overwrite, check_output, nonempty, replacing
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,21 +22,18 @@ def run(args: argparse.Namespace) -> int:
     """Analyze, write the outputs and print a summary."""
     from evarobot_lowlevel.analysis.report import analyze_bags, print_summary
     from evarobot_lowlevel.bag.reader import require_bag
-    from evarobot_lowlevel.errors import BagError
 
     first = Path(args.bags[0])
     out = Path(args.out) if args.out else first.with_name(f'{first.name}_analysis')
-    if any(out.resolve() == Path(b).resolve() for b in args.bags):
-        raise BagError(f'--out {out}: is one of the input bags')
-    if (out.exists() or out.is_symlink()) and not args.overwrite:
-        raise BagError(f'--out {out}: exists already (give --overwrite to replace it)')
+    output = check_output(out, '--out', folder=True, overwrite=args.overwrite, inputs=args.bags)
     for bag in args.bags:
         require_bag(Path(bag))
     progress = not args.no_progress and sys.stderr.isatty()
-    summary = analyze_bags(args.bags, out, progress=progress, replace=args.overwrite)
-    print_summary(summary, out)
-    if len(args.bags) > 1:
-        _tracking_comparison(args.bags, out)
+    with replacing([output]):
+        summary = analyze_bags(args.bags, out, progress=progress)
+        print_summary(summary, out)
+        if len(args.bags) > 1:
+            _tracking_comparison(args.bags, out)
     return 0
 
 

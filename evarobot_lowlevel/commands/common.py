@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from evarobot_lowlevel.commands.paths import nonempty
+from evarobot_lowlevel.commands.paths import Output, check_output, nonempty, write_text_atomic
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
 
@@ -66,7 +66,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--json', metavar='FILE', nargs='?', const='-', type=nonempty,
                         help='the summary as JSON: into FILE, or on stdout (instead of the text) without FILE')
-    parser.add_argument('--overwrite', action='store_true', help='replace an existing --bag folder or --json file')
+    parser.add_argument('--overwrite', action='store_true', help='replace a --bag folder or --json file an earlier evarobot command wrote (never anything else)')
 
 
 def _seconds(text: str) -> float:
@@ -100,14 +100,17 @@ def check_split(args: argparse.Namespace) -> None:
         raise ParameterError('--max-bag-duration/--max-bag-size: only with --storage mcap')
 
 
-def check_outputs(args: argparse.Namespace) -> None:
-    """Before the run: --bag and --json FILE must be new (or --overwrite) in a writable folder."""
-    from evarobot_lowlevel.commands.paths import prepare_output
-
+def check_outputs(args: argparse.Namespace) -> list[Output]:
+    """Before the run: --bag and --json FILE must be new (or an earlier evarobot output, with --overwrite) in a
+    writable folder, and neither may be, hold or lie in the --params file, a bag, or each other."""
+    inputs = [args.params] if getattr(args, 'params', None) else []
+    outputs: list[Output] = []
     if getattr(args, 'bag', None):
-        prepare_output(args.bag, '--bag', overwrite=args.overwrite, folder=True)
+        outputs.append(check_output(args.bag, '--bag', overwrite=args.overwrite, folder=True, inputs=inputs))
     if getattr(args, 'json', None) not in (None, '-'):
-        prepare_output(args.json, '--json', overwrite=args.overwrite, folder=False)
+        outputs.append(check_output(args.json, '--json', overwrite=args.overwrite, folder=False, inputs=inputs,
+                                    others=outputs))
+    return outputs
 
 
 def write_json(target: str | None, summary: dict[str, Any]) -> bool:
@@ -118,7 +121,7 @@ def write_json(target: str | None, summary: dict[str, Any]) -> bool:
     if target == '-':
         sys.stdout.write(text + '\n')
         return True
-    Path(target).write_text(text + '\n')
+    write_text_atomic(target, text + '\n')
     return False
 
 

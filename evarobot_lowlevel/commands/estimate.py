@@ -12,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from evarobot_lowlevel.commands.paths import add_overwrite, nonempty, prepare_output
+from evarobot_lowlevel.commands.paths import add_overwrite, check_output, nonempty, replacing
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,11 +57,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f'--forgetting: {args.forgetting} is not a finite number')
     src = Path(args.bag)
     out = None if args.csv else Path(args.out) if args.out else src.with_name(f'{src.name}_estimate')
-    for target, flag, folder in ((out, '--out', True), (Path(args.csv) if args.csv else None, '--csv', False)):
-        if target is not None and (target.exists() or target.is_symlink()) and not args.overwrite:
-            raise BagError(f'{flag} {target}: exists already (give --overwrite to replace it)')
-        if target is not None and target.resolve() == src.resolve():
-            raise BagError(f'{flag} {target}: is the input bag')
+    inputs = [src] + ([args.params] if args.params else [])
+    output = check_output(args.csv or out, '--csv' if args.csv else '--out', folder=not args.csv,
+                          overwrite=args.overwrite, inputs=inputs)
     scenario = load_scenario(args.params) if args.params else load_scenario(None)
     show = not args.no_progress and sys.stderr.isatty()
     bag = read_input(src, copy=out is not None and not args.estimates_only,
@@ -107,16 +105,15 @@ def run(args: argparse.Namespace) -> int:
     if recorded is not None and 'payload_kg' in recorded.cols:
         print(f'  recorded ({recorded_mode(bag) or "?"}): payload {recorded.cols["payload_kg"][-1]:.4f} kg '
               f'(last /diagnostics)')
-    if args.csv:
-        prepare_output(args.csv, '--csv', overwrite=args.overwrite, folder=False)
-        write_csv(args.csv, result)
-        print(f'wrote {args.csv}')
-    else:
-        prepare_output(out, '--out', overwrite=args.overwrite, folder=True)  # type: ignore[arg-type]
-        skipped = write_estimate_bag(out, bag, result, args.storage)  # type: ignore[arg-type]
-        print(f'wrote {out}' + ('' if args.estimates_only else ' (input contract topics copied)'))
-        if skipped and not args.estimates_only:
-            result.notes.append(f'not copied (not contract topics): {", ".join(skipped)}')
+    with replacing([output]):
+        if args.csv:
+            write_csv(args.csv, result)
+            print(f'wrote {args.csv}')
+        else:
+            skipped = write_estimate_bag(out, bag, result, args.storage)  # type: ignore[arg-type]
+            print(f'wrote {out}' + ('' if args.estimates_only else ' (input contract topics copied)'))
+            if skipped and not args.estimates_only:
+                result.notes.append(f'not copied (not contract topics): {", ".join(skipped)}')
     for note in result.notes:
         print(f'  note: {note}')
     for warning in checked.warnings:

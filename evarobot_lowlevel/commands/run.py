@@ -26,6 +26,7 @@ from typing import Any
 from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
                                                check_outputs, check_split, no_trajectory, scenario_from_args,
                                                write_json)
+from evarobot_lowlevel.commands.paths import replacing
 from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.nodes.warm import cache_is_cold, warm_kernels
@@ -142,11 +143,16 @@ def run(args: argparse.Namespace) -> int:
     if args.clock_every < 1:
         raise ParameterError(f'--clock-every {args.clock_every}: must be >= 1')
     for ns in namespaces:
-        if ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/')):
+        if '//' in ns or (len(ns) > 1 and ns.endswith('/')) or (ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/'))):
             raise ParameterError(f'--namespace {ns!r}: not a ROS name (letters, digits and _ in /-separated '
                                  'tokens that do not start with a digit)')
     check_split(args)
-    check_outputs(args)
+    with replacing(check_outputs(args)):
+        return _run_checked(args, scenario, namespaces)
+
+
+def _run_checked(args: argparse.Namespace, scenario: Scenario, namespaces: list[str]) -> int:
+    """`run` once the flags and the outputs are checked."""
     if cache_is_cold():
         print('evarobot run: the first start of this version compiles its kernels (a minute or more) ...',
               file=sys.stderr, flush=True)

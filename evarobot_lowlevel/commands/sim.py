@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from evarobot_lowlevel.commands.paths import replacing
 from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
                                                check_outputs, check_split, scenario_from_args, write_json)
 
@@ -27,12 +28,17 @@ def _progress(t_s: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, print the summary, write the bag if asked."""
+    scenario = scenario_from_args(args)
+    check_split(args)
+    outputs = check_outputs(args)
+    with replacing(outputs):
+        return _run(args, scenario)
+
+
+def _run(args: argparse.Namespace, scenario) -> int:  # noqa: ANN001 - a Scenario
     from evarobot_lowlevel.sim.run import simulate
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
-    scenario = scenario_from_args(args)
-    check_split(args)
-    check_outputs(args)
     start = time.perf_counter()
     if args.bag:  # simulated and written in pieces of 0.25 s of plant time: a killed run leaves a recoverable bag
         from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
