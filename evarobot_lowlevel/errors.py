@@ -13,3 +13,7 @@ class ParameterError(EvarobotError, ValueError):
 
 class BagError(EvarobotError):
     """A bag cannot be written, read or understood."""
+
+
+class DiskFullError(BagError):
+    """A bag writer stopped because its disk is full (what was written before is kept, recoverable)."""

@@ -62,7 +62,7 @@ def test_sim_splits_by_size(tmp_path: Path) -> None:
     (['--max-bag-duration', '-1'], '--max-bag-duration'),
     (['--max-bag-duration', 'nan'], '--max-bag-duration'),
     (['--max-bag-size', '1.5'], '--max-bag-size'),
-    (['--max-bag-size', '1000', '--storage', 'sqlite3'], 'only with --storage mcap'),
+    (['--max-bag-size', '1000000', '--storage', 'sqlite3'], 'only with --storage mcap'),
 ])
 @pytest.mark.parametrize('command', ['sim', 'run'])
 def test_bad_split_flags_give_one_line_and_exit_2(tmp_path: Path, command: str, args: list[str], needle: str) -> None:

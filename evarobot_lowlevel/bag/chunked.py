@@ -10,6 +10,8 @@ split and at close.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -23,7 +25,7 @@ from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.mcap_write import McapWriter, dump_qos_text
 from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
 from evarobot_lowlevel.bag.writer import storage_plugin
-from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.errors import BagError, DiskFullError
 
 SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}
 TopicSpec = tuple[str, str, Sequence[Qos]]  # name, msgtype, offered QoS profiles
@@ -83,6 +85,7 @@ class ChunkedBagWriter:
         self._current: FileStats | None = None
         self._last_flush = 0.0
         self._is_open = False
+        self.failed: BagError | None = None  # set when the disk filled up (or failed): nothing more is written
 
     def _hash(self, msgtype: str) -> str:
         try:
@@ -103,6 +106,40 @@ class ChunkedBagWriter:
         """Storage files written so far (the open one included)."""
         return [f.name for f in self._files]
 
+    @property
+    def message_count(self) -> int:
+        """Messages handed to the writer so far (all files)."""
+        return sum(f.count for f in self._files)
+
+    def _fail(self, err: OSError) -> BagError:
+        """Stop writing after a failed write: the storage file is closed as it is (recoverable), and every
+        later call raises the same one-line error."""
+        if self.failed is None:
+            if self._mcap is not None:
+                self._mcap.abort()
+                self._mcap = None
+            if self._sqlite is not None:
+                with contextlib.suppress(Exception):
+                    self._sqlite.close()
+                self._sqlite = None
+            self._is_open = False
+            kept = f'after {self.message_count} messages; what was written is kept (`evarobot recover` reads it)'
+            if err.errno in (errno.ENOSPC, errno.EDQUOT):
+                self.failed = DiskFullError(f'{self.path}: disk full: recording stopped {kept}')
+            else:
+                self.failed = BagError(f'{self.path}: cannot write: {err.strerror or err}: recording stopped {kept}')
+        return self.failed
+
+    @contextlib.contextmanager
+    def _disk(self):  # noqa: ANN202 - a context manager
+        """Turn an OSError of the disk into `_fail`; refuse every call after a failure."""
+        if self.failed is not None:
+            raise self.failed
+        try:
+            yield
+        except OSError as err:
+            raise self._fail(err) from None
+
     def open(self) -> None:
         """Create the bag folder (refusing an existing path), the first storage file and metadata.yaml."""
         if self.path.exists():
@@ -110,9 +147,10 @@ class ChunkedBagWriter:
         try:
             if self.storage == 'mcap':
                 self.path.mkdir(parents=False)
-            self._start_file()
         except OSError as err:
             raise BagError(f'{self.path}: cannot create bag: {err}') from None
+        with self._disk():
+            self._start_file()
         self._is_open = True
 
     def add_topic(self, name: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
@@ -163,7 +201,7 @@ class ChunkedBagWriter:
             self._sqlite = None
         self._current = None
 
-    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
+    def _write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Record one serialized message."""
         if not self._is_open:
             raise BagError(f'{self.path}: bag is not open')
@@ -185,17 +223,17 @@ class ChunkedBagWriter:
             assert self._sqlite is not None
             self._sqlite.write(topic, t_ns, data)
             if self._clock() - self._last_flush >= self.chunk_s:
-                self.poll()
+                self._poll()
         current.add(topic, t_ns)
 
-    def write_batch(self, topics: Sequence[str], times_ns: Sequence[int], topic_index: Sequence[int],
+    def _write_batch(self, topics: Sequence[str], times_ns: Sequence[int], topic_index: Sequence[int],
                     messages: Sequence[Sequence[bytes | memoryview]], rows: Sequence[int]) -> None:
         """Record many messages: message i is `messages[topic_index[i]][rows[i]]` on `topics[topic_index[i]]`
         at `times_ns[i]`. As `write` one by one, with the bookkeeping done once (mcap, when no split is due)."""
         mcap, current = self._mcap, self._current
         if mcap is None or current is None or self.max_duration_ns or self.max_size_bytes or not self._is_open:
             for t, ci, ri in zip(times_ns, topic_index, rows):
-                self.write(topics[ci], t, messages[ci][ri])
+                self._write(topics[ci], t, messages[ci][ri])
             return
         for name in topics:
             if name not in self._topics:
@@ -212,7 +250,7 @@ class ChunkedBagWriter:
             current.start_ns = min(current.start_ns, int(min(times_ns)))
             current.end_ns = max(current.end_ns, int(max(times_ns)))
 
-    def poll(self) -> None:
+    def _poll(self) -> None:
         """Close the open chunk (commit, for sqlite3) if it is due; call from a timer when messages may stop."""
         if self._mcap is not None:
             self._mcap.poll()
@@ -220,7 +258,7 @@ class ChunkedBagWriter:
             self._sqlite.flush()
             self._last_flush = self._clock()
 
-    def flush(self) -> None:
+    def _flush(self) -> None:
         """Close the open chunk (commit, for sqlite3) now, whatever its age."""
         if self._mcap is not None:
             self._mcap.flush_chunk()
@@ -229,11 +267,33 @@ class ChunkedBagWriter:
             self._last_flush = self._clock()
 
     def close(self) -> None:
-        """Close the last file and write the final metadata.yaml."""
-        if not self._is_open:
+        """Close the last file and write the final metadata.yaml (nothing after a failed write)."""
+        if not self._is_open or self.failed is not None:
             return
+        with self._disk():
+            self._finish_file()
         self._is_open = False
-        self._finish_file()
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
+        """Record one serialized message."""
+        with self._disk():
+            self._write(topic, timestamp_ns, data)
+
+    def write_batch(self, topics: Sequence[str], times_ns: Sequence[int], topic_index: Sequence[int],
+                    messages: Sequence[Sequence[bytes | memoryview]], rows: Sequence[int]) -> None:
+        """Record many messages (see `_write_batch`)."""
+        with self._disk():
+            self._write_batch(topics, times_ns, topic_index, messages, rows)
+
+    def poll(self) -> None:
+        """Close the open chunk (commit, for sqlite3) if it is due; call from a timer when messages may stop."""
+        with self._disk():
+            self._poll()
+
+    def flush(self) -> None:
+        """Close the open chunk (commit, for sqlite3) now, whatever its age."""
+        with self._disk():
+            self._flush()
 
     def __enter__(self) -> ChunkedBagWriter:
         """Open if needed."""

@@ -10,6 +10,7 @@ chunks, so a damaged chunk never hides the topics of the others.
 
 from __future__ import annotations
 
+import errno
 import os
 import struct
 import time
@@ -92,8 +93,14 @@ class McapWriter:
         """Bytes on disk plus the open chunk."""
         return self._pos + len(self._buf)
 
+    def _put(self, data: bytes | bytearray) -> None:
+        """Write all of `data`; a short write (the disk filled up) raises ENOSPC."""
+        done = self._fh.write(data)
+        if done is not None and done != len(data):
+            raise OSError(errno.ENOSPC, f'{os.strerror(errno.ENOSPC)} ({done} of {len(data)} bytes written)')
+
     def _emit(self, data: bytes | bytearray) -> None:
-        self._fh.write(data)
+        self._put(data)
         self._crc = zlib.crc32(data, self._crc)
         self._pos += len(data)
 
@@ -199,7 +206,7 @@ class McapWriter:
         offset_start = summary_start + len(summary)
         tail = bytes(summary + offsets) + struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, offset_start)
         footer_crc = zlib.crc32(tail)
-        self._fh.write(tail + _U32.pack(footer_crc) + MAGIC)
+        self._put(tail + _U32.pack(footer_crc) + MAGIC)
         os.fsync(self._fh.fileno())
         self._fh.close()
         self.closed = True
@@ -207,5 +214,8 @@ class McapWriter:
     def abort(self) -> None:
         """Close the file as it is (no summary), e.g. after an error."""
         if not self.closed:
-            self._fh.close()
             self.closed = True
+            try:
+                self._fh.close()
+            except OSError:
+                pass  # closing an unbuffered file on a full disk: what was written stays

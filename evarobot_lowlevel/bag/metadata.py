@@ -84,8 +84,12 @@ def write_metadata(folder: Path, storage: str, topics: list[TopicMeta], files: l
     text = StringIO()
     yaml.dump(metadata_dict(storage, topics, files), text)
     tmp = folder / 'metadata.yaml.tmp'
-    with open(tmp, 'w', encoding='utf8') as fh:
-        fh.write(text.getvalue())
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, folder / 'metadata.yaml')
+    try:
+        with open(tmp, 'w', encoding='utf8') as fh:
+            fh.write(text.getvalue())
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, folder / 'metadata.yaml')
+    except OSError:
+        tmp.unlink(missing_ok=True)  # the previous metadata.yaml stays as it was
+        raise

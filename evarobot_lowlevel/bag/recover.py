@@ -7,6 +7,7 @@ cannot be read (kept aside as `*.truncated`), and rewrites metadata.yaml from wh
 from __future__ import annotations
 
 import dataclasses
+import errno
 import glob
 import os
 import re
@@ -37,13 +38,14 @@ class RecoveryReport:
     messages: int = 0
     source: Path | None = None  # the `.partial-<pid>` folder the bag was recovered from
     losses: list[str] = dataclasses.field(default_factory=list)  # one line per loss found
+    originals: dict[str, str] = dataclasses.field(default_factory=dict)  # reindexed file → its original's name
 
     def lines(self) -> list[str]:
         """Human-readable summary: what was kept, and every loss."""
         out = [f'{self.path}: {self.messages} messages in {len(self.kept)} files'
                + (f' (recovered from {self.source.name})' if self.source else '')]
-        out += [f'  reindexed {name}: {n} messages kept (original kept as {name}.damaged)'
-                if (self.path / f'{name}.damaged').exists() else f'  reindexed {name}: {n} messages kept'
+        out += [f'  reindexed {name}: {n} messages kept (original kept as {self.originals[name]})'
+                if name in self.originals else f'  reindexed {name}: {n} messages kept'
                 for name, n in self.salvaged.items()]
         out += [f'  lost: {line}' for line in self.losses]
         out += [f'  dropped {name}: {why}' for name, why in self.dropped.items()]
@@ -67,10 +69,32 @@ def _stats(path: Path) -> tuple[FileStats, list[TopicMeta]]:
     return stats, list(topics.values())
 
 
-def _reindex(file: Path, found: Scan, target: Path) -> tuple[FileStats, list[TopicMeta], int]:
-    """Write the readable messages of `found` to a fresh, complete, checksummed MCAP at `target`."""
-    writer = McapWriter(target)
-    stats = FileStats(target.name)
+SPACE_MARGIN_BYTES = 1 << 20  # free space kept beyond a reindexed copy's size
+
+
+def _aside(file: Path, suffix: str = '.damaged') -> Path:
+    """A free name beside `file` for its damaged original: `<name>.damaged`, else `<name>.damaged-<n>`."""
+    aside = file.with_name(file.name + suffix)
+    n = 1
+    while aside.exists() or aside.is_symlink():
+        aside = file.with_name(f'{file.name}{suffix}-{n}')
+        n += 1
+    return aside
+
+
+def _space_error(path: Path, need: int, free: int, what: str) -> BagError:
+    return BagError(f'{path}: {what} needs {need / 1e6:.1f} MB free on its disk, {free / 1e6:.1f} MB are: free '
+                    f'{(need - free) / 1e6:.1f} MB or copy the bag to a disk with room (nothing was changed)')
+
+
+def _reindex(found: Scan, target: Path, name: str) -> tuple[FileStats, list[TopicMeta], int]:
+    """Write the readable messages of `found` to a fresh, complete, checksummed MCAP at `target` (a new file;
+    removed again if the write fails). The stats carry the file's final `name`."""
+    try:
+        writer = McapWriter(target)
+    except OSError as err:
+        raise BagError(f'{target}: cannot create the reindexed copy: {err.strerror or err}') from None
+    stats = FileStats(name)
     topics: dict[str, TopicMeta] = {}
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
@@ -99,46 +123,87 @@ def _reindex(file: Path, found: Scan, target: Path) -> tuple[FileStats, list[Top
             writer.write(new, t_ns, data)
             stats.add(names[cid], t_ns)
         writer.close()
-    except BaseException:
+    except BaseException as err:
         writer.abort()
         target.unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            free = shutil.disk_usage(target.parent).free
+            raise _space_error(target.parent, _needed(found), free, f'reindexing {name}') from None \
+                if err.errno in (errno.ENOSPC, errno.EDQUOT) else \
+                BagError(f'{target}: cannot write the reindexed copy: {err.strerror or err} (nothing was changed)')
         raise
     return stats, list(topics.values()), orphans
 
 
-def _recover_mcap(file: Path, path: Path, report: RecoveryReport) -> tuple[FileStats, list[TopicMeta]] | None:
-    """Keep a sound .mcap as it is; reindex a damaged or truncated one (the original kept as *.damaged)."""
+def _needed(found: Scan) -> int:
+    """Bytes a reindexed copy of `found` takes at most (records, indexes and summary), with a margin."""
+    return sum(len(data) + 64 for _, _, data in found.messages) + 65536 + SPACE_MARGIN_BYTES
+
+
+def _source(file: Path) -> Path:
+    """What to read for `file`: the file, or, when it is empty and an earlier run kept the original aside,
+    that `<name>.damaged` original (never renamed or written)."""
+    damaged = file.with_name(file.name + '.damaged')
     try:
-        found = scan(file)
+        if file.stat().st_size == 0 and damaged.is_file() and damaged.stat().st_size > 0:
+            return damaged
+    except OSError:
+        pass
+    return file
+
+
+def _stats_of(found: Scan, name: str) -> tuple[FileStats, list[TopicMeta]]:
+    """Counts and topics of a sound file's scan."""
+    stats = FileStats(name)
+    topic_of = {cid: c.topic for cid, c in found.channels.items()}
+    for cid, t_ns, _ in found.messages:
+        if cid in topic_of:
+            stats.add(topic_of[cid], t_ns)
+    topics = {}
+    for c in found.channels.values():
+        schema = found.schemas.get(c.schema_id)
+        if schema is not None:
+            try:
+                qos = parse_qos(c.metadata.get('offered_qos_profiles', ''))
+            except Exception:  # noqa: BLE001
+                qos = []
+            topics.setdefault(c.topic, TopicMeta(c.topic, schema.name, qos, c.metadata.get('topic_type_hash', '')))
+    return stats, list(topics.values())
+
+
+def _recover_mcap(file: Path, path: Path, report: RecoveryReport) -> tuple[FileStats, list[TopicMeta]] | None:
+    """Keep a sound .mcap as it is; reindex a damaged or truncated one into a new file beside it, which takes
+    the name only once complete (the original is read only, and kept as *.damaged under a free name)."""
+    source = _source(file)
+    try:
+        found = scan(source)
     except (Corrupt, OSError) as err:
         report.dropped[file.name] = str(err)
-        if file.parent == path:
-            file.rename(file.with_name(file.name + '.damaged'))
+        if file.parent == path and source == file:
+            file.rename(_aside(file))
         return None
     report.losses += [loss.line() for loss in found.losses]
     target = path / (file.name if file.parent == path else f'{file.stem}.mcap')
-    if found.complete and found.summary_ok and not found.losses and file == target:
-        stats = FileStats(file.name)
-        topic_of = {cid: c.topic for cid, c in found.channels.items()}
-        for cid, t_ns, _ in found.messages:
-            if cid in topic_of:
-                stats.add(topic_of[cid], t_ns)
-        topics = {}
-        for c in found.channels.values():
-            schema = found.schemas.get(c.schema_id)
-            if schema is not None:
-                try:
-                    qos = parse_qos(c.metadata.get('offered_qos_profiles', ''))
-                except Exception:  # noqa: BLE001
-                    qos = []
-                topics.setdefault(c.topic, TopicMeta(c.topic, schema.name, qos, c.metadata.get('topic_type_hash', '')))
-        return stats, list(topics.values())
-    aside = file.with_name(file.name + '.damaged')
-    if file == target:
+    if found.complete and found.summary_ok and not found.losses and source == file == target:
+        return _stats_of(found, file.name)
+    need, free = _needed(found), shutil.disk_usage(path).free
+    if free < need:
+        raise _space_error(path, need, free, f'reindexing {file.name}')
+    fresh = path / f'.{target.name}.recovering-{os.getpid()}'
+    fresh.unlink(missing_ok=True)
+    stats, topics, orphans = _reindex(found, fresh, target.name)
+    if file == target and source == file:
+        aside = _aside(file)
         file.rename(aside)
-    else:
-        aside = file
-    stats, topics, orphans = _reindex(aside, found, target)
+        report.originals[target.name] = aside.name
+    elif source != file:
+        report.originals[target.name] = source.name
+    if target.exists() and target.stat().st_size == 0:
+        target.unlink()  # the empty file an interrupted run left; its original is `source`
+    if target.exists():
+        fresh.unlink()
+        raise BagError(f'{target}: exists already; not replacing it with the reindexed {file.name}')
+    os.rename(fresh, target)
     if orphans:
         report.losses.append(f'{file.name}: {orphans} messages on channels whose channel or schema record is lost: '
                              f'{orphans} messages lost')
@@ -239,7 +304,7 @@ def recover_bag(path: str | Path) -> RecoveryReport:
             except _ROSBAGS_ERRORS as err:
                 report.dropped[file.name] = describe(err)
                 if inside:
-                    file.rename(file.with_name(file.name + '.truncated'))
+                    file.rename(_aside(file, '.truncated'))
                 continue
             if not inside:
                 shutil.move(str(file), str(path / file.name))
@@ -254,6 +319,10 @@ def recover_bag(path: str | Path) -> RecoveryReport:
         why = '; '.join(report.losses[:2] + [f'{k}: {v}' for k, v in report.dropped.items()][:2])
         raise BagError(f'{path}: no readable messages in {", ".join(p.name for p in candidates)}'
                        + (f' ({why})' if why else ''))
-    write_metadata(path, storage, list(topics.values()), [f for f in files if f.count])
+    try:
+        write_metadata(path, storage, list(topics.values()), [f for f in files if f.count])
+    except OSError as err:
+        raise BagError(f'{path}: cannot write metadata.yaml: {err.strerror or err}'
+                       + (' (free some space and run recover again)' if err.errno == errno.ENOSPC else '')) from None
     report.messages = sum(f.count for f in files)
     return report

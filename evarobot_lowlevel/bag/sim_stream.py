@@ -13,6 +13,7 @@ is computed, i.e. the joint_states whose jittered stamps fall in it and the esti
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
 import math
@@ -26,7 +27,7 @@ import numpy as np
 from evarobot_lowlevel.bag import sim_common, sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
 from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, move_into_place, partial_dir, time_order
-from evarobot_lowlevel.errors import BagError
+from evarobot_lowlevel.errors import BagError, DiskFullError
 from evarobot_lowlevel.estimation.extract import Physical
 from evarobot_lowlevel.sim import kernel as sk
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
@@ -183,10 +184,15 @@ def write_sim_bag_streaming(path: str | os.PathLike[str], scenario: Scenario, st
                 break
         writer.close()
         move_into_place(inner, path, tmp)
+    except DiskFullError:  # the pieces written so far are kept where they are: `evarobot recover PATH`
+        raise DiskFullError(f'{path}: disk full after {writer.message_count} messages: stopped; the bag '
+                            f'written so far is kept in {tmp} (`evarobot recover {path}` makes it {path}, '
+                            'once there is room)') from None
     except OSError as err:
-        writer.close()
+        with contextlib.suppress(BagError):
+            writer.close()
         shutil.rmtree(tmp, ignore_errors=True)
-        raise BagError(f'{path}: cannot write bag: {err}') from None
+        raise BagError(f'{path}: cannot write bag: {err.strerror or err}') from None
     except BaseException:
         with _no_interrupts():
             writer.close()

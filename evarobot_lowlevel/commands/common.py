@@ -69,10 +69,17 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--overwrite', action='store_true', help='replace a --bag folder or --json file an earlier evarobot command wrote (never anything else)')
 
 
+MIN_SPLIT_S = 1.0  # --max-bag-duration: 0 (no split) or at least this much bag time per storage file
+MIN_SPLIT_BYTES = 86016  # --max-bag-size: 0 (no split) or at least this (rosbag2's minimum)
+
+
 def _seconds(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value <= 1e9:  # also rejects NaN
-        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 1e9] s')
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: not a number') from None
+    if not (value == 0.0 or MIN_SPLIT_S <= value <= 1e9):  # also rejects NaN
+        raise argparse.ArgumentTypeError(f'{text}: must be 0 (no split) or in [{MIN_SPLIT_S:g}, 1e9] s')
     return value
 
 
@@ -81,8 +88,8 @@ def _bytes(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'{text}: not a whole number of bytes') from None
-    if not 0 <= value <= 2**62:
-        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 2^62] bytes')
+    if not (value == 0 or MIN_SPLIT_BYTES <= value <= 2**62):
+        raise argparse.ArgumentTypeError(f'{text}: must be 0 (no split) or in [{MIN_SPLIT_BYTES}, 2^62] bytes')
     return value
 
 

@@ -272,14 +272,20 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
     finally:
         stop.ignore()  # a second Ctrl-C must not cut the bag short
         results = []
+        failed: EvarobotError | None = None
         for robot in robots:
             results.append(_robot_result(robot, scenario))
             if 'recorder' in robot:
-                robot['recorder'].close()
+                try:
+                    robot['recorder'].close()
+                except EvarobotError as err:  # a full disk: the other recorders and nodes still close
+                    failed = failed or err
         for node in all_nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         stop.restore()
+        if failed is not None:
+            raise failed
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
 
