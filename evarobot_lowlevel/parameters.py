@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import re
 import math
+import re
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
@@ -153,6 +153,11 @@ _StrictLoader.add_constructor('tag:yaml.org,2002:str', _StrictLoader.construct_y
 _StrictLoader.add_constructor('tag:yaml.org,2002:map', _StrictLoader.construct_mapping)
 
 
+MAX_FILE_BYTES = 256 * 1024  # a parameter file is at most this big (every parameter fits in a few KiB)
+MAX_FILE_LINES = 5000  # ... and at most this many lines (sections, parameters)
+_ALIAS = re.compile(r'(^|[\s\[{,:-])\*[^\s,\]}]+')  # a YAML alias outside a quoted string (roughly)
+
+
 def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it.
 
@@ -160,7 +165,16 @@ def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     """
     path = Path(path)
     try:
-        tree = yaml.load(path.read_text(encoding='utf8'), Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
+        with open(path, 'rb') as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)  # bounded: also a pipe or /dev/zero ends here
+        if len(raw) > MAX_FILE_BYTES:
+            raise ParameterError(f'larger than {MAX_FILE_BYTES // 1024} KiB: not a parameter file')
+        text = raw.decode('utf8')
+        if text.count('\n') > MAX_FILE_LINES:
+            raise ParameterError(f'more than {MAX_FILE_LINES} lines: not a parameter file')
+        if '*' in text and _ALIAS.search(text):
+            raise ParameterError('YAML aliases (*name) are not allowed in a parameter file')
+        tree = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
     except OSError as err:
         raise ParameterError(f'{path}: cannot read parameter file ({err.strerror or err})') from None
     except UnicodeDecodeError:

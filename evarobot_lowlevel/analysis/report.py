@@ -51,10 +51,12 @@ def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool 
             raise BagError(f'{path}: bag is empty (no messages)')
         if not bag.topics:
             raise BagError(f'{path}: none of the contract topics is present (topics: {", ".join(bag.types)})')
-        warnings = check_bag(bag).warnings
+        checked = check_bag(bag)
         metrics, series = bag_metrics(bag)
         metrics['label'] = label
-        metrics['warnings'] = warnings
+        metrics['warnings'] = checked.warnings
+        metrics['dropped'] = checked.dropped
+        metrics['unreliable'] = checked.unreliable
         results.append(metrics)
         all_series.append(series)
     from evarobot_lowlevel.analysis.figures import bag_figures, comparison_figures
@@ -88,22 +90,30 @@ def _row(metrics: dict[str, object]) -> dict[str, object]:
             'tracking_rms_m': track.get('rms_m'), 'tracking_max_m': track.get('max_m')}
 
 
+def _num(value: object, spec: str) -> str:
+    """A number as `spec`, or 'n/a' where none could be computed."""
+    return format(value, spec) if isinstance(value, (int, float)) else 'n/a'
+
+
 def print_summary(summary: dict[str, object], out: Path, stream=sys.stdout) -> None:
     """A few lines per bag: what was computed and what was missing."""
     for m in summary['bags']:  # type: ignore[union-attr]
         stream.write(f'{m["label"]}: {m["duration_s"]:.3f} s, {m["storage"]}\n')
         track = m.get('tracking')
         if track:
-            stream.write(f'  tracking ({track["source"]}): rms {track["rms_m"]:.4f} m, max {track["max_m"]:.4f} m\n')
+            stream.write(f'  tracking ({track["source"]}): rms {_num(track["rms_m"], ".4f")} m, '
+                         f'max {_num(track["max_m"], ".4f")} m\n')
         for est in m['estimates'].values():
             truth = f', truth {est["truth"]:.4g}' if est.get('truth') is not None else ''
             conv = est.get('convergence_time_s')
             conv_txt = f', converged at {conv:.2f} s' if conv is not None else (', not converged' if truth else '')
-            stream.write(f'  {est["name"]}: {est["final"]:.4g} {est["unit"]}{truth}{conv_txt}\n')
+            stream.write(f'  {est["name"]}: {_num(est["final"], ".4g")} {est["unit"]}{truth}{conv_txt}\n')
         if m.get('voltage'):
             stream.write(f'  voltage saturation: {100 * m["voltage"]["saturation_share"]:.2f} % of steps\n')
         for note in m['notes']:
             stream.write(f'  note: {note}\n')
         for warning in m.get('warnings', []):
             stream.write(f'  warning: {warning}\n')
+        if m.get('unreliable'):
+            stream.write(f'  warning: the estimator inputs of this bag are damaged or implausible: {"; ".join(m["unreliable"])}\n')
     stream.write(f'wrote {out / "metrics.json"} and {sum(len(m["figures"]) for m in summary["bags"])} figures\n')

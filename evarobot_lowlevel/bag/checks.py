@@ -28,6 +28,8 @@ class Checked:
 
     warnings: list[str]
     segments: list[tuple[int, int]]
+    dropped: dict[str, int] = dataclasses.field(default_factory=dict)  # topic → messages dropped (bad values)
+    unreliable: list[str] = dataclasses.field(default_factory=list)  # why an estimate from the bag is unreliable
 
 
 def _take(td: TopicData, keep: np.ndarray) -> None:
@@ -134,7 +136,13 @@ def segments(td: TopicData) -> tuple[list[tuple[int, int]], list[str]]:
 
 def check_bag(bag: BagData, *, require_wheels: bool = False) -> Checked:
     """Make the bag's decoded topics consistent, in place; the warnings and the /joint_states segments."""
+    from evarobot_lowlevel.bag.plausible import check_log_times, check_values, unreliable_reasons
+
     notes = list(bag.losses)
+    times = check_log_times(bag)
+    dropped, bad_values = check_values(bag)
+    notes += bad_values + times
+    reasons = unreliable_reasons(dropped, times)
     for td in bag.topics.values():
         if td.count and 'stamp_ns' in td.cols:  # headerless topics carry no stamp of their own to compare
             note = dedupe(td)
@@ -144,7 +152,7 @@ def check_bag(bag: BagData, *, require_wheels: bool = False) -> Checked:
     if js is None or not js.cols:
         if require_wheels:
             raise BagError(f'{bag.path}: no /joint_states: nothing to estimate from')
-        return Checked(notes, [])
+        return Checked(notes, [], dropped, reasons)
     try:
         notes += reorder_wheels(js, require_wheels=require_wheels)
     except BagError as err:
@@ -155,7 +163,7 @@ def check_bag(bag: BagData, *, require_wheels: bool = False) -> Checked:
         _take(cmd, order)
         notes.append('/cmd_vel: stamps go backwards: sorted by stamp')
     segs, more = segments(js)
-    return Checked(notes + more, segs)
+    return Checked(notes + more, segs, dropped, reasons)
 
 
 def segment_bag(bag: BagData, start: int, stop: int) -> BagData:

@@ -177,8 +177,9 @@ def write_estimate_bag(out: str | Path, bag: BagData, result: Reestimate, storag
     return sorted(n for n in bag.types if n not in contract.BY_NAME)
 
 
-def write_csv(path: str | Path, result: Reestimate) -> None:
-    """time_s plus every Estimate field, one row per estimate; written atomically."""
+def write_csv(path: str | Path, result: Reestimate, unreliable: bool = False) -> None:
+    """time_s plus every Estimate field, one row per estimate, and `unreliable` (true when the bag's inputs
+    were found damaged or implausible); written atomically."""
     path = Path(path)
     if not path.parent.is_dir():
         raise BagError(f'{path}: folder {path.parent} does not exist')
@@ -186,13 +187,14 @@ def write_csv(path: str | Path, result: Reestimate) -> None:
     try:
         with open(tmp, 'w', newline='', encoding='utf8') as fh:
             writer = csv.writer(fh)
-            writer.writerow(['time_s', *FIELDS])
+            writer.writerow(['time_s', *FIELDS, 'unreliable'])
             for t, est in zip(result.t_ns.tolist(), result.estimates):
                 row: list[object] = [f'{t // 1_000_000_000}.{t % 1_000_000_000:09d}']
                 for name in FIELDS:
                     value = getattr(est, name)
                     row.append('; '.join(value) if name == 'warnings' else repr(value) if isinstance(value, float)
                                else value)
+                row.append('true' if unreliable else 'false')
                 writer.writerow(row)
         os.replace(tmp, path)
     except OSError as err:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from rosbags.interfaces import Qos, QosDurability, QosReliability
 
+from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.bag.cdr import stamp_fields
 from evarobot_lowlevel.bag.layouts import clock as clock_layout
 from evarobot_lowlevel.bag.reader import _ROSBAGS_ERRORS, describe, open_bag
@@ -81,6 +82,24 @@ class Event:
     bag_ns: int
 
 
+def check_sound(path: Path) -> None:
+    """BagError unless every MCAP file of the bag reads whole with every CRC right (a damaged file is
+    played from `evarobot recover`'s copy, not guessed at)."""
+    from evarobot_lowlevel.bag.mcap_read import Corrupt, scan
+
+    files = [path] if path.is_file() else sorted(path.glob('*.mcap')) if path.is_dir() else []
+    for file in files:
+        if file.suffix != '.mcap':
+            continue
+        try:
+            found = scan(file)
+        except (Corrupt, OSError) as err:
+            raise BagError(f'{path}: {file.name} cannot be read: {describe(err)}') from None
+        if found.losses or not found.complete or not found.summary_ok:
+            why = found.losses[0].line() if found.losses else 'its summary is damaged'
+            raise BagError(f'{path}: {file.name} is damaged ({why}); run `evarobot recover {path}` first')
+
+
 class Playback:
     """A bag opened for playing: its topics and a time-ordered event stream."""
 
@@ -90,6 +109,7 @@ class Playback:
         self.path = Path(path)
         self.clock_hz = clock_hz
         remaps = remaps or {}
+        check_sound(self.path)
         with open_bag(self.path) as reader:
             conns = list(reader.connections)
             self.start_ns = int(reader.start_time) if reader.message_count else 0
@@ -110,6 +130,10 @@ class Playback:
             types = {c.msgtype for c in group}
             if len(types) > 1:
                 raise BagError(f'{self.path}: topic {name} has several types: {", ".join(sorted(types))}')
+            expected = contract.BY_NAME.get(name)
+            if expected is not None and group[0].msgtype != expected.msgtype:
+                raise BagError(f'{self.path}: topic {name} is declared as {group[0].msgtype}, the bag contract says '
+                               f'{expected.msgtype}: not republishing it (select other topics with --topics)')
             profiles = [q for c in group for q in (getattr(c.ext, 'offered_qos_profiles', None) or [])]
             self.topics.append(PlayTopic(name, remaps.get(name, name), group[0].msgtype, merged_qos(profiles),
                                          sum(c.msgcount for c in group)))

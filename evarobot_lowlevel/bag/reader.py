@@ -21,7 +21,8 @@ from evarobot_lowlevel.bag.decode import decode_topic
 from evarobot_lowlevel.errors import BagError
 
 _ROSBAGS_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, OSError, ValueError, KeyError, IndexError, TypeError,
-                   struct.error, sqlite3.Error, AssertionError, EOFError, UnicodeDecodeError)
+                   struct.error, sqlite3.Error, AssertionError, EOFError, UnicodeDecodeError, OverflowError,
+                   MemoryError)
 
 
 @dataclasses.dataclass

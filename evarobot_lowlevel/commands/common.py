@@ -158,19 +158,33 @@ def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = 
     """
     overrides: dict[str, Any] = set_overrides(getattr(args, 'set', None) or [])
     overrides.update(extra or {})
-    for dest, (name, _) in SCENARIO_FLAGS.items():
+    for dest, (name, flag) in SCENARIO_FLAGS.items():
         value = getattr(args, dest, None)
         if isinstance(value, list):
             value = ','.join(str(v) for v in value)
         if value is not None:
+            if name in overrides:
+                raise ParameterError(f'{flag} and --set {name}: both given; give one of them')
             overrides[name] = value
     if no_trajectory(args):
         overrides.update({'trajectory.kind': 'line', 'trajectory.speed_mps': 0.0})
     base = load_scenario(args.params) if getattr(args, 'params', None) else Scenario()
     try:
-        return base.with_overrides(overrides)
+        scenario = base.with_overrides(overrides)
     except ParameterError as err:
         for dest, (name, flag) in SCENARIO_FLAGS.items():
             if str(err).startswith(f'{name} ') and getattr(args, dest, None) is not None:
                 raise ParameterError(f'{flag}: {err}') from None
         raise
+    check_changes(scenario, '--payload-change' if getattr(args, 'payload_change', None) else 'payload.changes')
+    return scenario
+
+
+def check_changes(scenario: Scenario, flag: str) -> None:
+    """A payload change after the end of the run is an error (it would never happen)."""
+    from evarobot_lowlevel.model.params import payload_changes
+
+    duration_s = scenario.sim.duration_s
+    for t_s, kg in payload_changes(scenario.payload.changes):
+        if t_s > duration_s:
+            raise ParameterError(f'{flag} {t_s:g}:{kg:g}: at {t_s:g} s, after the end of the run ({duration_s:g} s)')

@@ -100,14 +100,17 @@ def run(args: argparse.Namespace) -> int:
     if args.forgetting is not None and mode != 'paper':
         result.notes.append('--forgetting only affects paper mode')
     final = result.estimates[-1]
-    print(_final('final', final) + f', rejected {final.rejected}')
+    unreliable = list(checked.unreliable)
+    if result.samples and final.rejected > result.samples / 2:
+        unreliable.append(f'{final.rejected} of {result.samples} samples rejected')
+    print(_final('final', final) + f', rejected {final.rejected}' + (' (UNRELIABLE)' if unreliable else ''))
     recorded = bag.get('/diagnostics')
     if recorded is not None and 'payload_kg' in recorded.cols:
         print(f'  recorded ({recorded_mode(bag) or "?"}): payload {recorded.cols["payload_kg"][-1]:.4f} kg '
               f'(last /diagnostics)')
     with replacing([output]):
         if args.csv:
-            write_csv(args.csv, result)
+            write_csv(args.csv, result, unreliable=bool(unreliable))
             print(f'wrote {args.csv}')
         else:
             skipped = write_estimate_bag(out, bag, result, args.storage)  # type: ignore[arg-type]
@@ -118,4 +121,6 @@ def run(args: argparse.Namespace) -> int:
         print(f'  note: {note}')
     for warning in checked.warnings:
         print(f'  warning: {warning}')
+    if unreliable:
+        print(f'  warning: the estimate is unreliable: {"; ".join(unreliable)}')
     return 0

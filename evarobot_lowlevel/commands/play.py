@@ -38,7 +38,8 @@ def _bounded(low: float, high: float, *, strict: bool = False):
     return lambda text: _number(text, low, high, strict=strict)
 
 
-_positive = _bounded(0.0, 1000.0, strict=True)  # --rate
+MIN_RATE = 0.01  # --rate: at most 100x slower than the bag (a slower replay is a hang, not a replay)
+_positive = _bounded(MIN_RATE, 1000.0)  # --rate
 _non_negative = _bounded(0.0, 1e6)  # seconds
 
 

@@ -131,6 +131,8 @@ def payload_schedule(scenario: Scenario, steps: int) -> tuple[Array, NDArray[np.
     props = plant.mass_properties()
     truth = [TrueInertia(0.0, props.mass_kg, props.com_x_m, props.inertia_p_kg_m2, scenario.payload.mass_kg)]
     for t_s, kg in payload_changes(scenario.payload.changes):
+        if not t_s / period <= steps + 1:  # after the run (also a time too large for a step number)
+            continue
         k = int(round(t_s / period))
         if k > steps:
             continue
