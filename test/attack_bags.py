@@ -83,3 +83,76 @@ def flip_tail(good: Path, path: Path, count: int, tail_bytes: int, seed: int) ->
         buf[pos] ^= 1 << int(rng.integers(8))
     mcap.write_bytes(bytes(buf))
     return path
+
+
+# One interpreter runs every case (a subprocess each would take minutes on 2 cores): the real CLI `main` with
+# stdout/stderr captured, a per-case alarm for hangs, and any exception that escapes recorded as a traceback.
+DRIVER = r'''
+import contextlib, io, json, signal, sys, time, traceback
+from evarobot_lowlevel.cli import main
+
+class Hang(BaseException):
+    pass
+
+def on_alarm(signum, frame):
+    raise Hang()
+
+signal.signal(signal.SIGALRM, on_alarm)
+limit = float(sys.argv[1])
+for line in sys.stdin:
+    name, argv = json.loads(line)
+    so, se = io.StringIO(), io.StringIO()
+    start = time.monotonic()
+    signal.setitimer(signal.ITIMER_REAL, limit)
+    try:
+        with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+            code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    except Hang:
+        code = 'hang'
+    except BaseException:
+        code = 'traceback'
+        se.write(traceback.format_exc())
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+    print(json.dumps({'name': name, 'argv': argv, 'code': code, 'stdout': so.getvalue()[-4000:],
+                      'stderr': se.getvalue()[-4000:], 'elapsed_s': time.monotonic() - start}), flush=True)
+'''
+
+
+def run_cases(cases: dict[str, list[str]], cwd: Path, env: dict[str, str], limit_s: float = 30.0,
+              timeout_s: float = 600.0) -> dict[str, dict]:
+    """Run every case (name → argv) through the CLI in one interpreter; name → result."""
+    import json
+    import subprocess
+    import sys
+
+    lines = '\n'.join(json.dumps([name, argv]) for name, argv in cases.items())
+    proc = subprocess.run([sys.executable, '-c', DRIVER, str(limit_s)], input=lines, cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout_s)
+    results = {}
+    for line in proc.stdout.splitlines():
+        if line.startswith('{"name"'):
+            res = json.loads(line)
+            results[res['name']] = res
+    assert results or proc.returncode == 0, proc.stderr[-3000:]
+    return results
+
+
+def digest(paths: list[Path]) -> dict[str, str]:
+    """sha256 of every file under `paths` (relative name → hex); what 'no data lost' compares."""
+    import hashlib
+
+    out = {}
+    for root in paths:
+        files = [root] if root.is_file() else sorted(p for p in root.rglob('*') if p.is_file()) if root.exists() else []
+        for f in files:
+            out[str(f)] = hashlib.sha256(f.read_bytes()).hexdigest()
+    return out
+
+
+def one_line_error(res: dict) -> bool:
+    """Exit 2 with exactly one line on stderr and no traceback."""
+    lines = res['stderr'].strip().splitlines()
+    return res['code'] == 2 and len(lines) == 1 and 'Traceback' not in res['stderr']

@@ -95,8 +95,9 @@ def _num(value: object, spec: str) -> str:
     return format(value, spec) if isinstance(value, (int, float)) else 'n/a'
 
 
-def print_summary(summary: dict[str, object], out: Path, stream=sys.stdout) -> None:
-    """A few lines per bag: what was computed and what was missing."""
+def print_summary(summary: dict[str, object], out: Path, stream=None) -> None:
+    """A few lines per bag: what was computed and what was missing (on `stream`, default stdout)."""
+    stream = stream or sys.stdout
     for m in summary['bags']:  # type: ignore[union-attr]
         stream.write(f'{m["label"]}: {m["duration_s"]:.3f} s, {m["storage"]}\n')
         track = m.get('tracking')
