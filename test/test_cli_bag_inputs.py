@@ -67,9 +67,17 @@ def test_bad_paths_and_parameter_files(tmp_path):
         assert res['code'] == 2 and len(lines) == 1, (name, res)
         assert text in lines[0], (name, lines[0])
     assert existing.read_text() == 'keep me\n' and (tmp_path / 'outdir' / 'keep').exists()
-    # With --overwrite the outputs are replaced.
+    # --overwrite never replaces what evarobot did not write; it replaces evarobot's own outputs.
+    own_csv, own_dir = tmp_path / 'own.csv', tmp_path / 'own'
     results = _run_all([['estimate', str(bag), '--csv', str(existing), '--overwrite', '--no-progress'],
-                        ['analyze', str(bag), '--out', str(tmp_path / 'outdir'), '--overwrite', '--no-progress']])
-    assert [r['code'] for r in results] == [0, 0], results
-    assert existing.read_text().startswith('time_s,')
-    assert (tmp_path / 'outdir' / 'metrics.json').exists() and not (tmp_path / 'outdir' / 'keep').exists()
+                        ['analyze', str(bag), '--out', str(tmp_path / 'outdir'), '--overwrite', '--no-progress'],
+                        ['estimate', str(bag), '--csv', str(own_csv), '--no-progress'],
+                        ['analyze', str(bag), '--out', str(own_dir), '--no-progress'],
+                        ['estimate', str(bag), '--csv', str(own_csv), '--overwrite', '--no-progress'],
+                        ['analyze', str(bag), '--out', str(own_dir), '--overwrite', '--no-progress']])
+    assert [r['code'] for r in results] == [2, 2, 0, 0, 0, 0], results
+    assert all('not made by evarobot' in r['stderr'] for r in results[:2])
+    assert existing.read_text() == 'keep me\n' and (tmp_path / 'outdir' / 'keep').exists()
+    assert own_csv.read_text().startswith('time_s,')
+    assert (own_dir / 'metrics.json').exists() and (own_dir / '.evarobot-output').exists()
+    assert not list(tmp_path.glob('.own*.replaced-*'))

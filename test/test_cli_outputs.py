@@ -22,6 +22,10 @@ def test_sim_json_file_is_not_overwritten_without_flag(tmp_path: Path) -> None:
     assert '--json' in res.stderr and 'exists' in res.stderr
     assert target.read_text() == 'keep me'
     res = evarobot('sim', '--duration', '0.5', '--json', target, '--overwrite', domain=free_domain())
+    _one_line_exit_2(res)  # not a JSON evarobot wrote: never replaced
+    assert 'not made by evarobot' in res.stderr and target.read_text() == 'keep me'
+    target.write_text('{"duration_s": 1.0}\n')  # an earlier summary
+    res = evarobot('sim', '--duration', '0.5', '--json', target, '--overwrite', domain=free_domain())
     assert res.returncode == 0, res.stderr
     assert json.loads(target.read_text())['duration_s'] == 0.5
 

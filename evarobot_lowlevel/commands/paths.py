@@ -149,12 +149,6 @@ def check_output(path: str | Path, flag: str, *, folder: bool, overwrite: bool,
     return Output(path, flag, folder, replaces)
 
 
-def prepare_output(path: str | Path, flag: str, *, overwrite: bool, folder: bool,
-                   inputs: Iterable[str | Path] = ()) -> Path:
-    """`check_output`, returning the path (nothing is removed: see `replacing`)."""
-    return check_output(path, flag, folder=folder, overwrite=overwrite, inputs=inputs).path
-
-
 def _aside_name(path: Path) -> Path:
     return path.with_name(f'.{path.name}.replaced-{os.getpid()}')
 
