@@ -116,8 +116,8 @@ for line in sys.stdin:
         se.write(traceback.format_exc())
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
-    print(json.dumps({'name': name, 'argv': argv, 'code': code, 'stdout': so.getvalue()[-4000:],
-                      'stderr': se.getvalue()[-4000:], 'elapsed_s': time.monotonic() - start}), flush=True)
+    print(json.dumps({'name': name, 'argv': argv, 'code': code, 'stdout': so.getvalue()[-20000:],
+                      'stderr': se.getvalue()[-20000:], 'elapsed_s': time.monotonic() - start}), flush=True)
 '''
 
 

@@ -6,8 +6,6 @@ from __future__ import annotations
 import os
 import random
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 
@@ -15,29 +13,8 @@ from evarobot_lowlevel.bag.mcap_read import scan
 from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_sim_bag
 
+from attack_bags import run_cases  # noqa: E402
 from conftest import ROOT  # noqa: E402
-
-# One interpreter runs every command on every variant (a subprocess per run would take minutes on 2 cores);
-# each run is the real CLI `main` with its stdout/stderr captured, and any exception that escapes is a failure.
-DRIVER = r'''
-import contextlib, io, json, sys, traceback
-from evarobot_lowlevel.cli import main
-out = []
-for line in sys.stdin:
-    argv = json.loads(line)
-    so, se = io.StringIO(), io.StringIO()
-    try:
-        with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-            code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    except BaseException:
-        code = 'traceback'
-        se.write(traceback.format_exc())
-    out.append({'argv': argv, 'code': code, 'stdout': so.getvalue(), 'stderr': se.getvalue()})
-print(json.dumps(out))
-'''
-
 
 def _variants(good: Path, root: Path) -> dict[str, tuple[Path, bool]]:
     """name → (bag path, whether messages are lost)."""
@@ -124,11 +101,8 @@ def test_fuzz_corrupted_bags(tmp_path):
         runs.append(['recover', str(copy)])
     (tmp_path / 'a').mkdir()
     env = dict(os.environ, MPLBACKEND='Agg')
-    proc = subprocess.run([sys.executable, '-c', DRIVER], input='\n'.join(__import__('json').dumps(r) for r in runs),
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    results = __import__('json').loads(proc.stdout.strip().splitlines()[-1])
-    assert len(results) == len(runs)
+    found = run_cases({str(i): argv for i, argv in enumerate(runs)}, ROOT, env, limit_s=120.0)
+    results = [found[str(i)] for i in range(len(runs))]  # one interpreter runs them all (attack_bags.DRIVER)
     problems = []
     for res in results:
         command, bag = res['argv'][0], Path(res['argv'][1])

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
+import os
 
 from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_sim_bag
 
 from conftest import ROOT  # noqa: E402
-from test_bag_fuzz import DRIVER  # noqa: E402
+from attack_bags import run_cases  # noqa: E402
 
 YAML_CASES = {
     'duplicate key': ('/**:\n  ros__parameters:\n    sim:\n      duration_s: 5.0\n      duration_s: 6.0\n',
@@ -21,10 +19,8 @@ YAML_CASES = {
 
 
 def _run_all(runs: list[list[str]]) -> list[dict]:
-    proc = subprocess.run([sys.executable, '-c', DRIVER], input='\n'.join(json.dumps(r) for r in runs), cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    found = run_cases({str(i): argv for i, argv in enumerate(runs)}, ROOT, dict(os.environ), limit_s=120.0)
+    return [found[str(i)] for i in range(len(runs))]
 
 
 def test_bad_paths_and_parameter_files(tmp_path):

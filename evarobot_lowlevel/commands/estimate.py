@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         write_estimate_bag,
     )
     from evarobot_lowlevel.bag.reader import progress_bar
-    from evarobot_lowlevel.errors import BagError, ParameterError
+    from evarobot_lowlevel.errors import ParameterError
     from evarobot_lowlevel.parameters import read_yaml
     from evarobot_lowlevel.sim.params import load_scenario
 
