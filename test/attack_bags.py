@@ -89,7 +89,8 @@ def flip_tail(good: Path, path: Path, count: int, tail_bytes: int, seed: int) ->
 # stdout/stderr captured, a per-case alarm for hangs, and any exception that escapes recorded as a traceback.
 DRIVER = r'''
 import contextlib, io, json, signal, sys, time, traceback
-from evarobot_lowlevel.cli import main
+from evarobot_lowlevel.cli import build_parser, main
+build_parser()  # import every subcommand once, before any case is timed
 
 class Hang(BaseException):
     pass

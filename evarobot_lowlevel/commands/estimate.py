@@ -40,6 +40,15 @@ def _final(label: str, est: object) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Re-estimate, write BAG2 or the CSV, print the final estimate beside the recorded one."""
+    from evarobot_lowlevel.errors import ParameterError
+
+    if args.forgetting is not None and not math.isfinite(args.forgetting):
+        raise ParameterError(f'--forgetting: {args.forgetting} is not a finite number')
+    src = Path(args.bag)
+    out = None if args.csv else Path(args.out) if args.out else src.with_name(f'{src.name}_estimate')
+    inputs = [src] + ([args.params] if args.params else [])
+    output = check_output(args.csv or out, '--csv' if args.csv else '--out', folder=not args.csv,
+                          overwrite=args.overwrite, inputs=inputs)  # before any import or read that costs time
     from evarobot_lowlevel.bag.estimate import (
         joint_states_rate_hz,
         read_input,
@@ -49,17 +58,9 @@ def run(args: argparse.Namespace) -> int:
         write_estimate_bag,
     )
     from evarobot_lowlevel.bag.reader import progress_bar
-    from evarobot_lowlevel.errors import ParameterError
     from evarobot_lowlevel.parameters import read_yaml
     from evarobot_lowlevel.sim.params import load_scenario
 
-    if args.forgetting is not None and not math.isfinite(args.forgetting):
-        raise ParameterError(f'--forgetting: {args.forgetting} is not a finite number')
-    src = Path(args.bag)
-    out = None if args.csv else Path(args.out) if args.out else src.with_name(f'{src.name}_estimate')
-    inputs = [src] + ([args.params] if args.params else [])
-    output = check_output(args.csv or out, '--csv' if args.csv else '--out', folder=not args.csv,
-                          overwrite=args.overwrite, inputs=inputs)
     scenario = load_scenario(args.params) if args.params else load_scenario(None)
     show = not args.no_progress and sys.stderr.isatty()
     bag = read_input(src, copy=out is not None and not args.estimates_only,
