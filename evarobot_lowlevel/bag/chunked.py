@@ -86,6 +86,8 @@ class ChunkedBagWriter:
         self._last_flush = 0.0
         self._is_open = False
         self.failed: BagError | None = None  # set when the disk filled up (or failed): nothing more is written
+        self.hold_failure = False  # True: after a failure, writes are dropped (counted) instead of raising,
+        self.dropped_after_failure = 0  # and the owner reads `failed` (a live recorder's callbacks must not raise)
 
     def _hash(self, msgtype: str) -> str:
         try:
@@ -130,6 +132,15 @@ class ChunkedBagWriter:
                 self.failed = BagError(f'{self.path}: cannot write: {err.strerror or err}: recording stopped {kept}')
         return self.failed
 
+    def _blocked(self) -> bool:
+        """After a failure: True (drop the call) when `hold_failure`, else raise the failure."""
+        if self.failed is None:
+            return False
+        if not self.hold_failure:
+            raise self.failed
+        self.dropped_after_failure += 1
+        return True
+
     @contextlib.contextmanager
     def _disk(self):  # noqa: ANN202 - a context manager
         """Turn an OSError of the disk into `_fail`; refuse every call after a failure."""
@@ -138,7 +149,9 @@ class ChunkedBagWriter:
         try:
             yield
         except OSError as err:
-            raise self._fail(err) from None
+            failed = self._fail(err)
+            if not self.hold_failure:
+                raise failed from None
 
     def open(self) -> None:
         """Create the bag folder (refusing an existing path), the first storage file and metadata.yaml."""
@@ -276,22 +289,30 @@ class ChunkedBagWriter:
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Record one serialized message."""
+        if self._blocked():
+            return
         with self._disk():
             self._write(topic, timestamp_ns, data)
 
     def write_batch(self, topics: Sequence[str], times_ns: Sequence[int], topic_index: Sequence[int],
                     messages: Sequence[Sequence[bytes | memoryview]], rows: Sequence[int]) -> None:
         """Record many messages (see `_write_batch`)."""
+        if self._blocked():
+            return
         with self._disk():
             self._write_batch(topics, times_ns, topic_index, messages, rows)
 
     def poll(self) -> None:
         """Close the open chunk (commit, for sqlite3) if it is due; call from a timer when messages may stop."""
+        if self._blocked():
+            return
         with self._disk():
             self._poll()
 
     def flush(self) -> None:
         """Close the open chunk (commit, for sqlite3) now, whatever its age."""
+        if self._blocked():
+            return
         with self._disk():
             self._flush()
 

@@ -223,6 +223,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 if args.quiet:
                     set_logger_level(node.get_logger().name, LoggingSeverity.WARN)
                 robot[name] = node
+                if name == 'recorder' and node.writer is not None:
+                    node.writer.hold_failure = True  # a full disk is raised here, not inside a callback
                 all_nodes.append(node)
                 executor.add_node(node)
             if wants_trajectory(args):
@@ -260,6 +262,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
             executor.spin_until_future_complete(all_done, timeout_sec=0.2)
             stop.check()
             watch.check()
+            _check_recorders(robots)
         stepping_s = time.perf_counter() - t_start
         _drain(executor, robots, stop)
     except KeyboardInterrupt:
@@ -288,6 +291,14 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
             raise failed
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
+
+
+def _check_recorders(robots: list[dict[str, Any]]) -> None:
+    """Raise the failure of a recorder whose disk filled up (it stopped writing; the run stops too)."""
+    for robot in robots:
+        writer = getattr(robot.get('recorder'), 'writer', None)
+        if writer is not None and writer.failed is not None:
+            raise writer.failed
 
 
 def _wait_for_discovery(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 10.0) -> None:
