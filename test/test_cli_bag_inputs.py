@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
+import os
 
 from evarobot_lowlevel.bag.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_sim_bag
 
 from conftest import ROOT  # noqa: E402
-from test_bag_fuzz import DRIVER  # noqa: E402
+from attack_bags import run_cases  # noqa: E402
 
 YAML_CASES = {
     'duplicate key': ('/**:\n  ros__parameters:\n    sim:\n      duration_s: 5.0\n      duration_s: 6.0\n',
@@ -21,10 +19,8 @@ YAML_CASES = {
 
 
 def _run_all(runs: list[list[str]]) -> list[dict]:
-    proc = subprocess.run([sys.executable, '-c', DRIVER], input='\n'.join(json.dumps(r) for r in runs), cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    found = run_cases({str(i): argv for i, argv in enumerate(runs)}, ROOT, dict(os.environ), limit_s=120.0)
+    return [found[str(i)] for i in range(len(runs))]
 
 
 def test_bad_paths_and_parameter_files(tmp_path):
@@ -67,9 +63,17 @@ def test_bad_paths_and_parameter_files(tmp_path):
         assert res['code'] == 2 and len(lines) == 1, (name, res)
         assert text in lines[0], (name, lines[0])
     assert existing.read_text() == 'keep me\n' and (tmp_path / 'outdir' / 'keep').exists()
-    # With --overwrite the outputs are replaced.
+    # --overwrite never replaces what evarobot did not write; it replaces evarobot's own outputs.
+    own_csv, own_dir = tmp_path / 'own.csv', tmp_path / 'own'
     results = _run_all([['estimate', str(bag), '--csv', str(existing), '--overwrite', '--no-progress'],
-                        ['analyze', str(bag), '--out', str(tmp_path / 'outdir'), '--overwrite', '--no-progress']])
-    assert [r['code'] for r in results] == [0, 0], results
-    assert existing.read_text().startswith('time_s,')
-    assert (tmp_path / 'outdir' / 'metrics.json').exists() and not (tmp_path / 'outdir' / 'keep').exists()
+                        ['analyze', str(bag), '--out', str(tmp_path / 'outdir'), '--overwrite', '--no-progress'],
+                        ['estimate', str(bag), '--csv', str(own_csv), '--no-progress'],
+                        ['analyze', str(bag), '--out', str(own_dir), '--no-progress'],
+                        ['estimate', str(bag), '--csv', str(own_csv), '--overwrite', '--no-progress'],
+                        ['analyze', str(bag), '--out', str(own_dir), '--overwrite', '--no-progress']])
+    assert [r['code'] for r in results] == [2, 2, 0, 0, 0, 0], results
+    assert all('not made by evarobot' in r['stderr'] for r in results[:2])
+    assert existing.read_text() == 'keep me\n' and (tmp_path / 'outdir' / 'keep').exists()
+    assert own_csv.read_text().startswith('time_s,')
+    assert (own_dir / 'metrics.json').exists() and (own_dir / '.evarobot-output').exists()
+    assert not list(tmp_path.glob('.own*.replaced-*'))

@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 import yaml
 
-from evarobot_lowlevel.commands.paths import nonempty
+from evarobot_lowlevel.commands.paths import Output, check_output, nonempty, write_text_atomic
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
 
@@ -66,13 +65,20 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage')
     parser.add_argument('--json', metavar='FILE', nargs='?', const='-', type=nonempty,
                         help='the summary as JSON: into FILE, or on stdout (instead of the text) without FILE')
-    parser.add_argument('--overwrite', action='store_true', help='replace an existing --bag folder or --json file')
+    parser.add_argument('--overwrite', action='store_true', help='replace a --bag folder or --json file an earlier evarobot command wrote (never anything else)')
+
+
+MIN_SPLIT_S = 1.0  # --max-bag-duration: 0 (no split) or at least this much bag time per storage file
+MIN_SPLIT_BYTES = 86016  # --max-bag-size: 0 (no split) or at least this (rosbag2's minimum)
 
 
 def _seconds(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value <= 1e9:  # also rejects NaN
-        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 1e9] s')
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: not a number') from None
+    if not (value == 0.0 or MIN_SPLIT_S <= value <= 1e9):  # also rejects NaN
+        raise argparse.ArgumentTypeError(f'{text}: must be 0 (no split) or in [{MIN_SPLIT_S:g}, 1e9] s')
     return value
 
 
@@ -81,8 +87,8 @@ def _bytes(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'{text}: not a whole number of bytes') from None
-    if not 0 <= value <= 2**62:
-        raise argparse.ArgumentTypeError(f'{text}: must be in [0, 2^62] bytes')
+    if not (value == 0 or MIN_SPLIT_BYTES <= value <= 2**62):
+        raise argparse.ArgumentTypeError(f'{text}: must be 0 (no split) or in [{MIN_SPLIT_BYTES}, 2^62] bytes')
     return value
 
 
@@ -100,14 +106,17 @@ def check_split(args: argparse.Namespace) -> None:
         raise ParameterError('--max-bag-duration/--max-bag-size: only with --storage mcap')
 
 
-def check_outputs(args: argparse.Namespace) -> None:
-    """Before the run: --bag and --json FILE must be new (or --overwrite) in a writable folder."""
-    from evarobot_lowlevel.commands.paths import prepare_output
-
+def check_outputs(args: argparse.Namespace) -> list[Output]:
+    """Before the run: --bag and --json FILE must be new (or an earlier evarobot output, with --overwrite) in a
+    writable folder, and neither may be, hold or lie in the --params file, a bag, or each other."""
+    inputs = [args.params] if getattr(args, 'params', None) else []
+    outputs: list[Output] = []
     if getattr(args, 'bag', None):
-        prepare_output(args.bag, '--bag', overwrite=args.overwrite, folder=True)
+        outputs.append(check_output(args.bag, '--bag', overwrite=args.overwrite, folder=True, inputs=inputs))
     if getattr(args, 'json', None) not in (None, '-'):
-        prepare_output(args.json, '--json', overwrite=args.overwrite, folder=False)
+        outputs.append(check_output(args.json, '--json', overwrite=args.overwrite, folder=False, inputs=inputs,
+                                    others=outputs))
+    return outputs
 
 
 def write_json(target: str | None, summary: dict[str, Any]) -> bool:
@@ -118,7 +127,7 @@ def write_json(target: str | None, summary: dict[str, Any]) -> bool:
     if target == '-':
         sys.stdout.write(text + '\n')
         return True
-    Path(target).write_text(text + '\n')
+    write_text_atomic(target, text + '\n')
     return False
 
 
@@ -148,19 +157,33 @@ def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = 
     """
     overrides: dict[str, Any] = set_overrides(getattr(args, 'set', None) or [])
     overrides.update(extra or {})
-    for dest, (name, _) in SCENARIO_FLAGS.items():
+    for dest, (name, flag) in SCENARIO_FLAGS.items():
         value = getattr(args, dest, None)
         if isinstance(value, list):
             value = ','.join(str(v) for v in value)
         if value is not None:
+            if name in overrides:
+                raise ParameterError(f'{flag} and --set {name}: both given; give one of them')
             overrides[name] = value
     if no_trajectory(args):
         overrides.update({'trajectory.kind': 'line', 'trajectory.speed_mps': 0.0})
     base = load_scenario(args.params) if getattr(args, 'params', None) else Scenario()
     try:
-        return base.with_overrides(overrides)
+        scenario = base.with_overrides(overrides)
     except ParameterError as err:
         for dest, (name, flag) in SCENARIO_FLAGS.items():
             if str(err).startswith(f'{name} ') and getattr(args, dest, None) is not None:
                 raise ParameterError(f'{flag}: {err}') from None
         raise
+    check_changes(scenario, '--payload-change' if getattr(args, 'payload_change', None) else 'payload.changes')
+    return scenario
+
+
+def check_changes(scenario: Scenario, flag: str) -> None:
+    """A payload change after the end of the run is an error (it would never happen)."""
+    from evarobot_lowlevel.model.params import payload_changes
+
+    duration_s = scenario.sim.duration_s
+    for t_s, kg in payload_changes(scenario.payload.changes):
+        if t_s > duration_s:
+            raise ParameterError(f'{flag} {t_s:g}:{kg:g}: at {t_s:g} s, after the end of the run ({duration_s:g} s)')

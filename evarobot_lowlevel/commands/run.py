@@ -25,6 +25,7 @@ from typing import Any
 from evarobot_lowlevel.commands.common import (add_output_arguments, add_scenario_arguments, add_split_arguments,
                                                check_outputs, check_split, no_trajectory, scenario_from_args,
                                                write_json)
+from evarobot_lowlevel.commands.paths import replacing
 from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.first_run import compile_notice
@@ -155,11 +156,16 @@ def run(args: argparse.Namespace) -> int:
     if args.clock_every < 1:
         raise ParameterError(f'--clock-every {args.clock_every}: must be >= 1')
     for ns in namespaces:
-        if ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/')):
+        if '//' in ns or (len(ns) > 1 and ns.endswith('/')) or (ns.strip('/') and not NAMESPACE_RE.fullmatch(ns.strip('/'))):
             raise ParameterError(f'--namespace {ns!r}: not a ROS name (letters, digits and _ in /-separated '
                                  'tokens that do not start with a digit)')
     check_split(args)
-    check_outputs(args)
+    with replacing(check_outputs(args)):
+        return _run_checked(args, scenario, namespaces)
+
+
+def _run_checked(args: argparse.Namespace, scenario: Scenario, namespaces: list[str]) -> int:
+    """`run` once the flags and the outputs are checked."""
     with compile_notice('run'):  # one line and ticks from an empty cache
         warm_kernels(scenario)  # before any node: separate node processes would miss the start-up wait compiling
     if args.processes == 'separate':
@@ -228,6 +234,8 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
                 if args.quiet:
                     set_logger_level(node.get_logger().name, LoggingSeverity.WARN)
                 robot[name] = node
+                if name == 'recorder' and node.writer is not None:
+                    node.writer.hold_failure = True  # a full disk is raised here, not inside a callback
                 all_nodes.append(node)
                 executor.add_node(node)
             if wants_trajectory(args):
@@ -265,6 +273,7 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
             executor.spin_until_future_complete(all_done, timeout_sec=0.2)
             stop.check()
             watch.check()
+            _check_recorders(robots)
         stepping_s = time.perf_counter() - t_start
         _drain(executor, robots, stop)
     except KeyboardInterrupt:
@@ -277,16 +286,30 @@ def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: li
     finally:
         stop.ignore()  # a second Ctrl-C must not cut the bag short
         results = []
+        failed: EvarobotError | None = None
         for robot in robots:
             results.append(_robot_result(robot, scenario))
             if 'recorder' in robot:
-                robot['recorder'].close()
+                try:
+                    robot['recorder'].close()
+                except EvarobotError as err:  # a full disk: the other recorders and nodes still close
+                    failed = failed or err
         for node in all_nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         stop.restore()
+        if failed is not None:
+            raise failed
     total_s = time.perf_counter() - wall0
     return _result(scenario, args, results, interrupted, stepping_s, total_s, 'one process, ' + args.executor)
+
+
+def _check_recorders(robots: list[dict[str, Any]]) -> None:
+    """Raise the failure of a recorder whose disk filled up (it stopped writing; the run stops too)."""
+    for robot in robots:
+        writer = getattr(robot.get('recorder'), 'writer', None)
+        if writer is not None and writer.failed is not None:
+            raise writer.failed
 
 
 def _wait_for_discovery(executor, robots: list[dict[str, Any]], stop, timeout_s: float = 10.0) -> None:
