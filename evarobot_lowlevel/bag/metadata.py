@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from rosbags.interfaces import Qos
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
+from ruamel.yaml.error import YAMLError
 
 from evarobot_lowlevel.bag import contract
 
@@ -73,8 +74,8 @@ def read_custom_data(folder: str | os.PathLike[str]) -> dict[str, str]:
     try:
         info = YAML(typ='safe').load((Path(folder) / 'metadata.yaml').read_text(encoding='utf8'))
         data = info['rosbag2_bagfile_information'].get('custom_data') or {}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return {}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError, YAMLError):
+        return {}  # a damaged metadata.yaml (recover rewrites it) has no custom_data to keep
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
 
 
