@@ -42,7 +42,7 @@ def test_two_robots_share_no_diagnostic_status(tmp_path: Path) -> None:
            '--bag', str(bag), '--json', str(tmp_path / 'r.json')]
     proc = subprocess.run(cmd, env=dds_env(free_domain()), capture_output=True, text=True, timeout=140)
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in bag.iterdir()) == ['robot1', 'robot2']
+    assert sorted(p.name for p in bag.iterdir() if p.is_dir()) == ['robot1', 'robot2']  # beside the output marker
     robots = json.loads((tmp_path / 'r.json').read_text())['robots']
     assert [r['bag'] for r in robots] == [str(bag / 'robot1'), str(bag / 'robot2')]
     statuses = _statuses(bag / 'robot1')  # /diagnostics is global: robot1's bag holds both robots' statuses
