@@ -283,7 +283,8 @@ ROSDEP_KEYS = {  # top-level module -> rosdep key
     'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'ruamel': 'python3-ruamel.yaml',
     'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba', 'rosbags': 'python3-rosbags-pip',
 }
-OPTIONAL = {'lz4', 'compression', 'backports'}  # tried in turn by the mcap salvage; none is required
+OPTIONAL = {'lz4', 'compression', 'backports',  # tried in turn by the mcap salvage; none is required
+            'dask', 'distributed', 'pyarrow'}  # the `study` extra, imported only by `evarobot study`
 
 
 def _imported_modules(folders: list[Path]) -> set[str]:
