@@ -35,7 +35,8 @@ def test_sigkilled_recorder_leaves_all_but_the_last_second(tmp_path: Path) -> No
         msg = JointState()
         msg.name = list(common.JOINT_NAMES)
         start = time.monotonic()
-        stamp0 = 1_000_000_000
+        stamp0 = time.time_ns() // 1_000_000_000 * 1_000_000_000  # the recorder's (wall) clock: stamps on another
+        # clock are timed by their arrival
         while time.monotonic() - start < 3.5:  # ~500 Hz for 3.5 s of wall time
             k = len(sent)
             t_ns = stamp0 + k * 2_000_000

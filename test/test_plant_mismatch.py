@@ -247,7 +247,7 @@ def test_plant_node_steps_the_mismatched_plant(tmp_path: Path) -> None:
 
         probe.node.create_subscription(JointState, 'joint_states', on_js, common.STEP_QOS)
         nodes.start('plant_node', {'sim.duration_s': 0.2, 'use_sim_time': True, 'wait_for_subscribers': 1,
-                                   'lockstep_timeout_s': 2.0, **overrides})
+                                   'lockstep_timeout_s': 2.0, 'command_publisher': 'probe', **overrides})
         assert probe.spin_until(lambda: len(got) >= steps + 1, 40), (len(got), nodes.log('plant_node'))
     finally:
         nodes.stop()

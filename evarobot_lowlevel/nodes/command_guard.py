@@ -40,6 +40,10 @@ GRACE_S = 0.5  # the plant steps on its own this long after the last stranger we
 # look at the graph every 0.1 s too)
 
 
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # rmw's node name of an endpoint whose participant has not said it yet
+UNNAMED_GRACE_S = 1.0  # so long an unnamed publisher is taken for one whose name is still on its way
+
+
 class PublisherWatch:
     """The publishers of one topic other than the one expected node."""
 
@@ -50,10 +54,11 @@ class PublisherWatch:
         self.expected = expected_fqn
         self.strangers: list[str] = []
         self.count = 0  # publishers at the latest look
+        self._unnamed: dict[bytes, float] = {}  # GID -> when first seen without its node's name
 
     def look(self) -> bool:
         """Read the graph; True when the strangers changed."""
-        infos = self.node.get_publishers_info_by_topic(self.topic)
+        infos = [i for i in self.node.get_publishers_info_by_topic(self.topic) if not self._naming(i)]
         self.count = len(infos)
         mine = [i for i in infos if node_fqn(i) == self.expected]
         others = [i for i in infos if node_fqn(i) != self.expected]
@@ -62,6 +67,17 @@ class PublisherWatch:
         changed = strangers != self.strangers
         self.strangers = strangers
         return changed
+
+
+    def _naming(self, info) -> bool:
+        """A publisher DDS knows but whose node's name has not come yet (rmw's _NODE_NAME_UNKNOWN_): not a
+        stranger during its first UNNAMED_GRACE_S (the expected node itself looks so for a moment at its
+        start); one that stays unnamed (a bare DDS writer) is a stranger after that."""
+        if info.node_name != UNKNOWN_NODE_NAME:
+            return False
+        now = time.monotonic()
+        first = self._unnamed.setdefault(bytes(info.endpoint_gid[:16]), now)
+        return now - first < UNNAMED_GRACE_S
 
 
 def _layout_values(msg) -> tuple | None:
