@@ -41,7 +41,7 @@ GRACE_S = 0.5  # the plant steps on its own this long after the last stranger we
 
 
 UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # rmw's node name of an endpoint whose participant has not said it yet
-UNNAMED_GRACE_S = 1.0  # so long an unnamed publisher is taken for one whose name is still on its way
+UNNAMED_GRACE_S = 0.3  # so long an unnamed publisher is taken for one whose name is still on its way
 
 
 class PublisherWatch:
