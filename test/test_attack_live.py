@@ -125,6 +125,16 @@ ex.add_node(node)
 end = time.monotonic() + 20.0
 while pub.get_subscription_count() < 1 and time.monotonic() < end:
     ex.spin_once(timeout_sec=0.01)
+# The plant's graph holds this node once the plant has answered it: DDS's discovery is asymmetric (on
+# joint_states the match above may be the probe's or the controller's subscription), and a missed discovery
+# message reached the plant seconds later now and then. The plant's naming is timed from its own discovery.
+from rcl_interfaces.srv import GetParameters
+client = node.create_client(GetParameters, '/plant/get_parameters')
+while not client.service_is_ready() and time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.01)
+future = client.call_async(GetParameters.Request(names=['mode']))
+while not future.done() and time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.01)
 print('matched', time.monotonic(), flush=True)
 node.create_timer(0.001, lambda: pub.publish(make()))
 end = time.monotonic() + 2.0
@@ -155,7 +165,8 @@ def _values(status: DiagnosticStatus) -> dict[str, str]:
 
 def _attack(graph, name: str, topic: str, case: str) -> tuple[float, float]:
     """A forger process (node `name`) publishes `case` on `topic` at 1 kHz for 2 s; returns the monotonic
-    times it was matched with the plant (discovery is DDS's) and its publisher was gone."""
+    times it was matched and known to the plant (it answered the forger: discovery is DDS's) and its
+    publisher was gone."""
     import subprocess
     import sys
 
@@ -190,10 +201,14 @@ def _check_common(graph, name: str, start: float, end: float, topic: str) -> dic
     assert named and name in named[0].message, [s.message for _, s in errors]
     cleared = [t for t, s in view.guard if t > end and s.level == DiagnosticStatus.OK]
     assert cleared and cleared[0] - end <= 2.0, (cleared[:1], end, [s.message for _, s in view.guard[-3:]])
-    # Realtime: stamp - arrival never grows beyond the pacing slack over its best early value.
-    offsets = [stamp * 1e-9 - arrival for stamp, arrival in view.js]
-    base = max(offsets[:50])
-    ahead = max(offsets) - base
+    # Realtime: stamp - arrival during the attack and the second after it never beyond the pacing slack over
+    # its best value before the attack. The best value over all the samples before it is the schedule's (the
+    # least late step with the least latency); the first 50 alone were late steps at the plant's start once
+    # (5.2 ms, caught up later as the schedule does).
+    before_offsets = [stamp * 1e-9 - arrival for stamp, arrival in view.js if arrival < start]
+    attack_offsets = [stamp * 1e-9 - arrival for stamp, arrival in view.js if start <= arrival <= end + 1.0]
+    assert len(before_offsets) >= 50 and attack_offsets, (len(before_offsets), len(attack_offsets))
+    ahead = max(attack_offsets) - max(before_offsets)
     assert ahead <= PACE_SLACK_NS * 1e-9 + 0.003, f'plant time {ahead * 1e3:.1f} ms ahead of the wall clock'
     # Not frozen: plant time (joint_states stamps as they arrive) went on during the attack and the second
     # after it at a tenth of its pace over the 3 s before it at least (a frozen plant took 0.4 %). The machine

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dds_domains import free_domain
 
 import math
+import os
 import signal
 from pathlib import Path
 
@@ -218,9 +219,9 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     after = [m for t, m in est if change_ns + 9_000_000_000 <= t <= change_ns + 10_000_000_000]
     assert abs(before[-1]) < 3.0
     course = [(round((t - change_ns) / 1e9, 2), round(m, 2)) for t, m in est if t >= change_ns - 1_000_000_000][::25]
-    assert after and all(abs(m - 10.0) < 1.0 for m in after), (f'change at {change_ns / 1e9:.3f} s; '
-                                                              f'(s after it, kg) every 0.5 s: {course}; '
-                                                              f'diagnostics: {diagnostics}')
+    if not (after and all(abs(m - 10.0) < 1.0 for m in after)):  # pytest.fail: the figures end the report
+        pytest.fail(f'change at {change_ns / 1e9:.3f} s; (s after it, kg) every 0.5 s: {course}; '
+                    f'input: {_input_figures(diagnostics)}')
     # The offline simulator with the same seed and the change at the live change's stamp estimates nearly the
     # same: within 0.05 kg on a quiet machine; 0.32 kg apart once beside a compile on the other core, the
     # live input then not quite the offline one (docs/studies/live_payload_change.md).
@@ -230,8 +231,19 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     end_s = (change_ns + 10_000_000_000) / 1e9
     log = simulate(load_scenario(None, {'sim.duration_s': end_s, 'payload.changes': f'{change_ns / 1e9!r}:10'}))
     live_at_end = next(m for t, m in est if t >= change_ns + 10_000_000_000)
-    assert abs(live_at_end - log.estimates.payload_kg[-1]) < 0.5, (live_at_end, log.estimates.payload_kg[-1],
-                                                                    course, diagnostics)
+    if abs(live_at_end - log.estimates.payload_kg[-1]) >= 0.5:
+        pytest.fail(f'live {live_at_end:.3f} kg, offline {log.estimates.payload_kg[-1]:.3f} kg; {course}; '
+                    f'input: {_input_figures(diagnostics)}')
+
+
+def _input_figures(diagnostics: dict[str, dict[str, str]]) -> dict[str, str]:
+    """What a failing live estimate says about its input: the counts of lost, missing, late and timed-out."""
+    words = ('lost', 'missing', 'late', 'timeout', 'timed', 'changes', 'rejected', 'candidate', 'stale', 'samples',
+             'silences', 'zero_voltage')
+    figures = {f'{node}.{key}': value for node, values in diagnostics.items() for key, value in values.items()
+               if any(word in key for word in words)}
+    figures['load_average_1min'] = f'{os.getloadavg()[0]:.2f}'  # other processes on the machine
+    return figures
 
 
 def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
