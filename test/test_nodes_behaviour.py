@@ -231,6 +231,10 @@ def test_payload_change_tracked_by_estimator(graph) -> None:
     end_s = (change_ns + 10_000_000_000) / 1e9
     log = simulate(load_scenario(None, {'sim.duration_s': end_s, 'payload.changes': f'{change_ns / 1e9!r}:10'}))
     live_at_end = next(m for t, m in est if t >= change_ns + 10_000_000_000)
+    # One line for bench/bench_live_change.py (pytest -s), which reports these over many runs.
+    print(f'\nlive change: at {change_ns / 1e9:.3f} s; 9-10 s after {min(after):.4f}..{max(after):.4f} kg; '
+          f'live {live_at_end:.4f} kg, offline {log.estimates.payload_kg[-1]:.4f} kg; '
+          f'reference_late {diagnostics.get("estimator", {}).get("reference_late", "?")}', flush=True)
     if abs(live_at_end - log.estimates.payload_kg[-1]) >= 0.5:
         pytest.fail(f'live {live_at_end:.3f} kg, offline {log.estimates.payload_kg[-1]:.3f} kg; {course}; '
                     f'input: {_input_figures(diagnostics)}')
@@ -306,3 +310,59 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     # The backlog brings cmd_vel ahead of joint_states within moments: not a silence of joint_states.
     assert final['joint_states_silences'] == '0' and 'no joint_states for' not in log, final
     assert est and all(math.isfinite(m) for _, m in est)
+
+
+def test_estimator_that_starts_behind_pairs_the_first_cmd_vel_by_its_stamp(graph) -> None:
+    """The estimator stopped from before the plant's first step until 1.5 s of plant time: it then reads the
+    trajectory's first cmd_vel (stamp 0) with its clock 1.5 s on. Stamp 0 is plant time 0, not "no stamp":
+    timed by arrival, it took the clock's time and pushed out the cmd_vel stamped before it (a loaded CI
+    run: robot mass 0.4 kg low, a later 2 -> 8 kg change missed). The estimate 10 s in is the offline one."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import InertiaStamped
+
+    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.model.params import RobotParams
+    from evarobot_lowlevel.sim.params import load_scenario
+    from evarobot_lowlevel.sim.run import simulate
+
+    nodes, probe = graph(free_domain())
+    diags: list[dict] = []
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+        {'stamp_ns': common.ns_of(m.header.stamp), **{kv.key: kv.value for kv in s.values}}
+        for s in m.status if s.name == contract.DIAGNOSTIC_NAME), common.SLOW_QOS)
+    est: list[tuple[int, float]] = []
+    probe.node.create_subscription(InertiaStamped, 'estimator/inertia', lambda m: est.append(
+        (common.ns_of(m.header.stamp), m.inertia.m - RobotParams().mass_kg)), common.SLOW_QOS)
+    plant_ns: list[int] = []
+    probe.node.create_subscription(Odometry, 'odom', lambda m: plant_ns.append(common.ns_of(m.header.stamp)),
+                                   common.SLOW_QOS)
+    from std_srvs.srv import Trigger
+
+    params = {'sim.duration_s': 12.0, 'use_sim_time': True}
+    for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
+        nodes.start(exe, params)
+    nodes.start('plant_node', {**params, 'autostart': False})  # steps once plant/start is called
+
+    def subscribed() -> bool:  # the three subscribers of joint_states, and the plant's service
+        names = {i.node_name for i in probe.node.get_subscriptions_info_by_topic('/joint_states')}
+        return {'estimator', 'controller', 'trajectory'} <= names and start.service_is_ready()
+
+    start = probe.node.create_client(Trigger, '/plant/start')
+    assert probe.spin_until(subscribed, 300), nodes.log('estimator_node')
+    probe.spin_until(lambda: False, 2.0)  # the plant's discovery of them, too
+    estimator = nodes.procs['estimator_node']
+    estimator.send_signal(signal.SIGSTOP)
+    try:  # less than the plant's joint_states history (2000 steps): nothing is lost
+        future = start.call_async(Trigger.Request())
+        assert probe.spin_until(future.done, 30) and future.result().success, nodes.log('plant_node')
+        assert probe.spin_until(lambda: plant_ns and plant_ns[-1] >= 1_500_000_000, 300), nodes.log('plant_node')
+    finally:
+        estimator.send_signal(signal.SIGCONT)
+    assert probe.spin_until(lambda: diags and diags[-1]['stamp_ns'] >= 10_000_000_000 and est
+                            and est[-1][0] >= 10_000_000_000, 300), diags[-1:]
+    final = next(d for d in diags if d['stamp_ns'] >= 10_000_000_000)
+    assert final['cmd_vel_timed_by_arrival'] == '0' and final['reference_late'] == '0', final
+    assert final['lost_joint_states'] == '0', final
+    live = next(m for t, m in est if t >= 10_000_000_000)
+    offline = simulate(load_scenario(None, {'sim.duration_s': 10.0})).estimates.mass_kg[-1] - RobotParams().mass_kg
+    assert abs(live - offline) < 0.05, (live, offline, final)

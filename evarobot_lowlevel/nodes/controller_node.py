@@ -81,9 +81,15 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
     """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
     cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` lists both in its counts.
 
-    t_ns is None (time it by arrival) for a Twist, a zero stamp, or a stamp more than `tolerance_s` from
-    now_ns() (default: the node's clock) and from input_ns() if given (the time of the input a node that
-    may lag is reading), i.e. a stamp on another clock than the graph's.
+    t_ns is None (time it by arrival) for a Twist, or a stamp more than `tolerance_s` from now_ns() (default:
+    the node's clock) and from input_ns() if given (the time of the input a node that may lag is reading),
+    i.e. a stamp on another clock than the graph's; a zero stamp is such one on a wall-clock graph.
+
+    A zero stamp is plant time 0 on a sim-time graph: the trajectory's first cmd_vel. Timed by arrival, it
+    took the clock's time when it was read: seconds late for a node that started behind its graph, whose
+    later cmd_vel (stamped before it) were then dropped as out of order, and that node's first seconds of
+    samples were paired with the first reference (a live estimator's robot mass 0.4 kg low, and a later
+    2 -> 8 kg change missed, in a loaded CI run).
     """
     now = now_ns or (lambda: node.get_clock().now().nanoseconds)
     tolerance_ns = tolerance_s * 1e9
@@ -96,7 +102,7 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
         def on_raw(raw: bytes) -> None:
             sec, nsec, v, w = decode(raw)
             t_ns = sec * 1_000_000_000 + nsec
-            callback(t_ns if t_ns and on_clock(t_ns) else None, v, w)
+            callback(t_ns if on_clock(t_ns) else None, v, w)
 
         node.create_subscription(TwistStamped, 'cmd_vel', on_raw, qos, raw=True,
                                  event_callbacks=lost.events('cmd_vel') if lost else None)
