@@ -77,8 +77,8 @@ def test_reproduces_recorded_estimates_and_copies_the_rest(sim_bags, tmp_path, m
     assert f'{mode} estimator (the bag\'s /diagnostics)' in res.stdout
     assert_same_estimates(out, src)
     before, after = raw_messages(src), raw_messages(out)
-    assert set(before) == set(after) == set(contract.BY_NAME)
-    for name in set(contract.BY_NAME) - set(EST_TOPICS):
+    assert set(before) == set(after) == set(contract.SIM_BAG)
+    for name in set(contract.SIM_BAG) - set(EST_TOPICS):
         assert after[name] == before[name], name  # copied byte for byte, same times
     with AnyReader([out], default_typestore=contract.typestore()) as reader:
         qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}

@@ -60,7 +60,7 @@ def test_read_bag_equals_typestore(tmp_path, storage):
     path = tmp_path / 'bag'
     write_sim_bag(path, log, storage)
     bag = read_bag(path)
-    ref = reference_columns(path)
+    ref = {topic: cols for topic, cols in reference_columns(path).items() if topic in contract.BY_NAME}
     assert set(bag.topics) == set(contract.BY_NAME) and not bag.missing()
     assert bag.storage == storage
     for topic, cols in ref.items():

@@ -44,7 +44,7 @@ def test_info(bags):
     assert 'Duration:          3.000000000s' in res.stdout
     line = next(x for x in res.stdout.splitlines() if '/joint_states' in x)
     assert 'sensor_msgs/msg/JointState' in line and 'Count:    3001' in line and '1000.00 Hz' in line
-    assert sum('Topic: ' in x for x in res.stdout.splitlines()) == len(contract.TOPICS)
+    assert sum('Topic: ' in x for x in res.stdout.splitlines()) == len(contract.SIM_BAG)
 
 
 def test_analyze_one_bag(bags, tmp_path):

@@ -45,6 +45,7 @@ def expected_counts(log) -> dict[str, int]:
         '/plant/true_inertia': len(log.true_inertia),
         '/estimator/inertia': k, '/estimator/payload_mass': k, '/estimator/prediction_error': k,
         '/diagnostics': 2,  # estimates from 0.02 s to 1.2 s: at 0.02 s and 1.02 s
+        '/tf': slow, '/robot_description': 1,  # for viewers (bag/view.py): one TFMessage per /odom
     }
 
 
@@ -52,13 +53,13 @@ def test_fast_encoding_is_byte_identical_to_typestore(log):
     tm = times(log)
     fast, plain = sim_fast.encode(log, tm), sim_plain.builders(log, tm)
     ts = contract.typestore()
-    assert set(fast) == set(contract.BY_NAME)
+    assert set(fast) == set(contract.SIM_BAG)
     for topic, (t_ns, msgs) in fast.items():
         t_plain, build = plain[topic]
         np.testing.assert_array_equal(t_ns, t_plain)
         assert len(msgs) == len(t_ns) > 0, topic
-        for i in sorted({0, 1, len(t_ns) // 2, len(t_ns) - 1}):
-            ref = bytes(ts.serialize_cdr(build(i), contract.BY_NAME[topic].msgtype))
+        for i in sorted({0, len(t_ns) // 2, len(t_ns) - 1} | ({1} if len(t_ns) > 1 else set())):
+            ref = bytes(ts.serialize_cdr(build(i), contract.SIM_BAG[topic].msgtype))
             assert bytes(msgs[i]) == ref, f'{topic}[{i}]'
 
 
@@ -92,9 +93,9 @@ def test_written_bag_reads_back(tmp_path, log, storage):
     ts = contract.typestore()
     with AnyReader([path], default_typestore=ts) as reader:
         conns = {c.topic: c for c in reader.connections}
-        assert set(conns) == set(contract.BY_NAME)
+        assert set(conns) == set(contract.SIM_BAG)
         for name, conn in conns.items():
-            assert conn.msgtype == contract.BY_NAME[name].msgtype
+            assert conn.msgtype == contract.SIM_BAG[name].msgtype
         assert {c.topic: c.msgcount for c in reader.connections} == expected_counts(log)
         qos_inertia = conns['/plant/true_inertia'].ext.offered_qos_profiles[0]
         assert qos_inertia.durability == QosDurability.TRANSIENT_LOCAL
@@ -109,7 +110,9 @@ def test_written_bag_reads_back(tmp_path, log, storage):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == '/clock':
                 assert msg.clock.sec * 10**9 + msg.clock.nanosec == t_ns
-            elif conn.topic not in ('/wheel_voltage', '/estimator/payload_mass'):
+            elif conn.topic == '/tf':  # every transform stamped at the bag time
+                assert {t.header.stamp.sec * 10**9 + t.header.stamp.nanosec for t in msg.transforms} == {t_ns}
+            elif conn.topic not in ('/wheel_voltage', '/estimator/payload_mass', '/robot_description'):
                 assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t_ns, conn.topic
             k = round(t_ns / 1e6)
             if conn.topic == '/joint_states' and k in (0, 777):
@@ -155,7 +158,10 @@ RCLPY_TYPES = {
     'geometry_msgs/msg/InertiaStamped': 'geometry_msgs.msg.InertiaStamped',
     'std_msgs/msg/Float64': 'std_msgs.msg.Float64',
     'diagnostic_msgs/msg/DiagnosticArray': 'diagnostic_msgs.msg.DiagnosticArray',
+    'std_msgs/msg/String': 'std_msgs.msg.String',
 }
+# tf2_msgs is not among the PyPI ROS packages: /tf is checked with the official mcap-ros2 reader (test_view.py).
+NO_RCLPY = ('/tf',)
 
 
 def assert_same(ours: object, theirs: object, where: str) -> None:
@@ -182,13 +188,13 @@ def test_rclpy_decodes_every_topic(tmp_path, log):
     seen = set()
     with AnyReader([path], default_typestore=contract.typestore()) as reader:
         for conn, _, raw in reader.messages():
-            if conn.topic in seen:
+            if conn.topic in seen or conn.topic in NO_RCLPY:
                 continue
             seen.add(conn.topic)
             module, cls = RCLPY_TYPES[conn.msgtype].rsplit('.', 1)
             theirs = deserialize_message(bytes(raw), getattr(importlib.import_module(module), cls))
             assert_same(reader.deserialize(raw, conn.msgtype), theirs, conn.topic)
-    assert seen == set(contract.BY_NAME)
+    assert seen == set(contract.SIM_BAG) - set(NO_RCLPY)
 
 
 def test_refuses_existing_path(tmp_path, log):

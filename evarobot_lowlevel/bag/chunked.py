@@ -32,8 +32,9 @@ TopicSpec = tuple[str, str, Sequence[Qos]]  # name, msgtype, offered QoS profile
 
 
 def contract_topics(names: Sequence[str] | None = None) -> list[TopicSpec]:
-    """Topic specs of the bag contract (all, or `names`)."""
-    return [(t.name, t.msgtype, [t.qos]) for t in contract.TOPICS if names is None or t.name in names]
+    """Topic specs of the bag contract and the viewers' topics (all, or `names`)."""
+    return [(t.name, t.msgtype, [t.qos]) for t in (*contract.TOPICS, *contract.VIEW_TOPICS)
+            if names is None or t.name in names]
 
 
 class _Sqlite:

@@ -147,7 +147,8 @@ def run_estimator(bag: BagData, scenario: Scenario, progress: Callable[[int, int
 def read_input(path: str | Path, *, copy: bool, progress: Callable[[int, int], None] | None = None) -> BagData:
     """The bag's estimator inputs decoded (+ /diagnostics for the mode); the contract's other topics kept
     as bytes if `copy`."""
-    raw = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS) if t.name not in ESTIMATE_TOPICS] if copy else []
+    raw = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS, *contract.VIEW_TOPICS)
+           if t.name not in ESTIMATE_TOPICS] if copy else []
     return read_bag(path, [*INPUT_TOPICS, '/diagnostics'], progress=progress, raw_topics=raw)
 
 

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.model.params import PayloadParams, RobotParams
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
 Int64s = NDArray[np.int64]
@@ -161,3 +162,18 @@ def estimate_diagnostics(est: EstimateLog, diag_ns: Int64s, diag_rows: NDArray[n
                                'diagnostic_msgs/msg/DiagnosticArray'))
         for t, row in zip(diag_ns, diag_rows)
     ]
+
+
+def robot_of(log: SimLog) -> tuple[RobotParams, PayloadParams]:
+    """The robot and its payload at the start, from the run's flat scenario (defaults for what it lacks)."""
+    def section(cls):  # noqa: ANN001, ANN202 - a Parameters dataclass
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{n: log.scenario[f'{cls.section}.{n}'] for n in names if f'{cls.section}.{n}' in log.scenario})
+
+    return section(RobotParams), section(PayloadParams)
+
+
+def view_times(tm: Times) -> tuple[Int64s, Int64s]:
+    """Bag times of /tf (the /odom samples') and of /robot_description (once, at 0, when the steps hold 0)."""
+    starts = tm.step_ns[:1]
+    return tm.slow_ns, starts[starts == 0]

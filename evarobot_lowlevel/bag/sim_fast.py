@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.bag import contract, layouts
+from evarobot_lowlevel.bag import contract, layouts, view
 from evarobot_lowlevel.bag.cdr import Bytes2D, stamp_fields
 from evarobot_lowlevel.bag.sim_common import (Int64s, Times, estimate_diagnostics, feedforward_of, quaternion_zw,
-                                              times)
+                                              robot_of, times, view_times)
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
 Series = dict[str, tuple[Int64s, 'Bytes2D | Sequence[bytes]']]
@@ -98,7 +98,23 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
         tm.inertia_ns, np.array([e.mass_kg for e in truth]), np.array([e.com_x_m for e in truth]),
         np.array([e.inertia_kg_m2 for e in truth])))
     out.update(estimate_topics(est, tm.estimate_ns, tm.diag_ns, tm.diag_rows, feedforward_of(log)))
+    out.update(view_topics(log, tm))
     return out
+
+
+def view_topics(log: SimLog, tm: Times) -> Series:
+    """/tf at the /odom samples (odometry pose, wheel joint positions) and /robot_description (bag/view.py)."""
+    from evarobot_lowlevel.description.urdf import robot_urdf
+
+    robot, payload = robot_of(log)
+    tf_ns, description_ns = view_times(tm)
+    rows = tm.slow_rows
+    return {
+        '/tf': (tf_ns, view.tf_messages(tf_ns, np.column_stack([log.odom[rows, :2], *quaternion_zw(log.odom[rows, 2])]),
+                                        log.joint_pos_rad[rows], robot.wheel_separation_m, robot.wheel_radius_m)),
+        '/robot_description': (description_ns, [view.description_message(robot_urdf(robot, payload))]
+                               * len(description_ns)),
+    }
 
 
 def estimate_topics(est: EstimateLog, est_ns: Int64s, diag_ns: Int64s, diag_rows: NDArray[np.intp],

@@ -7,7 +7,9 @@ from collections.abc import Callable
 import numpy as np
 
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.sim_common import Times, diagnostic_message, feedforward_of, header, times
+from evarobot_lowlevel.bag.sim_common import (Times, diagnostic_message, feedforward_of, header, robot_of, times,
+                                              view_times)
+from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK, robot_urdf
 from evarobot_lowlevel.sim.log import SimLog
 
 Builder = Callable[[int], object]
@@ -55,6 +57,27 @@ def inertia_stamped(t_ns: int, m: float, com_x: float, izz: float) -> object:
     return t['geometry_msgs/msg/InertiaStamped'](header=header(t_ns, contract.BASE_FRAME), inertia=inertia)
 
 
+def tf_message(t_ns: int, x: float, y: float, yaw: float, left_rad: float, right_rad: float,
+               wheel_separation_m: float, wheel_radius_m: float) -> object:
+    """tf2_msgs/TFMessage: odom -> base_link, and base_link -> each wheel link turned by its joint."""
+    t = _types()
+
+    def transform(parent: str, child: str, translation: object, qy: float, qz: float, qw: float) -> object:
+        rotation = t['geometry_msgs/msg/Quaternion'](x=0.0, y=float(qy), z=float(qz), w=float(qw))
+        return t['geometry_msgs/msg/TransformStamped'](
+            header=header(t_ns, parent), child_frame_id=child,
+            transform=t['geometry_msgs/msg/Transform'](translation=translation, rotation=rotation))
+
+    half = 0.5 * wheel_separation_m
+    return t['tf2_msgs/msg/TFMessage'](transforms=[
+        transform(contract.ODOM_FRAME, contract.BASE_FRAME, _vec(x, y), 0.0, np.sin(yaw / 2), np.cos(yaw / 2)),
+        transform(contract.BASE_FRAME, LEFT_WHEEL_LINK, _vec(0.0, half, wheel_radius_m), np.sin(left_rad / 2), 0.0,
+                  np.cos(left_rad / 2)),
+        transform(contract.BASE_FRAME, RIGHT_WHEEL_LINK, _vec(0.0, -half, wheel_radius_m), np.sin(right_rad / 2), 0.0,
+                  np.cos(right_rad / 2)),
+    ])
+
+
 def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
     """topic → (bag times in ns, function of the message index building that message)."""
     t = _types()
@@ -62,6 +85,8 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
     est, ens = log.estimates, tm.estimate_ns
     feedforward = feedforward_of(log)
     truth = log.true_inertia
+    robot, payload = robot_of(log)
+    tf_ns, description_ns = view_times(tm)
     layout = t['std_msgs/msg/MultiArrayLayout'](
         dim=[t['std_msgs/msg/MultiArrayDimension'](label='wheel', size=2, stride=2)], data_offset=0)
     return {
@@ -84,6 +109,9 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
         '/estimator/prediction_error': (ens, lambda i: twist_stamped(ens[i], est.e_v[i], est.e_w[i])),
         '/diagnostics': (tm.diag_ns, lambda i: diagnostic_message(est, int(tm.diag_rows[i]), int(tm.diag_ns[i]),
                                                                          feedforward)),
+        '/tf': (tf_ns, lambda i: tf_message(int(tf_ns[i]), *log.odom[rows[i], :3], *log.joint_pos_rad[rows[i]],
+                                            robot.wheel_separation_m, robot.wheel_radius_m)),
+        '/robot_description': (description_ns, lambda i: t['std_msgs/msg/String'](data=robot_urdf(robot, payload))),
     }
 
 
@@ -93,6 +121,6 @@ def encode(log: SimLog, tm: Times | None = None) -> dict[str, tuple[np.ndarray, 
     ts = contract.typestore()
     out = {}
     for topic, (t_ns, build) in builders(log, tm).items():
-        msgtype = contract.BY_NAME[topic].msgtype
+        msgtype = contract.KNOWN[topic].msgtype
         out[topic] = (t_ns, [bytes(ts.serialize_cdr(build(i), msgtype)) for i in range(len(t_ns))])
     return out

@@ -139,7 +139,7 @@ def time_order(series: Mapping[str, tuple[np.ndarray, Sequence[bytes] | np.ndarr
                path: str | os.PathLike[str] = 'bag') -> tuple[list[str], list, list[int], list[int], list[int]]:
     """Topics (contract order, then the rest), their messages, and per message in (time, topic) order its
     time, topic index and row. (n, size) uint8 arrays are split into one bytes object per row."""
-    order = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS) if t.name in series]
+    order = [t.name for t in (*contract.TOPICS, *contract.LIVE_TOPICS, *contract.VIEW_TOPICS) if t.name in series]
     order += [name for name in series if name not in contract.KNOWN]
     parts: list[list[bytes] | Sequence[bytes]] = []
     times, topic_idx, row_idx = [], [], []

@@ -107,8 +107,13 @@ def run(args: argparse.Namespace) -> int:
     if args.start_offset > span_s:
         raise BagError(f'--start-offset {args.start_offset:g}: past the end of the bag ({span_s:.3f} s)')
     classes = {}
-    for topic in playback.topics:
+    for topic in list(playback.topics):
         cls = _message_class(topic.msgtype)
+        if cls is None and not args.topics:  # e.g. /tf without tf2_msgs (not among the PyPI ROS packages)
+            print(f'note: not playing {topic.bag_name}: message type {topic.msgtype} is not installed',
+                  file=sys.stderr)
+            playback.topics.remove(topic)
+            continue
         if cls is None:
             raise BagError(f'{args.bag}: cannot publish {topic.bag_name}: message type {topic.msgtype} '
                            'is not installed')

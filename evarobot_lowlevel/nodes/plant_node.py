@@ -30,13 +30,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant
+from evarobot_lowlevel.description.urdf import robot_urdf
 from evarobot_lowlevel.nodes import common, wire
 from evarobot_lowlevel.nodes.command_guard import CommandGuard
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
@@ -132,6 +133,8 @@ class PlantNode(Node):
         self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
         self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
+        # The robot's URDF (model/urdf.py), as robot_state_publisher offers it: transient local.
+        self.pub_description = self.create_publisher(String, 'robot_description', common.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
         self.guard = CommandGuard(self, params.motor.supply_voltage_v, self._on_strangers)
         self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
@@ -249,7 +252,9 @@ class PlantNode(Node):
                                    f'x = {self.scenario.payload.com_x_m:g} m')
 
     def publish_inertia(self) -> None:
-        """plant/true_inertia: m, com.x = x_G, izz = J_t about P."""
+        """plant/true_inertia: m, com.x = x_G, izz = J_t about P; robot_description with the payload."""
+        params = self.plant.params
+        self.pub_description.publish(String(data=robot_urdf(params.robot, params.payload, common.JOINT_NAMES)))
         props = self.plant.params.mass_properties()
         msg = InertiaStamped()
         common.set_stamp(msg.header.stamp, self.stamp_ns)

@@ -32,11 +32,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag import contract, view
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError, ParameterError
 from evarobot_lowlevel.nodes import common
 from evarobot_lowlevel.nodes.input_loss import LostInput, StampGaps
+from evarobot_lowlevel.nodes.tf_view import TF_MSGTYPE, OdomTf
 
 # Relative names are resolved in the recorder's namespace; absolute ones are global.
 TOPICS: dict[str, str] = {
@@ -58,8 +59,11 @@ TOPICS: dict[str, str] = {
     'estimator/prediction_error': 'geometry_msgs/msg/TwistStamped',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',  # also the adaptive controller's input
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',  # parameters changed while running
+    'robot_description': 'std_msgs/msg/String',  # the plant's URDF (transient local)
 }
-LATCHED = ('reference/path', 'plant/true_inertia')
+LATCHED = ('reference/path', 'plant/true_inertia', 'robot_description')
+# /tf is written from these (nodes/tf_view.py): tf2_msgs is not among the PyPI ROS packages.
+TF_SOURCES = ('odom', 'joint_states', 'robot_description')
 # Subscribed best effort, so that best-effort publishers (rosbag2's ClockQoS: the plant, `evarobot play`,
 # `ros2 bag play`) and reliable ones alike are recorded; a reliable reader would refuse the former.
 BEST_EFFORT = ('/clock',)
@@ -160,6 +164,8 @@ class RecorderNode(Node):
         self.lost = LostInput(self)  # messages lost before they reached the recorder, by stamps (GAP_TOPICS)
         self.latest_ns = 0
         self.closed = False
+        self.tf = OdomTf()
+        self.tf_topic = self.resolve_topic_name(view.TF_TOPIC)
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)
             latched = name in LATCHED
@@ -171,7 +177,8 @@ class RecorderNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
             self.lost.events(resolved)  # no message_lost event callbacks (nodes/input_loss.py)
-            callback = self._callback(resolved, msgtype, StampGaps() if name in GAP_TOPICS else None)
+            callback = self._callback(resolved, msgtype, StampGaps() if name in GAP_TOPICS else None,
+                                      name if name in TF_SOURCES else None)
             self.create_subscription(message_class(msgtype), name, callback, qos, raw=True)
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
@@ -238,10 +245,11 @@ class RecorderNode(Node):
             return True
         return abs(t_ns - self.get_clock().now().nanoseconds) <= tolerance_ns
 
-    def _callback(self, topic: str, msgtype: str, gaps: StampGaps | None = None):
+    def _callback(self, topic: str, msgtype: str, gaps: StampGaps | None = None, tf_source: str | None = None):
         stamped = msgtype in STAMPED
         counts = self.counts
         lost = self.lost
+        feed = getattr(self.tf, tf_source) if tf_source else None
 
         def on_message(raw: bytes) -> None:
             if self.writer is None:
@@ -262,10 +270,26 @@ class RecorderNode(Node):
                 t_ns = self.latest_ns
             self.queue.append((topic, t_ns, raw))
             counts[topic] += 1
+            if feed is not None:
+                self._feed_tf(feed, raw, t_ns)
             if self.thread is None:
                 self._write_queued()
 
         return on_message
+
+    def _feed_tf(self, feed, raw: bytes, t_ns: int) -> None:  # noqa: ANN001 - an OdomTf method
+        """An /odom gives a /tf at its bag time; joint_states and robot_description update what it uses."""
+        out = feed(raw)
+        if out is None:
+            return
+        topic = self.tf_topic
+        if topic not in self.connections:
+            qos = [contract.KNOWN[view.TF_TOPIC].qos]
+            self.queue.append((None, topic, TF_MSGTYPE, qos))
+            self.connections[topic] = qos
+            self.counts[topic] = 0
+        self.queue.append((topic, t_ns, out[1]))
+        self.counts[topic] += 1
 
     def _connect(self, topic: str, msgtype: str):
         infos = self.get_publishers_info_by_topic(topic)

@@ -1,0 +1,63 @@
+"""What viewers need in a bag: /tf (odom -> base_link and the wheel joints) and /robot_description.
+
+Written with the package's own CDR layouts and the Kilted typestore's tf2_msgs/msg/TFMessage definition, so
+no tf2_msgs is needed at run time. One TFMessage per /odom sample, stamped as it, with three transforms:
+odom -> base_link (the odometry's pose) and base_link -> each wheel link (the wheel's joint position at
+that stamp, about the link's y axis; model/urdf.py places the links).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag.cdr import Bytes2D, Layout, stamp_fields
+from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK
+
+TF_TOPIC = '/tf'
+DESCRIPTION_TOPIC = '/robot_description'
+# (parent, child) of each transform, in message order
+TRANSFORMS = ((contract.ODOM_FRAME, contract.BASE_FRAME), (contract.BASE_FRAME, LEFT_WHEEL_LINK),
+              (contract.BASE_FRAME, RIGHT_WHEEL_LINK))
+
+_LAYOUT: Layout | None = None
+
+
+def tf_layout() -> Layout:
+    """tf2_msgs/msg/TFMessage with the three TRANSFORMS; fields `t<i>.<TransformStamped field>`."""
+    global _LAYOUT
+    if _LAYOUT is None:
+        lay = Layout('tf2_msgs/msg/TFMessage').u32(len(TRANSFORMS))
+        for i, (parent, child) in enumerate(TRANSFORMS):
+            lay.time(f't{i}.header.stamp').string(parent).string(child)
+            lay.vector3(f't{i}.transform.translation').quaternion(f't{i}.transform.rotation')
+        _LAYOUT = lay
+    return _LAYOUT
+
+
+def tf_messages(t_ns: NDArray[np.int64], pose: NDArray[np.float64], wheel_rad: NDArray[np.float64],
+                wheel_separation_m: float, wheel_radius_m: float) -> Bytes2D:
+    """One TFMessage per stamp: `pose` (N, 4) x m, y m and the quaternion's z, w of base_link in odom (the
+    odometry's own numbers); `wheel_rad` (N, 2) the left and right joint positions."""
+    n = len(t_ns)
+    half = 0.5 * wheel_separation_m
+    values: dict[str, object] = {}
+    for i in range(len(TRANSFORMS)):
+        values.update(stamp_fields(f't{i}.header.stamp', np.asarray(t_ns, np.int64)))
+    values.update({'t0.transform.translation.x': pose[:, 0], 't0.transform.translation.y': pose[:, 1],
+                   't0.transform.translation.z': 0.0, 't0.transform.rotation.x': 0.0,
+                   't0.transform.rotation.y': 0.0, 't0.transform.rotation.z': pose[:, 2],
+                   't0.transform.rotation.w': pose[:, 3]})
+    for i, (y_m, column) in enumerate(((half, 0), (-half, 1)), start=1):
+        angle = wheel_rad[:, column]
+        values.update({f't{i}.transform.translation.x': 0.0, f't{i}.transform.translation.y': y_m,
+                       f't{i}.transform.translation.z': wheel_radius_m, f't{i}.transform.rotation.x': 0.0,
+                       f't{i}.transform.rotation.y': np.sin(0.5 * angle), f't{i}.transform.rotation.z': 0.0,
+                       f't{i}.transform.rotation.w': np.cos(0.5 * angle)})
+    return tf_layout().encode(n, values)
+
+
+def description_message(urdf: str) -> bytes:
+    """std_msgs/msg/String holding `urdf`."""
+    return Layout('std_msgs/msg/String').string(urdf).template()

@@ -1,0 +1,1 @@
+"""The robot's description for viewers and ROS tools (URDF)."""
