@@ -60,9 +60,7 @@ def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path,
         text = errors[-1].message
         assert 'second publisher' in text and '(ignored)' in text, text
         forger_node.destroy_node()
-        # The node's graph must have seen the forger go (DDS's discovery) before the samples below, else they
-        # are ignored as a crowd's and not checked for their stamps: 0.5 s was too short in a loaded CI run.
-        probe.spin_until(lambda: False, 2.0)
+        probe.spin_until(lambda: False, 0.5)
         for k in (11, 12, 12, 11, 13):  # repeated and older stamps are not used
             plant.publish(_js(k * 1_000_000, 1.0))
             probe.spin_until(lambda: False, 0.05)
