@@ -30,9 +30,17 @@ class OdomTf:
         self.odom_layout = layouts.odometry(contract.ODOM_FRAME, contract.BASE_FRAME)
         self.js_layout = layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2)
         self.skipped = 0  # odometry in other frames or not decodable
+        self._js_raw: bytes | None = None  # the latest joint_states, not decoded yet
 
     def joint_states(self, raw: bytes) -> None:
-        """Keep the wheel positions of a joint_states message (the plant's fixed layout, else any)."""
+        """Keep the latest joint_states (1 kHz): decoded only when an /odom needs its wheel positions."""
+        self._js_raw = raw
+
+    def _wheels(self) -> None:
+        """The wheel positions of the kept joint_states (the plant's fixed layout, else any)."""
+        raw, self._js_raw = self._js_raw, None
+        if raw is None:
+            return
         raw2 = np.frombuffer(raw, np.uint8)[None, :]
         if len(raw) >= self.js_layout.size and self.js_layout.matches(raw2)[0]:
             self.wheel_rad = np.array(self.js_layout.decode(raw2)['position'], np.float64).reshape(1, 2)
@@ -82,6 +90,7 @@ class OdomTf:
         if not np.all(np.isfinite(pose)):
             self.skipped += 1
             return None
+        self._wheels()
         msg = view.tf_messages(np.array([t_ns], np.int64), pose, self.wheel_rad, self.wheel_separation_m,
                                self.wheel_radius_m)
         return t_ns, msg.tobytes()
