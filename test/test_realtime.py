@@ -75,7 +75,7 @@ def test_realtime_equals_lockstep_and_keeps_the_wall_clock(tmp_path: Path) -> No
 
 def test_realtime_publishes_clock_and_runs_every_node_on_sim_time(tmp_path: Path) -> None:
     """The recorded /clock: one message every --clock-every steps; every node's use_sim_time is true."""
-    from evarobot_lowlevel.commands.run import node_parameters
+    from evarobot_lowlevel.commands.run_setup import node_parameters
     from evarobot_lowlevel.sim.params import Scenario
 
     out = tmp_path / 'run.json'

@@ -96,3 +96,14 @@ def inertia_stamped(frame_id: str) -> Layout:
 def float64() -> Layout:
     """std_msgs/msg/Float64."""
     return Layout('std_msgs/msg/Float64').field('data')
+
+
+@_cached
+def tf_message(transforms: Sequence[tuple[str, str]]) -> Layout:
+    """tf2_msgs/msg/TFMessage of one TransformStamped per (parent, child) frame pair; fields
+    `t<i>.<TransformStamped field>`."""
+    lay = Layout('tf2_msgs/msg/TFMessage').u32(len(transforms))
+    for i, (parent, child) in enumerate(transforms):
+        lay.time(f't{i}.header.stamp').string(parent).string(child)
+        lay.vector3(f't{i}.transform.translation').quaternion(f't{i}.transform.rotation')
+    return lay

@@ -3,7 +3,7 @@
 Written with the package's own CDR layouts and the Kilted typestore's tf2_msgs/msg/TFMessage definition, so
 no tf2_msgs is needed at run time. One TFMessage per /odom sample, stamped as it, with three transforms:
 odom -> base_link (the odometry's pose) and base_link -> each wheel link (the wheel's joint position at
-that stamp, about the link's y axis; model/urdf.py places the links).
+that stamp, about the link's y axis; description/urdf.py places the links).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.bag import contract, layouts
 from evarobot_lowlevel.bag.cdr import Bytes2D, Layout, stamp_fields
 from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK
 
@@ -21,19 +21,10 @@ DESCRIPTION_TOPIC = '/robot_description'
 TRANSFORMS = ((contract.ODOM_FRAME, contract.BASE_FRAME), (contract.BASE_FRAME, LEFT_WHEEL_LINK),
               (contract.BASE_FRAME, RIGHT_WHEEL_LINK))
 
-_LAYOUT: Layout | None = None
-
 
 def tf_layout() -> Layout:
     """tf2_msgs/msg/TFMessage with the three TRANSFORMS; fields `t<i>.<TransformStamped field>`."""
-    global _LAYOUT
-    if _LAYOUT is None:
-        lay = Layout('tf2_msgs/msg/TFMessage').u32(len(TRANSFORMS))
-        for i, (parent, child) in enumerate(TRANSFORMS):
-            lay.time(f't{i}.header.stamp').string(parent).string(child)
-            lay.vector3(f't{i}.transform.translation').quaternion(f't{i}.transform.rotation')
-        _LAYOUT = lay
-    return _LAYOUT
+    return layouts.tf_message(TRANSFORMS)
 
 
 def tf_messages(t_ns: NDArray[np.int64], pose: NDArray[np.float64], wheel_rad: NDArray[np.float64],

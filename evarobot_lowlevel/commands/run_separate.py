@@ -12,8 +12,8 @@ from typing import Any
 import yaml
 
 from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
-from evarobot_lowlevel.commands.run import (ESTIMATE_WAIT_S, NODE_NAMES, Tracker, _result, bag_of, node_parameters,
-                                            wants_trajectory)
+from evarobot_lowlevel.commands.run_setup import (ESTIMATE_WAIT_S, NODE_NAMES, Tracker, bag_of, node_parameters,
+                                                  run_result, wants_trajectory)
 from evarobot_lowlevel.errors import EvarobotError
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -292,7 +292,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
             r['bag'] = bag_of(args, namespaces, i)
             r['recorded'] = _bag_counts(Path(r['bag']))
     total_s = time.perf_counter() - wall0
-    return _result(scenario, args, results, interrupted, stepping_s, total_s, 'separate, ' + args.executor)
+    return run_result(scenario, args, results, interrupted, stepping_s, total_s, 'separate, ' + args.executor)
 
 
 def _bag_counts(path: Path) -> dict[str, int]:
