@@ -58,7 +58,8 @@ def trial_run(tmp: Path, domain: int, rng: random.Random) -> tuple[float, bool, 
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import CLOCK_QOS
 
     bag = tmp / 'bag'
     ctx = rclpy.Context()
@@ -67,8 +68,8 @@ def trial_run(tmp: Path, domain: int, rng: random.Random) -> tuple[float, bool, 
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     newest = [0]
-    node.create_subscription(Clock, '/clock', lambda m: newest.__setitem__(0, max(newest[0], common.ns_of(m.clock))),
-                             common.CLOCK_QOS)
+    node.create_subscription(Clock, '/clock', lambda m: newest.__setitem__(0, max(newest[0], messages.ns_of(m.clock))),
+                             CLOCK_QOS)
     proc = subprocess.Popen([sys.executable, '-m', 'evarobot_lowlevel', 'run', '--duration', '40', '--quiet',
                              '--clock-every', '1', '--bag', str(bag)], env=_env(domain), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

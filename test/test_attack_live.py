@@ -27,7 +27,8 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 from evarobot_lowlevel.nodes.plant_timing import PACE_SLACK_NS  # noqa: E402
 
 SUPPLY_V = 12.0
@@ -43,13 +44,13 @@ class Graph:
         self.volts: list[tuple[float, float, float]] = []  # (left V, right V, arrival)
         self.guard: list[tuple[float, DiagnosticStatus]] = []  # (arrival, command guard status)
         node = probe.node
-        node.create_subscription(JointState, 'joint_states', self._on_js, common.STEP_QOS)
+        node.create_subscription(JointState, 'joint_states', self._on_js, STEP_QOS)
         node.create_subscription(Float64MultiArray, 'wheel_voltage',
-                                 lambda m: self.volts.append((m.data[0], m.data[1], time.monotonic())), common.STEP_QOS)
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
+                                 lambda m: self.volts.append((m.data[0], m.data[1], time.monotonic())), STEP_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, SLOW_QOS)
 
     def _on_js(self, msg: JointState) -> None:
-        self.js.append((common.ns_of(msg.header.stamp), time.monotonic()))
+        self.js.append((messages.ns_of(msg.header.stamp), time.monotonic()))
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -84,14 +85,15 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import messages
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
 
 name, topic, case = sys.argv[1:4]
 rclpy.init()
 node = rclpy.create_node(name)
 latest = [0]
-node.create_subscription(JointState, 'joint_states', lambda m: latest.__setitem__(0, common.ns_of(m.header.stamp)),
-                         common.STEP_QOS)
+node.create_subscription(JointState, 'joint_states', lambda m: latest.__setitem__(0, messages.ns_of(m.header.stamp)),
+                         STEP_QOS)
 
 
 def array(data, label='x'):
@@ -102,13 +104,13 @@ def array(data, label='x'):
 
 
 def stamped(left, right):
-    return common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, left, right, latest[0])
+    return messages.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, left, right, latest[0])
 
 
 def joint_states():
     msg = JointState()
-    common.set_stamp(msg.header.stamp, latest[0] + 500_000)
-    msg.name = list(common.JOINT_NAMES)
+    messages.set_stamp(msg.header.stamp, latest[0] + 500_000)
+    msg.name = list(messages.JOINT_NAMES)
     msg.position, msg.velocity, msg.effort = [0.0, 0.0], [50.0, -50.0], [0.0, 0.0]
     return msg
 
@@ -119,7 +121,7 @@ make = {
     'nan': lambda: stamped(math.nan, math.nan), 'beyond_supply': lambda: stamped(13.0, -13.0),
     'stamped_12V': lambda: stamped(12.0, -12.0), 'joint_states': joint_states,
 }[case]
-pub = node.create_publisher(JointState if topic == 'joint_states' else Float64MultiArray, topic, common.STEP_QOS)
+pub = node.create_publisher(JointState if topic == 'joint_states' else Float64MultiArray, topic, STEP_QOS)
 ex = SingleThreadedExecutor()
 ex.add_node(node)
 end = time.monotonic() + 20.0

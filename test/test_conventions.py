@@ -112,7 +112,8 @@ def test_recorder_takes_clock_from_best_effort_and_reliable_publishers(tmp_path:
     from rosbags.rosbag2 import Reader
     from rosgraph_msgs.msg import Clock
 
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import CLOCK_QOS
     from evarobot_lowlevel.nodes.recorder_node import RecorderNode
     from test_nodes_harness import Probe
 
@@ -121,13 +122,13 @@ def test_recorder_takes_clock_from_best_effort_and_reliable_publishers(tmp_path:
     rec = RecorderNode(context=probe.context, parameter_overrides=[Parameter('bag_path', value=str(bag))])
     probe.executor.add_node(rec)
     try:
-        pubs = [probe.node.create_publisher(Clock, '/clock', common.CLOCK_QOS),
+        pubs = [probe.node.create_publisher(Clock, '/clock', CLOCK_QOS),
                 probe.node.create_publisher(Clock, '/clock', QoSProfile(depth=10,
                                                                           reliability=ReliabilityPolicy.RELIABLE))]
         assert probe.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), 20)
         for k in range(1, 21):
             msg = Clock()
-            common.set_stamp(msg.clock, k * 1_000_000)
+            messages.set_stamp(msg.clock, k * 1_000_000)
             pubs[k % 2].publish(msg)
             probe.spin_until(lambda: False, 0.01)
         assert probe.spin_until(lambda: rec.counts['/clock'] >= 20, 10), rec.counts['/clock']
@@ -153,7 +154,8 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
     from nav_msgs.msg import Odometry
 
     from evarobot_lowlevel.bag.reader import read_bag
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import SLOW_QOS
     from test_nodes_harness import Probe, publish_command
 
     domain = free_domain()
@@ -164,8 +166,8 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
     probe = Probe(domain)
     try:
         gt: list[int] = []
-        probe.node.create_subscription(Odometry, 'ground_truth', lambda m: gt.append(common.ns_of(m.header.stamp)),
-                                       common.SLOW_QOS)
+        probe.node.create_subscription(Odometry, 'ground_truth', lambda m: gt.append(messages.ns_of(m.header.stamp)),
+                                       SLOW_QOS)
         stamped = probe.node.create_publisher(TwistStamped, 'cmd_vel', 10)
         unstamped = probe.node.create_publisher(Twist, 'cmd_vel_unstamped', 10)
         assert probe.spin_until(lambda: len(gt) > 25 and stamped.get_subscription_count() >= 3
@@ -189,7 +191,7 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
     with AnyReader([bag]) as reader:  # the live estimator's last estimate
         conns = [c for c in reader.connections if c.topic == '/estimator/inertia']
         last = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)][-1]
-    t_last, live_m = common.ns_of(last.header.stamp), last.inertia.m
+    t_last, live_m = messages.ns_of(last.header.stamp), last.inertia.m
     est = subprocess.run([*EVAROBOT, 'estimate', str(bag), '--csv', str(out_csv)], env=dds_env(domain),
                          capture_output=True, text=True, timeout=120)
     assert est.returncode == 0, est.stderr
@@ -294,7 +296,7 @@ def test_a_parameter_of_the_wrong_type_says_what_it_expected() -> None:
 
 def test_type_error_texts() -> None:
     """The reason for each kind of mismatch."""
-    from evarobot_lowlevel.nodes.common import type_error
+    from evarobot_lowlevel.nodes.ros_parameters import type_error
 
     assert type_error('a', float, 3) == 'a: expected a double, got integer 3'
     assert type_error('b', int, 2.5) == 'b: expected an integer, got double 2.5'

@@ -17,7 +17,8 @@ from geometry_msgs.msg import TwistStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from evarobot_lowlevel.bag import contract  # noqa: E402
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 
 PERIOD_NS = 10_000_000  # joint_states every 10 ms, stamped as they are sent
 LINE = 'no joint_states for'
@@ -33,9 +34,9 @@ def test_joint_states_that_stop_while_cmd_vel_comes_are_said_once(tmp_path) -> N
         diags: list[dict[str, str]] = []
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
             {kv.key: kv.value for kv in s.values} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
-            common.SLOW_QOS)
-        js_pub = probe.node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
-        cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', common.STEP_QOS)
+            SLOW_QOS)
+        js_pub = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
+        cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', STEP_QOS)
         assert probe.spin_until(lambda: js_pub.get_subscription_count() >= 1 and cmd_pub.get_subscription_count() >= 1,
                                 30), nodes.log('estimator_node')
         t_ns = [1_000_000_000]
@@ -44,13 +45,13 @@ def test_joint_states_that_stop_while_cmd_vel_comes_are_said_once(tmp_path) -> N
             for _ in range(int(seconds * 1e9 / PERIOD_NS)):
                 t_ns[0] += PERIOD_NS
                 cmd = TwistStamped()
-                common.set_stamp(cmd.header.stamp, t_ns[0])
+                messages.set_stamp(cmd.header.stamp, t_ns[0])
                 cmd.twist.linear.x = 0.2
                 cmd_pub.publish(cmd)
                 if joint_states:
                     js = JointState()
-                    common.set_stamp(js.header.stamp, t_ns[0])
-                    js.name = list(common.JOINT_NAMES)
+                    messages.set_stamp(js.header.stamp, t_ns[0])
+                    js.name = list(messages.JOINT_NAMES)
                     js.position, js.velocity, js.effort = [0.0, 0.0], [2.0, 2.0], [0.1, 0.1]
                     js_pub.publish(js)
                 probe.spin_until(lambda: False, PERIOD_NS * 1e-9)

@@ -1,4 +1,4 @@
-"""A node without data whose teardown hangs after Ctrl-C still ends (nodes/common.py: the stop watchdog)."""
+"""A node without data whose teardown hangs after Ctrl-C still ends (nodes/process.py: the stop watchdog)."""
 
 from __future__ import annotations
 
@@ -20,9 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = """
 import ctypes, sys, time
 from rclpy.node import Node
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import process
 
-common.STOP_WATCHDOG_S = 2.0
+process.STOP_WATCHDOG_S = 2.0
 
 class Hangs(Node):
     def __init__(self):
@@ -41,7 +41,7 @@ class Hangs(Node):
             ctypes.PyDLL(None).sleep(120)
         time.sleep(120)
 
-common.run_node(Hangs, build_owns_data=sys.argv[1] == 'owns')
+process.run_node(Hangs, build_owns_data=sys.argv[1] == 'owns')
 """
 
 
@@ -90,7 +90,7 @@ def test_the_recorder_kind_is_never_cut_short_by_the_watchdog(tmp_path: Path) ->
 def test_a_node_whose_teardown_hangs_holding_the_gil_still_ends(tmp_path: Path) -> None:
     """No Python code runs again (the 2 s watchdog cannot); the C-level deadline ends it, exit 0."""
     pytest.importorskip('rclpy')
-    from evarobot_lowlevel.nodes.common import HARD_EXIT_GRACE_S
+    from evarobot_lowlevel.nodes.process import HARD_EXIT_GRACE_S
 
     code, waited_s, text = _stop_after_running(tmp_path, 'holds-gil', 30.0)
     assert 'closing' in text, text[-2000:]

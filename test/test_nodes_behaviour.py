@@ -20,7 +20,8 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS, STEP_QOS  # noqa: E402
 
 LINE = {'trajectory.kind': 'line', 'trajectory.speed_mps': 1.0, 'disturbance.std_nm': 0.0}
 
@@ -43,7 +44,7 @@ def graph(tmp_path: Path, request):
 
 def _stamped(t_ns: int, v: float, w: float = 0.0) -> TwistStamped:
     msg = TwistStamped()
-    common.set_stamp(msg.header.stamp, t_ns)
+    messages.set_stamp(msg.header.stamp, t_ns)
     msg.twist.linear.x, msg.twist.angular.z = v, w
     return msg
 
@@ -51,8 +52,8 @@ def _stamped(t_ns: int, v: float, w: float = 0.0) -> TwistStamped:
 def _speed_log(probe: Probe) -> dict[int, float]:
     speeds: dict[int, float] = {}
     probe.node.create_subscription(Odometry, 'ground_truth',
-                                   lambda m: speeds.__setitem__(common.ns_of(m.header.stamp),
-                                                                m.twist.twist.linear.x), common.SLOW_QOS)
+                                   lambda m: speeds.__setitem__(messages.ns_of(m.header.stamp),
+                                                                m.twist.twist.linear.x), SLOW_QOS)
     return speeds
 
 
@@ -60,7 +61,7 @@ def _start_plant_controller(nodes: Nodes, probe: Probe, cmd_vel: list[TwistStamp
     """Plant and controller in lockstep; the probe sends `cmd_vel` before the plant starts."""
     params = {**LINE, 'sim.duration_s': duration, 'use_sim_time': True}
     nodes.start('controller_node', params)
-    pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', common.STEP_QOS)
+    pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', STEP_QOS)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 20), nodes.log('controller_node')
     for msg in cmd_vel:
         pub.publish(msg)
@@ -76,9 +77,9 @@ def test_stale_cmd_vel_brakes_within_acceleration_limits(graph) -> None:
     speeds = _speed_log(probe)
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0)], duration=1.5)
-    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, common.STEP_QOS)
+    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, STEP_QOS)
     probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', lambda m: volts.append(m.data[0]),
-                                   common.STEP_QOS)
+                                   STEP_QOS)
     assert probe.spin_until(lambda: max(speeds, default=0) >= 1_500_000_000, 40), nodes.log('plant_node')
     v = {round(t * 1e-9, 2): s for t, s in speeds.items()}
     assert v[0.4] == pytest.approx(1.0, abs=0.02)  # cmd_vel still fresh: keeps going
@@ -94,9 +95,9 @@ def test_nan_cmd_vel_is_ignored(graph) -> None:
     volts: list[float] = []
     _start_plant_controller(nodes, probe, [_stamped(0, 1.0), _stamped(0, math.nan), _stamped(0, 1.0, math.inf)],
                             duration=0.4)
-    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, common.STEP_QOS)
+    probe.node.create_subscription(JointState, 'joint_states', lambda m: None, STEP_QOS)
     probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
-                                   lambda m: volts.extend(m.data[:2]), common.STEP_QOS)
+                                   lambda m: volts.extend(m.data[:2]), STEP_QOS)
     assert probe.spin_until(lambda: max(speeds, default=0) >= 400_000_000, 40), nodes.log('plant_node')
     v = {round(t * 1e-9, 2): s for t, s in speeds.items()}
     assert v[0.4] == pytest.approx(1.0, abs=0.02)
@@ -121,13 +122,13 @@ def test_killed_controller_puts_plant_at_zero_volts(graph) -> None:
     cmds: list[tuple[float, ...]] = []
     diags: list[dict[str, str]] = []
     probe.node.create_subscription(Float64MultiArray, 'wheel_voltage', lambda m: applied.append(tuple(m.data)),
-                                   common.STEP_QOS)
+                                   STEP_QOS)
     probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', lambda m: cmds.append(tuple(m.data)),
-                                   common.STEP_QOS)
+                                   STEP_QOS)
     probe.node.create_subscription(
         DiagnosticArray, '/diagnostics', lambda m: diags.extend(
             {kv.key: kv.value for kv in st.values} for st in m.status if st.name == '/plant'),
-        common.SLOW_QOS)
+        SLOW_QOS)
     ctrl = nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
     nodes.start('trajectory_node', params)
     nodes.start('plant_node', {**params, 'mode': 'async', 'wait_for_subscribers': 2})
@@ -163,7 +164,7 @@ def test_out_of_range_parameter_refused_with_reason(graph) -> None:
     nodes.start('plant_node', {'autostart': False})
     inertia: list[float] = []
     probe.node.create_subscription(InertiaStamped, 'plant/true_inertia', lambda m: inertia.append(m.inertia.m),
-                                   common.LATCHED_QOS)
+                                   LATCHED_QOS)
     client = probe.node.create_client(SetParameters, '/plant/set_parameters')
     assert probe.spin_until(lambda: client.service_is_ready(), 20), nodes.log('plant_node')
 
@@ -266,12 +267,12 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     nodes, probe = graph(free_domain())
     diags: list[dict] = []
     probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-        {'stamp_ns': common.ns_of(m.header.stamp), 'level': s.level, 'message': s.message,
+        {'stamp_ns': messages.ns_of(m.header.stamp), 'level': s.level, 'message': s.message,
          **{kv.key: kv.value for kv in s.values}} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
-        common.SLOW_QOS)
+        SLOW_QOS)
     plant_ns: list[int] = []  # the plant's progress, from odom (50 Hz of plant time)
-    probe.node.create_subscription(Odometry, 'odom', lambda m: plant_ns.append(common.ns_of(m.header.stamp)),
-                                   common.SLOW_QOS)
+    probe.node.create_subscription(Odometry, 'odom', lambda m: plant_ns.append(messages.ns_of(m.header.stamp)),
+                                   SLOW_QOS)
     duration_s = 20.0
     stamps, est, _ = start_estimating_graph(nodes, probe, {'sim.duration_s': duration_s, 'use_sim_time': True})
     assert probe.spin_until(lambda: stamps and stamps[-1] >= 2_000_000_000 and diags and plant_ns, 300), \

@@ -15,13 +15,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 
 
 def _js(t_ns: int, vel: float) -> JointState:
     msg = JointState()
-    common.set_stamp(msg.header.stamp, t_ns)
-    msg.name = list(common.JOINT_NAMES)
+    messages.set_stamp(msg.header.stamp, t_ns)
+    msg.name = list(messages.JOINT_NAMES)
     msg.position = [0.0, 0.0]
     msg.velocity = [vel, vel]
     msg.effort = [0.0, 0.0]
@@ -38,18 +39,18 @@ def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path,
         errors: list[DiagnosticStatus] = []
         probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
                                        lambda m: answered.append(int(m.data[2]) * 10**9 + int(m.data[3])),
-                                       common.STEP_QOS)
+                                       STEP_QOS)
         probe.node.create_subscription(
             DiagnosticArray, '/diagnostics',
             lambda m: errors.extend(s for s in m.status if 'guard' in s.name and s.level == DiagnosticStatus.ERROR),
-            common.SLOW_QOS)
-        plant = probe.node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+            SLOW_QOS)
+        plant = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
         assert probe.spin_until(lambda: plant.get_subscription_count() >= 1, 20), nodes.log(node)
         for k in range(1, 6):
             plant.publish(_js(k * 1_000_000, 1.0))
             probe.spin_until(lambda: False, 0.05)
         forger_node = probe.rclpy.create_node('forger', context=probe.context)
-        forger = forger_node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        forger = forger_node.create_publisher(JointState, 'joint_states', STEP_QOS)
         assert probe.spin_until(lambda: forger.get_subscription_count() >= 1, 20), nodes.log(node)
         probe.spin_until(lambda: False, 0.5)
         for k in range(6, 11):

@@ -35,7 +35,7 @@ class Nodes:
 
     def __init__(self, domain_id: int, tmp: Path, executor: str = 'events') -> None:
         self.env = dds_env(domain_id)
-        self.env['EVAROBOT_EXECUTOR'] = executor  # the nodes' executor (nodes/common.py: make_executor)
+        self.env['EVAROBOT_EXECUTOR'] = executor  # the nodes' executor (nodes/process.py: make_executor)
         self.tmp = tmp
         self.procs: dict[str, subprocess.Popen] = {}
 
@@ -107,7 +107,8 @@ def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
     from geometry_msgs.msg import InertiaStamped
 
     from evarobot_lowlevel.model.params import RobotParams
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS
 
     robot_kg = float(params.get('robot.mass_kg', RobotParams().mass_kg))
     stamps: list[int] = []
@@ -115,13 +116,13 @@ def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
     truth: list[tuple[int, float]] = []
 
     def on_estimate(msg: InertiaStamped) -> None:
-        stamps.append(common.ns_of(msg.header.stamp))
+        stamps.append(messages.ns_of(msg.header.stamp))
         est.append((stamps[-1], msg.inertia.m - robot_kg))
 
-    probe.node.create_subscription(InertiaStamped, 'estimator/inertia', on_estimate, common.SLOW_QOS)
+    probe.node.create_subscription(InertiaStamped, 'estimator/inertia', on_estimate, SLOW_QOS)
     probe.node.create_subscription(InertiaStamped, 'plant/true_inertia',
-                                   lambda m: truth.append((common.ns_of(m.header.stamp), m.inertia.m)),
-                                   common.LATCHED_QOS)
+                                   lambda m: truth.append((messages.ns_of(m.header.stamp), m.inertia.m)),
+                                   LATCHED_QOS)
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
     nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
@@ -134,7 +135,7 @@ def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
     from diagnostic_msgs.msg import DiagnosticArray
 
     from evarobot_lowlevel.bag import contract
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
     latest: dict[str, dict[str, str]] = {}
 
@@ -144,7 +145,7 @@ def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
             if key:
                 latest[key] = {kv.key: kv.value for kv in st.values}
 
-    probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, common.SLOW_QOS)
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, SLOW_QOS)
     return latest
 
 
@@ -172,7 +173,7 @@ def publish_command(probe: Probe, stamped, unstamped, kind: str, v: float, w: fl
     'unstamped' (Twist on cmd_vel_unstamped) or 'sim' (TwistStamped stamped sim_ns(), the graph's time)."""
     from geometry_msgs.msg import Twist, TwistStamped
 
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
 
     t_start = time.monotonic()
     while time.monotonic() - t_start < seconds:
@@ -183,7 +184,7 @@ def publish_command(probe: Probe, stamped, unstamped, kind: str, v: float, w: fl
         else:
             msg = TwistStamped()
             now_ns = probe.node.get_clock().now().nanoseconds if kind == 'wall' else sim_ns()
-            common.set_stamp(msg.header.stamp, now_ns)
+            messages.set_stamp(msg.header.stamp, now_ns)
             msg.twist.linear.x, msg.twist.angular.z = v, w
             stamped.publish(msg)
         probe.spin_until(lambda: False, 1.0 / rate_hz)

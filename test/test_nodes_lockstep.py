@@ -16,7 +16,8 @@ pytest.importorskip('rclpy')
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import STEP_QOS  # noqa: E402
 
 DROP = 50  # the step whose command the probe never sends
 
@@ -28,19 +29,19 @@ def test_lost_command_is_held_and_lockstep_goes_on(tmp_path: Path) -> None:
     try:
         stamps: list[int] = []
         waited: dict[int, float] = {}
-        pub = probe.node.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
+        pub = probe.node.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', STEP_QOS)
         last = [time.monotonic()]
 
         def on_js(msg: JointState) -> None:
-            t_ns = common.ns_of(msg.header.stamp)
+            t_ns = messages.ns_of(msg.header.stamp)
             now = time.monotonic()
             waited[len(stamps)] = now - last[0]
             last[0] = now
             stamps.append(t_ns)
             if len(stamps) - 1 != DROP:
-                pub.publish(common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 1.0, 1.0, t_ns))
+                pub.publish(messages.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 1.0, 1.0, t_ns))
 
-        probe.node.create_subscription(JointState, 'joint_states', on_js, common.STEP_QOS)
+        probe.node.create_subscription(JointState, 'joint_states', on_js, STEP_QOS)
         nodes.start('plant_node', {'sim.duration_s': 0.2, 'use_sim_time': True, 'lockstep_timeout_s': 0.5,
                                    'command_timeout_s': 0.1, 'wait_for_subscribers': 1,
                                    'command_publisher': 'probe'})  # the probe plays the controller

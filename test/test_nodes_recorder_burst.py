@@ -22,7 +22,8 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from evarobot_lowlevel.bag.reader import read_bag  # noqa: E402
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import SLOW_QOS  # noqa: E402
 
 # The burst's publisher keeps everything it sent until the recorder acknowledged it (a reliable writer that
 # may drop unacknowledged samples would lose them on its own side, where no recorder can help).
@@ -38,14 +39,14 @@ def test_10_khz_burst_for_2_s_loses_nothing(tmp_path: Path) -> None:
     try:
         recorder = nodes.start('recorder_node', {'bag_path': str(bag), 'use_sim_time': False})
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-            s.message for s in m.status if 'recorder' in s.name), common.SLOW_QOS)
+            s.message for s in m.status if 'recorder' in s.name), SLOW_QOS)
         pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', BURST_QOS)
         assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), nodes.log('recorder_node')
         probe.spin_until(lambda: False, 0.5)
         msg = TwistStamped()
         raw = []
         for k in range(20_000):  # serialized beforehand: plain rclpy publish() is too slow for 10 kHz here
-            common.set_stamp(msg.header.stamp, 1_000_000_000 + k * 100_000)
+            messages.set_stamp(msg.header.stamp, 1_000_000_000 + k * 100_000)
             msg.twist.linear.x = float(k)
             raw.append(serialize_message(msg))
         sent = 0

@@ -19,7 +19,8 @@ pytest.importorskip('rclpy')
 
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import STEP_QOS  # noqa: E402
 
 
 def test_sigkilled_recorder_leaves_all_but_the_last_second(tmp_path: Path) -> None:
@@ -28,19 +29,19 @@ def test_sigkilled_recorder_leaves_all_but_the_last_second(tmp_path: Path) -> No
     bag = tmp_path / 'rec'
     try:
         recorder = nodes.start('recorder_node', {'bag_path': str(bag), 'use_sim_time': False})
-        pub = probe.node.create_publisher(JointState, 'joint_states', common.STEP_QOS)
+        pub = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
         assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 30), nodes.log('recorder_node')
         probe.spin_until(lambda: False, 0.5)
         sent: list[int] = []
         msg = JointState()
-        msg.name = list(common.JOINT_NAMES)
+        msg.name = list(messages.JOINT_NAMES)
         start = time.monotonic()
         stamp0 = time.time_ns() // 1_000_000_000 * 1_000_000_000  # the recorder's (wall) clock: stamps on another
         # clock are timed by their arrival
         while time.monotonic() - start < 3.5:  # ~500 Hz for 3.5 s of wall time
             k = len(sent)
             t_ns = stamp0 + k * 2_000_000
-            common.set_stamp(msg.header.stamp, t_ns)
+            messages.set_stamp(msg.header.stamp, t_ns)
             msg.position, msg.velocity, msg.effort = [k * 1e-3, 0.0], [1.0, 1.0], [0.1, 0.1]
             pub.publish(msg)
             sent.append(t_ns)

@@ -13,9 +13,9 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from evarobot_lowlevel.nodes import common, wire  # noqa: E402
+from evarobot_lowlevel.nodes import messages, wire  # noqa: E402
 
-NAMES = common.JOINT_NAMES
+NAMES = messages.JOINT_NAMES
 
 
 def _js(frame: str = '', names=NAMES, n: int = 2) -> JointState:
@@ -58,11 +58,11 @@ def test_joint_state_decoder_fast_path_and_fallback() -> None:
 
 
 def test_twist_stamped_round_trip() -> None:
-    raw = wire.twist_stamped_encoder(common.BASE_FRAME).encode(3, 4, 0.5, 0.0, 0.0, 0.0, 0.0, -0.25)
+    raw = wire.twist_stamped_encoder(messages.BASE_FRAME).encode(3, 4, 0.5, 0.0, 0.0, 0.0, 0.0, -0.25)
     msg = deserialize_message(raw, TwistStamped)
-    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 4, common.BASE_FRAME)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 4, messages.BASE_FRAME)
     assert (msg.twist.linear.x, msg.twist.angular.z) == (0.5, -0.25)
-    dec = wire.twist_stamped_decoder(common.BASE_FRAME)
+    dec = wire.twist_stamped_decoder(messages.BASE_FRAME)
     assert dec.decode(serialize_message(msg)) == (3, 4, 0.5, -0.25) and dec.fallbacks == 0
     other = TwistStamped()
     other.twist.linear.x = 1.0
@@ -70,14 +70,14 @@ def test_twist_stamped_round_trip() -> None:
 
 
 def test_voltage_cmd_round_trip() -> None:
-    enc = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
-    expected = common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 1.5, -2.5, 7_000_000_008)
+    enc = wire.multi_array_encoder(messages.VOLTAGE_CMD_LABEL, 4)
+    expected = messages.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 1.5, -2.5, 7_000_000_008)
     assert deserialize_message(enc.encode(1.5, -2.5, 7.0, 8.0), Float64MultiArray) == expected
-    dec = wire.multi_array_decoder(common.VOLTAGE_CMD_LABEL, 4)
-    assert common.voltage_cmd_values(dec.decode(serialize_message(expected))) == (1.5, -2.5, 7_000_000_008)
+    dec = wire.multi_array_decoder(messages.VOLTAGE_CMD_LABEL, 4)
+    assert messages.voltage_cmd_values(dec.decode(serialize_message(expected))) == (1.5, -2.5, 7_000_000_008)
     assert dec.fallbacks == 0
     # A bare [left, right] from another publisher: no stamp.
-    assert common.voltage_cmd_values(dec.decode(serialize_message(Float64MultiArray(data=[1.0, 2.0])))) == \
+    assert messages.voltage_cmd_values(dec.decode(serialize_message(Float64MultiArray(data=[1.0, 2.0])))) == \
         (1.0, 2.0, None)
     volt = wire.multi_array_encoder('wheel', 2).encode(0.25, 0.5)
     msg = deserialize_message(volt, Float64MultiArray)

@@ -227,7 +227,8 @@ def test_plant_node_steps_the_mismatched_plant(tmp_path: Path) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import STEP_QOS
     from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference
     from test_nodes_harness import Nodes, Probe
 
@@ -238,14 +239,14 @@ def test_plant_node_steps_the_mismatched_plant(tmp_path: Path) -> None:
     nodes, probe = Nodes(domain := free_domain(), tmp_path), Probe(domain)
     try:
         got: list[list[float]] = []
-        pub = probe.node.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
+        pub = probe.node.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', STEP_QOS)
 
         def on_js(msg: JointState) -> None:
             got.append([*msg.position, *msg.velocity, *msg.effort])
-            pub.publish(common.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 3.0, 3.0,
-                                                   common.ns_of(msg.header.stamp)))
+            pub.publish(messages.voltage_cmd_message(Float64MultiArray, MultiArrayDimension, 3.0, 3.0,
+                                                     messages.ns_of(msg.header.stamp)))
 
-        probe.node.create_subscription(JointState, 'joint_states', on_js, common.STEP_QOS)
+        probe.node.create_subscription(JointState, 'joint_states', on_js, STEP_QOS)
         nodes.start('plant_node', {'sim.duration_s': 0.2, 'use_sim_time': True, 'wait_for_subscribers': 1,
                                    'lockstep_timeout_s': 2.0, 'command_publisher': 'probe', **overrides})
         assert probe.spin_until(lambda: len(got) >= steps + 1, 40), (len(got), nodes.log('plant_node'))

@@ -19,7 +19,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
 
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from evarobot_lowlevel.nodes import common
+    from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
     domain = free_domain()
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
@@ -30,7 +30,7 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
         diags: list[dict[str, str]] = []
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
             {kv.key: kv.value for kv in s.values} for s in m.status if s.name == '/estimator'),
-            common.SLOW_QOS)
+            SLOW_QOS)
         assert probe.spin_until(lambda: stamps and stamps[-1] >= 16_000_000_000 and est and est[0][0] < stamps[-1],
                                 600), nodes.log('plant_node')
         change_s = round(stamps[-1] / 1e9) + 3.0  # a few seconds ahead of the plant

@@ -83,7 +83,8 @@ def test_a_run_says_when_its_estimator_goes_silent_while_the_plant_runs(tmp_path
 
 def test_a_run_whose_trajectory_stops_still_gets_its_last_estimate(tmp_path: Path) -> None:
     """The trajectory process stopped once the plant runs: no cmd_vel comes any more, and the estimator
-    uses its samples with the latest one after reference_wait_s. It used to keep its last 200 samples
+    leaves its samples out after reference_wait_s and still publishes the estimate at their stamps. It used
+    to keep its last 200 samples
     waiting for a cmd_vel of their stamps (max_pending), so the run's last estimate never came."""
     rest, _, robot = _run_with_a_stopped_node(tmp_path, 'trajectory', 180.0)
     assert 'had not sent the estimate of the last step' not in rest, rest

@@ -25,7 +25,8 @@ from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from evarobot_lowlevel.nodes import common  # noqa: E402
+from evarobot_lowlevel.nodes import messages  # noqa: E402
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 
 # (how it is sent, v m/s, w rad/s): TwistStamped on wall time (a teleop without use_sim_time), a Twist on
 # cmd_vel_unstamped (teleop_twist_keyboard's default message), TwistStamped on the graph's sim time.
@@ -51,10 +52,10 @@ def test_teleop_commands_followed_and_robot_at_rest_after_they_stop(tmp_path: Pa
     try:
         gt: list[tuple[int, float, float]] = []  # (sim stamp, v, w) of the true body twist at 50 Hz
         probe.node.create_subscription(Odometry, 'ground_truth', lambda m: gt.append(
-            (common.ns_of(m.header.stamp), m.twist.twist.linear.x, m.twist.twist.angular.z)), common.SLOW_QOS)
+            (messages.ns_of(m.header.stamp), m.twist.twist.linear.x, m.twist.twist.angular.z)), SLOW_QOS)
         refs: list[tuple[int, float, float]] = []  # (stamp, left, right) wheel speed references
         probe.node.create_subscription(JointState, 'wheel_speed_reference', lambda m: refs.append(
-            (common.ns_of(m.header.stamp), *m.velocity)), common.STEP_QOS)
+            (messages.ns_of(m.header.stamp), *m.velocity)), STEP_QOS)
         stamped = probe.node.create_publisher(TwistStamped, 'cmd_vel', 10)
         unstamped = probe.node.create_publisher(Twist, 'cmd_vel_unstamped', 10)
         assert probe.spin_until(lambda: len(gt) > 25 and stamped.get_subscription_count() >= 2

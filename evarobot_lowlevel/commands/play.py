@@ -125,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
     from rosbags.interfaces import QosReliability
     from rosgraph_msgs.msg import Clock
 
-    from evarobot_lowlevel.nodes.common import CLOCK_QOS, Shutdown
+    from evarobot_lowlevel.nodes.process import Shutdown
+    from evarobot_lowlevel.nodes.qos import CLOCK_QOS
 
     # Ctrl-C and SIGTERM end the playback between two messages, with the context still valid: rclpy's own
     # handlers would shut it down under a publish() ("publisher's context is invalid").

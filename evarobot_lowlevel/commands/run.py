@@ -114,7 +114,7 @@ def _run_checked(args: argparse.Namespace, scenario: Scenario, namespaces: list[
 # ---- one process ------------------------------------------------------------------------------------
 def run_one_process(scenario: Scenario, args: argparse.Namespace, namespaces: list[str]) -> dict[str, Any]:
     """All nodes of every robot in this process on one executor."""
-    from evarobot_lowlevel.nodes.common import Shutdown
+    from evarobot_lowlevel.nodes.process import Shutdown
 
     stop = Shutdown(deferred=True)  # a request, checked once the nodes are built and between spins
     import rclpy

@@ -39,7 +39,7 @@ class Monitor:
         from nav_msgs.msg import Odometry
         from std_msgs.msg import Float64
 
-        from evarobot_lowlevel.nodes import common
+        from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
         self.node = node
         self.track = track
@@ -54,12 +54,12 @@ class Monitor:
             self.robots[key] = r
             prefix = '' if key == '/' else key
             node.create_subscription(Odometry, f'{prefix}/ground_truth', lambda m, r=r: self._on_gt(r, m),
-                                     common.SLOW_QOS)
+                                     SLOW_QOS)
             node.create_subscription(InertiaStamped, f'{prefix}/estimator/inertia',
-                                     lambda m, r=r: self._on_estimate(r, m), common.SLOW_QOS)
+                                     lambda m, r=r: self._on_estimate(r, m), SLOW_QOS)
             node.create_subscription(Float64, f'{prefix}/estimator/payload_mass',
-                                     lambda m, r=r: r.__setitem__('payload', m.data), common.SLOW_QOS)
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, common.SLOW_QOS)
+                                     lambda m, r=r: r.__setitem__('payload', m.data), SLOW_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, SLOW_QOS)
 
     def _on_estimate(self, robot: dict[str, Any], msg) -> None:
         robot['est'] = msg
@@ -67,11 +67,11 @@ class Monitor:
         robot['silence_said'] = False
 
     def _on_gt(self, robot: dict[str, Any], msg) -> None:
-        from evarobot_lowlevel.nodes import common
+        from evarobot_lowlevel.nodes import messages
 
         robot['gt_wall_s'] = time.monotonic()
         robot['gt_first_s'] = robot['gt_first_s'] or robot['gt_wall_s']
-        stamp = common.ns_of(msg.header.stamp)
+        stamp = messages.ns_of(msg.header.stamp)
         t = stamp - robot.setdefault('t0_ns', stamp)
         period_ns = int(round(robot['scenario'].sim.control_period_s * 1e9))
         robot['tracker'](t // period_ns, (msg.pose.pose.position.x, msg.pose.pose.position.y))
@@ -172,10 +172,10 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from evarobot_lowlevel.nodes.common import DRIVER_TOPIC, joint_states_every_step
+    from evarobot_lowlevel.nodes.messages import DRIVER_TOPIC, joint_states_every_step
     from std_srvs.srv import Trigger
 
-    from evarobot_lowlevel.nodes.common import Shutdown
+    from evarobot_lowlevel.nodes.process import Shutdown
     from evarobot_lowlevel.nodes.entry import PARENT_PID_ENV
 
     stop = Shutdown()  # a request, checked between spins
@@ -189,7 +189,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     node = rclpy.create_node(MONITOR_NAME[0])
     results: list[dict[str, Any]] = []
     try:
-        from evarobot_lowlevel.nodes.common import make_executor
+        from evarobot_lowlevel.nodes.process import make_executor
 
         executor = make_executor('single')
         executor.add_node(node)

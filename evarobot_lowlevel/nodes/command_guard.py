@@ -2,7 +2,7 @@
 
 A command is applied only when it is well formed and comes while the expected node is its only publisher:
 
-* layout: exactly the documented one (nodes/common.py): one dimension labelled ``VOLTAGE_CMD_LABEL``,
+* layout: exactly the documented one (nodes/messages.py): one dimension labelled ``VOLTAGE_CMD_LABEL``,
   ``data = [left_V, right_V, stamp_sec, stamp_nanosec]``, the stamp whole non-negative numbers
   (nanoseconds below 1e9);
 * voltages finite and within +-motor.supply_voltage_v;
@@ -32,7 +32,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, ros_parameters, wire
+from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn
 
 REASONS = ('malformed', 'non_finite', 'over_supply', 'stranger')
@@ -83,7 +84,7 @@ class PublisherWatch:
 def _layout_values(msg) -> tuple | None:
     """data of a wheel_voltage_cmd deserialized the slow way, None unless its layout is the documented one."""
     dims = msg.layout.dim
-    if len(dims) != 1 or dims[0].label != common.VOLTAGE_CMD_LABEL or dims[0].size != 4 or len(msg.data) != 4:
+    if len(dims) != 1 or dims[0].label != messages.VOLTAGE_CMD_LABEL or dims[0].size != 4 or len(msg.data) != 4:
         return None
     return tuple(msg.data)
 
@@ -96,21 +97,22 @@ class CommandGuard:
         self.node = node
         self.supply_v = float(supply_voltage_v)
         ns = node.get_namespace().rstrip('/')
-        expected = common.declare(node, 'command_publisher', 'controller', 'the only node whose wheel_voltage_cmd '
-                                  'is applied: a name in the plant namespace, or a fully qualified one')
+        expected = ros_parameters.declare(node, 'command_publisher', 'controller',
+                                          'the only node whose wheel_voltage_cmd '
+                                          'is applied: a name in the plant namespace, or a fully qualified one')
         self.expected_cmd = expected if expected.startswith('/') else f'{ns}/{expected}'
-        watch_s = common.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at the '
-                                 'publishers of wheel_voltage_cmd and joint_states', low=0.01, high=60.0)
+        watch_s = ros_parameters.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at the '
+                                         'publishers of wheel_voltage_cmd and joint_states', low=0.01, high=60.0)
         self.cmd_watch = PublisherWatch(node, 'wheel_voltage_cmd', self.expected_cmd)
         self.js_watch = PublisherWatch(node, 'joint_states', node.get_fully_qualified_name())
-        self.decoder = wire.Decoder(wire.multi_array_layout(common.VOLTAGE_CMD_LABEL, 4), Float64MultiArray,
+        self.decoder = wire.Decoder(wire.multi_array_layout(messages.VOLTAGE_CMD_LABEL, 4), Float64MultiArray,
                                     [('data',)], _layout_values)
         self.dropped = dict.fromkeys(REASONS, 0)
         self.accepted = 0
         self._logged_s = -math.inf
         self.on_change = None
         self.last_crowded_s = -math.inf
-        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watch_timer = node.create_timer(watch_s, self.watch, clock=steady)
         self.report_timer = node.create_timer(1.0, self.report, clock=steady)
@@ -165,9 +167,9 @@ class CommandGuard:
         if data is None or len(data) != 4:
             return 'malformed'
         left, right, sec, nsec = data
-        if not common.finite(left, right):
+        if not messages.finite(left, right):
             return 'non_finite'
-        if not (common.finite(sec, nsec) and sec >= 0 and 0 <= nsec < 1e9 and sec == int(sec) and nsec == int(nsec)):
+        if not (messages.finite(sec, nsec) and sec >= 0 and 0 <= nsec < 1e9 and sec == int(sec) and nsec == int(nsec)):
             return 'malformed'
         if abs(left) > self.supply_v or abs(right) > self.supply_v:
             return 'over_supply'

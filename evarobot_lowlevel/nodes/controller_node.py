@@ -3,7 +3,7 @@
 Subscribes joint_states and, as diff_drive_controller names them, cmd_vel (TwistStamped, or Twist with
 use_stamped_cmd_vel: false) and cmd_vel_unstamped (Twist), both at once: whoever publishes is followed,
 the newest command wins. Publishes wheel_voltage_cmd stamped with the joint_states stamp (see
-nodes/common.py) and wheel_speed_reference.
+nodes/messages.py) and wheel_speed_reference.
 
 Time of a command: its stamp when that is on the graph's clock (within cmd_vel_stamp_tolerance_s of the
 newest joint_states stamp), otherwise its arrival on the graph's clock: a Twist, a zero stamp, or a teleop
@@ -35,12 +35,12 @@ from std_msgs.msg import Float64MultiArray
 
 from evarobot_lowlevel.control.controller import WheelController
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.input_loss import LostInput
 from evarobot_lowlevel.nodes.logs import RepeatedLog
 from evarobot_lowlevel.nodes.warm import controller_start_state, start_reference, warm_controller
-
 
 
 class CmdVelBuffer:
@@ -76,7 +76,7 @@ STAMP_TOLERANCE_S = contract.STAMP_TOLERANCE_S  # default: a cmd_vel stamp this 
 
 
 def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
-                         tolerance_s: float = STAMP_TOLERANCE_S, qos=common.STEP_QOS,
+                         tolerance_s: float = STAMP_TOLERANCE_S, qos=STEP_QOS,
                          lost: LostInput | None = None, input_ns=None) -> None:
     """Subscribe cmd_vel (TwistStamped, raw fast path of nodes/wire.py; Twist if not `stamped`) and
     cmd_vel_unstamped (Twist); callback(t_ns or None, v, w). `lost` lists both in its counts.
@@ -97,7 +97,7 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
     def on_clock(t_ns: int) -> bool:
         return abs(t_ns - now()) <= tolerance_ns or (input_ns is not None and abs(t_ns - input_ns()) <= tolerance_ns)
     if stamped:
-        decode = wire.twist_stamped_decoder(common.BASE_FRAME).decode
+        decode = wire.twist_stamped_decoder(messages.BASE_FRAME).decode
 
         def on_raw(raw: bytes) -> None:
             sec, nsec, v, w = decode(raw)
@@ -119,23 +119,24 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters, start bumplessly at the trajectory's initial velocity."""
         super().__init__('controller', **kwargs)
-        self.cmd_vel_timeout_s = common.declare(
+        self.cmd_vel_timeout_s = ros_parameters.declare(
             self, 'cmd_vel_timeout_s', 0.5, 'cmd_vel older than this -> brake to zero', low=0.0, high=100.0)
-        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist); '
-                                      'cmd_vel_unstamped (Twist) is followed either way')
-        self.tolerance_s = common.declare(
+        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True,
+                                              'cmd_vel is TwistStamped (else Twist); '
+                                              'cmd_vel_unstamped (Twist) is followed either way')
+        self.tolerance_s = ros_parameters.declare(
             self, 'cmd_vel_stamp_tolerance_s', STAMP_TOLERANCE_S, 'a cmd_vel stamp further than this from the '
             "graph's time is on another clock: the command is timed by its arrival", low=0.0, high=1e9)
-        self.sync = common.declare(self, 'sync_cmd_vel', True, 'pair each joint_states with the cmd_vel of '
-                                   'the same stamp when cmd_vel is published ahead (lockstep)')
-        self.wait_s = common.declare(self, 'cmd_vel_wait_s', 0.02, 'sync: longest wall-clock wait for the '
-                                     'cmd_vel of a step', low=0.0, high=10.0)
-        self.bumpless = common.declare(self, 'bumpless_start', True, 'integrators start at the voltages '
-                                       'holding the trajectory start velocity')
-        common.declare_sections(self, common.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.'))
-        sc = common.scenario_of(self, common.CONTROLLER_SECTIONS)
+        self.sync = ros_parameters.declare(self, 'sync_cmd_vel', True, 'pair each joint_states with the cmd_vel of '
+                                           'the same stamp when cmd_vel is published ahead (lockstep)')
+        self.wait_s = ros_parameters.declare(self, 'cmd_vel_wait_s', 0.02, 'sync: longest wall-clock wait for the '
+                                             'cmd_vel of a step', low=0.0, high=10.0)
+        self.bumpless = ros_parameters.declare(self, 'bumpless_start', True, 'integrators start at the voltages '
+                                               'holding the trajectory start velocity')
+        ros_parameters.declare_sections(self, ros_parameters.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.'))
+        sc = ros_parameters.scenario_of(self, ros_parameters.CONTROLLER_SECTIONS)
         self.add_on_set_parameters_callback(
-            common.validator(self, common.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.')))
+            ros_parameters.validator(self, ros_parameters.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.')))
         self.add_post_set_parameters_callback(self._on_params_set)
         ctrl = sc.controller_params()
         state = None
@@ -158,31 +159,31 @@ class ControllerNode(Node):
         self.log_not_finite = RepeatedLog(warn, 'cmd_vel is not finite: ignored')
 
         self.robot_mass_kg = sc.robot.mass_kg
-        self.diag_every = common.decimation(sc, 1.0)
+        self.diag_every = messages.decimation(sc, 1.0)
         self.last_estimate_ns: int | None = None
         self.estimates_used = 0
         self.pub_diag = None
         if sc.controller.feedforward != 'none':
-            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         if sc.controller.feedforward == 'adaptive':
-            self.create_subscription(InertiaStamped, 'estimator/inertia', self._on_inertia, common.SLOW_QOS)
-            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, common.SLOW_QOS)
-        self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', common.STEP_QOS)
-        self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', common.STEP_QOS)
+            self.create_subscription(InertiaStamped, 'estimator/inertia', self._on_inertia, SLOW_QOS)
+            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, SLOW_QOS)
+        self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', STEP_QOS)
+        self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', STEP_QOS)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self.now_ns, tolerance_s=self.tolerance_s)
         self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
-        self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
-        self.create_subscription(JointState, common.measurement_topic(sc), self._on_joint_states, common.STEP_QOS,
+        self.js_decoder = wire.joint_state_decoder(messages.JOINT_NAMES)
+        self.create_subscription(JointState, messages.measurement_topic(sc), self._on_joint_states, STEP_QOS,
                                  raw=True)
-        self.cmd_encoder = wire.multi_array_encoder(common.VOLTAGE_CMD_LABEL, 4)
-        self.ref_encoder = wire.Encoder(wire.layouts.joint_state('', common.JOINT_NAMES, 0, 2, 0),
+        self.cmd_encoder = wire.multi_array_encoder(messages.VOLTAGE_CMD_LABEL, 4)
+        self.ref_encoder = wire.Encoder(wire.layouts.joint_state('', messages.JOINT_NAMES, 0, 2, 0),
                                         [('header.stamp.sec', 'header.stamp.nanosec'), ('velocity',)])
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.wait_timer = self.create_timer(max(self.wait_s, 1e-4), self._on_wait_timeout, clock=self.steady)
         self.wait_timer.cancel()
 
     def _on_inertia(self, msg: InertiaStamped) -> None:
-        t_ns = common.ns_of(msg.header.stamp)
+        t_ns = messages.ns_of(msg.header.stamp)
         dt_s = (t_ns - self.last_estimate_ns) * 1e-9 if self.last_estimate_ns is not None else 0.0
         if dt_s < 0.0:
             return  # older than the last one
@@ -216,12 +217,12 @@ class ControllerNode(Node):
                   'namespace': self.get_namespace(), 'estimates_received': str(self.estimates_used)}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
-        common.set_stamp(msg.header.stamp, t_ns)
+        messages.set_stamp(msg.header.stamp, t_ns)
         self.pub_diag.publish(msg)
 
     def _on_params_set(self, params: list) -> None:
         if any(p.name.startswith(('controller.', 'limits.')) for p in params):
-            sc = common.scenario_of(self, common.CONTROLLER_SECTIONS)
+            sc = ros_parameters.scenario_of(self, ros_parameters.CONTROLLER_SECTIONS)
             self.controller.set_params(sc.controller_params())
             self.get_logger().info('controller parameters changed')
 
@@ -230,7 +231,7 @@ class ControllerNode(Node):
         return self.graph_ns if self.graph_ns is not None else self.get_clock().now().nanoseconds
 
     def _on_cmd_vel(self, t_ns: int | None, v: float, w: float) -> None:
-        if not common.finite(v, w):
+        if not messages.finite(v, w):
             self.rejected += 1
             self.log_not_finite(detail=f'({v}, {w})')
             return
@@ -289,14 +290,14 @@ class ControllerNode(Node):
             self.publish_diagnostics(t_ns)
         self.steps += 1
         sec, nsec = divmod(t_ns, 1_000_000_000)
-        # wheel_voltage_cmd = [left, right, stamp_sec, stamp_nanosec] (nodes/common.py)
+        # wheel_voltage_cmd = [left, right, stamp_sec, stamp_nanosec] (nodes/messages.py)
         self.pub_cmd.publish(self.cmd_encoder.encode(e_l, e_r, float(sec), float(nsec)))
         self.pub_ref.publish(self.ref_encoder.encode(sec, nsec, ref_l, ref_r))
 
 
 def main(args: list[str] | None = None) -> None:
     """Console script `controller_node`."""
-    common.run_node(ControllerNode, args)
+    process.run_node(ControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -45,7 +45,7 @@ def start(name: str, args: list[str] | None = None) -> int:
     try:
         module = importlib.import_module(f'evarobot_lowlevel.nodes.{name}')
     finally:
-        for sig, handler in previous.items():  # main() installs its own (nodes/common.py: Shutdown)
+        for sig, handler in previous.items():  # main() installs its own (nodes/process.py: Shutdown)
             signal.signal(sig, handler)
     try:
         module.main(args)

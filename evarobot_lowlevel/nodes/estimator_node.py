@@ -2,9 +2,9 @@
 
 Subscribes joint_states at whatever rate and stamps they come (the intervals come from the stamps),
 cmd_vel (the reference the robust mode needs; each joint_states sample is paired with the cmd_vel of
-its stamp, and waits for it while cmd_vel still comes: `reference_late` counts the samples used without
-it, after reference_wait_s of free time with no cmd_vel: wall time outside its own callbacks, its process
-running; nodes/free_time.py) and wheel_voltage (applied armature voltage,
+its stamp, and waits for it while cmd_vel still comes: `reference_late` counts the samples left out
+without it, after reference_wait_s of free time with no cmd_vel: wall time outside its own callbacks, its
+process running; nodes/free_time.py) and wheel_voltage (applied armature voltage,
 every control period: samples without effort get their torque from its mean since the previous sample
 and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
@@ -37,7 +37,8 @@ from std_srvs.srv import Trigger
 from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
 from evarobot_lowlevel.estimation.sensors import sensor_report
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
 from evarobot_lowlevel.nodes.free_time import FreeTime
@@ -55,22 +56,23 @@ class EstimatorNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters and start from the nominal robot."""
         super().__init__('estimator', **kwargs)
-        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
-        self.max_pending = common.declare(self, 'max_pending', 20000, 'at most this many samples wait for '
-                                          'their cmd_vel (a memory bound); then the oldest is used with the '
-                                          'latest cmd_vel before it', low=1, high=100000)
-        self.reference_wait_s = common.declare(
+        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
+        self.max_pending = ros_parameters.declare(self, 'max_pending', 20000, 'at most this many samples wait for '
+                                                  'their cmd_vel (a memory bound); then the oldest is left out '
+                                                  '(counted in reference_late)', low=1, high=100000)
+        self.reference_wait_s = ros_parameters.declare(
             self, 'reference_wait_s', 0.5, 'a sample waits for the cmd_vel of its stamp until it has waited this '
             'wall time with no cmd_vel coming (time outside this node\'s callbacks, its process running), then '
-            'takes the latest one before it (a backlog after a stall brings its cmd_vel late)', low=0.0, high=60.0)
-        self.silence_s = common.declare(
+            'it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: '
+            'outside commands, each sample used at once with the newest', low=0.0, high=60.0)
+        self.silence_s = ros_parameters.declare(
             self, 'joint_states_silence_s', 2.0, 'an error is logged when no joint_states came for this wall time '
             'while cmd_vel still comes', low=0.1, high=3600.0)
-        self.diag_rate_hz = common.declare(self, 'diagnostics_rate_hz', 1.0, '/diagnostics rate (samples)',
-                                           low=0.01, high=100.0)
-        common.declare_sections(self, common.ESTIMATOR_SECTIONS, runtime=('estimator.',))
-        self.add_on_set_parameters_callback(common.validator(self, common.ESTIMATOR_SECTIONS,
-                                                             runtime=('estimator.',)))
+        self.diag_rate_hz = ros_parameters.declare(self, 'diagnostics_rate_hz', 1.0, '/diagnostics rate (samples)',
+                                                   low=0.01, high=100.0)
+        ros_parameters.declare_sections(self, ros_parameters.ESTIMATOR_SECTIONS, runtime=('estimator.',))
+        self.add_on_set_parameters_callback(ros_parameters.validator(self, ros_parameters.ESTIMATOR_SECTIONS,
+                                                                     runtime=('estimator.',)))
         self.add_post_set_parameters_callback(self._on_params_set)
         self._build()
         self.cmd = CmdVelBuffer()
@@ -78,7 +80,7 @@ class EstimatorNode(Node):
         self.pending: collections.deque[tuple[int, tuple, tuple[float, float, int], float]] = collections.deque()
         self.free = FreeTime()  # the waits count only time this node was free to read its input
         self.last_cmd_free_s = 0.0  # when the latest cmd_vel came (free seconds)
-        self.reference_late = 0  # samples used before the cmd_vel of their stamp came
+        self.reference_late = 0  # samples left out: the cmd_vel of their stamp did not come in reference_wait_s
         self.volt = [0.0, 0.0, 0]  # wheel_voltage sums since the last joint_states, and their count
         self.last_estimate: Estimate | None = None
         self.last_stamp_ns = 0
@@ -86,12 +88,12 @@ class EstimatorNode(Node):
         self.prev_js_ns: int | None = None
         self.js_missing = 0
 
-        self.pub_inertia = self.create_publisher(InertiaStamped, 'estimator/inertia', common.SLOW_QOS)
-        self.pub_mass = self.create_publisher(Float64, 'estimator/payload_mass', common.SLOW_QOS)
-        self.pub_err = self.create_publisher(TwistStamped, 'estimator/prediction_error', common.SLOW_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.pub_inertia = self.create_publisher(InertiaStamped, 'estimator/inertia', SLOW_QOS)
+        self.pub_mass = self.create_publisher(Float64, 'estimator/payload_mass', SLOW_QOS)
+        self.pub_err = self.create_publisher(TwistStamped, 'estimator/prediction_error', SLOW_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
-        self.js_decoder = wire.joint_state_decoder(common.JOINT_NAMES)
+        self.js_decoder = wire.joint_state_decoder(messages.JOINT_NAMES)
         self.lost = LostInput(self)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, BEHIND_QOS, raw=True,
                                  event_callbacks=self.lost.events('joint_states'))
@@ -108,15 +110,15 @@ class EstimatorNode(Node):
         self.create_timer(1.0, self.silence.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _build(self) -> None:
-        sc = common.scenario_of(self, common.ESTIMATOR_SECTIONS)
+        sc = ros_parameters.scenario_of(self, ros_parameters.ESTIMATOR_SECTIONS)
         self.scenario = sc
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
         warm_estimator(sc)  # load the compiled kernels now
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
         self.js_period_ns = 1e9 * sc.joint_states_period_s()
-        self.publish_ns = int(round(1e9 * common.decimation(sc, sc.estimator.publish_rate_hz) * period_s))
-        self.diag_ns = int(round(1e9 * common.decimation(sc, self.diag_rate_hz) * period_s))
+        self.publish_ns = int(round(1e9 * messages.decimation(sc, sc.estimator.publish_rate_hz) * period_s))
+        self.diag_ns = int(round(1e9 * messages.decimation(sc, self.diag_rate_hz) * period_s))
         self.end_ns = int(round(sc.sim.duration_s * 1e9))
         self.next_pub_ns: int | None = None
         self.next_diag_ns: int | None = None
@@ -156,11 +158,12 @@ class EstimatorNode(Node):
         self.last_cmd_free_s = self.free.begin()
         try:
             self.silence.heard('cmd_vel')
-            if not common.finite(v, w):
+            if not messages.finite(v, w):
                 return
-            if t_ns is None:
+            if t_ns is None:  # timed by arrival: at the input being read, not at the clock's time, which a
+                # node behind its graph reads ahead of its backlog (it would push out the stamped cmd_vel behind)
                 self.arrival_timed += 1
-                t_ns = self.get_clock().now().nanoseconds
+                t_ns = self.pending[-1][0] if self.pending else self.last_stamp_ns
             self.cmd.add(t_ns, v, w)
             self._drain(force=False)
         finally:
@@ -170,7 +173,7 @@ class EstimatorNode(Node):
         self.free.begin()
         try:
             values = self.volt_decoder.decode(raw)
-            if values is None or len(values) < 2 or not common.finite(values[0], values[1]):
+            if values is None or len(values) < 2 or not messages.finite(values[0], values[1]):
                 return
             self.volt[0] += values[0]
             self.volt[1] += values[1]
@@ -204,11 +207,15 @@ class EstimatorNode(Node):
         self._drain(force=self.scenario.estimator.mode == 'paper')
 
     def _drain(self, force: bool) -> None:
-        """Use the waiting samples whose cmd_vel came; without it, those that waited reference_wait_s while no
-        cmd_vel came (since their arrival and since the latest cmd_vel), and the oldest beyond max_pending.
+        """Use the waiting samples whose cmd_vel came; leave out (count in reference_late) those that waited
+        reference_wait_s while no cmd_vel came (since their arrival and since the latest cmd_vel), and the
+        oldest beyond max_pending. `force` (paper mode, the end of a run) uses every sample, each with the
+        latest cmd_vel at or before its stamp.
 
         A sample paired with an older cmd_vel than its own gives the robust estimator wrong instruments (the
-        reference and its rate), so a backlog's samples wait for their cmd_vel, which comes behind them.
+        reference and its rate), so a backlog's samples wait for their cmd_vel, which comes behind them; one
+        whose cmd_vel never comes is left out (a hole, which the estimator integrates across) and the estimate
+        is still published at its stamp.
         The wait is free time (`nodes/free_time.py`): time in this node's own callbacks, or with its process
         stopped or off the CPU, is time it could not have read a cmd_vel, and does not count.
         """
@@ -220,18 +227,21 @@ class EstimatorNode(Node):
         quiet_since = self.free.free_s - self.reference_wait_s  # no cmd_vel came after this (free seconds)
         while pending:
             t_ns, sample, volts, arrived_s = pending[0]
+            unpaired = False
             if not (force or (newest is not None and newest >= t_ns)):
                 if not (max(arrived_s, self.last_cmd_free_s) <= quiet_since or len(pending) > self.max_pending):
                     break
-                if self.reference_wait_s > 0.0:  # 0: outside commands, not waited for
-                    self.reference_late += 1
+                unpaired = self.reference_wait_s > 0.0  # 0: outside commands, each used with the newest
             pending.popleft()
-            ref = self.cmd.at(t_ns)
-            v_ref, w_ref = (ref[1], ref[2]) if ref is not None else (0.0, 0.0)
-            if volts[2]:
-                est.add_voltage(volts[0], volts[1], volts[2])
-            effort = (sample[2], sample[3]) if common.finite(sample[2], sample[3]) else (None, None)
-            est.update(sample[0], sample[1], *effort, v_ref, w_ref, stamp_ns=t_ns)
+            if unpaired:  # left out: a hole does not bias the estimate, another stamp's reference does
+                self.reference_late += 1
+            else:
+                ref = self.cmd.at(t_ns)
+                v_ref, w_ref = (ref[1], ref[2]) if ref is not None else (0.0, 0.0)
+                if volts[2]:
+                    est.add_voltage(volts[0], volts[1], volts[2])
+                effort = (sample[2], sample[3]) if messages.finite(sample[2], sample[3]) else (None, None)
+                est.update(sample[0], sample[1], *effort, v_ref, w_ref, stamp_ns=t_ns)
             self.last_stamp_ns = t_ns
             if self.next_pub_ns is None:
                 self.next_pub_ns = self.next_diag_ns = self.first_ns = t_ns
@@ -254,8 +264,8 @@ class EstimatorNode(Node):
         est = self.estimator.estimate()
         self.last_estimate = est
         msg = InertiaStamped()
-        common.set_stamp(msg.header.stamp, t_ns)
-        msg.header.frame_id = common.BASE_FRAME
+        messages.set_stamp(msg.header.stamp, t_ns)
+        msg.header.frame_id = messages.BASE_FRAME
         msg.inertia.m = est.mass_kg
         msg.inertia.com.x = -est.d_m
         msg.inertia.izz = est.inertia_kg_m2
@@ -263,7 +273,7 @@ class EstimatorNode(Node):
         self.pub_mass.publish(Float64(data=est.payload_kg))
         err = TwistStamped()
         err.header.stamp = msg.header.stamp
-        err.header.frame_id = common.BASE_FRAME
+        err.header.frame_id = messages.BASE_FRAME
         err.twist.linear.x, err.twist.angular.z = est.e_v, est.e_w
         self.pub_err.publish(err)
         if diagnostics:
@@ -311,13 +321,13 @@ class EstimatorNode(Node):
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
-        common.set_stamp(msg.header.stamp, t_ns)
+        messages.set_stamp(msg.header.stamp, t_ns)
         return msg
 
 
 def main(args: list[str] | None = None) -> None:
     """Console script `estimator_node`."""
-    common.run_node(EstimatorNode, args)
+    process.run_node(EstimatorNode, args)
 
 
 if __name__ == '__main__':

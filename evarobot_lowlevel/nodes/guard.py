@@ -25,7 +25,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import ros_parameters
+from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
 CLEAR_S = 0.5  # the ERROR clears this long after the last suspect sample (with one publisher left)
 OK_REPORTS = 3  # OK statuses published after an ERROR clears
@@ -48,18 +49,18 @@ class JointStatesGuard:
         """Declare the guard parameters, watch the topic's publishers, start the /diagnostics report."""
         self.node = node
         self.topic = node.resolve_topic_name(topic)
-        self.ignore = common.declare(node, 'guard.ignore_suspect_joint_states', True,
-                                     'ignore joint_states while a second node publishes them, and those whose '
-                                     'stamp does not increase (reported as a diagnostics ERROR either way)')
-        self.watch_s = common.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at '
-                                      'the publishers of joint_states', low=0.01, high=60.0)
+        self.ignore = ros_parameters.declare(node, 'guard.ignore_suspect_joint_states', True,
+                                             'ignore joint_states while a second node publishes them, and those whose '
+                                             'stamp does not increase (reported as a diagnostics ERROR either way)')
+        self.watch_s = ros_parameters.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at '
+                                              'the publishers of joint_states', low=0.01, high=60.0)
         self.last_ns: int | None = None
         self.foreign = 0  # samples taken while more than one publisher was there
         self.stale = 0
         self.crowded = False
         self.publishers: list[str] = []
         self.seen_crowded: list[str] = []
-        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.pub_diag = node.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.watch_timer = node.create_timer(self.watch_s, self.watch, clock=steady)
         self.timer = node.create_timer(1.0, self.report, clock=steady)

@@ -6,7 +6,7 @@ from typing import Any
 
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.encoder import stamp_jitter_ns
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, wire
 from evarobot_lowlevel.sim.params import Scenario
 
 
@@ -21,7 +21,7 @@ class JointStatesOut:
     def __init__(self, sc: Scenario, total_steps: int, pub_js: Any, pub_driver: Any | None) -> None:
         """sc: the run's scenario; pub_driver: the driver/joint_states publisher (None if every step)."""
         self.pub_js, self.pub_driver = pub_js, pub_driver
-        self.every_step = common.joint_states_every_step(sc)
+        self.every_step = messages.joint_states_every_step(sc)
         self.ratio = sc.joint_states_period_s() / sc.sim.control_period_s  # sample j at step round(j * ratio)
         self.index = 0
         self.next_step = 0
@@ -30,9 +30,9 @@ class JointStatesOut:
         self.effort = sc.joint_states.effort
         self.published = 0  # joint_states messages sent, and the stamp of the last one
         self.last_stamp_ns = 0
-        self.encoder = wire.joint_state_encoder(common.JOINT_NAMES)
+        self.encoder = wire.joint_state_encoder(messages.JOINT_NAMES)
         self.encoder_no_effort = wire.Encoder(
-            wire.layouts.joint_state('', common.JOINT_NAMES, 2, 2, 0),
+            wire.layouts.joint_state('', messages.JOINT_NAMES, 2, 2, 0),
             [('header.stamp.sec', 'header.stamp.nanosec'), ('position',), ('velocity',)])
 
     def publish(self, step: int, meas: list[float], stamp_ns: int) -> None:

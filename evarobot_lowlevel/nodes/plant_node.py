@@ -33,12 +33,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from evarobot_lowlevel.bag import contract
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes
 from evarobot_lowlevel.model.plant import Plant
 from evarobot_lowlevel.description.urdf import robot_urdf
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.qos import CLOCK_QOS, LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.command_guard import CommandGuard
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
@@ -57,36 +59,37 @@ class PlantNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters, build the plant at the trajectory's start and wait for `start()`."""
         super().__init__('plant', **kwargs)
-        self.mode = common.declare(self, 'mode', 'lockstep', 'lockstep: step when the command arrives; '
-                                   'realtime: lockstep paced to the wall clock at real_time_factor; async: step '
-                                   'on a wall timer', choices=MODES)
-        self.rtf = common.declare(self, 'real_time_factor', 1.0, 'realtime: sim seconds per wall second',
-                                  low=0.001, high=1000.0)
-        self.command_timeout_s = common.declare(
+        self.mode = ros_parameters.declare(self, 'mode', 'lockstep', 'lockstep: step when the command arrives; '
+                                           'realtime: lockstep paced to the wall clock at real_time_factor; '
+                                           'async: step on a wall timer', choices=MODES)
+        self.rtf = ros_parameters.declare(self, 'real_time_factor', 1.0, 'realtime: sim seconds per wall second',
+                                          low=0.001, high=1000.0)
+        self.command_timeout_s = ros_parameters.declare(
             self, 'command_timeout_s', 0.1, 'no command for this long (plant time) -> 0 V', low=0.0, high=10.0)
-        self.lockstep_timeout_s = common.declare(
+        self.lockstep_timeout_s = ros_parameters.declare(
             self, 'lockstep_timeout_s', 0.05, 'lockstep: wall time to wait for the command of a step before '
             'stepping with the held one', low=0.0001, high=10.0)
-        self.odom_rate_hz = common.declare(self, 'odom_rate_hz', 50.0, 'odom and ground_truth rate (plant time)',
-                                           low=0.1, high=1000.0)
-        self.wait_for_subscribers = common.declare(
+        self.odom_rate_hz = ros_parameters.declare(self, 'odom_rate_hz', 50.0,
+                                                   'odom and ground_truth rate (plant time)',
+                                                   low=0.1, high=1000.0)
+        self.wait_for_subscribers = ros_parameters.declare(
             self, 'wait_for_subscribers', 1, 'start once joint_states has this many subscribers (0 = at once)',
             low=0, high=100)
-        self.clock_every = common.declare(
+        self.clock_every = ros_parameters.declare(
             self, 'clock_every_steps', 1, 'lockstep: publish /clock every this many steps', low=1, high=1000000)
-        self.publish_clock = common.declare(
+        self.publish_clock = ros_parameters.declare(
             self, 'publish_clock', True, 'lockstep: publish /clock (global: with several robots on one domain '
             'only one plant should)')
-        self.autostart = common.declare(self, 'autostart', True, 'start by itself (else call start())')
-        self.stop_at_end = common.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
-        self.at_end = common.declare(self, 'at_end', 'hold', 'after sim.duration_s: hold (stay up with the '
-                                     'final /diagnostics until stopped, as `evarobot run` needs) or exit (end '
-                                     'the process, exit 0)', choices=AT_END)
+        self.autostart = ros_parameters.declare(self, 'autostart', True, 'start by itself (else call start())')
+        self.stop_at_end = ros_parameters.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
+        self.at_end = ros_parameters.declare(self, 'at_end', 'hold', 'after sim.duration_s: hold (stay up with the '
+                                             'final /diagnostics until stopped, as `evarobot run` needs) or exit (end '
+                                             'the process, exit 0)', choices=AT_END)
         self.exit_requested = False  # at_end exit: run_node ends the process after this spin
-        common.declare_sections(self, common.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME)
-        self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+        ros_parameters.declare_sections(self, ros_parameters.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME)
+        self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
         self.add_on_set_parameters_callback(
-            common.validator(self, common.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME))
+            ros_parameters.validator(self, ros_parameters.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME))
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
@@ -96,9 +99,9 @@ class PlantNode(Node):
         self.plant = Plant(params, plant_start_state(sc, reference))
         self._schedule = self._payload_schedule()
         warm_plant(params, self.plant.state)  # load the compiled kernels now, not at step 0
-        self.period_ns = common.period_ns(sc)
+        self.period_ns = messages.period_ns(sc)
         self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
-        self.odom_every = common.decimation(sc, self.odom_rate_hz)
+        self.odom_every = messages.decimation(sc, self.odom_rate_hz)
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
@@ -123,21 +126,21 @@ class PlantNode(Node):
         self.step_hook = None  # optional callable(step, state) after each step, set by `evarobot run`
 
         sim_time = self.mode != 'async'
-        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', common.CLOCK_QOS)
+        self.pub_clock = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
                           if sim_time and self.publish_clock else None)
-        self.pub_js = self.create_publisher(JointState, 'joint_states', common.STEP_QOS)
-        self.pub_driver = (None if common.joint_states_every_step(sc) else
-                           self.create_publisher(JointState, common.DRIVER_TOPIC, common.STEP_QOS))
+        self.pub_js = self.create_publisher(JointState, 'joint_states', STEP_QOS)
+        self.pub_driver = (None if messages.joint_states_every_step(sc) else
+                           self.create_publisher(JointState, messages.DRIVER_TOPIC, STEP_QOS))
         self.js_out = JointStatesOut(sc, self.total_steps, self.pub_js, self.pub_driver)
-        self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', common.STEP_QOS)
-        self.pub_odom = self.create_publisher(Odometry, 'odom', common.SLOW_QOS)
-        self.pub_gt = self.create_publisher(Odometry, 'ground_truth', common.SLOW_QOS)
-        self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', common.LATCHED_QOS)
+        self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', STEP_QOS)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', SLOW_QOS)
+        self.pub_gt = self.create_publisher(Odometry, 'ground_truth', SLOW_QOS)
+        self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', LATCHED_QOS)
         # The robot's URDF (model/urdf.py), as robot_state_publisher offers it: transient local.
-        self.pub_description = self.create_publisher(String, 'robot_description', common.LATCHED_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.pub_description = self.create_publisher(String, 'robot_description', LATCHED_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         self.guard = CommandGuard(self, params.motor.supply_voltage_v, self._on_strangers)
-        self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, common.STEP_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, STEP_QOS, raw=True)
 
         # Every-step messages serialized in place (nodes/wire.py); /clock reused.
         self.volt_encoder = wire.multi_array_encoder('wheel', 2)
@@ -242,10 +245,10 @@ class PlantNode(Node):
 
     def _on_params_set(self, params: list) -> None:
         if any(p.name == 'payload.changes' for p in params):
-            self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+            self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
             self._schedule = self._payload_schedule()
         if any(p.name.startswith('payload.') and p.name != 'payload.changes' for p in params):
-            self.scenario = common.scenario_of(self, common.PLANT_SECTIONS)
+            self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
             self.plant.set_payload(self.scenario.payload)
             self.publish_inertia()
             self.get_logger().info(f'payload changed to {self.scenario.payload.mass_kg:g} kg at '
@@ -254,11 +257,11 @@ class PlantNode(Node):
     def publish_inertia(self) -> None:
         """plant/true_inertia: m, com.x = x_G, izz = J_t about P; robot_description with the payload."""
         params = self.plant.params
-        self.pub_description.publish(String(data=robot_urdf(params.robot, params.payload, common.JOINT_NAMES)))
+        self.pub_description.publish(String(data=robot_urdf(params.robot, params.payload, messages.JOINT_NAMES)))
         props = self.plant.params.mass_properties()
         msg = InertiaStamped()
-        common.set_stamp(msg.header.stamp, self.stamp_ns)
-        msg.header.frame_id = common.BASE_FRAME
+        messages.set_stamp(msg.header.stamp, self.stamp_ns)
+        msg.header.frame_id = messages.BASE_FRAME
         msg.inertia.m = props.mass_kg
         msg.inertia.com.x = props.com_x_m
         msg.inertia.izz = props.inertia_p_kg_m2
@@ -411,7 +414,7 @@ class PlantNode(Node):
         """/clock, joint_states, and every odom_every steps odom and ground_truth, for the current step."""
         stamp_ns = self.stamp_ns
         if self.pub_clock is not None and self.plant.step_index % self.clock_every == 0:
-            common.set_stamp(self.clock_msg.clock, stamp_ns)
+            messages.set_stamp(self.clock_msg.clock, stamp_ns)
             self.pub_clock.publish(self.clock_msg)
         self.js_out.publish(self.plant.step_index, self.plant.meas.tolist(), stamp_ns)
         self.timing.sent(self.plant.step_index)
@@ -427,11 +430,11 @@ class PlantNode(Node):
     @staticmethod
     def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
         msg = Odometry()
-        common.set_stamp(msg.header.stamp, stamp_ns)
-        msg.header.frame_id = common.ODOM_FRAME
-        msg.child_frame_id = common.BASE_FRAME
+        messages.set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = messages.ODOM_FRAME
+        msg.child_frame_id = messages.BASE_FRAME
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
-        common.yaw_quaternion(msg.pose.pose.orientation, float(yaw))
+        messages.yaw_quaternion(msg.pose.pose.orientation, float(yaw))
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)
         return msg
 
@@ -440,7 +443,7 @@ class PlantNode(Node):
         p50, p99 = self.latency_stats()
         steps = max(1, self.plant.step_index)
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
-                                  hardware_id=common.contract.hardware_id(self.get_namespace()),
+                                  hardware_id=contract.hardware_id(self.get_namespace()),
                                   message=f'{self.mode}: {self.late_steps} late steps of {steps}')
         if self.late_steps / steps > 0.005:
             status.level = DiagnosticStatus.WARN
@@ -461,13 +464,13 @@ class PlantNode(Node):
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
-        common.set_stamp(msg.header.stamp, self.stamp_ns)
+        messages.set_stamp(msg.header.stamp, self.stamp_ns)
         self.pub_diag.publish(msg)
 
 
 def main(args: list[str] | None = None) -> None:
     """Console script `plant_node`."""
-    common.run_node(PlantNode, args)
+    process.run_node(PlantNode, args)
 
 
 if __name__ == '__main__':

@@ -35,7 +35,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from evarobot_lowlevel.bag import contract, view
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError, ParameterError
-from evarobot_lowlevel.nodes import common
+from evarobot_lowlevel.nodes import messages, process, ros_parameters
+from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.input_loss import LostInput, StampGaps
 from evarobot_lowlevel.nodes.tf_view import TF_MSGTYPE, OdomTf
 
@@ -45,7 +46,7 @@ TOPICS: dict[str, str] = {
     'cmd_vel': 'geometry_msgs/msg/TwistStamped',
     'cmd_vel_unstamped': 'geometry_msgs/msg/Twist',  # a teleop's commands (the controller follows both)
     'joint_states': 'sensor_msgs/msg/JointState',
-    common.DRIVER_TOPIC: 'sensor_msgs/msg/JointState',  # the PI's input when joint_states are slower
+    messages.DRIVER_TOPIC: 'sensor_msgs/msg/JointState',  # the PI's input when joint_states are slower
     'wheel_voltage_cmd': 'std_msgs/msg/Float64MultiArray',
     'wheel_voltage': 'std_msgs/msg/Float64MultiArray',
     'wheel_speed_reference': 'sensor_msgs/msg/JointState',
@@ -130,23 +131,24 @@ class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         """Open the bag and subscribe every contract topic."""
         super().__init__('recorder', **kwargs)
-        common.lock_use_sim_time(self)
-        self.bag_path = common.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
-                                       'empty = evarobot_<pid>')
-        self.storage = common.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
-        depth = common.declare(self, 'queue_depth', 0, 'subscription queue depth; 0: keep all (reliable DDS '
-                               'then never drops a sample the recorder has not taken yet)', low=0, high=10000000)
-        chunk_s = common.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
-                                 'and in wall time (at most this much is lost when the recorder is killed)',
-                                 low=0.01, high=10.0)
-        max_duration_s = common.declare(self, 'max_bag_duration_s', 0.0, 'start a new storage file after this '
-                                        'much bag time (0: one file, as ros2 bag record)', low=0.0, high=1e9)
-        max_size = common.declare(self, 'max_bag_size_bytes', 0, 'start a new storage file at this size '
-                                  '(0: one file)', low=0, high=2**62)
-        threaded = common.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
-                                  'executor never waits for the disk; slower in one process: GIL)')
-        custom_json = common.declare(self, 'custom_data', '', 'JSON object of strings for metadata.yaml\'s '
-                                     'custom_data (evarobot run: the simulated robot\'s plant truth)')
+        ros_parameters.lock_use_sim_time(self)
+        self.bag_path = ros_parameters.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
+                                               'empty = evarobot_<pid>')
+        self.storage = ros_parameters.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
+        depth = ros_parameters.declare(self, 'queue_depth', 0, 'subscription queue depth; 0: keep all (reliable DDS '
+                                       'then never drops a sample the recorder has not taken yet)', low=0,
+                                       high=10000000)
+        chunk_s = ros_parameters.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
+                                         'and in wall time (at most this much is lost when the recorder is killed)',
+                                         low=0.01, high=10.0)
+        max_duration_s = ros_parameters.declare(self, 'max_bag_duration_s', 0.0, 'start a new storage file after this '
+                                                'much bag time (0: one file, as ros2 bag record)', low=0.0, high=1e9)
+        max_size = ros_parameters.declare(self, 'max_bag_size_bytes', 0, 'start a new storage file at this size '
+                                          '(0: one file)', low=0, high=2**62)
+        threaded = ros_parameters.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
+                                          'executor never waits for the disk; slower in one process: GIL)')
+        custom_json = ros_parameters.declare(self, 'custom_data', '', 'JSON object of strings for metadata.yaml\'s '
+                                             'custom_data (evarobot run: the simulated robot\'s plant truth)')
         custom_data = _custom_data(custom_json)
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
         if path.exists():
@@ -190,7 +192,7 @@ class RecorderNode(Node):
         else:
             self.poll_timer = self.create_timer(0.05, self._write_queued,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', common.SLOW_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
         self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(TOPICS)} topics into {path} ({self.storage})')
 
@@ -336,7 +338,7 @@ def _drain(writer: ChunkedBagWriter, queue: collections.deque) -> None:
 
 def main(args: list[str] | None = None) -> None:
     """Console script `recorder_node`."""
-    common.run_node(RecorderNode, args, build_owns_data=True)  # the bag is opened while building
+    process.run_node(RecorderNode, args, build_owns_data=True)  # the bag is opened while building
 
 
 if __name__ == '__main__':

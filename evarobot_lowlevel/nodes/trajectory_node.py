@@ -20,7 +20,8 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from evarobot_lowlevel.nodes import common, wire
+from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 
@@ -40,32 +41,34 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters and publish reference/path."""
         super().__init__('trajectory', **kwargs)
-        self.stamped = common.declare(self, 'use_stamped_cmd_vel', True, 'publish TwistStamped (else Twist)')
-        self.lookahead = common.declare(self, 'lookahead_steps', 1, 'cmd_vel is published this many control '
-                                        'steps ahead of the measurement that triggers it', low=0, high=1000)
-        self.pose_rate_hz = common.declare(self, 'pose_rate_hz', 50.0, 'reference/pose rate', low=0.1, high=1000.0)
-        common.declare_sections(self, common.TRAJECTORY_SECTIONS, runtime=())
-        self.add_on_set_parameters_callback(common.validator(self, common.TRAJECTORY_SECTIONS, runtime=()))
-        sc = common.scenario_of(self, common.TRAJECTORY_SECTIONS)
+        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True, 'publish TwistStamped (else Twist)')
+        self.lookahead = ros_parameters.declare(self, 'lookahead_steps', 1, 'cmd_vel is published this many control '
+                                                'steps ahead of the measurement that triggers it', low=0, high=1000)
+        self.pose_rate_hz = ros_parameters.declare(self, 'pose_rate_hz', 50.0, 'reference/pose rate', low=0.1,
+                                                   high=1000.0)
+        ros_parameters.declare_sections(self, ros_parameters.TRAJECTORY_SECTIONS, runtime=())
+        self.add_on_set_parameters_callback(ros_parameters.validator(self, ros_parameters.TRAJECTORY_SECTIONS,
+                                                                     runtime=()))
+        sc = ros_parameters.scenario_of(self, ros_parameters.TRAJECTORY_SECTIONS)
         self.scenario = sc
         self.trajectory, self.check = scaled_trajectory(sc)
         if self.check.problems:
             log = self.get_logger().info if self.check.feasible else self.get_logger().warning
             log(self.check.message())
-        self.period_ns = common.period_ns(sc)
-        self.pose_every_ns = common.decimation(sc, self.pose_rate_hz) * self.period_ns
+        self.period_ns = messages.period_ns(sc)
+        self.pose_every_ns = messages.decimation(sc, self.pose_rate_hz) * self.period_ns
         self.sim_time = self.get_parameter('use_sim_time').value
         self.origin_ns: int | None = 0 if self.sim_time else None
         self.sent_ns = -1  # newest cmd_vel stamp sent
         self.published = 0
-        self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', common.STEP_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', common.SLOW_QOS)
-        self.pub_path = self.create_publisher(Path, 'reference/path', common.LATCHED_QOS)
-        self.cmd_encoder = wire.twist_stamped_encoder(common.BASE_FRAME)
+        self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', STEP_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', SLOW_QOS)
+        self.pub_path = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
+        self.cmd_encoder = wire.twist_stamped_encoder(messages.BASE_FRAME)
         # Only the stamp is needed: the first 12 bytes of the serialized message (see recorder_node).
         # The every-step measurement: joint_states, or driver/joint_states when those come slower.
-        topic = common.measurement_topic(common.scenario_of(self, common.TRAJECTORY_SECTIONS))
-        self.create_subscription(JointState, topic, self._on_joint_states, common.STEP_QOS, raw=True)
+        topic = messages.measurement_topic(ros_parameters.scenario_of(self, ros_parameters.TRAJECTORY_SECTIONS))
+        self.create_subscription(JointState, topic, self._on_joint_states, STEP_QOS, raw=True)
         self.publish_path()
 
     def _on_joint_states(self, raw: bytes) -> None:
@@ -103,10 +106,10 @@ class TrajectoryNode(Node):
     def _pose(self, t_s: float, stamp_ns: int) -> PoseStamped:
         x, y, yaw, _, _ = self.trajectory.at(t_s)
         msg = PoseStamped()
-        common.set_stamp(msg.header.stamp, stamp_ns)
-        msg.header.frame_id = common.ODOM_FRAME
+        messages.set_stamp(msg.header.stamp, stamp_ns)
+        msg.header.frame_id = messages.ODOM_FRAME
         msg.pose.position.x, msg.pose.position.y = x, y
-        common.yaw_quaternion(msg.pose.orientation, yaw)
+        messages.yaw_quaternion(msg.pose.orientation, yaw)
         return msg
 
     def publish_pose(self, t_ns: int) -> None:
@@ -127,14 +130,14 @@ class TrajectoryNode(Node):
             length_s *= self.trajectory.time_stretch  # one lap of the slowed-down reference
         n = max(2, min(MAX_PATH_POSES, int(length_s / 0.05) + 1))
         path = Path()
-        path.header.frame_id = common.ODOM_FRAME
+        path.header.frame_id = messages.ODOM_FRAME
         path.poses = [self._pose(length_s * i / (n - 1), 0) for i in range(n)]
         self.pub_path.publish(path)
 
 
 def main(args: list[str] | None = None) -> None:
     """Console script `trajectory_node`."""
-    common.run_node(TrajectoryNode, args)
+    process.run_node(TrajectoryNode, args)
 
 
 if __name__ == '__main__':
