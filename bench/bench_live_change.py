@@ -13,6 +13,7 @@ estimate was from the offline one (median, max, and how many runs within 0.05 kg
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import shutil
@@ -74,7 +75,8 @@ def main() -> int:
             passed += ok
             if gap is not None:
                 gaps.append(gap)
-            print(f'run {i + 1:2d}/{args.runs}: {"pass" if ok else "FAIL"} in {wall_s:.0f} s; {figures}'
+            load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else math.nan
+            print(f'run {i + 1:2d}/{args.runs}: {"pass" if ok else "FAIL"} in {wall_s:.0f} s, load {load:.1f}; {figures}'
                   + (f'\n{tail}' if tail else ''), flush=True)
     finally:
         for proc in busy:
