@@ -14,10 +14,12 @@ from pathlib import Path
 
 from rosbags.highlevel import AnyReader
 
-from evarobot_lowlevel.bag import contract, sim_fast, sim_plain
-from evarobot_lowlevel.bag.sim_common import times
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_series, write_sim_bag
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output import fast as sim_fast, plain as sim_plain
+from evarobot_lowlevel.sim.output.common import times
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_series
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 
 
 def timed(func: Callable[[], object]) -> tuple[float, object]:
@@ -79,7 +81,7 @@ def main() -> None:
             print(f'read     vectorised read_bag {t_read:7.3f} s   ratio {t_plain_read / t_read:6.1f}x')
             print(f'analyze  metrics + figures {t_an:7.3f} s best of 3, {t_first:.3f} s the first in this process '
                   f'(target <= 2.5 s)')
-        from evarobot_lowlevel.bag.estimate import read_input, run_estimator, write_estimate_bag
+        from evarobot_lowlevel.replay.estimate import read_input, run_estimator, write_estimate_bag
         from evarobot_lowlevel.sim.params import Scenario
         from evarobot_lowlevel.sim.run import simulate
 
@@ -106,8 +108,8 @@ def main() -> None:
 
 def per_sample_class(bag: object, scenario: object) -> float:
     """Wall time of feeding the bag's samples to `Estimator` one call at a time (as estimator_node does)."""
-    from evarobot_lowlevel.bag.estimate import publish_every
-    from evarobot_lowlevel.bag.inputs import estimator_inputs
+    from evarobot_lowlevel.replay.estimate import publish_every
+    from evarobot_lowlevel.replay.inputs import estimator_inputs
     from evarobot_lowlevel.estimation.estimator import Estimator
 
     inp = estimator_inputs(bag)  # type: ignore[arg-type]
@@ -125,7 +127,7 @@ def per_sample_class(bag: object, scenario: object) -> float:
 
 def sim_bag_speed(root: Path, scenario: object, storage: str, repeats: int = 3) -> None:
     """`evarobot sim --bag` before (simulate all, then write) and now (in 0.25 s pieces), alternated."""
-    from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+    from evarobot_lowlevel.sim.output.stream import write_sim_bag_streaming
     from evarobot_lowlevel.sim.run import simulate
 
     once, pieces = [], []

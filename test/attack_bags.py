@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.mcap_read import scan
 from evarobot_lowlevel.bag.mcap_write import McapWriter
 from evarobot_lowlevel.bag.recover import recover_bag
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.sim.log import SimLog
 
 Rewrite = Callable[[str, int, bytes], tuple[int, bytes] | None]  # (topic, log time, data) -> new, or None: drop

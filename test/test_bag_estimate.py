@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from evarobot_lowlevel.bag import contract, sim_fast
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output import fast as sim_fast
 from evarobot_lowlevel.bag.reader import read_bag
-from evarobot_lowlevel.bag.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
 from evarobot_lowlevel.bag.writer import write_series
 
 from conftest import evarobot as run_evarobot  # noqa: E402

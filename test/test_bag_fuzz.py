@@ -10,8 +10,8 @@ from pathlib import Path
 
 
 from evarobot_lowlevel.bag.mcap_read import scan
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 
 from attack_bags import run_cases  # noqa: E402
 from conftest import ROOT  # noqa: E402

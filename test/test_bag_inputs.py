@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.bag import sim_fast
-from evarobot_lowlevel.bag.inputs import read_estimator_inputs
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_series, write_sim_bag
+from evarobot_lowlevel.sim.output import fast as sim_fast
+from evarobot_lowlevel.replay.inputs import read_estimator_inputs
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_series
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 

@@ -14,12 +14,14 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from rosbags.highlevel import AnyReader
 
-from evarobot_lowlevel.bag import contract, sim_fast
-from evarobot_lowlevel.bag.checks import check_bag
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output import fast as sim_fast
+from evarobot_lowlevel.replay.checks import check_bag
 from evarobot_lowlevel.bag.mcap_read import scan
 from evarobot_lowlevel.bag.reader import read_bag
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_series, write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import write_series
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 from conftest import PYTHON, ROOT  # noqa: E402

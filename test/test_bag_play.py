@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.bag.playback import Playback, parse_remaps
+from evarobot_lowlevel.replay.playback import Playback, parse_remaps
 from evarobot_lowlevel.bag.reader import read_bag
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,8 +18,8 @@ import pytest
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
 from evarobot_lowlevel.bag.reader import read_bag
 from evarobot_lowlevel.bag.recover import recover_bag
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 from conftest import PYTHON, ROOT, ros_env, wait_for_partial  # noqa: E402

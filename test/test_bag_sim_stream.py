@@ -14,8 +14,8 @@ from rosbags.highlevel import AnyReader
 
 from conftest import PYTHON, ROOT
 from evarobot_lowlevel.bag.recover import recover
-from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.stream import write_sim_bag_streaming
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import Stepper, simulate
 

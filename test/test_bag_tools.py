@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import atomic_bag, write_series, write_sim_bag
-from evarobot_lowlevel.bag import sim_fast
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import atomic_bag, write_series
+from evarobot_lowlevel.sim.output.write import write_sim_bag
+from evarobot_lowlevel.sim.output import fast as sim_fast
 
 from conftest import evarobot as run_evarobot  # noqa: E402
 

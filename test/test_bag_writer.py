@@ -18,10 +18,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
 
-from evarobot_lowlevel.bag import contract, sim_fast, sim_plain
-from evarobot_lowlevel.bag.sim_common import times
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import atomic_bag, write_sim_bag
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output import fast as sim_fast, plain as sim_plain
+from evarobot_lowlevel.sim.output.common import times
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.bag.writer import atomic_bag
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.errors import BagError
 
 from conftest import PYTHON, ROOT, wait_for_partial  # noqa: E402
@@ -45,7 +47,7 @@ def expected_counts(log) -> dict[str, int]:
         '/plant/true_inertia': len(log.true_inertia),
         '/estimator/inertia': k, '/estimator/payload_mass': k, '/estimator/prediction_error': k,
         '/diagnostics': 2,  # estimates from 0.02 s to 1.2 s: at 0.02 s and 1.02 s
-        '/tf': slow, '/robot_description': 1,  # for viewers (bag/view.py): one TFMessage per /odom
+        '/tf': slow, '/robot_description': 1,  # for viewers (interfaces/view.py): one TFMessage per /odom
     }
 
 
@@ -65,7 +67,7 @@ def test_fast_encoding_is_byte_identical_to_typestore(log):
 
 def test_layout_alignment_with_odd_strings():
     """Odd string lengths force padding before float64s; compare with the typestore on random values."""
-    from evarobot_lowlevel.bag import layouts
+    from evarobot_lowlevel.interfaces import layouts
     ts = contract.typestore()
     t = ts.types
     rng = np.random.default_rng(1)
@@ -221,8 +223,8 @@ def test_unknown_storage(tmp_path, log):
 
 CHILD = """
 import sys
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 log = synthetic_log(120.0)
 print('writing', flush=True)
 write_sim_bag(sys.argv[1], log, sys.argv[2])

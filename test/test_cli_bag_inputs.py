@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import os
 
-from evarobot_lowlevel.bag.synthetic import synthetic_log
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.synthetic import synthetic_log
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 
 from conftest import ROOT  # noqa: E402
 from attack_bags import run_cases  # noqa: E402

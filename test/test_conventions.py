@@ -63,7 +63,7 @@ def test_two_robots_share_no_diagnostic_status(tmp_path: Path) -> None:
 
 def test_status_names_of_the_contract() -> None:
     """Full names per namespace; legacy names are the root robot's."""
-    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.interfaces import contract
 
     assert contract.status_name('', 'estimator') == '/estimator' == contract.DIAGNOSTIC_NAME
     assert contract.status_name('/robot1/', 'plant') == '/robot1/plant'

@@ -1,4 +1,4 @@
-"""`bag.estimate.run_estimator` (the compiled loop, estimation.stream.run_samples) against the streaming
+"""`replay.estimate.run_estimator` (the compiled loop, estimation.stream.run_samples) against the streaming
 class driven one sample at a time, as estimator_node and the streaming loop drive it."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.bag.estimate import publish_every, read_input, run_estimator
-from evarobot_lowlevel.bag.inputs import estimator_inputs
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.replay.estimate import publish_every, read_input, run_estimator
+from evarobot_lowlevel.replay.inputs import estimator_inputs
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.estimation.estimator import Estimator
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
@@ -79,7 +79,7 @@ def test_compiled_loop_is_bit_for_bit_the_class_per_sample(name: str, tmp_path: 
     inp['stamp_ns'][200] = inp['stamp_ns'][199] - 1
     inp['volt_count'][300] = 0
     rows, expected = one_at_a_time(inp, scenario)
-    from evarobot_lowlevel.bag import estimate as be
+    from evarobot_lowlevel.replay import estimate as be
     monkeypatch.setattr(be, 'estimator_inputs', lambda _bag: inp)  # the same edited inputs for the compiled loop
     got = run_estimator(bag, scenario)
     assert len(expected) > 100
@@ -93,7 +93,7 @@ def test_small_pieces_give_what_one_piece_gives(tmp_path: Path, monkeypatch: pyt
     write_sim_bag(tmp_path / 'bag', simulate(scenario), 'mcap')
     bag = read_input(tmp_path / 'bag', copy=False)
     whole = run_estimator(bag, scenario)
-    from evarobot_lowlevel.bag import estimate as be
+    from evarobot_lowlevel.replay import estimate as be
     monkeypatch.setattr(be, 'CHUNK', 7)  # the snapshot buffer fills inside a piece of samples
     pieces = run_estimator(bag, scenario)
     assert pieces.t_ns.tolist() == whole.t_ns.tolist()

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from evarobot_lowlevel.bag import contract  # noqa: E402
+from evarobot_lowlevel.interfaces import contract  # noqa: E402
 from evarobot_lowlevel.nodes import messages  # noqa: E402
 from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 

@@ -24,7 +24,7 @@ SETTINGS = {'controller.feedforward': 'adaptive', 'controller.feedforward_min_ex
 
 def test_live_adaptive_controller_agrees_with_offline_and_reports_its_model(tmp_path: Path) -> None:
     from evarobot_lowlevel.analysis.tracking_compare import CONTROLLER_STATUS
-    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.interfaces import contract
     from evarobot_lowlevel.bag.reader import read_bag
     from evarobot_lowlevel.sim.params import load_scenario
     from evarobot_lowlevel.sim.run import simulate

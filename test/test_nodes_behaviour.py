@@ -262,7 +262,7 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.interfaces import contract
 
     nodes, probe = graph(free_domain())
     diags: list[dict] = []

@@ -36,14 +36,20 @@ def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path,
     try:
         nodes.start(node, {'sync_cmd_vel': False} if node == 'controller_node' else {})
         answered: list[int] = []
-        errors: list[DiagnosticStatus] = []
+        statuses: list[DiagnosticStatus] = []  # the guard's, every level
         probe.node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd',
                                        lambda m: answered.append(int(m.data[2]) * 10**9 + int(m.data[3])),
                                        STEP_QOS)
         probe.node.create_subscription(
-            DiagnosticArray, '/diagnostics',
-            lambda m: errors.extend(s for s in m.status if 'guard' in s.name and s.level == DiagnosticStatus.ERROR),
+            DiagnosticArray, '/diagnostics', lambda m: statuses.extend(s for s in m.status if 'guard' in s.name),
             SLOW_QOS)
+
+        def errors() -> list[DiagnosticStatus]:
+            return [s for s in statuses if s.level == DiagnosticStatus.ERROR]
+
+        def stale(status: DiagnosticStatus) -> int:
+            return int({kv.key: kv.value for kv in status.values}['non_increasing_stamps'])
+
         plant = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
         assert probe.spin_until(lambda: plant.get_subscription_count() >= 1, 20), nodes.log(node)
         for k in range(1, 6):
@@ -57,17 +63,23 @@ def test_second_publisher_and_repeated_stamps_are_an_error_and_ignored(tmp_path,
             forger.publish(_js(k * 1_000_000 + 500_000, 50.0))  # while two nodes publish, nothing is used
             plant.publish(_js(k * 1_000_000, 1.0))
             probe.spin_until(lambda: False, 0.05)
-        assert probe.spin_until(lambda: bool(errors), 10), nodes.log(node)
-        text = errors[-1].message
+        assert probe.spin_until(lambda: bool(errors()), 10), nodes.log(node)
+        text = errors()[-1].message
         assert 'second publisher' in text and '(ignored)' in text, text
         forger_node.destroy_node()
-        probe.spin_until(lambda: False, 0.5)
+        # The node has seen the forger go once its guard clears (an OK status after the ERROR).
+        seen = len(statuses)
+        assert probe.spin_until(lambda: any(s.level == DiagnosticStatus.OK for s in statuses[seen:]), 10), [
+            s.message for s in statuses[seen:]]
+        seen = len(statuses)
         for k in (11, 12, 12, 11, 13):  # repeated and older stamps are not used
             plant.publish(_js(k * 1_000_000, 1.0))
             probe.spin_until(lambda: False, 0.05)
-        assert probe.spin_until(lambda: any(int({kv.key: kv.value for kv in e.values}['non_increasing_stamps']) >= 2
-                                            for e in errors), 10), [e.message for e in errors]
-        values = {kv.key: kv.value for kv in errors[-1].values}
+        # said at the first one (an ERROR at once), and counted in the statuses after it (ERROR or OK)
+        assert probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses[seen:])
+                                and any(stale(s) >= 2 for s in statuses[seen:]), 10), [
+            (s.level, s.message) for s in statuses[seen:]]
+        values = {kv.key: kv.value for kv in statuses[-1].values}
         assert int(values['foreign_samples']) >= 9, values
         if node == 'controller_node':
             probe.spin_until(lambda: len(answered) >= 8, 5)

@@ -134,7 +134,7 @@ def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
     failing estimate test says about its input (lost samples, command timeouts)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.interfaces import contract
     from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
     latest: dict[str, dict[str, str]] = {}

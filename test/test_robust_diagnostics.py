@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from evarobot_lowlevel.bag.writer import write_sim_bag
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import physical
 from evarobot_lowlevel.estimation.extract import from_robust

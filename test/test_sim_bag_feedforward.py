@@ -15,7 +15,7 @@ EVAROBOT = [sys.executable, '-m', 'evarobot_lowlevel']
 
 def _controller_statuses(bag: Path) -> list[dict[str, str]]:
     """Key/values of every controller status in the bag's /diagnostics."""
-    from evarobot_lowlevel.bag import contract
+    from evarobot_lowlevel.interfaces import contract
     from evarobot_lowlevel.bag.reader import read_bag
 
     ts = contract.typestore()
@@ -50,7 +50,7 @@ def test_sim_bags_record_the_feedforward_mode_and_analyze_prefers_it(tmp_path: P
 
 
 def test_both_sim_bag_encoders_write_the_same_feedforward_status(tmp_path: Path) -> None:
-    from evarobot_lowlevel.bag.writer import write_sim_bag
+    from evarobot_lowlevel.sim.output.write import write_sim_bag
     from evarobot_lowlevel.sim.params import Scenario
     from evarobot_lowlevel.sim.run import simulate
 

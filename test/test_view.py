@@ -93,7 +93,7 @@ def test_urdf_places_the_wheels_and_the_payload_from_the_parameters() -> None:
 
 def test_sim_bag_has_tf_for_every_odom_and_the_robot_description(tmp_path: Path) -> None:
     """`evarobot sim --bag` (written piece by piece) and `write_sim_bag` of the same run."""
-    from evarobot_lowlevel.bag.writer import write_sim_bag
+    from evarobot_lowlevel.sim.output.write import write_sim_bag
     from evarobot_lowlevel.sim.params import load_scenario
     from evarobot_lowlevel.sim.run import simulate
 
@@ -110,7 +110,7 @@ def test_sim_bag_has_tf_for_every_odom_and_the_robot_description(tmp_path: Path)
 
 
 def test_fast_and_plain_encoders_write_the_same_tf() -> None:
-    from evarobot_lowlevel.bag import sim_common, sim_fast, sim_plain
+    from evarobot_lowlevel.sim.output import common as sim_common, fast as sim_fast, plain as sim_plain
     from evarobot_lowlevel.sim.params import load_scenario
     from evarobot_lowlevel.sim.run import simulate
 
@@ -125,7 +125,7 @@ def test_fast_and_plain_encoders_write_the_same_tf() -> None:
 def test_recorder_tf_is_the_offline_tf() -> None:
     """The recorder's /tf from raw /odom and joint_states (nodes/tf_view.py) is byte for byte the sim bag's."""
     pytest.importorskip('rclpy')
-    from evarobot_lowlevel.bag import sim_common, sim_fast
+    from evarobot_lowlevel.sim.output import common as sim_common, fast as sim_fast
     from evarobot_lowlevel.nodes.tf_view import OdomTf
     from evarobot_lowlevel.sim.params import load_scenario
     from evarobot_lowlevel.sim.run import simulate

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import BagData
 from evarobot_lowlevel.analysis.series import Estimate, estimates, tracking
 

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from evarobot_lowlevel.analysis.metrics import bag_metrics
-from evarobot_lowlevel.bag.checks import check_bag
+from evarobot_lowlevel.replay.checks import check_bag
 from evarobot_lowlevel.bag.reader import progress_bar, read_bag
 from evarobot_lowlevel.errors import BagError
 

@@ -6,9 +6,9 @@ import dataclasses
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import BagData
-from evarobot_lowlevel.bag.sim_common import nearest
+from evarobot_lowlevel.sim.output.common import nearest
 
 Array = np.ndarray
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import read_bag
 from evarobot_lowlevel.analysis.series import tracking
 

@@ -21,7 +21,7 @@ import numpy as np
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.mcap_write import McapWriter, dump_qos_text
 from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, write_metadata
 from evarobot_lowlevel.bag.writer import storage_plugin

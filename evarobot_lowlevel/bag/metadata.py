@@ -14,7 +14,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 
 if TYPE_CHECKING:
     from evarobot_lowlevel.sim.params import Scenario

@@ -16,8 +16,8 @@ from rosbags.rosbag2 import ReaderError
 from rosbags.serde import SerdeError
 from rosbags.typesys import TypesysError
 
-from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.decode import decode_topic
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.interfaces.decode import decode_topic
 from evarobot_lowlevel.errors import BagError
 
 _ROSBAGS_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, OSError, ValueError, KeyError, IndexError, TypeError,

@@ -17,7 +17,7 @@ from pathlib import Path
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2.metadata import parse_qos
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.mcap_read import Corrupt, Scan, scan
 from evarobot_lowlevel.bag.mcap_write import McapWriter
 from evarobot_lowlevel.bag.metadata import FileStats, TopicMeta, read_custom_data, write_metadata

@@ -13,9 +13,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.errors import BagError
-from evarobot_lowlevel.sim.log import SimLog
 
 _PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
@@ -215,12 +214,3 @@ def _write_mcap(path: Path, order: list[str], offered: dict[str, list[object]], 
         with _no_interrupts():
             shutil.rmtree(tmp, ignore_errors=True)
         raise
-
-
-def write_sim_bag(path: str | os.PathLike[str], log: SimLog, storage: str = 'mcap', *, fast: bool = True) -> None:
-    """Write every contract topic of an offline run to a rosbag2 (v9) bag at `path`, atomically."""
-    if fast:
-        from evarobot_lowlevel.bag import sim_fast as encoder
-    else:
-        from evarobot_lowlevel.bag import sim_plain as encoder  # type: ignore[no-redef]
-    write_series(path, encoder.encode(log), storage)

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the cases (live where possible), write their bags, analyze them together."""
     from evarobot_lowlevel.analysis.report import analyze_bags
     from evarobot_lowlevel.first_run import compile_notice
-    from evarobot_lowlevel.bag.writer import write_sim_bag
+    from evarobot_lowlevel.sim.output.write import write_sim_bag
     from evarobot_lowlevel.sim.params import Scenario
     from evarobot_lowlevel.sim.run import simulate
     from evarobot_lowlevel.sim.summary import format_summary, summarise

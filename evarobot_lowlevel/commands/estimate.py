@@ -49,14 +49,8 @@ def run(args: argparse.Namespace) -> int:
     inputs = [src] + ([args.params] if args.params else [])
     output = check_output(args.csv or out, '--csv' if args.csv else '--out', folder=not args.csv,
                           overwrite=args.overwrite, inputs=inputs)  # before any import or read that costs time
-    from evarobot_lowlevel.bag.estimate import (
-        joint_states_rate_hz,
-        read_input,
-        recorded_mode,
-        run_estimator,
-        write_csv,
-        write_estimate_bag,
-    )
+    from evarobot_lowlevel.replay.estimate import (joint_states_rate_hz, read_input, recorded_mode, run_estimator,
+                                                   write_csv, write_estimate_bag)
     from evarobot_lowlevel.bag.reader import progress_bar
     from evarobot_lowlevel.parameters import read_yaml
     from evarobot_lowlevel.sim.params import load_scenario
@@ -89,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         if str(err).startswith('estimator.forgetting_factor') and args.forgetting is not None:
             raise ParameterError(f'--forgetting: {err}') from None
         raise
-    from evarobot_lowlevel.bag.checks import check_bag, estimate_segments
+    from evarobot_lowlevel.replay.checks import check_bag, estimate_segments
 
     checked = check_bag(bag, require_wheels=True)
     result = estimate_segments(bag, scenario, checked, run_estimator,

@@ -99,7 +99,7 @@ def _qos_profile(qos: object | None):
 
 def run(args: argparse.Namespace) -> int:
     """Play until the end (or forever with --loop)."""
-    from evarobot_lowlevel.bag.playback import CLOCK_TOPIC, Playback, parse_remaps
+    from evarobot_lowlevel.replay.playback import CLOCK_TOPIC, Playback, parse_remaps
     from evarobot_lowlevel.errors import BagError
 
     playback = Playback(args.bag, args.topics, parse_remaps(args.remap), clock_hz=args.clock)

@@ -26,7 +26,7 @@ class Monitor:
     """This process's node in a separate-processes run: starts the plants, follows the run, reads the summary.
 
     Per robot it keeps the plant's and the estimator's /diagnostics (statuses named by the nodes' full names,
-    /plant or /robot1/plant; bag/contract.py),
+    /plant or /robot1/plant; interfaces/contract.py),
     ground_truth at 50 Hz (tracking error against the reference, so coarser than the per-step figure of
     one process) and the estimator's topics of its namespace.
     """
@@ -77,7 +77,7 @@ class Monitor:
         robot['tracker'](t // period_ns, (msg.pose.pose.position.x, msg.pose.pose.position.y))
 
     def _on_diag(self, msg) -> None:
-        from evarobot_lowlevel.bag import contract
+        from evarobot_lowlevel.interfaces import contract
 
         for st in msg.status:
             for key, robot in self.robots.items():

@@ -43,7 +43,7 @@ def _run(args: argparse.Namespace, scenario) -> int:  # noqa: ANN001 - a Scenari
     start = time.perf_counter()
     with compile_notice('sim'):  # one line and ticks from an empty cache
         if args.bag:  # simulated and written in pieces of 0.25 s of plant time: a killed run leaves a recoverable bag
-            from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+            from evarobot_lowlevel.sim.output.stream import write_sim_bag_streaming
 
             report = _progress if args.progress else None
             log = write_sim_bag_streaming(args.bag, scenario, storage=args.storage, progress=report,

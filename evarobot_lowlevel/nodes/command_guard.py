@@ -31,7 +31,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn

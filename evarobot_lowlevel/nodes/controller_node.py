@@ -19,7 +19,7 @@ Feedforward (controller.feedforward nominal or adaptive): once a second on /diag
 named by this node's full name (`/controller`, `/robot1/controller`), which model the feedforward uses (payload, J_t, d) and why. In adaptive
 mode it takes m, com.x = -d, izz = J_t from estimator/inertia and the standard deviations, excitation and
 change count from the estimator's /diagnostics status of this namespace (`/estimator`, `/robot1/estimator`;
-bag/contract.py, status names).
+interfaces/contract.py, status names).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from evarobot_lowlevel.control.controller import WheelController
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard

@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
 from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire

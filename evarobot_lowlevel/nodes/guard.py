@@ -24,7 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import ros_parameters
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
@@ -94,11 +94,14 @@ class JointStatesGuard:
     def accept_stamp(self, t_ns: int) -> bool:
         """Whether a sample stamped `t_ns` is to be used (stamps must increase)."""
         if self.last_ns is not None and t_ns <= self.last_ns:
+            was_ok = self.ok
             self.stale += 1
             self.last_suspect_s = time.monotonic()
             if self.stale == 1:
                 self.node.get_logger().error('joint_states: stamp does not increase'
                                              + (': sample ignored' if self.ignore else ''))
+            if was_ok:  # said at once: the ERROR of a short burst clears (CLEAR_S) before the 1 s report
+                self.report()
             return not self.ignore
         self.last_ns = t_ns
         return True

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.sim.params import Scenario
 
 

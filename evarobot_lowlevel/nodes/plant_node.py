@@ -33,7 +33,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes

@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-from evarobot_lowlevel.bag import contract, view
+from evarobot_lowlevel.interfaces import contract, view
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError, ParameterError
 from evarobot_lowlevel.nodes import messages, process, ros_parameters

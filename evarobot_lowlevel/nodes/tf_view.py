@@ -1,4 +1,4 @@
-"""The recorder's /tf: one TFMessage per recorded /odom, as the offline bags have it (bag/view.py).
+"""The recorder's /tf: one TFMessage per recorded /odom, as the offline bags have it (interfaces/view.py).
 
 tf2_msgs is not among the PyPI ROS packages, so no node publishes /tf; the recorder writes it from what it
 records: the odometry's pose (odom -> base_link), the wheels' joint positions of the latest joint_states,
@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-from evarobot_lowlevel.bag import contract, layouts, view
+from evarobot_lowlevel.interfaces import contract, layouts, view
 from evarobot_lowlevel.model.params import RobotParams
 
 TF_MSGTYPE = contract.KNOWN[view.TF_TOPIC].msgtype

@@ -2,7 +2,7 @@
 
 At 1 kHz and above, building and tearing down rclpy message objects (JointState with its Header and
 Time, TwistStamped with two Vector3s, ...) costs more than the control law. The every-step messages of
-this graph have fixed layouts (known frame ids, joint names and lengths: `bag.layouts`), so:
+this graph have fixed layouts (known frame ids, joint names and lengths: `interfaces.layouts`), so:
 
 * `Encoder` fills a preallocated copy of the layout's template with `struct.pack_into` and publishes
   the bytes (`Publisher.publish(bytes)` is rclpy's raw publish). Subscribers see ordinary messages.
@@ -21,8 +21,8 @@ from typing import Any
 
 from rclpy.serialization import deserialize_message
 
-from evarobot_lowlevel.bag import layouts
-from evarobot_lowlevel.bag.cdr import Layout
+from evarobot_lowlevel.interfaces import layouts
+from evarobot_lowlevel.interfaces.cdr import Layout
 
 _CODES = {'<f8': 'd', '<i4': 'i', '<u4': 'I'}
 
@@ -83,7 +83,7 @@ class Decoder:
         tpl = layout.template()
         # Constant bytes (lengths, counts, characters; not padding, which serializers leave undefined)
         # as (start, end) runs, plus the encapsulation's CDR kind (little endian).
-        mask = b'\1\1\0\0' + bytes(layout._const_mask)  # noqa: SLF001 - bag.cdr keeps it private
+        mask = b'\1\1\0\0' + bytes(layout._const_mask)  # noqa: SLF001 - interfaces.cdr keeps it private
         runs, i = [(0, 2)], 0
         while i < len(mask):
             if mask[i]:

@@ -2,7 +2,7 @@
 
 The estimator is fed exactly as `evarobot sim` and `estimator_node` feed it: one `Estimator.update` per
 /joint_states sample, with its header stamp, the reference of the latest command at or before its time
-(/cmd_vel and a teleop's /cmd_vel_unstamped, timed as the live nodes time them: bag/inputs.py)
+(/cmd_vel and a teleop's /cmd_vel_unstamped, timed as the live nodes time them: replay/inputs.py)
 and, for samples without effort, the /wheel_voltage since the previous sample; an estimate after the
 first sample and then at the first sample of each publish period (stamp time), stamped with that
 sample's time. On a bag from `evarobot sim` with the same settings this reproduces the recorded
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.inputs import estimator_inputs
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.replay.inputs import estimator_inputs
 from evarobot_lowlevel.bag.reader import BagData, read_bag
-from evarobot_lowlevel.bag.sim_common import diagnostic_times
+from evarobot_lowlevel.sim.output.common import diagnostic_times
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.estimation import stream
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator, estimates, snapshot_width
@@ -154,7 +154,7 @@ def read_input(path: str | Path, *, copy: bool, progress: Callable[[int, int], N
 
 def estimate_series(bag: BagData, result: Reestimate) -> dict[str, tuple[np.ndarray, object]]:
     """The four estimator topics of `result`, encoded as `evarobot sim` encodes them."""
-    from evarobot_lowlevel.bag.sim_fast import estimate_topics
+    from evarobot_lowlevel.sim.output.fast import estimate_topics
 
     end = int(bag.topics['/joint_states'].t_ns[-1])
     diag_ns, diag_rows = diagnostic_times(result.t_ns, end)

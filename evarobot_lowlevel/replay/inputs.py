@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import BagData, read_bag
 from evarobot_lowlevel.errors import BagError
 

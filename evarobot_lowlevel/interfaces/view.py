@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.bag import contract, layouts
-from evarobot_lowlevel.bag.cdr import Bytes2D, Layout, stamp_fields
+from evarobot_lowlevel.interfaces import contract, layouts
+from evarobot_lowlevel.interfaces.cdr import Bytes2D, Layout, stamp_fields
 from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK
 
 TF_TOPIC = '/tf'

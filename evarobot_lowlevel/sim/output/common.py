@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.model.params import PayloadParams, RobotParams
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 

@@ -6,9 +6,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.sim_common import (Times, diagnostic_message, feedforward_of, header, robot_of, times,
-                                              view_times)
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.sim.output.common import (Times, diagnostic_message, feedforward_of, header, robot_of, times,
+                                                 view_times)
 from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK, robot_urdf
 from evarobot_lowlevel.sim.log import SimLog
 

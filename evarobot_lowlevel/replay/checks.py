@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import BagData, TopicData
 from evarobot_lowlevel.errors import BagError
 
@@ -136,7 +136,7 @@ def segments(td: TopicData) -> tuple[list[tuple[int, int]], list[str]]:
 
 def check_bag(bag: BagData, *, require_wheels: bool = False) -> Checked:
     """Make the bag's decoded topics consistent, in place; the warnings and the /joint_states segments."""
-    from evarobot_lowlevel.bag.plausible import check_log_times, check_values, unreliable_reasons
+    from evarobot_lowlevel.replay.plausible import check_log_times, check_values, unreliable_reasons
 
     notes = list(bag.losses)
     times = check_log_times(bag)
@@ -176,7 +176,7 @@ def segment_bag(bag: BagData, start: int, stop: int) -> BagData:
 
 def estimate_segments(bag: BagData, scenario: object, checked: Checked, run_estimator, *, progress=None):
     """`run_estimator` on each /joint_states segment with a fresh estimator; the runs joined in one result."""
-    from evarobot_lowlevel.bag.estimate import Reestimate
+    from evarobot_lowlevel.replay.estimate import Reestimate
 
     segs = checked.segments or [(0, bag.topics['/joint_states'].count)]
     results = [run_estimator(segment_bag(bag, a, b) if len(segs) > 1 else bag, scenario,

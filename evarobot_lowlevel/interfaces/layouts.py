@@ -10,7 +10,7 @@ import functools
 from collections.abc import Callable, Sequence
 from typing import TypeVar
 
-from evarobot_lowlevel.bag.cdr import Layout
+from evarobot_lowlevel.interfaces.cdr import Layout
 
 F = TypeVar('F', bound=Callable[..., Layout])
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.bag import contract, layouts, view
-from evarobot_lowlevel.bag.cdr import Bytes2D, stamp_fields
-from evarobot_lowlevel.bag.sim_common import (Int64s, Times, estimate_diagnostics, feedforward_of, quaternion_zw,
-                                              robot_of, times, view_times)
+from evarobot_lowlevel.interfaces import contract, layouts, view
+from evarobot_lowlevel.interfaces.cdr import Bytes2D, stamp_fields
+from evarobot_lowlevel.sim.output.common import (Int64s, Times, estimate_diagnostics, feedforward_of, quaternion_zw,
+                                                 robot_of, times, view_times)
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
 Series = dict[str, tuple[Int64s, 'Bytes2D | Sequence[bytes]']]
@@ -103,7 +103,7 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
 
 
 def view_topics(log: SimLog, tm: Times) -> Series:
-    """/tf at the /odom samples (odometry pose, wheel joint positions) and /robot_description (bag/view.py)."""
+    """/tf at the /odom samples (odometry pose, wheel joint positions) and /robot_description (interfaces/view.py)."""
     from evarobot_lowlevel.description.urdf import robot_urdf
 
     robot, payload = robot_of(log)

@@ -13,9 +13,9 @@ from pathlib import Path
 
 from rosbags.interfaces import Qos, QosDurability, QosReliability
 
-from evarobot_lowlevel.bag import contract
-from evarobot_lowlevel.bag.cdr import stamp_fields
-from evarobot_lowlevel.bag.layouts import clock as clock_layout
+from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.interfaces.cdr import stamp_fields
+from evarobot_lowlevel.interfaces.layouts import clock as clock_layout
 from evarobot_lowlevel.bag.reader import _ROSBAGS_ERRORS, describe, open_bag
 from evarobot_lowlevel.errors import BagError
 

@@ -12,8 +12,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from evarobot_lowlevel.bag import contract, layouts
-from evarobot_lowlevel.bag.cdr import Layout, stack, stamp_ns
+from evarobot_lowlevel.interfaces import contract, layouts
+from evarobot_lowlevel.interfaces.cdr import Layout, stack, stamp_ns
 from evarobot_lowlevel.errors import BagError
 
 Columns = dict[str, np.ndarray]

@@ -3,7 +3,7 @@
 A SIGKILL then loses only the piece being computed and the one not yet written (at most 0.5 s of plant
 time with the default settings), and `evarobot recover` turns the BAG.partial-<pid> folder into a bag.
 The finished bag holds message for message what `write_sim_bag(simulate(scenario))` writes: every
-message is encoded by the same vectorised encoder (bag.sim_fast), window by window of bag time, and
+message is encoded by the same vectorised encoder (sim.output.fast), window by window of bag time, and
 written in the same (time, topic) order.
 
 The simulation runs ahead of the writing by `lead` steps: a window is written once every message in it
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evarobot_lowlevel.bag import sim_common, sim_fast
+from evarobot_lowlevel.sim.output import common as sim_common, fast as sim_fast
 from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
 from evarobot_lowlevel.bag.metadata import scenario_custom_data
 from evarobot_lowlevel.bag.writer import _no_interrupts, check_new_bag_path, move_into_place, partial_dir, time_order

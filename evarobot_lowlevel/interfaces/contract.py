@@ -108,7 +108,7 @@ BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 LIVE_TOPICS: tuple[Topic, ...] = (
     Topic('/cmd_vel_unstamped', 'geometry_msgs/msg/Twist', qos(), None),
 )
-# Topics for viewers (bag/view.py): written into every bag from /odom, joint positions and the robot model.
+# Topics for viewers (interfaces/view.py): written into every bag from /odom, joint positions and the robot model.
 VIEW_TOPICS: tuple[Topic, ...] = (
     Topic('/tf', 'tf2_msgs/msg/TFMessage', qos(100), 50.0),
     Topic('/robot_description', 'std_msgs/msg/String', qos(1, transient_local=True), None),

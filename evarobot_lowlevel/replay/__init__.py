@@ -1,0 +1,1 @@
+"""Bags read back as inputs: estimate from a bag, content and plausibility checks, playback timing (no rclpy)."""
