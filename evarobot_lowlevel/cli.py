@@ -27,6 +27,7 @@ COMMANDS = {
     'estimate': 'run an estimator over a recorded bag',
     'play': 'republish a bag onto live ROS 2 topics',
     'recover': 'make a bag readable after its writer was killed',
+    'calibrate': 'the model (motors, friction, wheel radii and separation) from bags of the robot with a known payload',
     'study': 'a Monte Carlo study file (cases x payloads x seeds) as Dask tasks: Parquet and summary tables',
 }
 

@@ -1,0 +1,107 @@
+"""Calibrate a model from bags of the robot with a known payload: every fit that the bags' signals allow."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Sequence
+
+from evarobot_lowlevel.calibration.data import WheelRecord, read_wheel_record
+from evarobot_lowlevel.calibration.electrical import ArmatureFit, ArmatureValues, fit_armature
+from evarobot_lowlevel.calibration.geometry import Geometry, GeometryFit, fit_geometry
+from evarobot_lowlevel.calibration.mechanical import Body, TorqueFit, WheelTorque, fit_torque
+from evarobot_lowlevel.model.params import mass_properties
+
+NO_CURRENT = ('without effort (no measured current) R_a, K_b, the torque scale and the viscous friction are '
+              'not identifiable one by one: only s / R_a (wheel torque per volt) and s eta K_b / R_a + b (the '
+              'total damping) are; and a torque scale error is the same as a heavier robot unless the current is '
+              'measured (calibrate with effort)')
+NO_REFERENCE = ('without a pose reference (--reference-topic) the wheel radii and the separation are not '
+                'identified: the model\'s are kept, and a radius error biases the torque scale (by twice its share)')
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Every fit of one calibration and the model it started from."""
+
+    bags: tuple[str, ...]
+    model: object  # the Scenario whose motor / robot / payload are the model
+    armature: list[ArmatureFit] | None
+    torque: list[TorqueFit] | None
+    geometry: GeometryFit | None
+    notes: tuple[str, ...]
+    seconds: float
+    duration_s: float  # bag time calibrated from
+
+    @property
+    def gear_ratio(self) -> float:
+        """eta of the model (motor turns per wheel turn)."""
+        return float(self.model.motor.gear_ratio)  # type: ignore[attr-defined]
+
+
+def model_geometry(scenario: object) -> Geometry:
+    """The model's geometry: both radii and the separation of `robot.*`."""
+    robot = scenario.robot  # type: ignore[attr-defined]
+    return Geometry(robot.wheel_radius_m, robot.wheel_radius_m, robot.wheel_separation_m)
+
+
+def model_armature(scenario: object) -> ArmatureValues:
+    """The model's armature (R_a, eta K_b, L_a)."""
+    motor = scenario.motor  # type: ignore[attr-defined]
+    return ArmatureValues(motor.resistance_ohm, motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
+                          motor.inductance_h)
+
+
+def model_torque(scenario: object, per_volt: bool) -> WheelTorque:
+    """The model's wheel torque parameters (per volt: s / R_a and s eta K_b / R_a + b)."""
+    motor = scenario.motor  # type: ignore[attr-defined]
+    eta = motor.gear_ratio
+    s, b = eta * motor.torque_constant_nm_per_a, eta**2 * motor.viscous_friction_nm_s_per_rad
+    if per_volt:
+        return WheelTorque(s / motor.resistance_ohm, s * eta * motor.back_emf_constant_v_s_per_rad / motor.resistance_ohm
+                           + b, 0.0)
+    return WheelTorque(s, b, 0.0)
+
+
+def body_of(scenario: object) -> Body:
+    """The known robot (robot.* and payload.* of the model) as the body equations need it."""
+    props = mass_properties(scenario.robot, scenario.payload)  # type: ignore[attr-defined]
+    motor = scenario.motor  # type: ignore[attr-defined]
+    return Body(props.mass_kg, props.d_m, props.inertia_p_kg_m2, motor.gear_ratio**2 * motor.rotor_inertia_kg_m2)
+
+
+def calibrate_records(records: Sequence[WheelRecord], scenario: object, bags: Sequence[str] = ()) -> Calibration:
+    """Fit what the records allow: geometry (with a reference), armature (current and voltage), torque."""
+    start = time.perf_counter()
+    recs = list(records)
+    notes: list[str] = []
+    geometry = armature = torque = None
+    base = model_geometry(scenario)
+    if any(r.reference is not None for r in recs):
+        geometry = fit_geometry(recs, base)
+    else:
+        notes.append(NO_REFERENCE)
+    if not any(r.current_a is not None for r in recs):
+        notes.append(NO_CURRENT)
+    elif not any(r.voltage_v is not None for r in recs):
+        notes.append('without /wheel_voltage R_a, K_b and L_a are not identified (the torque fit needs only current)')
+    else:
+        rates = [r for r in recs if r.current_a is not None and r.voltage_v is not None]
+        armature = fit_armature(rates, model_armature(scenario))
+    if any(r.current_a is not None or r.voltage_v is not None for r in recs):
+        per_volt = not any(r.current_a is not None for r in recs)
+        torque = fit_torque(recs, body_of(scenario), geometry.value if geometry else base,
+                            model_torque(scenario, per_volt), base)
+    seconds = time.perf_counter() - start
+    return Calibration(tuple(bags) or tuple(r.path for r in recs), scenario, armature, torque, geometry,
+                       tuple(notes), seconds, sum(r.duration_s for r in recs))
+
+
+def calibrate_bags(paths: Sequence[str], scenario: object, reference_topic: str | None) -> Calibration:
+    """Read every bag (BagError on a bad one) and calibrate; `seconds` counts reading and fitting."""
+    start = time.perf_counter()
+    motor = scenario.motor  # type: ignore[attr-defined]
+    records = [read_wheel_record(p, motor.gear_ratio * motor.torque_constant_nm_per_a, reference_topic) for p in paths]
+    result = calibrate_records(records, scenario, paths)
+    notes = tuple(dict.fromkeys(n for r in records for n in r.notes)) + result.notes
+    return dataclasses.replace(result, seconds=time.perf_counter() - start, notes=notes)
