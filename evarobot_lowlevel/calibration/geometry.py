@@ -3,7 +3,7 @@
 Differential-drive odometry (docs/model.md, eq. (7) inverted; model/odometry.py): over an interval the
 axle centre advances ds = (r_l dphi_l + r_r dphi_r) / 2 and turns dpsi = (r_r dphi_r - r_l dphi_l) / L.
 Both are linear in p = (r_l, r_r, L) once the second is written r_r dphi_r - r_l dphi_l - L dpsi = 0, so
-the reference's increments (ds from its displacement along the mean heading, dpsi from its yaw) give p by
+the reference's increments (ds from its displacement along the mean heading as an arc, dpsi from its yaw) give p by
 least squares. The two systematic errors of Borenstein's UMBmark follow: E_d = r_r / r_l, E_b = L / L_model.
 """
 
@@ -59,7 +59,8 @@ def _increments(rec: WheelRecord) -> tuple[Array, Array, Array, Array, Array]:
     dphi = np.diff(phi, axis=0)
     x, y, psi = ref.x_m[idx], ref.y_m[idx], ref.yaw_rad[idx]
     mid = 0.5 * (psi[1:] + psi[:-1])
-    ds = np.diff(x) * np.cos(mid) + np.diff(y) * np.sin(mid)
+    # the chord along the mean heading, lengthened to the arc (exact for a constant curvature)
+    ds = (np.diff(x) * np.cos(mid) + np.diff(y) * np.sin(mid)) / np.sinc(np.diff(psi) / (2.0 * np.pi))
     return dphi, ds, np.diff(psi), mid, t
 
 

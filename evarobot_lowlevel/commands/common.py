@@ -14,6 +14,10 @@ from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
 
 NO_TRAJECTORY = 'none'
+CALIBRATION_TRAJECTORY = 'calibrate'  # --trajectory calibrate: the calibration eight (docs/calibration.md)
+# Four 15 s eights of 1.5 m amplitude (inside 3 m x 3 m): both turns, a wide range of wheel speeds and four
+# times the paper eight's acceleration, what `evarobot calibrate` needs; --set changes either value.
+CALIBRATION_EIGHT = {'trajectory.amplitude_m': 1.5, 'trajectory.period_s': 15.0}
 
 # flag dest -> (dotted parameter, flag spelling)
 SCENARIO_FLAGS = {
@@ -45,9 +49,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--noise-std', type=float, metavar='NM', help='disturbance std per wheel, 0 = off')
     parser.add_argument('--noise-sample-time', type=float, metavar='S', help='disturbance hold time')
     parser.add_argument('--estimator', choices=('paper', 'robust'), help='estimator mode')
-    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line', NO_TRAJECTORY),
-                        help='reference; none: start at rest and follow cmd_vel from outside (run: no trajectory '
-                        'node)')
+    parser.add_argument('--trajectory', choices=('eight', 'circle', 'line', CALIBRATION_TRAJECTORY, NO_TRAJECTORY),
+                        help='reference; calibrate: the calibration eight for `evarobot calibrate` (1.5 m, 15 s); '
+                        'none: start at rest and follow cmd_vel from outside (run: no trajectory node)')
     parser.add_argument('--counts-per-rev', type=int, metavar='N',
                         help='encoder counts per wheel turn (44 CPR x 4 x gear 14 = 2464), 0 = ideal')
     parser.add_argument('--velocity-method', choices=('mt', 'difference'), help='driver speed from the counts')
@@ -153,7 +157,8 @@ def no_trajectory(args: argparse.Namespace) -> bool:
 def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> Scenario:
     """Scenario from --params, --set and the flags; a bad value names its flag and its allowed range.
 
-    --trajectory none is a line at 0 m/s: the robot starts at rest where the line starts.
+    --trajectory none is a line at 0 m/s: the robot starts at rest where the line starts; --trajectory
+    calibrate is the eight of CALIBRATION_EIGHT.
     """
     overrides: dict[str, Any] = set_overrides(getattr(args, 'set', None) or [])
     overrides.update(extra or {})
@@ -167,6 +172,10 @@ def scenario_from_args(args: argparse.Namespace, extra: dict[str, Any] | None = 
             overrides[name] = value
     if no_trajectory(args):
         overrides.update({'trajectory.kind': 'line', 'trajectory.speed_mps': 0.0})
+    if getattr(args, 'trajectory', None) == CALIBRATION_TRAJECTORY:
+        overrides['trajectory.kind'] = 'eight'
+        for name, value in CALIBRATION_EIGHT.items():
+            overrides.setdefault(name, value)
     base = load_scenario(args.params) if getattr(args, 'params', None) else Scenario()
     try:
         scenario = base.with_overrides(overrides)

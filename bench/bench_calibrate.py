@@ -1,0 +1,146 @@
+"""`evarobot calibrate` against a plant made different by `plant.*` parameters (issue 29, item 4).
+
+For each mismatch row, seeds FIRST_SEED.. (never tuned on): one 60 s bag of the empty robot from
+`evarobot sim --bag` (the calibration eight CALIBRATION_EIGHT: four 15 s eights of 1.5 m amplitude, inside
+3 m x 3 m; --paper-eight: the paper's one 60 s eight of 6 m), default disturbance, ideal encoders, 1 kHz
+joint_states with effort,
+calibrated with /ground_truth as the pose reference. Prints per row and parameter the plant's true value,
+the mean calibrated value, the mean and worst |error| in % over the seeds, and how many seeds are within
+the issue's target; and the time to calibrate one 60 s bag (read + fit).
+
+    .venv/bin/python bench/bench_calibrate.py [--seeds 10] [--duration 60] [--paper-eight] [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from evarobot_lowlevel.bag.sim_stream import write_sim_bag_streaming
+from evarobot_lowlevel.calibration.fit import calibrate_bags
+from evarobot_lowlevel.commands.common import CALIBRATION_EIGHT  # --trajectory calibrate
+from evarobot_lowlevel.sim.params import Scenario
+
+NOMINAL = Scenario()
+M, RB = NOMINAL.motor, NOMINAL.robot
+FIRST_SEED = 4100
+ROWS: list[tuple[str, dict[str, float]]] = [
+    ('nominal', {}),
+    ('R_a +25 %', {'plant.motor.resistance_ohm': 1.25 * M.resistance_ohm}),
+    ('K_t -10 %', {'plant.motor.torque_constant_nm_per_a': 0.9 * M.torque_constant_nm_per_a}),
+    ('radius left +2 %, right -1 %', {'plant.left.wheel_radius_m': 1.02 * RB.wheel_radius_m,
+                                      'plant.right.wheel_radius_m': 0.99 * RB.wheel_radius_m}),
+    ('separation +3 %', {'plant.robot.wheel_separation_m': 1.03 * RB.wheel_separation_m}),
+    ('friction x2', {'plant.motor.viscous_friction_nm_s_per_rad': 2.0 * M.viscous_friction_nm_s_per_rad}),
+]
+ROWS.append(('all at once', {k: v for _, row in ROWS for k, v in row.items()}))
+ROWS.append(('Coulomb 2 mN m (motor side)', {'plant.motor.coulomb_friction_nm': 0.002}))
+# target: |error| within this share of the truth (issue 29)
+TARGETS = {'R_a': 0.02, 'K_b': 0.02, 'torque scale': 0.02, 'viscous': 0.20, 'radius': 0.002, 'separation': 0.005}
+
+
+def _values(cal) -> dict[str, tuple[float, float]]:  # noqa: ANN001 - a Calibration
+    """Calibrated (left, right) per parameter (wheel side: eta K_b, eta K_t, eta^2 b_m); separation twice."""
+    arm, tq, geo = cal.armature, cal.torque, cal.geometry.value
+    return {'R_a': (arm[0].value.resistance_ohm, arm[1].value.resistance_ohm),
+            'K_b': (arm[0].value.emf_v_s_per_rad, arm[1].value.emf_v_s_per_rad),
+            'torque scale': (tq[0].value.scale, tq[1].value.scale),
+            'viscous': (tq[0].value.viscous_nm_s_per_rad, tq[1].value.viscous_nm_s_per_rad),
+            'radius': (geo.radius_left_m, geo.radius_right_m),
+            'separation': (geo.separation_m, geo.separation_m)}
+
+
+def _truth(sc: Scenario) -> dict[str, tuple[float, float]]:
+    """The plant's (left, right) true values in the same units."""
+    right, left = sc.plant().wheels()
+    sep = sc.mismatch().separation_m(sc.robot)
+    return {'R_a': (left.resistance_ohm, right.resistance_ohm),
+            'K_b': (left.emf_per_rad_s, right.emf_per_rad_s),
+            'torque scale': (left.torque_per_a, right.torque_per_a),
+            'viscous': (left.wheel_viscous, right.wheel_viscous),
+            'radius': (left.radius_m, right.radius_m),
+            'separation': (sep, sep)}
+
+
+def row(overrides: dict[str, float], seeds: int, duration_s: float, folder: Path,
+        trajectory: dict[str, float]) -> tuple[dict, list[float]]:
+    """Per parameter: truth (left), mean calibrated (left), errors (%) of both wheels over the seeds."""
+    errors: dict[str, list[float]] = {k: [] for k in TARGETS}
+    truth_out: dict[str, tuple[float, float]] = {}
+    means: dict[str, list[tuple[float, float]]] = {k: [] for k in TARGETS}
+    times = []
+    coulomb: list[float] = []
+    for s in range(seeds):
+        sc = NOMINAL.with_overrides({**trajectory, **overrides, 'sim.duration_s': duration_s,
+                                     'disturbance.seed': FIRST_SEED + s})
+        bag = folder / f'bag_{len(list(folder.iterdir()))}'
+        write_sim_bag_streaming(bag, sc)
+        cal = calibrate_bags([str(bag)], NOMINAL, '/ground_truth')
+        times.append(cal.seconds)
+        coulomb.extend(t.value.coulomb_nm for t in cal.torque)
+        got, truth = _values(cal), _truth(sc)
+        truth_out = truth
+        for k in TARGETS:
+            means[k].append(got[k])
+            errors[k].extend(100.0 * (g / t - 1.0) for g, t in zip(got[k], truth[k]))
+    table = {k: (truth_out[k], tuple(np.mean(means[k], axis=0)), errors[k]) for k in TARGETS}
+    table['coulomb'] = (sc.plant().wheels()[1].wheel_coulomb, float(np.mean(coulomb)), float(np.std(coulomb)))
+    return table, times
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seeds', type=int, default=10, help='seeds per row (default 10)')
+    parser.add_argument('--duration', type=float, default=60.0, help='bag length, s (default 60)')
+    parser.add_argument('--markdown', action='store_true', help='a markdown table')
+    parser.add_argument('--paper-eight', action='store_true', help="the paper's 60 s eight (6 m) instead of the "
+                        'calibration eight (four 15 s eights of 1.5 m)')
+    args = parser.parse_args(argv)
+    trajectory = {} if args.paper_eight else CALIBRATION_EIGHT
+    shape = "the paper's eight (6 m, 60 s)" if args.paper_eight else 'the calibration eight (1.5 m, 15 s)'
+    print(f'seeds {FIRST_SEED}..{FIRST_SEED + args.seeds - 1}, {args.duration:g} s bags, {shape}, empty robot, '
+          'reference /ground_truth; error = calibrated / truth - 1 over both wheels and every seed')
+    head = ('row', 'parameter', 'truth (left, right)', 'calibrated (mean)', 'mean abs error %', 'max abs error %',
+            'within target')
+    if args.markdown:
+        print('| ' + ' | '.join(head) + ' |')
+        print('|' + '---|' * len(head))
+    else:
+        print(f'{head[0]:30s} {head[1]:13s} {head[2]:>24s} {head[3]:>24s} {head[4]:>12s} {head[5]:>11s} {head[6]:>13s}')
+    all_times: list[float] = []
+    with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
+        for name, overrides in ROWS:
+            table, times = row(overrides, args.seeds, args.duration, Path(tmp), trajectory)
+            all_times.extend(times)
+            c_truth, c_mean, c_std = table.pop('coulomb')
+            for k, (truth, mean, errs) in table.items():
+                abs_err = np.abs(errs)
+                ok = int(np.sum(abs_err <= 100.0 * TARGETS[k]))
+                cells = (name, k, f'{truth[0]:.5g}, {truth[1]:.5g}', f'{mean[0]:.5g}, {mean[1]:.5g}',
+                         f'{abs_err.mean():.3f}', f'{abs_err.max():.3f}',
+                         f'{ok}/{len(errs)} (±{100 * TARGETS[k]:g} %)')
+                if args.markdown:
+                    print('| ' + ' | '.join(cells) + ' |')
+                else:
+                    print(f'{cells[0]:30s} {cells[1]:13s} {cells[2]:>24s} {cells[3]:>24s} {cells[4]:>12s} '
+                          f'{cells[5]:>11s} {cells[6]:>13s}')
+                name = ''
+            coulomb_cells = ('', 'Coulomb N m', f'{c_truth:.4g}', f'{c_mean:.4g} (std {c_std:.2g})', '', '', '')
+            if args.markdown:
+                print('| ' + ' | '.join(coulomb_cells) + ' |')
+            else:
+                print(f'{"":30s} {coulomb_cells[1]:13s} {coulomb_cells[2]:>24s} {coulomb_cells[3]:>24s}')
+            sys.stdout.flush()
+    print(f'calibration of one {args.duration:g} s bag (read + fit): median {statistics.median(all_times):.2f} s, '
+          f'max {max(all_times):.2f} s over {len(all_times)} bags')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
