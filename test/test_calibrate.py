@@ -135,6 +135,14 @@ def test_bag_without_effort_fits_what_it_can(bags: dict[str, Path], tmp_path: Pa
     sc = load_scenario(out)
     assert sc.motor == NOMINAL.motor  # no motor.* without current
     assert abs(sc.robot.wheel_separation_m / (1.03 * RB.wheel_separation_m) - 1) < 0.005
+    cal = calibrate_bags([str(bags['no_effort'])], NOMINAL, '/ground_truth')
+    assert cal.armature is None and all(t.per_volt for t in cal.torque)
+    sc = NOMINAL.with_overrides(ALL)
+    right, left = sc.plant().wheels()
+    for fit, wheel in zip(cal.torque, (left, right)):  # what can be fitted: s / R_a and s eta K_b / R_a + b
+        assert abs(fit.value.scale / (wheel.torque_per_a / wheel.resistance_ohm) - 1) < 0.02
+        damping = wheel.torque_per_a * wheel.emf_per_rad_s / wheel.resistance_ohm + wheel.wheel_viscous
+        assert abs(fit.value.viscous_nm_s_per_rad / damping - 1) < 0.05
     proc = evarobot('calibrate', bags['no_effort'], '--out', tmp_path / 'd.yaml')  # no current, no reference
     assert proc.returncode == 0, proc.stderr
     assert 'pose reference' in proc.stdout

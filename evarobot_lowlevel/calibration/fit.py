@@ -5,12 +5,16 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from evarobot_lowlevel.calibration.data import WheelRecord, read_wheel_record
 from evarobot_lowlevel.calibration.electrical import ArmatureFit, ArmatureValues, fit_armature
 from evarobot_lowlevel.calibration.geometry import Geometry, GeometryFit, fit_geometry
 from evarobot_lowlevel.calibration.mechanical import Body, TorqueFit, WheelTorque, fit_torque
 from evarobot_lowlevel.model.params import mass_properties
+
+if TYPE_CHECKING:
+    from evarobot_lowlevel.sim.params import Scenario
 
 NO_CURRENT = ('without effort (no measured current) R_a, K_b, the torque scale and the viscous friction are '
               'not identifiable one by one: only s / R_a (wheel torque per volt) and s eta K_b / R_a + b (the '
@@ -25,7 +29,7 @@ class Calibration:
     """Every fit of one calibration and the model it started from."""
 
     bags: tuple[str, ...]
-    model: object  # the Scenario whose motor / robot / payload are the model
+    model: Scenario  # its motor, robot and payload are the model
     armature: list[ArmatureFit] | None
     torque: list[TorqueFit] | None
     geometry: GeometryFit | None
@@ -36,25 +40,25 @@ class Calibration:
     @property
     def gear_ratio(self) -> float:
         """eta of the model (motor turns per wheel turn)."""
-        return float(self.model.motor.gear_ratio)  # type: ignore[attr-defined]
+        return float(self.model.motor.gear_ratio)
 
 
-def model_geometry(scenario: object) -> Geometry:
+def model_geometry(scenario: Scenario) -> Geometry:
     """The model's geometry: both radii and the separation of `robot.*`."""
-    robot = scenario.robot  # type: ignore[attr-defined]
+    robot = scenario.robot
     return Geometry(robot.wheel_radius_m, robot.wheel_radius_m, robot.wheel_separation_m)
 
 
-def model_armature(scenario: object) -> ArmatureValues:
+def model_armature(scenario: Scenario) -> ArmatureValues:
     """The model's armature (R_a, eta K_b, L_a)."""
-    motor = scenario.motor  # type: ignore[attr-defined]
+    motor = scenario.motor
     return ArmatureValues(motor.resistance_ohm, motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
                           motor.inductance_h)
 
 
-def model_torque(scenario: object, per_volt: bool) -> WheelTorque:
+def model_torque(scenario: Scenario, per_volt: bool) -> WheelTorque:
     """The model's wheel torque parameters (per volt: s / R_a and s eta K_b / R_a + b)."""
-    motor = scenario.motor  # type: ignore[attr-defined]
+    motor = scenario.motor
     eta = motor.gear_ratio
     s, b = eta * motor.torque_constant_nm_per_a, eta**2 * motor.viscous_friction_nm_s_per_rad
     if per_volt:
@@ -63,14 +67,14 @@ def model_torque(scenario: object, per_volt: bool) -> WheelTorque:
     return WheelTorque(s, b, 0.0)
 
 
-def body_of(scenario: object) -> Body:
+def body_of(scenario: Scenario) -> Body:
     """The known robot (robot.* and payload.* of the model) as the body equations need it."""
-    props = mass_properties(scenario.robot, scenario.payload)  # type: ignore[attr-defined]
-    motor = scenario.motor  # type: ignore[attr-defined]
+    props = mass_properties(scenario.robot, scenario.payload)
+    motor = scenario.motor
     return Body(props.mass_kg, props.d_m, props.inertia_p_kg_m2, motor.gear_ratio**2 * motor.rotor_inertia_kg_m2)
 
 
-def calibrate_records(records: Sequence[WheelRecord], scenario: object, bags: Sequence[str] = ()) -> Calibration:
+def calibrate_records(records: Sequence[WheelRecord], scenario: Scenario, bags: Sequence[str] = ()) -> Calibration:
     """Fit what the records allow: geometry (with a reference), armature (current and voltage), torque."""
     start = time.perf_counter()
     recs = list(records)
@@ -97,10 +101,10 @@ def calibrate_records(records: Sequence[WheelRecord], scenario: object, bags: Se
                        tuple(notes), seconds, sum(r.duration_s for r in recs))
 
 
-def calibrate_bags(paths: Sequence[str], scenario: object, reference_topic: str | None) -> Calibration:
+def calibrate_bags(paths: Sequence[str], scenario: Scenario, reference_topic: str | None) -> Calibration:
     """Read every bag (BagError on a bad one) and calibrate; `seconds` counts reading and fitting."""
     start = time.perf_counter()
-    motor = scenario.motor  # type: ignore[attr-defined]
+    motor = scenario.motor
     records = [read_wheel_record(p, motor.gear_ratio * motor.torque_constant_nm_per_a, reference_topic) for p in paths]
     result = calibrate_records(records, scenario, paths)
     notes = tuple(dict.fromkeys(n for r in records for n in r.notes)) + result.notes

@@ -49,7 +49,7 @@ def per_wheel(cal: Calibration) -> list[tuple[str, str, float, float, float, flo
     rows = []
     if cal.armature:
         left, right = cal.armature
-        motor = model.motor  # type: ignore[attr-defined]
+        motor = model.motor
         for name, unit, attr, m in (('resistance_ohm', 'ohm', 'resistance_ohm', motor.resistance_ohm),
                                     ('emf_per_wheel_rad_s (eta K_b)', 'V s/rad', 'emf_v_s_per_rad',
                                      eta * motor.back_emf_constant_v_s_per_rad),
@@ -58,7 +58,7 @@ def per_wheel(cal: Calibration) -> list[tuple[str, str, float, float, float, flo
                          getattr(right.std, attr)))
     if cal.torque:
         left, right = cal.torque
-        motor = model.motor  # type: ignore[attr-defined]
+        motor = model.motor
         s_model = eta * motor.torque_constant_nm_per_a
         b_model = eta**2 * motor.viscous_friction_nm_s_per_rad
         if left.per_volt:
@@ -73,7 +73,7 @@ def per_wheel(cal: Calibration) -> list[tuple[str, str, float, float, float, flo
                          getattr(right.std, attr)))
     if cal.geometry:
         g, s = cal.geometry.value, cal.geometry.std
-        r_model = model.robot.wheel_radius_m  # type: ignore[attr-defined]
+        r_model = model.robot.wheel_radius_m
         rows.append(('wheel_radius_m', 'm', r_model, g.radius_left_m, s.radius_left_m, g.radius_right_m,
                      s.radius_right_m))
     return rows
@@ -105,10 +105,10 @@ def params_yaml(cal: Calibration) -> str:
         lines.append(f'#   {name} [{unit}]: {_g(m)} | {_g(lv)} +- {_g(ls)} | {_g(rv)} +- {_g(rs)}')
     if cal.geometry:
         g, s = cal.geometry.value, cal.geometry.std
-        lines.append(f'#   wheel_separation_m [m]: {_g(cal.model.robot.wheel_separation_m)} | '  # type: ignore[attr-defined]
+        lines.append(f'#   wheel_separation_m [m]: {_g(cal.model.robot.wheel_separation_m)} | '
                      f'{_g(g.separation_m)} +- {_g(s.separation_m)}')
         lines.append(f'#   UMBmark E_d = r_right / r_left = {_g(g.radius_right_m / g.radius_left_m)}; '
-                     f'E_b = L / L_model = {_g(g.separation_m / cal.model.robot.wheel_separation_m)}')  # type: ignore[attr-defined]
+                     f'E_b = L / L_model = {_g(g.separation_m / cal.model.robot.wheel_separation_m)}')
     if cal.torque and not cal.torque[0].per_volt:
         lines.append('#   Coulomb friction: the model has none; plant.*.coulomb_friction_nm = wheel_coulomb / eta')
     for note in cal.notes:
@@ -132,7 +132,7 @@ def report_text(cal: Calibration) -> str:
         lines.append(f'  {name:40s} {unit:10s} {_g(m):>11s} {_g(lv):>11s} {_g(ls):>9s} {_g(rv):>11s} {_g(rs):>9s}')
     if cal.geometry:
         g, s = cal.geometry.value, cal.geometry.std
-        lines.append(f'  {"wheel_separation_m":40s} {"m":10s} {_g(cal.model.robot.wheel_separation_m):>11s} '  # type: ignore[attr-defined]
+        lines.append(f'  {"wheel_separation_m":40s} {"m":10s} {_g(cal.model.robot.wheel_separation_m):>11s} '
                      f'{_g(g.separation_m):>11s} {_g(s.separation_m):>9s}')
     lines.append('  residual RMS before -> after calibration:')
     if cal.armature:
