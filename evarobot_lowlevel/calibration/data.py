@@ -41,6 +41,7 @@ class WheelRecord:
     voltage_v: Array | None  # mean /wheel_voltage applied over [t_j-1, t_j) (row 0 NaN; None: no voltage)
     reference: PoseTrack | None
     command_v_w: Array | None = None  # the latest /cmd_vel (v m/s, w rad/s) at each sample (None: no commands)
+    voltages_per_sample: float = 1.0  # median /wheel_voltage messages between two samples (1: the control rate)
     notes: tuple[str, ...] = ()
 
     @property
@@ -126,5 +127,6 @@ def read_wheel_record(path: str | Path, torque_per_a: float, reference_topic: st
         command = np.column_stack([inp['v_ref'], inp['w_ref']])
     else:
         notes.append('no /cmd_vel: the torque fit is ordinary least squares, biased by the closed loop')
+    per_sample = float(np.median(count[1:]))
     return WheelRecord(str(path), (stamps - stamps[0]) / 1e9, position, velocity, current, voltage, ref, command,
-                       tuple(notes))
+                       per_sample, tuple(notes))

@@ -90,8 +90,15 @@ def calibrate_records(records: Sequence[WheelRecord], scenario: Scenario, bags: 
     elif not any(r.voltage_v is not None for r in recs):
         notes.append('without /wheel_voltage R_a, K_b and L_a are not identified (the torque fit needs only current)')
     else:
-        rates = [r for r in recs if r.current_a is not None and r.voltage_v is not None]
-        armature = fit_armature(rates, model_armature(scenario))
+        both = [r for r in recs if r.current_a is not None and r.voltage_v is not None]
+        rates = [r for r in both if r.voltages_per_sample == 1.0]
+        if len(rates) < len(both):
+            notes.append('joint_states slower than /wheel_voltage in some bags: the armature recursion needs one '
+                         'voltage per sample (joint_states at the control rate); those bags are left out of it')
+        if rates:
+            armature = fit_armature(rates, model_armature(scenario))
+        else:
+            notes.append('R_a, K_b and L_a are not identified (no bag with joint_states at the control rate)')
     if any(r.current_a is not None or r.voltage_v is not None for r in recs):
         per_volt = not any(r.current_a is not None for r in recs)
         torque = fit_torque(recs, body_of(scenario), geometry.value if geometry else base,
