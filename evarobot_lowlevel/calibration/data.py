@@ -16,6 +16,7 @@ from evarobot_lowlevel.errors import BagError
 Array = NDArray[np.float64]
 POSE_TYPES = ('nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped')
 MIN_SAMPLES = 200  # fewer joint_states than this cannot be calibrated from
+MIN_VOLTAGE_SHARE = 0.99  # share of the samples with a /wheel_voltage before them: else no voltage (NaN: left out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,6 +84,14 @@ def _pose_track(bag: BagData, topic: str, start_ns: int) -> PoseTrack:
     return PoseTrack(topic, t[keep], cols[0], cols[1], np.unwrap(cols[2]))
 
 
+def voltage_one_later(rec: WheelRecord) -> WheelRecord:
+    """The record with each sample's voltage taken from the next sample: for bags whose /wheel_voltage is
+    timed at the end of the period it was applied over (a live recording) instead of at its start."""
+    assert rec.voltage_v is not None
+    later = np.vstack([rec.voltage_v[1:], np.full((1, 2), np.nan)])
+    return dataclasses.replace(rec, voltage_v=later)
+
+
 def read_wheel_record(path: str | Path, torque_per_a: float, reference_topic: str | None) -> WheelRecord:
     """Read one bag. `torque_per_a` is the recording model's eta K_t: effort / it is the measured current.
 
@@ -114,10 +123,10 @@ def read_wheel_record(path: str | Path, torque_per_a: float, reference_topic: st
         notes.append('/joint_states carry no effort (no measured current)')
     voltage = None
     count = np.asarray(inp['volt_count'], np.float64)
-    if count[1:].all():
+    if np.mean(count[1:] > 0) >= MIN_VOLTAGE_SHARE:  # a live bag's first sample or two come before any voltage
         voltage = np.column_stack([inp['volt_left'], inp['volt_right']]) / np.where(count > 0, count, np.nan)[:, None]
     else:
-        notes.append('no /wheel_voltage between some joint_states samples (no voltage)')
+        notes.append('/wheel_voltage missing between many joint_states samples (no voltage)')
     good = np.isfinite(position).all() and np.isfinite(velocity).all()
     if not good:
         raise BagError(f'{path}: /joint_states has non-finite positions or velocities')
@@ -127,6 +136,6 @@ def read_wheel_record(path: str | Path, torque_per_a: float, reference_topic: st
         command = np.column_stack([inp['v_ref'], inp['w_ref']])
     else:
         notes.append('no /cmd_vel: the torque fit is ordinary least squares, biased by the closed loop')
-    per_sample = float(np.median(count[1:]))
+    per_sample = float(np.median(count[1:][count[1:] > 0])) if (count[1:] > 0).any() else 0.0
     return WheelRecord(str(path), (stamps - stamps[0]) / 1e9, position, velocity, current, voltage, ref, command,
                        per_sample, tuple(notes))

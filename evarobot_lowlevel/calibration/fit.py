@@ -7,7 +7,9 @@ import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from evarobot_lowlevel.calibration.data import WheelRecord, read_wheel_record
+import numpy as np
+
+from evarobot_lowlevel.calibration.data import WheelRecord, read_wheel_record, voltage_one_later
 from evarobot_lowlevel.calibration.electrical import ArmatureFit, ArmatureValues, fit_armature
 from evarobot_lowlevel.calibration.geometry import Geometry, GeometryFit, fit_geometry
 from evarobot_lowlevel.calibration.mechanical import Body, TorqueFit, WheelTorque, fit_torque
@@ -74,6 +76,23 @@ def body_of(scenario: Scenario) -> Body:
     return Body(props.mass_kg, props.d_m, props.inertia_p_kg_m2, motor.gear_ratio**2 * motor.rotor_inertia_kg_m2)
 
 
+def _align_voltages(recs: list[WheelRecord], model: ArmatureValues) -> tuple[list[WheelRecord], int]:
+    """Each record with current and voltage at the control rate, its voltages as they fit the armature
+    equation best: as timed (applied from their bag time on) or one sample later; and how many moved."""
+    out, moved = [], 0
+    for rec in recs:
+        if rec.current_a is None or rec.voltage_v is None or rec.voltages_per_sample != 1.0:
+            out.append(rec)
+            continue
+        later = voltage_one_later(rec)
+        rms = [float(np.mean([np.sqrt(np.mean(f.residual_after_v**2)) for f in fit_armature([r], model)]))
+               for r in (rec, later)]
+        before, after = (r if np.isfinite(r) else np.inf for r in rms)  # a fit that failed (a <= 0) is worst
+        moved += after < before
+        out.append(later if after < before else rec)
+    return out, moved
+
+
 def calibrate_records(records: Sequence[WheelRecord], scenario: Scenario, bags: Sequence[str] = ()) -> Calibration:
     """Fit what the records allow: geometry (with a reference), armature (current and voltage), torque."""
     start = time.perf_counter()
@@ -96,6 +115,12 @@ def calibrate_records(records: Sequence[WheelRecord], scenario: Scenario, bags: 
             notes.append('joint_states slower than /wheel_voltage in some bags: the armature recursion needs one '
                          'voltage per sample (joint_states at the control rate); those bags are left out of it')
         if rates:
+            recs, shifted = _align_voltages(recs, model_armature(scenario))
+            if shifted:
+                notes.append(f'/wheel_voltage timed at the end of its period in {shifted} bag(s) (a live '
+                             'recording): taken one sample later')
+            rates = [r for r in recs if r.current_a is not None and r.voltage_v is not None
+                     and r.voltages_per_sample == 1.0]
             armature = fit_armature(rates, model_armature(scenario))
         else:
             notes.append('R_a, K_b and L_a are not identified (no bag with joint_states at the control rate)')

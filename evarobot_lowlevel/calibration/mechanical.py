@@ -113,11 +113,16 @@ def _windows(rec: WheelRecord, body: Body, geometry: Geometry, per_volt: bool,
         assert rec.voltage_v is not None
         # voltage of row j is held over [t_j-1, t_j): a step integral, exact
         dt = np.diff(t)[:, None]
-        cum_drive = np.vstack([np.zeros((1, 2)), np.cumsum(rec.voltage_v[1:] * dt, axis=0)])
+        volt = rec.voltage_v[1:]
+        missing = np.concatenate([[0], np.cumsum(~np.all(np.isfinite(volt), axis=1))])
+        cum_drive = np.vstack([np.zeros((1, 2)), np.cumsum(np.nan_to_num(volt) * dt, axis=0)])
     else:
         assert rec.current_a is not None
         cum_drive = _cumtrapz(t, rec.current_a)
     a, b = edges[:-1], edges[1:]
+    if per_volt:  # windows with a missing voltage are left out
+        full = missing[b] == missing[a]
+        a, b = a[full], b[full]
     m_w = wheel_mass_matrix(body, geometry)
     lhs = (w[b] - w[a]) @ m_w.T - (cum_c[b] - cum_c[a])
     inst = None
