@@ -120,6 +120,9 @@ def test_bad_inputs_are_one_line_and_exit_2(bags: dict[str, Path], tmp_path: Pat
     assert foreign.read_text() == '/**:\n  ros__parameters: {}\n'
     _one_line_error(evarobot('calibrate', bags['cli'], '--out', foreign, '--params', foreign, '--overwrite'),
                     'input')
+    rest = tmp_path / 'rest'
+    assert evarobot('sim', '--trajectory', 'none', '--duration', 2, '--bag', rest).returncode == 0
+    _one_line_error(evarobot('calibrate', rest, '--out', out), 'hardly turn')
     not_a_bag = tmp_path / 'folder'
     not_a_bag.mkdir()
     _one_line_error(evarobot('calibrate', not_a_bag, '--out', out), 'metadata.yaml')

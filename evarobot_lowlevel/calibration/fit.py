@@ -18,6 +18,7 @@ from evarobot_lowlevel.model.params import mass_properties
 if TYPE_CHECKING:
     from evarobot_lowlevel.sim.params import Scenario
 
+MIN_WHEEL_SPEED_RAD_S = 1.0  # a bag whose wheels never turn faster than this identifies nothing
 NO_CURRENT = ('without effort (no measured current) R_a, K_b, the torque scale and the viscous friction are '
               'not identifiable one by one: only s / R_a (wheel torque per volt) and s eta K_b / R_a + b (the '
               'total damping) are; and a torque scale error is the same as a heavier robot unless the current is '
@@ -97,6 +98,10 @@ def calibrate_records(records: Sequence[WheelRecord], scenario: Scenario, bags: 
     """Fit what the records allow: geometry (with a reference), armature (current and voltage), torque."""
     start = time.perf_counter()
     recs = list(records)
+    fastest = max(float(np.max(np.abs(r.velocity_rad_s))) for r in recs)
+    if fastest < MIN_WHEEL_SPEED_RAD_S:
+        raise ValueError(f'the wheels hardly turn (at most {fastest:.3g} rad/s): calibration needs a moving robot '
+                         '(e.g. evarobot sim/run --trajectory calibrate)')
     notes: list[str] = []
     geometry = armature = torque = None
     base = model_geometry(scenario)

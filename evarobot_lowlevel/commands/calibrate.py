@@ -10,9 +10,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 
-from evarobot_lowlevel.commands.paths import add_overwrite, check_output, nonempty, replacing, write_text_atomic
+from evarobot_lowlevel.commands.paths import (Output, add_overwrite, check_output, nonempty, replacing,
+                                              write_text_atomic)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,7 +46,8 @@ def _figure_ours(path: Path) -> bool:
     return head.startswith(b'\x89PNG\r\n\x1a\n') and SOFTWARE.encode() in head
 
 
-def _check(path: str, flag: str, overwrite: bool, inputs: list[str], others: list, ours) -> object:  # noqa: ANN001
+def _check(path: str, flag: str, overwrite: bool, inputs: list[str], others: list[Output],
+           ours: Callable[[Path], bool]) -> Output:
     """check_output, with --overwrite also for a file of ours that check_output does not recognise."""
     p = Path(path)
     mine = overwrite and p.is_file() and not p.is_symlink() and ours(p)
@@ -86,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
 
     for bag in args.bags:
         require_bag(Path(bag))
+    import numpy as np
+
     from evarobot_lowlevel.calibration.fit import calibrate_bags
     from evarobot_lowlevel.calibration.output import params_yaml, report_text
     from evarobot_lowlevel.sim.params import load_scenario
@@ -93,11 +98,14 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.params, {'payload.mass_kg': args.payload})
     try:
         cal = calibrate_bags(args.bags, scenario, args.reference_topic)
+    except np.linalg.LinAlgError:
+        raise ParameterError('cannot calibrate: the bags do not identify the parameters (singular equations): '
+                             'drive more, e.g. --trajectory calibrate') from None
     except ValueError as err:
         raise ParameterError(f'cannot calibrate: {err}') from None
     text = params_yaml(cal)
     _check_loads(text)
-    with replacing(outputs):  # type: ignore[arg-type]
+    with replacing(outputs):
         write_text_atomic(args.out, text)
         if args.figure:
             from evarobot_lowlevel.calibration.figure import residual_figure
