@@ -9,6 +9,12 @@ the mean calibrated value, the mean and worst |error| in % over the seeds, and h
 the issue's target; and the time to calibrate one 60 s bag (read + fit).
 
     .venv/bin/python bench/bench_calibrate.py [--seeds 10] [--duration 60] [--paper-eight] [--markdown]
+
+--after: the estimator before and after calibration instead. Per row and seed a calibration bag as above,
+calibrated; then the paper's run (payload 5 kg, figure eight, 60 s, seed + 1000) of the same plant (every
+plant.* value set to the truth) with the model of config/evarobot.yaml (before) and with the calibrated
+params file (after), with and without effort: mean payload error from 20 s and the 95 % interval's
+time-coverage, over the seeds.
 """
 
 from __future__ import annotations
@@ -93,6 +99,57 @@ def row(overrides: dict[str, float], seeds: int, duration_s: float, folder: Path
     return table, times
 
 
+AFTER_ROWS = ('R_a +25 %', 'K_t -10 %', 'radius left +2 %, right -1 %', 'separation +3 %', 'all at once')
+TRUTH_KEYS = {'plant.motor.resistance_ohm': M.resistance_ohm, 'plant.motor.inductance_h': M.inductance_h,
+              'plant.motor.torque_constant_nm_per_a': M.torque_constant_nm_per_a,
+              'plant.motor.back_emf_constant_v_s_per_rad': M.back_emf_constant_v_s_per_rad,
+              'plant.motor.rotor_inertia_kg_m2': M.rotor_inertia_kg_m2,
+              'plant.motor.viscous_friction_nm_s_per_rad': M.viscous_friction_nm_s_per_rad,
+              'plant.robot.wheel_radius_m': RB.wheel_radius_m, 'plant.robot.wheel_separation_m': RB.wheel_separation_m}
+
+
+def after(seeds: int, folder: Path, markdown: bool) -> None:
+    """Payload error and coverage of the estimator with the model before and after calibration."""
+    from evarobot_lowlevel.calibration.output import params_yaml
+    from evarobot_lowlevel.sim.batch import simulate_batch
+    from evarobot_lowlevel.sim.params import load_scenario
+
+    head = ('row', 'effort', 'payload error kg before -> after', 'coverage before -> after')
+    print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
+    for name, overrides in ROWS:
+        if name not in AFTER_ROWS:
+            continue
+        truth = {**TRUTH_KEYS, **overrides}  # the plant, every value explicit: the calibrated model must not move it
+        runs = {True: ([], []), False: ([], [])}
+        for s in range(seeds):
+            sc = NOMINAL.with_overrides({**CALIBRATION_EIGHT, **overrides, 'disturbance.seed': FIRST_SEED + s})
+            bag = folder / f'after_{len(list(folder.iterdir()))}'
+            write_sim_bag_streaming(bag, sc)
+            params = bag.with_suffix('.yaml')
+            params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
+            calibrated = load_scenario(params)
+            for effort in (True, False):
+                test = {**truth, 'payload.mass_kg': 5.0, 'disturbance.seed': FIRST_SEED + 1000 + s,
+                        'joint_states.effort': effort}
+                runs[effort][0].append(NOMINAL.with_overrides(test))
+                runs[effort][1].append(calibrated.with_overrides(test))
+        for effort, (before, after_) in runs.items():
+            figs = []
+            for scs in (before, after_):
+                est = simulate_batch(scs).estimates
+                err, cov = [], []
+                for e in est:
+                    late = e.time_s >= 20.0
+                    d = e.payload_kg[late] - 5.0
+                    err.append(float(np.mean(d)))
+                    cov.append(float(np.mean(np.abs(d) <= 1.96 * e.mass_std_kg[late])))
+                figs.append((np.mean(err), np.mean(cov)))
+            cells = (name, 'yes' if effort else 'no', f'{figs[0][0]:+.2f} -> {figs[1][0]:+.2f}',
+                     f'{100 * figs[0][1]:.0f} % -> {100 * figs[1][1]:.0f} %')
+            print(('| ' + ' | '.join(cells) + ' |') if markdown else ' ; '.join(cells))
+            sys.stdout.flush()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -101,7 +158,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--markdown', action='store_true', help='a markdown table')
     parser.add_argument('--paper-eight', action='store_true', help="the paper's 60 s eight (6 m) instead of the "
                         'calibration eight (four 15 s eights of 1.5 m)')
+    parser.add_argument('--after', action='store_true', help='the estimator before and after calibration (see above)')
     args = parser.parse_args(argv)
+    if args.after:
+        with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
+            after(args.seeds, Path(tmp), args.markdown)
+        return 0
     trajectory = {} if args.paper_eight else CALIBRATION_EIGHT
     shape = "the paper's eight (6 m, 60 s)" if args.paper_eight else 'the calibration eight (1.5 m, 15 s)'
     print(f'seeds {FIRST_SEED}..{FIRST_SEED + args.seeds - 1}, {args.duration:g} s bags, {shape}, empty robot, '
