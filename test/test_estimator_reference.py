@@ -9,17 +9,13 @@ from dds_domains import free_domain
 
 import pytest
 
-from test_nodes_harness import Nodes, Probe
+from test_nodes_harness import Nodes, Probe, estimator_fed_by_probe, steady_wheels
 
 pytest.importorskip('rclpy')
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 
-from evarobot_lowlevel.interfaces import contract  # noqa: E402
 from evarobot_lowlevel.nodes import messages  # noqa: E402
-from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -34,15 +30,8 @@ def test_samples_without_their_cmd_vel_are_left_out_and_counted(tmp_path) -> Non
     domain = free_domain()
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     try:
-        nodes.start('estimator_node', {'joint_states.rate_hz': 100.0, 'reference_wait_s': 0.5})
-        diags: list[dict[str, str]] = []
-        probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
-            SLOW_QOS)
-        js_pub = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
-        cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', STEP_QOS)
-        assert probe.spin_until(lambda: js_pub.get_subscription_count() >= 1 and cmd_pub.get_subscription_count() >= 1,
-                                30), nodes.log('estimator_node')
+        diags, js_pub, cmd_pub = estimator_fed_by_probe(
+            nodes, probe, {'joint_states.rate_hz': 100.0, 'reference_wait_s': 0.5})
         # Stamps on the node's clock (wall time: the node is not on sim time), as a graph's are: a cmd_vel stamp
         # far from it would be timed by its arrival.
         t_ns = [time.time_ns()]
@@ -55,11 +44,7 @@ def test_samples_without_their_cmd_vel_are_left_out_and_counted(tmp_path) -> Non
                     messages.set_stamp(cmd.header.stamp, t_ns[0])
                     cmd.twist.linear.x = 0.2 + 0.05 * (i % 50) / 50
                     cmd_pub.publish(cmd)
-                js = JointState()
-                messages.set_stamp(js.header.stamp, t_ns[0])
-                js.name = list(messages.JOINT_NAMES)
-                js.position, js.velocity, js.effort = [0.0, 0.0], [2.0, 2.0], [0.1, 0.1]
-                js_pub.publish(js)
+                js_pub.publish(steady_wheels(t_ns[0]))
                 probe.spin_until(lambda: False, PERIOD_NS * 1e-9)
 
         send(200, cmd_vel=True)

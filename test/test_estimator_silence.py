@@ -8,17 +8,13 @@ from dds_domains import free_domain
 
 import pytest
 
-from test_nodes_harness import Nodes, Probe
+from test_nodes_harness import Nodes, Probe, estimator_fed_by_probe, steady_wheels
 
 pytest.importorskip('rclpy')
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 
-from evarobot_lowlevel.interfaces import contract  # noqa: E402
 from evarobot_lowlevel.nodes import messages  # noqa: E402
-from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS  # noqa: E402
 
 PERIOD_NS = 10_000_000  # joint_states every 10 ms, stamped as they are sent
 LINE = 'no joint_states for'
@@ -30,15 +26,8 @@ def test_joint_states_that_stop_while_cmd_vel_comes_are_said_once(tmp_path) -> N
     domain = free_domain()
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     try:
-        nodes.start('estimator_node', {'joint_states.rate_hz': 100.0, 'joint_states_silence_s': 2.0})
-        diags: list[dict[str, str]] = []
-        probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
-            {kv.key: kv.value for kv in s.values} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
-            SLOW_QOS)
-        js_pub = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
-        cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', STEP_QOS)
-        assert probe.spin_until(lambda: js_pub.get_subscription_count() >= 1 and cmd_pub.get_subscription_count() >= 1,
-                                30), nodes.log('estimator_node')
+        diags, js_pub, cmd_pub = estimator_fed_by_probe(
+            nodes, probe, {'joint_states.rate_hz': 100.0, 'joint_states_silence_s': 2.0})
         t_ns = [1_000_000_000]
 
         def send(seconds: float, joint_states: bool) -> None:
@@ -49,11 +38,7 @@ def test_joint_states_that_stop_while_cmd_vel_comes_are_said_once(tmp_path) -> N
                 cmd.twist.linear.x = 0.2
                 cmd_pub.publish(cmd)
                 if joint_states:
-                    js = JointState()
-                    messages.set_stamp(js.header.stamp, t_ns[0])
-                    js.name = list(messages.JOINT_NAMES)
-                    js.position, js.velocity, js.effort = [0.0, 0.0], [2.0, 2.0], [0.1, 0.1]
-                    js_pub.publish(js)
+                    js_pub.publish(steady_wheels(t_ns[0]))
                 probe.spin_until(lambda: False, PERIOD_NS * 1e-9)
 
         send(1.5, joint_states=True)

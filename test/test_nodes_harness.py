@@ -129,6 +129,41 @@ def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
     return stamps, est, truth
 
 
+def estimator_fed_by_probe(nodes: Nodes, probe: Probe, params: dict[str, Any]):
+    """estimator_node alone, the probe its plant and trajectory: (the estimator's /diagnostics values as they
+    come, a joint_states publisher, a cmd_vel publisher), returned once the estimator has matched both."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import TwistStamped
+    from sensor_msgs.msg import JointState
+
+    from evarobot_lowlevel.interfaces import contract
+    from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
+
+    nodes.start('estimator_node', params)
+    diags: list[dict[str, str]] = []
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
+        {kv.key: kv.value for kv in s.values} for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
+        SLOW_QOS)
+    js_pub = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
+    cmd_pub = probe.node.create_publisher(TwistStamped, 'cmd_vel', STEP_QOS)
+    assert probe.spin_until(lambda: js_pub.get_subscription_count() >= 1 and cmd_pub.get_subscription_count() >= 1,
+                            30), nodes.log('estimator_node')
+    return diags, js_pub, cmd_pub
+
+
+def steady_wheels(t_ns: int):
+    """A joint_states sample stamped t_ns: both wheels at 2 rad/s with 0.1 N m of effort."""
+    from sensor_msgs.msg import JointState
+
+    from evarobot_lowlevel.nodes import messages
+
+    js = JointState()
+    messages.set_stamp(js.header.stamp, t_ns)
+    js.name = list(messages.JOINT_NAMES)
+    js.position, js.velocity, js.effort = [0.0, 0.0], [2.0, 2.0], [0.1, 0.1]
+    return js
+
+
 def watch_diagnostics(probe: Probe) -> dict[str, dict[str, str]]:
     """The latest /diagnostics values of the estimator and of the plant (keys 'estimator', 'plant'): what a
     failing estimate test says about its input (lost samples, command timeouts)."""
