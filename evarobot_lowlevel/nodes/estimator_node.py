@@ -139,13 +139,16 @@ class EstimatorNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _read_ns(self) -> int:
+        """The stamp of the input being read: the newest waiting joint_states sample, else the latest used (0
+        before any)."""
+        return self.pending[-1][0] if self.pending else self.last_stamp_ns
+
     def _input_ns(self) -> int:
-        """The time of the input being read: the newest joint_states stamp, else the clock. A cmd_vel stamp
-        near it or near the clock is this graph's, so an estimator seconds behind its clock (/clock is read
-        at depth 1) still pairs its backlog of cmd_vel by stamp."""
-        if self.pending:
-            return self.pending[-1][0]
-        return self.last_stamp_ns or self.get_clock().now().nanoseconds
+        """The time of the input being read (`_read_ns`), else the clock. A cmd_vel stamp near it or near the
+        clock is this graph's, so an estimator seconds behind its clock (/clock is read at depth 1) still
+        pairs its backlog of cmd_vel by stamp."""
+        return self._read_ns() or self.get_clock().now().nanoseconds
 
     def _on_wait_timer(self) -> None:
         self.free.begin()
@@ -163,7 +166,7 @@ class EstimatorNode(Node):
             if t_ns is None:  # timed by arrival: at the input being read, not at the clock's time, which a
                 # node behind its graph reads ahead of its backlog (it would push out the stamped cmd_vel behind)
                 self.arrival_timed += 1
-                t_ns = self.pending[-1][0] if self.pending else self.last_stamp_ns
+                t_ns = self._read_ns()
             self.cmd.add(t_ns, v, w)
             self._drain(force=False)
         finally:
