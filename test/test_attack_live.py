@@ -6,7 +6,8 @@ the supply; well-formed +-12 V answering each step) and a second joint_states pu
 that no applied voltage is beyond the supply, no forged command is applied, the plant's time never runs
 ahead of the wall clock (beyond its documented pacing slack) and does not freeze, the forger is named
 (node and GID) on /diagnostics within 1 s and the status is OK again within 2 s after it went, and the drop
-is counted under its reason. Then the parameter meaning checks, over the parameter services.
+is counted under its reason. Then the parameter meaning checks, over the parameter services. A recorder
+records the whole graph meanwhile; at the end its bag holds every joint_states sample, and nothing was lost.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ class Graph:
         self.js: list[tuple[int, float]] = []  # (stamp ns, arrival monotonic s)
         self.volts: list[tuple[float, float, float]] = []  # (left V, right V, arrival)
         self.guard: list[tuple[float, DiagnosticStatus]] = []  # (arrival, command guard status)
+        self.recorder: list[str] = []  # the recorder's status messages
         node = probe.node
         node.create_subscription(JointState, 'joint_states', self._on_js, STEP_QOS)
         node.create_subscription(Float64MultiArray, 'wheel_voltage',
@@ -55,6 +57,7 @@ class Graph:
     def _on_diag(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
         self.guard.extend((now, s) for s in msg.status if s.name == GUARD)
+        self.recorder.extend(s.message for s in msg.status if 'recorder' in s.name)
 
     def spin(self, seconds: float) -> None:
         self.probe.spin_until(lambda: False, seconds)
@@ -69,11 +72,12 @@ def graph(tmp_path_factory):
     params = {'use_sim_time': True, 'sim.duration_s': 600.0, 'trajectory.kind': 'line',
               'disturbance.std_nm': 0.0}
     try:
+        nodes.start('recorder_node', {'bag_path': str(tmp / 'bag'), 'use_sim_time': True})
         nodes.start('controller_node', {**params, 'sync_cmd_vel': False})
         nodes.start('plant_node', {**params, 'mode': 'realtime', 'wait_for_subscribers': 2,
                                    'lockstep_timeout_s': 0.05})
         assert probe.spin_until(lambda: len(view.js) > 500, 120), nodes.log('plant_node')
-        yield nodes, view
+        yield nodes, view, tmp / 'bag'
     finally:
         nodes.stop()
         probe.close()
@@ -172,7 +176,7 @@ def _attack(graph, name: str, topic: str, case: str) -> tuple[float, float]:
     import subprocess
     import sys
 
-    nodes, view = graph
+    nodes, view = graph[:2]
     proc = subprocess.Popen([sys.executable, '-c', FORGER, name, topic, case], env=nodes.env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     times: dict[str, float] = {}
@@ -192,7 +196,7 @@ def _attack(graph, name: str, topic: str, case: str) -> tuple[float, float]:
 
 def _check_common(graph, name: str, start: float, end: float, topic: str) -> dict[str, str]:
     """Named within 1 s, OK within 2 s after, plant never ahead of the wall clock and not frozen."""
-    nodes, view = graph
+    nodes, view = graph[:2]
     view.probe.spin_until(lambda: any(t > end and s.level == DiagnosticStatus.OK for t, s in view.guard), 3.0)
     errors = [(t, s) for t, s in view.guard if start - 0.5 <= t <= end and s.level == DiagnosticStatus.ERROR
               and ' (gid ' in _values(s)[f'strangers_{topic}']]
@@ -231,7 +235,7 @@ def _check_common(graph, name: str, start: float, end: float, topic: str) -> dic
 @pytest.mark.parametrize('case', list(CASES))
 def test_forged_commands_are_dropped_named_and_cleared(graph, case):
     reason, forged = CASES[case]
-    nodes, view = graph
+    nodes, view = graph[:2]
     before = int(_values(view.guard[-1][1])[f'dropped_{reason}']) if view.guard else 0
     n_volts = len(view.volts)
     name = f'forger_{case}'
@@ -244,7 +248,7 @@ def test_forged_commands_are_dropped_named_and_cleared(graph, case):
 
 
 def test_second_joint_states_publisher_is_named_and_does_not_freeze_the_plant(graph):
-    nodes, view = graph
+    nodes, view = graph[:2]
     start, end = _attack(graph, 'forger_joint_states', 'joint_states', 'joint_states')
     _check_common(graph, 'forger_joint_states', start, end, 'joint_states')
     # After the forger has gone the controller answers again: commands are applied.
@@ -254,7 +258,7 @@ def test_second_joint_states_publisher_is_named_and_does_not_freeze_the_plant(gr
 
 
 def _set(graph, node: str, name: str, value) -> tuple[bool, str]:
-    nodes, view = graph
+    nodes, view = graph[:2]
     client = view.probe.node.create_client(SetParameters, f'/{node}/set_parameters')
     try:
         # Matched both ways before the request (test_node_params.py: else its reply can be lost).
@@ -289,3 +293,31 @@ def test_meaningless_parameters_are_refused_with_a_reason(graph, node, name, val
 
 def test_a_meaningful_limit_is_accepted(graph):
     assert _set(graph, 'controller', 'limits.linear_max_velocity_mps', 1.5) == (True, '')
+
+
+def _lost_reliable(message: str) -> dict[str, int]:
+    """Topic -> count of a recorder status's losses, but /clock: best effort by ROS convention (ClockQoS, keep
+    last 1), so a loaded machine drops some before any reader sees them; every message's stamp has its time."""
+    if ' messages lost: ' not in message:
+        return {}
+    pairs = (item.rsplit(' ', 1) for item in message.split(': ', 1)[1].split(', '))
+    return {topic: int(n) for topic, n in pairs if topic != '/clock' and int(n)}
+
+
+def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
+    """Last in the module: the recorder, stopped by SIGINT, lost nothing and its bag reads back complete."""
+    import signal
+
+    from evarobot_lowlevel.bag.reader import read_bag
+
+    nodes, view, bag = graph
+    assert view.recorder, 'no recorder status on /diagnostics'
+    lost = [m for m in view.recorder if _lost_reliable(m)]
+    assert not lost, lost[-3:]
+    recorder = nodes.procs['recorder_node']
+    recorder.send_signal(signal.SIGINT)
+    recorder.wait(timeout=10)
+    js = read_bag(bag, ['/joint_states']).topics['/joint_states']
+    # The recorder subscribed before the probe, so it holds at least what the probe received (forged samples
+    # of the second publisher included), up to the last few in flight when the recorder stopped.
+    assert js.count >= len(view.js) - 100, (js.count, len(view.js), nodes.log('recorder_node')[-2000:])
