@@ -27,8 +27,11 @@ $(STAMP): setup.py requirements-ros.txt requirements-dev.txt
 demo: install
 	$(VENV)/bin/evarobot demo --out $(OUT)/demo
 
+# The fast tier runs on TEST_JOBS processes (pytest-xdist), a file's tests in one of them.
+TEST_JOBS ?= 2
+
 test: install
-	$(PY) -m pytest -q -m "$(FAST)" test
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "$(FAST)" test
 
 test-all: install
 	$(PY) -m pytest -q test

@@ -62,15 +62,20 @@ def _release_domains():
     release_all()
 
 
-WARM_UP = """
+# The kernels the tests reach, one child process each, compiled side by side (numba compiles a kernel in
+# one thread; each of these inlines its callees, so they share no work): the offline loop with either
+# estimator, batch mode, and what every node warms at its start (nodes/warm.py).
+_SHORT = """
 from evarobot_lowlevel.sim.params import Scenario
-from evarobot_lowlevel.sim.run import simulate
-from evarobot_lowlevel.sim.batch import simulate_batch
 short = Scenario().with_overrides({'sim.duration_s': 0.05})
-simulate(short)
-simulate(short.with_overrides({'estimator.mode': 'paper'}))
-simulate_batch([short, short])
 """
+WARM_UP_PARTS = {
+    'offline robust': _SHORT + 'from evarobot_lowlevel.sim.run import simulate\nsimulate(short)\n',
+    'offline paper': _SHORT + "from evarobot_lowlevel.sim.run import simulate\n"
+                              "simulate(short.with_overrides({'estimator.mode': 'paper'}))\n",
+    'batch': _SHORT + 'from evarobot_lowlevel.sim.batch import simulate_batch\nsimulate_batch([short, short])\n',
+    'nodes': _SHORT + 'from evarobot_lowlevel.nodes.warm import warm_kernels\nwarm_kernels(short)\n',
+}
 
 # Test tiers. `make test` runs the fast tier (no mark); `make test-all` runs every tier.
 #   ros:       starts rclpy nodes or a DDS graph (subprocess or in process)
@@ -177,41 +182,87 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.timeout(longest))
 
 
+def warm_up(say, parts: dict[str, str] | None = None, jobs: int | None = None) -> bool:
+    """Compile `parts` (default WARM_UP_PARTS) in child processes, `jobs` at a time (default: the cores),
+    with a line every WARM_UP_TICK_S seconds while it lasts; whether every part finished."""
+    parts = dict(WARM_UP_PARTS if parts is None else parts)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(parts)))
+    start = time.monotonic()
+    pending, running, failed = list(parts), {}, []
+    said = False
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                name = pending.pop(0)
+                running[name] = subprocess.Popen([PYTHON, '-c', parts[name]], cwd=ROOT, stdout=subprocess.DEVNULL,
+                                                 stderr=subprocess.PIPE, text=True)
+            deadline = time.monotonic() + WARM_UP_TICK_S
+            while running and time.monotonic() < deadline and not any(p.poll() is not None for p in running.values()):
+                time.sleep(0.2)
+            for name in [n for n, p in running.items() if p.poll() is not None]:
+                proc = running.pop(name)
+                if proc.returncode:
+                    failed.append(f'{name}: {(proc.stderr.read() if proc.stderr else "").strip().splitlines()[-1:]}')
+            elapsed = time.monotonic() - start
+            if elapsed > WARM_UP_TIMEOUT_S:
+                say(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
+                return False
+            if running and time.monotonic() >= deadline:
+                done = len(parts) - len(pending) - len(running)
+                say(f'compiling the numba kernels for the tests ({", ".join(running)}; {done} of {len(parts)} '
+                    f'done), {elapsed:.0f} s so far ...')
+                said = True
+    finally:
+        for proc in running.values():  # Ctrl-C or the time limit while compiling
+            proc.kill()
+            proc.wait()
+    if failed:
+        say('warming the kernels failed (the tests will say why): ' + '; '.join(failed))
+    elif said:
+        say(f'kernels compiled in {time.monotonic() - start:.0f} s')
+    return not failed
+
+
+def _files_named(config: pytest.Config) -> set[Path]:
+    """The test files the command line names (folders searched), before any -m or -k selection."""
+    files: set[Path] = set()
+    for arg in config.args:
+        path = Path(config.invocation_params.dir, arg.split('::', 1)[0])
+        if path.is_dir():
+            files.update(path.rglob('test_*.py'))
+        elif path.suffix == '.py':
+            files.add(path)
+    return files
+
+
+def _say(config: pytest.Config):
+    reporter = config.pluginmanager.get_plugin('terminalreporter')
+    return reporter.write_line if reporter is not None else print
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Under pytest-xdist (`-n N`), the controller compiles before its workers start, for the files named on
+    the command line (it collects no tests itself), and the workers compile nothing."""
+    config = session.config
+    if hasattr(config, 'workerinput') or not getattr(config.option, 'numprocesses', None):
+        return
+    if config.option.collectonly or not any(needs_kernels(path) for path in _files_named(config)):
+        return
+    warm_up(_say(config))
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtestloop(session: pytest.Session) -> None:
     """Compile the numba kernels once, before the first test, when a selected test needs them (a cold
     cache on a loaded machine takes minutes; later processes load them from the cache). Outside every
     test's timeout; a selection that needs none (most of the fast tier) compiles nothing."""
-    if session.config.option.collectonly:
+    config = session.config
+    if config.option.collectonly or hasattr(config, 'workerinput'):  # an xdist worker: its controller did
         return
     if not any(needs_kernels(path) for path in {Path(str(item.path)) for item in session.items}):
         return
-    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
-    say = reporter.write_line if reporter is not None else print
-    start = time.monotonic()
-    proc = subprocess.Popen([PYTHON, '-c', WARM_UP], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    said = False
-    try:
-        while True:
-            try:
-                proc.wait(timeout=WARM_UP_TICK_S)
-                break
-            except subprocess.TimeoutExpired:
-                elapsed = time.monotonic() - start
-                if elapsed > WARM_UP_TIMEOUT_S:
-                    proc.kill()
-                    proc.wait()
-                    say(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
-                    return
-                say(f'compiling the numba kernels for the tests that start processes (not all in the cache '
-                    f'yet), {elapsed:.0f} s so far ...')
-                said = True
-    finally:
-        if proc.poll() is None:  # Ctrl-C while compiling
-            proc.kill()
-            proc.wait()
-    if said:
-        say(f'kernels compiled in {time.monotonic() - start:.0f} s')
+    warm_up(_say(config))
 
 
 def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:

@@ -74,3 +74,19 @@ def test_config_is_strict_and_bounded_and_make_names_both_tiers() -> None:
     assert f'FAST := {FAST}' in makefile and '-m "$(FAST)" test' in makefile
     assert '\ntest-all: install\n\t$(PY) -m pytest -q test\n' in makefile
     assert (ROOT / '.ci' / 'run').read_text().rstrip().endswith('make test-all')
+
+
+@pytest.mark.timeout(60)
+def test_warm_up_compiles_its_parts_side_by_side_and_says_when_one_fails(tmp_path: Path) -> None:
+    from conftest import warm_up
+
+    def part(name: str, code: str = '') -> str:  # a child that notes when it ran
+        return (f'import time, pathlib\nt = time.monotonic()\ntime.sleep(1.0)\n{code}\n'
+                f'pathlib.Path({str(tmp_path / name)!r}).write_text(f"{{t}} {{time.monotonic()}}")\n')
+
+    said: list[str] = []
+    assert warm_up(said.append, {'a': part('a'), 'b': part('b')}, jobs=2)
+    (a0, a1), (b0, b1) = (map(float, (tmp_path / n).read_text().split()) for n in 'ab')
+    assert a0 < b1 and b0 < a1, 'the two parts did not overlap'
+    assert not warm_up(said.append, {'ok': part('c'), 'bad': 'raise SystemExit("no compiler here")'}, jobs=1)
+    assert (tmp_path / 'c').exists() and 'bad' in said[-1] and 'no compiler here' in said[-1], said
