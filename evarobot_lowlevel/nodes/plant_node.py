@@ -34,6 +34,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.interfaces.odom_covariance import OdomNoise
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_state, odometry_update
 from evarobot_lowlevel.model.params import payload_changes
@@ -105,6 +106,7 @@ class PlantNode(Node):
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
+        self.odom_noise = OdomNoise.from_flat(sc.to_flat(), self.odom_every * sc.sim.control_period_s)
 
         self.held = (0.0, 0.0)  # last command [left, right] V
         self.last_cmd_step = 0  # plant step of the last command received
@@ -425,7 +427,11 @@ class PlantNode(Node):
             st = self.plant.state
             self.pub_gt.publish(self._odometry(stamp_ns, st[0], st[1], st[2], st[3], st[4]))
             o = self.odom
-            self.pub_odom.publish(self._odometry(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *self.odom_vw))
+            odom = self._odometry(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *self.odom_vw)
+            wheels = (self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
+            pose_cov, twist_cov = self.odom_noise.covariances(*self.odom_vw, wheels)
+            odom.pose.covariance, odom.twist.covariance = pose_cov[0], twist_cov[0]
+            self.pub_odom.publish(odom)
 
     @staticmethod
     def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.interfaces.odom_covariance import OdomNoise
 from evarobot_lowlevel.model.params import PayloadParams, RobotParams
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
@@ -41,7 +42,7 @@ def times(log: SimLog) -> Times:
     n = len(log.time_s)
     period_ns = int(round(log.period_s * 1e9))
     step_ns = np.arange(n, dtype=np.int64) * period_ns
-    decimation = max(1, int(round(0.02 / log.period_s)))
+    decimation = slow_decimation(log.period_s)
     est_ns = seconds_to_ns(log.estimates.time_s)
     diag_ns, diag_rows = diagnostic_times(est_ns, int(step_ns[-1]) if n else 0)
     return Times(
@@ -52,6 +53,17 @@ def times(log: SimLog) -> Times:
         diag_ns=diag_ns,
         diag_rows=diag_rows,
     )
+
+
+def slow_decimation(period_s: float) -> int:
+    """Steps between two samples of the 50 Hz topics."""
+    return max(1, int(round(0.02 / period_s)))
+
+
+def odom_covariances(log: SimLog, rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """/odom's (pose, twist) covariances at steps `rows`, as the plant node gives them (interfaces/odom_covariance.py)."""
+    noise = OdomNoise.from_flat(log.scenario, slow_decimation(log.period_s) * log.period_s)
+    return noise.covariances(log.odom[rows, 3], log.odom[rows, 4], log.joint_pos_rad[rows])
 
 
 def diagnostic_times(est_ns: Int64s, end_ns: int) -> tuple[Int64s, NDArray[np.intp]]:

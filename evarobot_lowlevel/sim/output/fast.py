@@ -8,24 +8,27 @@ from numpy.typing import NDArray
 
 from evarobot_lowlevel.interfaces import contract, layouts, view
 from evarobot_lowlevel.interfaces.cdr import Bytes2D, stamp_fields
-from evarobot_lowlevel.sim.output.common import (Int64s, Times, estimate_diagnostics, feedforward_of, quaternion_zw,
-                                                 robot_of, times, view_times)
+from evarobot_lowlevel.sim.output.common import (Int64s, Times, estimate_diagnostics, feedforward_of,
+                                                 odom_covariances, quaternion_zw, robot_of, times, view_times)
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog
 
 Series = dict[str, tuple[Int64s, 'Bytes2D | Sequence[bytes]']]
 
 
-def _odometry(t_ns: Int64s, state: NDArray[np.float64]) -> Bytes2D:
+def _odometry(t_ns: Int64s, state: NDArray[np.float64],
+              covariances: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> Bytes2D:
+    """nav_msgs/Odometry rows of (x, y, yaw, v, w), with (pose, twist) covariances (N, 36) or zeros."""
     qz, qw = quaternion_zw(state[:, 2])
+    pose_cov, twist_cov = covariances if covariances is not None else (0.0, 0.0)
     return layouts.odometry(contract.ODOM_FRAME, contract.BASE_FRAME).encode(len(t_ns), {
         **stamp_fields('header.stamp', t_ns),
         'pose.pose.position.x': state[:, 0], 'pose.pose.position.y': state[:, 1], 'pose.pose.position.z': 0.0,
         'pose.pose.orientation.x': 0.0, 'pose.pose.orientation.y': 0.0,
         'pose.pose.orientation.z': qz, 'pose.pose.orientation.w': qw,
-        'pose.covariance': 0.0,
+        'pose.covariance': pose_cov,
         'twist.twist.linear.x': state[:, 3], 'twist.twist.linear.y': 0.0, 'twist.twist.linear.z': 0.0,
         'twist.twist.angular.x': 0.0, 'twist.twist.angular.y': 0.0, 'twist.twist.angular.z': state[:, 4],
-        'twist.covariance': 0.0,
+        'twist.covariance': twist_cov,
     })
 
 
@@ -84,7 +87,7 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
     out['/clock'] = (step, layouts.clock().encode(n, stamp_fields('clock', step)))
     out['/cmd_vel'] = (step, _twist(step, log.cmd_vel[:, 0], log.cmd_vel[:, 1]))
     out['/joint_states'] = _joint_states(log, step)
-    out['/odom'] = (slow, _odometry(slow, log.odom[rows]))
+    out['/odom'] = (slow, _odometry(slow, log.odom[rows], odom_covariances(log, rows)))
     out['/ground_truth'] = (slow, _odometry(slow, log.true_state[rows]))
     out['/wheel_voltage'] = (step, layouts.float64_multi_array([('wheel', 2, 2)], 0, 2).encode(n, {'data': log.voltage_v}))
     qz, qw = quaternion_zw(log.ref_pose[rows, 2])

@@ -7,8 +7,8 @@ from collections.abc import Callable
 import numpy as np
 
 from evarobot_lowlevel.interfaces import contract
-from evarobot_lowlevel.sim.output.common import (Times, diagnostic_message, feedforward_of, header, robot_of, times,
-                                                 view_times)
+from evarobot_lowlevel.sim.output.common import (Times, diagnostic_message, feedforward_of, header,
+                                                 odom_covariances, robot_of, times, view_times)
 from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK, robot_urdf
 from evarobot_lowlevel.sim.log import SimLog
 
@@ -38,13 +38,15 @@ def twist_stamped(t_ns: int, v: float, w: float) -> object:
     return t['geometry_msgs/msg/TwistStamped'](header=header(t_ns, contract.BASE_FRAME), twist=twist)
 
 
-def odometry(t_ns: int, s: np.ndarray) -> object:
-    """nav_msgs/Odometry from one (x, y, yaw, v, w) row."""
+def odometry(t_ns: int, s: np.ndarray, pose_cov: np.ndarray | None = None, twist_cov: np.ndarray | None = None) -> object:
+    """nav_msgs/Odometry from one (x, y, yaw, v, w) row, with its 36 pose and twist covariances (zeros if none)."""
     t = _types()
     zeros = np.zeros(36)
-    pose = t['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(s[0], s[1], s[2]), covariance=zeros)
+    pose = t['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(s[0], s[1], s[2]),
+                                                     covariance=zeros if pose_cov is None else pose_cov)
     twist = t['geometry_msgs/msg/TwistWithCovariance'](
-        twist=t['geometry_msgs/msg/Twist'](linear=_vec(s[3]), angular=_vec(z=s[4])), covariance=zeros)
+        twist=t['geometry_msgs/msg/Twist'](linear=_vec(s[3]), angular=_vec(z=s[4])),
+        covariance=zeros if twist_cov is None else twist_cov)
     return t['nav_msgs/msg/Odometry'](header=header(t_ns, contract.ODOM_FRAME), child_frame_id=contract.BASE_FRAME,
                                       pose=pose, twist=twist)
 
@@ -87,6 +89,7 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
     truth = log.true_inertia
     robot, payload = robot_of(log)
     tf_ns, description_ns = view_times(tm)
+    pose_cov, twist_cov = odom_covariances(log, rows)
     layout = t['std_msgs/msg/MultiArrayLayout'](
         dim=[t['std_msgs/msg/MultiArrayDimension'](label='wheel', size=2, stride=2)], data_offset=0)
     return {
@@ -96,7 +99,7 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
             header=header(step[i], ''), name=list(contract.JOINT_NAMES),
             position=np.array(log.joint_pos_rad[i], np.float64), velocity=np.array(log.joint_vel_rad_s[i], np.float64),
             effort=np.array(log.joint_effort_nm[i], np.float64))),
-        '/odom': (slow, lambda i: odometry(slow[i], log.odom[rows[i]])),
+        '/odom': (slow, lambda i: odometry(slow[i], log.odom[rows[i]], pose_cov[i], twist_cov[i])),
         '/ground_truth': (slow, lambda i: odometry(slow[i], log.true_state[rows[i]])),
         '/wheel_voltage': (step, lambda i: t['std_msgs/msg/Float64MultiArray'](
             layout=layout, data=np.array(log.voltage_v[i], np.float64))),

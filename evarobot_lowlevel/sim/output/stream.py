@@ -80,7 +80,7 @@ def _live_log(run: Stepper, est: EstimateLog) -> SimLog:
         cmd_vel=col(sk.L_CMD, 2), ref_pose=col(sk.L_REF, 3), true_state=col(sk.L_TRUE, 5), odom=col(sk.L_ODOM, 5),
         estimates=est, true_inertia=run.prep.truth, scenario={'joint_states.effort': run.scenario.joint_states.effort,
                   'controller.feedforward': run.scenario.controller.feedforward,
-                  **{k: v for k, v in run.scenario.to_flat().items() if k.startswith(('robot.', 'payload.'))}},
+                  **{k: v for k, v in run.scenario.to_flat().items() if k.startswith(('robot.', 'payload.', 'encoder.', 'plant.', 'sim.'))}},
         joint_states=run.js_log,
     )
 
