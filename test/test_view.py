@@ -40,30 +40,32 @@ def _yaw(q) -> float:
     return 2.0 * math.atan2(q.z, q.w)
 
 
-def _check_view(bag: Path, robot: RobotParams) -> None:
+def _check_view(bag: Path, robot: RobotParams, prefix: str = '') -> None:
     """/tf: one message per /odom at its time, odom -> base_link its pose, the wheels turned as joint_states
-    say; /robot_description once, a URDF with the wheel joints; rosbags reads every message."""
+    say, every frame with `prefix`; /robot_description once, a URDF with the wheel joints; rosbags reads every
+    message."""
     topics = _decoded(bag)
-    odom, tf = topics['/odom'], topics['/tf']
+    odom, tf = topics[f'/{prefix}odom'], topics['/tf']
     assert [t for t, *_ in tf] == [t for t, *_ in odom] and len(tf) > 10
-    js = {t: m for t, m, _ in topics['/joint_states']}
+    js = {t: m for t, m, _ in topics[f'/{prefix}joint_states']}
     half = 0.5 * robot.wheel_separation_m
     for (_, o, _), (_, m, _) in zip(odom, tf):
         base, left, right = m.transforms
-        assert (base.header.frame_id, base.child_frame_id) == ('odom', 'base_link')
+        assert (base.header.frame_id, base.child_frame_id) == (f'{prefix}odom', f'{prefix}base_link')
+        assert (o.header.frame_id, o.child_frame_id) == (f'{prefix}odom', f'{prefix}base_link')
         assert (base.header.stamp.sec, base.header.stamp.nanosec) == (o.header.stamp.sec, o.header.stamp.nanosec)
         p = o.pose.pose
         assert (base.transform.translation.x, base.transform.translation.y) == (p.position.x, p.position.y)
         assert _yaw(base.transform.rotation) == pytest.approx(_yaw(p.orientation), abs=1e-12)
         assert [(t.header.frame_id, t.child_frame_id) for t in (left, right)] == [
-            ('base_link', 'left_wheel_link'), ('base_link', 'right_wheel_link')]
+            (f'{prefix}base_link', f'{prefix}left_wheel_link'), (f'{prefix}base_link', f'{prefix}right_wheel_link')]
         assert (left.transform.translation.y, right.transform.translation.y) == (half, -half)
         stamp = o.header.stamp.sec * 1_000_000_000 + o.header.stamp.nanosec
         if stamp in js:  # the wheel angle is the joint's position (a rotation about y)
             for t, position in zip((left, right), js[stamp].position):
                 angle = 2.0 * math.atan2(t.transform.rotation.y, t.transform.rotation.w)
                 assert math.remainder(angle - position, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
-    (_, description, _), = topics['/robot_description']
+    (_, description, _), = topics[f'/{prefix}robot_description']
     root = ET.fromstring(description.data)
     assert {j.get('name') for j in root.iter('joint')} >= {'left_wheel_joint', 'right_wheel_joint'}
     from rosbags.highlevel import AnyReader
@@ -153,6 +155,30 @@ def test_live_bag_has_tf_for_every_odom_and_the_robot_description(tmp_path: Path
                          capture_output=True, text=True, timeout=540, env=dds_env(domain))
     assert run.returncode == 0, run.stderr[-3000:]
     _check_view(bag, RobotParams())
+
+
+@pytest.mark.timeout(600)
+def test_namespaced_live_bag_has_tf_in_the_robots_frames(tmp_path: Path) -> None:
+    """`--namespace robot1`: /odom, /ground_truth, the reference and /tf in robot1/odom and robot1/base_link."""
+    pytest.importorskip('rclpy')
+    bag = tmp_path / 'live'
+    run = subprocess.run([*EVAROBOT, 'run', '--duration', '2', '--quiet', '--namespace', 'robot1', '--bag', str(bag)],
+                         capture_output=True, text=True, timeout=540, env=dds_env(free_domain()))
+    assert run.returncode == 0, run.stderr[-3000:]
+    _check_view(bag, RobotParams(), 'robot1/')
+    topics = _decoded(bag)
+    assert {(m.header.frame_id, m.child_frame_id) for _, m, _ in topics['/robot1/ground_truth']} == {
+        ('robot1/odom', 'robot1/base_link')}
+    reference = topics['/robot1/reference/pose'] + topics['/robot1/reference/path']
+    assert {m.header.frame_id for _, m, _ in reference} == {'robot1/odom'}
+
+
+def test_frame_prefix_of_a_namespace() -> None:
+    from evarobot_lowlevel.interfaces import contract, view
+
+    assert [contract.frame_prefix(ns) for ns in ('', '/', '/robot1', 'robot1/', '/a/b')] == [
+        '', '', 'robot1/', 'robot1/', 'a/b/']
+    assert view.transforms('r/')[0] == ('r/odom', 'r/base_link') and view.transforms() == view.TRANSFORMS
 
 
 def test_play_leaves_out_tf_without_tf2_msgs_and_refuses_it_by_name(tmp_path: Path) -> None:

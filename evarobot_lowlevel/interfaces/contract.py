@@ -34,6 +34,13 @@ def hardware_id(namespace: str) -> str:
     return namespace.strip('/') or HARDWARE_ID
 
 
+def frame_prefix(namespace: str) -> str:
+    """The prefix of the frames of the robot in `namespace` (diff_drive_controller's tf_frame_prefix):
+    `robot1/` for /robot1, empty for the root namespace."""
+    stripped = namespace.strip('/')
+    return f'{stripped}/' if stripped else ''
+
+
 def status_node(name: str) -> str:
     """The node name a status name ends with (`estimator` of /robot1/estimator and of legacy names)."""
     return name.rsplit('/', 1)[-1]

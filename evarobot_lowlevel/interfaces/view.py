@@ -22,15 +22,20 @@ TRANSFORMS = ((contract.ODOM_FRAME, contract.BASE_FRAME), (contract.BASE_FRAME, 
               (contract.BASE_FRAME, RIGHT_WHEEL_LINK))
 
 
-def tf_layout() -> Layout:
-    """tf2_msgs/msg/TFMessage with the three TRANSFORMS; fields `t<i>.<TransformStamped field>`."""
-    return layouts.tf_message(TRANSFORMS)
+def transforms(prefix: str = '') -> tuple[tuple[str, str], ...]:
+    """TRANSFORMS with every frame prefixed (contract.frame_prefix of the robot's namespace)."""
+    return tuple((prefix + parent, prefix + child) for parent, child in TRANSFORMS)
+
+
+def tf_layout(prefix: str = '') -> Layout:
+    """tf2_msgs/msg/TFMessage with the three TRANSFORMS (frames prefixed); fields `t<i>.<TransformStamped field>`."""
+    return layouts.tf_message(transforms(prefix))
 
 
 def tf_messages(t_ns: NDArray[np.int64], pose: NDArray[np.float64], wheel_rad: NDArray[np.float64],
-                wheel_separation_m: float, wheel_radius_m: float) -> Bytes2D:
+                wheel_separation_m: float, wheel_radius_m: float, prefix: str = '') -> Bytes2D:
     """One TFMessage per stamp: `pose` (N, 4) x m, y m and the quaternion's z, w of base_link in odom (the
-    odometry's own numbers); `wheel_rad` (N, 2) the left and right joint positions."""
+    odometry's own numbers); `wheel_rad` (N, 2) the left and right joint positions; frames prefixed."""
     n = len(t_ns)
     half = 0.5 * wheel_separation_m
     values: dict[str, object] = {}
@@ -46,7 +51,7 @@ def tf_messages(t_ns: NDArray[np.int64], pose: NDArray[np.float64], wheel_rad: N
                        f't{i}.transform.translation.z': wheel_radius_m, f't{i}.transform.rotation.x': 0.0,
                        f't{i}.transform.rotation.y': np.sin(0.5 * angle), f't{i}.transform.rotation.z': 0.0,
                        f't{i}.transform.rotation.w': np.cos(0.5 * angle)})
-    return tf_layout().encode(n, values)
+    return tf_layout(prefix).encode(n, values)
 
 
 def description_message(urdf: str) -> bytes:

@@ -106,6 +106,8 @@ class PlantNode(Node):
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
+        prefix = contract.frame_prefix(self.get_namespace())  # odom and ground_truth frames, as /tf has them
+        self.odom_frames = (prefix + messages.ODOM_FRAME, prefix + messages.BASE_FRAME)
         self.odom_noise = OdomNoise.from_flat(sc.to_flat(), self.odom_every * sc.sim.control_period_s)
 
         self.held = (0.0, 0.0)  # last command [left, right] V
@@ -433,12 +435,10 @@ class PlantNode(Node):
             odom.pose.covariance, odom.twist.covariance = pose_cov[0], twist_cov[0]
             self.pub_odom.publish(odom)
 
-    @staticmethod
-    def _odometry(stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
+    def _odometry(self, stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
         msg = Odometry()
         messages.set_stamp(msg.header.stamp, stamp_ns)
-        msg.header.frame_id = messages.ODOM_FRAME
-        msg.child_frame_id = messages.BASE_FRAME
+        msg.header.frame_id, msg.child_frame_id = self.odom_frames
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
         messages.yaw_quaternion(msg.pose.pose.orientation, float(yaw))
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)

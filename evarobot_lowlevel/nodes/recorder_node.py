@@ -166,7 +166,7 @@ class RecorderNode(Node):
         self.lost = LostInput(self)  # messages lost before they reached the recorder, by stamps (GAP_TOPICS)
         self.latest_ns = 0
         self.closed = False
-        self.tf = OdomTf()
+        self.tf = OdomTf(contract.frame_prefix(self.get_namespace()))
         self.tf_topic = self.resolve_topic_name(view.TF_TOPIC)
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)

@@ -21,13 +21,14 @@ TF_MSGTYPE = contract.KNOWN[view.TF_TOPIC].msgtype
 class OdomTf:
     """Turns raw /odom into raw /tf, with the latest wheel positions and robot description."""
 
-    def __init__(self) -> None:
-        """The model's default wheel placement, wheels at 0 rad."""
+    def __init__(self, prefix: str = '') -> None:
+        """The model's default wheel placement, wheels at 0 rad; frames with `prefix` (contract.frame_prefix)."""
+        self.prefix = prefix
         robot = RobotParams()
         self.wheel_separation_m = robot.wheel_separation_m
         self.wheel_radius_m = robot.wheel_radius_m
         self.wheel_rad = np.zeros((1, 2))
-        self.odom_layout = layouts.odometry(contract.ODOM_FRAME, contract.BASE_FRAME)
+        self.odom_layout = layouts.odometry(prefix + contract.ODOM_FRAME, prefix + contract.BASE_FRAME)
         self.js_layout = layouts.joint_state('', contract.JOINT_NAMES, 2, 2, 2)
         self.skipped = 0  # odometry in other frames or not decodable
         self._js_raw: bytes | None = None  # the latest joint_states, not decoded yet
@@ -78,7 +79,7 @@ class OdomTf:
                 self.wheel_separation_m, self.wheel_radius_m = y_left - y_right, z_left
 
     def odom(self, raw: bytes) -> tuple[int, bytes] | None:
-        """(stamp ns, raw TFMessage) of an /odom message in odom -> base_link, else None (counted)."""
+        """(stamp ns, raw TFMessage) of an /odom message in (prefixed) odom -> base_link, else None (counted)."""
         raw2 = np.frombuffer(raw, np.uint8)[None, :]
         if not (len(raw) >= self.odom_layout.size and self.odom_layout.matches(raw2)[0]):
             self.skipped += 1
@@ -92,5 +93,5 @@ class OdomTf:
             return None
         self._wheels()
         msg = view.tf_messages(np.array([t_ns], np.int64), pose, self.wheel_rad, self.wheel_separation_m,
-                               self.wheel_radius_m)
+                               self.wheel_radius_m, self.prefix)
         return t_ns, msg.tobytes()

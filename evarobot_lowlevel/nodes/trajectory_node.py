@@ -20,6 +20,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
@@ -64,6 +65,7 @@ class TrajectoryNode(Node):
         self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', STEP_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', SLOW_QOS)
         self.pub_path = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
+        self.odom_frame = contract.frame_prefix(self.get_namespace()) + messages.ODOM_FRAME  # as /odom's
         self.cmd_encoder = wire.twist_stamped_encoder(messages.BASE_FRAME)
         # Only the stamp is needed: the first 12 bytes of the serialized message (see recorder_node).
         # The every-step measurement: joint_states, or driver/joint_states when those come slower.
@@ -107,7 +109,7 @@ class TrajectoryNode(Node):
         x, y, yaw, _, _ = self.trajectory.at(t_s)
         msg = PoseStamped()
         messages.set_stamp(msg.header.stamp, stamp_ns)
-        msg.header.frame_id = messages.ODOM_FRAME
+        msg.header.frame_id = self.odom_frame
         msg.pose.position.x, msg.pose.position.y = x, y
         messages.yaw_quaternion(msg.pose.orientation, yaw)
         return msg
@@ -130,7 +132,7 @@ class TrajectoryNode(Node):
             length_s *= self.trajectory.time_stretch  # one lap of the slowed-down reference
         n = max(2, min(MAX_PATH_POSES, int(length_s / 0.05) + 1))
         path = Path()
-        path.header.frame_id = messages.ODOM_FRAME
+        path.header.frame_id = self.odom_frame
         path.poses = [self._pose(length_s * i / (n - 1), 0) for i in range(n)]
         self.pub_path.publish(path)
 
