@@ -96,7 +96,8 @@ def test_every_package_is_in_the_wheel(installed: Layout) -> None:
         for py in folder.glob('*.py'):
             assert f'{rel}/{py.name}' in names, f'{rel}/{py.name} missing from the wheel'
     for data in ('share/evarobot_lowlevel/package.xml', 'share/evarobot_lowlevel/config/evarobot.yaml',
-                 'share/evarobot_lowlevel/launch/evarobot.launch.py',
+                 'share/evarobot_lowlevel/launch/evarobot.launch.py', 'share/evarobot_lowlevel/rviz/evarobot.rviz',
+                 'share/evarobot_lowlevel/foxglove/evarobot.json',
                  'share/ament_index/resource_index/packages/evarobot_lowlevel'):
         assert any(n.endswith(data) for n in names), data
 
@@ -178,7 +179,8 @@ def test_colcon_build_gives_the_ament_layout_and_a_node_starts(tmp_path: Path) -
         assert os.access(prefix / 'lib' / 'evarobot_lowlevel' / exe, os.X_OK), exe
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'evarobot_lowlevel').is_file()
     share = prefix / 'share' / 'evarobot_lowlevel'
-    for rel in ('package.xml', 'config/evarobot.yaml', 'launch/evarobot.launch.py'):
+    for rel in ('package.xml', 'config/evarobot.yaml', 'launch/evarobot.launch.py', 'rviz/evarobot.rviz',
+                'foxglove/evarobot.json'):
         assert (share / rel).is_file(), rel
     site = next(prefix.glob('lib/python3*/site-packages'))
     assert (site / 'evarobot_lowlevel' / 'nodes' / '__init__.py').is_file()
