@@ -38,3 +38,24 @@ def test_reference_is_held_and_missing_joint_states_fail(tmp_path):
     write_series(tmp_path / 'nojs', {'/cmd_vel': series['/cmd_vel']})
     with pytest.raises(BagError, match='no /joint_states'):
         read_estimator_inputs(tmp_path / 'nojs')
+
+
+@pytest.mark.timeout(60)
+def test_an_arrival_timed_command_is_the_reference_from_the_next_sample(tmp_path):
+    """A teleop's Twist recorded at bag time t (the newest stamp then, a sample the live estimator has used):
+    the reference from the sample after t; a TwistStamped on the graph's clock from the sample at its stamp."""
+    from evarobot_lowlevel.interfaces import contract
+
+    log = synthetic_log(0.05, seed=4)
+    series = sim_fast.encode(log)
+    ts = contract.typestore()
+    twist = ts.types['geometry_msgs/msg/Twist']
+    vec = ts.types['geometry_msgs/msg/Vector3']
+    raw = bytes(ts.serialize_cdr(twist(linear=vec(x=0.4, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.3)),
+                                 'geometry_msgs/msg/Twist'))
+    t_cmd, cmd = series['/cmd_vel']
+    write_series(tmp_path / 'bag', {'/joint_states': series['/joint_states'], '/cmd_vel': (t_cmd[:1], cmd[:1]),
+                                    '/cmd_vel_unstamped': (np.array([20_000_000], np.int64), [raw])})
+    inp = read_estimator_inputs(tmp_path / 'bag')
+    assert inp['has_ref'].all() and inp['v_ref'][0] == log.cmd_vel[0, 0]  # stamp 0 at bag time 0: plant time 0
+    assert inp['v_ref'][20] == log.cmd_vel[0, 0] and (inp['v_ref'][21], inp['w_ref'][21]) == (0.4, 0.3)

@@ -201,12 +201,10 @@ def test_teleop_bag_reestimates_the_live_estimate(tmp_path: Path) -> None:
     times = np.array([float(r['time_s']) for r in rows])
     row = rows[int(np.argmin(np.abs(times - t_last * 1e-9)))]
     assert abs(float(row['time_s']) - t_last * 1e-9) < 0.011, (row['time_s'], t_last)
-    diff_kg = abs(live_m - float(row['mass_kg']))
-    # measured 0.54 kg apart, and once a re-estimate still at the prior (0.03 kg payload): the re-estimate's
-    # mass leaves the prior later than the live one, or not at all within the run
-    if diff_kg >= 0.05 or float(row['payload_kg']) <= 1.0:
-        pytest.xfail(f're-estimate {float(row["mass_kg"]):.3f} kg against the live {live_m:.3f} kg (issue 33 target '
-                     '0.05 kg): the robust estimator offline is not yet fed as the live one in a teleop')
+    # an arrival-timed command is the reference from the sample after its arrival, as live (replay/inputs.py);
+    # paired with the sample of its arrival instead, the re-estimate was 0.5 kg off, or still at the prior
+    assert float(row['payload_kg']) > 1.0, row
+    assert abs(live_m - float(row['mass_kg'])) < 0.05, (row['mass_kg'], live_m)
 
 
 def test_a_condition_that_lasts_150_s_is_logged_at_most_five_times() -> None:

@@ -58,6 +58,7 @@ def estimator_inputs(bag: BagData) -> dict[str, np.ndarray]:
 
 
 COMMAND_TOPICS = ('/cmd_vel', '/cmd_vel_unstamped')
+ARRIVAL_AFTER_NS = 1  # an arrival-timed command applies to the samples stamped after its arrival
 
 
 def command_times(bag: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,7 +66,9 @@ def command_times(bag: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     A command's time is the one the live nodes give it: a /cmd_vel stamp on the graph's clock (within
     STAMP_TOLERANCE_S of its bag time), else its arrival, which is its bag time (the recorder times a
-    headerless message, or one stamped on another clock, by the newest stamp it has seen).
+    headerless message, or one stamped on another clock, by the newest stamp it has seen) plus 1 ns. The
+    live estimator times such a command by the joint_states sample it has just used, so the command is
+    the reference from the next sample on, not for that sample itself (ARRIVAL_AFTER_NS).
     """
     times, vs, ws = [], [], []
     for name in COMMAND_TOPICS:
@@ -73,9 +76,13 @@ def command_times(bag: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if cmd is None or 'v' not in cmd.cols:
             continue
         t_ns = np.asarray(cmd.t_ns, np.int64)
-        stamp = np.asarray(cmd.cols.get('stamp_ns', t_ns), np.int64)
-        on_clock = (stamp > 0) & (np.abs(stamp - t_ns) <= int(contract.STAMP_TOLERANCE_S * 1e9))
-        times.append(np.where(on_clock, stamp, t_ns))
+        if 'stamp_ns' in cmd.cols:  # TwistStamped
+            stamp = np.asarray(cmd.cols['stamp_ns'], np.int64)
+            # a zero stamp is plant time 0 only at bag time 0 (a trajectory's first command); later, an unset stamp
+            on_clock = ((stamp > 0) | (t_ns == 0)) & (np.abs(stamp - t_ns) <= int(contract.STAMP_TOLERANCE_S * 1e9))
+        else:  # Twist (cmd_vel_unstamped): no stamp, timed by its arrival
+            stamp, on_clock = t_ns, np.zeros(len(t_ns), bool)
+        times.append(np.where(on_clock, stamp, t_ns + ARRIVAL_AFTER_NS))
         vs.append(np.asarray(cmd.cols['v'], np.float64))
         ws.append(np.asarray(cmd.cols['w'], np.float64))
     if not times:
