@@ -35,6 +35,7 @@ from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn
+from evarobot_lowlevel.nodes.parameter_table import COMMAND_GUARD
 
 REASONS = ('malformed', 'non_finite', 'over_supply', 'stranger')
 GRACE_S = 0.5  # the plant steps on its own this long after the last stranger went (the other nodes' guards
@@ -97,12 +98,9 @@ class CommandGuard:
         self.node = node
         self.supply_v = float(supply_voltage_v)
         ns = node.get_namespace().rstrip('/')
-        expected = ros_parameters.declare(node, 'command_publisher', 'controller',
-                                          'the only node whose wheel_voltage_cmd '
-                                          'is applied: a name in the plant namespace, or a fully qualified one')
+        expected = ros_parameters.declare(node, COMMAND_GUARD['command_publisher'])
         self.expected_cmd = expected if expected.startswith('/') else f'{ns}/{expected}'
-        watch_s = ros_parameters.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at the '
-                                         'publishers of wheel_voltage_cmd and joint_states', low=0.01, high=60.0)
+        watch_s = ros_parameters.declare(node, COMMAND_GUARD['guard.watch_period_s'])
         self.cmd_watch = PublisherWatch(node, 'wheel_voltage_cmd', self.expected_cmd)
         self.js_watch = PublisherWatch(node, 'joint_states', node.get_fully_qualified_name())
         self.decoder = wire.Decoder(wire.multi_array_layout(messages.VOLTAGE_CMD_LABEL, 4), Float64MultiArray,

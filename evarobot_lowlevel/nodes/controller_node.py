@@ -40,6 +40,7 @@ from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.input_loss import LostInput
 from evarobot_lowlevel.nodes.logs import RepeatedLog
+from evarobot_lowlevel.nodes.parameter_table import CONTROLLER, NODES
 from evarobot_lowlevel.nodes.warm import controller_start_state, start_reference, warm_controller
 
 
@@ -72,6 +73,7 @@ class CmdVelBuffer:
         return found
 
 
+TABLE = NODES['controller']
 STAMP_TOLERANCE_S = contract.STAMP_TOLERANCE_S  # default: a cmd_vel stamp this far from the graph's time is another clock's
 
 
@@ -119,24 +121,16 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters, start bumplessly at the trajectory's initial velocity."""
         super().__init__('controller', **kwargs)
-        self.cmd_vel_timeout_s = ros_parameters.declare(
-            self, 'cmd_vel_timeout_s', 0.5, 'cmd_vel older than this -> brake to zero', low=0.0, high=100.0)
-        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True,
-                                              'cmd_vel is TwistStamped (else Twist); '
-                                              'cmd_vel_unstamped (Twist) is followed either way')
-        self.tolerance_s = ros_parameters.declare(
-            self, 'cmd_vel_stamp_tolerance_s', STAMP_TOLERANCE_S, 'a cmd_vel stamp further than this from the '
-            "graph's time is on another clock: the command is timed by its arrival", low=0.0, high=1e9)
-        self.sync = ros_parameters.declare(self, 'sync_cmd_vel', True, 'pair each joint_states with the cmd_vel of '
-                                           'the same stamp when cmd_vel is published ahead (lockstep)')
-        self.wait_s = ros_parameters.declare(self, 'cmd_vel_wait_s', 0.02, 'sync: longest wall-clock wait for the '
-                                             'cmd_vel of a step', low=0.0, high=10.0)
-        self.bumpless = ros_parameters.declare(self, 'bumpless_start', True, 'integrators start at the voltages '
-                                               'holding the trajectory start velocity')
-        ros_parameters.declare_sections(self, ros_parameters.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.'))
-        sc = ros_parameters.scenario_of(self, ros_parameters.CONTROLLER_SECTIONS)
+        self.cmd_vel_timeout_s = ros_parameters.declare(self, CONTROLLER['cmd_vel_timeout_s'])
+        self.stamped = ros_parameters.declare(self, CONTROLLER['use_stamped_cmd_vel'])
+        self.tolerance_s = ros_parameters.declare(self, CONTROLLER['cmd_vel_stamp_tolerance_s'])
+        self.sync = ros_parameters.declare(self, CONTROLLER['sync_cmd_vel'])
+        self.wait_s = ros_parameters.declare(self, CONTROLLER['cmd_vel_wait_s'])
+        self.bumpless = ros_parameters.declare(self, CONTROLLER['bumpless_start'])
+        ros_parameters.declare_sections(self, TABLE.sections, runtime=TABLE.runtime)
+        sc = ros_parameters.scenario_of(self, TABLE.sections)
         self.add_on_set_parameters_callback(
-            ros_parameters.validator(self, ros_parameters.CONTROLLER_SECTIONS, runtime=('controller.', 'limits.')))
+            ros_parameters.validator(self, TABLE.sections, runtime=TABLE.runtime))
         self.add_post_set_parameters_callback(self._on_params_set)
         ctrl = sc.controller_params()
         state = None
@@ -222,7 +216,7 @@ class ControllerNode(Node):
 
     def _on_params_set(self, params: list) -> None:
         if any(p.name.startswith(('controller.', 'limits.')) for p in params):
-            sc = ros_parameters.scenario_of(self, ros_parameters.CONTROLLER_SECTIONS)
+            sc = ros_parameters.scenario_of(self, TABLE.sections)
             self.controller.set_params(sc.controller_params())
             self.get_logger().info('controller parameters changed')
 

@@ -43,11 +43,14 @@ from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
 from evarobot_lowlevel.nodes.free_time import FreeTime
 from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, InputSilence, LostInput
+from evarobot_lowlevel.nodes.parameter_table import ESTIMATOR, NODES
 from evarobot_lowlevel.nodes.warm import warm_estimator
 
 
 def _fmt(value: float) -> str:
     return f'{float(value):.9g}'
+
+TABLE = NODES['estimator']
 
 
 class EstimatorNode(Node):
@@ -56,23 +59,14 @@ class EstimatorNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters and start from the nominal robot."""
         super().__init__('estimator', **kwargs)
-        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)')
-        self.max_pending = ros_parameters.declare(self, 'max_pending', 20000, 'at most this many samples wait for '
-                                                  'their cmd_vel (a memory bound); then the oldest is left out '
-                                                  '(counted in reference_late)', low=1, high=100000)
-        self.reference_wait_s = ros_parameters.declare(
-            self, 'reference_wait_s', 0.5, 'a sample waits for the cmd_vel of its stamp until it has waited this '
-            'wall time with no cmd_vel coming (time outside this node\'s callbacks, its process running), then '
-            'it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: '
-            'outside commands, each sample used at once with the newest', low=0.0, high=60.0)
-        self.silence_s = ros_parameters.declare(
-            self, 'joint_states_silence_s', 2.0, 'an error is logged when no joint_states came for this wall time '
-            'while cmd_vel still comes', low=0.1, high=3600.0)
-        self.diag_rate_hz = ros_parameters.declare(self, 'diagnostics_rate_hz', 1.0, '/diagnostics rate (samples)',
-                                                   low=0.01, high=100.0)
-        ros_parameters.declare_sections(self, ros_parameters.ESTIMATOR_SECTIONS, runtime=('estimator.',))
-        self.add_on_set_parameters_callback(ros_parameters.validator(self, ros_parameters.ESTIMATOR_SECTIONS,
-                                                                     runtime=('estimator.',)))
+        self.stamped = ros_parameters.declare(self, ESTIMATOR['use_stamped_cmd_vel'])
+        self.max_pending = ros_parameters.declare(self, ESTIMATOR['max_pending'])
+        self.reference_wait_s = ros_parameters.declare(self, ESTIMATOR['reference_wait_s'])
+        self.silence_s = ros_parameters.declare(self, ESTIMATOR['joint_states_silence_s'])
+        self.diag_rate_hz = ros_parameters.declare(self, ESTIMATOR['diagnostics_rate_hz'])
+        ros_parameters.declare_sections(self, TABLE.sections, runtime=TABLE.runtime)
+        self.add_on_set_parameters_callback(ros_parameters.validator(self, TABLE.sections,
+                                                                     runtime=TABLE.runtime))
         self.add_post_set_parameters_callback(self._on_params_set)
         self._build()
         self.cmd = CmdVelBuffer()
@@ -110,7 +104,7 @@ class EstimatorNode(Node):
         self.create_timer(1.0, self.silence.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _build(self) -> None:
-        sc = ros_parameters.scenario_of(self, ros_parameters.ESTIMATOR_SECTIONS)
+        sc = ros_parameters.scenario_of(self, TABLE.sections)
         self.scenario = sc
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
         warm_estimator(sc)  # load the compiled kernels now

@@ -26,6 +26,7 @@ from rclpy.node import Node
 
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import ros_parameters
+from evarobot_lowlevel.nodes.parameter_table import JOINT_STATES_GUARD
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 
 CLEAR_S = 0.5  # the ERROR clears this long after the last suspect sample (with one publisher left)
@@ -49,11 +50,8 @@ class JointStatesGuard:
         """Declare the guard parameters, watch the topic's publishers, start the /diagnostics report."""
         self.node = node
         self.topic = node.resolve_topic_name(topic)
-        self.ignore = ros_parameters.declare(node, 'guard.ignore_suspect_joint_states', True,
-                                             'ignore joint_states while a second node publishes them, and those whose '
-                                             'stamp does not increase (reported as a diagnostics ERROR either way)')
-        self.watch_s = ros_parameters.declare(node, 'guard.watch_period_s', 0.1, 'wall seconds between two looks at '
-                                              'the publishers of joint_states', low=0.01, high=60.0)
+        self.ignore = ros_parameters.declare(node, JOINT_STATES_GUARD['guard.ignore_suspect_joint_states'])
+        self.watch_s = ros_parameters.declare(node, JOINT_STATES_GUARD['guard.watch_period_s'])
         self.last_ns: int | None = None
         self.foreign = 0  # samples taken while more than one publisher was there
         self.stale = 0

@@ -42,15 +42,14 @@ from evarobot_lowlevel.description.urdf import robot_urdf
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import CLOCK_QOS, LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.command_guard import CommandGuard
+from evarobot_lowlevel.nodes.parameter_table import NODES, PLANT
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
 from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, warm_plant
 
-MODES = ('lockstep', 'realtime', 'async')
-AT_END = ('hold', 'exit')  # what the plant does at the end of its scenario
 OWN_TICK_S = 0.01  # while a stranger publishes, the plant steps on its own this often (the steps due)
 OWN_MAX_STEPS = 10  # ... at most this many per tick
-PAYLOAD_RUNTIME = ('payload.mass_kg', 'payload.com_x_m', 'payload.inertia_kg_m2', 'payload.changes')  # may change while running
+TABLE = NODES['plant']  # parameters: node-local, core sections, which core names may change while running
 
 
 class PlantNode(Node):
@@ -59,37 +58,22 @@ class PlantNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters, build the plant at the trajectory's start and wait for `start()`."""
         super().__init__('plant', **kwargs)
-        self.mode = ros_parameters.declare(self, 'mode', 'lockstep', 'lockstep: step when the command arrives; '
-                                           'realtime: lockstep paced to the wall clock at real_time_factor; '
-                                           'async: step on a wall timer', choices=MODES)
-        self.rtf = ros_parameters.declare(self, 'real_time_factor', 1.0, 'realtime: sim seconds per wall second',
-                                          low=0.001, high=1000.0)
-        self.command_timeout_s = ros_parameters.declare(
-            self, 'command_timeout_s', 0.1, 'no command for this long (plant time) -> 0 V', low=0.0, high=10.0)
-        self.lockstep_timeout_s = ros_parameters.declare(
-            self, 'lockstep_timeout_s', 0.05, 'lockstep: wall time to wait for the command of a step before '
-            'stepping with the held one', low=0.0001, high=10.0)
-        self.odom_rate_hz = ros_parameters.declare(self, 'odom_rate_hz', 50.0,
-                                                   'odom and ground_truth rate (plant time)',
-                                                   low=0.1, high=1000.0)
-        self.wait_for_subscribers = ros_parameters.declare(
-            self, 'wait_for_subscribers', 1, 'start once joint_states has this many subscribers (0 = at once)',
-            low=0, high=100)
-        self.clock_every = ros_parameters.declare(
-            self, 'clock_every_steps', 1, 'lockstep: publish /clock every this many steps', low=1, high=1000000)
-        self.publish_clock = ros_parameters.declare(
-            self, 'publish_clock', True, 'lockstep: publish /clock (global: with several robots on one domain '
-            'only one plant should)')
-        self.autostart = ros_parameters.declare(self, 'autostart', True, 'start by itself (else call start())')
-        self.stop_at_end = ros_parameters.declare(self, 'stop_at_end', True, 'stop stepping after sim.duration_s')
-        self.at_end = ros_parameters.declare(self, 'at_end', 'hold', 'after sim.duration_s: hold (stay up with the '
-                                             'final /diagnostics until stopped, as `evarobot run` needs) or exit (end '
-                                             'the process, exit 0)', choices=AT_END)
+        self.mode = ros_parameters.declare(self, PLANT['mode'])
+        self.rtf = ros_parameters.declare(self, PLANT['real_time_factor'])
+        self.command_timeout_s = ros_parameters.declare(self, PLANT['command_timeout_s'])
+        self.lockstep_timeout_s = ros_parameters.declare(self, PLANT['lockstep_timeout_s'])
+        self.odom_rate_hz = ros_parameters.declare(self, PLANT['odom_rate_hz'])
+        self.wait_for_subscribers = ros_parameters.declare(self, PLANT['wait_for_subscribers'])
+        self.clock_every = ros_parameters.declare(self, PLANT['clock_every_steps'])
+        self.publish_clock = ros_parameters.declare(self, PLANT['publish_clock'])
+        self.autostart = ros_parameters.declare(self, PLANT['autostart'])
+        self.stop_at_end = ros_parameters.declare(self, PLANT['stop_at_end'])
+        self.at_end = ros_parameters.declare(self, PLANT['at_end'])
         self.exit_requested = False  # at_end exit: run_node ends the process after this spin
-        ros_parameters.declare_sections(self, ros_parameters.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME)
-        self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
+        ros_parameters.declare_sections(self, TABLE.sections, runtime=TABLE.runtime)
+        self.scenario = ros_parameters.scenario_of(self, TABLE.sections)
         self.add_on_set_parameters_callback(
-            ros_parameters.validator(self, ros_parameters.PLANT_SECTIONS, runtime=PAYLOAD_RUNTIME))
+            ros_parameters.validator(self, TABLE.sections, runtime=TABLE.runtime))
         self.add_post_set_parameters_callback(self._on_params_set)
 
         sc = self.scenario
@@ -245,10 +229,10 @@ class PlantNode(Node):
 
     def _on_params_set(self, params: list) -> None:
         if any(p.name == 'payload.changes' for p in params):
-            self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
+            self.scenario = ros_parameters.scenario_of(self, TABLE.sections)
             self._schedule = self._payload_schedule()
         if any(p.name.startswith('payload.') and p.name != 'payload.changes' for p in params):
-            self.scenario = ros_parameters.scenario_of(self, ros_parameters.PLANT_SECTIONS)
+            self.scenario = ros_parameters.scenario_of(self, TABLE.sections)
             self.plant.set_payload(self.scenario.payload)
             self.publish_inertia()
             self.get_logger().info(f'payload changed to {self.scenario.payload.mass_kg:g} kg at '

@@ -38,6 +38,7 @@ from evarobot_lowlevel.errors import BagError, ParameterError
 from evarobot_lowlevel.nodes import messages, process, ros_parameters
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.input_loss import LostInput, StampGaps
+from evarobot_lowlevel.nodes.parameter_table import RECORDER
 from evarobot_lowlevel.nodes.tf_view import TF_MSGTYPE, OdomTf
 
 # Relative names are resolved in the recorder's namespace; absolute ones are global.
@@ -74,7 +75,6 @@ STAMPED = {'rosgraph_msgs/msg/Clock', 'geometry_msgs/msg/TwistStamped', 'sensor_
            'nav_msgs/msg/Odometry', 'geometry_msgs/msg/PoseStamped', 'nav_msgs/msg/Path',
            'geometry_msgs/msg/InertiaStamped', 'diagnostic_msgs/msg/DiagnosticArray'}
 # (rcl_interfaces/ParameterEvent has a stamp, but on each node's own clock: timed by its arrival.)
-STORAGES = ('mcap', 'sqlite3')
 _INFINITE_NS = 9223372036854775807
 
 
@@ -132,23 +132,14 @@ class RecorderNode(Node):
         """Open the bag and subscribe every contract topic."""
         super().__init__('recorder', **kwargs)
         ros_parameters.lock_use_sim_time(self)
-        self.bag_path = ros_parameters.declare(self, 'bag_path', '', 'bag folder to create (must not exist); '
-                                               'empty = evarobot_<pid>')
-        self.storage = ros_parameters.declare(self, 'storage', 'mcap', 'storage plugin', choices=tuple(STORAGES))
-        depth = ros_parameters.declare(self, 'queue_depth', 0, 'subscription queue depth; 0: keep all (reliable DDS '
-                                       'then never drops a sample the recorder has not taken yet)', low=0,
-                                       high=10000000)
-        chunk_s = ros_parameters.declare(self, 'chunk_s', 0.25, 'an MCAP chunk is closed at least this often, in plant '
-                                         'and in wall time (at most this much is lost when the recorder is killed)',
-                                         low=0.01, high=10.0)
-        max_duration_s = ros_parameters.declare(self, 'max_bag_duration_s', 0.0, 'start a new storage file after this '
-                                                'much bag time (0: one file, as ros2 bag record)', low=0.0, high=1e9)
-        max_size = ros_parameters.declare(self, 'max_bag_size_bytes', 0, 'start a new storage file at this size '
-                                          '(0: one file)', low=0, high=2**62)
-        threaded = ros_parameters.declare(self, 'writer_thread', False, 'write the bag from a thread of its own (the '
-                                          'executor never waits for the disk; slower in one process: GIL)')
-        custom_json = ros_parameters.declare(self, 'custom_data', '', 'JSON object of strings for metadata.yaml\'s '
-                                             'custom_data (evarobot run: the simulated robot\'s plant truth)')
+        self.bag_path = ros_parameters.declare(self, RECORDER['bag_path'])
+        self.storage = ros_parameters.declare(self, RECORDER['storage'])
+        depth = ros_parameters.declare(self, RECORDER['queue_depth'])
+        chunk_s = ros_parameters.declare(self, RECORDER['chunk_s'])
+        max_duration_s = ros_parameters.declare(self, RECORDER['max_bag_duration_s'])
+        max_size = ros_parameters.declare(self, RECORDER['max_bag_size_bytes'])
+        threaded = ros_parameters.declare(self, RECORDER['writer_thread'])
+        custom_json = ros_parameters.declare(self, RECORDER['custom_data'])
         custom_data = _custom_data(custom_json)
         path = Path(self.bag_path or f'evarobot_{os.getpid()}')
         if path.exists():

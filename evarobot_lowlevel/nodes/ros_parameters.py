@@ -10,18 +10,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
+from evarobot_lowlevel.nodes.parameter_table import NodeParam
 from evarobot_lowlevel.parameters import describe_range
 from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
 
 
-# Core parameter sections each node declares (names as in config/evarobot.yaml).
-PLANT_SECTIONS = ('motor', 'robot', 'payload', 'disturbance', 'encoder', 'joint_states', 'trajectory', 'limits',
-                  'sim', 'plant_motor', 'plant_left', 'plant_right', 'plant_robot', 'plant_thermal', 'current_sensor')
-# The controller needs the trajectory's start and the plant's constants for its bumpless start only.
-CONTROLLER_SECTIONS = ('controller', 'limits', 'motor', 'robot', 'payload', 'trajectory', 'joint_states', 'sim')
-ESTIMATOR_SECTIONS = ('estimator', 'motor', 'robot', 'encoder', 'joint_states', 'sim')
-# The trajectory and the plant check the reference against limits and motors (time scaling).
-TRAJECTORY_SECTIONS = ('trajectory', 'limits', 'motor', 'robot', 'payload', 'joint_states', 'sim')
 _ROS_TYPES = {'float': float, 'int': int, 'bool': bool, 'str': str}
 _KIND = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}  # ROS 2 names of parameter types
 
@@ -71,33 +64,26 @@ def descriptor(doc: str, allowed: str = '', *, low: float | None = None, high: f
     return desc
 
 
-def declare(node: Node, name: str, default: Any, doc: str, *, low: float | None = None,
-            high: float | None = None, choices: Sequence[str] = (), read_only: bool = True) -> Any:
-    """Declare one node-specific parameter with a descriptor; returns its value.
+def declare(node: Node, spec: NodeParam) -> Any:
+    """Declare one node-local parameter of `nodes.parameter_table` with a descriptor; returns its value.
 
-    Node-specific parameters are read once at start, so they are read-only unless `read_only=False`
-    (`ros2 param set` then refuses them with rclpy's reason). A parameter with `choices` is checked at
+    Node-local parameters are read once at start, so they are read-only unless `spec.read_only` is False
+    (`ros2 param set` then refuses them with rclpy's reason). A parameter with choices is checked at
     start (ParameterError) and, when it may change, on every set (refused with the allowed values).
     """
-    integer = isinstance(default, int) and not isinstance(default, bool)
-    if choices:
-        allowed = 'one of ' + '|'.join(choices)
-    elif low is not None:
-        allowed = f'{"an integer" if integer else "a number"} in [{low}, {high}]'
-    else:
-        allowed = ''
-    node.declare_parameter(name, default, descriptor(doc, allowed, low=low, high=high, integer=integer,
-                                                     read_only=read_only))
+    name, default, allowed = spec.name, spec.default, spec.allowed()
+    node.declare_parameter(name, default, descriptor(spec.doc, allowed, low=spec.low, high=spec.high,
+                                                     integer=spec.integer, read_only=spec.read_only))
     value = node.get_parameter(name).value
     reason = type_error(name, type(default), value)
     if reason:
         raise ParameterError(reason)
-    if not read_only:
+    if not spec.read_only:
         node.add_on_set_parameters_callback(_type_check({name: type(default)}))
-    if choices and value not in choices:
+    if spec.choices and value not in spec.choices:
         raise ParameterError(f'{node.get_name()}: {name} = {value!r} is invalid: must be {allowed}')
-    if choices and not read_only:
-        node.add_on_set_parameters_callback(_choice_check(name, tuple(choices), allowed))
+    if spec.choices and not spec.read_only:
+        node.add_on_set_parameters_callback(_choice_check(name, spec.choices, allowed))
     return value
 
 

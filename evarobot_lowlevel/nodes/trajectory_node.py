@@ -21,6 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.parameter_table import NODES, TRAJECTORY
 from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
@@ -32,6 +33,7 @@ def header_stamp_ns(raw: bytes) -> int:
     order = 'little' if raw[1] & 1 else 'big'
     return int.from_bytes(raw[4:8], order, signed=True) * 1_000_000_000 + int.from_bytes(raw[8:12], order)
 
+TABLE = NODES['trajectory']
 MAX_PATH_POSES = 2000
 
 
@@ -41,15 +43,13 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters and publish reference/path."""
         super().__init__('trajectory', **kwargs)
-        self.stamped = ros_parameters.declare(self, 'use_stamped_cmd_vel', True, 'publish TwistStamped (else Twist)')
-        self.lookahead = ros_parameters.declare(self, 'lookahead_steps', 1, 'cmd_vel is published this many control '
-                                                'steps ahead of the measurement that triggers it', low=0, high=1000)
-        self.pose_rate_hz = ros_parameters.declare(self, 'pose_rate_hz', 50.0, 'reference/pose rate', low=0.1,
-                                                   high=1000.0)
-        ros_parameters.declare_sections(self, ros_parameters.TRAJECTORY_SECTIONS, runtime=())
-        self.add_on_set_parameters_callback(ros_parameters.validator(self, ros_parameters.TRAJECTORY_SECTIONS,
-                                                                     runtime=()))
-        sc = ros_parameters.scenario_of(self, ros_parameters.TRAJECTORY_SECTIONS)
+        self.stamped = ros_parameters.declare(self, TRAJECTORY['use_stamped_cmd_vel'])
+        self.lookahead = ros_parameters.declare(self, TRAJECTORY['lookahead_steps'])
+        self.pose_rate_hz = ros_parameters.declare(self, TRAJECTORY['pose_rate_hz'])
+        ros_parameters.declare_sections(self, TABLE.sections, runtime=TABLE.runtime)
+        self.add_on_set_parameters_callback(ros_parameters.validator(self, TABLE.sections,
+                                                                     runtime=TABLE.runtime))
+        sc = ros_parameters.scenario_of(self, TABLE.sections)
         self.scenario = sc
         self.trajectory, self.check = scaled_trajectory(sc)
         if self.check.problems:
@@ -67,7 +67,7 @@ class TrajectoryNode(Node):
         self.cmd_encoder = wire.twist_stamped_encoder(messages.BASE_FRAME)
         # Only the stamp is needed: the first 12 bytes of the serialized message (see recorder_node).
         # The every-step measurement: joint_states, or driver/joint_states when those come slower.
-        topic = messages.measurement_topic(ros_parameters.scenario_of(self, ros_parameters.TRAJECTORY_SECTIONS))
+        topic = messages.measurement_topic(ros_parameters.scenario_of(self, TABLE.sections))
         self.create_subscription(JointState, topic, self._on_joint_states, STEP_QOS, raw=True)
         self.publish_path()
 
