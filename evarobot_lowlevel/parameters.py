@@ -185,7 +185,8 @@ def load_strict_yaml(path: Path, what: str) -> Any:
 
 
 def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it.
+    """Flat parameters of a ROS 2 parameter file: the `/**` entry, then the node's own entry over it
+    (`/**/NODE`, `NODE` or `/NODE`).
 
     Duplicate keys and quoted numbers are errors.
     """
@@ -194,7 +195,7 @@ def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     if not isinstance(tree, dict):
         raise ParameterError(f'{path}: expected a mapping of node names to ros__parameters')
     flat: dict[str, Any] = {}
-    keys = ['/**'] + ([node_name, f'/{node_name}'] if node_name else [])
+    keys = ['/**'] + ([f'/**/{node_name}', node_name, f'/{node_name}'] if node_name else [])
     found = False
     for key in keys:
         entry = tree.get(key)

@@ -67,3 +67,51 @@ def test_bad_choice_at_start_is_one_line_and_exit_2(tmp_path: Path) -> None:
         raise
     log = nodes.log('plant_node')
     assert "mode = 'warp' is invalid: must be one of lockstep|realtime|async" in log and 'Traceback' not in log
+
+
+@pytest.mark.timeout(300)
+def test_every_declared_parameter_is_the_tables(tmp_path: Path) -> None:
+    """What each node declares at run time is nodes/parameter_table.py's: names, defaults, descriptions,
+    ranges and read-only flags (rclpy's own parameters aside)."""
+    import dataclasses
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from evarobot_lowlevel.nodes.controller_node import ControllerNode
+    from evarobot_lowlevel.nodes.estimator_node import EstimatorNode
+    from evarobot_lowlevel.nodes.parameter_table import NODES
+    from evarobot_lowlevel.nodes.plant_node import PlantNode
+    from evarobot_lowlevel.nodes.recorder_node import RecorderNode
+    from evarobot_lowlevel.nodes.trajectory_node import TrajectoryNode
+    from evarobot_lowlevel.sim.params import COMPONENTS
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=free_domain())
+    nodes = []
+    try:
+        bare = Node('bare', context=context)
+        nodes = [bare, *(cls(context=context) for cls in (PlantNode, ControllerNode, EstimatorNode, TrajectoryNode))]
+        nodes.append(RecorderNode(context=context, parameter_overrides=[Parameter('bag_path', value=str(tmp_path / 'bag'))]))
+        rclpy_own = set(bare._parameters)
+        assert 'use_sim_time' in rclpy_own
+        for node in nodes[1:]:
+            table = NODES[node.get_name()]
+            core = [COMPONENTS[s].qualified(f.name) for s in table.sections for f in dataclasses.fields(COMPONENTS[s])]
+            assert set(node._parameters) - rclpy_own == {s.name for s in table.local} | set(core), node.get_name()
+            for spec in table.local:
+                desc = node.describe_parameter(spec.name)
+                value = node.get_parameter(spec.name).value
+                assert (desc.description, desc.additional_constraints, desc.read_only) == \
+                    (spec.doc, spec.allowed(), spec.read_only), spec.name
+                assert value == spec.default or spec.name == 'bag_path', spec.name
+                ranges = [(r.from_value, r.to_value) for r in (*desc.floating_point_range, *desc.integer_range)]
+                assert ranges == ([(spec.low, spec.high)] if spec.low is not None else []), spec.name
+            for name in core:
+                assert node.describe_parameter(name).read_only == (not table.live(name)), name
+    finally:
+        for n in reversed(nodes):
+            getattr(n, 'close', lambda: None)()
+            n.destroy_node()
+        rclpy.shutdown(context=context)

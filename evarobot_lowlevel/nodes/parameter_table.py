@@ -51,12 +51,14 @@ class NodeTable:
     sections: tuple[str, ...] = ()  # keys of sim.params.COMPONENTS
     runtime: tuple[str, ...] = ()  # core names (or `section.` prefixes) that may change; the others are read-only
 
-    def param(self, name: str) -> NodeParam:
-        """The node-local parameter `name` (KeyError if the node has none)."""
-        for spec in self.local:
-            if spec.name == name:
-                return spec
-        raise KeyError(name)
+    def live(self, name: str) -> bool:
+        """The node applies a change of core parameter `name` while running (else it is read-only there)."""
+        return matches(name, self.runtime)
+
+
+def matches(name: str, allowed: tuple[str, ...]) -> bool:
+    """`name` is one of `allowed` or starts with one of its `section.` prefixes."""
+    return any(name == a or (a.endswith('.') and name.startswith(a)) for a in allowed)
 
 
 def _by_name(*specs: NodeParam) -> dict[str, NodeParam]:

@@ -10,7 +10,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
-from evarobot_lowlevel.nodes.parameter_table import NodeParam
+from evarobot_lowlevel.nodes.parameter_table import NodeParam, matches
 from evarobot_lowlevel.parameters import describe_range
 from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
 
@@ -118,7 +118,7 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
             ftype = _ROS_TYPES[field.type if isinstance(field.type, str) else field.type.__name__]
             low, high = meta.get('low'), meta.get('high')
             numeric = ftype in (int, float) and low is not None and high is not None
-            fixed = changeable is not None and not _matches(name, changeable)
+            fixed = changeable is not None and not matches(name, changeable)
             desc = descriptor(meta.get('doc', ''), describe_range(field),
                               low=low if numeric else None, high=high if numeric else None,
                               integer=ftype is int, read_only=fixed)
@@ -147,11 +147,6 @@ def lock_use_sim_time(node: Node) -> None:
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
-
-
-def _matches(name: str, allowed: Sequence[str]) -> bool:
-    """`name` is one of `allowed` or starts with one of its `section.` prefixes."""
-    return any(name == a or (a.endswith('.') and name.startswith(a)) for a in allowed)
 
 
 def section_values(node: Node, sections: Iterable[str]) -> dict[str, Any]:
@@ -184,7 +179,7 @@ def validator(node: Node, sections: Sequence[str], runtime: Iterable[str] | None
     def callback(params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params if p.name in known}
         for name in changes:
-            if not _matches(name, allowed):
+            if not matches(name, allowed):
                 return SetParametersResult(successful=False, reason=f'{name} cannot change at run time')
         if not changes:
             return SetParametersResult(successful=True)
