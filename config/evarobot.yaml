@@ -2,7 +2,7 @@
 # `python -m evarobot_lowlevel.parameters_doc --write` from the declarations (docs/parameters.md lists
 # the same in tables): change those, not the shipped file; a copy of it is yours to edit.
 # `/**`: the core parameters; each node declares the sections it needs (docs/parameters.md), and
-# `evarobot sim --params` reads this entry only. `/**/NODE`: the parameters of one node, in any namespace.
+# `evarobot sim --params` reads this entry only.
 /**:
   ros__parameters:
     motor:  # One wheel's DC motor, gearbox and driver (Table I; gear ratio and supply from docs/model.md)
@@ -173,64 +173,68 @@
         noise_std_a: 0.0  # white noise of each current sample (seeded by disturbance.seed) (A, range [0.0, 100.0])
         offset_a: 0.0  # constant offset of both current readings (A, range [-100.0, 100.0])
 
+# Each node's own parameters at their defaults, one entry per node (any namespace). They are commented
+# out: a node's own entry wins over `/**` and over `--ros-args -p NAME:=VALUE` (and over launch
+# arguments), so an active one would hide those. Uncomment an entry in a copy to fix values for that node.
+
 # plant: the simulated robot: motors, wheels, encoders, joint_states, odom, /clock. Core sections: motor, robot, payload, disturbance, encoder, joint_states, trajectory, limits, sim, plant.motor, plant.left, plant.right, plant.robot, plant.thermal, plant.current_sensor.
-/**/plant:
-  ros__parameters:
-    mode: lockstep  # lockstep: step when the command arrives; realtime: lockstep paced to the wall clock at real_time_factor; async: step on a wall timer (one of lockstep|realtime|async)
-    real_time_factor: 1.0  # realtime: sim seconds per wall second (range [0.001, 1000.0])
-    command_timeout_s: 0.1  # no command for this long (plant time) -> 0 V (s, range [0.0, 10.0])
-    lockstep_timeout_s: 0.05  # lockstep: wall time to wait for the command of a step before stepping with the held one (s, range [0.0001, 10.0])
-    odom_rate_hz: 50.0  # odom and ground_truth rate (plant time) (Hz, range [0.1, 1000.0])
-    wait_for_subscribers: 1  # start once joint_states has this many subscribers (0 = at once) (range [0, 100])
-    clock_every_steps: 1  # lockstep: publish /clock every this many steps (range [1, 1000000])
-    publish_clock: true  # lockstep: publish /clock (global: with several robots on one domain only one plant should)
-    autostart: true  # start by itself (else call start())
-    stop_at_end: true  # stop stepping after sim.duration_s
-    at_end: hold  # after sim.duration_s: hold (stay up with the final /diagnostics until stopped, as `evarobot run` needs) or exit (end the process, exit 0) (one of hold|exit)
-    command_publisher: controller  # the only node whose wheel_voltage_cmd is applied: a name in the plant namespace, or a fully qualified one
-    guard:
-      watch_period_s: 0.1  # wall seconds between two looks at the publishers of wheel_voltage_cmd and joint_states (s, range [0.01, 60.0])
+# /**/plant:
+#   ros__parameters:
+#     mode: lockstep  # lockstep: step when the command arrives; realtime: lockstep paced to the wall clock at real_time_factor; async: step on a wall timer (one of lockstep|realtime|async)
+#     real_time_factor: 1.0  # realtime: sim seconds per wall second (range [0.001, 1000.0])
+#     command_timeout_s: 0.1  # no command for this long (plant time) -> 0 V (s, range [0.0, 10.0])
+#     lockstep_timeout_s: 0.05  # lockstep: wall time to wait for the command of a step before stepping with the held one (s, range [0.0001, 10.0])
+#     odom_rate_hz: 50.0  # odom and ground_truth rate (plant time) (Hz, range [0.1, 1000.0])
+#     wait_for_subscribers: 1  # start once joint_states has this many subscribers (0 = at once) (range [0, 100])
+#     clock_every_steps: 1  # lockstep: publish /clock every this many steps (range [1, 1000000])
+#     publish_clock: true  # lockstep: publish /clock (global: with several robots on one domain only one plant should)
+#     autostart: true  # start by itself (else call start())
+#     stop_at_end: true  # stop stepping after sim.duration_s
+#     at_end: hold  # after sim.duration_s: hold (stay up with the final /diagnostics until stopped, as `evarobot run` needs) or exit (end the process, exit 0) (one of hold|exit)
+#     command_publisher: controller  # the only node whose wheel_voltage_cmd is applied: a name in the plant namespace, or a fully qualified one
+#     guard:
+#       watch_period_s: 0.1  # wall seconds between two looks at the publishers of wheel_voltage_cmd and joint_states (s, range [0.01, 60.0])
 
 # controller: the wheel-speed PI controller with the command limits and the feedforward. Core sections: controller, limits, motor, robot, payload, trajectory, joint_states, sim.
-/**/controller:
-  ros__parameters:
-    cmd_vel_timeout_s: 0.5  # cmd_vel older than this -> brake to zero (s, range [0.0, 100.0])
-    use_stamped_cmd_vel: true  # cmd_vel is TwistStamped (else Twist); cmd_vel_unstamped (Twist) is followed either way
-    cmd_vel_stamp_tolerance_s: 5.0  # a cmd_vel stamp further than this from the graph's time is on another clock: the command is timed by its arrival (s, range [0.0, 1000000000.0])
-    sync_cmd_vel: true  # pair each joint_states with the cmd_vel of the same stamp when cmd_vel is published ahead (lockstep)
-    cmd_vel_wait_s: 0.02  # sync: longest wall-clock wait for the cmd_vel of a step (s, range [0.0, 10.0])
-    bumpless_start: true  # integrators start at the voltages holding the trajectory start velocity
-    guard:
-      ignore_suspect_joint_states: true  # ignore joint_states while a second node publishes them, and those whose stamp does not increase (reported as a diagnostics ERROR either way)
-      watch_period_s: 0.1  # wall seconds between two looks at the publishers of joint_states (s, range [0.01, 60.0])
+# /**/controller:
+#   ros__parameters:
+#     cmd_vel_timeout_s: 0.5  # cmd_vel older than this -> brake to zero (s, range [0.0, 100.0])
+#     use_stamped_cmd_vel: true  # cmd_vel is TwistStamped (else Twist); cmd_vel_unstamped (Twist) is followed either way
+#     cmd_vel_stamp_tolerance_s: 5.0  # a cmd_vel stamp further than this from the graph's time is on another clock: the command is timed by its arrival (s, range [0.0, 1000000000.0])
+#     sync_cmd_vel: true  # pair each joint_states with the cmd_vel of the same stamp when cmd_vel is published ahead (lockstep)
+#     cmd_vel_wait_s: 0.02  # sync: longest wall-clock wait for the cmd_vel of a step (s, range [0.0, 10.0])
+#     bumpless_start: true  # integrators start at the voltages holding the trajectory start velocity
+#     guard:
+#       ignore_suspect_joint_states: true  # ignore joint_states while a second node publishes them, and those whose stamp does not increase (reported as a diagnostics ERROR either way)
+#       watch_period_s: 0.1  # wall seconds between two looks at the publishers of joint_states (s, range [0.01, 60.0])
 
 # estimator: the online payload and inertia estimator. Core sections: estimator, motor, robot, encoder, joint_states, sim.
-/**/estimator:
-  ros__parameters:
-    use_stamped_cmd_vel: true  # cmd_vel is TwistStamped (else Twist)
-    max_pending: 20000  # at most this many samples wait for their cmd_vel (a memory bound); then the oldest is left out (counted in reference_late) (range [1, 100000])
-    reference_wait_s: 0.5  # a sample waits for the cmd_vel of its stamp until it has waited this wall time with no cmd_vel coming (time outside this node's callbacks, its process running), then it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: outside commands, each sample used at once with the newest (s, range [0.0, 60.0])
-    joint_states_silence_s: 2.0  # an error is logged when no joint_states came for this wall time while cmd_vel still comes (s, range [0.1, 3600.0])
-    diagnostics_rate_hz: 1.0  # /diagnostics rate (samples) (Hz, range [0.01, 100.0])
-    guard:
-      ignore_suspect_joint_states: true  # ignore joint_states while a second node publishes them, and those whose stamp does not increase (reported as a diagnostics ERROR either way)
-      watch_period_s: 0.1  # wall seconds between two looks at the publishers of joint_states (s, range [0.01, 60.0])
+# /**/estimator:
+#   ros__parameters:
+#     use_stamped_cmd_vel: true  # cmd_vel is TwistStamped (else Twist)
+#     max_pending: 20000  # at most this many samples wait for their cmd_vel (a memory bound); then the oldest is left out (counted in reference_late) (range [1, 100000])
+#     reference_wait_s: 0.5  # a sample waits for the cmd_vel of its stamp until it has waited this wall time with no cmd_vel coming (time outside this node's callbacks, its process running), then it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: outside commands, each sample used at once with the newest (s, range [0.0, 60.0])
+#     joint_states_silence_s: 2.0  # an error is logged when no joint_states came for this wall time while cmd_vel still comes (s, range [0.1, 3600.0])
+#     diagnostics_rate_hz: 1.0  # /diagnostics rate (samples) (Hz, range [0.01, 100.0])
+#     guard:
+#       ignore_suspect_joint_states: true  # ignore joint_states while a second node publishes them, and those whose stamp does not increase (reported as a diagnostics ERROR either way)
+#       watch_period_s: 0.1  # wall seconds between two looks at the publishers of joint_states (s, range [0.01, 60.0])
 
 # trajectory: the reference trajectory: cmd_vel, reference/pose, reference/path. Core sections: trajectory, limits, motor, robot, payload, joint_states, sim.
-/**/trajectory:
-  ros__parameters:
-    use_stamped_cmd_vel: true  # publish TwistStamped (else Twist)
-    lookahead_steps: 1  # cmd_vel is published this many control steps ahead of the measurement that triggers it (range [0, 1000])
-    pose_rate_hz: 50.0  # reference/pose rate (Hz, range [0.1, 1000.0])
+# /**/trajectory:
+#   ros__parameters:
+#     use_stamped_cmd_vel: true  # publish TwistStamped (else Twist)
+#     lookahead_steps: 1  # cmd_vel is published this many control steps ahead of the measurement that triggers it (range [0, 1000])
+#     pose_rate_hz: 50.0  # reference/pose rate (Hz, range [0.1, 1000.0])
 
 # recorder: the bag recorder of every contract topic. Core sections: none.
-/**/recorder:
-  ros__parameters:
-    bag_path: ''  # bag folder to create (must not exist); empty = evarobot_<pid>
-    storage: mcap  # storage plugin (one of mcap|sqlite3)
-    queue_depth: 0  # subscription queue depth; 0: keep all (reliable DDS then never drops a sample the recorder has not taken yet) (range [0, 10000000])
-    chunk_s: 0.25  # an MCAP chunk is closed at least this often, in plant and in wall time (at most this much is lost when the recorder is killed) (s, range [0.01, 10.0])
-    max_bag_duration_s: 0.0  # start a new storage file after this much bag time (0: one file, as ros2 bag record) (s, range [0.0, 1000000000.0])
-    max_bag_size_bytes: 0  # start a new storage file at this size (0: one file) (B, range [0, 4611686018427387904])
-    writer_thread: false  # write the bag from a thread of its own (the executor never waits for the disk; slower in one process: GIL)
-    custom_data: ''  # JSON object of strings for metadata.yaml's custom_data (evarobot run: the simulated robot's plant truth)
+# /**/recorder:
+#   ros__parameters:
+#     bag_path: ''  # bag folder to create (must not exist); empty = evarobot_<pid>
+#     storage: mcap  # storage plugin (one of mcap|sqlite3)
+#     queue_depth: 0  # subscription queue depth; 0: keep all (reliable DDS then never drops a sample the recorder has not taken yet) (range [0, 10000000])
+#     chunk_s: 0.25  # an MCAP chunk is closed at least this often, in plant and in wall time (at most this much is lost when the recorder is killed) (s, range [0.01, 10.0])
+#     max_bag_duration_s: 0.0  # start a new storage file after this much bag time (0: one file, as ros2 bag record) (s, range [0.0, 1000000000.0])
+#     max_bag_size_bytes: 0  # start a new storage file at this size (0: one file) (B, range [0, 4611686018427387904])
+#     writer_thread: false  # write the bag from a thread of its own (the executor never waits for the disk; slower in one process: GIL)
+#     custom_data: ''  # JSON object of strings for metadata.yaml's custom_data (evarobot run: the simulated robot's plant truth)

@@ -3,8 +3,7 @@
     ros2 launch evarobot_lowlevel evarobot.launch.py namespace:=robot1 mode:=realtime bag:=/tmp/run1
     ros2 launch evarobot_lowlevel evarobot.launch.py mode:=realtime trajectory:=none   # drive it by hand
 
-Every node reads the shipped parameter file (the core parameters under `/**`, its own under `/**/NODE`;
-docs/parameters.md), so the live graph and `evarobot sim` share one set of values. lockstep and realtime run every node on the plant's /clock
+Every node reads the shipped parameter file (the core parameters under `/**`; docs/parameters.md), so the live graph and `evarobot sim` share one set of values. lockstep and realtime run every node on the plant's /clock
 (use_sim_time); realtime paces the plant at real_time_factor. trajectory:=none starts no trajectory
 node: the robot starts at rest and follows cmd_vel (TwistStamped) and cmd_vel_unstamped (Twist).
 """

@@ -115,3 +115,27 @@ def test_every_declared_parameter_is_the_tables(tmp_path: Path) -> None:
             getattr(n, 'close', lambda: None)()
             n.destroy_node()
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.timeout(300)
+def test_command_line_values_win_over_the_shipped_file() -> None:
+    """`--params-file config/evarobot.yaml -p NAME:=VALUE` sets NAME, node-local or core (the shipped file
+    has no active node entry, which ROS 2 would apply over every `-p`)."""
+    import rclpy
+
+    from conftest import ROOT
+    from evarobot_lowlevel.nodes.plant_node import PlantNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=free_domain(), args=[
+        '--ros-args', '--params-file', str(ROOT / 'config' / 'evarobot.yaml'), '-p', 'wait_for_subscribers:=0',
+        '-p', 'mode:=async', '-p', 'payload.mass_kg:=4.5'])
+    node = None
+    try:
+        node = PlantNode(context=context, namespace='robot7')
+        assert (node.wait_for_subscribers, node.mode, node.scenario.payload.mass_kg) == (0, 'async', 4.5)
+        assert node.get_parameter('motor.gear_ratio').value == 14.0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.shutdown(context=context)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from conftest import ROOT
 from evarobot_lowlevel import parameters_doc
@@ -53,8 +54,20 @@ def test_shipped_yaml_holds_every_default_with_its_type() -> None:
     defaults = Scenario().to_flat()
     assert [(k, v, type(v)) for k, v in core.items()] == [(k, v, type(v)) for k, v in defaults.items()]
     assert load_scenario(path) == Scenario()
+    assert list(yaml.safe_load(path.read_text(encoding='utf-8'))) == ['/**']  # node entries are comments
+
+
+@pytest.mark.timeout(60)
+def test_each_node_entry_uncommented_holds_its_defaults(tmp_path: Path) -> None:
+    text = (ROOT / parameters_doc.YAML_PATH).read_text(encoding='utf-8')
     for node, table in TABLE.items():
-        own = {k: v for k, v in read_yaml(path, node).items() if k not in defaults}
+        start = text.index(f'# /**/{node}:\n')
+        end = text.find('\n\n', start)
+        block = text[start:end if end >= 0 else None].splitlines()
+        assert all(line.startswith('# ') for line in block), node
+        entry = tmp_path / f'{node}.yaml'
+        entry.write_text('\n'.join(line[2:] for line in block) + '\n', encoding='utf-8')
+        own = read_yaml(entry, node)
         assert [(k, v, type(v)) for k, v in own.items()] == \
             [(s.name, s.default, type(s.default)) for s in table.local], node
 
