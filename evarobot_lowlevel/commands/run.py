@@ -30,10 +30,10 @@ from evarobot_lowlevel.commands.run_setup import (ESTIMATE_WAIT_S, NODE_NAMES, T
 from evarobot_lowlevel.commands.graph_check import own_names, refuse_other_graph, sole_topics
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.first_run import compile_notice
+from evarobot_lowlevel.nodes.parameter_table import PLANT_MODES
 from evarobot_lowlevel.nodes.warm import warm_kernels
 from evarobot_lowlevel.sim.params import Scenario
 
-MODES = ('lockstep', 'realtime', 'async')
 NAMESPACE_RE = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*')
 
 
@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)  # --payload, --duration, --seed, ..., --params, --set (shared with sim)
     add_output_arguments(parser)  # --bag, --storage, --json [FILE] (shared with sim)
     add_split_arguments(parser)  # --max-bag-duration, --max-bag-size (shared with sim)
-    parser.add_argument('--mode', choices=MODES, default='lockstep',
+    parser.add_argument('--mode', choices=PLANT_MODES, default='lockstep',
                         help='lockstep: as fast as the graph allows, in sim time; realtime: lockstep paced to the '
                         'wall clock at --real-time-factor; async: free-running on the wall clock (jitter studies)')
     parser.add_argument('--real-time-factor', type=_factor, default=1.0, metavar='F',
