@@ -73,25 +73,26 @@ def unit_of(name: str) -> str:
     return next((unit for suffix, unit in SUFFIX_UNITS if name.endswith(suffix)), '')
 
 
+def _allowed(low: float | None, high: float | None, choices: Sequence[str]) -> str:
+    """'one of a|b', '[low, high]' (inclusive) or '' (any value of the type)."""
+    if choices:
+        return 'one of ' + '|'.join(choices)
+    return f'[{low}, {high}]' if low is not None or high is not None else ''
+
+
 def core_entry(cls: type[Parameters], field: dataclasses.Field) -> Entry:
     """Entry of one core dataclass field."""
     meta = field.metadata
     kind = field.type if isinstance(field.type, str) else field.type.__name__
-    if meta.get('choices'):
-        allowed = 'one of ' + '|'.join(meta['choices'])
-    elif meta.get('low') is not None or meta.get('high') is not None:
-        allowed = f"[{meta.get('low')}, {meta.get('high')}]"
-    else:
-        allowed = ''
-    return Entry(cls.qualified(field.name), kind, getattr(cls(), field.name), allowed, unit_of(field.name),
+    return Entry(cls.qualified(field.name), kind, getattr(cls(), field.name),
+                 _allowed(meta.get('low'), meta.get('high'), meta.get('choices', ())), unit_of(field.name),
                  meta.get('doc', ''))
 
 
 def node_entry(spec: NodeParam) -> Entry:
     """Entry of one node-local parameter."""
-    allowed = 'one of ' + '|'.join(spec.choices) if spec.choices else (
-        f'[{spec.low}, {spec.high}]' if spec.low is not None else '')
-    return Entry(spec.name, type(spec.default).__name__, spec.default, allowed, spec.unit, spec.doc)
+    return Entry(spec.name, type(spec.default).__name__, spec.default, _allowed(spec.low, spec.high, spec.choices),
+                 spec.unit, spec.doc)
 
 
 def grouped(section: str) -> list[tuple[str, list[Entry]]]:
@@ -124,8 +125,9 @@ def _comment(entry: Entry) -> str:
     return f'{entry.doc} ({extra})' if extra else entry.doc
 
 
-def _yaml_tree(entries: Sequence[tuple[str, Entry]], depth: int, opened: list[str]) -> Iterator[str]:
-    """Lines of (relative name, entry) pairs, nesting dotted names; `opened` tracks the current mapping."""
+def _yaml_tree(entries: Sequence[tuple[str, Entry]], depth: int) -> Iterator[str]:
+    """YAML lines of (relative name, entry) pairs at indent level `depth`, dotted names nested."""
+    opened: list[str] = []  # the mappings the previous line is in
     for rel, entry in entries:
         *parents, leaf = rel.split('.')
         common = 0
@@ -165,12 +167,12 @@ def yaml_text() -> str:
         for title, entries in grouped(section):
             if title:
                 lines.append(f'{indent}  # {title}')
-            lines.extend(_yaml_tree([(e.name.rsplit('.', 1)[1], e) for e in entries], len(indent) // 2 + 1, []))
+            lines.extend(_yaml_tree([(e.name.rsplit('.', 1)[1], e) for e in entries], len(indent) // 2 + 1))
     lines += ['', *NODE_SECTIONS_NOTE]
     for node, table in NODES.items():
         sections = ', '.join(COMPONENTS[s].section for s in table.sections) or 'none'
         block = [f'/**/{node}:', '  ros__parameters:',
-                 *_yaml_tree([(s.name, node_entry(s)) for s in table.local], 2, [])]
+                 *_yaml_tree([(s.name, node_entry(s)) for s in table.local], 2)]
         lines += ['', f'# {node}: {table.description}. Core sections: {sections}.', *(f'# {b}' for b in block)]
     return '\n'.join(lines) + '\n'
 
