@@ -90,6 +90,13 @@ def run(args: argparse.Namespace) -> int:
                                progress=progress_bar('estimating') if show else None)
     if rate_note:
         result.notes.append(rate_note)
+    from evarobot_lowlevel.model_check.report import bag_check, widened_estimates
+    from evarobot_lowlevel.replay.inputs import estimator_inputs
+
+    inp = estimator_inputs(bag)
+    check, rows = bag_check(inp, scenario)  # the model's armature against the bag's current and voltage
+    if check.flagged:  # the stds carry the payload error the misfit implies (docs/model_check.md)
+        result.estimates = widened_estimates(result.estimates, result.t_ns, int(inp['stamp_ns'][0]), rows, scenario)
     print(f'{src}: {result.samples} joint_states, {scenario.estimator.mode} estimator ({origin}), '
           f'{len(result.estimates)} estimates')
     if args.forgetting is not None and mode != 'paper':
@@ -99,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     if result.samples and final.rejected > result.samples / 2:
         unreliable.append(f'{final.rejected} of {result.samples} samples rejected')
     print(_final('final', final) + f', rejected {final.rejected}' + (' (UNRELIABLE)' if unreliable else ''))
+    print(f'  model_mismatch_flagged: {str(check.flagged).lower()}: {check.message}')
     recorded = bag.get('/diagnostics')
     if recorded is not None and 'payload_kg' in recorded.cols:
         print(f'  recorded ({recorded_mode(bag) or "?"}): payload {recorded.cols["payload_kg"][-1]:.4f} kg '

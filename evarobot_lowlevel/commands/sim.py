@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, scenario) -> int:  # noqa: ANN001 - a Scenario
     from evarobot_lowlevel.first_run import compile_notice
     from evarobot_lowlevel.sim.run import simulate
+    from evarobot_lowlevel.model_check.report import run_summary, summary_lines
     from evarobot_lowlevel.sim.summary import format_summary, summarise
 
     start = time.perf_counter()
@@ -55,13 +56,14 @@ def _run(args: argparse.Namespace, scenario) -> int:  # noqa: ANN001 - a Scenari
     elapsed = time.perf_counter() - start
     summary = summarise(log, scenario.motor.supply_voltage_v)
     summary['wall_time_s'] = elapsed
+    summary.update(run_summary(log, scenario))  # the model check (model_check/, outside the kernel sources)
     if summary['reference_warning']:  # slowed down (auto) is a note; a reference left infeasible (off) a warning
         kind = 'note' if summary['reference_time_stretch'] > 1.0 else 'warning'
         print(f"{kind}: {summary['reference_warning']}", file=sys.stderr)
     if args.bag:
         summary['bag'] = args.bag
     if not write_json(args.json, summary):
-        print(format_summary(summary))
+        print('\n'.join([format_summary(summary), *summary_lines(summary)]))
         print(f'  simulated {summary["duration_s"]:.1f} s in {elapsed:.3f} s' +
               (f'; bag {args.bag}' if args.bag else ''))
     return 0

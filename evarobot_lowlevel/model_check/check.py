@@ -43,8 +43,8 @@ class ParameterCheck:
     flagged: bool
 
     def text(self) -> str:
-        """E.g. 'R_a left +24.8 % +- 0.3 %' (1 std)."""
-        return f'{self.parameter} {self.wheel} {100 * self.relative:+.1f} % +- {100 * self.relative_std:.1f} %'
+        """E.g. 'R_a left +24.8 % +- 0.30 %' (1 std)."""
+        return f'{self.parameter} {self.wheel} {100 * self.relative:+.1f} % +- {100 * self.relative_std:.2f} %'
 
 
 @dataclasses.dataclass(frozen=True)

@@ -42,6 +42,7 @@ class RunningArmature:
         self.xy = np.zeros(WIDTH)
         self.yy = 0.0
         self.rows = 0
+        self._single = [0.0] * (WIDTH * (WIDTH + 1) // 2 + WIDTH + 1)  # add_one's sums, folded by estimate()
 
     def add(self, current_a: Array, current_prev_a: Array, speed_rad_s: Array, voltage_v: Array) -> None:
         """Add rows (arrays of one length; rows with a non-finite value are left out)."""
@@ -55,17 +56,40 @@ class RunningArmature:
         self.rows += int(ok.sum())
 
     def add_one(self, current_a: float, current_prev_a: float, speed_rad_s: float, voltage_v: float) -> None:
-        """Add one row (left out when not finite); the live node's per-sample call."""
-        if not all(math.isfinite(v) for v in (current_a, current_prev_a, speed_rad_s, voltage_v)):
+        """Add one row (left out when not finite): the live node's per-sample call, in plain floats."""
+        x = (current_a, current_prev_a, speed_rad_s)
+        if not all(math.isfinite(v) for v in (*x, voltage_v)):
             return
-        x = np.array([current_a, current_prev_a, speed_rad_s])
-        self.xx += np.outer(x, x)
-        self.xy += voltage_v * x
-        self.yy += voltage_v * voltage_v
+        s = self._single
+        k = 0
+        for a in range(WIDTH):
+            for b in range(a, WIDTH):
+                s[k] += x[a] * x[b]
+                k += 1
+        for a in range(WIDTH):
+            s[k + a] += x[a] * voltage_v
+        s[-1] += voltage_v * voltage_v
         self.rows += 1
+
+    def _fold(self) -> None:
+        """Move the single rows' sums into the arrays."""
+        s = self._single
+        if not any(s):
+            return
+        k = 0
+        for a in range(WIDTH):
+            for b in range(a, WIDTH):
+                self.xx[a, b] += s[k]
+                if a != b:
+                    self.xx[b, a] += s[k]
+                k += 1
+        self.xy += np.array(s[k:k + WIDTH])
+        self.yy += s[-1]
+        self._single = [0.0] * len(s)
 
     def estimate(self) -> ArmatureEstimate | None:
         """The fit of the rows so far (None: fewer than 10 rows or the regressors are collinear)."""
+        self._fold()
         if self.rows < 10:
             return None
         scale = np.sqrt(np.diag(self.xx))

@@ -105,19 +105,18 @@ def fit_rows(rows: ArmatureRows) -> dict[str, RunningArmature]:
     return fits
 
 
-def check_rows(rows: ArmatureRows | None, model: ModelArmature, note: str = NO_CURRENT,
-               try_later: bool = False) -> ModelCheck:
-    """The check over every row; `try_later` also fits the voltages one period later and keeps the timing
-    with the smaller residual noise."""
+def best_timing(rows: ArmatureRows, model: ModelArmature) -> ArmatureRows:
+    """`rows` or `rows.later()`, whichever fits with the smaller residual noise (a bag's voltage timing)."""
+    later = rows.later()
+    noise = [check_armature({w: f.estimate() for w, f in fit_rows(r).items()}, model).noise_v for r in (rows, later)]
+    return later if noise[1] and (not noise[0] or sum(noise[1]) < sum(noise[0])) else rows
+
+
+def check_rows(rows: ArmatureRows | None, model: ModelArmature, note: str = NO_CURRENT) -> ModelCheck:
+    """The check over every row (`note` when there are none)."""
     if rows is None:
         return no_verdict(note)
-    best: ModelCheck | None = None
-    for cand in (rows, rows.later()) if try_later else (rows,):
-        result = check_armature({w: f.estimate() for w, f in fit_rows(cand).items()}, model)
-        if best is None or (result.noise_v and (not best.noise_v or sum(result.noise_v) < sum(best.noise_v))):
-            best = result
-    assert best is not None
-    return best
+    return check_armature({w: f.estimate() for w, f in fit_rows(rows).items()}, model)
 
 
 def checks_over_time(rows: ArmatureRows | None, model: ModelArmature, times_s: Array) -> list[ModelCheck]:

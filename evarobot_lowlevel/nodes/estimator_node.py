@@ -37,6 +37,8 @@ from std_srvs.srv import Trigger
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
 from evarobot_lowlevel.estimation.sensors import sensor_report
+from evarobot_lowlevel.model_check.live import LiveCheck
+from evarobot_lowlevel.model_check.signals import model_armature, torque_per_a
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
@@ -113,6 +115,7 @@ class EstimatorNode(Node):
         sc = ros_parameters.scenario_of(self, ros_parameters.ESTIMATOR_SECTIONS)
         self.scenario = sc
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
+        self.model_check = LiveCheck(model_armature(sc), torque_per_a(sc))  # the armature against the model
         warm_estimator(sc)  # load the compiled kernels now
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
@@ -245,6 +248,7 @@ class EstimatorNode(Node):
                     est.add_voltage(volts[0], volts[1], volts[2])
                 effort = (sample[2], sample[3]) if messages.finite(sample[2], sample[3]) else (None, None)
                 est.update(sample[0], sample[1], *effort, v_ref, w_ref, stamp_ns=t_ns)
+                self.model_check.add(sample[0], sample[1], *effort, volts)
             self.last_stamp_ns = t_ns
             if self.next_pub_ns is None:
                 self.next_pub_ns = self.next_diag_ns = self.first_ns = t_ns
@@ -322,6 +326,13 @@ class EstimatorNode(Node):
             'joint_states_missing': str(self.js_missing),
             'joint_states_silences': str(self.silence.silences),
         }
+        check, checked = self.model_check.diagnostic_values(est.mass_kg, est.mass_std_kg, est.inertia_kg_m2,
+                                                            est.inertia_std_kg_m2)
+        values.update(checked)  # model_mismatch_flagged, model_mismatch, stds widened by a flagged misfit
+        if check.flagged:
+            warned = status.level == DiagnosticStatus.WARN
+            status.level = DiagnosticStatus.WARN
+            status.message = check.message + (f', {status.message}' if warned else '')
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         messages.set_stamp(msg.header.stamp, t_ns)

@@ -1,0 +1,106 @@
+"""The model check (model_check/): the armature fit on synthetic data, the flag in `evarobot sim` and in
+`evarobot estimate` of a bag."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.model_check.check import REL_TOL, Z_FLAG, ModelArmature
+from evarobot_lowlevel.model_check.signals import ArmatureRows, check_rows
+
+R_OHM, EMF, L_H, H_S = 0.621532, 14 * 0.018344, 0.72e-3, 1e-3
+MODEL = ModelArmature(R_OHM, EMF)
+
+
+def synthetic(resistance_ohm: float, emf: float, noise_v: float, seed: int, n: int = 20000) -> ArmatureRows:
+    """Both wheels' exact zero-order-hold armature response to random voltages at a slowly varying speed,
+    with white noise on the recorded voltage."""
+    rng = np.random.default_rng(seed)
+    a = math.exp(-resistance_ohm * H_S / L_H)
+    beta = (1.0 - a) / resistance_ohm
+    volt = rng.uniform(-6.0, 6.0, (n, 2))
+    speed = 20.0 * np.sin(np.linspace(0.0, 12.0, n))[:, None] + rng.normal(0.0, 1.0, (n, 2))
+    cur = np.zeros((n + 1, 2))
+    for j in range(n):
+        cur[j + 1] = a * cur[j] + beta * (volt[j] - emf * speed[j])
+    return ArmatureRows(np.arange(n) * H_S, cur[1:], cur[:-1], speed, volt + rng.normal(0.0, noise_v, (n, 2)))
+
+
+@pytest.mark.timeout(30)
+def test_a_known_resistance_error_is_found_to_its_size_and_nominal_data_is_not_flagged() -> None:
+    """R_a +24 % on both wheels: flagged, each wheel's R_a within 3 std of +24 % and K_b not flagged; the
+    nominal motor with the same noise: not flagged, every |z| below the threshold on 5 seeds."""
+    hot = check_rows(synthetic(1.24 * R_OHM, EMF, 0.05, 1), MODEL)
+    assert hot.flagged, hot.message
+    for p in hot.parameters:
+        if p.parameter == 'R_a':
+            assert p.flagged and abs(p.relative - 0.24) < 3 * p.relative_std + 1e-3, p
+        else:
+            assert not p.flagged and abs(p.relative) < 0.01, p
+    assert 'armature equation' in hot.message and 'R_a left +24.0 %' in hot.message, hot.message
+    for seed in range(5):
+        nominal = check_rows(synthetic(R_OHM, EMF, 0.05, 10 + seed), MODEL)
+        assert not nominal.flagged and all(abs(p.z) < Z_FLAG for p in nominal.parameters), nominal.as_dict()
+
+
+@pytest.mark.timeout(30)
+def test_a_small_real_error_below_the_tolerance_is_not_flagged() -> None:
+    """R_a +3 % without noise: many std off, but under REL_TOL, so not flagged; the K_b of one wheel 8 %
+    off is."""
+    small = check_rows(synthetic(1.03 * R_OHM, EMF, 0.0, 2), MODEL)
+    assert REL_TOL > 0.03 and not small.flagged, small.message
+    assert all(abs(p.z) > Z_FLAG for p in small.parameters if p.parameter == 'R_a'), small.as_dict()
+    kb = check_rows(synthetic(R_OHM, 0.92 * EMF, 0.01, 3), MODEL)
+    assert kb.flagged and 'K_b left -8.0 %' in kb.message, kb.message
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'evarobot_lowlevel', *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.mark.timeout(120)
+def test_sim_summary_flags_a_hot_motor_with_effort_and_not_the_nominal_one() -> None:
+    """`evarobot sim --json -`, 12 s: R_a +25 % flagged (both wheels, about +25 %), the nominal plant not."""
+    hot = json.loads(_cli('sim', '--set', 'sim.duration_s=12', '--set', 'plant.motor.resistance_ohm=0.776915',
+                          '--json', '-').stdout)
+    assert hot['model_mismatch_flagged'] is True, hot['model_mismatch']
+    rel = [p['relative'] for p in hot['model_mismatch']['parameters'] if p['parameter'] == 'R_a']
+    assert len(rel) == 2 and all(abs(r - 0.25) < 0.01 for r in rel), rel
+    nominal = json.loads(_cli('sim', '--set', 'sim.duration_s=12', '--json', '-').stdout)
+    assert nominal['model_mismatch_flagged'] is False, nominal['model_mismatch']
+    assert 'fits the model' in nominal['model_mismatch']['message']
+
+
+@pytest.mark.timeout(120)
+def test_one_motor_constant_low_widens_the_payload_interval(tmp_path) -> None:
+    """K_t and K_b -10 % (one motor constant), effort as the model's K_t x current: the K_b misfit is
+    flagged and the payload std widened by about 10 % of the total mass."""
+    res = _cli('sim', '--set', 'sim.duration_s=12', '--set', 'plant.motor.torque_constant_nm_per_a=0.0165141',
+               '--set', 'plant.motor.back_emf_constant_v_s_per_rad=0.0165096', '--json', '-')
+    s = json.loads(res.stdout)
+    assert s['model_mismatch_flagged'] is True and 'K_b left -10.0 %' in s['model_mismatch']['message'], s
+    assert s['payload_std_kg'] > s['payload_std_noise_only_kg'] + 1.0, s
+
+
+@pytest.mark.timeout(180)
+def test_estimate_of_a_bag_prints_the_flag_line(tmp_path) -> None:
+    """`evarobot estimate` of a 6 s sim bag of a hot motor prints model_mismatch_flagged: true with the
+    equation and size; of the nominal robot, false."""
+    for resistance, flagged in ((0.776915, 'true'), (-1.0, 'false')):
+        bag = tmp_path / f'bag{flagged}'
+        sim = _cli('sim', '--set', 'sim.duration_s=6', '--set', f'plant.motor.resistance_ohm={resistance}',
+                   '--bag', str(bag))
+        assert sim.returncode == 0, sim.stderr
+        res = _cli('estimate', str(bag), '--csv', str(tmp_path / f'{flagged}.csv'), '--no-progress')
+        assert res.returncode == 0, res.stderr
+        line = [ln for ln in res.stdout.splitlines() if 'model_mismatch_flagged' in ln]
+        assert len(line) == 1 and line[0].strip().startswith(f'model_mismatch_flagged: {flagged}'), res.stdout
+        if flagged == 'true':
+            assert 'armature equation' in line[0] and 'R_a left +25.0 %' in line[0], line
