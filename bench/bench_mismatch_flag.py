@@ -82,7 +82,7 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--markdown', action='store_true')
     args = parser.parse_args()
-    head = ['row', 'flagged', 'median flagged size', 'largest |misfit| unflagged', '95 % coverage (noise only)',
+    head = ['row', 'flagged', 'median flagged size', 'largest misfit, unflagged runs', '95 % coverage (noise only)',
             'smallest widened coverage, flagged runs', 'target']
     sep = ' | ' if args.markdown else '  '
     wrap = (lambda cells: '| ' + sep.join(cells) + ' |') if args.markdown else sep.join  # noqa: E731
