@@ -50,9 +50,10 @@ class RunningArmature:
         y = np.asarray(voltage_v, np.float64)
         ok = np.all(np.isfinite(x), axis=1) & np.isfinite(y)
         x, y = x[ok], y[ok]
-        self.xx += x.T @ x
-        self.xy += x.T @ y
-        self.yy += float(y @ y)
+        with np.errstate(all='ignore'):  # absurd values overflow to inf: estimate() then gives None
+            self.xx += x.T @ x
+            self.xy += x.T @ y
+            self.yy += float(y @ y)
         self.rows += int(ok.sum())
 
     def add_one(self, current_a: float, current_prev_a: float, speed_rad_s: float, voltage_v: float) -> None:
@@ -91,6 +92,8 @@ class RunningArmature:
         """The fit of the rows so far (None: fewer than 10 rows or the regressors are collinear)."""
         self._fold()
         if self.rows < 10:
+            return None
+        if not (np.all(np.isfinite(self.xx)) and np.all(np.isfinite(self.xy)) and math.isfinite(self.yy)):
             return None
         scale = np.sqrt(np.diag(self.xx))
         if not np.all(scale > 0.0):
