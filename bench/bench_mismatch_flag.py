@@ -6,8 +6,8 @@ FIRST_SEED.. (held out: the thresholds were chosen before any run and tried on s
 figure eight, 60 s, the default disturbance, the robust estimator, offline runs (`simulate`, the
 summary's check: model_check/report.py). Printed: runs flagged, the flagged parameters' median size,
 the largest |fit / model - 1| of any parameter in the unflagged runs, and the time-coverage of the
-payload's 95 % interval from 20 s (noise-only std; and with the std widened by the flagged misfit, its
-smallest value over the flagged runs).
+payload's 95 % interval from 20 s (noise-only std: mean and smallest over the runs; and with the std
+widened by the flagged misfit, its smallest value over the flagged runs).
 
     .venv/bin/python bench/bench_mismatch_flag.py [--seeds 100] [--first-seed 9500] [--duration 60] [--markdown]
 """
@@ -71,7 +71,7 @@ def study(overrides: dict, seeds: int, first: int, duration_s: float) -> dict[st
             cov_noise.append(payload_figures(log.estimates, log.true_inertia)['payload_coverage'])
     return {'runs': seeds, 'flagged': flagged, 'size': float(np.median(sizes)) if sizes else float('nan'),
             'quiet_max_rel': max(quiet_rel) if quiet_rel else float('nan'),
-            'coverage': float(np.mean(cov_noise)), 'wide_min': min(cov_wide) if cov_wide else float('nan')}
+            'coverage': float(np.mean(cov_noise)), 'coverage_min': min(cov_noise), 'wide_min': min(cov_wide) if cov_wide else float('nan')}
 
 
 def main() -> int:
@@ -82,7 +82,7 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--markdown', action='store_true')
     args = parser.parse_args()
-    head = ['row', 'flagged', 'median flagged size', 'largest misfit, unflagged runs', '95 % coverage (noise only)',
+    head = ['row', 'flagged', 'median flagged size', 'largest misfit, unflagged runs', '95 % coverage, noise only (mean / smallest)',
             'smallest widened coverage, flagged runs', 'target']
     sep = ' | ' if args.markdown else '  '
     wrap = (lambda cells: '| ' + sep.join(cells) + ' |') if args.markdown else sep.join  # noqa: E731
@@ -99,7 +99,7 @@ def main() -> int:
             missed.append(name)
         print(wrap([name, f"{f['flagged']}/{f['runs']}", pct(f['size']),
                     '-' if f['quiet_max_rel'] != f['quiet_max_rel'] else f"{100 * f['quiet_max_rel']:.1f} %",
-                    f"{100 * f['coverage']:.1f} %",
+                    f"{100 * f['coverage']:.1f} % / {100 * f['coverage_min']:.1f} %",
                     '-' if f['wide_min'] != f['wide_min'] else f"{100 * f['wide_min']:.1f} %",
                     {'flag': '>= 95 % flagged, coverage >= 80 %', 'quiet': 'none flagged', None: '-'}[target]
                     + ('' if ok else ' MISSED')]))
