@@ -2,7 +2,8 @@
 nominal robot is, and whether the flagged runs' payload intervals hold the truth.
 
 Each row: a plant (set by `plant.*`) and a sensor setting (the sensors table of docs/sensors.md), seeds
-FIRST_SEED.. (held out: the thresholds were chosen before any run and tried on seeds 9000-9002), payload 0 / 5 / 10 kg by seed mod 3,
+FIRST_SEED.. (held out: the thresholds were chosen before any run and tried on seeds 9000-9002),
+payload 0 / 5 / 10 kg by seed mod 3,
 figure eight, 60 s, the default disturbance, the robust estimator, offline runs (`simulate`, the
 summary's check: model_check/report.py). Printed: runs flagged, the flagged parameters' median size,
 the largest |fit / model - 1| of any parameter in the unflagged runs, and the time-coverage of the
@@ -71,7 +72,8 @@ def study(overrides: dict, seeds: int, first: int, duration_s: float) -> dict[st
             cov_noise.append(payload_figures(log.estimates, log.true_inertia)['payload_coverage'])
     return {'runs': seeds, 'flagged': flagged, 'size': float(np.median(sizes)) if sizes else float('nan'),
             'quiet_max_rel': max(quiet_rel) if quiet_rel else float('nan'),
-            'coverage': float(np.mean(cov_noise)), 'coverage_min': min(cov_noise), 'wide_min': min(cov_wide) if cov_wide else float('nan')}
+            'coverage': float(np.mean(cov_noise)), 'coverage_min': min(cov_noise),
+            'wide_min': min(cov_wide) if cov_wide else float('nan')}
 
 
 def main() -> int:
@@ -82,7 +84,8 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--markdown', action='store_true')
     args = parser.parse_args()
-    head = ['row', 'flagged', 'median flagged size', 'largest misfit, unflagged runs', '95 % coverage, noise only (mean / smallest)',
+    head = ['row', 'flagged', 'median flagged size', 'largest misfit, unflagged runs',
+            '95 % coverage, noise only (mean / smallest)',
             'smallest widened coverage, flagged runs', 'target']
     sep = ' | ' if args.markdown else '  '
     wrap = (lambda cells: '| ' + sep.join(cells) + ' |') if args.markdown else sep.join  # noqa: E731

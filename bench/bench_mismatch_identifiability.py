@@ -57,7 +57,8 @@ def pairs(seed: int, duration_s: float) -> list[tuple[str, Scenario, Scenario]]:
     common = {'sim.duration_s': duration_s, 'disturbance.seed': seed, 'payload.mass_kg': 5.0 * (seed % 3)}
     base = NOMINAL.with_overrides(common)
     motor = NOMINAL.motor
-    r_hot = base.with_overrides({'joint_states.effort': False, 'plant.motor.resistance_ohm': 1.25 * motor.resistance_ohm})
+    r_hot = base.with_overrides({'joint_states.effort': False,
+                                 'plant.motor.resistance_ohm': 1.25 * motor.resistance_ohm})
     r_twin = base.with_overrides({'joint_states.effort': False, **scaled_robot(base, 1.25),
                                   'plant.motor.inductance_h': motor.inductance_h / 1.25})
     kt_low = base.with_overrides({'plant.motor.torque_constant_nm_per_a': 0.9 * motor.torque_constant_nm_per_a})
