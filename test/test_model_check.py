@@ -104,3 +104,37 @@ def test_estimate_of_a_bag_prints_the_flag_line(tmp_path) -> None:
         assert len(line) == 1 and line[0].strip().startswith(f'model_mismatch_flagged: {flagged}'), res.stdout
         if flagged == 'true':
             assert 'armature equation' in line[0] and 'R_a left +25.0 %' in line[0], line
+
+
+def _samples(resistance_ohm: float, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample: wheel speeds (n, 2), currents (n, 2), the voltage applied over [t_j-1, t_j) (n, 2)."""
+    rng = np.random.default_rng(seed)
+    a = math.exp(-resistance_ohm * H_S / L_H)
+    beta = (1.0 - a) / resistance_ohm
+    vel = 20.0 * np.sin(np.linspace(0.0, 8.0, n))[:, None] + rng.normal(0.0, 0.5, (n, 2))
+    volt = rng.uniform(-6.0, 6.0, (n, 2))
+    cur = np.zeros((n, 2))
+    for j in range(1, n):
+        cur[j] = a * cur[j - 1] + beta * (volt[j] - EMF * 0.5 * (vel[j] + vel[j - 1]))
+    return vel, cur, volt
+
+
+@pytest.mark.timeout(30)
+def test_the_live_check_finds_the_error_with_voltages_on_time_or_one_sample_late() -> None:
+    """LiveCheck fed per sample (as the estimator node feeds it): R_a +25 % flagged at its size whether each
+    sample's voltage comes with it or with the next sample; the nominal motor is not flagged."""
+    from evarobot_lowlevel.model_check.live import LiveCheck
+
+    per_a = 14 * 0.018349
+    for resistance, flagged in ((1.25 * R_OHM, True), (R_OHM, False)):
+        vel, cur, volt = _samples(resistance, 3000, 4)
+        for late in (0, 1):
+            live = LiveCheck(MODEL, per_a)
+            for j in range(len(vel)):
+                e = volt[j - late] if j >= late else (math.nan, math.nan)
+                live.add(vel[j, 0], vel[j, 1], per_a * cur[j, 0], per_a * cur[j, 1], (e[0], e[1], 1))
+            chk = live.check()
+            assert chk.flagged is flagged, (late, chk.message)
+            for p in chk.parameters:
+                want = resistance / R_OHM - 1.0 if p.parameter == 'R_a' else 0.0
+                assert abs(p.relative - want) < 1e-6, (late, p)
