@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
 
     inp = estimator_inputs(bag)
     check, rows = bag_check(inp, scenario)  # the model's armature against the bag's current and voltage
-    if check.flagged:  # the stds carry the payload error the misfit implies (docs/model_check.md)
+    if check.flagged:  # the stds carry the payload error the misfit implies (docs/plant_mismatch.md)
         result.estimates = widened_estimates(result.estimates, result.t_ns, int(inp['stamp_ns'][0]), rows, scenario)
     print(f'{src}: {result.samples} joint_states, {scenario.estimator.mode} estimator ({origin}), '
           f'{len(result.estimates)} estimates')

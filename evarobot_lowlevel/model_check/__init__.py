@@ -3,5 +3,5 @@
 electrical.py keeps a running least-squares fit of each wheel's armature equation; check.py compares it
 with the model's R_a and back-emf constant and flags a mismatch beyond the noise and a relative
 tolerance; signals.py feeds it from a simulated run or a bag; live.py from the estimator node's samples
-(docs/model_check.md).
+(docs/plant_mismatch.md, "Noticing a wrong model").
 """

@@ -4,7 +4,8 @@ A parameter (R_a or eta K_b of one wheel) is flagged when its fit differs from t
 by more than Z_FLAG standard deviations and by more than REL_TOL of the model's value: the first keeps
 noise from flagging (FALSE_ALARM per parameter and check, for white residuals), the second keeps tiny
 real differences that do not matter (and the residual's colour, which the standard deviation ignores)
-from flagging. The thresholds are module constants, not parameters (docs/model_check.md).
+from flagging. The thresholds are module constants, not parameters (docs/plant_mismatch.md, "Noticing a
+wrong model").
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """The check in a run's summary and a re-estimate: `model_mismatch_flagged`, its details, and the payload and
-J_t standard deviations widened by the payload error the flagged misfit implies (docs/model_check.md)."""
+J_t standard deviations widened by the payload error the flagged misfit implies (docs/plant_mismatch.md,
+"Noticing a wrong model")."""
 
 from __future__ import annotations
 
