@@ -13,7 +13,7 @@ pytest.importorskip('rclpy')
 
 
 def _last_estimator_status(tmp_path, plant: dict) -> tuple[int, str, dict[str, str]]:
-    """Run the graph for 2 s of plant time; the estimator's last /diagnostics (level, message, values)."""
+    """Run the graph for 2 s of plant time; the estimator's /diagnostics at the end (level, message, values)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from evarobot_lowlevel.interfaces import contract
@@ -28,8 +28,9 @@ def _last_estimator_status(tmp_path, plant: dict) -> tuple[int, str, dict[str, s
             (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message,
              {kv.key: kv.value for kv in s.values}) for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
             SLOW_QOS)
-        stamps, _, _ = start_estimating_graph(nodes, probe, {'sim.duration_s': 2.0, 'use_sim_time': True, **plant})
-        assert probe.spin_until(lambda: stamps and stamps[-1] >= 1_900_000_000 and len(seen) >= 2, 120), \
+        start_estimating_graph(nodes, probe, {'sim.duration_s': 2.0, 'use_sim_time': True, **plant})
+        # the run's last /diagnostics (at its end), after the check's MIN_ROWS samples
+        assert probe.spin_until(lambda: seen and int(seen[-1][2].get('samples', '0')) >= 1900, 120), \
             nodes.log('estimator_node') + nodes.log('plant_node')
         return seen[-1]
     finally:
