@@ -15,16 +15,27 @@ from typing import Any, TypeVar
 F = TypeVar('F', bound=Callable[..., Any])
 
 
-def _source_hash() -> str:
-    """Hash of the package's sources: numba's cache only tracks a kernel's own file, not its callees."""
+KERNEL_PACKAGES = ('model', 'control', 'estimation', 'sim', 'trajectory')  # every kernel's source is under these
+
+
+def source_hash(root: Path) -> str:
+    """Hash of `_jit.py` and every module under KERNEL_PACKAGES of the package folder `root`, subpackages too.
+
+    numba's cache only tracks a kernel's own file, not its callees, so any edit there starts a new cache.
+    """
     digest = hashlib.sha1()
-    root = Path(__file__).resolve().parent
     paths = [root / '_jit.py']
-    for sub in ('model', 'control', 'estimation', 'sim', 'trajectory'):
-        paths.extend(sorted((root / sub).glob('*.py')))
+    for sub in KERNEL_PACKAGES:
+        paths.extend(sorted(p for p in (root / sub).rglob('*.py') if '__pycache__' not in p.parts))
     for path in paths:
+        digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+def _source_hash() -> str:
+    """`source_hash` of this package's own sources."""
+    return source_hash(Path(__file__).resolve().parent)
 
 
 def _cache_dir() -> str:

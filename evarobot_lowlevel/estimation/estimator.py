@@ -7,12 +7,16 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation import stream as st
 from evarobot_lowlevel.estimation.extract import TINY, Physical, from_paper, from_robust, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, paper_theta0, robust_constants
+from evarobot_lowlevel.estimation.paper import (PS_COUNT, PS_E_V, PS_E_W, PS_P, PS_SIZE, PS_SSE_V, PS_SSE_W, PS_THETA,
+                                                paper_initial_state)
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.robust.estimator import output
+from evarobot_lowlevel.estimation.robust.layout import (BS_CHANGES, BS_E_V, BS_E_W, BS_HOLDOFF, BS_SIZE, BS_USE,
+                                                        ES_SIZE, ES_SNAP, ES_SZP, RC_EQ_V, RC_EQ_W, RC_HOLDOFF)
+from evarobot_lowlevel.estimation.robust.sums import initial_prior
 from evarobot_lowlevel.estimation.stamps import clock_gains
 
 
@@ -48,27 +52,27 @@ class EstimatorState:
 
     def __init__(self, params: EstimatorParams, model: EstimatorModel) -> None:
         """Fresh state: nominal robot, no data."""
-        self.paper = rls.paper_initial_state(paper_theta0(model), params.initial_covariance)
+        self.paper = paper_initial_state(paper_theta0(model), params.initial_covariance)
         self.rc = robust_constants(params, model)
-        self.block = np.zeros(rb.BS_SIZE)
-        self.block[rb.BS_HOLDOFF] = self.rc[rb.RC_HOLDOFF]
-        self.eq_v = np.zeros(rb.ES_SIZE)
-        self.eq_w = np.zeros(rb.ES_SIZE)
-        rb.initial_prior(self.eq_v, self.rc, rb.RC_EQ_V)
-        rb.initial_prior(self.eq_w, self.rc, rb.RC_EQ_W)
+        self.block = np.zeros(BS_SIZE)
+        self.block[BS_HOLDOFF] = self.rc[RC_HOLDOFF]
+        self.eq_v = np.zeros(ES_SIZE)
+        self.eq_w = np.zeros(ES_SIZE)
+        initial_prior(self.eq_v, self.rc, RC_EQ_V)
+        initial_prior(self.eq_w, self.rc, RC_EQ_W)
 
 
 def snapshot_width(params: EstimatorParams) -> int:
     """Columns of one estimator-state snapshot (`snapshot`, `estimates`)."""
-    return rls.PS_SIZE if params.mode == 'paper' else rb.BS_SIZE + 2 * rb.ES_SNAP
+    return PS_SIZE if params.mode == 'paper' else BS_SIZE + 2 * ES_SNAP
 
 
 def snapshot(params: EstimatorParams, state: EstimatorState, out: np.ndarray) -> None:
     """Copy the kernels' state into one snapshot row (paper: PS_*; robust: block, eq_v, eq_w up to ES_SNAP)."""
     if params.mode == 'paper':
-        out[: rls.PS_SIZE] = state.paper
+        out[: PS_SIZE] = state.paper
     else:
-        b, e = rb.BS_SIZE, rb.ES_SNAP
+        b, e = BS_SIZE, ES_SNAP
         out[:b], out[b : b + e], out[b + e : b + 2 * e] = state.block, state.eq_v[:e], state.eq_w[:e]
 
 
@@ -76,12 +80,12 @@ def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np
     """Per snapshot row: the smallest ratio of data information to prior weight over the robust
     parameters (>= 1: excited); paper mode (rc unused): the initial covariance over the mean variance."""
     if params.mode == 'paper':
-        p = snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6)
+        p = snaps[:, PS_P : PS_P + 36].reshape(-1, 6, 6)
         return params.initial_covariance / np.maximum(np.trace(p, axis1=1, axis2=2) / 6.0, 1e-300)
-    b, e = rb.BS_SIZE, rb.ES_SNAP
+    b, e = BS_SIZE, ES_SNAP
     ratios = []
-    for eq, base in ((snaps[:, b : b + e], rb.RC_EQ_V), (snaps[:, b + e : b + 2 * e], rb.RC_EQ_W)):
-        diag = np.abs(eq[:, rb.ES_SZP : rb.ES_SZP + 9][:, [0, 4, 8]])
+    for eq, base in ((snaps[:, b : b + e], RC_EQ_V), (snaps[:, b + e : b + 2 * e], RC_EQ_W)):
+        diag = np.abs(eq[:, ES_SZP : ES_SZP + 9][:, [0, 4, 8]])
         ratios.append(diag / np.maximum(rc[base + 3 : base + 6], 1e-300))
     ratio = np.hstack(ratios)
     smallest = ratio[:, 0]
@@ -93,23 +97,23 @@ def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np
 def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray,
              share: np.ndarray | None = None) -> Physical:
     """Unsanitised physical parameters of snapshot rows; `share` (n, 2), if given, receives the drift
-    check's shares of the v- and w-equation (`robust.output`; 0 in paper mode)."""
+    check's shares of the v- and w-equation (`robust.estimator.output`; 0 in paper mode)."""
     if params.mode == 'paper':
         if share is not None:
             share[:] = 0.0
-        p_diag = np.diagonal(snaps[:, rls.PS_P : rls.PS_P + 36].reshape(-1, 6, 6), axis1=1, axis2=2)
-        sse = snaps[:, [rls.PS_SSE_V, rls.PS_SSE_W]]
-        return from_paper(model, snaps[:, rls.PS_THETA : rls.PS_THETA + 12], p_diag, sse,
-                          np.ascontiguousarray(snaps[:, rls.PS_COUNT]), params.forgetting_factor)
-    b, e = rb.BS_SIZE, rb.ES_SNAP
-    return from_robust(model, *rb.output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc, share))
+        p_diag = np.diagonal(snaps[:, PS_P : PS_P + 36].reshape(-1, 6, 6), axis1=1, axis2=2)
+        sse = snaps[:, [PS_SSE_V, PS_SSE_W]]
+        return from_paper(model, snaps[:, PS_THETA : PS_THETA + 12], p_diag, sse,
+                          np.ascontiguousarray(snaps[:, PS_COUNT]), params.forgetting_factor)
+    b, e = BS_SIZE, ES_SNAP
+    return from_robust(model, *output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc, share))
 
 
 def candidate_rows(params: EstimatorParams, snaps: np.ndarray) -> np.ndarray:
     """Per snapshot row: 1.0 where a change candidate is the output (robust BS_USE), else 0.0."""
     if params.mode == 'paper':
         return np.zeros(len(snaps))
-    return (snaps[:, rb.BS_USE] > 0.0).astype(np.float64)
+    return (snaps[:, BS_USE] > 0.0).astype(np.float64)
 
 
 def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, snaps: np.ndarray,
@@ -130,10 +134,10 @@ def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sn
     phys, _ = sanitise(raw, last_good, model)
     exc = excitation(params, rc, snaps).tolist()
     if params.mode == 'paper':
-        e_v, e_w, changes = snaps[:, rls.PS_E_V].tolist(), snaps[:, rls.PS_E_W].tolist(), [0] * len(snaps)
+        e_v, e_w, changes = snaps[:, PS_E_V].tolist(), snaps[:, PS_E_W].tolist(), [0] * len(snaps)
     else:
-        e_v, e_w = snaps[:, rb.BS_E_V].tolist(), snaps[:, rb.BS_E_W].tolist()
-        changes = [int(c) for c in snaps[:, rb.BS_CHANGES].tolist()]
+        e_v, e_w = snaps[:, BS_E_V].tolist(), snaps[:, BS_E_W].tolist()
+        changes = [int(c) for c in snaps[:, BS_CHANGES].tolist()]
     cols = {f.name: getattr(phys, f.name).tolist() for f in dataclasses.fields(Physical)}
     out = []
     for i, (ss, bad) in enumerate(zip(stream_rows.tolist(), replaced.tolist())):

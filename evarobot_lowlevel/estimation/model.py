@@ -7,9 +7,17 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation import robust_relocate
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.robust.layout import (N_RING, RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_B, RC_BLOCK_S,
+                                                        RC_CAND_MAX, RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD,
+                                                        RC_CD_GAMMA, RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS,
+                                                        RC_DISCOUNT, RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS,
+                                                        RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS,
+                                                        RC_DRIFT_GAMMA, RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA,
+                                                        RC_EARLY_W, RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
+                                                        RC_H, RC_HOLDOFF, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
+                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
+from evarobot_lowlevel.estimation.robust.relocate import CANDIDATE_MIN_S, RELOCATE_MARGIN
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
 
@@ -89,37 +97,37 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     h, r, sep = model.period_s, model.wheel_radius_m, model.wheel_separation_m
     blocks = max(1, round(params.block_s / h))
     block_s = blocks * h
-    rc = np.zeros(rb.RC_SIZE)
-    rc[rb.RC_B] = blocks
-    rc[rb.RC_H] = h
-    rc[rb.RC_GAMMA] = np.exp(-block_s / params.memory_s)
-    rc[rb.RC_CD_GAMMA] = np.exp(-block_s / params.change_window_s)
-    rc[rb.RC_CD_THR] = params.change_threshold
-    rc[rb.RC_DISCOUNT] = params.change_discount
-    rc[rb.RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
-    rc[rb.RC_ACCEPT] = params.change_accept
-    rc[rb.RC_COMMIT] = params.change_commit
-    rc[rb.RC_COMMIT_BLOCKS] = max(0, round(params.change_commit_s / block_s))
-    rc[rb.RC_SEED_GAMMA] = np.exp(-block_s / params.change_seed_s)
-    rc[rb.RC_SEED_FADE] = np.exp(-block_s / params.change_seed_fade_s) if params.change_seed_fade_s > 0.0 else 1.0
-    rc[rb.RC_DRIFT_GAMMA] = np.exp(-block_s / params.drift_memory_s) if params.drift_memory_s > 0.0 else 0.0
-    rc[rb.RC_DRIFT_K] = params.drift_threshold
-    rc[rb.RC_DRIFT_ALARM] = params.drift_alarm if params.drift_memory_s > 0.0 else 0.0
-    rc[rb.RC_DRIFT_ALARM_BLOCKS] = max(1, round(params.drift_alarm_s / block_s))
-    rc[rb.RC_DRIFT_ACCEPT] = params.drift_accept
-    rc[rb.RC_DRIFT_ACCEPT_BLOCKS] = max(1, round(params.drift_accept_s / block_s))
-    rc[rb.RC_DRIFT_COMMIT_BLOCKS] = max(0, round(params.drift_commit_s / block_s))
-    rc[rb.RC_DRIFT_STD_R] = params.drift_max_std_kg * r
-    rc[rb.RC_RELOCATE_SLOTS] = min(rb.N_RING, round(params.change_relocate_s / (rb.RING_BLOCKS * block_s)))
-    rc[rb.RC_RELOCATE_MARGIN] = robust_relocate.RELOCATE_MARGIN
-    rc[rb.RC_CAND_MIN_BLOCKS] = round(robust_relocate.CANDIDATE_MIN_S / block_s)
-    rc[rb.RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
-    rc[rb.RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
-    rc[rb.RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
-    rc[rb.RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
-    rc[rb.RC_BLOCK_S] = block_s
-    rc[rb.RC_CARRY] = 1.0 if params.change_carry else 0.0
-    rc[rb.RC_CARRY_CD] = params.change_carry_cd_std_m
+    rc = np.zeros(RC_SIZE)
+    rc[RC_B] = blocks
+    rc[RC_H] = h
+    rc[RC_GAMMA] = np.exp(-block_s / params.memory_s)
+    rc[RC_CD_GAMMA] = np.exp(-block_s / params.change_window_s)
+    rc[RC_CD_THR] = params.change_threshold
+    rc[RC_DISCOUNT] = params.change_discount
+    rc[RC_HOLDOFF] = round(2.0 / block_s)  # 2 s for the residual statistics to settle
+    rc[RC_ACCEPT] = params.change_accept
+    rc[RC_COMMIT] = params.change_commit
+    rc[RC_COMMIT_BLOCKS] = max(0, round(params.change_commit_s / block_s))
+    rc[RC_SEED_GAMMA] = np.exp(-block_s / params.change_seed_s)
+    rc[RC_SEED_FADE] = np.exp(-block_s / params.change_seed_fade_s) if params.change_seed_fade_s > 0.0 else 1.0
+    rc[RC_DRIFT_GAMMA] = np.exp(-block_s / params.drift_memory_s) if params.drift_memory_s > 0.0 else 0.0
+    rc[RC_DRIFT_K] = params.drift_threshold
+    rc[RC_DRIFT_ALARM] = params.drift_alarm if params.drift_memory_s > 0.0 else 0.0
+    rc[RC_DRIFT_ALARM_BLOCKS] = max(1, round(params.drift_alarm_s / block_s))
+    rc[RC_DRIFT_ACCEPT] = params.drift_accept
+    rc[RC_DRIFT_ACCEPT_BLOCKS] = max(1, round(params.drift_accept_s / block_s))
+    rc[RC_DRIFT_COMMIT_BLOCKS] = max(0, round(params.drift_commit_s / block_s))
+    rc[RC_DRIFT_STD_R] = params.drift_max_std_kg * r
+    rc[RC_RELOCATE_SLOTS] = min(N_RING, round(params.change_relocate_s / (RING_BLOCKS * block_s)))
+    rc[RC_RELOCATE_MARGIN] = RELOCATE_MARGIN
+    rc[RC_CAND_MIN_BLOCKS] = round(CANDIDATE_MIN_S / block_s)
+    rc[RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
+    rc[RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
+    rc[RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
+    rc[RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
+    rc[RC_BLOCK_S] = block_s
+    rc[RC_CARRY] = 1.0 if params.change_carry else 0.0
+    rc[RC_CARRY_CD] = params.change_carry_cd_std_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2
     md = model.robot_mass_kg * -model.robot_com_x_m
     b_w = model.wheel_viscous_nm_s_per_rad
@@ -130,8 +138,8 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     spread_v = (abs(c_v) + 0.5, 0.3, 0.7 * c_m)
     spread_w = (abs(c_w) + 0.5, 5.0, 0.7 * c_t)
     for base, theta0, typical, spread in (
-        (rb.RC_EQ_V, (c_v, md / m_eff, c_m), typical_v, spread_v),
-        (rb.RC_EQ_W, (c_w, md / j_eff, c_t), typical_w, spread_w),
+        (RC_EQ_V, (c_v, md / m_eff, c_m), typical_v, spread_v),
+        (RC_EQ_W, (c_w, md / j_eff, c_t), typical_w, spread_w),
     ):
         rc[base : base + 3] = theta0
         rc[base + 3 : base + 6] = np.asarray(typical) * params.prior_blocks
@@ -140,7 +148,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     # 0.006-0.07 kg m^2 at 2-4 s against 0.3-0.4), and m d and the noise statistics inherited that. A payload
     # moves J_eff by tens of per cent, not tenfold: the nominal J_eff and yaw friction get extra weight
     # that fades over early_prior_s, so it leaves no bias once the data carry J_eff (README, issue 9).
-    rc[rb.RC_EARLY_W : rb.RC_EARLY_W + 3] = np.asarray(typical_w) * (params.early_prior_blocks, 0.0,
+    rc[RC_EARLY_W : RC_EARLY_W + 3] = np.asarray(typical_w) * (params.early_prior_blocks, 0.0,
                                                                      params.early_prior_blocks)
-    rc[rb.RC_EARLY_GAMMA] = np.exp(-block_s / params.early_prior_s)
+    rc[RC_EARLY_GAMMA] = np.exp(-block_s / params.early_prior_s)
     return rc

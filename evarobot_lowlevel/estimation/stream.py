@@ -7,7 +7,7 @@
     no effort: torque = EstimatorModel.torque_from_voltage(mean /wheel_voltage since the last sample,
                mean wheel speed); reject a sample with no voltage since the last one
     v = r (w_r + w_l) / 2, w = r (w_r - w_l) / L  (inverse of eq. 7); the estimator's update
-    (rls.paper_update or robust.robust_update) on v, w, tau_r + tau_l, tau_r - tau_l and the reference
+    (paper.paper_update or robust.estimator.robust_update) on v, w, tau_r + tau_l, tau_r - tau_l and the reference
     on success: smoothed input rate and stamp jitter, the sample becomes the previous one
 
 Here the same steps run on flat arrays (`SS_*` streaming state, `NS_*` stamps in ns, `SK_*` constants),
@@ -25,8 +25,9 @@ import math
 import numpy as np
 
 from evarobot_lowlevel import _jit
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.paper import PS_SIZE, paper_update
+from evarobot_lowlevel.estimation.robust.estimator import robust_update
+from evarobot_lowlevel.estimation.robust.layout import BS_SIZE, ES_SNAP
 from evarobot_lowlevel.estimation.stamps import clock_step
 
 if _jit.ENABLED:
@@ -48,8 +49,8 @@ def _own(func):  # type: ignore[no-untyped-def]
     return _jit.cold_kernel(getattr(func, 'py_func', func))
 
 
-_paper_update = _own(rls.paper_update)
-_robust_update = _own(rb.robust_update)
+_paper_update = _own(paper_update)
+_robust_update = _own(robust_update)
 _clock_step = _own(clock_step)
 
 # Streaming state (floats): a stamp taken yet (a sample used, or positions anchored), recovered time of the last (s from the first) and period,
@@ -165,7 +166,7 @@ def run_samples(ss: np.ndarray, ns: np.ndarray, sk: np.ndarray, ps: np.ndarray, 
 
     `publish` = [a sample seen (1/0), next publish stamp, first stamp, publish period, run end] (ns), updated:
     the first sample publishes, then the first at or after each period, and every sample from the run's
-    end on (as `bag.estimate.run_estimator` does). Snapshots (estimator state, then SS row) and the sample
+    end on (as `replay.estimate.run_estimator` does). Snapshots (estimator state, then SS row) and the sample
     index of each fill `snaps`, `snap_ss`, `rows` until they are full. Returns (next sample, snapshots).
     """
     robust = sk[SK_ROBUST] != 0.0
@@ -184,11 +185,11 @@ def run_samples(ss: np.ndarray, ns: np.ndarray, sk: np.ndarray, ps: np.ndarray, 
         if stamp >= publish[1] or stamp - publish[2] >= publish[4]:
             out = snaps[n_snap]
             if robust:
-                out[: rb.BS_SIZE] = bs
-                out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SNAP] = esv[: rb.ES_SNAP]
-                out[rb.BS_SIZE + rb.ES_SNAP : rb.BS_SIZE + 2 * rb.ES_SNAP] = esw[: rb.ES_SNAP]
+                out[: BS_SIZE] = bs
+                out[BS_SIZE : BS_SIZE + ES_SNAP] = esv[: ES_SNAP]
+                out[BS_SIZE + ES_SNAP : BS_SIZE + 2 * ES_SNAP] = esw[: ES_SNAP]
             else:
-                out[: rls.PS_SIZE] = ps
+                out[: PS_SIZE] = ps
             snap_ss[n_snap] = ss
             rows[n_snap] = i
             n_snap += 1

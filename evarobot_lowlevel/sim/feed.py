@@ -4,7 +4,7 @@ Offline, adaptive feedforward gets what controller_node gets on the live graph: 
 (estimator/inertia) at the estimator's publish rate, and the standard deviations, excitation and change
 count (/diagnostics) once a second. Same formulas as estimation/extract.py (`from_paper`,
 `from_robust`), on one state row, without the vectorised NumPy; the robust output through
-`robust.output_row`, as the node has it.
+`robust.estimator.output_row`, as the node has it.
 """
 
 from __future__ import annotations
@@ -17,11 +17,12 @@ from numpy.typing import NDArray
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.kernels import CS_MEFF
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.extract import md_of_both
 from evarobot_lowlevel.estimation.model import EstimatorModel
+from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_P, PS_SSE_V, PS_SSE_W, PS_THETA
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
+from evarobot_lowlevel.estimation.robust.layout import BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
 
 # Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
 # feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
@@ -54,13 +55,13 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     r, sep, h = em[EM_R], em[EM_SEP], em[EM_H]
     theta_v, cov_v, theta_w, cov_w = np.empty(3), np.empty(9), np.empty(3), np.empty(9)
     if paper:
-        c_m, c_d = ps[rls.PS_THETA + 4] / h, ps[rls.PS_THETA + 2] / h
-        c_t = ps[rls.PS_THETA + 11] / h
+        c_m, c_d = ps[PS_THETA + 4] / h, ps[PS_THETA + 2] / h
+        c_t = ps[PS_THETA + 11] / h
     else:  # what estimator_node publishes: the candidate while it is the output, the drift check's widening
-        use = bs[rb.BS_USE] > 0.0
-        work = np.empty(rb.OUTPUT_WORK)
-        rb.output_row(use, esv, rc, rb.RC_EQ_V, theta_v, cov_v, work)
-        rb.output_row(use, esw, rc, rb.RC_EQ_W, theta_w, cov_w, work)
+        use = bs[BS_USE] > 0.0
+        work = np.empty(OUTPUT_WORK)
+        output_row(use, esv, rc, RC_EQ_V, theta_v, cov_v, work)
+        output_row(use, esw, rc, RC_EQ_W, theta_w, cov_w, work)
         c_m, c_d, c_t = theta_v[2], theta_v[1], theta_w[2]
     if not (c_m > 0.0 and c_t > 0.0):
         return False
@@ -85,10 +86,10 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
         return True
     if paper:
         gamma = em[EM_GAMMA]
-        count = max(ps[rls.PS_COUNT], 1.0)
+        count = max(ps[PS_COUNT], 1.0)
         weight = (1.0 - gamma**count) / (1.0 - gamma) if gamma < 1.0 else count
-        s2_v, s2_w = ps[rls.PS_SSE_V] / weight, ps[rls.PS_SSE_W] / weight
-        p = ps[rls.PS_P : rls.PS_P + 36]
+        s2_v, s2_w = ps[PS_SSE_V] / weight, ps[PS_SSE_W] / weight
+        p = ps[PS_P : PS_P + 36]
         var_m, var_d, var_t = s2_v * p[14] / h**2, s2_v * p[7] / h**2, s2_w * p[35] / h**2
         trace = 0.0
         for i in range(6):
@@ -98,11 +99,11 @@ def estimate_physical(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     else:
         var_d = var_md * (r * c_m) ** 2
         exc = math.inf
-        for eq, base in ((esv, rb.RC_EQ_V), (esw, rb.RC_EQ_W)):
+        for eq, base in ((esv, RC_EQ_V), (esw, RC_EQ_W)):
             for i in range(3):
-                exc = min(exc, abs(eq[rb.ES_SZP + 4 * i]) / max(rc[base + 3 + i], 1e-300))
+                exc = min(exc, abs(eq[ES_SZP + 4 * i]) / max(rc[base + 3 + i], 1e-300))
         out[EO_EXC] = exc
-        out[EO_CHANGES] = bs[rb.BS_CHANGES]
+        out[EO_CHANGES] = bs[BS_CHANGES]
     out[EO_STD] = math.sqrt(max(var_m, 0.0)) / (r * c_m * c_m)
     out[EO_STD + 1] = math.sqrt(max(var_t, 0.0)) * sep / (2.0 * r * c_t * c_t)
     out[EO_STD + 2] = math.sqrt(max(var_d, 0.0)) * m_eff / mass

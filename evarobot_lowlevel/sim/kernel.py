@@ -8,8 +8,9 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel, parallel_kernel, prange
 from evarobot_lowlevel.control import kernels as ck
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation.paper import PS_SIZE, paper_update
+from evarobot_lowlevel.estimation.robust.estimator import robust_update
+from evarobot_lowlevel.estimation.robust.layout import BS_SIZE, ES_SNAP
 from evarobot_lowlevel.estimation.stamps import clock_step
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
@@ -46,19 +47,19 @@ LP_SIZE = LP_FEED + EO_SIZE
 def estimator_width(mode: int) -> int:
     """Columns of one estimator snapshot."""
     if mode == MODE_PAPER:
-        return rls.PS_SIZE
-    return rb.BS_SIZE + 2 * rb.ES_SNAP
+        return PS_SIZE
+    return BS_SIZE + 2 * ES_SNAP
 
 
 @kernel
 def _snapshot(out: np.ndarray, mode: int, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray) -> None:
     """Copy the estimator state into one snapshot row."""
     if mode == MODE_PAPER:
-        out[: rls.PS_SIZE] = ps
+        out[: PS_SIZE] = ps
     else:
-        out[: rb.BS_SIZE] = bs
-        out[rb.BS_SIZE : rb.BS_SIZE + rb.ES_SNAP] = esv[: rb.ES_SNAP]
-        out[rb.BS_SIZE + rb.ES_SNAP :] = esw[: rb.ES_SNAP]
+        out[: BS_SIZE] = bs
+        out[BS_SIZE : BS_SIZE + ES_SNAP] = esv[: ES_SNAP]
+        out[BS_SIZE + ES_SNAP :] = esw[: ES_SNAP]
 
 
 @kernel
@@ -166,9 +167,9 @@ def simulate_steps(
             dt = t_new - t_hat
             if not have_sample or dt > 0.0:
                 if mode == MODE_PAPER:
-                    ok = rls.paper_update(ps, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l, gamma, h_model, not effort)
+                    ok = paper_update(ps, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l, gamma, h_model, not effort)
                 else:
-                    ok = rb.robust_update(bs, esv, esw, rc, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l,
+                    ok = robust_update(bs, esv, esw, rc, dt, v_m, w_m, tau_r + tau_l, tau_r - tau_l,
                                           vr_s, wr_s, not effort)
                 if ok:
                     have_sample = True

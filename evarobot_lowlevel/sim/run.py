@@ -14,12 +14,12 @@ from evarobot_lowlevel.control.controller import (
     limiter_constants,
 )
 from evarobot_lowlevel.control.feedforward import initial_adaptive_state
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import EstimatorState, candidate_rows, excitation, physical
 from evarobot_lowlevel.estimation.extract import Physical, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, robust_constants
+from evarobot_lowlevel.estimation.paper import PS_E_V, PS_E_W
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.robust.layout import BS_CHANGES, BS_E_V, BS_E_W
 from evarobot_lowlevel.estimation.stamps import clock_gains
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
@@ -168,9 +168,9 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
     share = np.zeros((len(snaps), 2))
     phys = physical(params, model, rc, snaps, share)
     if params.mode == 'paper':
-        e_v, e_w, changes = snaps[:, rls.PS_E_V], snaps[:, rls.PS_E_W], np.zeros(len(snaps))
+        e_v, e_w, changes = snaps[:, PS_E_V], snaps[:, PS_E_W], np.zeros(len(snaps))
     else:
-        e_v, e_w, changes = snaps[:, rb.BS_E_V], snaps[:, rb.BS_E_W], snaps[:, rb.BS_CHANGES]
+        e_v, e_w, changes = snaps[:, BS_E_V], snaps[:, BS_E_W], snaps[:, BS_CHANGES]
     extra = {
         'e_v': e_v, 'e_w': e_w, 'excitation': excitation(params, rc, snaps), 'changes': changes,
         'candidate': candidate_rows(params, snaps), 'mass_drift_share': share[:, 0],

@@ -3,7 +3,7 @@
 The estimate forgets over `memory_s` (minutes). A payload change too small to raise the alarm (about
 1 kg) moves it only slowly, and its interval, as narrow as minutes of data make it, then misses the
 truth for tens of seconds. The drift check re-estimates each equation's theta from the recent data
-alone (the sums of `robust._equation_block` over `drift_memory_s`, in the GMM form of `robust_gmm`
+alone (the sums of `estimator._equation_block` over `drift_memory_s`, in the GMM form of `gmm`
 with the estimate's friction ratios carried, as a candidate has them) and compares:
 
     d = theta_recent - theta,  W = d' P_recent^-1 d
@@ -23,7 +23,7 @@ The estimate itself is not moved (a recent window is several times noisier): onl
 as far as the recent data disagree with it. Not while a candidate is the output, and not while the
 recent data are more than half of the estimate's (early in a run, after a change). It runs on
 published rows only, not on the 1 kHz path. The drift alarm, which starts a candidate, has a test of
-its own (`robust_window`).
+its own (`window`).
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ import numpy as np
 
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust_sums import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW,
-                                                      RC_CARRY_CD, RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V, gmm_scale)
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust.layout import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW, RC_CARRY_CD,
+                                                        RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V)
+from evarobot_lowlevel.estimation.robust.sums import gmm_scale
 
 RECENT_SHARE_MAX = 0.5  # no check while the recent data weigh more than this share of the estimate's
 DRIFT_ROW_WORK = GMM_WORK + 45  # scratch floats of `drift_row`

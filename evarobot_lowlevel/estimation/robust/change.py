@@ -1,12 +1,12 @@
-"""Payload-change decision of the robust estimator: alarm, candidate and Wald decision (see `robust`).
+"""Payload-change decision of the robust estimator: alarm, candidate and Wald decision (see `estimator`).
 
-An alarm (the score test of `robust._equation_block` over its threshold) keeps the current estimate
+An alarm (the score test of `estimator._equation_block` over its threshold) keeps the current estimate
 as the old hypothesis and starts a candidate from the data since the most likely change time
-(`robust_relocate`; or, with `change_relocate_s` 0, from the recent window's data); the candidate becomes
+(`relocate`; or, with `change_relocate_s` 0, from the recent window's data); the candidate becomes
 the output only while its Wald statistic against the old estimate holds, and replaces the old data
 when clearly better supported. A detected change never throws the estimate back to the prior.
 
-A change too small for the score test (about 1 kg) is seen by the window check (`robust_window`): when
+A change too small for the score test (about 1 kg) is seen by the window check (`window`): when
 its z^2 of c_m stays over `drift_alarm` the drift alarm starts a candidate from the window's sums
 instead. That candidate is decided on the same z^2, continued on its data, against `drift_accept`.
 """
@@ -17,13 +17,27 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
-from evarobot_lowlevel.estimation.robust_relocate import clear_ring, relocate
-from evarobot_lowlevel.estimation.robust_window import (WINDOW_WORK, candidate_resolves, candidate_z2,
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust.layout import (BS_ALARMS, BS_CAND, BS_CHANGES, BS_DRIFT, BS_DRIFT_OVER,
+                                                        BS_HOLDOFF, BS_NBLOCKS, BS_OVER, BS_STAT, BS_USE, BS_WALD,
+                                                        BS_WALD_OVER, CD_PERSIST_BLOCKS, ES_CCOV, ES_CNW, ES_COMEGA,
+                                                        ES_COMTH, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DSZP,
+                                                        ES_FROZEN, ES_G, ES_GMM, ES_GWORK, ES_H, ES_LAM, ES_LRV, ES_NW,
+                                                        ES_OCOV, ES_OMEGA, ES_OMTH, ES_OTHETA, ES_SEED_IN, ES_SIGMA2,
+                                                        ES_SSZP, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WIN, ES_WORK_A,
+                                                        ES_WORK_AINV, ES_WSZP, RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_CAND_MAX,
+                                                        RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD, RC_CD_THR, RC_COMMIT,
+                                                        RC_COMMIT_BLOCKS, RC_DISCOUNT, RC_DRIFT_ACCEPT,
+                                                        RC_DRIFT_ACCEPT_BLOCKS, RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS,
+                                                        RC_DRIFT_COMMIT_BLOCKS, RC_EQ_V, RC_EQ_W, RC_HOLDOFF,
+                                                        RC_RELOCATE_SLOTS, SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT,
+                                                        SEED_IN_ESTIMATE, SEED_IN_NONE, SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.relocate import clear_ring, relocate
+from evarobot_lowlevel.estimation.robust.sums import (_sandwich, _solve, _solve_sums, gmm_scale, remove_seed,
+                                                      seed_in_candidate)
+from evarobot_lowlevel.estimation.robust.window import (WINDOW_WORK, candidate_resolves, candidate_z2,
                                                         clear_checkpoints, keep_window_reference, window_statistic,
                                                         window_sums)
-from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout)
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust_sums import _sandwich, _solve, _solve_sums
 
 
 @kernel
@@ -32,10 +46,10 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed:
 
     `source`, `seed`: ES_WSZP, SEED_IN_CANDIDATE (the change alarm: the last `change_seed_s`, a seed that
     fades out again); ES_WIN, SEED_IN_NONE (the change alarm: the data since the change time,
-    `robust_relocate`, all the candidate's own); ES_WIN, SEED_IN_CANDIDATE_KEPT (the drift alarm: the
+    `relocate`, all the candidate's own); ES_WIN, SEED_IN_CANDIDATE_KEPT (the drift alarm: the
     window's last 8-9 s, kept; it is mostly after the change).
     """
-    w = es[ES_WORK : ES_WORK + 18]
+    a, ainv = es[ES_WORK_A : ES_WORK_A + 9], es[ES_WORK_AINV : ES_WORK_AINV + 9]
     for i in range(3):
         es[ES_OTHETA + i] = es[ES_THETA + i]
         es[ES_CTHETA + i] = es[ES_THETA + i]
@@ -43,7 +57,7 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed:
         es[ES_CSZP + i] = es[source + i]
     if es[ES_SEED_IN] == SEED_IN_ESTIMATE:  # the last change's seed, still fading: out of the estimate at once
         remove_seed(es)
-    for i in range(SUMS_SIZE):  # the seed, to fade out again (robust_sums.fade_seed)
+    for i in range(SUMS_SIZE):  # the seed, to fade out again (sums.fade_seed)
         es[ES_SSZP + i] = es[source + i] if seed != SEED_IN_NONE else 0.0
     es[ES_SEED_IN] = seed
     es[ES_FROZEN] = 1.0
@@ -53,10 +67,10 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed:
     if es[ES_GMM] > 0.0:  # the old estimate itself carries information from before its own change
         ok = gmm_solve(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_SZZ : ES_SZZ + 9],
                        gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9],
-                       es[ES_OMTH : ES_OMTH + 3], g, w[9:12], ocov)
+                       es[ES_OMTH : ES_OMTH + 3], g, ainv[0:3], ocov)
     else:
         ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], es[ES_LAM : ES_LAM + 3], rc[eq + 6 : eq + 9],
-                       scale, w[0:9], w[9:18], ocov)
+                       scale, a, ainv, ocov)
     if not ok:
         for i in range(9):
             ocov[i] = 0.0
@@ -71,9 +85,9 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
 
     W = d' (P_cand + P_old)^-1 d, d = theta_cand - theta_old: chi-square(3) if the payload did not change.
     """
-    w = es[ES_WORK : ES_WORK + 27]
+    a, ainv = es[ES_WORK_A : ES_WORK_A + 9], es[ES_WORK_AINV : ES_WORK_AINV + 9]
     lam = es[ES_LAM : ES_LAM + 3]
-    if rc[RC_CARRY] > 0.0:  # GMM form with the old segment's payload-independent ratios (robust_gmm)
+    if rc[RC_CARRY] > 0.0:  # GMM form with the old segment's payload-independent ratios (gmm)
         # Its prior: the old estimate with the nominal prior's spread (a stronger prior measured worse).
         if not gmm_solve(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], es[ES_CSZZ : ES_CSZZ + 9],
                          gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], es[ES_OTHETA : ES_OTHETA + 3],
@@ -81,30 +95,29 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
                          es[ES_GWORK : ES_GWORK + GMM_WORK], es[ES_CTHETA : ES_CTHETA + 3], es[ES_CCOV : ES_CCOV + 9]):
             return 0.0
     elif not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
-                       w[0:9], w[9:18], es[ES_CTHETA : ES_CTHETA + 3]):
+                       a, ainv, es[ES_CTHETA : ES_CTHETA + 3]):
         return 0.0
     scale = es[ES_SIGMA2] * es[ES_LRV]
     # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
     # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
     if rc[RC_CARRY] == 0.0 and not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam,
-                                             rc[eq + 6 : eq + 9], scale, w[0:9], w[9:18], es[ES_CCOV : ES_CCOV + 9]):
+                                             rc[eq + 6 : eq + 9], scale, a, ainv, es[ES_CCOV : ES_CCOV + 9]):
         return 0.0
-    s = w[0:9]
     for i in range(9):
-        s[i] = es[ES_CCOV + i] + es[ES_OCOV + i]
-    if inv3(s, w[9:18]) == 0.0:
+        a[i] = es[ES_CCOV + i] + es[ES_OCOV + i]
+    if inv3(a, ainv) == 0.0:
         return 0.0
     d0 = es[ES_CTHETA] - es[ES_OTHETA]
     d1 = es[ES_CTHETA + 1] - es[ES_OTHETA + 1]
     d2 = es[ES_CTHETA + 2] - es[ES_OTHETA + 2]
-    return quadratic3(d0, d1, d2, w[9:18])
+    return quadratic3(d0, d1, d2, ainv)
 
 
 @kernel
 def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
     """Accepted change: the candidate's data (since the alarm) replace the old; `kappa` of the old is kept.
 
-    With `carry` the candidate's carried information (robust_gmm) stays with the new estimate.
+    With `carry` the candidate's carried information (gmm) stays with the new estimate.
     """
     for i in range(9):
         es[ES_SZP + i] = kappa * es[ES_SZP + i] + es[ES_CSZP + i]
@@ -147,7 +160,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
 
     An alarm (score statistic over its threshold for CD_PERSIST_BLOCKS blocks) keeps the current
     estimate as the old hypothesis and starts a candidate from the data since the most likely change
-    time (`robust_relocate.relocate`; the recent window's if none is found); the old
+    time (`relocate.relocate`; the recent window's if none is found); the old
     estimate keeps learning from every block. While the candidate's Wald statistic against the old
     estimate stays over RC_ACCEPT (for RC_ACCEPT_BLOCKS blocks, counted once the candidate holds
     RC_CAND_MIN_BLOCKS blocks of data) the candidate is the output
@@ -157,7 +170,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
     nothing was lost. The drift alarm (BS_DRIFT, the window's z^2, over RC_DRIFT_ALARM for
     RC_DRIFT_ALARM_BLOCKS blocks, not counting blocks while the score test is over its threshold) starts
     the candidate from the window's sums; its decision is the same but on the candidate's z^2 against the
-    estimate before the window (`robust_window.candidate_z2`, RC_DRIFT_ACCEPT held RC_DRIFT_ACCEPT_BLOCKS,
+    estimate before the window (`window.candidate_z2`, RC_DRIFT_ACCEPT held RC_DRIFT_ACCEPT_BLOCKS,
     RC_DRIFT_COMMIT_BLOCKS, no commit at once).
     """
     bs[BS_STAT] = stat

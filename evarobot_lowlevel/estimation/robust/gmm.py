@@ -1,4 +1,4 @@
-"""Carrying the payload-independent coefficients across a payload change, in GMM form (see `robust`).
+"""Carrying the payload-independent coefficients across a payload change, in GMM form (see `estimator`).
 
 Friction and back-emf do not depend on the payload: c_v/c_m = -2 b_w/r and c_w/c_t = -b_w L/r
 (eq. 24), whatever the mass and inertia. After a change these ratios are known from the old segment,
@@ -10,7 +10,7 @@ on c_d, in the symmetric normal equations of the efficient GMM estimate:
 
 with A = S_zphi, b = S_zy, s2 = sigma^2 lrv. The matrix is symmetric positive definite (the prior
 Sigma_0^-1 is), so no choice of data makes it singular; its inverse is the covariance. With Omega = 0
-and a weak prior this is the IV estimate A^-1 b of `robust_sums._solve_sums`.
+and a weak prior this is the IV estimate A^-1 b of `sums._solve_sums`.
 """
 
 from __future__ import annotations

@@ -7,14 +7,37 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.layouts import Layout
 
 N_PHI = 6
-# State vector layout: Theta (6x2, row-major), P (6x6), previous regressor, flags and errors.
-PS_THETA, PS_P, PS_PREV = 0, 12, 48
-PS_HAVE, PS_E_V, PS_E_W, PS_COUNT, PS_SSE_V, PS_SSE_W = 54, 55, 56, 57, 58, 59
-PS_SCRATCH = 60  # P * phi, no allocation on the 1 kHz path
-PS_PHI = 66  # the regressor scaled to this sample's interval
+# State vector layout (the constants below the table are generated from it: evarobot_lowlevel.layouts).
+PAPER = Layout('PS_', (
+    ('PS_THETA', 2 * N_PHI, 'Theta (6x2, row-major)'),
+    ('PS_P', N_PHI * N_PHI, 'covariance P (6x6)'),
+    ('PS_PREV', N_PHI, 'previous regressor'),
+    ('PS_HAVE', 1, '1 once a sample was seen'),
+    ('PS_E_V', 1, 'prediction error of v (m/s)'),
+    ('PS_E_W', 1, 'prediction error of w (rad/s)'),
+    ('PS_COUNT', 1, 'samples used'),
+    ('PS_SSE_V', 1, 'forgetting sum of squared errors of v'),
+    ('PS_SSE_W', 1, 'forgetting sum of squared errors of w'),
+    ('PS_SCRATCH', N_PHI, 'P * phi, no allocation on the 1 kHz path'),
+    ('PS_PHI', N_PHI, "the regressor scaled to this sample's interval"),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.layouts`: do not edit ---
+PS_THETA = 0  # 12 slots: Theta (6x2, row-major)
+PS_P = 12  # 36 slots: covariance P (6x6)
+PS_PREV = 48  # 6 slots: previous regressor
+PS_HAVE = 54  # 1 slot: 1 once a sample was seen
+PS_E_V = 55  # 1 slot: prediction error of v (m/s)
+PS_E_W = 56  # 1 slot: prediction error of w (rad/s)
+PS_COUNT = 57  # 1 slot: samples used
+PS_SSE_V = 58  # 1 slot: forgetting sum of squared errors of v
+PS_SSE_W = 59  # 1 slot: forgetting sum of squared errors of w
+PS_SCRATCH = 60  # 6 slots: P * phi, no allocation on the 1 kHz path
+PS_PHI = 66  # 6 slots: the regressor scaled to this sample's interval
 PS_SIZE = 72
+# --- end of generated ---
 
 
 def paper_initial_state(theta0: np.ndarray, rho0: float) -> np.ndarray:

@@ -7,9 +7,9 @@ estimate's theta and covariance. The window is the data since the oldest of N_CP
 
     S_win = S(now) - S(checkpoint),  theta_ref, P_ref = the estimate at the checkpoint
 
-solved in the GMM form of `robust_gmm` with theta_ref's friction ratio and c_d carried, as a candidate
+solved in the GMM form of `gmm` with theta_ref's friction ratio and c_d carried, as a candidate
 is. Its statistic is the squared z of c_m alone, z^2 = (c_m,win - c_m,ref)^2 / (P_win,cc + P_ref,cc):
-the window and the reference hold no block in common. The drift alarm (`robust_change.change_test`)
+the window and the reference hold no block in common. The drift alarm (`change.change_test`)
 starts a candidate from S_win (ES_WIN) and keeps theta_ref, P_ref (ES_WREF). The candidate is decided on
 the same z^2, continued on its data (`candidate_z2`), and only while its payload std is small enough to
 resolve a small change (`candidate_resolves`: on rough floors a window is too noisy for that, and its
@@ -23,12 +23,12 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.robust_drift import drift_runs, finite_covariance
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust_sums import (CP_BLOCKS, CP_SIZE, ES_CP, ES_CP_BLOCKS, ES_CP_COUNT,
-                                                      ES_CCOV, ES_CP_NEW, ES_CTHETA, ES_THETA, ES_TSZP, ES_WIN,
-                                                      ES_WREF, N_CP, RC_CARRY_CD, RC_DRIFT_STD_R,
-                                                      RC_EQ_V, SUMS_SIZE, estimate_covariance, gmm_scale)
+from evarobot_lowlevel.estimation.robust.drift import drift_runs, finite_covariance
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust.layout import (CP_BLOCKS, CP_SIZE, ES_CCOV, ES_CP, ES_CP_BLOCKS, ES_CP_COUNT,
+                                                        ES_CP_NEW, ES_CTHETA, ES_THETA, ES_TSZP, ES_WIN, ES_WREF, N_CP,
+                                                        RC_CARRY_CD, RC_DRIFT_STD_R, RC_EQ_V, SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.sums import estimate_covariance, gmm_scale
 
 WINDOW_WORK = GMM_WORK + 24  # scratch floats of `c_m_z2` and `window_statistic`
 C_M = 2  # theta index of c_m (both equations' input gain)
@@ -153,7 +153,7 @@ def candidate_resolves(es: np.ndarray, rc: np.ndarray) -> bool:
 def c_m_z2(es: np.ndarray, rc: np.ndarray, eq: int, sums: np.ndarray, theta_ref: np.ndarray, cov_ref: np.ndarray,
            work: np.ndarray) -> float:
     """z^2 of c_m, the data in `sums` (SUMS_SIZE) against theta_ref, cov_ref, which carry their friction ratio
-    and c_d (`robust_gmm`); -1 if it cannot be solved. `work`: WINDOW_WORK floats of scratch.
+    and c_d (`gmm`); -1 if it cannot be solved. `work`: WINDOW_WORK floats of scratch.
     """
     if not finite_covariance(cov_ref):
         return -1.0

@@ -1,4 +1,4 @@
-"""Change time of the robust estimator: where a change alarm's candidate starts (see `robust_change`).
+"""Change time of the robust estimator: where a change alarm's candidate starts (see `change`).
 
 The change test raises its alarm some time after a change (0.3-4 s for 3-6 kg). A candidate seeded with
 the data of about `change_seed_s` before the alarm holds part of the old payload and little of the new,
@@ -9,7 +9,7 @@ then, which are all the new payload's:
     z^2(t) = (c_m(data since t) - c_m,est)^2 / (P(t) + P_est)   for each ring entry t
 
 with c_m from the v-equation's data since t in the GMM form, the current estimate's friction ratio and
-c_d carried (`robust_window.c_m_z2`), against the current estimate. For a step in c_m this is the
+c_d carried (`window.c_m_z2`), against the current estimate. For a step in c_m this is the
 change-point likelihood ratio: an earlier t dilutes the step with old data, a later one throws new data
 away. Where the data before the change barely excite c_m, z^2 is flat before its peak and the argmax can
 fall seconds early, so the change time is the latest entry within RELOCATE_MARGIN of the largest z^2.
@@ -18,7 +18,7 @@ since t is their difference. Entries younger than RELOCATE_MIN_BLOCKS are not se
 
 A window chosen for its deviation is the most deviant of many: on a rough floor (a 200 ms hold) one
 1.1 s window was the output 0.2 s after its alarm, 5 kg off. So no candidate is the output before it
-holds CANDIDATE_MIN_S of data (`robust_change.change_test`).
+holds CANDIDATE_MIN_S of data (`change.change_test`).
 """
 
 from __future__ import annotations
@@ -26,12 +26,12 @@ from __future__ import annotations
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.robust_window import WINDOW_WORK, c_m_z2, ring_advance, ring_clear
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK
-from evarobot_lowlevel.estimation.robust_sums import (ES_RING_BLOCKS, ES_RING_COUNT, ES_RING_NEW, ES_SUMS_RING,
-                                                      ES_THETA, ES_TSZP, ES_WIN, N_RING, RC_EQ_V, RC_RELOCATE_MARGIN,
-                                                      RC_RELOCATE_SLOTS, RING_BLOCKS, SUMS_SIZE,
-                                                      estimate_covariance)
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
+from evarobot_lowlevel.estimation.robust.layout import (ES_RING_BLOCKS, ES_RING_COUNT, ES_RING_NEW, ES_SUMS_RING,
+                                                        ES_THETA, ES_TSZP, ES_WIN, N_RING, RC_EQ_V, RC_RELOCATE_MARGIN,
+                                                        RC_RELOCATE_SLOTS, RING_BLOCKS, SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.sums import estimate_covariance
+from evarobot_lowlevel.estimation.robust.window import WINDOW_WORK, c_m_z2, ring_advance, ring_clear
 
 RELOCATE_MIN_BLOCKS = 15  # the shortest window searched (0.3 s at 20 ms blocks)
 RELOCATE_MARGIN = 2.0  # the change time: the latest entry whose z^2 is within this of the largest

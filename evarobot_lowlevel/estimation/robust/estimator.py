@@ -21,11 +21,11 @@ both, plus the prior's share.
 
 Payload changes: a score test on the recent window (scaled by the same noise level and colour)
 raises an alarm; the current estimate is kept as the old hypothesis and a candidate is estimated
-from the data since the most likely change time (`robust_relocate`). The candidate becomes the
+from the data since the most likely change time (`relocate`). The candidate becomes the
 output only while its Wald statistic against the old estimate holds, and replaces the old data only
-when it is clearly better supported (`robust_change`); an alarm that was not a change costs nothing,
+when it is clearly better supported (`change`); an alarm that was not a change costs nothing,
 and the output never falls back to the prior. A change too small for the score test widens the
-interval (the drift check, `robust_drift`) and, once the recent data disagree clearly, starts a
+interval (the drift check, `drift`) and, once the recent data disagree clearly, starts a
 candidate too (the drift alarm).
 """
 
@@ -37,13 +37,22 @@ import numpy as np
 
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
-from evarobot_lowlevel.estimation.robust_change import change_test
-from evarobot_lowlevel.estimation.robust_drift import DRIFT_ROW_WORK, drift_row
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, gmm_solve
-from evarobot_lowlevel.estimation.robust_relocate import push_ring
-from evarobot_lowlevel.estimation.robust_window import add_block_sums, push_checkpoint
-from evarobot_lowlevel.estimation.robust_sums import *  # noqa: F403 (the state layout, used as rb.X elsewhere)
-from evarobot_lowlevel.estimation.robust_sums import _long_run, _sandwich, _solve  # noqa: F401
+from evarobot_lowlevel.estimation.robust.change import change_test
+from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
+from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW, BS_COUNT, BS_E_V,
+                                                        BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SPAN, BS_START,
+                                                        BS_USE, CD_RIDGE, CLIP_SIGMAS, ES_CCOV, ES_CNW, ES_CSZP,
+                                                        ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ,
+                                                        ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS, ES_LRV, ES_NNW, ES_NW,
+                                                        ES_RING, ES_RING_AT, ES_SIGMA2, ES_SSE, ES_STAT, ES_SZP, ES_SZY,
+                                                        ES_SZZ, ES_THETA, ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP,
+                                                        ES_WSZY, ES_WSZZ, NW_LAGS, RC_BLOCK_S, RC_CD_GAMMA,
+                                                        RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W,
+                                                        RC_GAMMA, RC_SEED_GAMMA)
+from evarobot_lowlevel.estimation.robust.relocate import push_ring
+from evarobot_lowlevel.estimation.robust.sums import _solve, estimate_covariance, fade_early_prior, fade_seed
+from evarobot_lowlevel.estimation.robust.window import add_block_sums, push_checkpoint
 
 
 @kernel
@@ -62,7 +71,7 @@ def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
 
     cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
     with lrv the residuals' long-run variance factor (`_long_run`); after a change that carried
-    information (ES_GMM) the inverse of the GMM normal matrix (`robust_gmm`).
+    information (ES_GMM) the inverse of the GMM normal matrix (`gmm`).
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))
@@ -91,10 +100,10 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     stat = 0.0
     # A variance floor keeps model error (not noise) from looking like a change in noise-free runs.
     scale = max(es[ES_SIGMA2], floor) * es[ES_LRV]
-    hinv = es[ES_WORK + 18 : ES_WORK + 27]
+    hinv = es[ES_WORK_HINV : ES_WORK_HINV + 9]
     # Within one window the instruments can be nearly collinear (v_ref barely moves, so w_ref and
     # v_ref*w_ref align); a ridge of 10 % of the diagonal keeps H^-1 from amplifying model error.
-    hreg = es[ES_WORK : ES_WORK + 9]
+    hreg = es[ES_WORK_A : ES_WORK_A + 9]
     for i in range(9):
         hreg[i] = es[ES_H + i]
     for i in range(3):
@@ -173,7 +182,7 @@ def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.nda
     """One equation of one state row as `output` has it: theta (3), cov (9); returns the drift share pi.
 
     The candidate while it is the output (`use`, BS_USE); otherwise the estimate, its covariance widened
-    by the drift check (`robust_drift.drift_row`; NaN if singular). `work`: OUTPUT_WORK floats of scratch.
+    by the drift check (`drift.drift_row`; NaN if singular). `work`: OUTPUT_WORK floats of scratch.
     """
     if use:
         for i in range(3):
@@ -204,7 +213,7 @@ def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, r
     """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per row.
 
     The old estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's
-    covariance widened as far as the recent data disagree with it (`robust_drift`). Row by row as
+    covariance widened as far as the recent data disagree with it (`drift`). Row by row as
     `output_row`, which the offline simulator's feed to the controller uses. `share` (n, 2), if given,
     receives each row's drift share pi of the v- and w-equation (0: the interval is the estimate's own).
     """
