@@ -221,7 +221,7 @@ def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:
     """
     import numpy as np
 
-    from evarobot_lowlevel.estimation import robust as rb
+    from evarobot_lowlevel.estimation.robust import layout as rl
     from evarobot_lowlevel.estimation.estimator import EstimatorState
     from evarobot_lowlevel.sim.params import Scenario
 
@@ -232,7 +232,7 @@ def candidate_sums(overrides: dict[str, object], seed: int) -> tuple:
     z = rng.standard_normal((200, 3))
     phi = z + 0.3 * rng.standard_normal((200, 3))
     y = phi @ np.array([-0.1, 0.02, 0.4]) + 0.01 * rng.standard_normal(200)
-    es[rb.ES_CSZP : rb.ES_CSZP + 9] = (z.T @ phi).ravel()
-    es[rb.ES_CSZY : rb.ES_CSZY + 3] = z.T @ y
-    es[rb.ES_CSZZ : rb.ES_CSZZ + 9] = (z.T @ z).ravel()
+    es[rl.ES_CSZP : rl.ES_CSZP + 9] = (z.T @ phi).ravel()
+    es[rl.ES_CSZY : rl.ES_CSZY + 3] = z.T @ y
+    es[rl.ES_CSZZ : rl.ES_CSZZ + 9] = (z.T @ z).ravel()
     return rc, es, z, phi, y

@@ -12,8 +12,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation import robust_change
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust import sums as rs
+from evarobot_lowlevel.estimation.robust import change as robust_change
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import simulate
@@ -131,13 +133,13 @@ def test_long_run_factor_is_newey_west_of_the_residuals() -> None:
     """Kernel against the readable formulation: 1 + 2 sum_k (1 - k/(K+1)) r_k over the residuals given."""
     rng = np.random.default_rng(3)
     e = np.repeat(rng.standard_normal(400), 5)[:1500]  # held 5 blocks: strongly coloured
-    es = np.zeros(rb.ES_SIZE)
+    es = np.zeros(rl.ES_SIZE)
     for x in e:
         rb._add_residual(es, 1.0, x)
-    K = rb.NW_LAGS
+    K = rl.NW_LAGS
     r = np.array([np.dot(e[k:], e[:-k]) for k in range(1, K + 1)]) / np.dot(e, e)
     expected = 1.0 + 2.0 * np.sum((1.0 - np.arange(1, K + 1) / (K + 1)) * r)
-    assert rb._long_run(es) == pytest.approx(expected, rel=1e-12)
+    assert rs._long_run(es) == pytest.approx(expected, rel=1e-12)
     assert 3.0 < expected < 6.0  # near the held process's long-run factor (5)
 
 
@@ -147,18 +149,18 @@ def test_candidate_wald_statistic_matches_numpy() -> None:
     # The IV form of the candidate (change_carry off); the GMM form with carried information is
     # checked in test_robust_carry.py.
     rc, es, z, phi, y = candidate_sums({'estimator.change_carry': False}, seed=5)
-    es[rb.ES_OTHETA : rb.ES_OTHETA + 3] = (-0.1, 0.02, 0.3)
+    es[rl.ES_OTHETA : rl.ES_OTHETA + 3] = (-0.1, 0.02, 0.3)
     p_old = np.diag([1e-4, 2e-4, 3e-4])
-    es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()
-    es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
-    wald = robust_change._candidate_wald(es, rc, rb.RC_EQ_V)
-    lam = np.diag(es[rb.ES_LAM : rb.ES_LAM + 3])  # the prior's weight now (ES_LAM)
+    es[rl.ES_OCOV : rl.ES_OCOV + 9] = p_old.ravel()
+    es[rl.ES_SIGMA2], es[rl.ES_LRV] = 1e-4, 1.5
+    wald = robust_change._candidate_wald(es, rc, rl.RC_EQ_V)
+    lam = np.diag(es[rl.ES_LAM : rl.ES_LAM + 3])  # the prior's weight now (ES_LAM)
     a_inv = np.linalg.inv(z.T @ phi + lam)
-    theta = a_inv @ (z.T @ y + lam @ es[rb.ES_OTHETA : rb.ES_OTHETA + 3])
-    prior = np.diag(rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9])
+    theta = a_inv @ (z.T @ y + lam @ es[rl.ES_OTHETA : rl.ES_OTHETA + 3])
+    prior = np.diag(rc[rl.RC_EQ_V + 6 : rl.RC_EQ_V + 9])
     p_cand = 1.5e-4 * a_inv @ (z.T @ z) @ a_inv.T + a_inv @ lam @ prior @ lam @ a_inv.T
-    d = theta - es[rb.ES_OTHETA : rb.ES_OTHETA + 3]
-    assert np.allclose(es[rb.ES_CTHETA : rb.ES_CTHETA + 3], theta, rtol=1e-10)
+    d = theta - es[rl.ES_OTHETA : rl.ES_OTHETA + 3]
+    assert np.allclose(es[rl.ES_CTHETA : rl.ES_CTHETA + 3], theta, rtol=1e-10)
     assert wald == pytest.approx(d @ np.linalg.solve(p_cand + p_old, d), rel=1e-8)
 
 
@@ -190,15 +192,15 @@ def test_early_prior_fades_as_its_formula() -> None:
 
     st = EstimatorState(sc.estimator, sc.estimator_model())
     rc, es = st.rc, st.eq_w
-    base, early = rc[rb.RC_EQ_W + 3 : rb.RC_EQ_W + 6], rc[rb.RC_EARLY_W : rb.RC_EARLY_W + 3]
+    base, early = rc[rl.RC_EQ_W + 3 : rl.RC_EQ_W + 6], rc[rl.RC_EARLY_W : rl.RC_EARLY_W + 3]
     assert early[1] == 0.0 and early[2] == pytest.approx(50.0 * base[2])  # J_eff and friction, not c_j
-    assert es[rb.ES_LAM : rb.ES_LAM + 3] == pytest.approx(base + early)
+    assert es[rl.ES_LAM : rl.ES_LAM + 3] == pytest.approx(base + early)
     for _ in range(250):
-        rb.fade_early_prior(es, rc, rb.RC_EQ_W)
+        rs.fade_early_prior(es, rc, rl.RC_EQ_W)
     gamma = np.exp(-sc.estimator.block_s / sc.estimator.early_prior_s)
-    assert rc[rb.RC_EARLY_GAMMA] == pytest.approx(gamma)
-    assert es[rb.ES_LAM : rb.ES_LAM + 3] == pytest.approx(base + gamma**250 * early, rel=1e-12)
-    assert np.all(st.eq_v[rb.ES_LAM : rb.ES_LAM + 3] == rc[rb.RC_EQ_V + 3 : rb.RC_EQ_V + 6])  # v-equation: none
+    assert rc[rl.RC_EARLY_GAMMA] == pytest.approx(gamma)
+    assert es[rl.ES_LAM : rl.ES_LAM + 3] == pytest.approx(base + gamma**250 * early, rel=1e-12)
+    assert np.all(st.eq_v[rl.ES_LAM : rl.ES_LAM + 3] == rc[rl.RC_EQ_V + 3 : rl.RC_EQ_V + 6])  # v-equation: none
 
 
 @pytest.mark.parametrize('early_blocks', [50.0, 0.0])

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation import robust_change
-from evarobot_lowlevel.estimation.robust_gmm import CARRY_RATIO_REL, carried_information
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust import change as robust_change
+from evarobot_lowlevel.estimation.robust.gmm import CARRY_RATIO_REL, carried_information
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.summary import truth_at
@@ -43,23 +43,23 @@ def test_gmm_candidate_and_its_wald_statistic_match_numpy() -> None:
 
     rc, es, z, phi, y = candidate_sums(CARRY, seed=7)
     old = np.array([-0.11, 0.02, 0.3])
-    es[rb.ES_OTHETA : rb.ES_OTHETA + 3] = old
+    es[rl.ES_OTHETA : rl.ES_OTHETA + 3] = old
     p_old = np.diag([1e-4, 2e-4, 3e-4])
-    es[rb.ES_OCOV : rb.ES_OCOV + 9] = p_old.ravel()
-    carried_information(old, p_old.ravel(), rc[rb.RC_EQ_V + 2], 0.02, es[rb.ES_COMEGA : rb.ES_COMEGA + 9],
-                        es[rb.ES_COMTH : rb.ES_COMTH + 3])
-    es[rb.ES_SIGMA2], es[rb.ES_LRV] = 1e-4, 1.5
-    wald = robust_change._candidate_wald(es, rc, rb.RC_EQ_V)
+    es[rl.ES_OCOV : rl.ES_OCOV + 9] = p_old.ravel()
+    carried_information(old, p_old.ravel(), rc[rl.RC_EQ_V + 2], 0.02, es[rl.ES_COMEGA : rl.ES_COMEGA + 9],
+                        es[rl.ES_COMTH : rl.ES_COMTH + 3])
+    es[rl.ES_SIGMA2], es[rl.ES_LRV] = 1e-4, 1.5
+    wald = robust_change._candidate_wald(es, rc, rl.RC_EQ_V)
     s2 = 1.5e-4
     a, b, szz = z.T @ phi, z.T @ y, z.T @ z
-    prior_info = np.diag(1.0 / rc[rb.RC_EQ_V + 6 : rb.RC_EQ_V + 9])
-    omega = es[rb.ES_COMEGA : rb.ES_COMEGA + 9].reshape(3, 3)
+    prior_info = np.diag(1.0 / rc[rl.RC_EQ_V + 6 : rl.RC_EQ_V + 9])
+    omega = es[rl.ES_COMEGA : rl.ES_COMEGA + 9].reshape(3, 3)
     m = a.T @ np.linalg.solve(szz, a) / s2 + prior_info + omega
-    rhs = a.T @ np.linalg.solve(szz, b) / s2 + prior_info @ old + es[rb.ES_COMTH : rb.ES_COMTH + 3]
+    rhs = a.T @ np.linalg.solve(szz, b) / s2 + prior_info @ old + es[rl.ES_COMTH : rl.ES_COMTH + 3]
     theta = np.linalg.solve(m, rhs)
     p_cand = np.linalg.inv(m)
-    assert np.allclose(es[rb.ES_CTHETA : rb.ES_CTHETA + 3], theta, rtol=1e-9)
-    assert np.allclose(es[rb.ES_CCOV : rb.ES_CCOV + 9], p_cand.ravel(), rtol=1e-9)
+    assert np.allclose(es[rl.ES_CTHETA : rl.ES_CTHETA + 3], theta, rtol=1e-9)
+    assert np.allclose(es[rl.ES_CCOV : rl.ES_CCOV + 9], p_cand.ravel(), rtol=1e-9)
     d = theta - old
     assert wald == pytest.approx(d @ np.linalg.solve(p_cand + p_old, d), rel=1e-8)
 

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from evarobot_lowlevel.sim.output.write import write_sim_bag
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import physical
 from evarobot_lowlevel.estimation.extract import from_robust
 from evarobot_lowlevel.estimation.model import robust_constants
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.sim.output.write import write_sim_bag
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import Stepper, extract_snapshots, simulate
 
@@ -38,17 +39,17 @@ def test_flags_follow_the_output_row_by_row() -> None:
         sc, snaps = _rows(overrides)
         model = sc.estimator_model()
         rc = robust_constants(sc.estimator, model)
-        b, e = rb.BS_SIZE, rb.ES_SNAP
+        b, e = rl.BS_SIZE, rl.ES_SNAP
         esv, esw = snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         _, extra = extract_snapshots(sc.estimator, model, snaps)
-        use = snaps[:, rb.BS_USE] > 0.0
+        use = snaps[:, rl.BS_USE] > 0.0
         np.testing.assert_array_equal(extra['candidate'], use.astype(np.float64))
         share = np.zeros((len(snaps), 2))
         raw = physical(sc.estimator, model, rc, snaps, share)
         np.testing.assert_array_equal(extra['mass_drift_share'], share[:, 0])
         np.testing.assert_array_equal(extra['inertia_drift_share'], share[:, 1])
-        own = from_robust(model, esv[:, rb.ES_THETA : rb.ES_THETA + 3], esw[:, rb.ES_THETA : rb.ES_THETA + 3],
-                          rb.covariance(esv, rc, rb.RC_EQ_V), rb.covariance(esw, rc, rb.RC_EQ_W))
+        own = from_robust(model, esv[:, rl.ES_THETA : rl.ES_THETA + 3], esw[:, rl.ES_THETA : rl.ES_THETA + 3],
+                          rb.covariance(esv, rc, rl.RC_EQ_V), rb.covariance(esw, rc, rl.RC_EQ_W))
         assert ((share >= 0.0) & (share < 1.0)).all()
         assert not (share[use] > 0.0).any()  # no widening while the candidate is the output
         quiet, widened = ~use & (share[:, 0] == 0.0), ~use & (share[:, 0] > 0.0)

@@ -10,14 +10,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.model import robust_constants
-from evarobot_lowlevel.estimation.robust_drift import RECENT_SHARE_MAX, recent_estimate
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust.drift import RECENT_SHARE_MAX, recent_estimate
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.summary import truth_at
 
-EQS = (rb.RC_EQ_V, rb.RC_EQ_W)
+EQS = (rl.RC_EQ_V, rl.RC_EQ_W)
 
 
 def _rc(overrides: dict | None = None) -> np.ndarray:
@@ -27,10 +28,10 @@ def _rc(overrides: dict | None = None) -> np.ndarray:
 
 def _row(rng: np.random.Generator, rc: np.ndarray, eq: int, shift: float) -> np.ndarray:
     """An equation-state row: 10 shares of data at theta, and recent data (1 share) at theta (1 + shift)."""
-    es = np.zeros(rb.ES_SIZE)
+    es = np.zeros(rl.ES_SIZE)
     theta = rc[eq : eq + 3] * rng.uniform(0.8, 1.2, 3)
-    for slots, share, th in (((rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW), 10.0, theta),
-                             ((rb.ES_DSZP, rb.ES_DSZY, rb.ES_DSZZ, rb.ES_DNW), 1.0, theta * (1.0 + shift))):
+    for slots, share, th in (((rl.ES_SZP, rl.ES_SZY, rl.ES_SZZ, rl.ES_NW), 10.0, theta),
+                             ((rl.ES_DSZP, rl.ES_DSZY, rl.ES_DSZZ, rl.ES_DNW), 1.0, theta * (1.0 + shift))):
         z = rng.normal(size=(300, 3)) * np.array([1.0, 0.3, 0.5])
         phi = z + 0.2 * rng.normal(size=(300, 3))
         y = phi @ th + 0.05 * rng.normal(size=300)
@@ -38,9 +39,9 @@ def _row(rng: np.random.Generator, rc: np.ndarray, eq: int, shift: float) -> np.
         es[slots[1] : slots[1] + 3] = share * (z.T @ y)
         es[slots[2] : slots[2] + 9] = share * (z.T @ z).ravel()
         es[slots[3]] = share * 300
-    es[rb.ES_THETA : rb.ES_THETA + 3] = theta
-    es[rb.ES_SIGMA2], es[rb.ES_LRV] = 2.5e-3, 1.3
-    es[rb.ES_LAM : rb.ES_LAM + 3] = rc[eq + 3 : eq + 6]
+    es[rl.ES_THETA : rl.ES_THETA + 3] = theta
+    es[rl.ES_SIGMA2], es[rl.ES_LRV] = 2.5e-3, 1.3
+    es[rl.ES_LAM : rl.ES_LAM + 3] = rc[eq + 3 : eq + 6]
     return es
 
 
@@ -51,7 +52,7 @@ def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, use: bool = False) -> tu
     work = np.empty(rb.OUTPUT_WORK)
     for n, row in enumerate(rows):
         pi[n] = rb.output_row(use, row, rc, eq, theta[n], out[n], work)
-        slot = rb.ES_CTHETA if use else rb.ES_THETA
+        slot = rl.ES_CTHETA if use else rl.ES_THETA
         assert np.array_equal(theta[n], row[slot : slot + 3])  # the estimate is never moved
     return cov, out, pi
 
@@ -60,14 +61,14 @@ def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, use: bool = False) -> tu
 def test_the_widening_is_its_formula(eq: int) -> None:
     """P_out = P + pi (P_recent + d d'), pi = max(0, 1 - k / W), W = d' P_recent^-1 d; never below P."""
     rc = _rc()
-    k = rc[rb.RC_DRIFT_K]
+    k = rc[rl.RC_DRIFT_K]
     rng = np.random.default_rng(3 + eq)
-    top = 0.04 if eq == rb.RC_EQ_V else 0.008  # relative shifts of theta from nothing to clearly seen
+    top = 0.04 if eq == rl.RC_EQ_V else 0.008  # relative shifts of theta from nothing to clearly seen
     rows = np.array([_row(rng, rc, eq, shift) for shift in np.linspace(0.0, top, 24)])
     cov, out, pi = _widened(rows, rc, eq)
     ramp = 0
     for n in range(len(rows)):
-        theta = rows[n, rb.ES_THETA : rb.ES_THETA + 3]
+        theta = rows[n, rl.ES_THETA : rl.ES_THETA + 3]
         recent, p_recent = np.empty(3), np.empty(9)
         wald = recent_estimate(rows[n], rc, eq, theta.copy(), cov[n].copy(), np.empty(200), recent, p_recent)
         d = recent - theta
@@ -86,18 +87,18 @@ def test_the_widening_is_its_formula(eq: int) -> None:
 @pytest.mark.parametrize('case', ['candidate is the output', 'check off', 'recent data are most of it'])
 def test_cases_that_keep_the_interval(case: str) -> None:
     rc = _rc({'estimator.drift_memory_s': 0.0} if case == 'check off' else None)
-    rows = np.array([_row(np.random.default_rng(9), rc, rb.RC_EQ_V, 0.3)])
+    rows = np.array([_row(np.random.default_rng(9), rc, rl.RC_EQ_V, 0.3)])
     if case == 'recent data are most of it':
-        rows[0, rb.ES_DNW] = 1.01 * RECENT_SHARE_MAX * rows[0, rb.ES_NW]
+        rows[0, rl.ES_DNW] = 1.01 * RECENT_SHARE_MAX * rows[0, rl.ES_NW]
     if case == 'candidate is the output':
-        rows[0, rb.ES_CCOV : rb.ES_CCOV + 9] = 0.5 * rb.covariance(rows, rc, rb.RC_EQ_V)[0]
-    cov, out, pi = _widened(rows, rc, rb.RC_EQ_V, use=case == 'candidate is the output')
+        rows[0, rl.ES_CCOV : rl.ES_CCOV + 9] = 0.5 * rb.covariance(rows, rc, rl.RC_EQ_V)[0]
+    cov, out, pi = _widened(rows, rc, rl.RC_EQ_V, use=case == 'candidate is the output')
     if case == 'candidate is the output':  # the candidate's own covariance, as it is
-        cov = rows[:, rb.ES_CCOV : rb.ES_CCOV + 9]
+        cov = rows[:, rl.ES_CCOV : rl.ES_CCOV + 9]
     assert pi[0] == 0.0 and np.array_equal(out, cov)
     if case == 'recent data are most of it':  # the same row with the usual weights is widened
-        rows[0, rb.ES_DNW] = 0.1 * rows[0, rb.ES_NW]
-        assert _widened(rows, rc, rb.RC_EQ_V)[2][0] > 0.0
+        rows[0, rl.ES_DNW] = 0.1 * rows[0, rl.ES_NW]
+        assert _widened(rows, rc, rl.RC_EQ_V)[2][0] > 0.0
 
 
 def _small_changes(drift_s: float, seeds: range) -> tuple[float, list[np.ndarray]]:

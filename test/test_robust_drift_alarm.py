@@ -12,16 +12,18 @@ import numpy as np
 import pytest
 from test_robust_drift import EQS, _rc, _row
 
-from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation import robust_window as rw
-from evarobot_lowlevel.estimation.robust_change import change_test
-from evarobot_lowlevel.estimation.robust_gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust import sums as rs
+from evarobot_lowlevel.estimation.robust import window as rw
+from evarobot_lowlevel.estimation.robust.change import change_test
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import Stepper
 from evarobot_lowlevel.sim.summary import payload_figures, truth_at
 
-S = rb.SUMS_SIZE
+S = rl.SUMS_SIZE
 
 
 @pytest.mark.parametrize('eq', EQS)
@@ -29,26 +31,26 @@ def test_the_window_is_the_blocks_since_its_oldest_checkpoint(eq: int) -> None:
     rc = _rc()
     rng = np.random.default_rng(21 + eq)
     es = _row(rng, rc, eq, 0.0)
-    n_blocks = rb.N_CP * rb.CP_BLOCKS + 37
+    n_blocks = rl.N_CP * rl.CP_BLOCKS + 37
     y, p, z = rng.normal(size=n_blocks), rng.normal(size=(n_blocks, 3)), rng.normal(size=(n_blocks, 3))
     thetas = []
     for n in range(n_blocks):
         rw.add_block_sums(es, y[n], (p[n, 0], p[n, 1], p[n, 2]), (z[n, 0], z[n, 1], z[n, 2]))
         rw.push_checkpoint(es, rc, eq)
-        thetas.append(es[rb.ES_THETA : rb.ES_THETA + 3].copy())
-        es[rb.ES_THETA : rb.ES_THETA + 3] *= 1.0 + 1e-3 * rng.normal(size=3)  # each checkpoint its own estimate
-        if n < rb.N_CP * rb.CP_BLOCKS - 1:
+        thetas.append(es[rl.ES_THETA : rl.ES_THETA + 3].copy())
+        es[rl.ES_THETA : rl.ES_THETA + 3] *= 1.0 + 1e-3 * rng.normal(size=3)  # each checkpoint its own estimate
+        if n < rl.N_CP * rl.CP_BLOCKS - 1:
             assert rw.window_sums(es) == -1  # not N_CP checkpoints yet
     base = rw.window_sums(es)
     assert base >= 0
-    first = rb.CP_BLOCKS  # the oldest checkpoint kept was taken after block CP_BLOCKS - 1
+    first = rl.CP_BLOCKS  # the oldest checkpoint kept was taken after block CP_BLOCKS - 1
     zp = np.einsum('ni,nj->ij', z[first:], p[first:]).ravel()
     zy = z[first:].T @ y[first:]
     zz = np.einsum('ni,nj->ij', z[first:], z[first:]).ravel()
-    np.testing.assert_allclose(es[rb.ES_WIN : rb.ES_WIN + S], [*zp, *zy, *zz, n_blocks - first], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(es[rl.ES_WIN : rl.ES_WIN + S], [*zp, *zy, *zz, n_blocks - first], rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(es[base + S : base + S + 3], thetas[first - 1])
-    cov = es[base + S + 3 : base + rb.CP_SIZE].reshape(3, 3)
-    if eq == rb.RC_EQ_V:  # the window's reference (keep_window_reference)
+    cov = es[base + S + 3 : base + rl.CP_SIZE].reshape(3, 3)
+    if eq == rl.RC_EQ_V:  # the window's reference (keep_window_reference)
         assert np.isfinite(cov).all() and (np.diag(cov) > 0.0).all()
     else:  # nothing reads the w-equation's
         assert np.isnan(cov).all()
@@ -59,14 +61,14 @@ def test_the_window_is_the_blocks_since_its_oldest_checkpoint(eq: int) -> None:
 def _windowed(rc: np.ndarray, eq: int, shift: float, seed: int) -> np.ndarray:
     """A row whose window (the drift slots of `_row`) is at theta (1 + shift), its checkpoints at theta."""
     es = _row(np.random.default_rng(seed), rc, eq, shift)
-    es[rb.ES_TSZP : rb.ES_TSZP + S] = es[rb.ES_DSZP : rb.ES_DSZP + S]
+    es[rl.ES_TSZP : rl.ES_TSZP + S] = es[rl.ES_DSZP : rl.ES_DSZP + S]
     cov = rb.covariance(es[None, :], rc, eq)[0]
-    for slot in range(rb.N_CP):
-        base = rb.ES_CP + slot * rb.CP_SIZE
+    for slot in range(rl.N_CP):
+        base = rl.ES_CP + slot * rl.CP_SIZE
         es[base : base + S] = 0.0
-        es[base + S : base + S + 3] = es[rb.ES_THETA : rb.ES_THETA + 3]
-        es[base + S + 3 : base + rb.CP_SIZE] = cov
-    es[rb.ES_CP_COUNT], es[rb.ES_CP_NEW] = rb.N_CP, rb.N_CP - 1
+        es[base + S : base + S + 3] = es[rl.ES_THETA : rl.ES_THETA + 3]
+        es[base + S + 3 : base + rl.CP_SIZE] = cov
+    es[rl.ES_CP_COUNT], es[rl.ES_CP_NEW] = rl.N_CP, rl.N_CP - 1
     return es
 
 
@@ -76,21 +78,21 @@ def test_the_statistic_is_the_z2_of_c_m_against_the_checkpoint(eq: int) -> None:
     for shift in (0.0, 0.01, 0.05):
         es = _windowed(rc, eq, shift, 11 + eq)
         stat = rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK))
-        theta_ref = es[rb.ES_THETA : rb.ES_THETA + 3].copy()
+        theta_ref = es[rl.ES_THETA : rl.ES_THETA + 3].copy()
         cov_ref = rb.covariance(es[None, :], rc, eq)[0]
         omega, omth, theta, cov = np.empty(9), np.empty(3), np.empty(3), np.empty(9)
-        carried_information(theta_ref, cov_ref, rc[eq + 2], rc[rb.RC_CARRY_CD] if eq == rb.RC_EQ_V else 0.0,
+        carried_information(theta_ref, cov_ref, rc[eq + 2], rc[rl.RC_CARRY_CD] if eq == rl.RC_EQ_V else 0.0,
                             omega, omth)
-        win = es[rb.ES_TSZP : rb.ES_TSZP + S]
-        assert gmm_solve(win[0:9], win[9:12], win[12:21], rb.gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref,
+        win = es[rl.ES_TSZP : rl.ES_TSZP + S]
+        assert gmm_solve(win[0:9], win[9:12], win[12:21], rs.gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref,
                          omega, omth, np.empty(GMM_WORK), theta, cov)
         assert stat == pytest.approx((theta[2] - theta_ref[2]) ** 2 / (cov[8] + cov_ref[8]), rel=1e-9)
         if shift == 0.05:
             assert stat > 50.0
-    es[rb.ES_DNW] = 1.01 * 0.5 * es[rb.ES_NW]  # recent data are most of the estimate's: no check
+    es[rl.ES_DNW] = 1.01 * 0.5 * es[rl.ES_NW]  # recent data are most of the estimate's: no check
     assert rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK)) == -1.0
     es = _windowed(rc, eq, 0.0, 3)
-    es[rb.ES_CP_COUNT] = rb.N_CP - 1  # a window shorter than N_CP checkpoints: no check
+    es[rl.ES_CP_COUNT] = rl.N_CP - 1  # a window shorter than N_CP checkpoints: no check
     assert rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK)) == -1.0
 
 
@@ -101,8 +103,8 @@ def test_on_steady_runs_the_statistic_is_a_chi_square_1() -> None:
         run = Stepper(sc, log_steps=False)
         run.advance(run.steps + 1)
         rows = run.est_log[int(20.0 / 0.02) :]
-        assert (rows[:, rb.BS_CHANGES] == 0.0).all()
-        stats.append(rows[rows[:, rb.BS_DRIFT] >= 0.0, rb.BS_DRIFT])
+        assert (rows[:, rl.BS_CHANGES] == 0.0).all()
+        stats.append(rows[rows[:, rl.BS_DRIFT] >= 0.0, rl.BS_DRIFT])
     stat = np.concatenate(stats)
     assert len(stat) > 0.8 * 6 * 40 / 0.02  # the check runs from 20 s on
     assert 0.6 < stat.mean() < 1.6, stat.mean()  # chi-square(1): mean 1
@@ -112,48 +114,48 @@ def test_on_steady_runs_the_statistic_is_a_chi_square_1() -> None:
 def _blocks_to_alarm(rc: np.ndarray, stats: list[float], shift: float = 0.3) -> tuple[int, np.ndarray, np.ndarray,
                                                                                          np.ndarray]:
     """change_test on fixed states (the v-equation's window off its estimate) until a candidate starts."""
-    esv, esw = _windowed(rc, rb.RC_EQ_V, shift, 4), _windowed(rc, rb.RC_EQ_W, 0.0, 5)
+    esv, esw = _windowed(rc, rl.RC_EQ_V, shift, 4), _windowed(rc, rl.RC_EQ_W, 0.0, 5)
     rng = np.random.default_rng(4)
-    esv[rb.ES_WSZP : rb.ES_WSZP + S] = rng.uniform(1.0, 2.0, S)  # the change alarm's recent window
-    bs = np.zeros(rb.BS_SIZE)
+    esv[rl.ES_WSZP : rl.ES_WSZP + S] = rng.uniform(1.0, 2.0, S)  # the change alarm's recent window
+    bs = np.zeros(rl.BS_SIZE)
     for n, stat in enumerate(stats, start=1):
         change_test(bs, esv, esw, rc, stat)
-        if bs[rb.BS_CAND] > 0.0:
+        if bs[rl.BS_CAND] > 0.0:
             return n, bs, esv, esw
     return -1, bs, esv, esw
 
 
 def test_the_alarm_starts_a_candidate_from_the_window_after_its_hold() -> None:
     rc = _rc()
-    hold = int(rc[rb.RC_DRIFT_ALARM_BLOCKS])
-    assert hold == round(Scenario().estimator.drift_alarm_s / rc[rb.RC_BLOCK_S]) and hold > rb.CD_PERSIST_BLOCKS
+    hold = int(rc[rl.RC_DRIFT_ALARM_BLOCKS])
+    assert hold == round(Scenario().estimator.drift_alarm_s / rc[rl.RC_BLOCK_S]) and hold > rl.CD_PERSIST_BLOCKS
     n, _, esv, esw = _blocks_to_alarm(rc, [0.0] * 200)
     assert n == hold
     for es in (esv, esw):
-        np.testing.assert_array_equal(es[rb.ES_CSZP : rb.ES_CSZP + S], es[rb.ES_TSZP : rb.ES_TSZP + S])
-        np.testing.assert_array_equal(es[rb.ES_SSZP : rb.ES_SSZP + S], es[rb.ES_TSZP : rb.ES_TSZP + S])
-        assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE_KEPT
-    base = rb.ES_CP  # the oldest checkpoint: its estimate is the candidate's reference
-    np.testing.assert_array_equal(esv[rb.ES_WREF : rb.ES_WREF + 12], esv[base + S : base + rb.CP_SIZE])
+        np.testing.assert_array_equal(es[rl.ES_CSZP : rl.ES_CSZP + S], es[rl.ES_TSZP : rl.ES_TSZP + S])
+        np.testing.assert_array_equal(es[rl.ES_SSZP : rl.ES_SSZP + S], es[rl.ES_TSZP : rl.ES_TSZP + S])
+        assert es[rl.ES_SEED_IN] == rl.SEED_IN_CANDIDATE_KEPT
+    base = rl.ES_CP  # the oldest checkpoint: its estimate is the candidate's reference
+    np.testing.assert_array_equal(esv[rl.ES_WREF : rl.ES_WREF + 12], esv[base + S : base + rl.CP_SIZE])
     off = rc.copy()
-    off[rb.RC_DRIFT_ALARM] = 0.0
+    off[rl.RC_DRIFT_ALARM] = 0.0
     assert _blocks_to_alarm(off, [0.0] * 200)[0] == -1
     assert _blocks_to_alarm(rc, [0.0] * 200, shift=0.0)[0] == -1  # no drift: no alarm
 
 
 def test_the_change_test_s_alarm_comes_first_and_the_drift_alarm_waits_for_it() -> None:
     rc = _rc()
-    over = 2.0 * rc[rb.RC_CD_THR]
+    over = 2.0 * rc[rl.RC_CD_THR]
     n, _, esv, _ = _blocks_to_alarm(rc, [over] * 200)  # the change test sees a change: its own alarm
-    assert n == rb.CD_PERSIST_BLOCKS
-    np.testing.assert_array_equal(esv[rb.ES_CSZP : rb.ES_CSZP + S], esv[rb.ES_WSZP : rb.ES_WSZP + S])
-    assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE
+    assert n == rl.CD_PERSIST_BLOCKS
+    np.testing.assert_array_equal(esv[rl.ES_CSZP : rl.ES_CSZP + S], esv[rl.ES_WSZP : rl.ES_WSZP + S])
+    assert esv[rl.ES_SEED_IN] == rl.SEED_IN_CANDIDATE
     # Over the threshold for 5 blocks in every 10 (never long enough for its alarm): the drift alarm
     # counts only the other blocks, so it needs twice its hold.
-    hold = int(rc[rb.RC_DRIFT_ALARM_BLOCKS])
+    hold = int(rc[rl.RC_DRIFT_ALARM_BLOCKS])
     n, _, esv, _ = _blocks_to_alarm(rc, ([over] * 5 + [0.0] * 5) * 40)
     assert n == 2 * hold
-    assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE_KEPT
+    assert esv[rl.ES_SEED_IN] == rl.SEED_IN_CANDIDATE_KEPT
 
 
 def _decide(rc: np.ndarray, blocks: int = 300) -> tuple[list[float], list[float], np.ndarray, np.ndarray]:
@@ -163,52 +165,52 @@ def _decide(rc: np.ndarray, blocks: int = 300) -> tuple[list[float], list[float]
     use, changes = [], []
     for _ in range(blocks):
         change_test(bs, esv, esw, rc, 0.0)
-        use.append(bs[rb.BS_USE])
-        changes.append(bs[rb.BS_CHANGES])
-        if bs[rb.BS_CHANGES] > 0.0:
+        use.append(bs[rl.BS_USE])
+        changes.append(bs[rl.BS_CHANGES])
+        if bs[rl.BS_CHANGES] > 0.0:
             break
     return use, changes, esv, esw
 
 
 def test_a_window_candidate_is_decided_on_its_z2_not_on_the_wald_statistic() -> None:
     rc = _rc()
-    accept, commit = int(rc[rb.RC_DRIFT_ACCEPT_BLOCKS]), int(rc[rb.RC_DRIFT_COMMIT_BLOCKS])
+    accept, commit = int(rc[rl.RC_DRIFT_ACCEPT_BLOCKS]), int(rc[rl.RC_DRIFT_COMMIT_BLOCKS])
     use, changes, esv, _ = _decide(rc)
     z2 = rw.candidate_z2(esv)
-    d = esv[rb.ES_CTHETA + 2] - esv[rb.ES_WREF + 2]
-    assert z2 == pytest.approx(d * d / (esv[rb.ES_CCOV + 8] + esv[rb.ES_WREF + 3 + 8]), rel=1e-12)
-    assert z2 > rc[rb.RC_DRIFT_ACCEPT]
-    assert accept == 50 and accept != int(rc[rb.RC_ACCEPT_BLOCKS])  # drift_accept_s 1 s, not change_accept_s
+    d = esv[rl.ES_CTHETA + 2] - esv[rl.ES_WREF + 2]
+    assert z2 == pytest.approx(d * d / (esv[rl.ES_CCOV + 8] + esv[rl.ES_WREF + 3 + 8]), rel=1e-12)
+    assert z2 > rc[rl.RC_DRIFT_ACCEPT]
+    assert accept == 50 and accept != int(rc[rl.RC_ACCEPT_BLOCKS])  # drift_accept_s 1 s, not change_accept_s
     assert use.index(1.0) == accept - 1  # the output after drift_accept_s over drift_accept
     assert len(changes) == accept + commit and changes[-1] == 1.0  # replaced after drift_commit_s as the output
     no_wald = rc.copy()
-    no_wald[rb.RC_ACCEPT] = no_wald[rb.RC_COMMIT] = 1e12  # the change test's decision could never pass
+    no_wald[rl.RC_ACCEPT] = no_wald[rl.RC_COMMIT] = 1e12  # the change test's decision could never pass
     assert _decide(no_wald)[1][-1] == 1.0
     strict = rc.copy()
-    strict[rb.RC_DRIFT_ACCEPT] = 2.0 * z2  # its own threshold out of reach: dropped at the end of its life
-    use, changes, _, _ = _decide(strict, blocks=int(rc[rb.RC_CAND_MAX]) + 5)
+    strict[rl.RC_DRIFT_ACCEPT] = 2.0 * z2  # its own threshold out of reach: dropped at the end of its life
+    use, changes, _, _ = _decide(strict, blocks=int(rc[rl.RC_CAND_MAX]) + 5)
     assert max(use) == 0.0 and max(changes) == 0.0
 
 
 def test_the_drift_seed_is_kept_in_the_candidate_and_fades_after_a_commit() -> None:
-    from evarobot_lowlevel.estimation.robust_change import _discount
+    from evarobot_lowlevel.estimation.robust.change import _discount
 
     rc = _rc()
-    es = _row(np.random.default_rng(8), rc, rb.RC_EQ_V, 0.1)
+    es = _row(np.random.default_rng(8), rc, rl.RC_EQ_V, 0.1)
     seed = np.random.default_rng(9).uniform(1.0, 2.0, S)
-    es[rb.ES_SSZP : rb.ES_SSZP + S] = seed
-    es[rb.ES_CSZP : rb.ES_CSZP + S] = seed + 1.0
-    es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE_KEPT
+    es[rl.ES_SSZP : rl.ES_SSZP + S] = seed
+    es[rl.ES_CSZP : rl.ES_CSZP + S] = seed + 1.0
+    es[rl.ES_SEED_IN] = rl.SEED_IN_CANDIDATE_KEPT
     before = es.copy()
-    rb.fade_seed(es, rc, 1.0)
+    rs.fade_seed(es, rc, 1.0)
     assert np.array_equal(es, before)
-    es[rb.ES_CP_COUNT] = rb.N_CP
+    es[rl.ES_CP_COUNT] = rl.N_CP
     _discount(es, 0.0, True)
-    assert es[rb.ES_SEED_IN] == rb.SEED_IN_ESTIMATE
-    assert es[rb.ES_CP_COUNT] == 0.0  # the checkpoints held the old estimate
-    nw = es[rb.ES_NW]
-    rb.fade_seed(es, rc, rc[rb.RC_GAMMA])
-    assert es[rb.ES_NW] < nw - 0.5 * (1.0 - rc[rb.RC_SEED_FADE]) * seed[21]  # now it fades out
+    assert es[rl.ES_SEED_IN] == rl.SEED_IN_ESTIMATE
+    assert es[rl.ES_CP_COUNT] == 0.0  # the checkpoints held the old estimate
+    nw = es[rl.ES_NW]
+    rs.fade_seed(es, rc, rc[rl.RC_GAMMA])
+    assert es[rl.ES_NW] < nw - 0.5 * (1.0 - rc[rl.RC_SEED_FADE]) * seed[21]  # now it fades out
 
 
 def _one_kg_changes(alarm: float, seeds: range) -> tuple[int, int]:

@@ -10,10 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.estimation import rls
-from evarobot_lowlevel.estimation import robust as rb
+from evarobot_lowlevel.estimation import paper
 from evarobot_lowlevel.estimation.extract import from_robust
 from evarobot_lowlevel.estimation.model import robust_constants
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
 from evarobot_lowlevel.sim import feed
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.run import Stepper
@@ -33,13 +34,13 @@ def test_the_feed_gives_what_the_node_publishes_through_a_change() -> None:
         sc, snaps = _rows(payload, change, seed)
         model = sc.estimator_model()
         rc = robust_constants(sc.estimator, model)
-        b, e = rb.BS_SIZE, rb.ES_SNAP
+        b, e = rl.BS_SIZE, rl.ES_SNAP
         bs_rows, esv_rows, esw_rows = snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
         phys = from_robust(model, *rb.output(bs_rows, esv_rows, esw_rows, rc))
-        plain = from_robust(model, esv_rows[:, rb.ES_THETA : rb.ES_THETA + 3], esw_rows[:, rb.ES_THETA : rb.ES_THETA + 3],
-                            rb.covariance(esv_rows, rc, rb.RC_EQ_V), rb.covariance(esw_rows, rc, rb.RC_EQ_W))
+        plain = from_robust(model, esv_rows[:, rl.ES_THETA : rl.ES_THETA + 3], esw_rows[:, rl.ES_THETA : rl.ES_THETA + 3],
+                            rb.covariance(esv_rows, rc, rl.RC_EQ_V), rb.covariance(esw_rows, rc, rl.RC_EQ_W))
         em = feed.estimate_model(sc.estimator, model, adaptive=True)
-        ps, out = np.zeros(rls.PS_SIZE), np.zeros(feed.EO_SIZE)
+        ps, out = np.zeros(paper.PS_SIZE), np.zeros(feed.EO_SIZE)
         for n in range(len(snaps)):
             if not feed.estimate_physical(False, ps, np.ascontiguousarray(bs_rows[n]), np.ascontiguousarray(esv_rows[n]),
                                           np.ascontiguousarray(esw_rows[n]), rc, em, True, out):
@@ -47,7 +48,7 @@ def test_the_feed_gives_what_the_node_publishes_through_a_change() -> None:
             compared += 1
             assert out[feed.EO_PAYLOAD] == pytest.approx(max(phys.payload_kg[n], 0.0), rel=1e-12, abs=1e-12), n
             assert out[feed.EO_STD] == pytest.approx(phys.mass_std_kg[n], rel=1e-9), n
-            used += bs_rows[n, rb.BS_USE] > 0.0
-            widened += phys.mass_std_kg[n] > 1.01 * plain.mass_std_kg[n] and bs_rows[n, rb.BS_USE] == 0.0
+            used += bs_rows[n, rl.BS_USE] > 0.0
+            widened += phys.mass_std_kg[n] > 1.01 * plain.mass_std_kg[n] and bs_rows[n, rl.BS_USE] == 0.0
     assert compared > 2000
     assert used >= 10 and widened >= 10, (used, widened)  # both differences from the raw state are exercised

@@ -14,15 +14,16 @@ import pytest
 from test_robust_drift import EQS, _rc, _row
 from test_robust_seed import error_10_s_after
 
-from evarobot_lowlevel.estimation import robust as rb
-from evarobot_lowlevel.estimation import robust_relocate as rr
-from evarobot_lowlevel.estimation import robust_window as rw
-from evarobot_lowlevel.estimation.robust_change import change_test
+from evarobot_lowlevel.estimation.robust import estimator as rb
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust import relocate as rr
+from evarobot_lowlevel.estimation.robust import window as rw
+from evarobot_lowlevel.estimation.robust.change import change_test
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.summary import truth_at
 
-S = rb.SUMS_SIZE
+S = rl.SUMS_SIZE
 MIN_GAIN = 4  # runs of 40 (+3/-3/+6/-6 kg); measured on seed sets 7300/7400/7500/7600: +8/+13/+8/+7
 
 
@@ -42,13 +43,13 @@ def test_the_window_since_an_entry_is_the_blocks_since_it(eq: int) -> None:
     rc = _rc()
     rng = np.random.default_rng(31 + eq)
     es = _row(rng, rc, eq, 0.0)
-    n_blocks = rb.N_RING * rb.RING_BLOCKS + 13
-    y, p, z = _feed(es, rng, es[rb.ES_THETA : rb.ES_THETA + 3].copy(), n_blocks)
-    assert es[rb.ES_RING_COUNT] == rb.N_RING
+    n_blocks = rl.N_RING * rl.RING_BLOCKS + 13
+    y, p, z = _feed(es, rng, es[rl.ES_THETA : rl.ES_THETA + 3].copy(), n_blocks)
+    assert es[rl.ES_RING_COUNT] == rl.N_RING
     out = np.empty(S)
-    for k in (0, 1, 17, rb.N_RING - 1):
+    for k in (0, 1, 17, rl.N_RING - 1):
         age = int(rr.entry_age_blocks(es, k))
-        assert age == n_blocks % rb.RING_BLOCKS + rb.RING_BLOCKS * k
+        assert age == n_blocks % rl.RING_BLOCKS + rl.RING_BLOCKS * k
         rr._since(es, k, out)
         first = n_blocks - age
         zp = np.einsum('ni,nj->ij', z[first:], p[first:]).ravel()
@@ -64,10 +65,10 @@ def _stepped(rc: np.ndarray, age_blocks: int, shift: float, seed: int) -> tuple[
     for eq in EQS:
         rng = np.random.default_rng(seed + eq)
         es = _row(rng, rc, eq, 0.0)
-        theta = es[rb.ES_THETA : rb.ES_THETA + 3].copy()
-        _feed(es, rng, theta, rb.N_RING * rb.RING_BLOCKS - age_blocks)
+        theta = es[rl.ES_THETA : rl.ES_THETA + 3].copy()
+        _feed(es, rng, theta, rl.N_RING * rl.RING_BLOCKS - age_blocks)
         after = theta.copy()
-        if eq == rb.RC_EQ_V:  # a payload change: c_v, c_d and c_m all scale with 1 / m_eff
+        if eq == rl.RC_EQ_V:  # a payload change: c_v, c_d and c_m all scale with 1 / m_eff
             after *= 1.0 + shift
         _feed(es, rng, after, age_blocks)
         rows.append(es)
@@ -76,7 +77,7 @@ def _stepped(rc: np.ndarray, age_blocks: int, shift: float, seed: int) -> tuple[
 
 def _argmax_rc() -> np.ndarray:
     rc = _rc()
-    rc[rb.RC_RELOCATE_MARGIN] = 0.0
+    rc[rl.RC_RELOCATE_MARGIN] = 0.0
     return rc
 
 
@@ -85,13 +86,13 @@ def test_the_change_time_is_found_to_within_one_entry() -> None:
     for age, seed in ((40, 1), (100, 2), (173, 3), (250, 4)):
         esv, _ = _stepped(rc, age, 0.3, seed)
         k = rr.change_time(esv, rc)
-        assert abs(rr.entry_age_blocks(esv, k) - age) <= rb.RING_BLOCKS, (age, k)
+        assert abs(rr.entry_age_blocks(esv, k) - age) <= rl.RING_BLOCKS, (age, k)
     esv, _ = _stepped(rc, 100, 0.15, 5)
-    esv[rb.ES_RING_COUNT] = 5  # the change is older than the entries (ages 0-20 blocks): the oldest of them
+    esv[rl.ES_RING_COUNT] = 5  # the change is older than the entries (ages 0-20 blocks): the oldest of them
     assert rr.change_time(esv, rc) == 4
     short = rc.copy()
-    short[rb.RC_RELOCATE_SLOTS] = 2  # only entries younger than the shortest window searched
-    esv[rb.ES_RING_COUNT] = rb.N_RING
+    short[rl.RC_RELOCATE_SLOTS] = 2  # only entries younger than the shortest window searched
+    esv[rl.ES_RING_COUNT] = rl.N_RING
     assert rr.entry_age_blocks(esv, 1) < rr.RELOCATE_MIN_BLOCKS
     assert rr.change_time(esv, short) == -1
 
@@ -100,20 +101,20 @@ def test_the_change_time_is_the_latest_within_the_margin() -> None:
     rc = _argmax_rc()
     esv, _ = _stepped(rc, 200, 0.15, 6)
     k_max = rr.change_time(esv, rc)
-    z2 = np.full(rb.N_RING, -1.0)
+    z2 = np.full(rl.N_RING, -1.0)
     sums = np.empty(S)
-    cov = rb.covariance(esv[None, :], rc, rb.RC_EQ_V)[0]
-    for k in range(rb.N_RING):
+    cov = rb.covariance(esv[None, :], rc, rl.RC_EQ_V)[0]
+    for k in range(rl.N_RING):
         if rr.entry_age_blocks(esv, k) >= rr.RELOCATE_MIN_BLOCKS:
             rr._since(esv, k, sums)
-            z2[k] = rw.c_m_z2(esv, rc, rb.RC_EQ_V, sums, esv[rb.ES_THETA : rb.ES_THETA + 3], cov,
+            z2[k] = rw.c_m_z2(esv, rc, rl.RC_EQ_V, sums, esv[rl.ES_THETA : rl.ES_THETA + 3], cov,
                               np.empty(rw.WINDOW_WORK))
     assert k_max == int(np.argmax(z2)) and z2[k_max] > 100.0
     for margin in (2.0, 0.2 * z2[k_max]):
-        rc[rb.RC_RELOCATE_MARGIN] = margin
+        rc[rl.RC_RELOCATE_MARGIN] = margin
         k = rr.change_time(esv, rc)
         assert k == int(np.nonzero(z2 >= z2[k_max] - margin)[0][0]) and k <= k_max
-    rc[rb.RC_RELOCATE_MARGIN] = 1e12  # every entry is within it: the youngest searched
+    rc[rl.RC_RELOCATE_MARGIN] = 1e12  # every entry is within it: the youngest searched
     assert rr.entry_age_blocks(esv, rr.change_time(esv, rc)) == rr.RELOCATE_MIN_BLOCKS
 
 
@@ -121,11 +122,11 @@ def _alarm(rc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A change alarm on stepped rows: change_test with the score statistic over its threshold."""
     esv, esw = _stepped(rc, 100, 0.15, 7)
     for es in (esv, esw):
-        es[rb.ES_WSZP : rb.ES_WSZP + S] = np.random.default_rng(8).uniform(1.0, 2.0, S)  # the seed
-    bs = np.zeros(rb.BS_SIZE)
-    for _ in range(rb.CD_PERSIST_BLOCKS):
-        change_test(bs, esv, esw, rc, 2.0 * rc[rb.RC_CD_THR])
-    assert bs[rb.BS_CAND] == 1.0
+        es[rl.ES_WSZP : rl.ES_WSZP + S] = np.random.default_rng(8).uniform(1.0, 2.0, S)  # the seed
+    bs = np.zeros(rl.BS_SIZE)
+    for _ in range(rl.CD_PERSIST_BLOCKS):
+        change_test(bs, esv, esw, rc, 2.0 * rc[rl.RC_CD_THR])
+    assert bs[rl.BS_CAND] == 1.0
     return bs, esv, esw
 
 
@@ -133,41 +134,41 @@ def test_a_change_alarm_s_candidate_starts_from_the_data_since_the_change_time()
     rc = _argmax_rc()
     _, esv, esw = _alarm(rc)
     k = rr.change_time(esv, rc)
-    assert abs(rr.entry_age_blocks(esv, k) - 100) <= rb.RING_BLOCKS
+    assert abs(rr.entry_age_blocks(esv, k) - 100) <= rl.RING_BLOCKS
     since = np.empty(S)
     for es in (esv, esw):
         rr._since(es, k, since)
-        np.testing.assert_array_equal(es[rb.ES_CSZP : rb.ES_CSZP + S], since)
-        assert es[rb.ES_SEED_IN] == rb.SEED_IN_NONE  # all the candidate's own data: nothing fades
-        assert not es[rb.ES_SSZP : rb.ES_SSZP + S].any()
+        np.testing.assert_array_equal(es[rl.ES_CSZP : rl.ES_CSZP + S], since)
+        assert es[rl.ES_SEED_IN] == rl.SEED_IN_NONE  # all the candidate's own data: nothing fades
+        assert not es[rl.ES_SSZP : rl.ES_SSZP + S].any()
     off = rc.copy()
-    off[rb.RC_RELOCATE_SLOTS] = 0.0  # change_relocate_s 0: the seed, as before
+    off[rl.RC_RELOCATE_SLOTS] = 0.0  # change_relocate_s 0: the seed, as before
     _, esv, _ = _alarm(off)
-    np.testing.assert_array_equal(esv[rb.ES_CSZP : rb.ES_CSZP + S], esv[rb.ES_WSZP : rb.ES_WSZP + S])
-    assert esv[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE
+    np.testing.assert_array_equal(esv[rl.ES_CSZP : rl.ES_CSZP + S], esv[rl.ES_WSZP : rl.ES_WSZP + S])
+    assert esv[rl.ES_SEED_IN] == rl.SEED_IN_CANDIDATE
 
 
 def test_the_search_spans_change_relocate_s() -> None:
-    for seconds, slots in ((6.0, rb.N_RING), (2.0, 20), (0.0, 0), (50.0, rb.N_RING)):
-        assert _rc({'estimator.change_relocate_s': seconds})[rb.RC_RELOCATE_SLOTS] == slots
+    for seconds, slots in ((6.0, rl.N_RING), (2.0, 20), (0.0, 0), (50.0, rl.N_RING)):
+        assert _rc({'estimator.change_relocate_s': seconds})[rl.RC_RELOCATE_SLOTS] == slots
 
 
 def test_no_candidate_is_the_output_before_it_holds_enough_data() -> None:
     rc = _argmax_rc()
-    rc[rb.RC_ACCEPT] = 0.0  # the Wald decision always passes: only the data limit can hold it back
-    rc[rb.RC_COMMIT], rc[rb.RC_COMMIT_BLOCKS] = 1e12, 1e9  # and it is never committed
+    rc[rl.RC_ACCEPT] = 0.0  # the Wald decision always passes: only the data limit can hold it back
+    rc[rl.RC_COMMIT], rc[rl.RC_COMMIT_BLOCKS] = 1e12, 1e9  # and it is never committed
     for extra, used in ((0.0, True), (1.0, False)):
         bs, esv, esw = _alarm(rc)
         rc_here = rc.copy()
-        rc_here[rb.RC_CAND_MIN_BLOCKS] = esv[rb.ES_CNW] + extra
+        rc_here[rl.RC_CAND_MIN_BLOCKS] = esv[rl.ES_CNW] + extra
         use = []
-        for _ in range(3 * int(rc[rb.RC_ACCEPT_BLOCKS])):
+        for _ in range(3 * int(rc[rl.RC_ACCEPT_BLOCKS])):
             change_test(bs, esv, esw, rc_here, 0.0)
-            use.append(bs[rb.BS_USE])
+            use.append(bs[rl.BS_USE])
         assert (max(use) == 1.0) == used
         if used:
-            assert use.index(1.0) == rc[rb.RC_ACCEPT_BLOCKS] - 1
-    assert _rc()[rb.RC_CAND_MIN_BLOCKS] == round(rr.CANDIDATE_MIN_S / _rc()[rb.RC_BLOCK_S])
+            assert use.index(1.0) == rc[rl.RC_ACCEPT_BLOCKS] - 1
+    assert _rc()[rl.RC_CAND_MIN_BLOCKS] == round(rr.CANDIDATE_MIN_S / _rc()[rl.RC_BLOCK_S])
 
 
 def _within_5_s(relocate_s: float, seeds: range) -> int:

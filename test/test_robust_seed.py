@@ -9,8 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.estimation import robust as rb
 from evarobot_lowlevel.estimation.estimator import EstimatorState
+from evarobot_lowlevel.estimation.robust import layout as rl
+from evarobot_lowlevel.estimation.robust import sums as rs
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.sim.summary import truth_at
@@ -30,17 +31,17 @@ def _slots(es: np.ndarray, p: int, y: int, zz: int, nw: int) -> np.ndarray:
 def test_seed_fades_out_as_its_formula(where: str) -> None:
     """n blocks without data: sums = gamma^n (S0 - seed) + gamma^n f^n seed (estimate), f^n in the candidate."""
     rc, es = _state(2.0)
-    f = rc[rb.RC_SEED_FADE]
-    assert f == pytest.approx(np.exp(-rc[rb.RC_BLOCK_S] / 2.0))
+    f = rc[rl.RC_SEED_FADE]
+    assert f == pytest.approx(np.exp(-rc[rl.RC_BLOCK_S] / 2.0))
     rng = np.random.default_rng(1)
     seed = rng.uniform(0.5, 2.0, 22)
-    es[rb.ES_SSZP : rb.ES_SSZP + 22] = seed
+    es[rl.ES_SSZP : rl.ES_SSZP + 22] = seed
     if where == 'candidate':
-        slots, gamma = (rb.ES_CSZP, rb.ES_CSZY, rb.ES_CSZZ, rb.ES_CNW), 1.0
-        es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE
+        slots, gamma = (rl.ES_CSZP, rl.ES_CSZY, rl.ES_CSZZ, rl.ES_CNW), 1.0
+        es[rl.ES_SEED_IN] = rl.SEED_IN_CANDIDATE
     else:
-        slots, gamma = (rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW), rc[rb.RC_GAMMA]
-        es[rb.ES_SEED_IN] = rb.SEED_IN_ESTIMATE
+        slots, gamma = (rl.ES_SZP, rl.ES_SZY, rl.ES_SZZ, rl.ES_NW), rc[rl.RC_GAMMA]
+        es[rl.ES_SEED_IN] = rl.SEED_IN_ESTIMATE
     p, y, zz, nw = slots
     base = rng.uniform(5.0, 10.0, 22)  # the candidate's own data, beside the seed
     start = base + seed
@@ -52,24 +53,24 @@ def test_seed_fades_out_as_its_formula(where: str) -> None:
         es[y : y + 3] *= gamma
         es[zz : zz + 9] *= gamma * gamma
         es[nw] *= gamma
-        rb.fade_seed(es, rc, gamma)
+        rs.fade_seed(es, rc, gamma)
     expected = decay**n * (base + f**n * seed)
     assert _slots(es, *slots) == pytest.approx(expected, rel=1e-9)
-    assert es[rb.ES_SSZP : rb.ES_SSZP + 22] == pytest.approx(decay**n * f**n * seed, rel=1e-9)
-    assert es[rb.ES_SEED_IN] != rb.SEED_IN_NONE
+    assert es[rl.ES_SSZP : rl.ES_SSZP + 22] == pytest.approx(decay**n * f**n * seed, rel=1e-9)
+    assert es[rl.ES_SEED_IN] != rl.SEED_IN_NONE
     for _ in range(3000):  # 60 s: the seed is gone, and the slot says so
-        rb.fade_seed(es, rc, gamma)
-    assert es[rb.ES_SEED_IN] == rb.SEED_IN_NONE
+        rs.fade_seed(es, rc, gamma)
+    assert es[rl.ES_SEED_IN] == rl.SEED_IN_NONE
 
 
 def test_seed_kept_when_the_fade_is_off() -> None:
     rc, es = _state(0.0)
-    assert rc[rb.RC_SEED_FADE] == 1.0
-    es[rb.ES_SSZP : rb.ES_SSZP + 22] = 1.0
-    es[rb.ES_CSZP : rb.ES_CSZP + 22] = 3.0
-    es[rb.ES_SEED_IN] = rb.SEED_IN_CANDIDATE
+    assert rc[rl.RC_SEED_FADE] == 1.0
+    es[rl.ES_SSZP : rl.ES_SSZP + 22] = 1.0
+    es[rl.ES_CSZP : rl.ES_CSZP + 22] = 3.0
+    es[rl.ES_SEED_IN] = rl.SEED_IN_CANDIDATE
     before = es.copy()
-    rb.fade_seed(es, rc, rc[rb.RC_GAMMA])
+    rs.fade_seed(es, rc, rc[rl.RC_GAMMA])
     assert np.array_equal(es, before)
 
 
@@ -99,21 +100,21 @@ def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration(
 
 def test_a_new_alarm_takes_the_last_seed_out_of_the_estimate_first() -> None:
     """An alarm while the last change's seed still fades in the estimate: that rest leaves the sums at once."""
-    from evarobot_lowlevel.estimation.robust_change import _start_candidate
+    from evarobot_lowlevel.estimation.robust.change import _start_candidate
 
     rc, es = _state(2.0)
     rng = np.random.default_rng(5)
     rest = rng.uniform(0.1, 0.5, 22)
-    es[rb.ES_SSZP : rb.ES_SSZP + 22] = rest
-    es[rb.ES_SEED_IN] = rb.SEED_IN_ESTIMATE
+    es[rl.ES_SSZP : rl.ES_SSZP + 22] = rest
+    es[rl.ES_SEED_IN] = rl.SEED_IN_ESTIMATE
     own = rng.uniform(5.0, 10.0, 22)
-    slots = (rb.ES_SZP, rb.ES_SZY, rb.ES_SZZ, rb.ES_NW)
+    slots = (rl.ES_SZP, rl.ES_SZY, rl.ES_SZZ, rl.ES_NW)
     total = own + rest
-    es[rb.ES_SZP : rb.ES_SZP + 9], es[rb.ES_SZY : rb.ES_SZY + 3] = total[:9], total[9:12]
-    es[rb.ES_SZZ : rb.ES_SZZ + 9], es[rb.ES_NW] = total[12:21], total[21]
+    es[rl.ES_SZP : rl.ES_SZP + 9], es[rl.ES_SZY : rl.ES_SZY + 3] = total[:9], total[9:12]
+    es[rl.ES_SZZ : rl.ES_SZZ + 9], es[rl.ES_NW] = total[12:21], total[21]
     recent = rng.uniform(1.0, 2.0, 22)
-    es[rb.ES_WSZP : rb.ES_WSZP + 22] = recent
-    _start_candidate(es, rc, rb.RC_EQ_V, rb.ES_WSZP, rb.SEED_IN_CANDIDATE)
+    es[rl.ES_WSZP : rl.ES_WSZP + 22] = recent
+    _start_candidate(es, rc, rl.RC_EQ_V, rl.ES_WSZP, rl.SEED_IN_CANDIDATE)
     assert _slots(es, *slots) == pytest.approx(own, rel=1e-12)
-    assert np.array_equal(es[rb.ES_SSZP : rb.ES_SSZP + 22], recent)  # the new seed
-    assert es[rb.ES_SEED_IN] == rb.SEED_IN_CANDIDATE
+    assert np.array_equal(es[rl.ES_SSZP : rl.ES_SSZP + 22], recent)  # the new seed
+    assert es[rl.ES_SEED_IN] == rl.SEED_IN_CANDIDATE

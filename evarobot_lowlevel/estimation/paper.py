@@ -7,10 +7,10 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.layouts import Layout
+from evarobot_lowlevel.state_layouts import Layout
 
 N_PHI = 6
-# State vector layout (the constants below the table are generated from it: evarobot_lowlevel.layouts).
+# State vector layout (the constants below the table are generated from it: evarobot_lowlevel.state_layouts).
 PAPER = Layout('PS_', (
     ('PS_THETA', 2 * N_PHI, 'Theta (6x2, row-major)'),
     ('PS_P', N_PHI * N_PHI, 'covariance P (6x6)'),
@@ -24,7 +24,7 @@ PAPER = Layout('PS_', (
     ('PS_SCRATCH', N_PHI, 'P * phi, no allocation on the 1 kHz path'),
     ('PS_PHI', N_PHI, "the regressor scaled to this sample's interval"),
 ))
-# --- generated from the table above by `python -m evarobot_lowlevel.layouts`: do not edit ---
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
 PS_THETA = 0  # 12 slots: Theta (6x2, row-major)
 PS_P = 12  # 36 slots: covariance P (6x6)
 PS_PREV = 48  # 6 slots: previous regressor

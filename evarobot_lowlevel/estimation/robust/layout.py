@@ -1,8 +1,8 @@
 """State layout of the robust estimator: the block state (BS_), the equation state (ES_), the configuration (RC_).
 
 Each family is one `Layout` table; the index constants below the tables are generated from them
-(`python -m evarobot_lowlevel.layouts`, checked by test/test_layouts.py). `describe` names a row's slots.
-Over 300 lines: three tables and the constants generated from them, one line per slot each.
+(`python -m evarobot_lowlevel.state_layouts`, checked by test/test_state_layouts.py). `describe` names
+a row's slots. Over 300 lines: three tables and the constants generated from them, a line per slot each.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
-from evarobot_lowlevel.layouts import Layout
+from evarobot_lowlevel.state_layouts import Layout
 
 NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
 SUMS_SIZE = 22  # S_zphi (9), S_zy (3), S_zz (9) and the weight (1): one set of block sums
@@ -162,7 +162,7 @@ CONFIG = Layout('RC_', (
     ('RC_DRIFT_ACCEPT_BLOCKS', 1, "blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT"),
 ))
 
-# --- generated from the table above by `python -m evarobot_lowlevel.layouts`: do not edit ---
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
 BS_COUNT = 0  # 1 slot: samples in the open block
 BS_HAVE = 1  # 1 slot: 1 once a sample was seen
 BS_PREV = 2  # 4 slots: previous sample: v, w, tau_sum, tau_diff

@@ -3,8 +3,8 @@
 The compiled kernels keep their state in flat float arrays indexed by module-level integer constants
 (numba reads them as compile-time constants). Each family is declared once, as a `Layout` of rows
 (name, size, comment) laid end to end; the constants are literal assignments between two marker lines
-of the module that declares the table, written by `python -m evarobot_lowlevel.layouts` (and checked to
-be current by test/test_layouts.py), so `grep ES_LAGS` finds its value and its meaning.
+of the module that declares the table, written by `python -m evarobot_lowlevel.state_layouts` (and checked to
+be current by test/test_state_layouts.py), so `grep ES_LAGS` finds its value and its meaning.
 `Layout.describe(row)` names every slot of a state row for debugging.
 """
 
@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-BEGIN = '# --- generated from the table above by `python -m evarobot_lowlevel.layouts`: do not edit ---'
+BEGIN = '# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---'
 END = '# --- end of generated ---'
 
-# Module and the name of each Layout in it: every family `python -m evarobot_lowlevel.layouts` writes.
+# Module and the name of each Layout in it: every family `python -m evarobot_lowlevel.state_layouts` writes.
 FAMILIES: tuple[tuple[str, str], ...] = (
     ('evarobot_lowlevel.estimation.robust.layout', 'BLOCK'),
     ('evarobot_lowlevel.estimation.robust.layout', 'EQUATION'),
