@@ -318,6 +318,12 @@ def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
     recorder.send_signal(signal.SIGINT)
     recorder.wait(timeout=10)
     js = read_bag(bag, ['/joint_states']).topics['/joint_states']
-    # The recorder subscribed before the probe, so it holds at least what the probe received (forged samples
-    # of the second publisher included), up to the last few in flight when the recorder stopped.
-    assert js.count >= len(view.js) - 100, (js.count, len(view.js), nodes.log('recorder_node')[-2000:])
+    # The recorder subscribed before the probe: every plant sample the probe received up to the recorder's
+    # last one is in the bag, at its stamp. What was still queued for the recorder when SIGINT came (a loaded
+    # machine: a few hundred ms) is after its last sample. The plant's stamps are whole steps (1 ms); the
+    # forger's are half a step off, and those on no clock of the graph are logged at their arrival.
+    recorded = set(js.t_ns.tolist())
+    assert len(recorded) > 1000, js.count
+    seen = [stamp for stamp, _ in view.js if stamp <= max(recorded) and stamp % 1_000_000 == 0]
+    missing = [stamp for stamp in seen if stamp not in recorded]
+    assert len(seen) > 1000 and not missing, (len(seen), len(missing), missing[:5], nodes.log('recorder_node')[-2000:])

@@ -74,7 +74,7 @@ def test_calibration_recovers_the_plant(bags: dict[str, Path], name: str) -> Non
     for key, truth in _truth().items():
         for g, t in zip(got[key], truth):
             assert abs(g / t - 1.0) <= targets[key], (key, g, t)
-    assert cal.seconds < 5.0
+    assert cal.seconds > 0.0  # its speed target (5 s for a 60 s bag) is bench_calibrate's, not a timed test
 
 
 def test_params_file_loads_and_sim_runs_with_it(bags: dict[str, Path], tmp_path: Path) -> None:
