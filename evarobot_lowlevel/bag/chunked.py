@@ -6,6 +6,9 @@ file. sqlite3: `<name>_0.db3`, committed every 0.25 s of wall time. A new file i
 `max_duration_s` of bag time or `max_size_bytes` is reached (rosbag2's `--max-bag-duration`,
 `--max-bag-size`). metadata.yaml lists the files from the start and is rewritten with the counts at every
 split and at close.
+
+Over 300 lines on purpose: the one writer class holds the split, flush and full-disk paths, which share
+its open file, counts and metadata and must be read together to see that no path loses a message.
 """
 
 from __future__ import annotations

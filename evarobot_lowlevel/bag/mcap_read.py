@@ -5,6 +5,9 @@ message index records that follow it say how many messages it held. Where the re
 broken, the scan resumes at the next chunk the summary lists, or else at the next offset that holds a
 chunk whose header and CRC check out. A truncated file (a killed writer) keeps every complete chunk. The
 summary (footer CRC checked) and its statistics serve to count what could not be located otherwise.
+
+Over 300 lines on purpose: one scan over the record framing, whose parsers, resync and loss accounting
+share the `Scan` state and are read together when a damaged file is diagnosed.
 """
 
 from __future__ import annotations

@@ -2,6 +2,9 @@
 
 Keeps every storage file that reads, salvages the complete records of truncated MCAP files, drops what
 cannot be read (kept aside as `*.truncated`), and rewrites metadata.yaml from what is left.
+
+Over 300 lines on purpose: every step that moves or writes a file (aside, reindex, partial bags) is here,
+so the rule that the only copy is never written over can be checked in one place.
 """
 
 from __future__ import annotations
