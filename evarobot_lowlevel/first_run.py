@@ -8,17 +8,18 @@ would otherwise print nothing. No ROS here, and no kernel: importing this module
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
 
 # Seconds a command's first run compiles from an empty cache on the project's 2-core machine, otherwise
 # idle (docs/performance.md, "First run"). A loaded machine takes longer; the ticks say how long so far.
-EXPECTED_S = {'sim': 60, 'run': 70, 'demo': 120}
+EXPECTED_S = {'sim': 300, 'run': 70, 'demo': 300}  # demo: both estimators side by side
 TICK_S = 15.0
 
 
@@ -61,6 +62,35 @@ def compile_notice(command: str, cold: bool | None = None, stream: TextIO | None
         stop.set()
         ticker.join()
     _say(out, f'evarobot {command}: kernels compiled and cached in {time.monotonic() - start:.0f} s')
+
+
+def compile_side_by_side(snippets: Sequence[str], jobs: int | None = None) -> None:
+    """Run each Python snippet (kernel calls that compile into the cache) in a child process, `jobs` at once
+    (default: the cores): numba compiles a kernel in one thread, so two entry points compile in the time of
+    the longer. Raises EvarobotError with the failing child's last line."""
+    from evarobot_lowlevel.errors import EvarobotError
+
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(snippets)))
+    pending = list(snippets)
+    running: list[subprocess.Popen] = []
+    failed: list[str] = []
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                running.append(subprocess.Popen([sys.executable, '-c', pending.pop(0)], stdout=subprocess.DEVNULL,
+                                                stderr=subprocess.PIPE, text=True))
+            time.sleep(0.2)
+            for proc in [p for p in running if p.poll() is not None]:
+                running.remove(proc)
+                err = proc.stderr.read() if proc.stderr else ''
+                if proc.returncode:
+                    failed.append((err.strip().splitlines() or [f'exit {proc.returncode}'])[-1])
+    finally:
+        for proc in running:  # Ctrl-C while compiling
+            proc.kill()
+            proc.wait()
+    if failed:
+        raise EvarobotError(f'compiling the kernels failed: {failed[0]}')
 
 
 def _say(stream: TextIO, line: str) -> None:

@@ -69,11 +69,11 @@ _SHORT = """
 from evarobot_lowlevel.sim.params import Scenario
 short = Scenario().with_overrides({'sim.duration_s': 0.05})
 """
-WARM_UP_PARTS = {
+WARM_UP_PARTS = {  # the longest first: batch mode takes about as long as the other three one after another
+    'batch': _SHORT + 'from evarobot_lowlevel.sim.batch import simulate_batch\nsimulate_batch([short, short])\n',
     'offline robust': _SHORT + 'from evarobot_lowlevel.sim.run import simulate\nsimulate(short)\n',
     'offline paper': _SHORT + "from evarobot_lowlevel.sim.run import simulate\n"
                               "simulate(short.with_overrides({'estimator.mode': 'paper'}))\n",
-    'batch': _SHORT + 'from evarobot_lowlevel.sim.batch import simulate_batch\nsimulate_batch([short, short])\n',
     'nodes': _SHORT + 'from evarobot_lowlevel.nodes.warm import warm_kernels\nwarm_kernels(short)\n',
 }
 

@@ -69,3 +69,20 @@ def test_an_interrupted_compile_stops_ticking_and_claims_nothing() -> None:
     time.sleep(0.05)
     assert out.getvalue() == said  # the ticker has stopped
     assert said.startswith('evarobot demo: compiling kernels') and 'compiled and cached' not in said
+
+
+@pytest.mark.timeout(60)
+def test_compile_side_by_side_runs_the_parts_at_once_and_names_a_failure(tmp_path: Path) -> None:
+    from evarobot_lowlevel.errors import EvarobotError
+    from evarobot_lowlevel.first_run import compile_side_by_side
+
+    def part(name: str) -> str:  # a child that notes when it ran
+        return (f'import time, pathlib\nt = time.monotonic()\ntime.sleep(1.0)\n'
+                f'pathlib.Path({str(tmp_path / name)!r}).write_text(f"{{t}} {{time.monotonic()}}")\n')
+
+    compile_side_by_side([part('a'), part('b')], jobs=2)
+    (a0, a1), (b0, b1) = (map(float, (tmp_path / n).read_text().split()) for n in 'ab')
+    assert a0 < b1 and b0 < a1, 'the two parts did not overlap'
+    with pytest.raises(EvarobotError, match='compiling the kernels failed: no compiler here'):
+        compile_side_by_side([part('c'), 'raise SystemExit("no compiler here")'], jobs=1)
+    assert (tmp_path / 'c').exists()

@@ -65,18 +65,20 @@ def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: P
     return json.loads(summary_file.read_text())
 
 
+_SHORT = ("from evarobot_lowlevel.sim.params import Scenario\n"
+          "short = Scenario().with_overrides({'sim.duration_s': 0.05})\n")
+
+
 def _compile_kernels(live: bool) -> None:
-    """What the cases call: both estimator modes offline and, for the live cases, what the nodes warm."""
-    from evarobot_lowlevel.sim.params import Scenario
-    from evarobot_lowlevel.sim.run import simulate
+    """What the cases call, compiled side by side: each estimator mode offline and, for the live cases, what
+    the nodes warm."""
+    from evarobot_lowlevel.first_run import compile_side_by_side
 
-    short = Scenario().with_overrides({'sim.duration_s': 0.05})
-    for mode in ('robust', 'paper'):
-        simulate(short.with_overrides({'estimator.mode': mode}))
+    snippets = [_SHORT + 'from evarobot_lowlevel.sim.run import simulate\n'
+                f"simulate(short.with_overrides({{'estimator.mode': {mode!r}}}))\n" for mode in ('robust', 'paper')]
     if live:
-        from evarobot_lowlevel.nodes.warm import warm_kernels
-
-        warm_kernels(Scenario())
+        snippets.append(_SHORT + 'from evarobot_lowlevel.nodes.warm import warm_kernels\nwarm_kernels(short)\n')
+    compile_side_by_side(snippets)
 
 
 def run(args: argparse.Namespace) -> int:
