@@ -13,7 +13,8 @@ pytest.importorskip('rclpy')
 
 
 def _last_estimator_status(tmp_path, plant: dict) -> tuple[int, str, dict[str, str]]:
-    """Run the graph for 2 s of plant time; the estimator's /diagnostics at the end (level, message, values)."""
+    """Run the graph for 4 s of plant time; the estimator's first /diagnostics with the check's verdict (level,
+    message, values)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from evarobot_lowlevel.interfaces import contract
@@ -28,10 +29,13 @@ def _last_estimator_status(tmp_path, plant: dict) -> tuple[int, str, dict[str, s
             (s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message,
              {kv.key: kv.value for kv in s.values}) for s in m.status if s.name == contract.DIAGNOSTIC_NAME),
             SLOW_QOS)
-        start_estimating_graph(nodes, probe, {'sim.duration_s': 2.0, 'use_sim_time': True, **plant})
-        # the run's last /diagnostics (at its end), after the check's MIN_ROWS samples
-        assert probe.spin_until(lambda: seen and int(seen[-1][2].get('samples', '0')) >= 1900, 120), \
-            nodes.log('estimator_node') + nodes.log('plant_node')
+        start_estimating_graph(nodes, probe, {'sim.duration_s': 4.0, 'use_sim_time': True, **plant})
+        # After the check's MIN_ROWS samples with current and voltage. Under load the estimator gets some
+        # joint_states without their /wheel_voltage (970 of 2000 in 2 s once): 4 s leave room for that.
+        def verdict() -> bool:
+            return bool(seen) and 'no verdict' not in seen[-1][2].get('model_mismatch', 'no verdict')
+
+        assert probe.spin_until(verdict, 120), (seen[-1:], nodes.log('estimator_node') + nodes.log('plant_node'))
         return seen[-1]
     finally:
         nodes.stop()
