@@ -27,8 +27,9 @@ $(STAMP): setup.py requirements-ros.txt requirements-dev.txt
 demo: install
 	$(VENV)/bin/evarobot demo --out $(OUT)/demo
 
-# The fast tier runs on TEST_JOBS processes (pytest-xdist), a file's tests in one of them.
-TEST_JOBS ?= 2
+# The fast tier runs on TEST_JOBS processes (pytest-xdist), a file's tests in one of them. Three on the
+# 2-core machine: its tests wait on child processes a good share of the time (4 min 9 s against 5 min 27 s).
+TEST_JOBS ?= 3
 
 test: install
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "$(FAST)" test
