@@ -10,9 +10,10 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
@@ -64,33 +65,58 @@ def compile_notice(command: str, cold: bool | None = None, stream: TextIO | None
     _say(out, f'evarobot {command}: kernels compiled and cached in {time.monotonic() - start:.0f} s')
 
 
-def compile_side_by_side(snippets: Sequence[str], jobs: int | None = None) -> None:
-    """Run each Python snippet (kernel calls that compile into the cache) in a child process, `jobs` at once
-    (default: the cores): numba compiles a kernel in one thread, so two entry points compile in the time of
-    the longer. Raises EvarobotError with the failing child's last line."""
-    from evarobot_lowlevel.errors import EvarobotError
+def run_side_by_side(snippets: Mapping[str, str], jobs: int | None = None,
+                     on_tick: Callable[[list[str], int, float], None] | None = None, tick_s: float = TICK_S,
+                     timeout_s: float | None = None, cwd: str | Path | None = None) -> list[tuple[str, str]]:
+    """Run each named Python snippet in a child process, `jobs` at once (default: the cores).
 
+    numba compiles a kernel in one thread, so two entry points compile in the time of the longer. Every
+    `tick_s` seconds while children run, `on_tick(running names, done count, seconds so far)`. Returns
+    (name, last line of its stderr) of each child that failed; raises TimeoutError after `timeout_s`.
+    A child's stderr goes to a file, so a talkative one never blocks on a full pipe.
+    """
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(snippets)))
     pending = list(snippets)
-    running: list[subprocess.Popen] = []
-    failed: list[str] = []
+    running: dict[str, tuple[subprocess.Popen, TextIO]] = {}
+    failed: list[tuple[str, str]] = []
+    start = time.monotonic()
+    next_tick = start + tick_s
     try:
         while pending or running:
             while pending and len(running) < jobs:
-                running.append(subprocess.Popen([sys.executable, '-c', pending.pop(0)], stdout=subprocess.DEVNULL,
-                                                stderr=subprocess.PIPE, text=True))
+                name = pending.pop(0)
+                err = tempfile.TemporaryFile('w+')
+                running[name] = (subprocess.Popen([sys.executable, '-c', snippets[name]], cwd=cwd,
+                                                  stdout=subprocess.DEVNULL, stderr=err, text=True), err)
             time.sleep(0.2)
-            for proc in [p for p in running if p.poll() is not None]:
-                running.remove(proc)
-                err = proc.stderr.read() if proc.stderr else ''
+            for name in [n for n, (proc, _) in running.items() if proc.poll() is not None]:
+                proc, err = running.pop(name)
                 if proc.returncode:
-                    failed.append((err.strip().splitlines() or [f'exit {proc.returncode}'])[-1])
+                    err.seek(0)
+                    failed.append((name, (err.read().strip().splitlines() or [f'exit {proc.returncode}'])[-1]))
+                err.close()
+            now = time.monotonic()
+            if timeout_s is not None and now - start > timeout_s:
+                raise TimeoutError(f'compiling took over {timeout_s:.0f} s')
+            if running and on_tick is not None and now >= next_tick:
+                next_tick = now + tick_s
+                on_tick(list(running), len(snippets) - len(pending) - len(running), now - start)
     finally:
-        for proc in running:  # Ctrl-C while compiling
+        for proc, err in running.values():  # Ctrl-C or the time limit while compiling
             proc.kill()
             proc.wait()
+            err.close()
+    return failed
+
+
+def compile_side_by_side(snippets: Sequence[str], jobs: int | None = None) -> None:
+    """`run_side_by_side` of kernel calls that compile into the cache; EvarobotError with the first failing
+    child's last line."""
+    from evarobot_lowlevel.errors import EvarobotError
+
+    failed = run_side_by_side({str(i): code for i, code in enumerate(snippets)}, jobs)
     if failed:
-        raise EvarobotError(f'compiling the kernels failed: {failed[0]}')
+        raise EvarobotError(f'compiling the kernels failed: {failed[0][1]}')
 
 
 def _say(stream: TextIO, line: str) -> None:

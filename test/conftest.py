@@ -183,41 +183,27 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 def warm_up(say, parts: dict[str, str] | None = None, jobs: int | None = None) -> bool:
-    """Compile `parts` (default WARM_UP_PARTS) in child processes, `jobs` at a time (default: the cores),
-    with a line every WARM_UP_TICK_S seconds while it lasts; whether every part finished."""
+    """Compile `parts` (default WARM_UP_PARTS) side by side (`first_run.run_side_by_side`), with a line
+    every WARM_UP_TICK_S seconds while it lasts; whether every part finished."""
+    from evarobot_lowlevel.first_run import run_side_by_side
+
     parts = dict(WARM_UP_PARTS if parts is None else parts)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(parts)))
+    said = []
+
+    def tick(running: list[str], done: int, elapsed: float) -> None:
+        say(f'compiling the numba kernels for the tests ({", ".join(running)}; {done} of {len(parts)} done), '
+            f'{elapsed:.0f} s so far ...')
+        said.append(elapsed)
+
     start = time.monotonic()
-    pending, running, failed = list(parts), {}, []
-    said = False
     try:
-        while pending or running:
-            while pending and len(running) < jobs:
-                name = pending.pop(0)
-                running[name] = subprocess.Popen([PYTHON, '-c', parts[name]], cwd=ROOT, stdout=subprocess.DEVNULL,
-                                                 stderr=subprocess.PIPE, text=True)
-            deadline = time.monotonic() + WARM_UP_TICK_S
-            while running and time.monotonic() < deadline and not any(p.poll() is not None for p in running.values()):
-                time.sleep(0.2)
-            for name in [n for n, p in running.items() if p.poll() is not None]:
-                proc = running.pop(name)
-                if proc.returncode:
-                    failed.append(f'{name}: {(proc.stderr.read() if proc.stderr else "").strip().splitlines()[-1:]}')
-            elapsed = time.monotonic() - start
-            if elapsed > WARM_UP_TIMEOUT_S:
-                say(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
-                return False
-            if running and time.monotonic() >= deadline:
-                done = len(parts) - len(pending) - len(running)
-                say(f'compiling the numba kernels for the tests ({", ".join(running)}; {done} of {len(parts)} '
-                    f'done), {elapsed:.0f} s so far ...')
-                said = True
-    finally:
-        for proc in running.values():  # Ctrl-C or the time limit while compiling
-            proc.kill()
-            proc.wait()
+        failed = run_side_by_side(parts, jobs, tick, WARM_UP_TICK_S, WARM_UP_TIMEOUT_S, cwd=ROOT)
+    except TimeoutError:
+        say(f'compiling the kernels took over {WARM_UP_TIMEOUT_S} s: going on without')
+        return False
     if failed:
-        say('warming the kernels failed (the tests will say why): ' + '; '.join(failed))
+        say('warming the kernels failed (the tests will say why): '
+            + '; '.join(f'{name}: {line}' for name, line in failed))
     elif said:
         say(f'kernels compiled in {time.monotonic() - start:.0f} s')
     return not failed

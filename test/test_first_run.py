@@ -86,3 +86,12 @@ def test_compile_side_by_side_runs_the_parts_at_once_and_names_a_failure(tmp_pat
     with pytest.raises(EvarobotError, match='compiling the kernels failed: no compiler here'):
         compile_side_by_side([part('c'), 'raise SystemExit("no compiler here")'], jobs=1)
     assert (tmp_path / 'c').exists()
+
+
+@pytest.mark.timeout(30)
+def test_a_child_that_writes_much_to_stderr_does_not_block() -> None:
+    from evarobot_lowlevel.first_run import run_side_by_side
+
+    noisy = 'import sys\nsys.stderr.write("numba warning\\n" * 50000)\n'  # 700 kB: beyond a pipe's buffer
+    assert run_side_by_side({'noisy': noisy, 'bad': noisy + 'raise SystemExit("last words")'}) == \
+        [('bad', 'last words')]
