@@ -55,5 +55,41 @@ def test_stamp_gaps_count_missing_samples(holes, jitter_ns, expected):
 
     rng = random.Random(7)
     gaps = StampGaps()
-    stamps = [k * 1_000_000 + rng.randint(-jitter_ns, jitter_ns) for k in range(200) if k not in holes]
-    assert sum(gaps.missing(t) for t in stamps) == expected
+    stamps = [k * 1_000_000 + rng.randint(-jitter_ns, jitter_ns) for k in range(2000) if k not in holes]
+    assert sum(gaps.missing(t) for t in stamps[:1000]) == sum(h < 1000 - StampGaps.WINDOW for h in holes)
+    assert sum(gaps.missing(t) for t in stamps[1000:]) + gaps.flush() == expected - sum(
+        h < 1000 - StampGaps.WINDOW for h in holes)
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize('holes', [(), (300,), (300, 301, 1500)])
+def test_a_second_publisher_on_the_stream_reads_as_no_loss(holes):
+    """A forger's samples interleaved with a 1 kHz stream: half a period after the latest (the attack test's),
+    or echoing its own stamps up to 5 periods ahead. Only the stream's own holes count."""
+    import random
+
+    rng = random.Random(3)
+    gaps, latest, lost = StampGaps(), 0, 0
+    for k in range(2000):
+        if k not in holes:
+            latest = max(latest, k * 1_000_000)
+            lost += gaps.missing(k * 1_000_000)
+        if 100 < k < 250 or 1000 < k < 1400:  # the holes are outside: a forged sample may fill one
+            forged = latest + 500_000 + 1_000_000 * rng.randint(0, 5) if rng.random() < 0.5 else latest + 500_000
+            lost += gaps.missing(forged)
+    assert lost + gaps.flush() == len(holes)
+
+
+@pytest.mark.timeout(10)
+def test_a_jump_of_the_stream_counts_what_it_skipped_and_a_far_stranger_counts_nothing():
+    """The reader fell behind: 3000 samples dropped at once; a stranger stamps 1 h ahead beside the stream."""
+    gaps = StampGaps()
+    stamps = [k * 1_000_000 for k in range(500)] + [k * 1_000_000 for k in range(3500, 4000)]
+    assert sum(gaps.missing(t) for t in stamps) + gaps.flush() == 3000
+    gaps = StampGaps()
+    lost = 0
+    for k in range(2000):
+        lost += gaps.missing(k * 1_000_000)
+        if k > 100 and k % 3 == 0:
+            lost += gaps.missing(3600 * 10**9 + k * 1_000_000)
+    assert lost + gaps.flush() == 0

@@ -159,6 +159,7 @@ class RecorderNode(Node):
         self.closed = False
         self.tf = OdomTf(contract.frame_prefix(self.get_namespace()))
         self.tf_topic = self.resolve_topic_name(view.TF_TOPIC)
+        self.gaps: dict[str, StampGaps] = {}  # by topic: the losses counted by stamps
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)
             latched = name in LATCHED
@@ -170,8 +171,9 @@ class RecorderNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self.counts[resolved] = 0
             self.lost.events(resolved)  # no message_lost event callbacks (nodes/input_loss.py)
-            callback = self._callback(resolved, msgtype, StampGaps() if name in GAP_TOPICS else None,
-                                      name if name in TF_SOURCES else None)
+            if name in GAP_TOPICS:
+                self.gaps[resolved] = StampGaps()
+            callback = self._callback(resolved, msgtype, self.gaps.get(resolved), name if name in TF_SOURCES else None)
             self.create_subscription(message_class(msgtype), name, callback, qos, raw=True)
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
@@ -312,6 +314,8 @@ class RecorderNode(Node):
         self.closed = True
         if self.error is not None:
             raise BagError(f'{self.path}: writing failed: {self.error}') from self.error
+        for topic, gaps in self.gaps.items():
+            self.lost.add(topic, gaps.flush())  # holes the stream had not yet gone past
         total = sum(self.counts.values())
         lost = f', {self.lost_total} LOST before recording' if self.lost_total else ', none lost'
         self.get_logger().info(f'bag {self.path} closed: {total} messages{lost}')
