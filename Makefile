@@ -34,8 +34,11 @@ TEST_JOBS ?= 3
 test: install
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "$(FAST)" test
 
+# Every tier: the fast one side by side as above, then the ROS graph, slow and packaging tests one at a time
+# (live graphs on 2 cores keep their timing only alone).
 test-all: install
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "$(FAST)" test
+	$(PY) -m pytest -q -m "not ($(FAST))" test
 
 bench: install
 	$(PY) bench/run.py
