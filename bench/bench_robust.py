@@ -47,11 +47,32 @@ CHANGE_TIMES_S = (20.0, 25.0, 30.0, 35.0)  # run i changes at CHANGE_TIMES_S[i %
 EXTRA: dict = {}  # --set overrides, applied to every scenario
 
 
+def steady_scenarios(overrides: dict, seeds: int | None = None) -> list[Scenario]:
+    """The runs of one steady case: seeds SEED0 on, payloads 0-10 kg in steps of 1 kg (cycling by 11)."""
+    return [Scenario().with_overrides({**EXTRA, **overrides, 'payload.mass_kg': 10.0 * (i % 11) / 10,
+                                       'disturbance.seed': SEED0 + i}) for i in range(SEEDS if seeds is None else seeds)]
+
+
+def change_scenarios(step: float, seeds: int | None = None) -> tuple[list[Scenario], list[float]]:
+    """The runs of one change case and their change times (s): the payload changes by `step` at
+    CHANGE_TIMES_S in turn, from payloads spread over what keeps both sides within 0-10 kg."""
+    lo, hi = (0.0, 10.0 - step) if step > 0 else (-step, 10.0)
+    count = SEEDS if seeds is None else seeds
+    payloads = [lo + (hi - lo) * (i % 11) / 10 for i in range(count)]
+    at = [CHANGE_TIMES_S[i % len(CHANGE_TIMES_S)] for i in range(count)]
+    scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{at[i]}:{p + step}',
+                                            'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
+    return scenarios, at
+
+
+def change_settled(time_s: np.ndarray, change_at_s: float) -> np.ndarray:
+    """The settled samples of a change run: from 20 s until the change, and from 10 s after it."""
+    return (time_s >= change_at_s + 10.0) | ((time_s >= 20.0) & (time_s < change_at_s))
+
+
 def steady_row(name: str, overrides: dict, from_s: float, tol: float) -> str:
     """One table row: constant payload."""
-    payloads = [10.0 * (i % 11) / 10 for i in range(SEEDS)]
-    scenarios = [Scenario().with_overrides({**EXTRA, **overrides, 'payload.mass_kg': p, 'disturbance.seed': SEED0 + i})
-                 for i, p in enumerate(payloads)]
+    scenarios = steady_scenarios(overrides)
     batch = simulate_batch(scenarios)
     ok, worst, false, inside, total, prior, j_worst = 0, 0.0, 0, 0, 0, 0, 0.0
     for sc, est, truth in zip(scenarios, batch.estimates, batch.true_inertia):
@@ -70,11 +91,7 @@ def steady_row(name: str, overrides: dict, from_s: float, tol: float) -> str:
 
 def change_row(name: str, step: float, within_s: float) -> str:
     """One table row: the payload changes by `step` at 20-35 s of 60 s (CHANGE_TIMES_S in turn)."""
-    lo, hi = (0.0, 10.0 - step) if step > 0 else (-step, 10.0)
-    payloads = [lo + (hi - lo) * (i % 11) / 10 for i in range(SEEDS)]
-    at = [CHANGE_TIMES_S[i % len(CHANGE_TIMES_S)] for i in range(SEEDS)]
-    scenarios = [Scenario().with_overrides({**EXTRA, 'payload.mass_kg': p, 'payload.changes': f'{at[i]}:{p + step}',
-                                            'disturbance.seed': SEED0 + i}) for i, p in enumerate(payloads)]
+    scenarios, at = change_scenarios(step)
     batch = simulate_batch(scenarios)
     ok, final_ok, detected, late, false, worst_final, inside, total, times = 0, 0, 0, 0, 0, 0.0, 0, 0, []
     for change_at, est, truth in zip(at, batch.estimates, batch.true_inertia):
@@ -92,7 +109,7 @@ def change_row(name: str, step: float, within_s: float) -> str:
         late_here = sum(1 for t in fig['change_times_s'] if t - change_at > FALSE_CHANGE_S)
         late += bool(late_here and fig['changes_detected'] == fig['false_changes'])
         false += fig['false_changes'] - late_here
-        mask = (est.time_s >= change_at + 10.0) | ((est.time_s >= 20.0) & ~after)
+        mask = change_settled(est.time_s, change_at)
         inside += int(np.sum(err[mask] <= 1.96 * est.mass_std_kg[mask]))
         total += int(np.sum(mask))
     return (f'| {name} | {ok}/{SEEDS} within ±0.5 kg from {within_s:g} s after | '
