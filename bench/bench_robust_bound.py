@@ -184,18 +184,23 @@ def spread_at(case: Case, t_s: float) -> float:
 
 
 def side_by_side(all_cases: list[Case]) -> None:
-    """The study's path test: target, the oracle's and the estimator's runs passing it."""
+    """The study's path test: its target, and the runs of the oracle and of the estimator that pass it, with
+    each one's RMS error over runs where scoring starts (the oracle's beside the spread it states)."""
     runs = len(all_cases[0].est_err)
-    print(f'| case | target | oracle (runs; its spread where scoring starts, median) | estimator (runs) |')
+    print('| case | target | oracle: runs; where scoring starts, stated spread / RMS error | '
+          'estimator: runs; RMS error there |')
     print('|---|---|---|---|')
     for c in all_cases:
-        start = np.array([c.orc_spread[i, sample(c, f)] for i, f in enumerate(c.from_s)])
-        within_s = study.STEADY[c.name][1] if c.name in study.STEADY else study.CHANGES[c.name][1]
-        target = (f'±{c.tol_kg:g} kg from {within_s:g} s' if c.name in study.STEADY
-                  else f'±0.5 kg from {within_s:g} s after')
+        first = [sample(c, f) for f in c.from_s]
+        rms = lambda err: float(np.sqrt(np.mean([e[k] ** 2 for e, k in zip(err, first)])))  # noqa: E731
+        stated = float(np.sqrt(np.mean([s[k] ** 2 for s, k in zip(c.orc_spread, first)])))
+        if c.name in study.STEADY:
+            target = f'±{c.tol_kg:g} kg from {study.STEADY[c.name][1]:g} s'
+        else:
+            target = f'±0.5 kg from {study.CHANGES[c.name][1]:g} s after'
         mark = '' if c.bounded else ' (hold > block: bounds nothing)'
-        print(f'| {c.name} | {target} | {passes(c, c.orc_err)}/{runs}{mark}; {np.median(start):.2f} kg | '
-              f'{passes(c, c.est_err)}/{runs} |', flush=True)
+        print(f'| {c.name} | {target} | {passes(c, c.orc_err)}/{runs}{mark}; {stated:.2f} / {rms(c.orc_err):.2f} kg '
+              f'| {passes(c, c.est_err)}/{runs}; {rms(c.est_err):.2f} kg |', flush=True)
 
 
 def verdict(ok: bool, bounded: bool = True) -> str:
@@ -214,7 +219,7 @@ def targets(all_cases: list[Case]) -> int:
         inside = 100.0 * np.sum((np.abs(c.est_err) <= c.est_half) & c.settled) / np.sum(c.settled)
         ok = COVERAGE[0] <= inside <= COVERAGE[1]
         missed += not ok
-        cover = f'{inside:.1f} % {verdict(ok)}'
+        cover = f'{inside:.2f} % {verdict(ok)}'
         for t in c.at_s or (None,):
             if t is None:
                 print(f'| {c.name} | {cover} | | | |')
@@ -245,7 +250,9 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=study.SEEDS, help='runs per case (default %(default)s)')
+    ap.add_argument('--seed0', type=int, default=study.SEED0, help='first seed (default %(default)s)')
     args = ap.parse_args(argv)
+    study.SEED0 = args.seed0
     start = time.perf_counter()
     print(f'== the oracle beside the estimator, {args.seeds} runs per case (seeds {study.SEED0}-'
           f'{study.SEED0 + args.seeds - 1}), scored as bench_robust scores the estimator ==')
