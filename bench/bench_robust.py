@@ -49,8 +49,9 @@ EXTRA: dict = {}  # --set overrides, applied to every scenario
 
 def steady_scenarios(overrides: dict, seeds: int | None = None) -> list[Scenario]:
     """The runs of one steady case: seeds SEED0 on, payloads 0-10 kg in steps of 1 kg (cycling by 11)."""
+    count = SEEDS if seeds is None else seeds
     return [Scenario().with_overrides({**EXTRA, **overrides, 'payload.mass_kg': 10.0 * (i % 11) / 10,
-                                       'disturbance.seed': SEED0 + i}) for i in range(SEEDS if seeds is None else seeds)]
+                                       'disturbance.seed': SEED0 + i}) for i in range(count)]
 
 
 def change_scenarios(step: float, seeds: int | None = None) -> tuple[list[Scenario], list[float]]:

@@ -17,7 +17,12 @@ reference's acceleration z_k (the trajectory's, noise-free) as instrument, as ou
 
 over the holds from the start (or the change) that have ended by T. It is scored as `bench_robust` scores
 the estimator: the same seeds, payloads and change times, every 0.1 s log sample from where the case's
-scoring starts to the end of the study's 60 s run.
+scoring starts to the end of the study's 60 s run (the 120 s eight runs for 120 s; up to 60 s it is
+the study's run sample for sample).
+
+Assumptions: the held forces are independent from hold to hold and of the reference (so z is a valid
+instrument and the spread's formula holds to first order in 1/holds); the equation is exact over a hold
+(the oracle's F_k is the true force); nothing but the payload changes at a change.
 
 What it bounds: estimators that take the disturbance as white noise at the scale of their blocks and use
 the reference as instrument. It is no Cramer-Rao bound of the simulator: inside a held slot the
