@@ -304,10 +304,9 @@ def _lost_reliable(message: str) -> dict[str, int]:
     return {topic: int(n) for topic, n in pairs if topic != '/clock' and int(n)}
 
 
-# Not met yet (issue 31): in 1 of 4 runs on a 2-core machine at load 4.7 the recorder counted 452 joint_states
-# lost (its count by stamps, with the forger publishing joint_states too): a lag beyond the writers' depth, or
-# the forger's stamps read as a gap. Measured with bench/bench_live_change.py --test test/test_attack_live.py.
-@pytest.mark.xfail(strict=False, reason='the recorder may count joint_states lost under a joint_states forger')
+# The recorder counts joint_states losses on the stream's grid of stamps (nodes/input_loss.StampGaps), so the
+# forger's samples beside the plant's are not read as gaps. Run it many times with
+# bench/bench_live_change.py --test test/test_attack_live.py.
 def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
     """Last in the module: the recorder, stopped by SIGINT, lost nothing and its bag reads back complete."""
     import signal
