@@ -47,7 +47,7 @@ def expected_counts(log) -> dict[str, int]:
         '/plant/true_inertia': len(log.true_inertia),
         '/estimator/inertia': k, '/estimator/payload_mass': k, '/estimator/prediction_error': k,
         '/diagnostics': 2,  # estimates from 0.02 s to 1.2 s: at 0.02 s and 1.02 s
-        '/tf': slow, '/robot_description': 1,  # for viewers (interfaces/view.py): one TFMessage per /odom
+        '/tf': slow, '/robot_description': 1, '/tf_static': 1,  # for viewers (interfaces/view.py): one TFMessage per /odom
     }
 
 
@@ -112,7 +112,7 @@ def test_written_bag_reads_back(tmp_path, log, storage):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == '/clock':
                 assert msg.clock.sec * 10**9 + msg.clock.nanosec == t_ns
-            elif conn.topic == '/tf':  # every transform stamped at the bag time
+            elif conn.topic in ('/tf', '/tf_static'):  # every transform stamped at the bag time
                 assert {t.header.stamp.sec * 10**9 + t.header.stamp.nanosec for t in msg.transforms} == {t_ns}
             elif conn.topic not in ('/wheel_voltage', '/estimator/payload_mass', '/robot_description'):
                 assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t_ns, conn.topic
@@ -163,7 +163,7 @@ RCLPY_TYPES = {
     'std_msgs/msg/String': 'std_msgs.msg.String',
 }
 # tf2_msgs is not among the PyPI ROS packages: /tf is checked with the official mcap-ros2 reader (test_view.py).
-NO_RCLPY = ('/tf',)
+NO_RCLPY = ('/tf', '/tf_static')
 
 
 def assert_same(ours: object, theirs: object, where: str) -> None:

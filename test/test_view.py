@@ -1,4 +1,4 @@
-"""What viewers need: the URDF, and /tf and /robot_description in offline and live bags, read back with the
+"""What viewers need: the URDF, and /tf, /tf_static and /robot_description in offline and live bags, read back with the
 official mcap and mcap-ros2-support readers and with rosbags."""
 
 from __future__ import annotations
@@ -65,9 +65,22 @@ def _check_view(bag: Path, robot: RobotParams, prefix: str = '') -> None:
             for t, position in zip((left, right), js[stamp].position):
                 angle = 2.0 * math.atan2(t.transform.rotation.y, t.transform.rotation.w)
                 assert math.remainder(angle - position, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
-    (_, description, _), = topics[f'/{prefix}robot_description']
+    (t_description, description, _), = topics[f'/{prefix}robot_description']
     root = ET.fromstring(description.data)
     assert {j.get('name') for j in root.iter('joint')} >= {'left_wheel_joint', 'right_wheel_joint'}
+    # /tf_static: the URDF's fixed joints (caster, payload) with the description, at its time, frames prefixed.
+    (t_static, static, _), = topics['/tf_static']
+    assert t_static == t_description
+    fixed = {j.find('child').get('link'): j for j in root.iter('joint') if j.get('type') == 'fixed'}
+    assert set(fixed) == {'caster_link', 'payload_link'}
+    assert sorted((t.header.frame_id, t.child_frame_id) for t in static.transforms) == [
+        (f'{prefix}base_link', f'{prefix}caster_link'), (f'{prefix}base_link', f'{prefix}payload_link')]
+    for t in static.transforms:
+        xyz = [float(v) for v in fixed[t.child_frame_id[len(prefix):]].find('origin').get('xyz').split()]
+        assert [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z] == xyz
+        assert (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z, t.transform.rotation.w) == (
+            0.0, 0.0, 0.0, 1.0)
+        assert t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec == t_static
     from rosbags.highlevel import AnyReader
 
     with AnyReader([bag]) as reader:
@@ -107,7 +120,7 @@ def test_sim_bag_has_tf_for_every_odom_and_the_robot_description(tmp_path: Path)
     for name in ('stream', 'whole'):
         _check_view(tmp_path / name, RobotParams(wheel_separation_m=0.35))
     streamed, whole = _decoded(tmp_path / 'stream'), _decoded(tmp_path / 'whole')
-    for topic in ('/tf', '/robot_description'):
+    for topic in ('/tf', '/robot_description', '/tf_static'):
         assert [(t, raw) for t, _, raw in streamed[topic]] == [(t, raw) for t, _, raw in whole[topic]]
 
 
@@ -119,7 +132,7 @@ def test_fast_and_plain_encoders_write_the_same_tf() -> None:
     log = simulate(load_scenario(None, {'sim.duration_s': 0.3, 'trajectory.kind': 'circle'}))
     tm = sim_common.times(log)
     fast, plain = sim_fast.encode(log, tm), sim_plain.encode(log, tm)
-    for topic in ('/tf', '/robot_description'):
+    for topic in ('/tf', '/robot_description', '/tf_static'):
         assert [bytes(m) for m in fast[topic][1]] == plain[topic][1]
         assert np.array_equal(fast[topic][0], plain[topic][0])
 
@@ -137,7 +150,9 @@ def test_recorder_tf_is_the_offline_tf() -> None:
     tm = sim_common.times(log)
     series = sim_fast.encode(log, tm)
     tf = OdomTf()
-    tf.robot_description(series['/robot_description'][1][0])
+    static = tf.robot_description(series['/robot_description'][1][0], int(series['/tf_static'][0][0]))
+    assert static == bytes(series['/tf_static'][1][0])
+    assert OdomTf().robot_description(b'\x00\x01\x00\x00\x05\x00\x00\x00<no>\x00') is None
     js_raw = series['/joint_states'][1]
     for k, (row, raw) in enumerate(zip(tm.slow_rows, series['/odom'][1])):
         tf.joint_states(bytes(js_raw[row]))
@@ -203,3 +218,18 @@ def test_play_leaves_out_tf_without_tf2_msgs_and_refuses_it_by_name(tmp_path: Pa
                              timeout=300, env=env)
     assert refused.returncode == 2 and 'Traceback' not in refused.stderr, refused.stderr
     assert 'cannot publish /tf: message type tf2_msgs/msg/TFMessage is not installed' in refused.stderr
+
+
+@pytest.mark.timeout(10)
+def test_fixed_joints_of_a_urdf_with_a_turned_joint_and_of_no_urdf() -> None:
+    from evarobot_lowlevel.interfaces import view
+
+    urdf = ('<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="fixed"><parent link="a"/>'
+            '<child link="b"/><origin xyz="1 2 3" rpy="0 0 1.5707963267948966"/></joint></robot>')
+    (parent, child, xyz, quat), = view.fixed_joints(urdf)
+    assert (parent, child, xyz) == ('a', 'b', (1.0, 2.0, 3.0))
+    assert quat == pytest.approx((0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)), abs=1e-15)
+    roll = view.fixed_joints(urdf.replace('rpy="0 0 1.5707963267948966"', 'rpy="1.0 0 0"'))[0][3]
+    assert roll == pytest.approx((math.sin(0.5), 0.0, 0.0, math.cos(0.5)), abs=1e-15)
+    assert view.fixed_joints('not xml') is None
+    assert view.fixed_joints(urdf.replace('xyz="1 2 3"', 'xyz="1 nan 3"')) is None

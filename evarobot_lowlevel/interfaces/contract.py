@@ -119,6 +119,7 @@ LIVE_TOPICS: tuple[Topic, ...] = (
 VIEW_TOPICS: tuple[Topic, ...] = (
     Topic('/tf', 'tf2_msgs/msg/TFMessage', qos(100), 50.0),
     Topic('/robot_description', 'std_msgs/msg/String', qos(1, transient_local=True), None),
+    Topic('/tf_static', 'tf2_msgs/msg/TFMessage', qos(1, transient_local=True), None),
 )
 SIM_BAG: dict[str, Topic] = {t.name: t for t in (*TOPICS, *VIEW_TOPICS)}  # every topic `evarobot sim` writes
 # every topic with a known type

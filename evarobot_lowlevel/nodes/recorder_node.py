@@ -159,6 +159,7 @@ class RecorderNode(Node):
         self.closed = False
         self.tf = OdomTf(contract.frame_prefix(self.get_namespace()))
         self.tf_topic = self.resolve_topic_name(view.TF_TOPIC)
+        self.tf_static_topic = self.resolve_topic_name(view.STATIC_TOPIC)
         for name, msgtype in TOPICS.items():
             resolved = self.resolve_topic_name(name)
             latched = name in LATCHED
@@ -242,7 +243,6 @@ class RecorderNode(Node):
         stamped = msgtype in STAMPED
         counts = self.counts
         lost = self.lost
-        feed = getattr(self.tf, tf_source) if tf_source else None
 
         def on_message(raw: bytes) -> None:
             if self.writer is None:
@@ -263,25 +263,32 @@ class RecorderNode(Node):
                 t_ns = self.latest_ns
             self.queue.append((topic, t_ns, raw))
             counts[topic] += 1
-            if feed is not None:
-                self._feed_tf(feed, raw, t_ns)
+            if tf_source is not None:
+                self._feed_tf(tf_source, raw, t_ns)
             if self.thread is None:
                 self._write_queued()
 
         return on_message
 
-    def _feed_tf(self, feed, raw: bytes, t_ns: int) -> None:  # noqa: ANN001 - an OdomTf method
-        """An /odom gives a /tf at its bag time; joint_states and robot_description update what it uses."""
-        out = feed(raw)
-        if out is None:
+    def _feed_tf(self, source: str, raw: bytes, t_ns: int) -> None:
+        """An /odom gives a /tf at its bag time, a robot_description a /tf_static; joint_states and
+        robot_description update what /tf uses."""
+        if source == 'odom':
+            out = self.tf.odom(raw)
+            topic, key, msg = self.tf_topic, view.TF_TOPIC, None if out is None else out[1]
+        elif source == 'robot_description':
+            topic, key, msg = self.tf_static_topic, view.STATIC_TOPIC, self.tf.robot_description(raw, t_ns)
+        else:
+            self.tf.joint_states(raw)
             return
-        topic = self.tf_topic
+        if msg is None:
+            return
         if topic not in self.connections:
-            qos = [contract.KNOWN[view.TF_TOPIC].qos]
+            qos = [contract.KNOWN[key].qos]
             self.queue.append((None, topic, TF_MSGTYPE, qos))
             self.connections[topic] = qos
             self.counts[topic] = 0
-        self.queue.append((topic, t_ns, out[1]))
+        self.queue.append((topic, t_ns, msg))
         self.counts[topic] += 1
 
     def _connect(self, topic: str, msgtype: str):

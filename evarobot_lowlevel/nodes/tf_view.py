@@ -3,6 +3,7 @@
 tf2_msgs is not among the PyPI ROS packages, so no node publishes /tf; the recorder writes it from what it
 records: the odometry's pose (odom -> base_link), the wheels' joint positions of the latest joint_states,
 and the wheel placement of the latest robot_description (the plant's; the model's defaults before one came).
+Each robot_description also gives a /tf_static of its fixed joints (caster and payload links).
 """
 
 from __future__ import annotations
@@ -56,14 +57,21 @@ class OdomTf:
         if all(n in names for n in contract.JOINT_NAMES) and len(msg.position) == len(names):
             self.wheel_rad = np.array([[msg.position[names.index(n)] for n in contract.JOINT_NAMES]], np.float64)
 
-    def robot_description(self, raw: bytes) -> None:
-        """Take the wheel joints' placement from a robot_description (std_msgs/String, URDF)."""
+    def robot_description(self, raw: bytes, t_ns: int = 0) -> bytes | None:
+        """Take the wheel joints' placement from a robot_description (std_msgs/String, URDF); its fixed joints as
+        a raw /tf_static TFMessage stamped `t_ns`, None when it is no URDF."""
         from std_msgs.msg import String
 
         try:
-            root = ET.fromstring(deserialize_message(raw, String).data)
+            urdf = deserialize_message(raw, String).data
+            root = ET.fromstring(urdf)
         except Exception:  # noqa: BLE001 - not a URDF: the placement stays
-            return
+            return None
+        self._wheel_placement(root)
+        fixed = view.fixed_joints(urdf)
+        return None if fixed is None else view.tf_static_message(fixed, t_ns, self.prefix)
+
+    def _wheel_placement(self, root: ET.Element) -> None:
         y_z = {}
         for joint in root.iter('joint'):
             origin = joint.find('origin')

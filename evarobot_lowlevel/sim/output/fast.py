@@ -106,17 +106,20 @@ def encode(log: SimLog, tm: Times | None = None) -> Series:
 
 
 def view_topics(log: SimLog, tm: Times) -> Series:
-    """/tf at the /odom samples (odometry pose, wheel joint positions) and /robot_description (interfaces/view.py)."""
+    """/tf at the /odom samples (odometry pose, wheel joint positions), /robot_description and /tf_static (the
+    URDF's fixed joints) once at the start (interfaces/view.py)."""
     from evarobot_lowlevel.description.urdf import robot_urdf
 
     robot, payload = robot_of(log)
     tf_ns, description_ns = view_times(tm)
     rows = tm.slow_rows
+    urdf = robot_urdf(robot, payload)
+    fixed = view.fixed_joints(urdf) or []
     return {
         '/tf': (tf_ns, view.tf_messages(tf_ns, np.column_stack([log.odom[rows, :2], *quaternion_zw(log.odom[rows, 2])]),
                                         log.joint_pos_rad[rows], robot.wheel_separation_m, robot.wheel_radius_m)),
-        '/robot_description': (description_ns, [view.description_message(robot_urdf(robot, payload))]
-                               * len(description_ns)),
+        '/robot_description': (description_ns, [view.description_message(urdf)] * len(description_ns)),
+        '/tf_static': (description_ns, [view.tf_static_message(fixed, int(t)) for t in description_ns]),
     }
 
 

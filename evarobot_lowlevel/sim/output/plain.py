@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from evarobot_lowlevel.interfaces import contract
+from evarobot_lowlevel.interfaces import contract, view
 from evarobot_lowlevel.sim.output.common import (Times, diagnostic_message, feedforward_of, header,
                                                  odom_covariances, robot_of, times, view_times)
 from evarobot_lowlevel.description.urdf import LEFT_WHEEL_LINK, RIGHT_WHEEL_LINK, robot_urdf
@@ -80,6 +80,17 @@ def tf_message(t_ns: int, x: float, y: float, yaw: float, left_rad: float, right
     ])
 
 
+def tf_static(t_ns: int, urdf: str) -> object:
+    """tf2_msgs/TFMessage of the URDF's fixed joints (interfaces/view.fixed_joints)."""
+    t = _types()
+    return t['tf2_msgs/msg/TFMessage'](transforms=[
+        t['geometry_msgs/msg/TransformStamped'](
+            header=header(t_ns, parent), child_frame_id=child,
+            transform=t['geometry_msgs/msg/Transform'](translation=_vec(*xyz), rotation=t['geometry_msgs/msg/Quaternion'](
+                x=quat[0], y=quat[1], z=quat[2], w=quat[3])))
+        for parent, child, xyz, quat in view.fixed_joints(urdf) or []])
+
+
 def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
     """topic → (bag times in ns, function of the message index building that message)."""
     t = _types()
@@ -115,6 +126,7 @@ def builders(log: SimLog, tm: Times) -> dict[str, tuple[np.ndarray, Builder]]:
         '/tf': (tf_ns, lambda i: tf_message(int(tf_ns[i]), *log.odom[rows[i], :3], *log.joint_pos_rad[rows[i]],
                                             robot.wheel_separation_m, robot.wheel_radius_m)),
         '/robot_description': (description_ns, lambda i: t['std_msgs/msg/String'](data=robot_urdf(robot, payload))),
+        '/tf_static': (description_ns, lambda i: tf_static(int(description_ns[i]), robot_urdf(robot, payload))),
     }
 
 
