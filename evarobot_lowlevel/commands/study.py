@@ -3,25 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
+from evarobot_lowlevel.commands.dask_flags import add_dask_arguments, check_dask_arguments, whole_number
 from evarobot_lowlevel.commands.paths import nonempty
-from evarobot_lowlevel.errors import ParameterError
-
-_ADDRESS = re.compile(r'(tcp|tls|inproc|ucx|ws|wss)://\S+')
-
-
-def _positive(text: str) -> int:
-    """argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text}: not a whole number') from None
-    if not 1 <= value <= 4096:
-        raise argparse.ArgumentTypeError(f'{text}: must be in [1, 4096]')
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,11 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('spec', metavar='SPEC.yaml', type=nonempty, help='the study file (docs/studies.md)')
     parser.add_argument('--out', metavar='DIR', type=nonempty, required=True,
                         help='output folder (new, empty, or an earlier run of a study: finished chunks are kept)')
-    parser.add_argument('--scheduler', metavar='tcp://HOST:PORT',
-                        help='an existing Dask scheduler (default: an embedded LocalCluster on this machine)')
-    parser.add_argument('--workers', type=_positive, metavar='N',
-                        help='worker processes of the embedded LocalCluster (default: one per core)')
-    parser.add_argument('--chunk-size', type=_positive, metavar='RUNS',
+    add_dask_arguments(parser)
+    parser.add_argument('--chunk-size', type=whole_number(1), metavar='RUNS',
                         help="runs per task (default: the study file's chunk_size, else 16)")
     parser.add_argument('--quiet', action='store_true', help='no progress line')
 
@@ -43,10 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from evarobot_lowlevel.study.engine import run_study
     from evarobot_lowlevel.study.spec import load_study
 
-    if args.scheduler and args.workers:
-        raise ParameterError('--workers is for the embedded cluster: not with --scheduler')
-    if args.scheduler and not _ADDRESS.fullmatch(args.scheduler):
-        raise ParameterError(f'--scheduler {args.scheduler!r}: expected an address such as tcp://HOST:PORT')
+    check_dask_arguments(args)
     study = load_study(args.spec)
     quiet = (lambda *a: None) if args.quiet else None
     timing = run_study(study, Path(args.out), scheduler=args.scheduler, workers=args.workers,

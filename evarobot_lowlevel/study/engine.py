@@ -6,17 +6,16 @@ renamed by the client (workers need no shared file system). A rerun skips the ch
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from evarobot_lowlevel.cluster import Progress, dask_client, require_study_extra, write_parquet
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.study.chunks import Chunk, make_chunks, run_chunk, warm_kernels
 from evarobot_lowlevel.study.spec import Study
@@ -24,16 +23,6 @@ from evarobot_lowlevel.study.spec import Study
 MANIFEST = 'study.json'
 PARTS = 'parts'
 OURS = (MANIFEST, PARTS, 'results.parquet', 'summary.md')
-
-
-def require_study_extra() -> None:
-    """Dask, distributed and pyarrow must be importable (pip install 'evarobot_lowlevel[study]')."""
-    for name in ('dask', 'distributed', 'pyarrow'):
-        try:
-            __import__(name)
-        except ImportError:
-            raise EvarobotError(f'{name} is not installed: pip install dask distributed pyarrow '
-                                f'(the "study" extra)') from None
 
 
 def prepare_out(out: Path) -> Path:
@@ -66,17 +55,13 @@ def part_path(out: Path, chunk: Chunk) -> Path:
 def write_part(out: Path, chunk: Chunk, rows: np.ndarray) -> None:
     """Write a chunk's rows beside its final name, then rename (a killed run leaves no half part)."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     columns = {'seed': pa.array(rows[:, 0].astype(np.int64))}
     for j in range(rows.shape[1] - 1):
         columns[f'm{j}'] = pa.array(rows[:, 1 + j])
     table = pa.table(columns).replace_schema_metadata({'evarobot.chunk': json.dumps(chunk.definition,
                                                                                       sort_keys=True)})
-    final = part_path(out, chunk)
-    tmp = final.with_name(f'.{chunk.key}.{os.getpid()}.tmp')
-    pq.write_table(table, tmp)
-    os.replace(tmp, final)
+    write_parquet(table, part_path(out, chunk))
 
 
 def read_part(out: Path, chunk: Chunk) -> np.ndarray | None:
@@ -99,62 +84,6 @@ def read_part(out: Path, chunk: Chunk) -> np.ndarray | None:
     return rows
 
 
-class Progress:
-    """One progress line on stderr: rewritten in place on a terminal, at most one line a second otherwise."""
-
-    def __init__(self, total_chunks: int, total_runs: int, stream: Any = None) -> None:
-        """Start the clock."""
-        self.stream = stream or sys.stderr
-        self.total_chunks, self.total_runs = total_chunks, total_runs
-        self.start = time.perf_counter()
-        self.last = 0.0
-        self.shown: tuple[int, int] | None = None
-        self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
-
-    def show(self, chunks: int, runs: int, skipped: int, final: bool = False) -> None:
-        """Print the line (forced when `final`)."""
-        now = time.perf_counter()
-        if (not final and now - self.last < (0.2 if self.tty else 1.0)) or (final and not self.tty
-                                                                                 and self.shown == (chunks, runs)):
-            return
-        self.last, self.shown = now, (chunks, runs)
-        elapsed = now - self.start
-        done = runs / self.total_runs if self.total_runs else 1.0
-        bar = '#' * int(20 * done) + '.' * (20 - int(20 * done))
-        line = (f'study: [{bar}] {runs}/{self.total_runs} runs, {chunks}/{self.total_chunks} chunks '
-                f'({skipped} done before), {elapsed:.1f} s')
-        self.stream.write(('\r' + line + ('\n' if final else '')) if self.tty else line + '\n')
-        self.stream.flush()
-
-
-@contextlib.contextmanager
-def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
-    """A distributed.Client on `scheduler`, or on an embedded LocalCluster of `workers` processes."""
-    import distributed
-
-    if scheduler:
-        try:
-            client = distributed.Client(scheduler, timeout=30)
-        except (OSError, TimeoutError, ValueError) as err:
-            raise EvarobotError(f'--scheduler {scheduler}: cannot connect ({str(err).splitlines()[0]})') from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = workers or len(os.sched_getaffinity(0))
-    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=40)
-    try:
-        client = distributed.Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
 def run_study(study: Study, out: Path, *, scheduler: str | None = None, workers: int | None = None,
               chunk_size: int | None = None, progress: Callable[[int, int, int, bool], None] | None = None
               ) -> dict[str, Any]:
@@ -174,8 +103,9 @@ def run_study(study: Study, out: Path, *, scheduler: str | None = None, workers:
     todo = [c for c in chunks if c.key not in results]
     skipped = len(chunks) - len(todo)
     runs_done = sum(len(r) for r in results.values())
-    bar = Progress(len(chunks), study.runs)
-    show = progress or bar.show
+    bar = Progress('study', study.runs, 'runs')
+    show = progress or (lambda chunks_done, runs, skip, final: bar.show(
+        runs, f', {chunks_done}/{len(chunks)} chunks ({skip} done before)', final))
     timing = {'chunks': len(chunks), 'skipped_chunks': skipped, 'computed_chunks': len(todo)}
     start = time.perf_counter()
     if todo:

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from evarobot_lowlevel.cluster import replace_file, write_parquet
 from evarobot_lowlevel.study.chunks import Chunk
 from evarobot_lowlevel.study.metrics import SUMMARIES, Metric
 from evarobot_lowlevel.study.spec import Study
@@ -64,19 +64,8 @@ def summary_markdown(study: Study, table) -> str:  # type: ignore[no-untyped-def
     return '\n'.join(lines) + '\n'
 
 
-def _replace(path: Path, data: bytes) -> None:
-    """Write beside, then rename."""
-    tmp = path.with_name(f'.{path.name}.{os.getpid()}.tmp')
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def write_results(study: Study, chunks: list[Chunk], results: dict[str, np.ndarray], out: Path) -> None:
     """results.parquet and summary.md in `out` (each written beside and renamed)."""
-    import pyarrow.parquet as pq
-
     table = results_table(study, chunks, results)
-    tmp = out / f'.results.parquet.{os.getpid()}.tmp'
-    pq.write_table(table, tmp)
-    os.replace(tmp, out / 'results.parquet')
-    _replace(out / 'summary.md', summary_markdown(study, table).encode())
+    write_parquet(table, out / 'results.parquet')
+    replace_file(out / 'summary.md', summary_markdown(study, table).encode())
