@@ -9,7 +9,7 @@ from pathlib import Path
 
 from evarobot_lowlevel.analysis.metrics import bag_metrics
 from evarobot_lowlevel.replay.checks import check_bag
-from evarobot_lowlevel.bag.reader import progress_bar, read_bag
+from evarobot_lowlevel.bag.reader import BagData, progress_bar, read_bag
 from evarobot_lowlevel.errors import BagError
 
 LONG_BAG_MESSAGES = 20_000  # show a progress bar above this many messages
@@ -47,16 +47,7 @@ def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool 
     labels = labels_for(paths)
     results, all_series = [], []
     for (path, label), bag in zip(read, bags_read):
-        if not sum(bag.counts.values()):
-            raise BagError(f'{path}: bag is empty (no messages)')
-        if not bag.topics:
-            raise BagError(f'{path}: none of the contract topics is present (topics: {", ".join(bag.types)})')
-        checked = check_bag(bag)
-        metrics, series = bag_metrics(bag)
-        metrics['label'] = label
-        metrics['warnings'] = checked.warnings
-        metrics['dropped'] = checked.dropped
-        metrics['unreliable'] = checked.unreliable
+        metrics, series = measure_bag(path, bag, label)
         results.append(metrics)
         all_series.append(series)
     from evarobot_lowlevel.analysis.figures import bag_figures, comparison_figures
@@ -78,6 +69,21 @@ def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool 
     except OSError as err:
         raise BagError(f'{out / "metrics.json"}: cannot write: {err.strerror or err}') from None
     return summary
+
+
+def measure_bag(path: Path, bag: BagData, label: str) -> tuple[dict[str, object], dict[str, object]]:
+    """A bag's metrics (with its label, warnings, dropped messages and unreliability) and its series."""
+    if not sum(bag.counts.values()):
+        raise BagError(f'{path}: bag is empty (no messages)')
+    if not bag.topics:
+        raise BagError(f'{path}: none of the contract topics is present (topics: {", ".join(bag.types)})')
+    checked = check_bag(bag)
+    metrics, series = bag_metrics(bag)
+    metrics['label'] = label
+    metrics['warnings'] = checked.warnings
+    metrics['dropped'] = checked.dropped
+    metrics['unreliable'] = checked.unreliable
+    return metrics, series
 
 
 def _row(metrics: dict[str, object]) -> dict[str, object]:

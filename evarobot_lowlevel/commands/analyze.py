@@ -1,4 +1,5 @@
-"""`evarobot analyze BAG... [--out DIR]`: metrics.json and PNG figures from one or more bags."""
+"""`evarobot analyze BAG... [--out DIR]`: metrics.json and PNG figures from one or more bags, or with `--table`
+one row per bag (commands/many_bags.py)."""
 
 from __future__ import annotations
 
@@ -6,20 +7,26 @@ import argparse
 import sys
 from pathlib import Path
 
+from evarobot_lowlevel.commands.many_bags import add_table_arguments, run_table, wants_table
 from evarobot_lowlevel.commands.paths import add_overwrite, check_output, nonempty, replacing
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """BAG... and --out."""
-    parser.add_argument('bags', nargs='+', metavar='BAG', type=nonempty, help='rosbag2 folders (or .mcap / .db3 files)')
+    parser.add_argument('bags', nargs='+', metavar='BAG', type=nonempty,
+                        help='rosbag2 folders (or .mcap / .db3 files, or folders of bags: one row per bag)')
     parser.add_argument('--out', type=nonempty, default=None,
-                        help='output folder (default: <first bag>_analysis next to it; must not exist)')
+                        help='output folder (default: <first bag>_analysis next to it, or <first bag>_analyze_table '
+                             'for many bags; must not exist)')
     add_overwrite(parser)
     parser.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    add_table_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Analyze, write the outputs and print a summary."""
+    """Analyze, write the outputs and print a summary (or one row per bag in many-bags mode)."""
+    if wants_table(args, several=False):
+        return run_table('analyze', args)
     from evarobot_lowlevel.analysis.report import analyze_bags, print_summary
     from evarobot_lowlevel.bag.reader import require_bag
 
