@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import PYTHON, ROOT, ros_env
+from dask_cluster import Cluster
 from dds_domains import free_domain
 
 pytest.importorskip('distributed')
@@ -70,62 +71,13 @@ def test_a_run_does_not_depend_on_its_chunk(tmp_path: Path) -> None:
     assert np.all(np.isfinite(rows_whole))
 
 
-class _Cluster:
-    """A `dask scheduler` and `dask worker` processes on localhost, as a user starts them."""
-
-    def __init__(self, folder: Path, env: dict[str, str]) -> None:
-        self.file = folder / 'scheduler.json'
-        self.env = env
-        self.procs: list[subprocess.Popen] = []
-        self.workers: list[subprocess.Popen] = []
-        self.log = folder
-
-    def start(self, workers: int) -> str:
-        """Start the scheduler and the workers; return the scheduler address once they are all connected."""
-        import json
-
-        from distributed import Client
-
-        self.procs.append(subprocess.Popen(
-            [PYTHON, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
-             '--scheduler-file', str(self.file)], env=self.env, stdout=subprocess.DEVNULL,
-            stderr=open(self.log / 'scheduler.log', 'w')))
-        deadline = time.monotonic() + 60
-        while not self.file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert self.file.exists(), 'the scheduler did not start'
-        for i in range(workers):
-            worker = subprocess.Popen(
-                [PYTHON, '-m', 'distributed.cli.dask_worker', '--scheduler-file', str(self.file), '--nthreads', '1',
-                 '--no-nanny', '--no-dashboard', '--name', f'w{i}'], env=self.env, stdout=subprocess.DEVNULL,
-                stderr=open(self.log / f'worker{i}.log', 'w'))
-            self.procs.append(worker)
-            self.workers.append(worker)
-        address = json.loads(self.file.read_text())['address']
-        with Client(address, timeout=30) as client:
-            client.wait_for_workers(workers, timeout=60)
-        return address
-
-    def stop(self) -> None:
-        """Terminate everything started here (killed if it does not end)."""
-        for proc in reversed(self.procs):
-            if proc.poll() is None:
-                proc.terminate()
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
-
-
 @pytest.mark.timeout(400)
 def test_cluster_with_a_killed_worker_equals_one_local_worker(tmp_path: Path) -> None:
     """Scheduler + 2 workers, one SIGKILLed mid-study: the study completes, equal to a 1-worker LocalCluster
     with another chunk size; a rerun computes nothing; a study stopped half-way resumes."""
     spec = _spec(tmp_path)
     env = ros_env(free_domain())
-    cluster = _Cluster(tmp_path, env)
+    cluster = Cluster(tmp_path, env)
     out = tmp_path / 'cluster'
     try:
         address = cluster.start(2)
