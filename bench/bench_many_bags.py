@@ -2,7 +2,8 @@
 
 Makes BAGS bags of DURATION s (`evarobot sim --bag`, seeds and payloads differing), then runs each command
 over the folder of bags as a whole process: in this process (`--workers 0`), and on an embedded LocalCluster
-of 1 and of 2 workers. Prints rows/s (whole process, and from the first task to the last row) and 2 / 1.
+of 1 and of 2 workers. Prints rows/s of the whole process, of the rows alone (from the workers ready to
+the last row; in this process: the whole computation) and the ratios 2 / 1.
 
     .venv/bin/python bench/bench_many_bags.py [--bags 8] [--duration 10]
 """
@@ -54,18 +55,21 @@ def main() -> int:
         fleet.mkdir()
         make_bags(fleet, args.bags, args.duration)
         print(f'{args.bags} bags of {args.duration:g} s')
-        print('| command | workers | whole process s | rows/s whole | compute s | rows/s compute |')
-        print('|---|---|---|---|---|---|')
+        print('| command | workers | whole process s | rows/s whole | starting workers s | rows s | rows/s rows |')
+        print('|---|---|---|---|---|---|---|')
         for kind in ('analyze', 'estimate'):
-            rates = {}
+            whole, rows = {}, {}
             for workers in (0, 1, 2):
                 wall, out = evarobot(kind, fleet, '--out', Path(tmp) / f'{kind}{workers}', '--workers', workers,
                                      '--no-progress')
-                compute = float(re.search(r'in ([0-9.]+) s', out).group(1))  # type: ignore[union-attr]
-                rates[workers] = args.bags / wall
-                print(f'| {kind} | {workers or "in this process"} | {wall:.1f} | {args.bags / wall:.2f} | '
-                      f'{compute:.1f} | {args.bags / compute:.2f} |')
-            print(f'{kind}: 2 workers / 1 worker, whole process: {rates[2] / rates[1]:.2f}x')
+                compute = float(re.search(r' in ([0-9.]+) s', out).group(1))  # type: ignore[union-attr]
+                started = re.search(r'\(([0-9.]+) s of it starting them\)', out)
+                start_s = float(started.group(1)) if started else 0.0
+                whole[workers], rows[workers] = args.bags / wall, args.bags / (compute - start_s)
+                print(f'| {kind} | {workers or "in this process"} | {wall:.1f} | {whole[workers]:.2f} | '
+                      f'{start_s:.1f} | {compute - start_s:.1f} | {rows[workers]:.2f} |')
+            print(f'{kind}: 2 workers / 1 worker: whole process {whole[2] / whole[1]:.2f}x, '
+                  f'rows alone {rows[2] / rows[1]:.2f}x')
     return 0
 
 

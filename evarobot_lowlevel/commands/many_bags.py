@@ -58,7 +58,8 @@ def run_table(kind: str, args: argparse.Namespace, options: object = None, other
     with replacing([output]):
         write_table(kind, rows, out)
     errors = sum(1 for r in rows if r['error'] is not None)
-    where = 'in this process' if in_process else f'on {info["workers"]} workers'
+    where = ('in this process' if in_process else
+             f'on {info["workers"]} workers ({info["start_s"]:.1f} s of it starting them)')
     print(f'{kind}: {len(rows)} bags ({errors} unreadable) in {info["compute_s"]:.1f} s {where}')
     print(f'  {out / TABLE}\n  {out / SUMMARY}')
     sys.stdout.flush()

@@ -63,6 +63,16 @@ def bag_row(kind: str, path: str, shown: str, options: EstimateOptions | None) -
     return {'bag': shown, 'error': error, **{name: row.get(name) for name in names}}
 
 
+def import_for(kind: str) -> None:
+    """Import the modules a row of `kind` needs (on a worker, before its first task)."""
+    if kind == 'analyze':
+        import evarobot_lowlevel.analysis.report  # noqa: F401
+    else:
+        import evarobot_lowlevel.model_check.report  # noqa: F401
+        import evarobot_lowlevel.replay.checks  # noqa: F401
+        import evarobot_lowlevel.replay.estimate  # noqa: F401
+
+
 def error_row(kind: str, shown: str, error: str) -> dict[str, Any]:
     """A row that holds only an error."""
     return {'bag': shown, 'error': _one_line(error), **dict.fromkeys(_ROWS[kind][0])}
@@ -107,8 +117,10 @@ def _on_dask(kind: str, absolute: list[str], bags: Sequence[str], options: Estim
     """Submit one task per bag; hand each row to `done` as it comes back."""
     import distributed
 
+    start = time.perf_counter()
     with dask_client(scheduler, workers or local_workers(len(bags))) as client:
-        info = {'workers': len(client.scheduler_info().get('workers', {}))}
+        client.run(import_for, kind)  # every worker imports what a row needs before the first task
+        info = {'workers': len(client.scheduler_info().get('workers', {})), 'start_s': time.perf_counter() - start}
         futures = [client.submit(bag_row, kind, path, shown, options, pure=False, retries=2)
                    for path, shown in zip(absolute, bags)]
         index = {f.key: i for i, f in enumerate(futures)}
