@@ -74,8 +74,9 @@ def _check_rows(rows: list[dict[str, object]], fleet: Path, kind: str) -> None:
 
 @pytest.mark.timeout(400)
 def test_in_process_equals_a_real_scheduler_with_two_workers(fleet: Path, tmp_path: Path, capsys) -> None:
-    """Both commands over a folder of bags plus a missing one: the same table, bit for bit, in this process and
-    on a `dask scheduler` with two `dask worker` processes; the progress line on stderr."""
+    """Both commands over a folder of bags plus a missing one: the same table, bit for bit, in this process, on
+    a `dask scheduler` with two `dask worker` processes and (analyze) on the default embedded LocalCluster;
+    the progress line on stderr."""
     inputs = [fleet, fleet / 'missing']
     env = ros_env(free_domain())
     local = {}
@@ -99,6 +100,10 @@ def test_in_process_equals_a_real_scheduler_with_two_workers(fleet: Path, tmp_pa
             assert (out / '.evarobot-output').is_file()
     finally:
         cluster.stop()
+    embedded = tmp_path / 'analyze_embedded'  # the default for many bags: a LocalCluster sized to the machine
+    assert main(['analyze', *map(str, inputs), '--out', str(embedded), '--no-progress']) == 0
+    assert ' workers (' in capsys.readouterr().out
+    assert (embedded / 'bags.parquet').read_bytes() == (local['analyze'] / 'bags.parquet').read_bytes()
     summary = (local['estimate'] / 'summary.md').read_text()
     assert summary.count('\n| ') == 1 + 6 and 'no such file or folder' in summary
 
