@@ -56,7 +56,7 @@ def _rows(out: Path) -> list[dict[str, object]]:
     return pq.read_table(out / 'bags.parquet').to_pylist()
 
 
-def _check_rows(rows: list[dict[str, object]], fleet: Path, kind: str) -> None:
+def _check_rows(rows: list[dict[str, object]], kind: str) -> None:
     """Input order, three good rows with the simulated payloads, two one-line error rows, a missing bag."""
     names = [Path(str(r['bag'])).name for r in rows]
     assert names == ['b0', 'b1', 'b2', 'c_truncated', 'd_garbage', 'missing']
@@ -84,7 +84,7 @@ def test_in_process_equals_a_real_scheduler_with_two_workers(fleet: Path, tmp_pa
         out = tmp_path / f'{kind}_here'
         assert main([kind, *map(str, inputs), '--out', str(out), '--workers', '0', '--no-progress']) == 0
         assert f'{kind}: 6 bags (3 unreadable)' in capsys.readouterr().out
-        _check_rows(_rows(out), fleet, kind)
+        _check_rows(_rows(out), kind)
         local[kind] = out
     cluster = Cluster(tmp_path, env)
     try:
