@@ -15,6 +15,11 @@ calibrated; then the paper's run (payload 5 kg, figure eight, 60 s, seed + 1000)
 plant.* value set to the truth) with the model of config/evarobot.yaml (before) and with the calibrated
 params file (after), with and without effort: mean payload error from 20 s and the 95 % interval's
 time-coverage, over the seeds.
+
+--targets C [--runs-per R]: issue 29's after-calibration targets. Per row C calibration bags as above, each
+calibrated model estimating R runs of the same plant (payloads 0 / 5 / 10 kg in turn, held-out seeds), with
+and without effort: runs whose payload stays within +-0.5 kg from 20 s, J_t within 20 % at 60 s, the 95 %
+interval's time-coverage pooled over the runs, and tracking RMS against the nominal robot's on the same seed.
 """
 
 from __future__ import annotations
@@ -150,6 +155,66 @@ def after(seeds: int, folder: Path, markdown: bool) -> None:
             sys.stdout.flush()
 
 
+def _scores(scenarios: list) -> dict[str, np.ndarray]:  # noqa: ANN001 - Scenarios
+    """Per run of one batch: all samples within +-0.5 kg from 20 s, J_t within 20 % at the end, the 95 %
+    interval's hits and samples from 20 s, tracking RMS (m)."""
+    from evarobot_lowlevel.sim.batch import simulate_batch
+
+    batch = simulate_batch(scenarios)
+    within, jt, hits, samples = [], [], [], []
+    for sc, e, truth in zip(scenarios, batch.estimates, batch.true_inertia):
+        late = e.time_s >= 20.0
+        d = e.payload_kg[late] - sc.payload.mass_kg
+        within.append(bool(np.all(np.abs(d) <= 0.5)))
+        jt.append(abs(e.inertia_kg_m2[-1] / truth[-1].inertia_kg_m2 - 1.0) <= 0.2)
+        hits.append(int(np.sum(np.abs(d) <= 1.96 * e.mass_std_kg[late])))
+        samples.append(int(np.sum(late)))
+    return {'within': np.array(within), 'jt': np.array(jt), 'hits': np.array(hits), 'samples': np.array(samples),
+            'rms': np.asarray(batch.tracking_rms_m)}
+
+
+def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool) -> None:
+    """Issue 29's after-calibration targets: per row `calibrations` calibration bags, each model estimating
+    `runs_per` runs (payloads 0 / 5 / 10 kg in turn, held-out seeds), with and without effort."""
+    from evarobot_lowlevel.calibration.output import params_yaml
+    from evarobot_lowlevel.sim.params import load_scenario
+
+    n = calibrations * runs_per
+    print(f'{calibrations} calibration bags per row (seeds {FIRST_SEED}..), each model on {runs_per} runs: {n} runs '
+          f'per row, payloads 0/5/10 kg, 60 s, seeds {FIRST_SEED + 2000}..{FIRST_SEED + 2000 + n - 1}')
+    head = ('row', 'effort', 'within ±0.5 kg from 20 s (≥ 95)', 'J_t within ±20 % at 60 s', 'coverage (90–99 %)',
+            'tracking RMS / nominal robot (≤ 1.2): median, max', 'before: within ±0.5 kg')
+    print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
+    for name, overrides in ROWS:
+        if name not in AFTER_ROWS:
+            continue
+        truth = {**TRUTH_KEYS, **overrides}
+        runs: dict[bool, tuple[list, list, list]] = {True: ([], [], []), False: ([], [], [])}
+        for c in range(calibrations):
+            sc = NOMINAL.with_overrides({**CALIBRATION_EIGHT, **overrides, 'disturbance.seed': FIRST_SEED + c})
+            bag = folder / f'targets_{len(list(folder.iterdir()))}'
+            write_sim_bag_streaming(bag, sc)
+            params = bag.with_suffix('.yaml')
+            params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
+            calibrated = load_scenario(params)
+            for r in range(runs_per):
+                i = c * runs_per + r
+                for effort in (True, False):
+                    test = {'payload.mass_kg': (0.0, 5.0, 10.0)[i % 3], 'disturbance.seed': FIRST_SEED + 2000 + i,
+                            'joint_states.effort': effort}
+                    runs[effort][0].append(NOMINAL.with_overrides({**truth, **test}))
+                    runs[effort][1].append(calibrated.with_overrides({**truth, **test}))
+                    runs[effort][2].append(NOMINAL.with_overrides(test))
+        for effort, (before, after_, nominal) in runs.items():
+            b, a, nom = _scores(before), _scores(after_), _scores(nominal)
+            ratio = a['rms'] / nom['rms']
+            cells = (name, 'yes' if effort else 'no', f'{int(a["within"].sum())}/{n}', f'{int(a["jt"].sum())}/{n}',
+                     f'{100 * a["hits"].sum() / a["samples"].sum():.1f} %',
+                     f'{np.median(ratio):.3f}, {ratio.max():.3f}', f'{int(b["within"].sum())}/{n}')
+            print(('| ' + ' | '.join(cells) + ' |') if markdown else ' ; '.join(cells))
+            sys.stdout.flush()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -159,7 +224,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--paper-eight', action='store_true', help="the paper's 60 s eight (6 m) instead of the "
                         'calibration eight (four 15 s eights of 1.5 m)')
     parser.add_argument('--after', action='store_true', help='the estimator before and after calibration (see above)')
+    parser.add_argument('--targets', type=int, metavar='CALIBRATIONS', default=0,
+                        help="issue 29's after-calibration targets with this many calibration bags per row, "
+                        'each model on --runs-per runs')
+    parser.add_argument('--runs-per', type=int, default=10, help='runs per calibrated model with --targets')
     args = parser.parse_args(argv)
+    if args.targets:
+        with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
+            after_targets(args.targets, args.runs_per, Path(tmp), args.markdown)
+        return 0
     if args.after:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
             after(args.seeds, Path(tmp), args.markdown)
