@@ -321,12 +321,16 @@ def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
     recorder.send_signal(signal.SIGINT)
     recorder.wait(timeout=10)
     js = read_bag(bag, ['/joint_states']).topics['/joint_states']
-    # The recorder subscribed before the probe: every plant sample the probe received up to the recorder's
-    # last one is in the bag, at its stamp. What was still queued for the recorder when SIGINT came (a loaded
-    # machine: a few hundred ms) is after its last sample. The plant's stamps are whole steps (1 ms); the
-    # forger's are half a step off, and those on no clock of the graph are logged at their arrival.
+    # Every plant sample the probe received between the recorder's first and last one is in the bag, at its
+    # stamp. Before its first: DDS matched the plant's writer with the probe's reader first (72 ms of samples
+    # in 1 of 20 runs), and a reader gets nothing from before its match. After its last: what was still
+    # queued for the recorder when SIGINT came (a loaded machine: a few hundred ms). The plant's stamps are
+    # whole steps (1 ms); the forger's are half a step off, and those on no clock of the graph are logged at
+    # their arrival.
     recorded = set(js.t_ns.tolist())
     assert len(recorded) > 1000, js.count
-    seen = [stamp for stamp, _ in view.js if stamp <= max(recorded) and stamp % 1_000_000 == 0]
+    first, last = min(recorded), max(recorded)
+    assert first < 1_000_000_000, f'the recorder missed the first {first / 1e9:.3f} s'
+    seen = [stamp for stamp, _ in view.js if first <= stamp <= last and stamp % 1_000_000 == 0]
     missing = [stamp for stamp in seen if stamp not in recorded]
     assert len(seen) > 1000 and not missing, (len(seen), len(missing), missing[:5], nodes.log('recorder_node')[-2000:])
