@@ -79,6 +79,7 @@
       angular_max_acceleration_radps2: 6.0  # dw/dt upper limit (rad/s^2, range [0.0, 1000.0])
       angular_min_acceleration_radps2: -6.0  # dw/dt lower limit (rad/s^2, range [-1000.0, 0.0])
     trajectory:  # Which reference and its shape; the eight is x0 + A sin(2 pi t/T), y0 + A sin(4 pi t/T)
+      # reference shape
       kind: eight  # reference shape (one of eight|circle|line)
       x0_m: 1.0  # start x (paper: 1 m) (m, range [-10000.0, 10000.0])
       y0_m: 1.0  # start y (paper: 1 m) (m, range [-10000.0, 10000.0])
@@ -87,9 +88,19 @@
       radius_m: 3.0  # circle: radius (m, range [0.01, 1000.0])
       speed_mps: 1.0  # circle and line: speed (m/s, range [0.0, 10.0])
       heading_rad: 0.0  # circle and line: initial heading (rad, range [-3.141592653589793, 3.141592653589793])
+      # time scaling
       time_scaling: auto  # auto = slow the reference down in time until the limits and the motors allow it; off = keep it and warn (one of auto|off)
       limit_margin: 0.95  # share of each velocity and acceleration limit the reference may use (range [0.05, 1.0])
       voltage_margin: 0.8  # share of the supply voltage the reference may need; the rest is left for the PI (range [0.05, 1.0])
+      # excitation on demand (trajectory/excitation.py)
+      excitation: 'off'  # a small multisine added to v_ref and w_ref for the estimator (trajectory/excitation.py): off; always; auto = while the payload std is above estimator.target_payload_std_kg or a change is being confirmed, fading out after (one of off|always|auto)
+      excitation_type: multisine  # excitation signal: sines at fixed frequencies, Schroeder phases (one of multisine)
+      excitation_v_mps: 0.03  # excitation: peak added to v_ref (m/s, range [0.0, 1.0])
+      excitation_w_radps: 0.1  # excitation: peak added to w_ref (rad/s, range [0.0, 3.0])
+      excitation_band_low_hz: 2.0  # excitation: lowest frequency (the band the wheel loop follows) (Hz, range [0.01, 100.0])
+      excitation_band_high_hz: 4.0  # excitation: highest frequency (Hz, range [0.01, 100.0])
+      excitation_components: 4  # excitation: sines per channel (v, w) (range [1, 8])
+      excitation_fade_s: 2.0  # excitation auto: time constant of the fade-out once the estimate is good (s, range [0.001, 10000.0])
     estimator:  # Mode and tuning of the payload/inertia estimator (Sec. III; robust mode in README)
       # mode
       mode: robust  # paper = RLS of eq. (20)-(26); robust = instrumental variables (one of robust|paper)
@@ -128,6 +139,8 @@
       # input and output
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are (s, range [0.0, 100.0])
       publish_rate_hz: 50.0  # estimate topics rate (node and bags) (Hz, range [0.1, 1000.0])
+      # excitation on demand (trajectory.excitation auto)
+      target_payload_std_kg: 0.15  # trajectory.excitation auto: the excitation is on while the payload std is above this (or a change is being confirmed) (kg, range [0.0, 100.0])
     sim:  # Timing of a run
       control_period_s: 0.001  # controller and plant period (paper: 1 ms) (s, range [1e-05, 0.1])
       duration_s: 60.0  # length of the run (paper: 60 s) (s, range [0.001, 3600.0])

@@ -41,6 +41,13 @@ GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ('robust mode: change test and candidates', ('change_',)),
         ('robust mode: drift check and drift alarm', ('drift_',)),
         ('input and output', ('stamp_filter_s', 'publish_rate_hz')),
+        ('excitation on demand (trajectory.excitation auto)', ('target_payload_std_kg',)),
+    ),
+    'trajectory': (
+        ('reference shape', ('kind', 'x0_m', 'y0_m', 'amplitude_m', 'period_s', 'radius_m', 'speed_mps',
+                             'heading_rad')),
+        ('time scaling', ('time_scaling', 'limit_margin', 'voltage_margin')),
+        ('excitation on demand (trajectory/excitation.py)', ('excitation',)),
     ),
     'controller': (
         ('PI and anti-windup', ('kp_', 'ki_', 'anti_windup', 'tracking_time_s')),

@@ -27,6 +27,7 @@ FAMILIES: tuple[tuple[str, str], ...] = (
     ('evarobot_lowlevel.estimation.robust.layout', 'EQUATION'),
     ('evarobot_lowlevel.estimation.robust.layout', 'CONFIG'),
     ('evarobot_lowlevel.estimation.paper', 'PAPER'),
+    ('evarobot_lowlevel.trajectory.excitation', 'CONSTANTS'),
 )
 
 

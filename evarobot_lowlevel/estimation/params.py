@@ -69,3 +69,5 @@ class EstimatorParams(Parameters):
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')
+    target_payload_std_kg: float = param(0.15, 0.0, 100.0, 'trajectory.excitation auto: the excitation is on while '
+                                         'the payload std is above this (or a change is being confirmed)')

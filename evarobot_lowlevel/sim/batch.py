@@ -15,7 +15,9 @@ from evarobot_lowlevel.sim.run import estimate_log, extract_snapshots, mode_code
 
 @dataclasses.dataclass
 class BatchResult:
-    """Per robot: its scenario, estimate log, truth segments, tracking RMS and max (m), saturated share."""
+    """Per robot: its scenario, estimate log, truth segments, tracking RMS and max (m), saturated share; the
+    excitation's time with its gate over 0.5 and the gate's integral (s), the tracking RMS over that time (m,
+    NaN when never)."""
 
     scenarios: list[Scenario]
     estimates: list[EstimateLog]
@@ -23,6 +25,9 @@ class BatchResult:
     tracking_rms_m: np.ndarray
     tracking_max_m: np.ndarray
     saturated_share: np.ndarray
+    excitation_active_s: np.ndarray
+    excitation_gate_integral_s: np.ndarray
+    tracking_rms_excited_m: np.ndarray
     reference_time_stretch: float = 1.0
 
 
@@ -78,9 +83,14 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
         phys, extra = extract_snapshots(first.estimator, model, est_log[i])
         estimates.append(estimate_log(first.estimator.mode, times, phys, extra))
     samples = p0.steps + 1
+    active = summary[:, sk.S_EXC_STEPS]
+    with np.errstate(invalid='ignore', divide='ignore'):
+        rms_excited = np.where(active > 0, np.sqrt(summary[:, sk.S_EXC_SUMSQ] / np.maximum(active, 1.0)), np.nan)
     return BatchResult(
         scenarios=scenarios, estimates=estimates, true_inertia=[p.truth for p in preps],
         tracking_rms_m=np.sqrt(summary[:, sk.S_SUMSQ] / samples), tracking_max_m=summary[:, sk.S_MAXERR],
         saturated_share=summary[:, sk.S_SAT] / max(p0.steps, 1),
+        excitation_active_s=active * period, excitation_gate_integral_s=summary[:, sk.S_GATE_SUM] * period,
+        tracking_rms_excited_m=rms_excited,
         reference_time_stretch=p0.reference_check.stretch,
     )

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.kernels import CS_MEFF
 from evarobot_lowlevel.estimation.extract import md_of_both
@@ -22,7 +22,8 @@ from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_P, PS_SSE_V, PS_SSE_W, PS_THETA
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
-from evarobot_lowlevel.estimation.robust.layout import BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
+from evarobot_lowlevel.estimation.robust.layout import BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
+from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_TARGET_STD
 
 # Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
 # feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
@@ -129,3 +130,35 @@ def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.n
                             paper)
     else:
         ff.adapt_values(fa, fac, cs, CS_MEFF, math.nan, math.nan, math.nan, dt)
+
+
+@cold_kernel  # at the diagnostics rate only: not inlined into the 1 kHz loop
+def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
+                      rc: np.ndarray, em: np.ndarray, xc: np.ndarray, work: np.ndarray) -> bool:
+    """auto: whether the estimate wants the excitation (no physical estimate, a payload std of 0 (no data
+    yet: paper mode's at the start) or over the target, or a change candidate open); `work`: EO_SIZE scratch."""
+    ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, True, work)
+    std = work[EO_STD]
+    return not ok or not 0.0 < std <= xc[XC_TARGET_STD] or (not paper and bs[BS_CAND] > 0.0)
+
+
+@kernel
+def excitation_gate(k: int, gate: float, want: bool, xc: np.ndarray, paper: bool, ps: np.ndarray, bs: np.ndarray,
+                    esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, em: np.ndarray,
+                    work: np.ndarray) -> tuple[float, bool]:
+    """The excitation's gate at step k and whether the estimate wants it (trajectory/excitation.py).
+
+    always: 1. auto: the wish (`excitation_wanted`) is renewed at the diagnostics rate, what the live
+    controller learns from /diagnostics; the gate is 1 while wished, else it fades by XC_DECAY a step
+    and is 0 below XC_GATE_FLOOR.
+    """
+    if xc[XC_MODE] == 1.0:
+        return 1.0, True
+    if k % int(em[EM_DIAG_EVERY]) == 0:
+        want = excitation_wanted(paper, ps, bs, esv, esw, rc, em, xc, work)
+    if want:
+        return 1.0, True
+    if gate <= 0.0:
+        return 0.0, False
+    gate *= xc[XC_DECAY]
+    return (gate if gate >= XC_GATE_FLOOR else 0.0), False

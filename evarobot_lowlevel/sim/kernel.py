@@ -14,15 +14,18 @@ from evarobot_lowlevel.estimation.robust.layout import BS_SIZE, ES_SNAP
 from evarobot_lowlevel.estimation.stamps import clock_step
 from evarobot_lowlevel.model import kernels as mk
 from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
-from evarobot_lowlevel.sim.feed import EM_EVERY, EM_ON, EO_SIZE, feed_adaptive
-from evarobot_lowlevel.trajectory import reference
+from evarobot_lowlevel.sim.feed import EM_EVERY, EM_ON, EO_SIZE, excitation_gate, feed_adaptive
+from evarobot_lowlevel.trajectory import TC_SIZE, reference
+from evarobot_lowlevel.trajectory.excitation import XC_MODE, excite
 
 MODE_PAPER, MODE_ROBUST = 0, 1
 # Per-step log columns.
-L_POS, L_VEL, L_EFF, L_VOLT, L_CMD, L_REF, L_TRUE, L_ODOM = 0, 2, 4, 6, 8, 10, 13, 18
-L_SIZE = 23
-# Summary columns (batch mode).
-S_SUMSQ, S_MAXERR, S_SAT, S_SIZE = 0, 1, 2, 3
+L_POS, L_VEL, L_EFF, L_VOLT, L_CMD, L_REF, L_TRUE, L_ODOM, L_GATE = 0, 2, 4, 6, 8, 10, 13, 18, 23
+L_SIZE = 24
+# Summary columns (batch mode): tracking error squared summed, its maximum, saturated steps; the
+# excitation's steps with the gate over 0.5, the tracking error squared summed over them, the gate summed.
+S_SUMSQ, S_MAXERR, S_SAT, S_EXC_STEPS, S_EXC_SUMSQ, S_GATE_SUM = 0, 1, 2, 3, 4, 5
+S_SIZE = 6
 # joint_states constants: nominal sample period, effort published (1/0), torque per volt and per wheel
 # speed of the motor model (eq. 1-3, for no effort), the estimator model's nominal period, the gains of
 # its stamp clock tracker (estimation.stamps).
@@ -36,11 +39,13 @@ J_SIZE = 9
 # [right, left], the joint_states sampler (next sample, its step), the estimator's clock tracker (a sample
 # taken yet, first stamp, time and period estimates), the wheel speeds of the last used sample, the
 # voltage accumulators since it, the snapshot countdown, the disturbance sample index and the time of the
-# next, and the adaptive feed's scratch (EO_SIZE).
+# next, the adaptive feed's scratch (EO_SIZE), the excitation's gate and whether the estimate wants it.
 (LP_SEG, LP_NEXT_CHANGE, LP_OD, LP_E_R, LP_E_L, LP_JS_J, LP_JS_NEXT, LP_HAVE_SAMPLE, LP_FIRST_STAMP, LP_T_HAT,
  LP_PERIOD_HAT, LP_PREV_VEL_L, LP_PREV_VEL_R, LP_ACC_L, LP_ACC_R, LP_ACC_N, LP_SNAP_IN, LP_DIST_J,
  LP_NEXT_DIST_T, LP_FEED) = (0, 1, 2, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23)
-LP_SIZE = LP_FEED + EO_SIZE
+LP_GATE = LP_FEED + EO_SIZE
+LP_EXC_WANT = LP_GATE + 1
+LP_SIZE = LP_EXC_WANT + 1
 
 
 @kernel
@@ -106,6 +111,10 @@ def simulate_steps(
     state, v and w included, is kept, as `Plant.set_payload` does).
 
     fa, fac, em: adaptive feedforward state, its constants and the estimate feed (sim/feed.py).
+
+    Excitation (trajectory/excitation.py): its constants follow the reference's in `tc` (from TC_SIZE);
+    with a gate above 0 (sim/feed.py `excitation_gate`) it is added to v_ref and w_ref, for the
+    controller and for the reference the estimator pairs with a sample alike. Off, nothing is computed.
     """
     n_steps, k_start, k_stop = steps
     k_stop = min(k_stop, n_steps + 1)
@@ -137,6 +146,10 @@ def simulate_steps(
     adaptive = em[EM_ON] != 0.0
     feed_every = int(em[EM_EVERY])
     feed_out = loop[LP_FEED : LP_FEED + EO_SIZE].copy()
+    xc = tc[TC_SIZE:]
+    excitation = xc.shape[0] > 0 and xc[XC_MODE] != 0.0
+    gate, exc_want = loop[LP_GATE], loop[LP_EXC_WANT] != 0.0
+    exc_work = np.empty(EO_SIZE)
     for k in range(k_start, k_stop):
         if k == next_change:
             seg += 1
@@ -144,6 +157,11 @@ def simulate_steps(
             next_change = change_steps[seg] if seg < change_steps.shape[0] else n_steps + 1
         t = k * h
         xr, yr, yawr, vr, wr = reference(t, tc)
+        if excitation:
+            gate, exc_want = excitation_gate(k, gate, exc_want, xc, mode == MODE_PAPER, ps, bs, esv, esw, rc, em,
+                                             exc_work)
+            if gate > 0.0:
+                vr, wr = excite(t, vr, wr, gate, xc)
         vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
         eff_l, eff_r = meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]
         v_m = 0.5 * r * (vel_r + vel_l)
@@ -153,7 +171,10 @@ def simulate_steps(
             stamp = t + jitter[js_j]
             vr_s, wr_s = vr, wr
             if stamp != t:  # the cmd_vel of the stamp, as estimator_node pairs them
-                _, _, _, vr_s, wr_s = reference(max(math.floor(stamp / h + 1e-9), 0.0) * h, tc)
+                t_s = max(math.floor(stamp / h + 1e-9), 0.0) * h
+                _, _, _, vr_s, wr_s = reference(t_s, tc)
+                if gate > 0.0:
+                    vr_s, wr_s = excite(t_s, vr_s, wr_s, gate, xc)
             if effort:
                 tau_l, tau_r = eff_l, eff_r
             else:
@@ -198,6 +219,11 @@ def simulate_steps(
         summary[S_SUMSQ] += err2
         if err2 > summary[S_MAXERR]:
             summary[S_MAXERR] = err2  # squared until the end
+        if excitation:
+            summary[S_GATE_SUM] += gate
+            if gate > 0.5:
+                summary[S_EXC_STEPS] += 1.0
+                summary[S_EXC_SUMSQ] += err2
         if k < n_steps:
             cmd_r, cmd_l, _, _ = ck.control_step(vr, wr, vel_r, vel_l, cs, cc, lc)
             w_r, w_l = mk.wheel_speeds(state[3], state[4], pc)
@@ -224,6 +250,7 @@ def simulate_steps(
                 row[L_TRUE + i] = state[i]
             row[L_ODOM], row[L_ODOM + 1], row[L_ODOM + 2] = od[OD_X], od[OD_Y], od[OD_YAW]
             row[L_ODOM + 3], row[L_ODOM + 4] = v_m, w_m
+            row[L_GATE] = gate
         if k < n_steps:
             while t >= next_dist_t - 1e-9 * dist_sample_s:  # held sample j covers [j Ts, (j+1) Ts)
                 dist_j += 1
@@ -240,6 +267,7 @@ def simulate_steps(
     loop[LP_PREV_VEL_L], loop[LP_PREV_VEL_R] = prev_vel_l, prev_vel_r
     loop[LP_ACC_L], loop[LP_ACC_R], loop[LP_ACC_N] = acc_l, acc_r, acc_n
     loop[LP_SNAP_IN], loop[LP_DIST_J], loop[LP_NEXT_DIST_T] = snap_in, dist_j, next_dist_t
+    loop[LP_GATE], loop[LP_EXC_WANT] = gate, 1.0 if exc_want else 0.0
     if k_start < k_stop and k_stop == n_steps + 1:
         summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 

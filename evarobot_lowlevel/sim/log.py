@@ -70,6 +70,8 @@ class SimLog:
     # One row per joint_states sample as published (sim.kernel J_* columns: stamp s, position, velocity,
     # effort, mean voltage since the previous sample), or None: every step is a sample.
     joint_states: Array | None = None
+    # (N,) the excitation's gate in [0, 1] at each step (trajectory/excitation.py), or None: not recorded.
+    excitation_gate: Array | None = None
 
     @property
     def steps(self) -> int:

@@ -31,6 +31,7 @@ from evarobot_lowlevel.sim.feed import estimate_model
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.trajectory import reference
+from evarobot_lowlevel.trajectory.excitation import excitation_constants
 from evarobot_lowlevel.trajectory.scaling import Feasibility, scaled_trajectory
 
 Array = NDArray[np.float64]
@@ -69,7 +70,8 @@ def prepare(scenario: Scenario) -> Prepared:
     steps = int(round(scenario.sim.duration_s / period))
     plant = scenario.plant()
     traj, check = scaled_trajectory(scenario)
-    tc = traj.tc
+    tc = np.concatenate([traj.tc, excitation_constants(scenario.trajectory, scenario.limits,
+                                                       scenario.estimator.target_payload_std_kg, period)])
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
     pc, change_steps, truth = payload_schedule(scenario, steps)
@@ -279,7 +281,7 @@ def build_log(scenario: Scenario, prep: Prepared, est_log: Array, step_log: Arra
         joint_effort_nm=cols[:, sk.L_EFF : sk.L_EFF + 2], voltage_v=cols[:, sk.L_VOLT : sk.L_VOLT + 2],
         cmd_vel=cols[:, sk.L_CMD : sk.L_CMD + 2], ref_pose=cols[:, sk.L_REF : sk.L_REF + 3],
         true_state=cols[:, sk.L_TRUE : sk.L_TRUE + 5], odom=cols[:, sk.L_ODOM : sk.L_ODOM + 5],
-        estimates=estimates, true_inertia=truth,
+        estimates=estimates, true_inertia=truth, excitation_gate=cols[:, sk.L_GATE],
         scenario={'summary_raw': summary.tolist(), 'steps': prep.steps, **scenario.to_flat(),
                   'reference_time_stretch': prep.reference_check.stretch,
                   'reference_warning': prep.reference_check.message()},

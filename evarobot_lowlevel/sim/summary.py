@@ -48,6 +48,24 @@ def payload_figures(est: EstimateLog, truth: list[TrueInertia]) -> dict[str, Any
     }
 
 
+EXCITED = 0.5  # the excitation counts as active while its gate is over this
+
+
+def excitation_figures(log: SimLog, err: np.ndarray) -> dict[str, Any]:
+    """The excitation's mode, time active (gate over EXCITED) and the gate's integral (s), and the tracking RMS
+    while active and otherwise (m, NaN for no such step): what batch mode's summary counts too."""
+    gate = log.excitation_gate if log.excitation_gate is not None else np.zeros(len(err))
+    on = gate > EXCITED
+    rms = lambda e: float(math.sqrt(np.mean(e**2))) if len(e) else math.nan  # noqa: E731
+    return {
+        'excitation': str(log.scenario.get('trajectory.excitation', 'off')),
+        'excitation_active_s': float(np.count_nonzero(on) * log.period_s),
+        'excitation_gate_integral_s': float(np.sum(gate) * log.period_s),
+        'tracking_rms_excited_m': rms(err[on]),
+        'tracking_rms_quiet_m': rms(err[~on]),
+    }
+
+
 def sensors(log: SimLog) -> dict[str, Any]:
     """The estimator's input (sensor_report) of the run's scenario."""
     from evarobot_lowlevel.estimation.sensors import sensor_report
@@ -91,6 +109,7 @@ def summarise(log: SimLog, supply_v: float) -> dict[str, Any]:
         'peak_voltage_v': float(np.max(np.abs(log.voltage_v))) if len(log.voltage_v) else math.nan,
         'saturated_share': float(np.mean(np.any(np.abs(log.voltage_v) >= 0.999 * supply_v, axis=1)))
         if len(log.voltage_v) else math.nan,
+        **excitation_figures(log, err),
         'final_pose': [float(v) for v in log.true_state[-1, :3]] if len(log.true_state) else [],
         'reference_time_stretch': float(log.scenario.get('reference_time_stretch', 1.0)),  # 1.0 = unchanged
         'reference_warning': str(log.scenario.get('reference_warning', '')),
@@ -119,5 +138,8 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  tracking  RMS {1000 * s['tracking_rms_m']:.2f} mm, max {1000 * s['tracking_max_m']:.2f} mm; "
         f"peak voltage {s['peak_voltage_v']:.2f} V, saturated {100 * s['saturated_share']:.2f} % of steps",
         *extra,
-    ] + ([f"  reference time stretch {s['reference_time_stretch']:.3f}"]
+    ] + ([f"  excitation {s['excitation']}: active {s['excitation_active_s']:.1f} s (gate > {EXCITED}; gate integral "
+          f"{s['excitation_gate_integral_s']:.1f} s), tracking RMS {1000 * s['tracking_rms_excited_m']:.2f} mm while "
+          f"active, {1000 * s['tracking_rms_quiet_m']:.2f} mm otherwise"]
+         if s.get('excitation', 'off') != 'off' else []) + ([f"  reference time stretch {s['reference_time_stretch']:.3f}"]
          if s.get('reference_time_stretch', 1.0) != 1.0 else []))

@@ -13,7 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.parameters import Parameters, param
+from evarobot_lowlevel.trajectory.excitation import EXCITATION_MODES, XC_MAX_COMPONENTS
 
 KINDS = ('eight', 'circle', 'line')
 TC_KIND, TC_X0, TC_Y0, TC_A, TC_T, TC_RADIUS, TC_SPEED, TC_HEADING, TC_SCALE = range(9)
@@ -39,12 +41,31 @@ class TrajectoryParams(Parameters):
                                 'may use')
     voltage_margin: float = param(0.8, 0.05, 1.0, 'share of the supply voltage the reference may need; the '
                                   'rest is left for the PI')
+    excitation: str = param('off', doc='a small multisine added to v_ref and w_ref for the estimator '
+                            '(trajectory/excitation.py): off; always; auto = while the payload std is above '
+                            'estimator.target_payload_std_kg or a change is being confirmed, fading out after',
+                            choices=EXCITATION_MODES)
+    excitation_type: str = param('multisine', doc='excitation signal: sines at fixed frequencies, Schroeder '
+                                 'phases', choices=('multisine',))
+    excitation_v_mps: float = param(0.03, 0.0, 1.0, 'excitation: peak added to v_ref')
+    excitation_w_radps: float = param(0.1, 0.0, 3.0, 'excitation: peak added to w_ref')
+    excitation_band_low_hz: float = param(2.0, 0.01, 100.0, 'excitation: lowest frequency (the band the wheel '
+                                          'loop follows)')
+    excitation_band_high_hz: float = param(4.0, 0.01, 100.0, 'excitation: highest frequency')
+    excitation_components: int = param(4, 1, XC_MAX_COMPONENTS, 'excitation: sines per channel (v, w)')
+    excitation_fade_s: float = param(2.0, 0.001, 1e4, 'excitation auto: time constant of the fade-out once the '
+                                     'estimate is good')
 
     def __post_init__(self) -> None:
-        """YAML 1.1 reads an unquoted `off` as false: take it as meant."""
+        """YAML 1.1 reads an unquoted `off` as false: take it as meant; the excitation band low <= high."""
         if self.time_scaling is False:
             object.__setattr__(self, 'time_scaling', 'off')
+        if self.excitation is False:
+            object.__setattr__(self, 'excitation', 'off')
         super().__post_init__()
+        if self.excitation_band_low_hz > self.excitation_band_high_hz:
+            raise ParameterError(f'trajectory.excitation_band_low_hz = {self.excitation_band_low_hz} is invalid: '
+                                 f'must be <= excitation_band_high_hz ({self.excitation_band_high_hz})')
 
 
 def trajectory_constants(params: TrajectoryParams, time_stretch: float = 1.0) -> NDArray[np.float64]:

@@ -81,7 +81,7 @@ def _live_log(run: Stepper, est: EstimateLog) -> SimLog:
         estimates=est, true_inertia=run.prep.truth, scenario={'joint_states.effort': run.scenario.joint_states.effort,
                   'controller.feedforward': run.scenario.controller.feedforward,
                   **{k: v for k, v in run.scenario.to_flat().items() if k.startswith(('robot.', 'payload.', 'encoder.', 'plant.', 'sim.'))}},
-        joint_states=run.js_log,
+        joint_states=run.js_log, excitation_gate=sl[:, sk.L_GATE],
     )
 
 
