@@ -1,0 +1,107 @@
+"""Excitation on demand (trajectory.excitation auto against off) on held-out seeds: accuracy, tracking cost, time on.
+
+Runs: seeds first_seed + i (held out: not the seeds the defaults were chosen on), payload 10 (i mod 11) / 10 kg,
+the default 60 s eight, robust estimator. Cases: disturbance.std_nm 0.1 and the default disturbance, each with
+the excitation off and auto, the same seed in both. Per row:
+* within: share of runs whose payload estimate is within +-0.5 kg of the truth at every 0.1 s sample from 20 s;
+* tracking RMS (mm) and, for auto, its difference to the same seed without excitation (mean, 95th percentile and
+  largest over the seeds; the target is at most +1.5 mm);
+* excitation_active_s (gate over 0.5) over the run, and the share of the run after 10 s it is active (the
+  target at the default disturbance is under 15 %);
+* the warm cost of one 60 s run with step logs (`simulate`), off and auto.
+Prints a Markdown table and the command. The defaults (100 seeds per row, 400 runs) take a few minutes warm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from evarobot_lowlevel.sim import kernel as sk
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import Stepper, simulate
+from evarobot_lowlevel.sim.summary import truth_at
+
+CASES = {'std 0.1 N m': {'disturbance.std_nm': 0.1}, 'default': {}}
+MODES = ('off', 'auto')
+WITHIN_KG = 0.5
+FROM_S = 20.0
+SAMPLE_S = 0.1
+AFTER_S = 10.0  # active share counted after this
+
+
+def one_run(sc: Scenario) -> dict[str, float]:
+    """One run: within +-0.5 kg at every 0.1 s sample from 20 s, tracking RMS (m), active s, active s after 10 s."""
+    run = Stepper(sc, log_steps=False)
+    run.advance(int(round(AFTER_S / sc.sim.control_period_s)))
+    active_before = run.summary[sk.S_EXC_STEPS]
+    run.advance(run.steps + 1)
+    log = run.log()
+    est = log.estimates
+    ticks = np.round(est.time_s / SAMPLE_S, 6)
+    mask = (est.time_s >= FROM_S - 1e-9) & (ticks == np.round(ticks))
+    err = np.abs(est.payload_kg[mask] - truth_at(log.true_inertia, est.time_s[mask]))
+    h = sc.sim.control_period_s
+    return {'within': float(np.all(err <= WITHIN_KG)), 'rms_m': float(np.sqrt(run.summary[sk.S_SUMSQ] / (run.steps + 1))),
+            'active_s': float(run.summary[sk.S_EXC_STEPS] * h),
+            'active_after_s': float((run.summary[sk.S_EXC_STEPS] - active_before) * h)}
+
+
+def warm_cost_s(mode: str, repeats: int = 3) -> float:
+    """Best wall time of one default 60 s run with step logs (compiled beforehand)."""
+    sc = Scenario().with_overrides({'trajectory.excitation': mode})
+    simulate(sc.with_overrides({'sim.duration_s': 0.1}))
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        simulate(sc)
+        best = min(best, time.perf_counter() - t0)
+    return float(best)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the cases, print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seeds', type=int, default=100, help='runs per row')
+    parser.add_argument('--first-seed', type=int, default=8000, help='first seed (held out)')
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    rows = []
+    for case, overrides in CASES.items():
+        res: dict[str, list[dict[str, float]]] = {}
+        for mode in MODES:
+            res[mode] = []
+            for i in range(args.seeds):
+                sc = Scenario().with_overrides({**overrides, 'trajectory.excitation': mode,
+                                                'disturbance.seed': args.first_seed + i,
+                                                'payload.mass_kg': 10.0 * (i % 11) / 10.0})
+                res[mode].append(one_run(sc))
+        base = np.array([r['rms_m'] for r in res['off']])
+        for mode in MODES:
+            rs = res[mode]
+            rms = np.array([r['rms_m'] for r in rs])
+            diff = 1e3 * (rms - base)
+            after = np.array([r['active_after_s'] for r in rs]) / (60.0 - AFTER_S)
+            rows.append((case, mode, len(rs), 100.0 * np.mean([r['within'] for r in rs]), 1e3 * np.mean(rms),
+                         '-' if mode == 'off' else f'{np.mean(diff):+.2f} / {np.percentile(diff, 95):+.2f} / '
+                         f'{np.max(diff):+.2f}',
+                         np.mean([r['active_s'] for r in rs]), 100.0 * np.mean(after), 100.0 * np.max(after)))
+    cost = {mode: warm_cost_s(mode) for mode in MODES}
+    print(f'`python bench/bench_excitation.py --seeds {args.seeds} --first-seed {args.first_seed}` '
+          f'(seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, payload 0-10 kg, 60 s eight, robust)\n')
+    print('| disturbance | excitation | runs | within +-0.5 kg from 20 s (% of runs) | tracking RMS (mm) | '
+          'RMS - off, same seed: mean / 95th pct / max (mm) | active (s) | active after 10 s: mean / max (%) |')
+    print('|---|---|---|---|---|---|---|---|')
+    for case, mode, n, within, rms, diff, active, after_mean, after_max in rows:
+        print(f'| {case} | {mode} | {n} | {within:.0f} | {rms:.3f} | {diff} | {active:.1f} | '
+              f'{after_mean:.1f} / {after_max:.1f} |')
+    print(f'\nOne 60 s run with step logs, warm: off {cost["off"]:.3f} s, auto {cost["auto"]:.3f} s. '
+          f'Bench wall time {time.perf_counter() - t0:.0f} s.')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

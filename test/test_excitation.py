@@ -1,0 +1,148 @@
+"""Excitation on demand (trajectory/excitation.py): off changes nothing, always adds the signal within the
+limits, auto switches on while the estimate needs it and fades out; batch and runs in pieces agree."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from evarobot_lowlevel.errors import ParameterError
+from evarobot_lowlevel.sim import kernel as sk
+from evarobot_lowlevel.sim.batch import simulate_batch
+from evarobot_lowlevel.sim.params import Scenario
+from evarobot_lowlevel.sim.run import Stepper, prepare, simulate
+from evarobot_lowlevel.sim.summary import summarise
+from evarobot_lowlevel.trajectory import TC_SIZE, TrajectoryParams, velocities
+from evarobot_lowlevel.trajectory.excitation import frequencies_hz, multisine
+
+BASE = {'sim.duration_s': 5.0, 'payload.mass_kg': 4.0, 'payload.changes': '3.0:7.0'}
+# Taken from the loop without excitation (before it existed), 5 s of BASE: final payload, its std and J_t,
+# the summary's tracking sums, a hash of the true state, cmd_vel and the payload estimate and std; batch
+# mode (seeds 1, 2): final payloads, tracking RMS and a hash of the estimates and tracking figures.
+BEFORE = {
+    'paper': ((24.89174140682126, 3.3670679682168703, 0.7643180711704223), '7a1eab59aa00138f',
+              (28.435392364968827, 31.98810423698253), (0.0013959584569795277, 0.0013899182062148021),
+              '93e41f73dd6edc66'),
+    'robust': ((7.42089801467438, 1.623097349256813, 0.2877999910495692), 'c47a7168d3984360',
+               (7.190642644592961, 6.362276400582436), (0.0013959584569795277, 0.0013899182062148021),
+               '239959c10e74714f'),
+}
+SUMS_BEFORE = [0.009926335900389256, 0.002922004842241147, 0.0]
+
+
+def digest(arrays: list) -> str:
+    """Short hash of float64 arrays, bit for bit."""
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes())
+    return h.hexdigest()[:16]
+
+
+def reference_velocities(sc: Scenario, times: np.ndarray) -> np.ndarray:
+    """(v, w) of the reference alone at `times`."""
+    return velocities(times, prepare(sc).tc[:TC_SIZE])
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize('mode', ['paper', 'robust'])
+def test_off_reproduces_the_loop_without_excitation_bit_for_bit(mode: str) -> None:
+    final, single_hash, batch_payload, batch_rms, batch_hash = BEFORE[mode]
+    sc = Scenario().with_overrides({**BASE, 'estimator.mode': mode})
+    assert sc.trajectory.excitation == 'off'  # the default
+    log = simulate(sc)
+    e = log.estimates
+    assert (float(e.payload_kg[-1]), float(e.mass_std_kg[-1]), float(e.inertia_kg_m2[-1])) == final
+    assert log.scenario['summary_raw'][:3] == SUMS_BEFORE
+    assert digest([log.true_state, log.cmd_vel, e.payload_kg, e.mass_std_kg]) == single_hash
+    assert not np.any(log.excitation_gate)
+    b = simulate_batch([sc.with_overrides({'disturbance.seed': s}) for s in (1, 2)])
+    assert tuple(float(x.payload_kg[-1]) for x in b.estimates) == batch_payload
+    assert tuple(float(x) for x in b.tracking_rms_m) == batch_rms
+    assert digest([x.payload_kg for x in b.estimates] + [b.tracking_rms_m, b.tracking_max_m]) == batch_hash
+    assert not np.any(b.excitation_active_s) and not np.any(b.excitation_gate_integral_s)
+
+
+@pytest.mark.timeout(60)
+def test_the_multisine_is_in_its_band_at_its_peak() -> None:
+    params = TrajectoryParams(excitation='always')
+    f_v, f_w = frequencies_hz(4, params.excitation_band_low_hz, params.excitation_band_high_hz)
+    assert f_v.min() == pytest.approx(2.0) and f_w.max() == pytest.approx(4.0)
+    assert not set(np.round(f_v, 9)) & set(np.round(f_w, 9))  # no shared frequency
+    xc = prepare(Scenario().with_overrides({'trajectory.excitation': 'always'})).tc[TC_SIZE:]
+    period = 1.0 / (f_w[1] - f_w[0]) * 2.0  # the channels' common period
+    ex = np.array([multisine(t, xc) for t in np.linspace(0.0, period, 20001)])
+    assert np.max(np.abs(ex[:, 0])) == pytest.approx(0.03, rel=1e-3)
+    assert np.max(np.abs(ex[:, 1])) == pytest.approx(0.1, rel=1e-3)
+    assert abs(np.mean(ex[:, 0])) < 1e-6 and abs(np.mean(ex[:, 1])) < 1e-6  # zero mean: no drift along the path
+    with pytest.raises(ParameterError, match='excitation_band_low_hz'):
+        TrajectoryParams(excitation_band_low_hz=5.0, excitation_band_high_hz=4.0)
+    assert TrajectoryParams(excitation=False).excitation == 'off'  # YAML 1.1's unquoted off
+
+
+@pytest.mark.timeout(300)
+def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
+    sc = Scenario().with_overrides({**BASE, 'trajectory.excitation': 'always'})
+    log = simulate(sc)
+    extra = log.cmd_vel - reference_velocities(sc, log.time_s)
+    assert np.all(log.excitation_gate == 1.0)
+    assert 0.95 * 0.03 < np.max(np.abs(extra[:, 0])) <= 0.03 + 1e-12
+    assert 0.95 * 0.1 < np.max(np.abs(extra[:, 1])) <= 0.1 + 1e-12
+    off = simulate(sc.with_overrides({'trajectory.excitation': 'off'}))
+    assert not np.array_equal(log.estimates.payload_kg, off.estimates.payload_kg)
+    s = summarise(log, sc.motor.supply_voltage_v)
+    assert s['excitation_active_s'] == pytest.approx(5.001) and s['excitation_gate_integral_s'] == pytest.approx(5.001)
+    assert s['tracking_rms_excited_m'] == pytest.approx(s['tracking_rms_m'])
+    # A line at 1.89 m/s, under the 0.95 x 2 m/s the reference may use: the sum is cut there, never lowered
+    # below the reference.
+    line = sc.with_overrides({'trajectory.kind': 'line', 'trajectory.speed_mps': 1.89, 'payload.changes': ''})
+    v = simulate(line).cmd_vel[:, 0]
+    assert np.max(v) == pytest.approx(1.9, abs=1e-12) and np.min(v) == pytest.approx(1.86, abs=2e-3)
+
+
+@pytest.mark.timeout(300)
+def test_auto_switches_on_at_the_start_off_when_good_and_on_after_a_change() -> None:
+    sc = Scenario().with_overrides({'sim.duration_s': 60.0, 'trajectory.excitation': 'auto',
+                                    'payload.mass_kg': 2.0, 'payload.changes': '40.0:8.0'})
+    log = simulate(sc)
+    gate, t = log.excitation_gate, log.time_s
+    est = log.estimates
+    assert gate[0] == 1.0
+    # It falls once the std is below the target (decided at 1 Hz), and is 0 soon after.
+    first_fall = int(np.argmax(gate < 1.0))
+    assert 0 < first_fall and t[first_fall] < 40.0
+    std_then = np.interp(t[first_fall] - 1e-3, est.time_s, est.mass_std_kg)
+    assert std_then <= sc.estimator.target_payload_std_kg
+    assert np.all(np.diff(gate[first_fall: first_fall + 500]) < 0.0)  # the first-order fade
+    assert np.any(gate[first_fall: int(40.0 / log.period_s)] == 0.0)
+    # Back on after the change (the candidate is open), within a few seconds.
+    after = t >= 40.0
+    on_again = t[after][np.argmax(gate[after] == 1.0)]
+    assert gate[after].max() == 1.0 and on_again < 45.0
+    s = summarise(log, sc.motor.supply_voltage_v)
+    assert 0.0 < s['excitation_active_s'] < 60.0
+
+
+@pytest.mark.timeout(300)
+def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
+    scenarios = [Scenario().with_overrides({**BASE, 'trajectory.excitation': 'auto', 'disturbance.seed': s,
+                                            'disturbance.std_nm': 0.1}) for s in (1, 2)]
+    batch = simulate_batch(scenarios, log_rate_hz=50.0)
+    for i, sc in enumerate(scenarios):
+        single = simulate(sc)
+        assert np.allclose(batch.estimates[i].payload_kg, single.estimates.payload_kg, rtol=1e-12, atol=1e-12)
+        s = summarise(single, sc.motor.supply_voltage_v)
+        assert batch.tracking_rms_m[i] == pytest.approx(s['tracking_rms_m'], rel=1e-9)
+        assert batch.excitation_active_s[i] == pytest.approx(s['excitation_active_s'], abs=1e-9)
+        assert batch.excitation_gate_integral_s[i] == pytest.approx(s['excitation_gate_integral_s'], rel=1e-9)
+        assert batch.tracking_rms_excited_m[i] == pytest.approx(s['tracking_rms_excited_m'], rel=1e-9)
+    whole = simulate(scenarios[0])
+    run = Stepper(scenarios[0])
+    for k in (1234, 2500, 3001, run.steps + 1):  # across the 1 Hz decisions and inside the fade
+        run.advance(k)
+    pieces = run.log()
+    assert np.array_equal(pieces.excitation_gate, whole.excitation_gate)
+    assert np.array_equal(pieces.cmd_vel, whole.cmd_vel)
+    assert np.array_equal(pieces.estimates.payload_kg, whole.estimates.payload_kg)
+    assert run.loop[sk.LP_GATE] == whole.excitation_gate[-1]
