@@ -2,9 +2,9 @@
 
 Runs: seeds first_seed + i (held out: not the seeds the defaults were chosen on), payload 10 (i mod 11) / 10 kg,
 the default 60 s eight, robust estimator. Cases: disturbance.std_nm 0.1 and the default disturbance, each with
-the excitation off and auto, the same seed in both. Per row:
+the excitation off, auto, auto on v alone (excitation_w_radps 0) and always, the same seeds in each. Per row:
 * within: share of runs whose payload estimate is within +-0.5 kg of the truth at every 0.1 s sample from 20 s;
-* tracking RMS (mm) and, for auto, its difference to the same seed without excitation (mean, 95th percentile and
+* tracking RMS (mm) and its difference to the same seed without excitation (mean, 95th percentile and
   largest over the seeds; the target is at most +1.5 mm);
 * excitation_active_s (gate over 0.5) over the run, and the share of the run after 10 s it is active (the
   target at the default disturbance is under 15 %);
@@ -26,7 +26,10 @@ from evarobot_lowlevel.sim.run import Stepper, simulate
 from evarobot_lowlevel.sim.summary import truth_at
 
 CASES = {'std 0.1 N m': {'disturbance.std_nm': 0.1}, 'default': {}}
-MODES = ('off', 'auto')
+# Rows per case: the first is the baseline the others are compared with, seed by seed.
+VARIANTS = {'off': {'trajectory.excitation': 'off'}, 'auto': {'trajectory.excitation': 'auto'},
+            'auto, v only': {'trajectory.excitation': 'auto', 'trajectory.excitation_w_radps': 0.0},
+            'always': {'trajectory.excitation': 'always'}}
 WITHIN_KG = 0.5
 FROM_S = 20.0
 SAMPLE_S = 0.1
@@ -50,9 +53,9 @@ def one_run(sc: Scenario) -> dict[str, float]:
             'active_after_s': float((run.summary[sk.S_EXC_STEPS] - active_before) * h)}
 
 
-def warm_cost_s(mode: str, repeats: int = 3) -> float:
+def warm_cost_s(overrides: dict, repeats: int = 3) -> float:
     """Best wall time of one default 60 s run with step logs (compiled beforehand)."""
-    sc = Scenario().with_overrides({'trajectory.excitation': mode})
+    sc = Scenario().with_overrides(overrides)
     simulate(sc.with_overrides({'sim.duration_s': 0.1}))
     best = np.inf
     for _ in range(repeats):
@@ -67,20 +70,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=100, help='runs per row')
     parser.add_argument('--first-seed', type=int, default=8000, help='first seed (held out)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='a parameter of every run (repeatable; the rows\' own settings win)')
     args = parser.parse_args(argv)
+    common = Scenario().with_overrides(dict(item.split('=', 1) for item in args.set))
     t0 = time.perf_counter()
     rows = []
     for case, overrides in CASES.items():
         res: dict[str, list[dict[str, float]]] = {}
-        for mode in MODES:
+        for mode, variant in VARIANTS.items():
             res[mode] = []
             for i in range(args.seeds):
-                sc = Scenario().with_overrides({**overrides, 'trajectory.excitation': mode,
-                                                'disturbance.seed': args.first_seed + i,
+                sc = common.with_overrides({**overrides, **variant, 'disturbance.seed': args.first_seed + i,
                                                 'payload.mass_kg': 10.0 * (i % 11) / 10.0})
                 res[mode].append(one_run(sc))
         base = np.array([r['rms_m'] for r in res['off']])
-        for mode in MODES:
+        for mode in VARIANTS:
             rs = res[mode]
             rms = np.array([r['rms_m'] for r in rs])
             diff = 1e3 * (rms - base)
@@ -89,8 +94,9 @@ def main(argv: list[str] | None = None) -> int:
                          '-' if mode == 'off' else f'{np.mean(diff):+.2f} / {np.percentile(diff, 95):+.2f} / '
                          f'{np.max(diff):+.2f}',
                          np.mean([r['active_s'] for r in rs]), 100.0 * np.mean(after), 100.0 * np.max(after)))
-    cost = {mode: warm_cost_s(mode) for mode in MODES}
-    print(f'`python bench/bench_excitation.py --seeds {args.seeds} --first-seed {args.first_seed}` '
+    cost = {mode: warm_cost_s(common.to_flat() | VARIANTS[mode]) for mode in ('off', 'auto')}
+    sets = ''.join(f' --set {item}' for item in args.set)
+    print(f'`python bench/bench_excitation.py --seeds {args.seeds} --first-seed {args.first_seed}{sets}` '
           f'(seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, payload 0-10 kg, 60 s eight, robust)\n')
     print('| disturbance | excitation | runs | within +-0.5 kg from 20 s (% of runs) | tracking RMS (mm) | '
           'RMS - off, same seed: mean / 95th pct / max (mm) | active (s) | active after 10 s: mean / max (%) |')

@@ -126,8 +126,10 @@ def test_auto_switches_on_at_the_start_off_when_good_and_on_after_a_change() -> 
 
 @pytest.mark.timeout(300)
 def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
-    scenarios = [Scenario().with_overrides({**BASE, 'trajectory.excitation': 'auto', 'disturbance.seed': s,
-                                            'disturbance.std_nm': 0.1}) for s in (1, 2)]
+    # 8 s at the default disturbance: on from the start, fading out after about 4 s.
+    scenarios = [Scenario().with_overrides({'sim.duration_s': 8.0, 'trajectory.excitation': 'auto',
+                                            'disturbance.seed': s, 'payload.mass_kg': kg})
+                 for s, kg in ((1, 2.0), (2, 6.0))]
     batch = simulate_batch(scenarios, log_rate_hz=50.0)
     for i, sc in enumerate(scenarios):
         single = simulate(sc)
@@ -138,8 +140,9 @@ def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
         assert batch.excitation_gate_integral_s[i] == pytest.approx(s['excitation_gate_integral_s'], rel=1e-9)
         assert batch.tracking_rms_excited_m[i] == pytest.approx(s['tracking_rms_excited_m'], rel=1e-9)
     whole = simulate(scenarios[0])
+    assert whole.excitation_gate[0] == 1.0 and 0.0 < whole.excitation_gate.min() < 0.5
     run = Stepper(scenarios[0])
-    for k in (1234, 2500, 3001, run.steps + 1):  # across the 1 Hz decisions and inside the fade
+    for k in (1234, 4000, 4001, 5500, 6000, run.steps + 1):  # across the 1 Hz decisions and inside the fade
         run.advance(k)
     pieces = run.log()
     assert np.array_equal(pieces.excitation_gate, whole.excitation_gate)

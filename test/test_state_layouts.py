@@ -13,6 +13,7 @@ import pytest
 from evarobot_lowlevel import _jit, state_layouts
 from evarobot_lowlevel.estimation import paper
 from evarobot_lowlevel.estimation.robust import layout
+from evarobot_lowlevel.trajectory import excitation
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -43,7 +44,8 @@ BEFORE_PAPER = """
 N_PHI=6 PS_THETA=0 PS_P=12 PS_PREV=48 PS_HAVE=54 PS_E_V=55 PS_E_W=56 PS_COUNT=57 PS_SSE_V=58 PS_SSE_W=59
 PS_SCRATCH=60 PS_PHI=66 PS_SIZE=72
 """
-FAMILIES = (layout.BLOCK, layout.EQUATION, layout.CONFIG, paper.PAPER)
+FAMILIES = (layout.BLOCK, layout.EQUATION, layout.CONFIG, paper.PAPER, excitation.CONSTANTS)
+MODULES = {'PS_': paper, 'XC_': excitation}  # the module of each family not in robust/layout.py
 
 
 def _values(text: str) -> dict[str, float]:
@@ -67,11 +69,11 @@ def test_the_constants_are_the_ones_written_by_hand_before() -> None:
 def test_the_generated_constants_are_current() -> None:
     """The assignments between the markers are what the tables give (python -m evarobot_lowlevel.state_layouts)."""
     expected = state_layouts.expected_blocks()
-    assert len(expected) == 2
+    assert len(expected) == 3
     for path, block in expected.items():
         assert state_layouts.generated_block(path) == block, f'{path}: run python -m evarobot_lowlevel.state_layouts'
     for family in FAMILIES:
-        module = layout if family.prefix != 'PS_' else paper
+        module = MODULES.get(family.prefix, layout)
         for name, value in family.offsets().items():
             assert getattr(module, name) == value and type(getattr(module, name)) is int, name
 
