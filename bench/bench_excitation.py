@@ -2,7 +2,7 @@
 
 Runs: seeds first_seed + i (held out: not the seeds the defaults were chosen on), payload 10 (i mod 11) / 10 kg,
 the default 60 s eight, robust estimator. Cases: disturbance.std_nm 0.1 and the default disturbance, each with
-the excitation off, auto, auto on v alone (excitation_w_radps 0) and always, the same seeds in each. Per row:
+the excitation off, auto (the defaults: v only), auto with w at 0.1 rad/s and always with it, the same seeds in each. Per row:
 * within: share of runs whose payload estimate is within +-0.5 kg of the truth at every 0.1 s sample from 20 s;
 * tracking RMS (mm) and its difference to the same seed without excitation (mean, 95th percentile and
   largest over the seeds; the target is at most +1.5 mm);
@@ -27,9 +27,10 @@ from evarobot_lowlevel.sim.summary import truth_at
 
 CASES = {'std 0.1 N m': {'disturbance.std_nm': 0.1}, 'default': {}}
 # Rows per case: the first is the baseline the others are compared with, seed by seed.
+W_ON = {'trajectory.excitation_w_radps': 0.1}  # the w channel on (default 0: v only)
 VARIANTS = {'off': {'trajectory.excitation': 'off'}, 'auto': {'trajectory.excitation': 'auto'},
-            'auto, v only': {'trajectory.excitation': 'auto', 'trajectory.excitation_w_radps': 0.0},
-            'always': {'trajectory.excitation': 'always'}}
+            'auto, w 0.1 rad/s': {'trajectory.excitation': 'auto', **W_ON},
+            'always, w 0.1 rad/s': {'trajectory.excitation': 'always', **W_ON}}
 WITHIN_KG = 0.5
 FROM_S = 20.0
 SAMPLE_S = 0.1

@@ -96,7 +96,7 @@
       excitation: 'off'  # a small multisine added to v_ref and w_ref for the estimator (trajectory/excitation.py): off; always; auto = while the payload std is above estimator.target_payload_std_kg or a change is being confirmed, fading out after (one of off|always|auto)
       excitation_type: multisine  # excitation signal: sines at fixed frequencies, Schroeder phases (one of multisine)
       excitation_v_mps: 0.03  # excitation: peak added to v_ref (m/s, range [0.0, 1.0])
-      excitation_w_radps: 0.1  # excitation: peak added to w_ref (rad/s, range [0.0, 3.0])
+      excitation_w_radps: 0.0  # excitation: peak added to w_ref (0: v only; a heading turned by w stays when the gate closes) (rad/s, range [0.0, 3.0])
       excitation_band_low_hz: 2.0  # excitation: lowest frequency (the band the wheel loop follows) (Hz, range [0.01, 100.0])
       excitation_band_high_hz: 4.0  # excitation: highest frequency (Hz, range [0.01, 100.0])
       excitation_components: 4  # excitation: sines per channel (v, w) (range [1, 8])

@@ -48,7 +48,7 @@ class TrajectoryParams(Parameters):
     excitation_type: str = param('multisine', doc='excitation signal: sines at fixed frequencies, Schroeder '
                                  'phases', choices=('multisine',))
     excitation_v_mps: float = param(0.03, 0.0, 1.0, 'excitation: peak added to v_ref')
-    excitation_w_radps: float = param(0.1, 0.0, 3.0, 'excitation: peak added to w_ref')
+    excitation_w_radps: float = param(0.0, 0.0, 3.0, 'excitation: peak added to w_ref (0: v only; a heading turned by w stays when the gate closes)')
     excitation_band_low_hz: float = param(2.0, 0.01, 100.0, 'excitation: lowest frequency (the band the wheel '
                                           'loop follows)')
     excitation_band_high_hz: float = param(4.0, 0.01, 100.0, 'excitation: highest frequency')
