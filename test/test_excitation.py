@@ -70,7 +70,9 @@ def test_the_multisine_is_in_its_band_at_its_peak() -> None:
     f_v, f_w = frequencies_hz(4, params.excitation_band_low_hz, params.excitation_band_high_hz)
     assert f_v.min() == pytest.approx(2.0) and f_w.max() == pytest.approx(4.0)
     assert not set(np.round(f_v, 9)) & set(np.round(f_w, 9))  # no shared frequency
-    xc = prepare(Scenario().with_overrides({'trajectory.excitation': 'always'})).tc[TC_SIZE:]
+    assert params.excitation_w_radps == 0.0  # v only by default (docs/studies/excitation.md)
+    xc = prepare(Scenario().with_overrides({'trajectory.excitation': 'always',
+                                            'trajectory.excitation_w_radps': 0.1})).tc[TC_SIZE:]
     period = 1.0 / (f_w[1] - f_w[0]) * 2.0  # the channels' common period
     ex = np.array([multisine(t, xc) for t in np.linspace(0.0, period, 20001)])
     assert np.max(np.abs(ex[:, 0])) == pytest.approx(0.03, rel=1e-3)
@@ -83,9 +85,12 @@ def test_the_multisine_is_in_its_band_at_its_peak() -> None:
 
 @pytest.mark.timeout(300)
 def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
-    sc = Scenario().with_overrides({**BASE, 'trajectory.excitation': 'always'})
+    sc = Scenario().with_overrides({**BASE, 'trajectory.excitation': 'always', 'trajectory.excitation_w_radps': 0.1})
     log = simulate(sc)
     extra = log.cmd_vel - reference_velocities(sc, log.time_s)
+    v_only = simulate(sc.with_overrides({'trajectory.excitation_w_radps': 0.0}))  # the default: w_ref untouched
+    assert np.max(np.abs(v_only.cmd_vel[:, 1] - reference_velocities(sc, v_only.time_s)[:, 1])) <= 1e-12
+    assert np.array_equal(v_only.cmd_vel[:, 0], log.cmd_vel[:, 0])  # the v channel does not depend on w
     assert np.all(log.excitation_gate == 1.0)
     assert 0.95 * 0.03 < np.max(np.abs(extra[:, 0])) <= 0.03 + 1e-12
     assert 0.95 * 0.1 < np.max(np.abs(extra[:, 1])) <= 0.1 + 1e-12

@@ -72,7 +72,8 @@ def test_config_is_strict_and_bounded_and_make_names_both_tiers() -> None:
     assert 'pytest-timeout' in (ROOT / 'requirements-dev.txt').read_text().split()
     makefile = (ROOT / 'Makefile').read_text()
     assert f'FAST := {FAST}' in makefile and '-m "$(FAST)" test' in makefile
-    assert '\ntest-all: install\n\t$(PY) -m pytest -q test\n' in makefile
+    assert ('\ntest-all: install\n\t$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "$(FAST)" test\n'
+            '\t$(PY) -m pytest -q -m "not ($(FAST))" test\n') in makefile
     assert (ROOT / '.ci' / 'run').read_text().rstrip().endswith('make test-all')
 
 
