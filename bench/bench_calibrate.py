@@ -113,11 +113,22 @@ TRUTH_KEYS = {'plant.motor.resistance_ohm': M.resistance_ohm, 'plant.motor.induc
               'plant.robot.wheel_radius_m': RB.wheel_radius_m, 'plant.robot.wheel_separation_m': RB.wheel_separation_m}
 
 
+def calibrated_model(overrides: dict[str, float], seed: int, folder: Path) -> Scenario:
+    """The model `evarobot calibrate` makes from one calibration bag (seed `seed`) of the plant `overrides`."""
+    from evarobot_lowlevel.calibration.output import params_yaml
+    from evarobot_lowlevel.sim.params import load_scenario
+
+    sc = NOMINAL.with_overrides({**CALIBRATION_EIGHT, **overrides, 'disturbance.seed': seed})
+    bag = folder / f'bag_{len(list(folder.iterdir()))}'
+    write_sim_bag_streaming(bag, sc)
+    params = bag.with_suffix('.yaml')
+    params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
+    return load_scenario(params)
+
+
 def after(seeds: int, folder: Path, markdown: bool) -> None:
     """Payload error and coverage of the estimator with the model before and after calibration."""
-    from evarobot_lowlevel.calibration.output import params_yaml
     from evarobot_lowlevel.sim.batch import simulate_batch
-    from evarobot_lowlevel.sim.params import load_scenario
 
     head = ('row', 'effort', 'payload error kg before -> after', 'coverage before -> after')
     print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
@@ -127,12 +138,7 @@ def after(seeds: int, folder: Path, markdown: bool) -> None:
         truth = {**TRUTH_KEYS, **overrides}  # the plant, every value explicit: the calibrated model must not move it
         runs = {True: ([], []), False: ([], [])}
         for s in range(seeds):
-            sc = NOMINAL.with_overrides({**CALIBRATION_EIGHT, **overrides, 'disturbance.seed': FIRST_SEED + s})
-            bag = folder / f'after_{len(list(folder.iterdir()))}'
-            write_sim_bag_streaming(bag, sc)
-            params = bag.with_suffix('.yaml')
-            params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
-            calibrated = load_scenario(params)
+            calibrated = calibrated_model(overrides, FIRST_SEED + s, folder)
             for effort in (True, False):
                 test = {**truth, 'payload.mass_kg': 5.0, 'disturbance.seed': FIRST_SEED + 1000 + s,
                         'joint_states.effort': effort}
@@ -176,9 +182,6 @@ def _scores(scenarios: list) -> dict[str, np.ndarray]:  # noqa: ANN001 - Scenari
 def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool) -> None:
     """Issue 29's after-calibration targets: per row `calibrations` calibration bags, each model estimating
     `runs_per` runs (payloads 0 / 5 / 10 kg in turn, held-out seeds), with and without effort."""
-    from evarobot_lowlevel.calibration.output import params_yaml
-    from evarobot_lowlevel.sim.params import load_scenario
-
     n = calibrations * runs_per
     print(f'{calibrations} calibration bags per row (seeds {FIRST_SEED}..), each model on {runs_per} runs: {n} runs '
           f'per row, payloads 0/5/10 kg, 60 s, seeds {FIRST_SEED + 2000}..{FIRST_SEED + 2000 + n - 1}')
@@ -191,12 +194,7 @@ def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool
         truth = {**TRUTH_KEYS, **overrides}
         runs: dict[bool, tuple[list, list, list]] = {True: ([], [], []), False: ([], [], [])}
         for c in range(calibrations):
-            sc = NOMINAL.with_overrides({**CALIBRATION_EIGHT, **overrides, 'disturbance.seed': FIRST_SEED + c})
-            bag = folder / f'targets_{len(list(folder.iterdir()))}'
-            write_sim_bag_streaming(bag, sc)
-            params = bag.with_suffix('.yaml')
-            params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
-            calibrated = load_scenario(params)
+            calibrated = calibrated_model(overrides, FIRST_SEED + c, folder)
             for r in range(runs_per):
                 i = c * runs_per + r
                 for effort in (True, False):
