@@ -321,7 +321,7 @@ def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
     nodes, view, bag = graph
     assert view.recorder, 'no recorder status on /diagnostics'
     lost = [m for m in view.recorder if _lost_reliable(m)]
-    assert not lost, lost[-3:]
+    assert not lost, (lost[-3:], nodes.log('recorder_node')[-3000:])
     recorder = nodes.procs['recorder_node']
     recorder.send_signal(signal.SIGINT)
     recorder.wait(timeout=10)

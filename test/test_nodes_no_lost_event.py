@@ -93,3 +93,93 @@ def test_a_jump_of_the_stream_counts_what_it_skipped_and_a_far_stranger_counts_n
         if k > 100 and k % 3 == 0:
             lost += gaps.missing(3600 * 10**9 + k * 1_000_000)
     assert lost + gaps.flush() == 0
+
+
+def _stranger_ahead(gaps: StampGaps, paused: bool) -> int:
+    """A 1 kHz stream that stalls while a stranger publishes 40 samples on the grid 300 periods ahead of it
+    (what a jump of the stream looks like), then goes on with a 10-sample hole of its own. With `paused` the
+    count is paused during the stranger (as the recorder does while the topic has two publishers)."""
+    lost = sum(gaps.missing(k * 1_000_000) for k in range(500))
+    if paused:
+        gaps.pause()
+    lost += sum(gaps.missing((800 + j) * 1_000_000) for j in range(40))
+    if paused:
+        gaps.resume()
+    lost += sum(gaps.missing(k * 1_000_000) for k in range(500, 3000) if not 2000 <= k < 2010)
+    return lost + gaps.flush()
+
+
+@pytest.mark.timeout(10)
+def test_a_stranger_stamping_ahead_counts_nothing_while_the_count_is_paused():
+    """Why the recorder pauses: unpaused, the stranger's samples read as a jump of 300 lost; paused, only
+    the stream's own 10-sample hole after the stranger has gone counts."""
+    assert _stranger_ahead(StampGaps(), paused=False) >= 300
+    assert _stranger_ahead(StampGaps(), paused=True) == 10
+
+
+@pytest.mark.timeout(120)
+def test_the_recorder_pauses_its_count_while_joint_states_has_two_publishers(tmp_path):
+    """A real recorder node; the probe publishes joint_states as a plant would, then beside it as a stranger
+    stamping 300 periods ahead while the stream stalls. The recorder reports the pause (WARN), counts
+    nothing of the stranger's, and after it has gone counts the stream's own 10-sample hole."""
+    import signal
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from evarobot_lowlevel.nodes import messages
+    from evarobot_lowlevel.nodes.qos import SLOW_QOS, STEP_QOS
+    from test_nodes_harness import Nodes, Probe
+
+    domain = free_domain()
+    nodes, probe = Nodes(domain, tmp_path), Probe(domain)
+    statuses: list[tuple[int, str, str]] = []
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+        (s.level[0] if isinstance(s.level, bytes) else s.level, s.message,
+         {v.key: v.value for v in s.values}.get('loss_count_paused_on', '')) for s in m.status
+        if 'recorder' in s.name), SLOW_QOS)
+    try:
+        nodes.start('recorder_node', {'bag_path': str(tmp_path / 'bag')})
+        stream = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
+        assert probe.spin_until(lambda: stream.get_subscription_count() > 0, 60), nodes.log('recorder_node')
+
+        def send(publisher, t_ns: int) -> None:
+            msg = JointState()
+            messages.set_stamp(msg.header.stamp, t_ns)
+            msg.name = list(messages.JOINT_NAMES)
+            msg.position, msg.velocity, msg.effort = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
+            publisher.publish(msg)
+            time.sleep(0.0003)
+
+        def stream_from(first: int, last: int, skip: range = range(0)) -> None:
+            for k in range(first, last):
+                if k not in skip:
+                    send(stream, k * 1_000_000)
+                if k % 50 == 0:
+                    probe.executor.spin_once(timeout_sec=0)
+
+        stream_from(1, 500)
+        forger = probe.node.create_publisher(JointState, 'joint_states', STEP_QOS)
+        assert probe.spin_until(lambda: any(p for _, _, p in statuses[-1:]), 10), statuses[-3:]
+        assert statuses[-1][0] == 1 and 'paused' in statuses[-1][1], statuses[-1]  # WARN
+        for j in range(40):
+            send(forger, (800 + j) * 1_000_000)
+        stream_from(500, 1500)
+        probe.node.destroy_publisher(forger)
+        end = time.monotonic() + 2.0  # the recorder counts again 0.5 s after one publisher is left
+        k = 1500
+        while time.monotonic() < end:
+            stream_from(k, k + 100)
+            k += 100
+        assert not statuses[-1][2], statuses[-1]
+        stream_from(k, k + 2000, skip=range(k + 1000, k + 1010))
+        probe.spin_until(lambda: False, 1.0)
+        recorder = nodes.procs['recorder_node']
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(timeout=20)
+        log = nodes.log('recorder_node')
+        assert 'joint_states: 2 publishers' in log and ', 10 LOST before recording' in log, log[-2000:]
+    finally:
+        nodes.stop()
+        probe.close()

@@ -98,6 +98,8 @@ class StampGaps:
     FAR_CONFIRM such samples come and none on the grid; otherwise it is a stranger's and ignored. Stamp
     jitter of up to a fifth of a period is not counted as loss (exact in 200 of 200 streams with ten
     holes and uniform jitter): the grid follows the stamps' phase and period (gains GRID_GAIN, PERIOD_GAIN).
+    While the topic has a second publisher the count is paused (`pause()`, `resume()`): a stranger's stamps
+    that land on the grid could walk its top ahead of the stream.
     """
 
     LEARN = 20
@@ -118,9 +120,27 @@ class StampGaps:
         self.top = 0  # the highest slot filled
         self.top_ns = 0.0  # the stamp the grid gives that slot
         self.far: list[int] = []  # stamps beyond the window since the last sample on it
+        self.paused = False
+        self.holes: list[tuple[str, float, int]] = []  # (how, stamp of the first missing, count), to be said
+
+    def take_holes(self) -> list[tuple[str, float, int]]:
+        """The holes counted since the last call: (how it was found, first missing stamp ns, count)."""
+        holes, self.holes = self.holes, []
+        return holes
+
+    def pause(self) -> None:
+        """Count nothing until `resume()`; the holes not yet counted are forgotten."""
+        self.__init__()
+        self.paused = True
+
+    def resume(self) -> None:
+        """Count again from the next sample, on a grid fitted afresh."""
+        self.__init__()
 
     def missing(self, t_ns: int) -> int:
-        """Messages now known missing, after the sample stamped `t_ns`."""
+        """Messages now known missing, after the sample stamped `t_ns` (0 while paused)."""
+        if self.paused:
+            return 0
         if self.seen < self.LEARN:
             return self._learn(t_ns)
         slots = (t_ns - self.top_ns) / self.period_ns
@@ -170,7 +190,10 @@ class StampGaps:
         self.top = int(slots[-1])
         self.slot = self.top
         self.top_ns = float(stamps[0] + start_ns + self.period_ns * slots[-1])
-        return int(slots[-1]) - len(gaps)
+        lost = int(slots[-1]) - len(gaps)
+        if lost:
+            self.holes.append(('while the grid was fitted', float(stamps[0]), lost))
+        return lost
 
     def _advance(self) -> None:
         """Move `slot` over the filled slots that follow it."""
@@ -183,8 +206,14 @@ class StampGaps:
         first = min(self.ahead)
         self.ahead.remove(first)
         lost, self.slot = first - self.slot - 1, first
+        if lost:
+            self._hole('hole', self.slot - lost, lost)
         self._advance()
         return lost
+
+    def _hole(self, how: str, first_slot: int, n: int) -> None:
+        if len(self.holes) < 100:
+            self.holes.append((how, self.top_ns + (first_slot - self.top) * self.period_ns, n))
 
     def _beyond(self, t_ns: int) -> int:
         self.far.append(t_ns)
@@ -194,8 +223,50 @@ class StampGaps:
         lost = self.flush()
         n = self.top + round((far[0] - self.top_ns) / self.period_ns)
         lost += n - self.slot - 1
+        self._hole('jump', self.slot + 1, n - self.slot - 1)
         self.slot, self.top, self.top_ns = n, n, float(far[0])
         return lost + sum(self.missing(t) for t in far[1:])
+
+
+class PausedWhileCrowded:
+    """Each topic's `StampGaps` paused while the topic has more than one publisher (watched every WATCH_S),
+    and counting afresh once one publisher has been left for SETTLE_S; each pause is logged once."""
+
+    WATCH_S = 0.1
+    SETTLE_S = 0.5  # a crowded topic's last foreign samples arrive before its grid is fitted again
+
+    def __init__(self, node: Node, gaps: dict[str, StampGaps]) -> None:
+        """Watch the publishers of every topic in `gaps` (resolved names)."""
+        self.node, self.gaps = node, gaps
+        self.publishers = {topic: 0 for topic in gaps}
+        self.pauses = {topic: 0 for topic in gaps}
+        self._one_since: dict[str, float | None] = {topic: None for topic in gaps}
+        self.timer = node.create_timer(self.WATCH_S, self.watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def watch(self) -> None:
+        """Pause or resume each topic's count by its publishers now."""
+        now = time.monotonic()
+        for topic, gaps in self.gaps.items():
+            n = self.publishers[topic] = self.node.count_publishers(topic)
+            if n > 1:
+                self._one_since[topic] = None
+                if not gaps.paused:
+                    gaps.pause()
+                    self.pauses[topic] += 1
+                    self.node.get_logger().warning(f'{topic}: {n} publishers: its losses are not counted '
+                                                   'until one is left')
+            elif gaps.paused:
+                since = self._one_since[topic]
+                if since is None:
+                    self._one_since[topic] = now
+                elif now - since >= self.SETTLE_S:
+                    gaps.resume()
+                    self._one_since[topic] = None
+                    self.node.get_logger().info(f'{topic}: one publisher again: its losses are counted')
+
+    def paused(self) -> dict[str, int]:
+        """Topic -> publishers now, for each topic whose count is paused."""
+        return {topic: self.publishers[topic] for topic, gaps in self.gaps.items() if gaps.paused}
 
 
 class InputSilence:

@@ -37,7 +37,7 @@ from evarobot_lowlevel.bag.chunked import ChunkedBagWriter
 from evarobot_lowlevel.errors import BagError, ParameterError
 from evarobot_lowlevel.nodes import messages, process, ros_parameters
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
-from evarobot_lowlevel.nodes.input_loss import LostInput, StampGaps
+from evarobot_lowlevel.nodes.input_loss import LostInput, PausedWhileCrowded, StampGaps
 from evarobot_lowlevel.nodes.parameter_table import RECORDER
 from evarobot_lowlevel.nodes.tf_view import TF_MSGTYPE, OdomTf
 
@@ -176,6 +176,7 @@ class RecorderNode(Node):
                 self.gaps[resolved] = StampGaps()
             callback = self._callback(resolved, msgtype, self.gaps.get(resolved), name if name in TF_SOURCES else None)
             self.create_subscription(message_class(msgtype), name, callback, qos, raw=True)
+        self.crowd = PausedWhileCrowded(self, self.gaps)  # a second publisher's stamps could read as gaps
         self.queue: collections.deque[tuple] = collections.deque()
         self.stopping = threading.Event()
         self.error: BaseException | None = None
@@ -196,16 +197,24 @@ class RecorderNode(Node):
         return self.lost.total
 
     def publish_diagnostics(self) -> None:
-        """Recorded and lost messages on /diagnostics (ERROR once any is lost)."""
+        """Recorded and lost messages on /diagnostics (ERROR once any is lost); where each loss was."""
+        for topic, gaps in self.gaps.items():
+            for how, first_ns, n in gaps.take_holes():
+                self.get_logger().error(f'{topic}: {n} missing from stamp {first_ns * 1e-9:.3f} s ({how}; '
+                                        f'{len(self.queue)} queued)')
         status = DiagnosticStatus(name=self.get_fully_qualified_name(),
                                   hardware_id=contract.hardware_id(self.get_namespace()))
         lost = {t: n for t, n in self.lost.counts.items() if n}
-        status.level = DiagnosticStatus.ERROR if lost else DiagnosticStatus.OK
+        paused = ', '.join(f'{t} ({n} publishers)' for t, n in self.crowd.paused().items())
+        status.level = (DiagnosticStatus.ERROR if lost else DiagnosticStatus.WARN if paused
+                        else DiagnosticStatus.OK)
         status.message = (f'{self.lost_total} messages lost: ' + ', '.join(f'{t} {n}' for t, n in lost.items())
-                          if lost else f'{sum(self.counts.values())} messages recorded, none lost')
+                          if lost else f'{sum(self.counts.values())} messages recorded, none lost'
+                          + (f'; loss count paused on {paused}' if paused else ''))
         status.values = [KeyValue(key='recorded', value=str(sum(self.counts.values()))),
                          KeyValue(key='lost', value=str(self.lost_total)),
-                         KeyValue(key='queued', value=str(len(self.queue)))]
+                         KeyValue(key='queued', value=str(len(self.queue))),
+                         KeyValue(key='loss_count_paused_on', value=paused)]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [status]
