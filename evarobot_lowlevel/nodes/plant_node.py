@@ -9,7 +9,8 @@ Modes (parameter `mode`, fixed at start):
   time (late steps and command latency counted): for studying jitter, not reproducible.
 
 Subscribes wheel_voltage_cmd; publishes /clock (lockstep, realtime), joint_states, wheel_voltage, odom,
-ground_truth (50 Hz), plant/true_inertia (transient local) and /diagnostics (1 Hz of wall time) with
+ground_truth (50 Hz), /tf beside odom where tf2_msgs is importable (nodes/live_tf.py),
+plant/true_inertia (transient local) and /diagnostics (1 Hz of wall time) with
 the steps, late steps, command latency (async) and the real-time factor achieved.
 
 joint_states come at joint_states.rate_hz (sample j at step round(j T / h)) with stamp noise
@@ -43,6 +44,7 @@ from evarobot_lowlevel.description.urdf import robot_urdf
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import CLOCK_QOS, LATCHED_QOS, SLOW_QOS, STEP_QOS
 from evarobot_lowlevel.nodes.command_guard import CommandGuard
+from evarobot_lowlevel.nodes.live_tf import LiveTf
 from evarobot_lowlevel.nodes.parameter_table import NODES, PLANT
 from evarobot_lowlevel.nodes.plant_joint_states import JointStatesOut
 from evarobot_lowlevel.nodes.plant_timing import StepTiming
@@ -116,6 +118,9 @@ class PlantNode(Node):
         sim_time = self.mode != 'async'
         self.pub_clock = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
                           if sim_time and self.publish_clock else None)
+        if self.pub_clock is not None and self.clock_every < 10:  # a slow setting chosen: said once
+            self.get_logger().info(f'clock_every_steps {self.clock_every}: /clock this often is slower than the '
+                                   'default 10 (the nodes compute on the message stamps)')
         self.pub_js = self.create_publisher(JointState, 'joint_states', STEP_QOS)
         self.pub_driver = (None if messages.joint_states_every_step(sc) else
                            self.create_publisher(JointState, messages.DRIVER_TOPIC, STEP_QOS))
@@ -127,6 +132,8 @@ class PlantNode(Node):
         # The robot's URDF (model/urdf.py), as robot_state_publisher offers it: transient local.
         self.pub_description = self.create_publisher(String, 'robot_description', LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
+        # /tf beside /odom where tf2_msgs is importable, wheels placed as the URDF has them (nodes/live_tf.py)
+        self.live_tf = LiveTf(self, prefix, params.robot.wheel_separation_m, params.robot.wheel_radius_m)
         self.guard = CommandGuard(self, params.motor.supply_voltage_v, self._on_strangers)
         self.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', self._on_cmd, STEP_QOS, raw=True)
 
@@ -418,6 +425,7 @@ class PlantNode(Node):
             pose_cov, twist_cov = self.odom_noise.covariances(*self.odom_vw, wheels)
             odom.pose.covariance, odom.twist.covariance = pose_cov[0], twist_cov[0]
             self.pub_odom.publish(odom)
+            self.live_tf.publish(stamp_ns, o[OD_X], o[OD_Y], o[OD_YAW], *wheels)
 
     def _odometry(self, stamp_ns: int, x: float, y: float, yaw: float, v: float, w: float) -> Odometry:
         msg = Odometry()
