@@ -199,7 +199,7 @@
 #     lockstep_timeout_s: 0.05  # lockstep: wall time to wait for the command of a step before stepping with the held one (s, range [0.0001, 10.0])
 #     odom_rate_hz: 50.0  # odom and ground_truth rate (plant time) (Hz, range [0.1, 1000.0])
 #     wait_for_subscribers: 1  # start once joint_states has this many subscribers (0 = at once) (range [0, 100])
-#     clock_every_steps: 1  # lockstep: publish /clock every this many steps (range [1, 1000000])
+#     clock_every_steps: 10  # lockstep and realtime: publish /clock every this many steps (1: every step, slower; nodes compute on the message stamps) (range [1, 1000000])
 #     publish_clock: true  # lockstep: publish /clock (global: with several robots on one domain only one plant should)
 #     autostart: true  # start by itself (else call start())
 #     stop_at_end: true  # stop stepping after sim.duration_s

@@ -258,28 +258,57 @@ def test_idle_robot_says_cmd_vel_timed_out_once_then_rarely(tmp_path: Path) -> N
     assert len(end) == 1 and 'holding' in end[0], lines
 
 
-def _node(domain: int, exe: str, *args: str) -> subprocess.Popen:
+def _node(domain: int, exe: str, *args: str, log: Path | None = None,
+          env: dict[str, str] | None = None) -> subprocess.Popen:
+    out = subprocess.PIPE if log is None else open(log, 'w')  # noqa: SIM115 - the child holds it
     return subprocess.Popen([sys.executable, '-m', 'evarobot_lowlevel.nodes', exe, '--ros-args', *args],
-                            env=dds_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            env=env or dds_env(domain), stdout=out, stderr=subprocess.STDOUT, text=True)
 
 
-@pytest.mark.timeout(120)
-def test_plant_exits_at_the_end_of_its_scenario_when_told(tmp_path: Path) -> None:
-    """at_end:=exit: the plant logs the end and exits 0 by itself; a plant waiting for subscribers says so once."""
+def _stop_once_said(proc: subprocess.Popen, log: Path, text: str, timeout_s: float = 60.0) -> str:
+    """SIGINT a node 3 s after `text` is in its log (a loaded machine starts it late); the whole log."""
     import signal
     import time
 
+    end = time.monotonic() + timeout_s
+    while text not in log.read_text() and time.monotonic() < end and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(3.0)  # a few more polls of the subscriber count: a second line would come now
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=30)
+    return log.read_text()
+
+
+@pytest.mark.timeout(150)
+def test_plant_exits_at_the_end_of_its_scenario_when_told(tmp_path: Path) -> None:
+    """at_end:=exit: the plant logs the end and exits 0 by itself; a plant waiting for subscribers says so once."""
     domain = free_domain()
     plant = _node(domain, 'plant_node', '-p', 'mode:=async', '-p', 'sim.duration_s:=0.5', '-p', 'at_end:=exit',
                   '-p', 'wait_for_subscribers:=0')
     out, _ = plant.communicate(timeout=100)
     assert plant.returncode == 0, out
     assert 'scenario finished: 500 steps' in out and 'exiting (at_end: exit)' in out, out
-    waiting = _node(domain, 'plant_node', '-p', 'wait_for_subscribers:=2')
-    time.sleep(8.0)  # start-up (kernels from the cache) and a few polls of the subscriber count
-    waiting.send_signal(signal.SIGINT)
-    out, _ = waiting.communicate(timeout=30)
+    log = tmp_path / 'waiting.log'
+    out = _stop_once_said(_node(domain, 'plant_node', '-p', 'wait_for_subscribers:=2', log=log), log, 'waiting for')
     assert out.count('waiting for 2 subscribers of joint_states') == 1, out
+
+
+@pytest.mark.timeout(150)
+def test_a_slow_setting_is_said_once_and_the_defaults_say_nothing(tmp_path: Path) -> None:
+    """The SingleThreadedExecutor and /clock every step each give one line; the defaults neither."""
+    domain = free_domain()
+    args = ('-p', 'wait_for_subscribers:=2')
+    logs = [tmp_path / 'slow.log', tmp_path / 'default.log']
+    slow = _node(domain, 'plant_node', *args, '-p', 'clock_every_steps:=1', log=logs[0],
+                 env=dict(dds_env(domain), EVAROBOT_EXECUTOR='single'))
+    env = dds_env(domain)
+    env.pop('EVAROBOT_EXECUTOR', None)
+    default = _node(domain, 'plant_node', *args, '-r', '__ns:=/other', log=logs[1], env=env)
+    outs = [_stop_once_said(proc, log, 'waiting for') for proc, log in ((slow, logs[0]), (default, logs[1]))]
+    assert outs[0].count('EVAROBOT_EXECUTOR=single: the SingleThreadedExecutor is slower') == 1, outs[0]
+    assert outs[0].count('clock_every_steps 1: /clock this often is slower') == 1, outs[0]
+    assert 'waiting for 2 subscribers' in outs[1], outs[1]  # it came as far
+    assert 'slower' not in outs[1], outs[1]
 
 
 @pytest.mark.timeout(60)

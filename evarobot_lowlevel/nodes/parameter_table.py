@@ -92,7 +92,8 @@ PLANT = _by_name(
     NodeParam('odom_rate_hz', 50.0, 'odom and ground_truth rate (plant time)', low=0.1, high=1000.0, unit='Hz'),
     NodeParam('wait_for_subscribers', 1, 'start once joint_states has this many subscribers (0 = at once)',
               low=0, high=100),
-    NodeParam('clock_every_steps', 1, 'lockstep: publish /clock every this many steps', low=1, high=1000000),
+    NodeParam('clock_every_steps', 10, 'lockstep and realtime: publish /clock every this many steps (1: every step, '
+              'slower; nodes compute on the message stamps)', low=1, high=1000000),
     NodeParam('publish_clock', True, 'lockstep: publish /clock (global: with several robots on one domain only one '
               'plant should)'),
     NodeParam('autostart', True, 'start by itself (else call start())'),

@@ -8,14 +8,14 @@ from evarobot_lowlevel.interrupts import exit_after, quiet_exit
 
 STOP_WATCHDOG_S = 1.2  # a node without data ends at the latest this long after a stop request
 HARD_EXIT_GRACE_S = 0.7  # ... or this much later, from C, if its teardown hangs holding the GIL
-EXECUTOR_ENV = 'EVAROBOT_EXECUTOR'  # events | single (default): the executor of a node process
+EXECUTOR_ENV = 'EVAROBOT_EXECUTOR'  # events (default, as `evarobot run`) | single: the executor of a node process
 
 
 def make_executor(kind: str | None = None, context=None):
-    """EventsExecutor ('events') or SingleThreadedExecutor ('single'; default, or $EVAROBOT_EXECUTOR)."""
+    """EventsExecutor ('events'; default, or $EVAROBOT_EXECUTOR) or SingleThreadedExecutor ('single')."""
     import os
 
-    kind = kind or os.environ.get(EXECUTOR_ENV, 'single')
+    kind = kind or os.environ.get(EXECUTOR_ENV, 'events')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
 
@@ -118,6 +118,8 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
     A node that sets `exit_requested` (the plant with at_end: exit) ends as after a signal, exit 0.
     An EvarobotError (a bad parameter) prints one line and exits 2.
     """
+    import os
+
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -130,6 +132,9 @@ def run_node(node_cls, args: list[str] | None = None, *, build_owns_data: bool =
         node = node_cls()
         executor = make_executor()
         executor.add_node(node)
+        if os.environ.get(EXECUTOR_ENV) == 'single':  # a slow setting chosen: said once
+            node.get_logger().info(f'{EXECUTOR_ENV}=single: the SingleThreadedExecutor is slower than the default '
+                                   'EventsExecutor (bench/bench_executables.py)')
         stop.deferred = False
         stop.check()  # a signal that came while the node was being built
         # Not executor.spin(): the EventsExecutor's spin() of rclpy Kilted busy-loops; spin_once returns
