@@ -239,6 +239,7 @@
 #     use_stamped_cmd_vel: true  # publish TwistStamped (else Twist)
 #     lookahead_steps: 1  # cmd_vel is published this many control steps ahead of the measurement that triggers it (range [0, 1000])
 #     pose_rate_hz: 50.0  # reference/pose rate (Hz, range [0.1, 1000.0])
+#     excitation_stale_s: 2.0  # trajectory.excitation auto: the estimator's wish (its /diagnostics `wants_excitation`) counts for this much stamp time; older, or none heard, the gate closes (s, range [0.01, 3600.0])
 
 # recorder: the bag recorder of every contract topic. Core sections: none.
 # /**/recorder:

@@ -20,7 +20,7 @@ ODOM_FRAME = 'odom'
 # /diagnostics status names: the publishing node's full name (its namespace and node name), hardware_id the
 # robot's namespace (`evarobot` for the root namespace), so that robots on one domain never share a status.
 HARDWARE_ID = 'evarobot'  # hardware_id of the robot in the root namespace (offline bags)
-ESTIMATOR_NODE, CONTROLLER_NODE, PLANT_NODE = 'estimator', 'controller', 'plant'
+ESTIMATOR_NODE, CONTROLLER_NODE, PLANT_NODE, TRAJECTORY_NODE = 'estimator', 'controller', 'plant', 'trajectory'
 LEGACY_STATUS_PREFIX = 'evarobot_lowlevel/'  # bags of versions before per-robot names: evarobot_lowlevel/<node>
 
 

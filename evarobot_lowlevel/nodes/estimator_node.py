@@ -9,7 +9,9 @@ every control period: samples without effort get their torque from its mean sinc
 and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
-second, with the velocity method, the input rate and the warnings of estimation.sensors. Service
+second, with the velocity method, the input rate, the warnings of estimation.sensors and whether the
+estimate wants the excitation (`wants_excitation`, nodes/excitation.py; the trajectory node's gate in
+trajectory.excitation auto). Service
 estimator/reset.
 
 The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
@@ -43,6 +45,7 @@ from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
+from evarobot_lowlevel.nodes.excitation import WANTS_KEY, wants_excitation
 from evarobot_lowlevel.nodes.free_time import FreeTime
 from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, InputSilence, LostInput
 from evarobot_lowlevel.nodes.parameter_table import ESTIMATOR, NODES
@@ -309,6 +312,7 @@ class EstimatorNode(Node):
             'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
             'candidate': str(int(est.candidate)), 'mass_drift_share': _fmt(est.mass_drift_share),
             'inertia_drift_share': _fmt(est.inertia_drift_share),
+            WANTS_KEY: str(int(wants_excitation(est, sc.estimator.target_payload_std_kg))),
             'samples': str(est.samples), 'rejected': str(est.rejected),
             'velocity_method': sensors['velocity_method'], 'input_rate_hz': _fmt(sensors['input_rate_hz']),
             'stamp_jitter_s': _fmt(self.estimator.stamp_jitter_s), 'torque_source': sensors['torque_source'],

@@ -132,6 +132,9 @@ TRAJECTORY = _by_name(
     NodeParam('lookahead_steps', 1, 'cmd_vel is published this many control steps ahead of the measurement that '
               'triggers it', low=0, high=1000),
     NodeParam('pose_rate_hz', 50.0, 'reference/pose rate', low=0.1, high=1000.0, unit='Hz'),
+    NodeParam('excitation_stale_s', 2.0, "trajectory.excitation auto: the estimator's wish (its /diagnostics "
+              '`wants_excitation`) counts for this much stamp time; older, or none heard, the gate closes',
+              low=0.01, high=3600.0, unit='s'),
 )
 
 RECORDER = _by_name(

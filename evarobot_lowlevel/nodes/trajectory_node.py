@@ -9,12 +9,20 @@ Time scaling: the reference is checked against the limits and the motors (trajec
 the payload parameter; with trajectory.time_scaling auto it is slowed down along the same path (cmd_vel,
 reference/pose and reference/path all follow the slowed reference), with off it is kept and a warning
 gives the numbers.
+Excitation on demand (trajectory.excitation always or auto; trajectory/excitation.py): the core's
+multisine, at the gate of nodes/excitation.py `LiveGate`, is added to the cmd_vel it publishes, so the
+controller follows it and the estimator pairs its samples with it (reference/pose and reference/path stay
+the reference). In auto the gate follows `wants_excitation` in the estimator's /diagnostics status of this
+namespace; with none heard for excitation_stale_s of stamp time it closes, and a warning says so once.
+Once a second of stamp time its own /diagnostics status (its full name, e.g. /trajectory) gives the mode, the
+gate, the wish heard and the seconds active. With off nothing of this exists: cmd_vel is the reference.
 """
 
 from __future__ import annotations
 
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -22,8 +30,10 @@ from sensor_msgs.msg import JointState
 
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
+from evarobot_lowlevel.nodes.excitation import WANTS_KEY, LiveGate
 from evarobot_lowlevel.nodes.parameter_table import NODES, TRAJECTORY
 from evarobot_lowlevel.nodes.qos import LATCHED_QOS, SLOW_QOS, STEP_QOS
+from evarobot_lowlevel.trajectory.excitation import excitation_constants, excite
 from evarobot_lowlevel.trajectory.scaling import scaled_trajectory
 
 
@@ -47,6 +57,7 @@ class TrajectoryNode(Node):
         self.stamped = ros_parameters.declare(self, TRAJECTORY['use_stamped_cmd_vel'])
         self.lookahead = ros_parameters.declare(self, TRAJECTORY['lookahead_steps'])
         self.pose_rate_hz = ros_parameters.declare(self, TRAJECTORY['pose_rate_hz'])
+        stale_s = ros_parameters.declare(self, TRAJECTORY['excitation_stale_s'])
         ros_parameters.declare_sections(self, TABLE.sections, runtime=TABLE.runtime)
         self.add_on_set_parameters_callback(ros_parameters.validator(self, TABLE.sections,
                                                                      runtime=TABLE.runtime))
@@ -71,7 +82,29 @@ class TrajectoryNode(Node):
         # The every-step measurement: joint_states, or driver/joint_states when those come slower.
         topic = messages.measurement_topic(ros_parameters.scenario_of(self, TABLE.sections))
         self.create_subscription(JointState, topic, self._on_joint_states, STEP_QOS, raw=True)
+        self.exc: LiveGate | None = None
+        if sc.trajectory.excitation != 'off':
+            self._start_excitation(sc, stale_s)
         self.publish_path()
+
+    def _start_excitation(self, sc, stale_s: float) -> None:
+        """The gate, its /diagnostics status and, in auto, the estimator's status it listens to."""
+        # The auto threshold is the estimator's (it sends its wish): not needed here.
+        xc = excitation_constants(sc.trajectory, sc.limits, math.nan, sc.sim.control_period_s)
+        self.exc = LiveGate(xc, sc.sim.control_period_s, stale_s)
+        excite(0.0, 0.0, 0.0, 1.0, xc)  # load the compiled kernel now
+        self.diag_every_ns = messages.decimation(sc, 1.0) * self.period_ns
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', SLOW_QOS)
+        if self.exc.mode == 'auto':
+            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, SLOW_QOS)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if not contract.is_status_of(st.name, contract.ESTIMATOR_NODE, self.get_namespace()):
+                continue  # another node's, or another robot's estimator
+            wish = next((kv.value for kv in st.values if kv.key == WANTS_KEY), None)
+            if wish in ('0', '1'):
+                self.exc.hear(messages.ns_of(msg.header.stamp), wish == '1')
 
     def _on_joint_states(self, raw: bytes) -> None:
         t_ns = header_stamp_ns(raw)
@@ -94,7 +127,15 @@ class TrajectoryNode(Node):
 
     def publish_cmd(self, t_ns: int) -> None:
         """cmd_vel (v, w) of the reference at stamp t_ns."""
-        _, _, _, v, w = self.trajectory.at((t_ns - self.origin_ns) * 1e-9)
+        t_s = (t_ns - self.origin_ns) * 1e-9
+        _, _, _, v, w = self.trajectory.at(t_s)
+        if self.exc is not None:
+            if self.exc.step(t_ns):
+                self.get_logger().warning(f'excitation auto: no estimator wish for {self.exc.stale_s:g} s of '
+                                          'stamp time: the excitation is off until one comes')
+            v, w = self.exc.apply(t_s, v, w)
+            if (t_ns - self.origin_ns) % self.diag_every_ns == 0:
+                self.pub_diag.publish(self.diagnostic(t_ns))
         if self.stamped:
             sec, nsec = divmod(t_ns, 1_000_000_000)
             msg = self.cmd_encoder.encode(sec, nsec, v, 0.0, 0.0, 0.0, 0.0, w)
@@ -104,6 +145,23 @@ class TrajectoryNode(Node):
         self.pub_cmd.publish(msg)
         self.sent_ns = t_ns
         self.published += 1
+
+    def diagnostic(self, t_ns: int) -> DiagnosticArray:
+        """The excitation's mode, gate, the estimator's wish heard and the seconds active so far."""
+        exc = self.exc
+        status = DiagnosticStatus(name=self.get_fully_qualified_name(),
+                                  hardware_id=contract.hardware_id(self.get_namespace()))
+        status.level = DiagnosticStatus.WARN if exc.stale else DiagnosticStatus.OK
+        status.message = (f'excitation {exc.mode}: gate {exc.gate:.3f}, active {exc.active_s:.1f} s'
+                          + (f', no estimator wish for {exc.stale_s:g} s: off' if exc.stale else ''))
+        values = {'excitation': exc.mode, 'excitation_gate': f'{exc.gate:.9g}',
+                  'excitation_active_s': f'{exc.active_s:.9g}', WANTS_KEY: str(int(exc.wanted)),
+                  'estimator_heard': str(int(exc.heard_ns is not None and not exc.stale)),
+                  'namespace': self.get_namespace()}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        messages.set_stamp(msg.header.stamp, t_ns)
+        return msg
 
     def _pose(self, t_s: float, stamp_ns: int) -> PoseStamped:
         x, y, yaw, _, _ = self.trajectory.at(t_s)
