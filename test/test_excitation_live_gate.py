@@ -1,0 +1,78 @@
+"""The live excitation gate (nodes/excitation.py): on while the estimator's wish is held, fading as the
+offline gate fades once it is not, closed when the wish is stale; the estimator's wish rule."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+H_NS = 1_000_000  # the default 1 ms control period
+
+
+def gate_of(mode: str, fade_s: float = 0.01, stale_s: float = 2.0):
+    from evarobot_lowlevel.nodes.excitation import LiveGate
+    from evarobot_lowlevel.sim.params import Scenario
+    from evarobot_lowlevel.trajectory.excitation import excitation_constants
+
+    sc = Scenario().with_overrides({'trajectory.excitation': mode, 'trajectory.excitation_fade_s': fade_s})
+    xc = excitation_constants(sc.trajectory, sc.limits, math.nan, sc.sim.control_period_s)
+    return LiveGate(xc, sc.sim.control_period_s, stale_s)
+
+
+@pytest.mark.timeout(60)
+def test_auto_gate_is_on_while_wished_fades_with_the_offline_decay_and_closes_when_stale() -> None:
+    from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR
+
+    gate = gate_of('auto')
+    assert not gate.step(0) and gate.gate == 0.0  # nothing heard yet
+    gate.hear(0, True)
+    for k in range(1, 101):
+        assert not gate.step(k * H_NS) and gate.gate == 1.0
+    gate.hear(100 * H_NS, False)
+    decay = gate.xc[XC_DECAY]
+    assert decay == pytest.approx(math.exp(-0.001 / 0.01))
+    for k in range(1, 20):
+        gate.step((100 + k) * H_NS)
+        assert gate.gate == pytest.approx(decay**k, rel=1e-12)
+    for k in range(20, 200):
+        gate.step((100 + k) * H_NS)
+    assert gate.gate == 0.0 and decay**199 < XC_GATE_FLOOR
+    assert gate.active_s == pytest.approx(0.1 + 0.001 * 6, abs=1e-9)  # 100 steps at 1, then 6 over 0.5
+    gate.hear(50 * H_NS, True)  # older than the newest wish: ignored
+    gate.step(400 * H_NS)
+    assert gate.gate == 0.0
+    gate.hear(400 * H_NS, True)
+    gate.step(401 * H_NS)
+    assert gate.gate == 1.0
+    # No wish for more than stale_s of stamp time: closed, said once.
+    stale_ns = 400 * H_NS + 2_000_000_000
+    assert not gate.step(stale_ns) and gate.gate == 1.0
+    assert gate.step(stale_ns + H_NS) and gate.stale
+    assert not gate.step(stale_ns + 2 * H_NS) and gate.gate < 1.0
+
+
+@pytest.mark.timeout(60)
+def test_always_is_one_and_applies_the_core_excitation() -> None:
+    from evarobot_lowlevel.trajectory.excitation import excite
+
+    gate = gate_of('always')
+    assert gate.apply(0.3, 0.5, 0.1) == (0.5, 0.1)  # before the first step: gate 0
+    assert not gate.step(5_000_000_000) and gate.gate == 1.0 and not gate.step(9_000_000_000)
+    assert gate.apply(0.3, 0.5, 0.1) == excite(0.3, 0.5, 0.1, 1.0, gate.xc) != (0.5, 0.1)
+
+
+@pytest.mark.timeout(60)
+def test_the_estimators_wish_is_the_offline_rule() -> None:
+    from evarobot_lowlevel.estimation.estimator import Estimator
+    from evarobot_lowlevel.nodes.excitation import wants_excitation
+    from evarobot_lowlevel.sim.params import Scenario
+
+    sc = Scenario()
+    est = Estimator(sc.estimator, sc.estimator_model()).estimate()
+    assert wants_excitation(est, 0.15)  # no data: a huge std
+    settled = dataclasses.replace(est, mass_std_kg=0.1, candidate=False)
+    assert not wants_excitation(settled, 0.15) and wants_excitation(settled, 0.05)
+    assert wants_excitation(dataclasses.replace(settled, candidate=True), 0.15)
+    assert wants_excitation(dataclasses.replace(settled, mass_std_kg=0.0), 0.15)  # paper mode before any data
