@@ -9,6 +9,8 @@ the excitation off, auto (the defaults: v only), auto with w at 0.1 rad/s and al
 * excitation_active_s (gate over 0.5) over the run, and the share of the run after 10 s it is active (the
   target at the default disturbance is under 15 %);
 * the warm cost of one 60 s run with step logs (`simulate`), off and auto.
+With --change-kg K: at --change-at T s the payload changes by +K kg (by -K kg on odd seeds whose payload is at
+least K), and `within` counts from T + 5 s.
 Prints a Markdown table and the command. The defaults (100 seeds per row, 400 runs) take a few minutes warm.
 """
 
@@ -37,8 +39,8 @@ SAMPLE_S = 0.1
 AFTER_S = 10.0  # active share counted after this
 
 
-def one_run(sc: Scenario) -> dict[str, float]:
-    """One run: within +-0.5 kg at every 0.1 s sample from 20 s, tracking RMS (m), active s, active s after 10 s."""
+def one_run(sc: Scenario, from_s: float = FROM_S) -> dict[str, float]:
+    """One run: within +-0.5 kg at every 0.1 s sample from `from_s`, tracking RMS (m), active s, active s after 10 s."""
     run = Stepper(sc, log_steps=False)
     run.advance(int(round(AFTER_S / sc.sim.control_period_s)))
     active_before = run.summary[sk.S_EXC_STEPS]
@@ -46,7 +48,7 @@ def one_run(sc: Scenario) -> dict[str, float]:
     log = run.log()
     est = log.estimates
     ticks = np.round(est.time_s / SAMPLE_S, 6)
-    mask = (est.time_s >= FROM_S - 1e-9) & (ticks == np.round(ticks))
+    mask = (est.time_s >= from_s - 1e-9) & (ticks == np.round(ticks))
     err = np.abs(est.payload_kg[mask] - truth_at(log.true_inertia, est.time_s[mask]))
     h = sc.sim.control_period_s
     return {'within': float(np.all(err <= WITHIN_KG)), 'rms_m': float(np.sqrt(run.summary[sk.S_SUMSQ] / (run.steps + 1))),
@@ -73,7 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--first-seed', type=int, default=8000, help='first seed (held out)')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                         help='a parameter of every run (repeatable; the rows\' own settings win)')
+    parser.add_argument('--change-kg', type=float, default=0.0, metavar='KG',
+                        help='a payload change of +-KG kg at --change-at (0: none)')
+    parser.add_argument('--change-at', type=float, default=30.0, metavar='S', help='time of the change')
     args = parser.parse_args(argv)
+    from_s = args.change_at + 5.0 if args.change_kg else FROM_S
     common = Scenario().with_overrides(dict(item.split('=', 1) for item in args.set))
     t0 = time.perf_counter()
     rows = []
@@ -82,9 +88,14 @@ def main(argv: list[str] | None = None) -> int:
         for mode, variant in VARIANTS.items():
             res[mode] = []
             for i in range(args.seeds):
-                sc = common.with_overrides({**overrides, **variant, 'disturbance.seed': args.first_seed + i,
-                                                'payload.mass_kg': 10.0 * (i % 11) / 10.0})
-                res[mode].append(one_run(sc))
+                payload_kg = 10.0 * (i % 11) / 10.0
+                change = {}
+                if args.change_kg:
+                    sign = -1.0 if i % 2 and payload_kg >= args.change_kg else 1.0
+                    change = {'payload.changes': f'{args.change_at:g}:{payload_kg + sign * args.change_kg:g}'}
+                sc = common.with_overrides({**overrides, **variant, **change, 'disturbance.seed': args.first_seed + i,
+                                            'payload.mass_kg': payload_kg})
+                res[mode].append(one_run(sc, from_s))
         base = np.array([r['rms_m'] for r in res['off']])
         for mode in VARIANTS:
             rs = res[mode]
@@ -97,9 +108,11 @@ def main(argv: list[str] | None = None) -> int:
                          np.mean([r['active_s'] for r in rs]), 100.0 * np.mean(after), 100.0 * np.max(after)))
     cost = {mode: warm_cost_s(common.to_flat() | VARIANTS[mode]) for mode in ('off', 'auto')}
     sets = ''.join(f' --set {item}' for item in args.set)
+    if args.change_kg:
+        sets += f' --change-kg {args.change_kg:g} --change-at {args.change_at:g}'
     print(f'`python bench/bench_excitation.py --seeds {args.seeds} --first-seed {args.first_seed}{sets}` '
-          f'(seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, payload 0-10 kg, 60 s eight, robust)\n')
-    print('| disturbance | excitation | runs | within +-0.5 kg from 20 s (% of runs) | tracking RMS (mm) | '
+          f'(within from {from_s:g} s; seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, payload 0-10 kg, 60 s eight, robust)\n')
+    print(f'| disturbance | excitation | runs | within +-0.5 kg from {from_s:g} s (% of runs) | tracking RMS (mm) | '
           'RMS - off, same seed: mean / 95th pct / max (mm) | active (s) | active after 10 s: mean / max (%) |')
     print('|---|---|---|---|---|---|---|---|')
     for case, mode, n, within, rms, diff, active, after_mean, after_max in rows:

@@ -112,7 +112,7 @@ def test_auto_excites_while_the_estimator_wants_it_and_closes_once_its_std_is_sm
     auto = {'trajectory.excitation': 'auto', 'trajectory.excitation_fade_s': 0.2,
             'estimator.target_payload_std_kg': target_kg}
     duration_s = 6.0
-    _, bag = live_run(tmp_path, 'auto', duration_s, auto)
+    robot, bag = live_run(tmp_path, 'auto', duration_s, auto)
     sc = scenario(duration_s, auto)
     cmd, statuses = recorded(bag, sc)
     est, traj = statuses['estimator'], statuses['trajectory']
@@ -130,6 +130,14 @@ def test_auto_excites_while_the_estimator_wants_it_and_closes_once_its_std_is_sm
     assert np.max(np.abs(early[:, 1])) > 0.5 * sc.trajectory.excitation_v_mps  # on while the std is high
     assert np.all(late[:, 1] == 0.0) and np.all(late[:, 2] == 0.0)  # closed: the reference itself
     assert np.max(np.abs(cmd[:, 1])) <= sc.trajectory.excitation_v_mps + 1e-12
+    # The recorded cmd_vel is the reference the estimator used: `evarobot estimate` on the bag agrees.
+    csv = tmp_path / 'estimate.csv'
+    proc = subprocess.run([*EVAROBOT, 'estimate', str(bag), '--csv', str(csv), '--no-progress'],
+                          env=dds_env(free_domain()), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = csv.read_text().splitlines()
+    payload_at = lines[0].split(',').index('payload_kg')
+    assert float(lines[-1].split(',')[payload_at]) == pytest.approx(robot['payload_estimate_kg'], abs=1e-9)
 
 
 @pytest.mark.timeout(120)
