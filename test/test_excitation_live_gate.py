@@ -60,6 +60,7 @@ def test_always_is_one_and_applies_the_core_excitation() -> None:
     gate = gate_of('always')
     assert gate.apply(0.3, 0.5, 0.1) == (0.5, 0.1)  # before the first step: gate 0
     assert not gate.step(5_000_000_000) and gate.gate == 1.0 and not gate.step(9_000_000_000)
+    assert not gate.stale  # it needs no wish
     assert gate.apply(0.3, 0.5, 0.1) == excite(0.3, 0.5, 0.1, 1.0, gate.xc) != (0.5, 0.1)
 
 

@@ -98,6 +98,7 @@ def test_off_records_the_reference_and_always_the_core_excitation_as_evarobot_si
         assert np.all((v_cmd >= margin * lim.linear_min_velocity_mps - 1e-12) | (v_cmd >= cmd[:, 3]))
     last = statuses['trajectory'][-1]
     assert last['excitation'] == 'always' and float(last['excitation_gate']) == 1.0
+    assert last['estimator_heard'] == '0'  # always listens to no estimator, and does not miss one
     assert float(last['excitation_active_s']) == pytest.approx(duration_s, abs=0.01)
     # The controller followed it as the offline loop does: the same final pose.
     pose = simulate(sc).true_state[-1]

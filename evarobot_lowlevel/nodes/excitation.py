@@ -39,7 +39,7 @@ class LiveGate:
     first_ns: int | None = None  # stamp of the first step
     wanted: bool = False  # the newest wish heard
     active_s: float = 0.0  # control periods with the gate over EXCITED
-    stale: bool = False  # no wish heard within stale_s of stamp time (since the first step, before any)
+    stale: bool = False  # auto: no wish heard within stale_s of stamp time (since the first step, before any)
 
     @property
     def mode(self) -> str:
@@ -57,7 +57,7 @@ class LiveGate:
             self.first_ns = t_ns
         was_stale = self.stale
         since_ns = self.heard_ns if self.heard_ns is not None else self.first_ns
-        self.stale = t_ns - since_ns > self.stale_s * 1e9
+        self.stale = self.mode == 'auto' and t_ns - since_ns > self.stale_s * 1e9  # always needs no wish
         if self.mode == 'always' or (self.mode == 'auto' and self.wanted and not self.stale):
             self.gate = 1.0
         elif self.gate > 0.0:
