@@ -4,8 +4,8 @@ Runs: seeds first_seed + i, payload 10 (i mod 11) / 10 kg (the seeds and payload
 the default 60 s eight, robust estimator, disturbance.std_nm 0.1. Per run and mode: whether the payload
 estimate (estimator/inertia in the bag) is within +-0.5 kg of the truth at every 0.1 s sample from 20 s, the
 tracking RMS, and the excitation's seconds active (the trajectory node's last status); beside them the same
-figures of the offline loop (`bench_excitation.one_run`) for the same scenario. Each live run takes about
-1.5 min of wall time on the 2-core machine. Prints a Markdown table and the command.
+figures of the offline loop (`bench_excitation.one_run`) for the same scenario. Each live run takes 1.5 min of wall time on
+the 2-core machine when it is idle, about 4 min when it is shared. Prints a Markdown table and the command.
 """
 
 from __future__ import annotations
