@@ -305,13 +305,9 @@ def _lost_reliable(message: str) -> dict[str, int]:
     return {topic: int(n) for topic, n in pairs if topic != '/clock' and int(n)}
 
 
-# The recorder counts joint_states losses on the stream's grid of stamps (nodes/input_loss.StampGaps), so the
-# forger's samples beside the plant's are not read as gaps. Not met in every run yet (issue 31): in 1 of 20
-# runs (load 5) the recorder counted 254 joint_states lost. Either the forger's stamps, echoed on its own
-# samples, walked the grid's top more than StampGaps.WINDOW slots ahead of the plant, or the recorder lagged
-# beyond the plant's writer history. Run it many times with
-# bench/bench_live_change.py --test test/test_attack_live.py.
-@pytest.mark.xfail(strict=False, reason='the recorder may count joint_states lost beside a joint_states forger')
+# The recorder counts joint_states losses on the stream's grid of stamps (nodes/input_loss.StampGaps), paused
+# while the topic has a second publisher (PausedWhileCrowded). Run it many times with
+# bench/bench_live_change.py --test test/test_attack_live.py --runs 20.
 def test_recorder_kept_the_whole_graph_through_the_attacks(graph):
     """Last in the module: the recorder, stopped by SIGINT, lost nothing and its bag reads back complete."""
     import signal
