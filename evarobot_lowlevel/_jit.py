@@ -60,20 +60,31 @@ if os.environ.get('EVAROBOT_NO_NUMBA', '') not in ('1', 'true', 'yes'):
 
 
 def kernel(func: F) -> F:
-    """Compile `func` with numba (cached, nogil) when available; otherwise return it unchanged."""
+    """Compile `func` with numba (cached, nogil) when available, otherwise return it unchanged.
+
+    Compiled once per signature, as a function its callers call: one compile serves every call site,
+    where inlining each kernel into each caller multiplies the code numba types and LLVM optimises
+    (docs/performance.md, "First run").
+    """
+    if ENABLED:
+        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
+    return func
+
+
+def inline_kernel(func: F) -> F:
+    """Like `kernel`, but inlined into each caller (numba IR), so it is compiled again at every call site.
+
+    Where the results depend on it: `FASTMATH` contracts a multiply and an add into one rounding only
+    within one function, so what the closed loop (sim/kernel.py) computes from the reference, the
+    excitation and the estimators' updates is bit for bit the same only with them inlined into it. And
+    `simulate_steps`, inlined into batch mode's parallel loop.
+    """
     if ENABLED:
         return numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline='always')(func)  # type: ignore[no-any-return]
     return func
 
 
-def cold_kernel(func: F) -> F:
-    """Like `kernel`, but compiled as a function of its own (not inlined): for rarely taken paths.
-
-    Inlining everything into the 1 kHz loop multiplies its code (and compile time) by every call site.
-    """
-    if ENABLED:
-        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH)(func)  # type: ignore[no-any-return]
-    return func
+cold_kernel = kernel  # the same as `kernel`; marks one that must stay a function of its own (rare or large paths)
 
 
 def parallel_kernel(func: F) -> F:

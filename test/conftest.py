@@ -63,17 +63,16 @@ def _release_domains():
 
 
 # The kernels the tests reach, one child process each, compiled side by side (numba compiles a kernel in
-# one thread; each of these inlines its callees, so they share no work): the offline loop with either
-# estimator, batch mode, and what every node warms at its start (nodes/warm.py).
+# one thread): batch mode, the offline loop (one kernel for both estimator modes), and what every node
+# warms at its start (nodes/warm.py). A kernel two parts call (plant, PI, reference) is compiled by each
+# part that reaches it before the other has cached it.
 _SHORT = """
 from evarobot_lowlevel.sim.params import Scenario
 short = Scenario().with_overrides({'sim.duration_s': 0.05})
 """
-WARM_UP_PARTS = {  # the longest first: batch mode takes about as long as the other three one after another
+WARM_UP_PARTS = {  # the longest first
     'batch': _SHORT + 'from evarobot_lowlevel.sim.batch import simulate_batch\nsimulate_batch([short, short])\n',
-    'offline robust': _SHORT + 'from evarobot_lowlevel.sim.run import simulate\nsimulate(short)\n',
-    'offline paper': _SHORT + "from evarobot_lowlevel.sim.run import simulate\n"
-                              "simulate(short.with_overrides({'estimator.mode': 'paper'}))\n",
+    'offline': _SHORT + 'from evarobot_lowlevel.sim.run import simulate\nsimulate(short)\n',
     'nodes': _SHORT + 'from evarobot_lowlevel.nodes.warm import warm_kernels\nwarm_kernels(short)\n',
 }
 

@@ -70,12 +70,11 @@ _SHORT = ("from evarobot_lowlevel.sim.params import Scenario\n"
 
 
 def _compile_kernels(live: bool) -> None:
-    """What the cases call, compiled side by side: each estimator mode offline and, for the live cases, what
-    the nodes warm."""
+    """What the cases call, compiled side by side: the offline loop (one kernel for both estimator modes) and,
+    for the live cases, what the nodes warm."""
     from evarobot_lowlevel.first_run import compile_side_by_side
 
-    snippets = [_SHORT + 'from evarobot_lowlevel.sim.run import simulate\n'
-                f"simulate(short.with_overrides({{'estimator.mode': {mode!r}}}))\n" for mode in ('robust', 'paper')]
+    snippets = [_SHORT + 'from evarobot_lowlevel.sim.run import simulate\nsimulate(short)\n']
     if live:
         snippets.append(_SHORT + 'from evarobot_lowlevel.nodes.warm import warm_kernels\nwarm_kernels(short)\n')
     compile_side_by_side(snippets)

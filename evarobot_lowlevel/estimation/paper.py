@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 from evarobot_lowlevel.state_layouts import Layout
 
 N_PHI = 6
@@ -48,7 +48,7 @@ def paper_initial_state(theta0: np.ndarray, rho0: float) -> np.ndarray:
     return ps
 
 
-@kernel
+@inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
 def paper_update(ps: np.ndarray, dt: float, v: float, w: float, tau_sum: float, tau_diff: float, gamma: float,
                  h: float, tau_mean: bool) -> bool:
     """One sample, `dt` after the previous one: update with y = [v(k), w(k)] against the previous regressor.

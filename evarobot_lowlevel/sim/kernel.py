@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import cold_kernel, kernel, parallel_kernel, prange
+from evarobot_lowlevel._jit import cold_kernel, inline_kernel, kernel, parallel_kernel, prange
 from evarobot_lowlevel.control import kernels as ck
 from evarobot_lowlevel.estimation.paper import PS_SIZE, paper_update
 from evarobot_lowlevel.estimation.robust.estimator import robust_update
@@ -79,7 +79,7 @@ def init_loop(loop: np.ndarray, n_steps: int, change_steps: np.ndarray, state: n
     loop[LP_NEXT_DIST_T] = dist_sample_s
 
 
-@kernel  # inlined into simulate_batch's prange loop, so that the batch keeps its specialisation
+@inline_kernel  # inlined into simulate_batch's prange loop, so that the batch keeps its specialisation
 def simulate_steps(
     steps: tuple[int, int, int], pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
     lc: np.ndarray, tc: np.ndarray, dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray,

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel, kernel
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.parameters import Parameters, param
 from evarobot_lowlevel.trajectory.excitation import EXCITATION_MODES, XC_MAX_COMPONENTS
@@ -85,7 +85,7 @@ def trajectory_constants(params: TrajectoryParams, time_stretch: float = 1.0) ->
     )
 
 
-@kernel
+@inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
 def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, float]:
     """Reference (x, y, yaw, v, w) at time t; the eight's yaw is wrapped to (-pi, pi]."""
     scale = tc[TC_SCALE]
@@ -93,7 +93,7 @@ def reference(t: float, tc: np.ndarray) -> tuple[float, float, float, float, flo
     return x, y, yaw, v * scale, w * scale
 
 
-@kernel
+@inline_kernel
 def _unscaled(t: float, tc: np.ndarray) -> tuple[float, float, float, float, float]:
     """Reference (x, y, yaw, v, w) at time t before time scaling."""
     kind = tc[TC_KIND]

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 from evarobot_lowlevel.state_layouts import Layout
 
 EXCITATION_MODES = ('off', 'always', 'auto')
@@ -109,7 +109,7 @@ def excitation_constants(params, limits, target_payload_std_kg: float, control_p
     return xc
 
 
-@kernel
+@inline_kernel
 def multisine(t: float, xc: np.ndarray) -> tuple[float, float]:
     """The v (m/s) and w (rad/s) excitation at time t at gate 1, each clipped to its peak."""
     ev, ew = 0.0, 0.0
@@ -120,7 +120,7 @@ def multisine(t: float, xc: np.ndarray) -> tuple[float, float]:
     return min(max(ev, -pv), pv), min(max(ew, -pw), pw)
 
 
-@kernel
+@inline_kernel
 def _cut(ref: float, value: float, low: float, high: float) -> float:
     """`value` cut to [low, high], but never beyond the reference `ref` itself."""
     if value > high:
@@ -130,7 +130,7 @@ def _cut(ref: float, value: float, low: float, high: float) -> float:
     return value
 
 
-@kernel
+@inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
 def excite(t: float, v: float, w: float, gate: float, xc: np.ndarray) -> tuple[float, float]:
     """v_ref and w_ref with the excitation at `gate` added, kept within limit_margin of the velocity limits."""
     ev, ew = multisine(t, xc)

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust.change import change_test
 from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
@@ -230,7 +230,7 @@ def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, r
     return out[0], out[2], out[1], out[3]
 
 
-@kernel
+@inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
 def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, dt: float,
                   v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float,
                   tau_mean: bool) -> bool:
