@@ -8,7 +8,8 @@ part, a fresh XDG_CACHE_HOME and child processes with the tree first on PYTHONPA
   compiles it again beside the first);
 - batch: the first batch-mode call (`simulate_batch` of two short robots), alone;
 - warm: after the demo part, in its cache, the offline 60 s paper scenario with the robust estimator,
-  CPU seconds, best of --repeat.
+  CPU seconds, best of --repeat;
+- warm-user: the same in the user's cache (compiled there already, or it compiles first), rounds alternated.
 Prints the wall seconds per tree and part, the load average, then per kernel (numba dispatcher and
 signature) the seconds its compiles took, inclusive and without nested compiles, the heaviest first.
 
@@ -97,10 +98,13 @@ def unpack(rev: str) -> Path:
     return folder
 
 
-def child_env(tree: Path, cache: str) -> dict[str, str]:
-    """The environment of a child: `tree` first on PYTHONPATH, an empty cache of its own, numba on."""
+def child_env(tree: Path, cache: str | None) -> dict[str, str]:
+    """The environment of a child: `tree` first on PYTHONPATH, the cache folder `cache` (None: the user's),
+    numba on, no bytecode written into the tree."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tree), os.environ.get('PYTHONPATH', '')]),
-               XDG_CACHE_HOME=cache)
+               PYTHONDONTWRITEBYTECODE='1')
+    if cache is not None:
+        env['XDG_CACHE_HOME'] = cache
     env.pop('NUMBA_CACHE_DIR', None)
     env.pop('EVAROBOT_NO_NUMBA', None)
     return env
@@ -135,7 +139,7 @@ def compile_part(tree: Path, part: str, cache: str, jobs: int) -> tuple[float, l
     return wall, cpus, rows
 
 
-def warm_run(tree: Path, cache: str, repeat: int) -> float:
+def warm_run(tree: Path, cache: str | None, repeat: int) -> float:
     """CPU seconds of the offline 60 s run with a compiled cache, best of `repeat`."""
     done = subprocess.run([sys.executable, '-c', _CPU + _WARM.format(repeat=repeat)], env=child_env(tree, cache),
                           cwd=tree, capture_output=True, text=True, check=True)
@@ -165,7 +169,9 @@ def main() -> int:
         for label, tree in trees.items():
             demo_cache = None
             for part in parts:
-                if part == 'warm':
+                if part == 'warm-user':
+                    cell = f'{warm_run(tree, None, args.repeat):.4f} CPU'
+                elif part == 'warm':
                     if demo_cache is None:
                         demo_cache = tempfile.mkdtemp(prefix='bench_compile_cache_')
                         compile_part(tree, 'demo', demo_cache, args.jobs)
