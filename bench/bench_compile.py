@@ -53,7 +53,7 @@ class _Recorder(_event.Listener):
         func = disp.py_func
         passes = {}
         for cres in disp.overloads.values():  # the compile's passes (nested compiles fall in type inference)
-            for stage in cres.metadata.get('pipeline_times', {}).values():
+            for stage in (cres.metadata or {}).get('pipeline_times', {}).values():
                 for name, t in stage.items():
                     passes[name.split('_', 1)[1]] = passes.get(name.split('_', 1)[1], 0.0) + t.run
         top = sorted(passes.items(), key=lambda kv: -kv[1])[:3]

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.feedforward import feedforward_voltages
 
@@ -31,7 +31,7 @@ CS_SIZE = 10
 assert CS_FF_GAIN == CS_MEFF + ff.GAIN_OFFSET
 
 
-@kernel
+@inline_kernel
 def limit_command(v_cmd: float, w_cmd: float, cs: np.ndarray, lc: np.ndarray, h: float) -> tuple[float, float]:
     """Clamp velocity, then rate-limit against the previous command; remembers the result in `cs`."""
     v = min(max(v_cmd, lc[LC_V_MIN]), lc[LC_V_MAX])
@@ -43,7 +43,7 @@ def limit_command(v_cmd: float, w_cmd: float, cs: np.ndarray, lc: np.ndarray, h:
     return v, w
 
 
-@kernel
+@inline_kernel
 def _pi_wheel(error: float, integ: float, kp: float, ki: float, aw_gain: float, ff: float,
               cc: np.ndarray) -> tuple[float, float]:
     """One wheel: voltage (saturated, feedforward `ff` included) and the next integrator value.
@@ -65,7 +65,7 @@ def _pi_wheel(error: float, integ: float, kp: float, ki: float, aw_gain: float, 
     return out, integ
 
 
-@kernel
+@inline_kernel
 def pi_step(
     w_ref_r: float, w_ref_l: float, w_meas_r: float, w_meas_l: float, cs: np.ndarray, cc: np.ndarray,
     ff_r: float = 0.0, ff_l: float = 0.0,
@@ -82,14 +82,14 @@ def pi_step(
     return u_r, u_l
 
 
-@kernel
+@inline_kernel
 def wheel_references(v: float, w: float, cc: np.ndarray) -> tuple[float, float]:
     """Wheel-speed references (right, left) from the body command through R_r^w, eq. (7)."""
     inv_r, sep = 1.0 / cc[CC_R], cc[CC_SEP]
     return (v + 0.5 * sep * w) * inv_r, (v - 0.5 * sep * w) * inv_r
 
 
-@kernel
+@inline_kernel
 def control_step(
     v_cmd: float, w_cmd: float, w_meas_r: float, w_meas_l: float, cs: np.ndarray, cc: np.ndarray, lc: np.ndarray
 ) -> tuple[float, float, float, float]:

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import math
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 
 
-@kernel
+@inline_kernel
 def clock_gains(filter_s: float, period_s: float) -> tuple[float, float]:
     """(alpha, beta) for a tracker time constant `filter_s` at nominal period `period_s`; (1, 0) = off."""
     if filter_s <= 0.0:
@@ -32,7 +32,7 @@ def clock_gains(filter_s: float, period_s: float) -> tuple[float, float]:
     return 2.0 / n, 1.0 / (n * n)
 
 
-@kernel
+@inline_kernel
 def clock_step(t_hat: float, period_hat: float, stamp: float, alpha: float, beta: float,
                inv_nominal: float) -> tuple[float, float]:
     """One stamp: the new (t_hat, period_hat); the sample's recovered time is the new t_hat.

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 from evarobot_lowlevel.model.encoder import DS_LEFT, DS_RIGHT, encoder_step
 
 # Layout of the plant constant vector (see model.plant.plant_constants).
@@ -41,13 +41,13 @@ MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6
 MEAS_SIZE = 6
 
 
-@kernel
+@inline_kernel
 def clamp(value: float, low: float, high: float) -> float:
     """Clamp value into [low, high]."""
     return min(max(value, low), high)
 
 
-@kernel
+@inline_kernel
 def applied_voltage(command_v: float, wheel_speed_rad_s: float, pc: np.ndarray) -> float:
     """Voltage the driver applies: 0 V for a non-finite command, +-supply, optional current limit."""
     if not math.isfinite(command_v):
@@ -63,14 +63,14 @@ def applied_voltage(command_v: float, wheel_speed_rad_s: float, pc: np.ndarray) 
     return volts
 
 
-@kernel
+@inline_kernel
 def wheel_speeds(v: float, w: float, pc: np.ndarray) -> tuple[float, float]:
     """Wheel angular speeds (right, left) from body velocities, eq. (7)."""
     sep = pc[PC_SEP]
     return (v + 0.5 * sep * w) * pc[PC_INV_R], (v - 0.5 * sep * w) * pc[PC_INV_R_L]
 
 
-@kernel
+@inline_kernel
 def _mode_step(p: np.ndarray, base: int, gam: int, a: float, b: float, e_in: float, f_in: float) -> tuple[float, float]:
     """One exact ZOH step of a 2-state mode: [a, b]' = Phi [a, b] + Gamma [e_in, f_in]."""
     a1 = p[base] * a + p[base + 1] * b + p[gam] * e_in + p[gam + 1] * f_in
@@ -78,7 +78,7 @@ def _mode_step(p: np.ndarray, base: int, gam: int, a: float, b: float, e_in: flo
     return a1, b1
 
 
-@kernel
+@inline_kernel
 def _row4(pc: np.ndarray, row: int, v: float, w: float, i_r: float, i_l: float, e_r: float, e_l: float,
           f_in: float, m_in: float) -> float:
     """Row `row` of the general plant's ZOH step: (Phi4 x + Gamma4 u)[row]."""
@@ -88,7 +88,7 @@ def _row4(pc: np.ndarray, row: int, v: float, w: float, i_r: float, i_l: float, 
             + pc[g] * e_r + pc[g + 1] * e_l + pc[g + 2] * f_in + pc[g + 3] * m_in)
 
 
-@kernel
+@inline_kernel
 def _step4(pc: np.ndarray, v: float, w: float, i_r: float, i_l: float, e_r: float, e_l: float, f_in: float,
            m_in: float) -> tuple[float, float, float, float]:
     """One exact ZOH step of the general plant: x' = Phi4 x + Gamma4 u, x = (v, w, i_r, i_l), u = (e_r, e_l, F, M)."""
@@ -96,7 +96,7 @@ def _step4(pc: np.ndarray, v: float, w: float, i_r: float, i_l: float, e_r: floa
             _row4(pc, 2, v, w, i_r, i_l, e_r, e_l, f_in, m_in), _row4(pc, 3, v, w, i_r, i_l, e_r, e_l, f_in, m_in))
 
 
-@kernel
+@inline_kernel
 def coulomb(wheel_speed_rad_s: float, amplitude_nm: float, pc: np.ndarray) -> float:
     """Coulomb friction torque at a wheel, opposing its speed, smooth through standstill."""
     if amplitude_nm == 0.0:
@@ -104,7 +104,7 @@ def coulomb(wheel_speed_rad_s: float, amplitude_nm: float, pc: np.ndarray) -> fl
     return -amplitude_nm * math.tanh(wheel_speed_rad_s * pc[PC_INV_COUL_W])
 
 
-@kernel
+@inline_kernel
 def thermal_step(rise_k: float, i0: float, i1: float, res0_ohm: float, pc: np.ndarray) -> float:
     """Winding temperature rise after one period: exact first order, driven by the mean i^2 R(T)."""
     power = res0_ohm * (1.0 + pc[PC_TH_ALPHA] * rise_k) * 0.5 * (i0 * i0 + i1 * i1)
@@ -112,7 +112,7 @@ def thermal_step(rise_k: float, i0: float, i1: float, res0_ohm: float, pc: np.nd
     return decay * rise_k + (1.0 - decay) * pc[PC_TH_RTH] * power
 
 
-@kernel
+@inline_kernel
 def _forces(v: float, w: float, dist_r: float, dist_l: float, pc: np.ndarray) -> tuple[float, float]:
     """General plant: force and moment of the Coriolis terms, disturbances and Coulomb friction."""
     inv_rr, inv_rl, half_sep = pc[PC_INV_R], pc[PC_INV_R_L], 0.5 * pc[PC_SEP]
@@ -122,7 +122,7 @@ def _forces(v: float, w: float, dist_r: float, dist_l: float, pc: np.ndarray) ->
     return -md * w * w + tq_r * inv_rr + tq_l * inv_rl, md * v * w + half_sep * (tq_r * inv_rr - tq_l * inv_rl)
 
 
-@kernel
+@inline_kernel
 def plant_step_general(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l: float,
                        pc: np.ndarray) -> None:
     """`plant_step` of a plant that is not the model: per-wheel constants, Coulomb friction, warming windings.
@@ -158,7 +158,7 @@ def plant_step_general(state: np.ndarray, e_r: float, e_l: float, dist_r: float,
     state[8] += h * (v_avg - half_sep * w_avg) * inv_rl
 
 
-@kernel
+@inline_kernel
 def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l: float, pc: np.ndarray) -> None:
     """Advance `state` in place by one control period with applied voltages and disturbance torques."""
     if pc[PC_GENERAL] != 0.0:
@@ -194,7 +194,7 @@ def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l:
     state[8] += h * (v_avg - 0.5 * sep * w_avg) * inv_r
 
 
-@kernel
+@inline_kernel
 def quantise(angle_rad: float, counts_per_rev: float) -> float:
     """Encoder reading of a wheel angle: whole counts (ideal when counts_per_rev is 0)."""
     if counts_per_rev <= 0.0:
@@ -203,7 +203,7 @@ def quantise(angle_rad: float, counts_per_rev: float) -> float:
     return math.floor(angle_rad / step) * step
 
 
-@kernel
+@inline_kernel
 def _hash32(x: int) -> int:
     """A 32-bit integer hash (lowbias32): counter-based noise, the same in every process and thread."""
     x = (x ^ (x >> 16)) & 0xFFFFFFFF
@@ -213,7 +213,7 @@ def _hash32(x: int) -> int:
     return (x ^ (x >> 16)) & 0xFFFFFFFF
 
 
-@kernel
+@inline_kernel
 def sensor_noise(seed: float, step: int, wheel: int) -> float:
     """Standard normal sample of a current sensor at `step`, wheel 0 (left) or 1 (right): a pure function."""
     key = _hash32((int(seed) & 0xFFFFFFFF) ^ _hash32((2 * step + wheel) & 0xFFFFFFFF))
@@ -222,7 +222,7 @@ def sensor_noise(seed: float, step: int, wheel: int) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@kernel
+@inline_kernel
 def efforts(i_l: float, i_r: float, step: int, pc: np.ndarray) -> tuple[float, float]:
     """(left, right) effort as a driver reports it: the model's eta K_t x the measured current of `step`."""
     k_eff = pc[PC_EFF_PER_A]
@@ -234,7 +234,7 @@ def efforts(i_l: float, i_r: float, step: int, pc: np.ndarray) -> tuple[float, f
     return k_eff * (i_l + off + noise_l), k_eff * (i_r + off + noise_r)
 
 
-@kernel
+@inline_kernel
 def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray, t0_s: float) -> None:
     """Update `meas` (left, right order, as joint_states) after the period [t0, t0 + h] of the plant.
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel._jit import inline_kernel
 
 # Odometry state: x, y, yaw, previous left and right encoder positions.
 OD_X, OD_Y, OD_YAW, OD_PREV_L, OD_PREV_R = range(5)
@@ -19,7 +19,7 @@ def odometry_state(x_m: float, y_m: float, yaw_rad: float, pos_l_rad: float, pos
     return np.array([x_m, y_m, yaw_rad, pos_l_rad, pos_r_rad])
 
 
-@kernel
+@inline_kernel
 def odometry_update(od: np.ndarray, pos_l: float, pos_r: float, r: float, sep: float) -> None:
     """Integrate the pose in `od` from the new encoder readings (left, right, rad)."""
     d_l = pos_l - od[OD_PREV_L]
