@@ -77,8 +77,8 @@ def inline_kernel(func: F) -> F:
     Where the results depend on it: `FASTMATH` contracts a multiply and an add into one rounding only
     within one function, so what the closed loop (sim/kernel.py) computes from the reference, the
     excitation and the estimators' updates is bit for bit the same only with them inlined into it. The
-    plant, PI, odometry and stamp-clock steps it runs every period are inlined too (called, the warm 60 s
-    run took about 10 % longer), and `simulate_steps` into batch mode's parallel loop.
+    small plant, PI, odometry and stamp-clock steps it runs every period are inlined too, and
+    `simulate_steps` into batch mode's parallel loop (docs/performance.md, "First run").
     """
     if ENABLED:
         return numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline='always')(func)  # type: ignore[no-any-return]

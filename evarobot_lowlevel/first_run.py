@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import TextIO
 
 # Seconds a command's first run compiles from an empty cache on the project's 2-core machine, otherwise
-# idle (docs/performance.md, "First run"). A loaded machine takes longer; the ticks say how long so far.
-EXPECTED_S = {'sim': 300, 'run': 70, 'demo': 300}  # demo: both estimators side by side
+# idle (docs/performance.md, "First run": the CPU seconds of one compiling process). A loaded machine
+# takes longer; the ticks say how long so far.
+EXPECTED_S = {'sim': 60, 'run': 50, 'demo': 60}  # demo: the offline loop and the nodes' kernels side by side
 TICK_S = 15.0
 
 
