@@ -8,7 +8,7 @@ calibrated with /ground_truth as the pose reference. Prints per row and paramete
 the mean calibrated value, the mean and worst |error| in % over the seeds, and how many seeds are within
 the issue's target; and the time to calibrate one 60 s bag (read + fit).
 
-    .venv/bin/python bench/bench_calibrate.py [--seeds 10] [--duration 60] [--paper-eight] [--markdown]
+    .venv/bin/python bench/bench_calibrate.py [--seeds 10] [--duration 60] [--paper-eight] [--markdown] [--row TEXT]
 
 --after: the estimator before and after calibration instead. Per row and seed a calibration bag as above,
 calibrated; then the paper's run (payload 5 kg, figure eight, 60 s, seed + 1000) of the same plant (every
@@ -126,15 +126,25 @@ def calibrated_model(overrides: dict[str, float], seed: int, folder: Path) -> Sc
     return load_scenario(params)
 
 
-def after(seeds: int, folder: Path, markdown: bool) -> None:
+def selected(rows: list[str] | None, names: tuple[str, ...] | None = None) -> list[tuple[str, dict[str, float]]]:
+    """ROWS (those in `names` when given) whose name contains one of `rows` (all when None); unknown: exit 2."""
+    pool = [(name, overrides) for name, overrides in ROWS if names is None or name in names]
+    if not rows:
+        return pool
+    unknown = [want for want in rows if not any(want in name for name, _ in pool)]
+    if unknown:
+        raise SystemExit(f'bench_calibrate: no row matches {", ".join(map(repr, unknown))} '
+                         f'(rows: {", ".join(name for name, _ in pool)})')
+    return [(name, overrides) for name, overrides in pool if any(want in name for want in rows)]
+
+
+def after(seeds: int, folder: Path, markdown: bool, rows: list[str] | None = None) -> None:
     """Payload error and coverage of the estimator with the model before and after calibration."""
     from evarobot_lowlevel.sim.batch import simulate_batch
 
     head = ('row', 'effort', 'payload error kg before -> after', 'coverage before -> after')
     print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
-    for name, overrides in ROWS:
-        if name not in AFTER_ROWS:
-            continue
+    for name, overrides in selected(rows, AFTER_ROWS):
         truth = {**TRUTH_KEYS, **overrides}  # the plant, every value explicit: the calibrated model must not move it
         runs = {True: ([], []), False: ([], [])}
         for s in range(seeds):
@@ -179,7 +189,8 @@ def _scores(scenarios: list) -> dict[str, np.ndarray]:  # noqa: ANN001 - Scenari
             'rms': np.asarray(batch.tracking_rms_m)}
 
 
-def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool) -> None:
+def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool,
+                  rows: list[str] | None = None) -> None:
     """Issue 29's after-calibration targets: per row `calibrations` calibration bags, each model estimating
     `runs_per` runs (payloads 0 / 5 / 10 kg in turn, held-out seeds), with and without effort."""
     n = calibrations * runs_per
@@ -188,9 +199,7 @@ def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool
     head = ('row', 'effort', 'within ±0.5 kg from 20 s (≥ 95)', 'J_t within ±20 % at 60 s', 'coverage (90–99 %)',
             'tracking RMS / nominal robot (≤ 1.2): median, max', 'before: within ±0.5 kg')
     print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
-    for name, overrides in ROWS:
-        if name not in AFTER_ROWS:
-            continue
+    for name, overrides in selected(rows, AFTER_ROWS):
         truth = {**TRUTH_KEYS, **overrides}
         runs: dict[bool, tuple[list, list, list]] = {True: ([], [], []), False: ([], [], [])}
         for c in range(calibrations):
@@ -226,14 +235,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="issue 29's after-calibration targets with this many calibration bags per row, "
                         'each model on --runs-per runs')
     parser.add_argument('--runs-per', type=int, default=10, help='runs per calibrated model with --targets')
+    parser.add_argument('--row', action='append', metavar='TEXT',
+                        help='only the rows whose name contains TEXT (repeat for several; default every row)')
     args = parser.parse_args(argv)
     if args.targets:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
-            after_targets(args.targets, args.runs_per, Path(tmp), args.markdown)
+            after_targets(args.targets, args.runs_per, Path(tmp), args.markdown, args.row)
         return 0
     if args.after:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
-            after(args.seeds, Path(tmp), args.markdown)
+            after(args.seeds, Path(tmp), args.markdown, args.row)
         return 0
     trajectory = {} if args.paper_eight else CALIBRATION_EIGHT
     shape = "the paper's eight (6 m, 60 s)" if args.paper_eight else 'the calibration eight (1.5 m, 15 s)'
@@ -248,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'{head[0]:30s} {head[1]:13s} {head[2]:>24s} {head[3]:>24s} {head[4]:>12s} {head[5]:>11s} {head[6]:>13s}')
     all_times: list[float] = []
     with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
-        for name, overrides in ROWS:
+        for name, overrides in selected(args.row):
             table, times = row(overrides, args.seeds, args.duration, Path(tmp), trajectory)
             all_times.extend(times)
             c_truth, c_mean, c_std = table.pop('coulomb')

@@ -18,6 +18,8 @@
     robot:  # Robot body without payload (Table II); body frame at the axle centre P, x forward
       wheel_separation_m: 0.3175  # L (m, range [0.01, 10.0])
       wheel_radius_m: 0.086  # r (m, range [0.001, 5.0])
+      left_wheel_radius_multiplier: 1.0  # k_l: the left wheel's radius is r k_l (diff_drive_controller's name) (range [0.5, 1.5])
+      right_wheel_radius_multiplier: 1.0  # k_r: the right wheel's radius is r k_r (range [0.5, 1.5])
       mass_kg: 13.402  # m_r (kg, range [0.1, 10000.0])
       inertia_kg_m2: 0.29172  # J_r about the robot CoM (kg m^2, range [1e-06, 10000.0])
       com_x_m: 0.0  # robot CoM x in the body frame (m, range [-1.0, 1.0])

@@ -89,6 +89,14 @@ def test_params_file_loads_and_sim_runs_with_it(bags: dict[str, Path], tmp_path:
     assert abs(sc.motor.torque_constant_nm_per_a * sc.motor.gear_ratio / (sum(truth['scale']) / 2) - 1) < 0.02
     assert abs(sc.robot.wheel_separation_m / truth['sep'][0] - 1) < 0.005
     assert abs(sc.robot.wheel_radius_m / (sum(truth['radius']) / 2) - 1) < 0.002
+    text = out.read_text()
+    assert 'left_wheel_radius_multiplier:' in text and 'right_wheel_radius_multiplier:' in text
+    radii = (sc.robot.wheel_radius_m * sc.robot.left_wheel_radius_multiplier,
+             sc.robot.wheel_radius_m * sc.robot.right_wheel_radius_multiplier)
+    for got, want in zip(radii, truth['radius']):  # each wheel's own radius, the plant's left +2 %, right -1 %
+        assert abs(got / want - 1) < 0.002, (radii, truth['radius'])
+    right, left = sc.plant().wheels()  # loaded without plant.*: the simulated robot has the calibrated wheels
+    assert (left.radius_m, right.radius_m) == radii
     run = evarobot('sim', '--params', out, '--duration', 1)
     assert run.returncode == 0, run.stderr
     again = evarobot('calibrate', bags['cli'], '--out', out, '--figure', fig)  # ours: refused without --overwrite

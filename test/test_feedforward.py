@@ -60,7 +60,7 @@ def test_feedforward_voltage_is_eq24_with_the_motor(payload: float) -> None:
     v, w, a, alpha = 1.2, 0.4, 0.15, -0.3
     e_r, e_l = ff.feedforward_voltages(v, w, a, alpha, cs[CS_MEFF], cs[CS_MEFF + 1], cs[CS_MEFF + 2], body.r, body.sep,
                                        motor.resistance_ohm, motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
-                                       1.0 / body.torque_per_a, body.wheel_viscous)
+                                       1.0 / body.torque_per_a, body.wheel_viscous, 1.0, 1.0)
     w_r, w_l = (v + body.sep * w / 2) / body.r, (v - body.sep * w / 2) / body.r
     i_r = (e_r - body.emf_per_rad_s * w_r) / body.resistance_ohm
     i_l = (e_l - body.emf_per_rad_s * w_l) / body.resistance_ohm
@@ -72,7 +72,7 @@ def test_feedforward_voltage_is_eq24_with_the_motor(payload: float) -> None:
     # At rest acceleration the feedforward is the steady-state voltage of the model.
     steady = ff.feedforward_voltages(v, w, 0.0, 0.0, cs[CS_MEFF], cs[CS_MEFF + 1], cs[CS_MEFF + 2], body.r, body.sep, motor.resistance_ohm,
                                      motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
-                                     1.0 / body.torque_per_a, body.wheel_viscous)
+                                     1.0 / body.torque_per_a, body.wheel_viscous, 1.0, 1.0)
     assert steady == pytest.approx(steady_state_voltages(v, w, body), rel=1e-12)
 
 

@@ -47,9 +47,10 @@ class Calibration:
 
 
 def model_geometry(scenario: Scenario) -> Geometry:
-    """The model's geometry: both radii and the separation of `robot.*`."""
+    """The model's geometry: each wheel's radius (wheel_radius_m x its multiplier) and the separation of `robot.*`."""
     robot = scenario.robot
-    return Geometry(robot.wheel_radius_m, robot.wheel_radius_m, robot.wheel_separation_m)
+    return Geometry(robot.wheel_radius_m * robot.left_wheel_radius_multiplier,
+                    robot.wheel_radius_m * robot.right_wheel_radius_multiplier, robot.wheel_separation_m)
 
 
 def model_armature(scenario: Scenario) -> ArmatureValues:

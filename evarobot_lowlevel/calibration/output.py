@@ -14,6 +14,15 @@ def _mean_std(a: float, sa: float, b: float, sb: float) -> tuple[float, float]:
     return 0.5 * (a + b), 0.5 * math.hypot(sa, sb)
 
 
+def radius_multipliers(left_m: float, left_std_m: float, right_m: float,
+                       right_std_m: float) -> tuple[float, float, float, float]:
+    """(k_l, std, k_r, std): each radius over the mean of the two, std by the delta method (independent radii)."""
+    mean = 0.5 * (left_m + right_m)
+    # d(l / mean) / dl = r / (2 mean^2), d(l / mean) / dr = -l / (2 mean^2); the right one alike
+    std = math.hypot(right_m * left_std_m, left_m * right_std_m) / (2.0 * mean * mean)
+    return left_m / mean, std, right_m / mean, std
+
+
 def model_values(cal: Calibration) -> dict[str, tuple[float, float, str]]:
     """Dotted model parameter -> (value, std, how it was formed) from the fits."""
     eta = cal.gear_ratio
@@ -38,6 +47,9 @@ def model_values(cal: Calibration) -> dict[str, tuple[float, float, str]]:
         g, s = cal.geometry.value, cal.geometry.std
         m, sm = _mean_std(g.radius_left_m, s.radius_left_m, g.radius_right_m, s.radius_right_m)
         out['robot.wheel_radius_m'] = (m, sm, 'mean of the wheels')
+        k_l, sk_l, k_r, sk_r = radius_multipliers(g.radius_left_m, s.radius_left_m, g.radius_right_m, s.radius_right_m)
+        out['robot.left_wheel_radius_multiplier'] = (k_l, sk_l, 'left radius / the mean')
+        out['robot.right_wheel_radius_multiplier'] = (k_r, sk_r, 'right radius / the mean')
         out['robot.wheel_separation_m'] = (g.separation_m, s.separation_m, 'fitted')
     return out
 
@@ -88,8 +100,9 @@ def params_yaml(cal: Calibration) -> str:
     values = model_values(cal)
     lines = [f'{HEADER} from {len(cal.bags)} bag(s): ' + ', '.join(cal.bags),
              '# Load with `evarobot sim --params FILE` or `--ros-args --params-file FILE`. The model has one',
-             '# motor and one radius for both wheels: the values are the means of the wheels (each wheel and',
-             '# every standard deviation below, as comments).',
+             '# motor for both wheels: its values are the means of the wheels; a wheel\'s radius is',
+             '# wheel_radius_m (their mean) x its multiplier (each wheel and every standard deviation below,',
+             '# as comments).',
              '/**:', '  ros__parameters:']
     if not values:
         lines[-1] += ' {}'

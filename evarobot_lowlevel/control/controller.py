@@ -39,6 +39,7 @@ def controller_constants(params: ControllerParams) -> NDArray[np.float64]:
         cc[idx] = 1.0 / (ki * tracking_s) if ki > 0 and tracking_s > 0 else 0.0
     cc[k.CC_H] = params.period_s
     cc[k.CC_R], cc[k.CC_SEP] = params.robot.wheel_radius_m, params.robot.wheel_separation_m
+    cc[k.CC_K_R], cc[k.CC_K_L] = params.robot.right_wheel_radius_multiplier, params.robot.left_wheel_radius_multiplier
     motor = params.motor
     cc[k.CC_FF] = 0.0 if pi.feedforward == 'none' else 1.0
     cc[k.CC_RES] = motor.resistance_ohm
@@ -108,7 +109,7 @@ def initial_controller_state(params: ControllerParams, v_mps: float, w_radps: fl
         cc = controller_constants(params)
         steady = ff.feedforward_voltages(v_mps, w_radps, 0.0, 0.0, cs[k.CS_MEFF], cs[k.CS_JEFF], cs[k.CS_MD],
                                          cc[k.CC_R], cc[k.CC_SEP], cc[k.CC_RES], cc[k.CC_EMF],
-                                         cc[k.CC_INV_KT], cc[k.CC_VISC])
+                                         cc[k.CC_INV_KT], cc[k.CC_VISC], cc[k.CC_K_R], cc[k.CC_K_L])
         held[0] -= cs[k.CS_FF_GAIN] * steady[0]
         held[1] -= cs[k.CS_FF_GAIN] * steady[1]
     cs[k.CS_I_R] = held[0] / pi.ki_right_v_per_rad if pi.ki_right_v_per_rad > 0 else 0.0

@@ -5,7 +5,7 @@ J_eff include the rotor reflected through the gearbox, docs/model.md):
 
     tau_sum  = r (m_eff a + m d w^2)                 eq. (24a) solved for the wheel torques
     tau_diff = (2 r / L) (J_eff alpha - m d v w)     eq. (24b)
-    tau_{r,l} = (tau_sum +- tau_diff) / 2 + eta^2 b_m w_{r,l}     viscous friction of the rotor
+    tau_{r,l} = k_{r,l} (tau_sum +- tau_diff) / 2 + eta^2 b_m w_{r,l}     viscous friction of the rotor
     E_{r,l}  = R_a tau_{r,l} / (eta K_t) + eta K_b w_{r,l}        eq. (1)-(3) at di/dt = 0
 
 The rates come from the limited command itself (backward difference over one period), so the
@@ -73,15 +73,18 @@ def model_into_state(cs: np.ndarray, i_meff: int, payload_kg: float, inertia_kg_
 
 @kernel
 def feedforward_voltages(v: float, w: float, a: float, alpha: float, m_eff: float, j_eff: float, md: float,
-                         r: float, sep: float, res: float, emf: float, inv_kt: float, visc: float
-                         ) -> tuple[float, float]:
-    """Armature voltages (right, left) that the body and motor models need for (v, w, dv/dt, dw/dt)."""
+                         r: float, sep: float, res: float, emf: float, inv_kt: float, visc: float,
+                         k_r: float, k_l: float) -> tuple[float, float]:
+    """Armature voltages (right, left) that the body and motor models need for (v, w, dv/dt, dw/dt).
+
+    `r` is the nominal radius, a wheel's own r k_r / r k_l (its force times its radius is its torque).
+    """
     tau_sum = r * (m_eff * a + md * w * w)  # eq. (24a)
     tau_diff = 2.0 * r / sep * (j_eff * alpha - md * v * w)  # eq. (24b)
-    w_r = (v + 0.5 * sep * w) / r  # eq. (7)
-    w_l = (v - 0.5 * sep * w) / r
-    tau_r = 0.5 * (tau_sum + tau_diff) + visc * w_r
-    tau_l = 0.5 * (tau_sum - tau_diff) + visc * w_l
+    w_r = (v + 0.5 * sep * w) / r / k_r  # eq. (7)
+    w_l = (v - 0.5 * sep * w) / r / k_l
+    tau_r = 0.5 * (tau_sum + tau_diff) * k_r + visc * w_r
+    tau_l = 0.5 * (tau_sum - tau_diff) * k_l + visc * w_l
     return res * tau_r * inv_kt + emf * w_r, res * tau_l * inv_kt + emf * w_l  # eq. (1)-(3), steady current
 
 

@@ -16,7 +16,9 @@ CC_KP_R, CC_KI_R, CC_KP_L, CC_KI_L, CC_VSUP, CC_MODE, CC_AW_R, CC_AW_L, CC_H = r
 CC_R, CC_SEP = 9, 10
 # Feedforward (control/feedforward.py): on/off, R_a, eta K_b, 1/(eta K_t), eta^2 b_m.
 CC_FF, CC_RES, CC_EMF, CC_INV_KT, CC_VISC = 11, 12, 13, 14, 15
-CC_SIZE = 16
+# Per-wheel radius multipliers (right, left): a wheel's radius is CC_R x its multiplier.
+CC_K_R, CC_K_L = 16, 17
+CC_SIZE = 18
 MODE_BACK_CALCULATION, MODE_CONDITIONAL = 0.0, 1.0
 
 # Limiter constant vector layout: velocity and acceleration bounds (+-inf when disabled).
@@ -86,7 +88,7 @@ def pi_step(
 def wheel_references(v: float, w: float, cc: np.ndarray) -> tuple[float, float]:
     """Wheel-speed references (right, left) from the body command through R_r^w, eq. (7)."""
     inv_r, sep = 1.0 / cc[CC_R], cc[CC_SEP]
-    return (v + 0.5 * sep * w) * inv_r, (v - 0.5 * sep * w) * inv_r
+    return (v + 0.5 * sep * w) * inv_r / cc[CC_K_R], (v - 0.5 * sep * w) * inv_r / cc[CC_K_L]
 
 
 @kernel
@@ -105,7 +107,7 @@ def control_step(
         inv_h = 1.0 / h
         ff_r, ff_l = feedforward_voltages(v, w, (v - v_prev) * inv_h, (w - w_prev) * inv_h, cs[CS_MEFF],
                                           cs[CS_JEFF], cs[CS_MD], cc[CC_R], cc[CC_SEP], cc[CC_RES], cc[CC_EMF],
-                                          cc[CC_INV_KT], cc[CC_VISC])
+                                          cc[CC_INV_KT], cc[CC_VISC], cc[CC_K_R], cc[CC_K_L])
         ff_r, ff_l = ff_r * cs[CS_FF_GAIN], ff_l * cs[CS_FF_GAIN]
         cs[CS_FF_R], cs[CS_FF_L] = ff_r, ff_l
     e_r, e_l = pi_step(ref_r, ref_l, w_meas_r, w_meas_l, cs, cc, ff_r, ff_l)

@@ -170,6 +170,7 @@ class Estimator:
                                                                 1.0 / model.period_s)
         k[st.SK_ALPHA], k[st.SK_BETA] = clock_gains(params.stamp_filter_s, model.period_s)
         k[st.SK_R], k[st.SK_SEP] = model.wheel_radius_m, model.wheel_separation_m
+        k[st.SK_K_L], k[st.SK_K_R] = model.left_wheel_radius_multiplier, model.right_wheel_radius_multiplier
         k[st.SK_TORQUE_PER_A], k[st.SK_EMF], k[st.SK_RESISTANCE] = (model.torque_per_a, model.emf_per_rad_s,
                                                                     model.resistance_ohm)
         self.reset()

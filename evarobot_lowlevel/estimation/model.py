@@ -38,6 +38,8 @@ class EstimatorModel:
     torque_per_a: float = 0.0  # eta K_t at the wheel (N m / A)
     emf_per_rad_s: float = 0.0  # eta K_b at the wheel (V s / rad)
     resistance_ohm: float = 1.0  # R_a
+    left_wheel_radius_multiplier: float = 1.0  # the left wheel's radius is wheel_radius_m x this
+    right_wheel_radius_multiplier: float = 1.0  # the right wheel's
 
     @classmethod
     def build(cls, motor: MotorParams, robot: RobotParams, period_s: float) -> EstimatorModel:
@@ -56,6 +58,8 @@ class EstimatorModel:
             torque_per_a=motor.gear_ratio * motor.torque_constant_nm_per_a,
             emf_per_rad_s=motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
             resistance_ohm=motor.resistance_ohm,
+            left_wheel_radius_multiplier=robot.left_wheel_radius_multiplier,
+            right_wheel_radius_multiplier=robot.right_wheel_radius_multiplier,
         )
 
     def torque_from_voltage(self, volts: float, wheel_speed_rad_s: float) -> float:

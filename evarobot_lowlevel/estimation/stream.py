@@ -63,10 +63,11 @@ SS_SIZE = 15
 NS_LAST, NS_FIRST, NS_PERIOD = 0, 1, 2
 NS_SIZE = 3
 # Constants: mode (1 robust, 0 paper), forgetting factor, nominal period, its inverse, clock gains, wheel
-# radius and separation, motor model (torque per A, EMF per rad/s, resistance).
+# radius and separation, motor model (torque per A, EMF per rad/s, resistance), the wheels' radius
+# multipliers (left, right: their radii are r k_l, r k_r).
 (SK_ROBUST, SK_GAMMA, SK_PERIOD, SK_INV_PERIOD, SK_ALPHA, SK_BETA, SK_R, SK_SEP, SK_TORQUE_PER_A, SK_EMF,
- SK_RESISTANCE) = range(11)
-SK_SIZE = 11
+ SK_RESISTANCE, SK_K_L, SK_K_R) = range(13)
+SK_SIZE = 13
 
 
 @_exact
@@ -118,9 +119,10 @@ def update(ss: np.ndarray, ns: np.ndarray, sk: np.ndarray, ps: np.ndarray, bs: n
         effort_left = sk[SK_TORQUE_PER_A] * (e_l - sk[SK_EMF] * (0.5 * (ss[SS_PREV_VEL] + vel_left))) / sk[SK_RESISTANCE]
         effort_right = (sk[SK_TORQUE_PER_A] * (e_r - sk[SK_EMF] * (0.5 * (ss[SS_PREV_VEL + 1] + vel_right)))
                         / sk[SK_RESISTANCE])
-    r, sep = sk[SK_R], sk[SK_SEP]
-    v = 0.5 * r * (vel_right + vel_left)  # inverse of eq. (7)
-    w = r * (vel_right - vel_left) / sep
+    r, sep, k_l, k_r = sk[SK_R], sk[SK_SEP], sk[SK_K_L], sk[SK_K_R]
+    v = 0.5 * r * (k_r * vel_right + k_l * vel_left)  # inverse of eq. (7), per-wheel radii r k
+    w = r * (k_r * vel_right - k_l * vel_left) / sep
+    effort_left, effort_right = effort_left / k_l, effort_right / k_r  # torques at the nominal radius r
     tau_sum, tau_diff = effort_right + effort_left, effort_right - effort_left
     if sk[SK_ROBUST] != 0.0:
         ok = _robust_update(bs, esv, esw, rc, dt, v, w, tau_sum, tau_diff, v_ref, w_ref, tau_mean)

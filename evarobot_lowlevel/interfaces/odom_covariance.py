@@ -26,7 +26,7 @@ class OdomNoise:
     count_rad: float  # q = 2 pi / counts_per_rev, 0 for an ideal encoder
     wheel_radius_m: float  # r, the model's (the odometry's)
     wheel_separation_m: float  # L, the model's
-    slip: float  # k: the largest relative difference of the plant's wheel radii and separation from the model's
+    slip: float  # k: the largest relative difference of the plant's wheel radii and separation from the model's own
     period_s: float  # time between two /odom samples
 
     @classmethod
@@ -39,7 +39,9 @@ class OdomNoise:
         cpr = sc.encoder.counts_per_rev
         r, sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
         wheels = sc.mismatch().wheels(sc.motor, sc.robot)
-        slip = max(abs(sc.mismatch().separation_m(sc.robot) / sep - 1.0), *(abs(w.radius_m / r - 1.0) for w in wheels))
+        model_radii = (r * sc.robot.right_wheel_radius_multiplier, r * sc.robot.left_wheel_radius_multiplier)
+        slip = max(abs(sc.mismatch().separation_m(sc.robot) / sep - 1.0),
+                   *(abs(w.radius_m / model - 1.0) for w, model in zip(wheels, model_radii)))
         return cls(2.0 * math.pi / cpr if cpr > 0 else 0.0, r, sep, slip, period_s)
 
     def covariances(self, v_m_s: ArrayLike, w_rad_s: ArrayLike,

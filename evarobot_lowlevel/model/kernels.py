@@ -29,9 +29,10 @@ PC_COUL_R, PC_COUL_L, PC_INV_COUL_W = 70, 71, 72
 PC_THERM, PC_TH_DECAY, PC_TH_RTH, PC_TH_ALPHA, PC_RES0_R, PC_RES0_L = 73, 74, 75, 76, 77, 78
 # Effort = PC_EFF_PER_A (the MODEL's eta K_t) x measured current; PC_SENSOR 1 adds offset and seeded noise.
 PC_EFF_PER_A, PC_SENSOR, PC_I_OFFSET, PC_I_NOISE, PC_NOISE_SEED, PC_INV_H = 79, 80, 81, 82, 83, 84
-# The MODEL's radius and separation: the loop's odometry and measured (v, w) use them, not the plant's.
-PC_R_MODEL, PC_SEP_MODEL = 85, 86
-PC_SIZE = 87
+# The MODEL's radius, separation and per-wheel radius multipliers (left, right): the loop's odometry and
+# measured (v, w) use them, not the plant's.
+PC_R_MODEL, PC_SEP_MODEL, PC_K_L_MODEL, PC_K_R_MODEL = 85, 86, 87, 88
+PC_SIZE = 89
 COULOMB_SMOOTH_RAD_S = 0.1  # Coulomb friction is tau_c tanh(w / this): smooth through standstill
 # Extra plant state beyond model.dynamics' 9: winding temperature rise (K) of the right and left motor.
 ST_TEMP_R, ST_TEMP_L = 9, 10

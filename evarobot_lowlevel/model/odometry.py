@@ -20,10 +20,11 @@ def odometry_state(x_m: float, y_m: float, yaw_rad: float, pos_l_rad: float, pos
 
 
 @kernel
-def odometry_update(od: np.ndarray, pos_l: float, pos_r: float, r: float, sep: float) -> None:
-    """Integrate the pose in `od` from the new encoder readings (left, right, rad)."""
-    d_l = pos_l - od[OD_PREV_L]
-    d_r = pos_r - od[OD_PREV_R]
+def odometry_update(od: np.ndarray, pos_l: float, pos_r: float, r: float, sep: float, k_l: float,
+                    k_r: float) -> None:
+    """Integrate the pose in `od` from the new encoder readings (left, right, rad); wheel radii r k_l, r k_r."""
+    d_l = (pos_l - od[OD_PREV_L]) * k_l
+    d_r = (pos_r - od[OD_PREV_R]) * k_r
     od[OD_PREV_L] = pos_l
     od[OD_PREV_R] = pos_r
     ds = 0.5 * r * (d_r + d_l)

@@ -32,6 +32,9 @@ class RobotParams(Parameters):
     section = 'robot'
     wheel_separation_m: float = param(0.3175, 0.01, 10.0, 'L')
     wheel_radius_m: float = param(0.086, 0.001, 5.0, 'r')
+    left_wheel_radius_multiplier: float = param(1.0, 0.5, 1.5, 'k_l: the left wheel\'s radius is r k_l '
+                                                '(diff_drive_controller\'s name)')
+    right_wheel_radius_multiplier: float = param(1.0, 0.5, 1.5, 'k_r: the right wheel\'s radius is r k_r')
     mass_kg: float = param(13.402, 0.1, 1e4, 'm_r')
     inertia_kg_m2: float = param(0.29172, 1e-6, 1e4, 'J_r about the robot CoM')
     com_x_m: float = param(0.0, -1.0, 1.0, 'robot CoM x in the body frame')

@@ -66,8 +66,9 @@ class PlantParams:
 
     @property
     def nominal(self) -> bool:
-        """True when the plant's dynamics are the model's (the kernel's nominal path)."""
-        return self.mismatch.dynamics_nominal()
+        """True when the plant's dynamics are the model's with two equal wheels (the kernel's nominal path)."""
+        equal_wheels = self.robot.left_wheel_radius_multiplier == self.robot.right_wheel_radius_multiplier == 1.0
+        return self.mismatch.dynamics_nominal() and equal_wheels
 
     def wheels(self) -> tuple[WheelTruth, WheelTruth]:
         """(right, left) plant wheels, every value resolved."""
@@ -122,6 +123,8 @@ def plant_constants(params: PlantParams) -> NDArray[np.float64]:
     pc[k.PC_INV_TIMER_RES] = 1.0 / res if res > 0 else 0.0
     pc[k.PC_INV_R_L] = pc[k.PC_INV_R]
     pc[k.PC_R_MODEL], pc[k.PC_SEP_MODEL] = r, sep
+    pc[k.PC_K_L_MODEL] = params.robot.left_wheel_radius_multiplier
+    pc[k.PC_K_R_MODEL] = params.robot.right_wheel_radius_multiplier
     pc[k.PC_INV_H] = 1.0 / h
     pc[k.PC_INV_COUL_W] = 1.0 / k.COULOMB_SMOOTH_RAD_S
     pc[k.PC_EFF_PER_A] = c.torque_per_a  # the model's eta K_t: what the driver multiplies its current by

@@ -193,8 +193,10 @@ class PlantMismatch:
         """True when the current sensor is exact."""
         return self.current_sensor == CurrentSensorParams()
 
-    def wheel(self, side: PlantWheelParams, motor: MotorParams, robot: RobotParams) -> WheelTruth:
-        """One wheel resolved: its own value, else plant.motor's (plant.robot's radius), else the model's."""
+    def wheel(self, side: PlantWheelParams, motor: MotorParams, robot: RobotParams,
+              radius_multiplier: float = 1.0) -> WheelTruth:
+        """One wheel resolved: its own value, else plant.motor's (plant.robot's radius), else the model's
+        (the radius: robot.wheel_radius_m x this wheel's `radius_multiplier`)."""
         values: dict[str, float] = {}
         for name in _WHEEL_MOTOR_FIELDS:
             own, shared = getattr(side, name), getattr(self.motor, name)
@@ -203,12 +205,13 @@ class PlantMismatch:
             own = getattr(side, name)
             values[name] = own if own != INHERIT else getattr(self.motor, name)
         radius = side.wheel_radius_m if side.wheel_radius_m != INHERIT else self.robot.wheel_radius_m
-        values['radius_m'] = radius if radius != INHERIT else robot.wheel_radius_m
+        values['radius_m'] = radius if radius != INHERIT else robot.wheel_radius_m * radius_multiplier
         return WheelTruth(gear_ratio=motor.gear_ratio, **values)
 
     def wheels(self, motor: MotorParams, robot: RobotParams) -> tuple[WheelTruth, WheelTruth]:
         """(right, left) plant wheels."""
-        return self.wheel(self.right, motor, robot), self.wheel(self.left, motor, robot)
+        return (self.wheel(self.right, motor, robot, robot.right_wheel_radius_multiplier),
+                self.wheel(self.left, motor, robot, robot.left_wheel_radius_multiplier))
 
     def separation_m(self, robot: RobotParams) -> float:
         """The plant's wheel separation."""

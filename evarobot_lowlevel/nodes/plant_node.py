@@ -88,6 +88,7 @@ class PlantNode(Node):
         self.total_steps = int(round(sc.sim.duration_s / sc.sim.control_period_s))
         self.odom_every = messages.decimation(sc, self.odom_rate_hz)
         self.r, self.sep = sc.robot.wheel_radius_m, sc.robot.wheel_separation_m
+        self.k_l, self.k_r = sc.robot.left_wheel_radius_multiplier, sc.robot.right_wheel_radius_multiplier
         self.odom = odometry_state(x0, y0, yaw0, self.plant.meas[mk.MEAS_POS_L], self.plant.meas[mk.MEAS_POS_R])
         self.odom_vw = (0.0, 0.0)
         prefix = contract.frame_prefix(self.get_namespace())  # odom and ground_truth frames, as /tf has them
@@ -394,8 +395,8 @@ class PlantNode(Node):
 
     def _update_odom(self) -> None:
         meas = self.plant.meas
-        odometry_update(self.odom, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], self.r, self.sep)
-        vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
+        odometry_update(self.odom, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], self.r, self.sep, self.k_l, self.k_r)
+        vel_l, vel_r = self.k_l * meas[mk.MEAS_VEL_L], self.k_r * meas[mk.MEAS_VEL_R]
         self.odom_vw = (0.5 * self.r * (vel_r + vel_l), self.r * (vel_r - vel_l) / self.sep)
 
     def publish_step(self) -> None:

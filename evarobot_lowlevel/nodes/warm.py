@@ -30,8 +30,9 @@ def warm_plant(params: PlantParams, state: np.ndarray) -> None:
     from evarobot_lowlevel.model.plant import Plant
 
     Plant(params, state).step(0.0, 0.0)
-    odometry_update(odometry_state(0.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, params.robot.wheel_radius_m,
-                    params.robot.wheel_separation_m)
+    robot = params.robot
+    odometry_update(odometry_state(0.0, 0.0, 0.0, 0.0, 0.0), 0.0, 0.0, robot.wheel_radius_m, robot.wheel_separation_m,
+                    robot.left_wheel_radius_multiplier, robot.right_wheel_radius_multiplier)
 
 
 def warm_controller(params: ControllerParams, state: np.ndarray | None) -> None:

@@ -120,6 +120,7 @@ def simulate_steps(
     k_stop = min(k_stop, n_steps + 1)
     h = pcs[0][mk.PC_H]
     r, sep = pcs[0][mk.PC_R_MODEL], pcs[0][mk.PC_SEP_MODEL]  # odometry and measured (v, w): the model's
+    k_l, k_r = pcs[0][mk.PC_K_L_MODEL], pcs[0][mk.PC_K_R_MODEL]  # its wheels' radii are r k_l, r k_r
     supply = pcs[0][mk.PC_VSUP]
     seg = int(loop[LP_SEG])
     pc = pcs[seg]
@@ -164,8 +165,8 @@ def simulate_steps(
                 vr, wr = excite(t, vr, wr, gate, xc)
         vel_l, vel_r = meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R]
         eff_l, eff_r = meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]
-        v_m = 0.5 * r * (vel_r + vel_l)
-        w_m = r * (vel_r - vel_l) / sep
+        v_m = 0.5 * r * (k_r * vel_r + k_l * vel_l)
+        w_m = r * (k_r * vel_r - k_l * vel_l) / sep
         if k == js_next:
             # Estimator: one update per joint_states sample, from what it carries and the reference.
             stamp = t + jitter[js_j]
@@ -181,6 +182,7 @@ def simulate_steps(
                 n_acc = max(acc_n, 1)
                 tau_l = tau_per_v * acc_l / n_acc - tau_per_w * 0.5 * (prev_vel_l + vel_l)
                 tau_r = tau_per_v * acc_r / n_acc - tau_per_w * 0.5 * (prev_vel_r + vel_r)
+            tau_l, tau_r = tau_l / k_l, tau_r / k_r  # torques at the nominal radius r (the estimator's model)
             if have_sample:
                 t_new, period_new = clock_step(t_hat, period_hat, stamp - first_stamp, alpha, beta, inv_nominal)
             else:
@@ -213,7 +215,7 @@ def simulate_steps(
             snap_in = est_every
         snap_in -= 1
         if log_steps:  # wheel odometry is only needed for the step log
-            odometry_update(od, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], r, sep)
+            odometry_update(od, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], r, sep, k_l, k_r)
         ex, ey = state[0] - xr, state[1] - yr
         err2 = ex * ex + ey * ey
         summary[S_SUMSQ] += err2
