@@ -19,6 +19,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>  <!-- live /tf; without it (PyPI wheels) the bags still have /tf -->
   <!-- the launch file -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

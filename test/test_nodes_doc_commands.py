@@ -55,7 +55,9 @@ def test_the_documented_commands_start_the_graph_record_it_and_set_a_parameter(t
                                  stderr=subprocess.STDOUT, start_new_session=True)
     try:
         end = time.monotonic() + 120
-        while 'waiting for 4 subscribers' not in log.read_text() and time.monotonic() < end:
+        # The plant says it waits only when its four readers are not all there yet: either line will do.
+        while not any(line in log.read_text() for line in ('waiting for 4 subscribers', 'started in lockstep')) \
+                and time.monotonic() < end:
             assert graph.poll() is None, log.read_text()
             time.sleep(0.2)
         setter = subprocess.run([sys.executable, '-c', _python_block()], env=dict(
@@ -69,7 +71,7 @@ def test_the_documented_commands_start_the_graph_record_it_and_set_a_parameter(t
         except ProcessLookupError:
             pass
     text = log.read_text()
-    assert 'scenario finished: 10000 steps' in text and 'exiting (at_end: exit)' in text, text[-3000:]
+    assert 'scenario finished: 30000 steps' in text and 'exiting (at_end: exit)' in text, text[-3000:]
     bag = read_bag(tmp_path / 'run1')
     assert bag.counts['/odom'] >= 490 and bag.counts['/tf'] == bag.counts['/odom'], bag.counts
     assert bag.counts['/estimator/inertia'] > 0

@@ -96,7 +96,7 @@ class Probe:
         self.rclpy.shutdown(context=self.context)
 
 
-def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
+def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any], plant: dict[str, Any] | None = None):
     """Plant, controller, estimator and trajectory in lockstep, with the probe recording what a payload-change
     test needs: estimate stamps (ns), (stamp, payload estimate kg) and (stamp, true total mass kg).
 
@@ -125,7 +125,7 @@ def start_estimating_graph(nodes: Nodes, probe: Probe, params: dict[str, Any]):
                                    LATCHED_QOS)
     for exe in ('controller_node', 'estimator_node', 'trajectory_node'):
         nodes.start(exe, params)
-    nodes.start('plant_node', {**params, 'wait_for_subscribers': 3})
+    nodes.start('plant_node', {**params, 'wait_for_subscribers': 3, **(plant or {})})
     return stamps, est, truth
 
 

@@ -25,7 +25,9 @@ def test_estimator_node_follows_a_scheduled_payload_change(tmp_path: Path) -> No
     nodes, probe = Nodes(domain, tmp_path), Probe(domain)
     try:
         params = {'sim.duration_s': 32.0, 'use_sim_time': True, 'payload.mass_kg': 2.0}
-        stamps, est, truth = start_estimating_graph(nodes, probe, params)
+        # The plant waits up to 2 s for each command: in two CI runs, one or two lockstep timeouts (a step with
+        # the held command, 50 ms by default) came before a change that the estimate then did not follow.
+        stamps, est, truth = start_estimating_graph(nodes, probe, params, plant={'lockstep_timeout_s': 2.0})
         diagnostics = watch_diagnostics(probe)
         diags: list[dict[str, str]] = []
         probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.extend(
