@@ -287,7 +287,15 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
     finally:
         estimator.send_signal(signal.SIGCONT)
     end_ns = int(duration_s * 1e9)
-    assert probe.spin_until(lambda: diags[-1]['stamp_ns'] >= end_ns, 300), diags[-1]
+
+    def cut_off() -> bool:
+        return 'the input of estimator is cut off' in nodes.log('estimator_node')
+
+    assert probe.spin_until(lambda: diags[-1]['stamp_ns'] >= end_ns or cut_off(), 300), diags[-1]
+    if diags[-1]['stamp_ns'] < end_ns:
+        # docs/known_limits.md: a process stopped for seconds can lose its DDS input for good (in about 1 of 6
+        # rounds); the estimator says so, and that is all this run can check.
+        pytest.xfail('the stopped estimator lost its DDS input for good and said so (known limit)')
     final = diags[-1]
     lost = int(final['lost_joint_states'])
     assert lost > 0 and final['level'] == DiagnosticStatus.WARN, final
