@@ -98,8 +98,8 @@ class StampGaps:
     FAR_CONFIRM such samples come and none on the grid; otherwise it is a stranger's and ignored. Stamp
     jitter of up to a fifth of a period is not counted as loss (exact in 200 of 200 streams with ten
     holes and uniform jitter): the grid follows the stamps' phase and period (gains GRID_GAIN, PERIOD_GAIN).
-    While the topic has a second publisher the count is paused (`pause()`, `resume()`): a stranger's stamps
-    that land on the grid could walk its top ahead of the stream.
+    While the topic has a second publisher the count is paused (`pause()`, `resume()`): a stranger stamping
+    on the grid far ahead of the stream would read as a jump.
     """
 
     LEARN = 20
@@ -239,7 +239,6 @@ class PausedWhileCrowded:
         """Watch the publishers of every topic in `gaps` (resolved names)."""
         self.node, self.gaps = node, gaps
         self.publishers = {topic: 0 for topic in gaps}
-        self.pauses = {topic: 0 for topic in gaps}
         self._one_since: dict[str, float | None] = {topic: None for topic in gaps}
         self.timer = node.create_timer(self.WATCH_S, self.watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -252,7 +251,6 @@ class PausedWhileCrowded:
                 self._one_since[topic] = None
                 if not gaps.paused:
                     gaps.pause()
-                    self.pauses[topic] += 1
                     self.node.get_logger().warning(f'{topic}: {n} publishers: its losses are not counted '
                                                    'until one is left')
             elif gaps.paused:
