@@ -58,18 +58,21 @@ class RunningArmature:
 
     def add_one(self, current_a: float, current_prev_a: float, speed_rad_s: float, voltage_v: float) -> None:
         """Add one row (left out when not finite): the live node's per-sample call, in plain floats."""
-        x = (current_a, current_prev_a, speed_rad_s)
-        if not all(math.isfinite(v) for v in (*x, voltage_v)):
+        x0, x1, x2, y = current_a, current_prev_a, speed_rad_s, voltage_v
+        isfinite = math.isfinite
+        if not (isfinite(x0) and isfinite(x1) and isfinite(x2) and isfinite(y)):
             return
-        s = self._single
-        k = 0
-        for a in range(WIDTH):
-            for b in range(a, WIDTH):
-                s[k] += x[a] * x[b]
-                k += 1
-        for a in range(WIDTH):
-            s[k + a] += x[a] * voltage_v
-        s[-1] += voltage_v * voltage_v
+        s = self._single  # the upper triangle of x x^T row by row, then x y, then y y (WIDTH 3, unrolled)
+        s[0] += x0 * x0
+        s[1] += x0 * x1
+        s[2] += x0 * x2
+        s[3] += x1 * x1
+        s[4] += x1 * x2
+        s[5] += x2 * x2
+        s[6] += x0 * y
+        s[7] += x1 * y
+        s[8] += x2 * y
+        s[9] += y * y
         self.rows += 1
 
     def _fold(self) -> None:

@@ -34,7 +34,7 @@ from std_msgs.msg import Float64MultiArray
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.nodes import messages, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
-from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn
+from evarobot_lowlevel.nodes.guard import describe_publisher, node_fqn, publisher_counter
 from evarobot_lowlevel.nodes.parameter_table import COMMAND_GUARD
 
 REASONS = ('malformed', 'non_finite', 'over_supply', 'stranger')
@@ -102,6 +102,7 @@ class CommandGuard:
         self.expected_cmd = expected if expected.startswith('/') else f'{ns}/{expected}'
         watch_s = ros_parameters.declare(node, COMMAND_GUARD['guard.watch_period_s'])
         self.cmd_watch = PublisherWatch(node, 'wheel_voltage_cmd', self.expected_cmd)
+        self._count_cmd_publishers = publisher_counter(node, self.cmd_watch.topic)
         self.js_watch = PublisherWatch(node, 'joint_states', node.get_fully_qualified_name())
         self.decoder = wire.Decoder(wire.multi_array_layout(messages.VOLTAGE_CMD_LABEL, 4), Float64MultiArray,
                                     [('data',)], _layout_values)
@@ -171,7 +172,7 @@ class CommandGuard:
             return 'malformed'
         if abs(left) > self.supply_v or abs(right) > self.supply_v:
             return 'over_supply'
-        if self.node.count_publishers(self.cmd_watch.topic) != self.cmd_watch.count:
+        if self._count_cmd_publishers() != self.cmd_watch.count:
             self.watch()  # a publisher came since the last look: look now, before anything of it is applied
         if self.cmd_watch.strangers:
             return 'stranger'

@@ -93,7 +93,7 @@ def cmd_vel_subscription(node: Node, stamped: bool, callback, now_ns=None,
     samples were paired with the first reference (a live estimator's robot mass 0.4 kg low, and a later
     2 -> 8 kg change missed, in a loaded CI run).
     """
-    now = now_ns or (lambda: node.get_clock().now().nanoseconds)
+    now = now_ns or messages.clock_ns_reader(node.get_clock())
     tolerance_ns = tolerance_s * 1e9
 
     def on_clock(t_ns: int) -> bool:
@@ -164,6 +164,7 @@ class ControllerNode(Node):
             self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, SLOW_QOS)
         self.pub_cmd = self.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', STEP_QOS)
         self.pub_ref = self.create_publisher(JointState, 'wheel_speed_reference', STEP_QOS)
+        self._publish_cmd, self._publish_ref = wire.raw_publisher(self.pub_cmd), wire.raw_publisher(self.pub_ref)
         cmd_vel_subscription(self, self.stamped, self._on_cmd_vel, now_ns=self.now_ns, tolerance_s=self.tolerance_s)
         self.guard = JointStatesGuard(self)  # one trusted publisher, increasing stamps
         self.js_decoder = wire.joint_state_decoder(messages.JOINT_NAMES)
@@ -285,8 +286,8 @@ class ControllerNode(Node):
         self.steps += 1
         sec, nsec = divmod(t_ns, 1_000_000_000)
         # wheel_voltage_cmd = [left, right, stamp_sec, stamp_nanosec] (nodes/messages.py)
-        self.pub_cmd.publish(self.cmd_encoder.encode(e_l, e_r, float(sec), float(nsec)))
-        self.pub_ref.publish(self.ref_encoder.encode(sec, nsec, ref_l, ref_r))
+        self._publish_cmd(self.cmd_encoder.encode(e_l, e_r, float(sec), float(nsec)))
+        self._publish_ref(self.ref_encoder.encode(sec, nsec, ref_l, ref_r))
 
 
 def main(args: list[str] | None = None) -> None:

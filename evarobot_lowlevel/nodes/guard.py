@@ -33,6 +33,18 @@ CLEAR_S = 0.5  # the ERROR clears this long after the last suspect sample (with 
 OK_REPORTS = 3  # OK statuses published after an ERROR clears
 
 
+def publisher_counter(node: Node, topic: str):
+    """A call that gives `node.count_publishers(topic)`, the topic resolved once: the guard asks at every
+    command, and rclpy's wrapper expands and validates the name each time (about half the call's cost)."""
+    fq_topic = node.resolve_topic_name(topic)
+    handle = node.handle
+
+    def count() -> int:
+        with handle:
+            return handle.get_count_publishers(fq_topic)
+    return count
+
+
 def node_fqn(info) -> str:
     """Fully qualified node name of a TopicEndpointInfo."""
     return f'{info.node_namespace.rstrip("/")}/{info.node_name}'

@@ -44,7 +44,24 @@ def set_stamp(stamp, t_ns: int) -> None:
 
 def finite(*values: float) -> bool:
     """True if every value is a finite number."""
-    return all(math.isfinite(v) for v in values)
+    isfinite = math.isfinite
+    for v in values:  # a plain loop: a generator in all() costs more at 1 kHz
+        if not isfinite(v):
+            return False
+    return True
+
+
+def clock_ns_reader(clock):
+    """A call giving `clock.now().nanoseconds` without building rclpy Time objects (the every-step stamp
+    checks read the clock once per message)."""
+    handle = getattr(clock, 'handle', None)
+    if handle is None or not hasattr(handle, 'get_now'):  # another rclpy: the public way
+        return lambda: clock.now().nanoseconds
+
+    def now_ns() -> int:
+        with handle:
+            return handle.get_now().nanoseconds
+    return now_ns
 
 
 def yaw_quaternion(q, yaw: float) -> None:

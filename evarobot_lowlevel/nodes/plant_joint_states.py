@@ -21,6 +21,8 @@ class JointStatesOut:
     def __init__(self, sc: Scenario, total_steps: int, pub_js: Any, pub_driver: Any | None) -> None:
         """sc: the run's scenario; pub_driver: the driver/joint_states publisher (None if every step)."""
         self.pub_js, self.pub_driver = pub_js, pub_driver
+        self._publish_js = wire.raw_publisher(pub_js)
+        self._publish_driver = wire.raw_publisher(pub_driver) if pub_driver is not None else None
         self.every_step = messages.joint_states_every_step(sc)
         self.ratio = sc.joint_states_period_s() / sc.sim.control_period_s  # sample j at step round(j * ratio)
         self.index = 0
@@ -40,12 +42,12 @@ class JointStatesOut:
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
         pos_vel = (meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], meas[mk.MEAS_VEL_L], meas[mk.MEAS_VEL_R])
         if self.every_step and self.effort:
-            self.pub_js.publish(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
+            self._publish_js(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
             self.published += 1
             self.last_stamp_ns = stamp_ns
             return
         if self.pub_driver is not None:
-            self.pub_driver.publish(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L],
+            self._publish_driver(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L],
                                                         meas[mk.MEAS_EFF_R]))
         if step < self.next_step:
             return
@@ -56,6 +58,6 @@ class JointStatesOut:
         self.last_stamp_ns = stamp_ns
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
         if self.effort:
-            self.pub_js.publish(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
+            self._publish_js(self.encoder.encode(sec, nsec, *pos_vel, meas[mk.MEAS_EFF_L], meas[mk.MEAS_EFF_R]))
         else:
-            self.pub_js.publish(self.encoder_no_effort.encode(sec, nsec, *pos_vel))
+            self._publish_js(self.encoder_no_effort.encode(sec, nsec, *pos_vel))

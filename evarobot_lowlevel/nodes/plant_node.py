@@ -127,6 +127,7 @@ class PlantNode(Node):
                            self.create_publisher(JointState, messages.DRIVER_TOPIC, STEP_QOS))
         self.js_out = JointStatesOut(sc, self.total_steps, self.pub_js, self.pub_driver)
         self.pub_volt = self.create_publisher(Float64MultiArray, 'wheel_voltage', STEP_QOS)
+        self._publish_volt = wire.raw_publisher(self.pub_volt)
         self.pub_odom = self.create_publisher(Odometry, 'odom', SLOW_QOS)
         self.pub_gt = self.create_publisher(Odometry, 'ground_truth', SLOW_QOS)
         self.pub_inertia = self.create_publisher(InertiaStamped, 'plant/true_inertia', LATCHED_QOS)
@@ -391,7 +392,7 @@ class PlantNode(Node):
             self.timing.pace(self.plant.step_index)
         applied = self.plant.step(left, right)
         self.peak_v = max(self.peak_v, abs(applied[0]), abs(applied[1]))
-        self.pub_volt.publish(self.volt_encoder.encode(applied[0], applied[1]))
+        self._publish_volt(self.volt_encoder.encode(applied[0], applied[1]))
         self.stamp_ns = self.t0_ns + self.plant.step_index * self.period_ns
         self.publish_step()
         self._last_advance = time.monotonic()

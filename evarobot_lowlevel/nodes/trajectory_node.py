@@ -74,6 +74,7 @@ class TrajectoryNode(Node):
         self.sent_ns = -1  # newest cmd_vel stamp sent
         self.published = 0
         self.pub_cmd = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', STEP_QOS)
+        self._publish_cmd = wire.raw_publisher(self.pub_cmd)
         self.pub_pose = self.create_publisher(PoseStamped, 'reference/pose', SLOW_QOS)
         self.pub_path = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
         self.odom_frame = contract.frame_prefix(self.get_namespace()) + messages.ODOM_FRAME  # as /odom's
@@ -138,11 +139,11 @@ class TrajectoryNode(Node):
                 self.pub_diag.publish(self.diagnostic(t_ns))
         if self.stamped:
             sec, nsec = divmod(t_ns, 1_000_000_000)
-            msg = self.cmd_encoder.encode(sec, nsec, v, 0.0, 0.0, 0.0, 0.0, w)
+            self._publish_cmd(self.cmd_encoder.encode(sec, nsec, v, 0.0, 0.0, 0.0, 0.0, w))
         else:
             msg = Twist()
             msg.linear.x, msg.angular.z = v, w
-        self.pub_cmd.publish(msg)
+            self.pub_cmd.publish(msg)
         self.sent_ns = t_ns
         self.published += 1
 

@@ -71,6 +71,19 @@ class Encoder:
         return bytes(buf)
 
 
+def raw_publisher(publisher) -> Callable[[bytes], None]:
+    """`publisher.publish(raw)` for serialized bytes, without rclpy's per-call type checks (the every-step
+    topics publish several messages a step)."""
+    handle = publisher.handle
+    if not hasattr(handle, 'publish_raw'):  # another rclpy: the public way
+        return publisher.publish
+
+    def publish(raw: bytes) -> None:
+        with handle:
+            handle.publish_raw(raw)
+    return publish
+
+
 class Decoder:
     """Read field groups from a raw message: the fast layout, or rclpy deserialization as fallback."""
 
@@ -102,11 +115,15 @@ class Decoder:
 
     def decode(self, raw: bytes) -> tuple | None:
         """The field values (a stamp as sec, nanosec ints), or None when the message is unusable."""
-        if len(raw) == self.size and all(raw[a:b] == c for a, b, c in self.runs):
-            out: tuple = ()
-            for offset, st in self.parts:
-                out += st.unpack_from(raw, offset)
-            return out
+        if len(raw) == self.size:
+            for a, b, c in self.runs:  # a plain loop: a generator in all() costs more at 1 kHz
+                if raw[a:b] != c:
+                    break
+            else:
+                out: tuple = ()
+                for offset, st in self.parts:
+                    out += st.unpack_from(raw, offset)
+                return out
         self.fallbacks += 1
         return self.slow(deserialize_message(raw, self.msg_cls))
 
