@@ -157,12 +157,16 @@ def _forward_fill(value: Array, ok: Array, fallback: Array | float) -> Array:
 
 
 def sanitise(current: Physical, last_good: Physical | None, model: EstimatorModel) -> tuple[Physical, bool]:
-    """Replace non-finite or non-physical values by the last good ones; never a negative mass.
+    """Replace non-finite or non-physical values by the last good ones; never a negative payload.
 
     Each group (mass, inertia, CoM offset) stands on its own: an inertia that is not physical yet
     does not throw a good mass estimate back to the prior. A bad row takes the group's last good
     row of the same array, else `last_good` (the previous call), else the robot without payload.
-    Returns the cleaned estimate and whether anything had to be replaced.
+    A payload below 0 is reported as 0 and the mass with it as the robot's own, so mass_kg is
+    always robot_mass_kg + payload_kg. The std of such a clamped row is the unclamped estimate's:
+    the spread of the estimator around the raw value, of which the reported 0 is the nearest
+    physical one. J_t has no such clamp: any J_t > 0 stands (the payload's share of it is not
+    reported apart). Returns the cleaned estimate and whether anything had to be replaced.
     """
     fields = {f.name: np.atleast_1d(np.array(getattr(current, f.name), dtype=float))
               for f in dataclasses.fields(Physical)}
@@ -181,7 +185,9 @@ def sanitise(current: Physical, last_good: Physical | None, model: EstimatorMode
             fallback = (np.atleast_1d(getattr(last_good, name))[-1] if last_good is not None
                         else _nominal(model, name))
             fields[name] = _forward_fill(fields[name], ok, fallback)
-    fields['payload_kg'] = np.maximum(fields['payload_kg'], 0.0)
+    below = fields['payload_kg'] < 0.0
+    fields['payload_kg'] = np.where(below, 0.0, fields['payload_kg'])
+    fields['mass_kg'] = np.where(below, model.robot_mass_kg, fields['mass_kg'])
     with_d = fields['inertia_with_d_kg_m2']
     fields['inertia_with_d_kg_m2'] = np.where(np.isfinite(with_d) & (with_d > 0), with_d, fields['inertia_kg_m2'])
     for name in ('mass_std_kg', 'd_std_m', 'inertia_std_kg_m2'):
