@@ -77,3 +77,85 @@ def test_the_estimators_wish_is_the_offline_rule() -> None:
     assert not wants_excitation(settled, 0.15) and wants_excitation(settled, 0.05)
     assert wants_excitation(dataclasses.replace(settled, candidate=True), 0.15)
     assert wants_excitation(dataclasses.replace(settled, mass_std_kg=0.0), 0.15)  # paper mode before any data
+
+
+def paper_estimator(sse: float):
+    """A paper-mode Estimator of 1000 samples whose squared prediction errors sum to `sse` (sets its std)."""
+    from evarobot_lowlevel.estimation.estimator import Estimator
+    from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_SSE_V, PS_SSE_W
+    from evarobot_lowlevel.sim.params import Scenario
+
+    sc = Scenario().with_overrides({'estimator.mode': 'paper'})
+    est = Estimator(sc.estimator, sc.estimator_model())
+    est.state.paper[PS_COUNT], est.state.paper[PS_SSE_V], est.state.paper[PS_SSE_W] = 1000.0, sse, sse
+    return sc, est
+
+
+def loop_wish(sc, est, target_kg: float) -> bool:
+    """The closed loop's wish (sim/feed.py `excitation_wanted`, compiled) on the estimator's state."""
+    import numpy as np
+
+    from evarobot_lowlevel.sim.feed import EO_SIZE, estimate_model, excitation_wanted
+    from evarobot_lowlevel.trajectory.excitation import excitation_constants
+
+    s = est.state
+    em = estimate_model(sc.estimator, sc.estimator_model(), adaptive=False)
+    xc = excitation_constants(sc.trajectory, sc.limits, target_kg, sc.sim.control_period_s)
+    return bool(excitation_wanted(True, s.paper, s.block, s.eq_v, s.eq_w, s.rc, em, xc, np.empty(EO_SIZE)))
+
+
+@pytest.mark.timeout(120)
+def test_node_and_loop_wish_agree_also_on_a_held_estimate() -> None:
+    from evarobot_lowlevel.estimation.paper import PS_THETA
+    from evarobot_lowlevel.nodes.excitation import wants_excitation
+
+    for sse in (0.0, 1e-9, 1e-7, 1e-5, 1e-3):
+        sc, est = paper_estimator(sse)
+        good = est.estimate()
+        std = good.mass_std_kg
+        assert good.physical and (std == 0.0) == (sse == 0.0)
+        targets = (0.0, 0.5 * std, 2.0 * std, 0.15, 1e6)
+        wishes = [wants_excitation(good, t) for t in targets]
+        assert wishes == [loop_wish(sc, est, t) for t in targets], (sse, std)
+        if sse > 0.0:
+            assert wishes[1:3] == [True, False]
+        # theta_31 = t_s / (m r) < 0: not physical, the last good estimate held, its std too
+        est.state.paper[PS_THETA + 4] *= -1.0
+        held = est.estimate()
+        assert not held.physical and held.mass_std_kg == std and held.payload_kg == good.payload_kg
+        assert [wants_excitation(held, t) for t in targets] == [loop_wish(sc, est, t) for t in targets] == [True] * 5
+
+
+@pytest.mark.timeout(120)
+def test_the_rule_compiled_is_the_rule_in_python() -> None:
+    import itertools
+
+    from evarobot_lowlevel.estimation.wish import excitation_wish
+    from evarobot_lowlevel.sim.feed import _excitation_wish
+
+    stds = (math.nan, -1.0, 0.0, 1e-300, 0.1, 0.15, 0.2, math.inf)
+    grid = list(itertools.product((True, False), stds, (0.0, 0.15, math.inf), (True, False)))
+    assert [excitation_wish(*row) for row in grid] == [bool(_excitation_wish(*row)) for row in grid]
+    assert excitation_wish(True, 0.15, 0.15, False) is False and excitation_wish(False, 0.1, 0.15, False) is True
+
+
+@pytest.mark.timeout(120)
+def test_the_estimator_node_module_compiles_no_kernel() -> None:
+    import subprocess
+    import sys
+
+    code = '''
+import sys
+import numba.core.dispatcher as nd
+import evarobot_lowlevel.nodes.excitation as ne
+from evarobot_lowlevel.estimation.estimator import Estimate
+est = Estimate('robust', 13.5, 0.1, 0.0, 0.3, 0.3, 0.05, 0.01, 0.01, 0.0, 0.0, 2.0, 0, 10, 0, ())
+assert not ne.wants_excitation(est, 0.15) and ne.wants_excitation(est, 0.01)
+kernels = [(m, k) for m, mod in list(sys.modules.items()) if m.startswith('evarobot_lowlevel')
+           for k, v in vars(mod).items() if isinstance(v, nd.Dispatcher)]
+loaded = [(m, k) for m, k in kernels if getattr(sys.modules[m], k).signatures]
+assert len(kernels) > 20 and not loaded, (len(kernels), loaded)
+print(len(kernels))
+'''
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=100)
+    assert res.returncode == 0, res.stderr

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from evarobot_lowlevel.estimation import stream as st
-from evarobot_lowlevel.estimation.extract import TINY, Physical, from_paper, from_robust, sanitise
+from evarobot_lowlevel.estimation.extract import Physical, from_paper, from_robust, is_physical, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, paper_theta0, robust_constants
 from evarobot_lowlevel.estimation.paper import (PS_COUNT, PS_E_V, PS_E_W, PS_P, PS_SIZE, PS_SSE_V, PS_SSE_W, PS_THETA,
                                                 paper_initial_state)
@@ -45,6 +45,7 @@ class Estimate:
     candidate: bool = False  # a change candidate is the output (robust), not yet committed
     mass_drift_share: float = 0.0  # drift check's share pi in the mass and d interval (robust; 0: its own)
     inertia_drift_share: float = 0.0  # the same for the inertia interval
+    physical: bool = True  # False: the raw estimate was not physical, the values are the last good ones held
 
 
 class EstimatorState:
@@ -128,9 +129,7 @@ def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sn
     raw = physical(params, model, rc, snaps, share)
     candidate = candidate_rows(params, snaps).tolist()
     share_v, share_w = share[:, 0].tolist(), share[:, 1].tolist()
-    m, j = raw.mass_kg, raw.inertia_kg_m2
-    with np.errstate(invalid='ignore'):
-        replaced = ~(np.isfinite(m) & (m > TINY) & np.isfinite(j) & (j > TINY) & np.isfinite(raw.d_m))
+    replaced = ~is_physical(raw)
     phys, _ = sanitise(raw, last_good, model)
     exc = excitation(params, rc, snaps).tolist()
     if params.mode == 'paper':
@@ -151,7 +150,8 @@ def estimates(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sn
                             changes=changes[i], samples=int(ss[st.SS_SAMPLES]), rejected=int(ss[st.SS_REJECTED]),
                             warnings=tuple(warnings), input_rate_hz=1.0 / dt_mean if dt_mean > 0.0 else math.nan,
                             torque_source='voltage' if ss[st.SS_VOLTAGE] else 'effort',
-                            candidate=candidate[i] > 0.0, mass_drift_share=share_v[i], inertia_drift_share=share_w[i]))
+                            candidate=candidate[i] > 0.0, mass_drift_share=share_v[i], inertia_drift_share=share_w[i],
+                            physical=not bad))
     last = Physical(**{f.name: getattr(phys, f.name)[-1:] for f in dataclasses.fields(Physical)})
     return out, last
 

@@ -156,6 +156,13 @@ def _forward_fill(value: Array, ok: Array, fallback: Array | float) -> Array:
     return np.where(index >= 0, filled, fallback)
 
 
+def is_physical(raw: Physical) -> NDArray[np.bool_]:
+    """Per row: whether an unsanitised estimate is physical (finite mass and J_t above TINY, finite d)."""
+    m, j = raw.mass_kg, raw.inertia_kg_m2
+    with np.errstate(invalid='ignore'):
+        return np.isfinite(m) & (m > TINY) & np.isfinite(j) & (j > TINY) & np.isfinite(raw.d_m)
+
+
 def sanitise(current: Physical, last_good: Physical | None, model: EstimatorModel) -> tuple[Physical, bool]:
     """Replace non-finite or non-physical values by the last good ones; never a negative payload.
 

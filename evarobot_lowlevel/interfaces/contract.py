@@ -63,6 +63,7 @@ ROBOT_MASS_KG = 13.402  # default robot mass without payload, when a bag does no
 # A command stamp further than this from the graph's time is on another clock: timed by its arrival.
 STAMP_TOLERANCE_S = 5.0
 HUGE_STD = {'mass_std_kg': 5.0, 'd_std_m': 0.5, 'inertia_std_kg_m2': 5.0}
+WANTS_KEY = 'wants_excitation'  # the estimator's /diagnostics key: '1' or '0' (estimation/wish.py)
 
 _INFINITE = QosTime(9223372036, 854775807)  # rosbag2 spelling of RMW_DURATION_INFINITE
 

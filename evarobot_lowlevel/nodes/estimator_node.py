@@ -10,7 +10,7 @@ and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate, the warnings of estimation.sensors and whether the
-estimate wants the excitation (`wants_excitation`, nodes/excitation.py; the trajectory node's gate in
+estimate wants the excitation (`wants_excitation`, estimation/wish.py; the trajectory node's gate in
 trajectory.excitation auto). Service
 estimator/reset.
 

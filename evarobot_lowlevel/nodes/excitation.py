@@ -1,7 +1,8 @@
 """Excitation on demand in the live graph: the estimator's wish and the trajectory node's gate (ROS-free).
 
 The estimator says in its /diagnostics status whether its estimate wants the excitation
-(`wants_excitation`, the rule of sim/feed.py `excitation_wanted` on the estimate it publishes). The
+(`wants_excitation`, estimation/wish.py: the rule sim/feed.py `excitation_wanted` compiles into the offline
+loop, on the estimate it publishes). The
 trajectory node keeps the gate as sim/feed.py `excitation_gate` keeps the offline one, one control period
 per cmd_vel it publishes: 1 with `always`; in `auto` 1 while the newest wish heard asks for it, else
 fading by XC_DECAY a period and 0 below XC_GATE_FLOOR. A wish older than `stale_s` of stamp time (or none
@@ -14,17 +15,13 @@ import dataclasses
 
 import numpy as np
 
-from evarobot_lowlevel.estimation.estimator import Estimate
+from evarobot_lowlevel.estimation.wish import wants_excitation
+from evarobot_lowlevel.interfaces.contract import WANTS_KEY
 from evarobot_lowlevel.sim.summary import EXCITED  # the excitation counts as active while its gate is over this
 from evarobot_lowlevel.trajectory.excitation import (EXCITATION_MODES, XC_DECAY, XC_GATE_FLOOR, XC_MODE,
                                                      XC_PEAK, excite)
 
-WANTS_KEY = 'wants_excitation'  # the estimator's /diagnostics key: '1' or '0'
-
-
-def wants_excitation(estimate: Estimate, target_payload_std_kg: float) -> bool:
-    """auto: the estimate wants the excitation: its payload std not in (0, target] or a change candidate open."""
-    return not 0.0 < estimate.mass_std_kg <= target_payload_std_kg or estimate.candidate
+__all__ = ['WANTS_KEY', 'LiveGate', 'wants_excitation']
 
 
 @dataclasses.dataclass

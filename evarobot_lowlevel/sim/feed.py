@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from evarobot_lowlevel._jit import cold_kernel, kernel
+from evarobot_lowlevel._jit import cold_kernel, inline_kernel, kernel
 from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.kernels import CS_MEFF
 from evarobot_lowlevel.estimation.extract import md_of_both
@@ -23,6 +23,7 @@ from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_P, PS_SSE_V, PS_SSE_
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
 from evarobot_lowlevel.estimation.robust.layout import BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
+from evarobot_lowlevel.estimation.wish import excitation_wish
 from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_TARGET_STD
 
 # Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
@@ -132,14 +133,16 @@ def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.n
         ff.adapt_values(fa, fac, cs, CS_MEFF, math.nan, math.nan, math.nan, dt)
 
 
+_excitation_wish = inline_kernel(excitation_wish)  # the rule estimator_node applies, compiled into the loop
+
+
 @cold_kernel  # at the diagnostics rate only: not inlined into the 1 kHz loop
 def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
                       rc: np.ndarray, em: np.ndarray, xc: np.ndarray, work: np.ndarray) -> bool:
-    """auto: whether the estimate wants the excitation (no physical estimate, a payload std of 0 (no data
-    yet: paper mode's at the start) or over the target, or a change candidate open); `work`: EO_SIZE scratch."""
+    """auto: whether the estimate wants the excitation (estimation/wish.py `excitation_wish` on the estimate
+    `estimate_physical` gives); `work`: EO_SIZE scratch."""
     ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, True, work)
-    std = work[EO_STD]
-    return not ok or not 0.0 < std <= xc[XC_TARGET_STD] or (not paper and bs[BS_CAND] > 0.0)
+    return _excitation_wish(ok, work[EO_STD], xc[XC_TARGET_STD], not paper and bs[BS_CAND] > 0.0)
 
 
 @kernel
