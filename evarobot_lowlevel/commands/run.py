@@ -323,6 +323,10 @@ def _robot_result(robot: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
                    inertia_estimate_kg_m2=e.inertia_kg_m2, estimator_samples=e.samples,
                    estimator_mode=e.mode, estimate_stamp_s=est.last_stamp_ns * 1e-9,
                    estimator_lost=dict(est.lost.counts))
+    traj = robot.get('trajectory')
+    if traj is not None:  # the excitation's seconds with its gate over 0.5, as `evarobot sim` counts them
+        out.update(excitation=scenario.trajectory.excitation,
+                   excitation_active_s=traj.exc.active_s if traj.exc is not None else 0.0)
     ctrl = robot.get('controller')
     if ctrl is not None:
         out.update(controller_steps=ctrl.steps, controller_waits=ctrl.waits, commands_timed_by_arrival=ctrl.arrival_timed)
@@ -351,6 +355,8 @@ def print_summary(result: dict[str, Any]) -> None:
                   f'std {r["mass_std_kg"]:.3f} kg, {r["estimator_mode"]})')
         if math.isfinite(r.get('tracking_rms_m', math.nan)):
             print(f'    tracking    {r["tracking_rms_m"] * 1000:8.2f} mm RMS, {r["tracking_max_m"] * 1000:.2f} mm max')
+        if r.get('excitation', 'off') != 'off':
+            print(f'    excitation  {r["excitation_active_s"]:8.2f} s active ({r["excitation"]})')
         print(f'    voltage     {r["peak_voltage_v"]:8.2f} V peak')
         print(f'    final pose  x {r["final_pose"][0]:.4f} m, y {r["final_pose"][1]:.4f} m, '
               f'yaw {r["final_pose"][2]:.4f} rad')

@@ -47,7 +47,7 @@ class Monitor:
         for ns, sc in zip(namespaces, scenarios):
             key = '/' + ns.strip('/') if ns.strip('/') else '/'
             r: dict[str, Any] = {'namespace': ns, 'tracker': Tracker(sc), 'diag': None, 'est': None,
-                                 'payload': math.nan, 'est_diag': None, 'scenario': sc,
+                                 'payload': math.nan, 'est_diag': None, 'traj_diag': None, 'scenario': sc,
                                  'est_wall_s': None, 'gt_wall_s': None, 'gt_first_s': None, 'silence_said': False}
             if not realtime:
                 r['t0_ns'] = 0  # sim-time stamps count from 0; async ones from the first ground_truth
@@ -85,6 +85,8 @@ class Monitor:
                     robot['diag'] = {kv.key: kv.value for kv in st.values}
                 elif contract.is_status_of(st.name, contract.ESTIMATOR_NODE, key):
                     robot['est_diag'] = {kv.key: kv.value for kv in st.values}
+                elif contract.is_status_of(st.name, contract.TRAJECTORY_NODE, key):
+                    robot['traj_diag'] = {kv.key: kv.value for kv in st.values}
 
     def silent_estimators(self) -> list[str]:
         """Namespaces whose estimator has sent nothing for ESTIMATE_SILENCE_S (since its latest estimate, or
@@ -136,6 +138,10 @@ class Monitor:
                     achieved_real_time_factor=float(d.get('achieved_real_time_factor', 'nan')))
                 if not self.track:
                     res.update(tracking_rms_m=math.nan, tracking_max_m=math.nan)
+                else:  # the trajectory node's status, once a second: up to a second behind the end
+                    mode = r['scenario'].trajectory.excitation
+                    active = (r['traj_diag'] or {}).get('excitation_active_s', '0') if mode != 'off' else '0'
+                    res.update(excitation=mode, excitation_active_s=float(active))
             est = r['est']
             if est is not None:
                 ed = r['est_diag'] or {}

@@ -26,6 +26,7 @@ from evarobot_lowlevel.sim.output.common import diagnostic_times
 from evarobot_lowlevel.errors import BagError
 from evarobot_lowlevel.estimation import stream
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator, estimates, snapshot_width
+from evarobot_lowlevel.estimation.wish import wants_excitation
 from evarobot_lowlevel.sim.log import EstimateLog
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -51,9 +52,12 @@ class Reestimate:
     def log(self) -> EstimateLog:
         """As the EstimateLog the bag encoders take."""
         cols = {name: np.array([getattr(e, name) for e in self.estimates], np.float64) for name in FLOAT_FIELDS}
+        target = self.scenario.estimator.target_payload_std_kg
         return EstimateLog(mode=self.scenario.estimator.mode, time_s=self.t_ns / 1e9,
                            changes=np.array([e.changes for e in self.estimates], np.float64),
-                           candidate=np.array([e.candidate for e in self.estimates], np.float64), **cols)
+                           candidate=np.array([e.candidate for e in self.estimates], np.float64),
+                           wants_excitation=np.array([wants_excitation(e, target) for e in self.estimates], np.float64),
+                           **cols)
 
 
 def recorded_mode(bag: BagData) -> str | None:

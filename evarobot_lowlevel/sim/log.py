@@ -42,6 +42,9 @@ class EstimateLog:
     candidate: Array | None = None  # 1 while a change candidate is the output (robust); None: zeros
     mass_drift_share: Array | None = None  # drift check's share in the mass and d interval (robust); None: zeros
     inertia_drift_share: Array | None = None  # the same for the inertia interval (robust); None: zeros
+    # 1 where the estimate wants the excitation (estimation/wish.py), as the live estimator's /diagnostics
+    # say; None: not known (bags written without it, synthetic logs)
+    wants_excitation: Array | None = None
 
     def __post_init__(self) -> None:
         """Rows without the robust output's flags (paper mode, older bags) get zeros."""

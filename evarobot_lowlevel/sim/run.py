@@ -15,12 +15,13 @@ from evarobot_lowlevel.control.controller import (
 )
 from evarobot_lowlevel.control.feedforward import initial_adaptive_state
 from evarobot_lowlevel.estimation.estimator import EstimatorState, candidate_rows, excitation, physical
-from evarobot_lowlevel.estimation.extract import Physical, sanitise
+from evarobot_lowlevel.estimation.extract import Physical, is_physical, sanitise
 from evarobot_lowlevel.estimation.model import EstimatorModel, robust_constants
 from evarobot_lowlevel.estimation.paper import PS_E_V, PS_E_W
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.layout import BS_CHANGES, BS_E_V, BS_E_W
 from evarobot_lowlevel.estimation.stamps import clock_gains
+from evarobot_lowlevel.estimation.wish import excitation_wish
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.dynamics import steady_state_voltages
 from evarobot_lowlevel.model.encoder import stamp_jitter_ns
@@ -157,7 +158,8 @@ def mode_code(params: EstimatorParams) -> int:
     return sk.MODE_PAPER if params.mode == 'paper' else sk.MODE_ROBUST
 
 
-EXTRA_FIELDS = ('e_v', 'e_w', 'excitation', 'changes', 'candidate', 'mass_drift_share', 'inertia_drift_share')
+EXTRA_FIELDS = ('e_v', 'e_w', 'excitation', 'changes', 'candidate', 'mass_drift_share', 'inertia_drift_share',
+                'wants_excitation')
 
 
 def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Array,
@@ -178,7 +180,12 @@ def extract_snapshots(params: EstimatorParams, model: EstimatorModel, snaps: Arr
         'candidate': candidate_rows(params, snaps), 'mass_drift_share': share[:, 0],
         'inertia_drift_share': share[:, 1],
     }
+    ok = is_physical(phys)
     phys, _ = sanitise(phys, last_good, model)
+    target = params.target_payload_std_kg
+    extra['wants_excitation'] = np.array([excitation_wish(p, s, target, c > 0.0) for p, s, c in
+                                          zip(ok.tolist(), phys.mass_std_kg.tolist(), extra['candidate'].tolist())],
+                                         np.float64)
     return phys, extra
 
 

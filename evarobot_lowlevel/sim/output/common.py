@@ -131,6 +131,8 @@ def diagnostic_message(est: EstimateLog, row: int, t_ns: int, feedforward: str |
         'mass_drift_share': _fmt(est.mass_drift_share[row]),
         'inertia_drift_share': _fmt(est.inertia_drift_share[row]),
     }
+    if est.wants_excitation is not None:
+        values[contract.WANTS_KEY] = str(int(est.wants_excitation[row] > 0.0))
     kv = types['diagnostic_msgs/msg/KeyValue']
     status = status_cls(
         level=level,
