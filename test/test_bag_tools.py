@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,26 @@ def test_analyze_one_bag(bags, tmp_path):
     for name in ('prediction_error', 'payload', 'inertia', 'path', 'tracking_error', 'voltage'):
         png = tmp_path / 'out' / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
+
+
+@pytest.mark.timeout(120)
+def test_analyze_no_figures_gives_the_same_metrics_without_matplotlib(bags, tmp_path):
+    root, _ = bags
+    full = evarobot('analyze', root / 'loaded', '--out', tmp_path / 'full')
+    assert full.returncode == 0, full.stderr
+    code = ('import sys; from evarobot_lowlevel.cli import main; rc = main(sys.argv[1:]); '
+            'print("matplotlib imported:", "matplotlib" in sys.modules); sys.exit(rc)')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    res = subprocess.run([sys.executable, '-c', code, 'analyze', str(root / 'loaded'), '--out', str(tmp_path / 'bare'),
+                          '--no-figures'], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert 'matplotlib imported: False' in res.stdout
+    assert 'and 0 figures' in res.stdout
+    assert sorted(p.name for p in (tmp_path / 'bare').iterdir() if not p.name.startswith('.')) == ['metrics.json']
+    with_figs = json.loads((tmp_path / 'full' / 'metrics.json').read_text())
+    bare = json.loads((tmp_path / 'bare' / 'metrics.json').read_text())
+    assert bare['bags'][0].pop('figures') == [] and with_figs['bags'][0].pop('figures')
+    assert bare == with_figs
 
 
 def test_analyze_two_bags_compares(bags, tmp_path):

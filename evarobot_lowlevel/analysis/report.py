@@ -22,10 +22,11 @@ def labels_for(paths: Sequence[Path]) -> list[str]:
 
 
 def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool = True,
-                 replace: bool = False) -> dict[str, object]:
-    """Read every bag, write `out`/metrics.json and the figures; returns the metrics.
+                 replace: bool = False, figures: bool = True) -> dict[str, object]:
+    """Read every bag, write `out`/metrics.json and (unless not `figures`) the figures; returns the metrics.
 
-    With `replace` an existing `out` is replaced once every bag has been read.
+    With `replace` an existing `out` is replaced once every bag has been read. Without figures matplotlib
+    is never imported (the metrics alone take about half the time of a whole `analyze`).
     """
     paths = [Path(b) for b in bags]
     if not paths:
@@ -50,18 +51,20 @@ def analyze_bags(bags: Sequence[str | Path], out: str | Path, *, progress: bool 
         metrics, series = measure_bag(path, bag, label)
         results.append(metrics)
         all_series.append(series)
-    from evarobot_lowlevel.analysis.figures import bag_figures, comparison_figures
-
-    figures: list[str] = []
-    for label, series, metrics in zip(labels, all_series, results):
-        prefix = '' if len(paths) == 1 else f'{label}_'
-        made = bag_figures(series, out, prefix)
-        metrics['figures'] = [p.name for p in made]
-        figures += metrics['figures']
     summary: dict[str, object] = {'bags': results}
+    if figures:
+        from evarobot_lowlevel.analysis.figures import bag_figures, comparison_figures
+
+        for label, series, metrics in zip(labels, all_series, results):
+            prefix = '' if len(paths) == 1 else f'{label}_'
+            metrics['figures'] = [p.name for p in bag_figures(series, out, prefix)]
+    else:
+        for metrics in results:
+            metrics['figures'] = []
     if len(paths) > 1:
-        made = comparison_figures(labels, all_series, out)
-        summary['comparison_figures'] = [p.name for p in made]
+        if figures:
+            made = comparison_figures(labels, all_series, out)
+            summary['comparison_figures'] = [p.name for p in made]
         summary['comparison'] = [_row(m) for m in results]
     try:
         with open(out / 'metrics.json', 'w', encoding='utf8') as fh:

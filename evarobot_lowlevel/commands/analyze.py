@@ -20,6 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'for many bags; must not exist)')
     add_overwrite(parser)
     parser.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    parser.add_argument('--no-figures', action='store_true',
+                        help='metrics.json only (no PNGs; several bags: no tracking comparison figure either)')
     add_table_arguments(parser)
 
 
@@ -37,9 +39,9 @@ def run(args: argparse.Namespace) -> int:
         require_bag(Path(bag))
     progress = not args.no_progress and sys.stderr.isatty()
     with replacing([output]):
-        summary = analyze_bags(args.bags, out, progress=progress)
+        summary = analyze_bags(args.bags, out, progress=progress, figures=not args.no_figures)
         print_summary(summary, out)
-        if len(args.bags) > 1:
+        if len(args.bags) > 1 and not args.no_figures:
             _tracking_comparison(args.bags, out)
     return 0
 
