@@ -5,6 +5,9 @@ Compiles no kernel: it imports the layout modules and `_jit` only.
 
 from __future__ import annotations
 
+import ast
+import importlib
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +16,6 @@ import pytest
 from evarobot_lowlevel import _jit, state_layouts
 from evarobot_lowlevel.estimation import paper
 from evarobot_lowlevel.estimation.robust import layout
-from evarobot_lowlevel.trajectory import excitation
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -44,8 +46,56 @@ BEFORE_PAPER = """
 N_PHI=6 PS_THETA=0 PS_P=12 PS_PREV=48 PS_HAVE=54 PS_E_V=55 PS_E_W=56 PS_COUNT=57 PS_SSE_V=58 PS_SSE_W=59
 PS_SCRATCH=60 PS_PHI=66 PS_SIZE=72
 """
-FAMILIES = (layout.BLOCK, layout.EQUATION, layout.CONFIG, paper.PAPER, excitation.CONSTANTS)
-MODULES = {'PS_': paper, 'XC_': excitation}  # the module of each family not in robust/layout.py
+# The other families' constants as they were written by hand (tuples, range(), chained offsets), by module.
+BEFORE_OTHERS = {
+    'model.kernels': """
+PC_PHI_S=0 PC_GAM_S=4 PC_PHI_D=8 PC_GAM_D=12 PC_R=16 PC_SEP=17 PC_M=18 PC_D=19 PC_VSUP=20 PC_ILIM=21 PC_RES=22
+PC_EMF=23 PC_KT=24 PC_H=25 PC_CPR=26 PC_MEFF=27 PC_JEFF=28 PC_VISC=29 PC_INV_R=30 PC_VEL_METHOD=31 PC_TIMER_RES=32
+PC_Q=33 PC_INV_Q=34 PC_INV_TIMER_RES=35 PC_GENERAL=36 PC_INV_R_L=37 PC_PHI4=38 PC_GAM4=54 PC_COUL_R=70 PC_COUL_L=71
+PC_INV_COUL_W=72 PC_THERM=73 PC_TH_DECAY=74 PC_TH_RTH=75 PC_TH_ALPHA=76 PC_RES0_R=77 PC_RES0_L=78 PC_EFF_PER_A=79
+PC_SENSOR=80 PC_I_OFFSET=81 PC_I_NOISE=82 PC_NOISE_SEED=83 PC_INV_H=84 PC_R_MODEL=85 PC_SEP_MODEL=86
+PC_K_L_MODEL=87 PC_K_R_MODEL=88 PC_SIZE=89 MEAS_POS_L=0 MEAS_POS_R=1 MEAS_VEL_L=2 MEAS_VEL_R=3 MEAS_EFF_L=4
+MEAS_EFF_R=5 MEAS_SIZE=6 ST_TEMP_R=9 ST_TEMP_L=10""",
+    'model.dynamics': 'X=0 Y=1 YAW=2 V=3 W=4 I_R=5 I_L=6 TH_R=7 TH_L=8 STATE_SIZE=9',
+    'model.odometry': 'OD_X=0 OD_Y=1 OD_YAW=2 OD_PREV_L=3 OD_PREV_R=4 OD_SIZE=5',
+    'model.encoder': """
+DW_ANGLE=0 DW_COUNT=1 DW_EDGE_T=2 DW_MT_T=3 DW_MT_COUNT=4 DW_VEL=5 DW_SIZE=6 DS_LEFT=0 DS_RIGHT=6 DS_SIZE=12""",
+    'trajectory': 'TC_KIND=0 TC_X0=1 TC_Y0=2 TC_A=3 TC_T=4 TC_RADIUS=5 TC_SPEED=6 TC_HEADING=7 TC_SCALE=8 TC_SIZE=9',
+    'sim.feed': """
+EM_R=0 EM_SEP=1 EM_EXTRA_M=2 EM_EXTRA_J=3 EM_ROBOT_M=4 EM_H=5 EM_GAMMA=6 EM_RHO0=7 EM_ON=8 EM_EVERY=9
+EM_DIAG_EVERY=10 EM_SIZE=11 EO_PAYLOAD=0 EO_INERTIA=1 EO_D=2 EO_STD=3 EO_EXC=6 EO_CHANGES=7 EO_SIZE=8""",
+    'sim.kernel': """
+L_POS=0 L_VEL=2 L_EFF=4 L_VOLT=6 L_CMD=8 L_REF=10 L_TRUE=13 L_ODOM=18 L_GATE=23 L_SIZE=24 S_SUMSQ=0 S_MAXERR=1
+S_SAT=2 S_EXC_STEPS=3 S_EXC_SUMSQ=4 S_GATE_SUM=5 S_SIZE=6 JC_PERIOD=0 JC_EFFORT=1 JC_TAU_PER_V=2
+JC_TAU_PER_RAD_S=3 JC_H_MODEL=4 JC_ALPHA=5 JC_BETA=6 JC_SIZE=7 J_STAMP=0 J_POS=1 J_VEL=3 J_EFF=5 J_VOLT=7 J_SIZE=9
+LP_SEG=0 LP_NEXT_CHANGE=1 LP_OD=2 LP_E_R=7 LP_E_L=8 LP_JS_J=9 LP_JS_NEXT=10 LP_HAVE_SAMPLE=11 LP_FIRST_STAMP=12
+LP_T_HAT=13 LP_PERIOD_HAT=14 LP_PREV_VEL_L=15 LP_PREV_VEL_R=16 LP_ACC_L=17 LP_ACC_R=18 LP_ACC_N=19 LP_SNAP_IN=20
+LP_DIST_J=21 LP_NEXT_DIST_T=22 LP_FEED=23 LP_GATE=31 LP_EXC_WANT=32 LP_SIZE=33""",
+    'control.kernels': """
+CC_KP_R=0 CC_KI_R=1 CC_KP_L=2 CC_KI_L=3 CC_VSUP=4 CC_MODE=5 CC_AW_R=6 CC_AW_L=7 CC_H=8 CC_R=9 CC_SEP=10 CC_FF=11
+CC_RES=12 CC_EMF=13 CC_INV_KT=14 CC_VISC=15 CC_K_R=16 CC_K_L=17 CC_SIZE=18 LC_V_MIN=0 LC_V_MAX=1 LC_A_MIN=2
+LC_A_MAX=3 LC_W_MIN=4 LC_W_MAX=5 LC_AW_MIN=6 LC_AW_MAX=7 LC_SIZE=8 CS_I_R=0 CS_I_L=1 CS_V=2 CS_W=3 CS_MEFF=4
+CS_JEFF=5 CS_MD=6 CS_FF_R=7 CS_FF_L=8 CS_FF_GAIN=9 CS_SIZE=10""",
+    'control.feedforward': """
+FA_USED=0 FA_MEAN=3 FA_VAR=6 FA_STD=9 FA_HOLD=12 FA_CHANGES=13 FA_EXC=14 FA_HAVE_STD=15 FA_REASON=16
+FA_HAVE_VALUE=17 FA_GAIN=18 FA_MIN_EXC=19 FA_SIZE=20 FAC_NOM=0 FAC_S0=3 FAC_LOW=6 FAC_HIGH=9 FAC_RATE=12
+FAC_SPREAD_S=15 FAC_HOLD_S=16 FAC_ROBOT_M=17 FAC_EXTRA_M=18 FAC_EXTRA_J=19 FAC_MIN_EXC=20 FAC_DOUBT_GAIN=21
+FAC_GAIN_RATE=22 FAC_MIN_EXC_PAPER=23 FAC_SIZE=24""",
+    'estimation.stream': """
+SS_HAVE=0 SS_T=1 SS_PERIOD=2 SS_PREV_VEL=3 SS_PREV_POS=5 SS_VOLT=7 SS_VOLT_N=9 SS_DT_MEAN=10 SS_JITTER_VAR=11
+SS_SAMPLES=12 SS_REJECTED=13 SS_VOLTAGE=14 SS_SIZE=15 NS_LAST=0 NS_FIRST=1 NS_PERIOD=2 NS_SIZE=3 SK_ROBUST=0
+SK_GAMMA=1 SK_PERIOD=2 SK_INV_PERIOD=3 SK_ALPHA=4 SK_BETA=5 SK_R=6 SK_SEP=7 SK_TORQUE_PER_A=8 SK_EMF=9
+SK_RESISTANCE=10 SK_K_L=11 SK_K_R=12 SK_SIZE=13""",
+    'estimation.robust.window': 'WINDOW_WORK=66 C_M=2 C_MM=8',
+    'estimation.robust.drift': 'DRIFT_ROW_WORK=87',
+    'estimation.robust.estimator': 'OUTPUT_WORK=147',
+}
+# Every family: (module, its Layout) as `python -m evarobot_lowlevel.state_layouts` writes them.
+FAMILIES = tuple((importlib.import_module(name), getattr(importlib.import_module(name), attr))
+                 for name, attr in state_layouts.FAMILIES)
+# Constants that share a family's prefix but are no slot of it (counts, tunings).
+NOT_SLOTS = {'XC_MAX_COMPONENTS', 'XC_GATE_FLOOR', 'CP_BLOCKS'}
+KERNEL_PACKAGES = ('model', 'control', 'estimation', 'sim', 'trajectory')
 
 
 def _values(text: str) -> dict[str, float]:
@@ -64,21 +114,64 @@ def test_the_constants_are_the_ones_written_by_hand_before() -> None:
     assert layout.ES_WORK_A == 43 and layout.ES_LAGS == 43 + 30
     added = {n for n in vars(layout) if n.startswith('ES_WORK')}
     assert added == {'ES_WORK_A', 'ES_WORK_AINV', 'ES_WORK_HINV', 'ES_WORK_SPARE'}
+    for module_name, text in BEFORE_OTHERS.items():
+        module = importlib.import_module(f'evarobot_lowlevel.{module_name}')
+        for name, value in _values(text).items():
+            assert getattr(module, name) == value and type(getattr(module, name)) is int, f'{module_name}.{name}'
 
 
 def test_the_generated_constants_are_current() -> None:
     """The assignments between the markers are what the tables give (python -m evarobot_lowlevel.state_layouts)."""
     expected = state_layouts.expected_blocks()
-    assert len(expected) == 3
+    assert len(expected) == 18
     for path, block in expected.items():
         assert state_layouts.generated_block(path) == block, f'{path}: run python -m evarobot_lowlevel.state_layouts'
-    for family in FAMILIES:
-        module = MODULES.get(family.prefix, layout)
+    for module, family in FAMILIES:
         for name, value in family.offsets().items():
             assert getattr(module, name) == value and type(getattr(module, name)) is int, name
+    prefixes = [family.prefix for _, family in FAMILIES]
+    assert len(set(prefixes)) == len(prefixes)
 
 
-@pytest.mark.parametrize('family', FAMILIES, ids=lambda f: f.prefix)
+def _hand_built(path: Path) -> list[str]:
+    """Module-level assignments outside the generated block: names with a family's prefix, and range() tuples."""
+    text = re.sub(re.escape(state_layouts.BEGIN) + '.*?' + re.escape(state_layouts.END), '', path.read_text(),
+                  flags=re.S)
+    prefixes = tuple(family.prefix for _, family in FAMILIES)
+    found = []
+    for node in ast.parse(text).body:
+        if not isinstance(node, ast.Assign):
+            continue
+        names = [n.id for target in node.targets for n in ast.walk(target) if isinstance(n, ast.Name)]
+        if isinstance(node.value, ast.Call) and getattr(node.value.func, 'id', '') == 'range':
+            found.extend(names)
+        found.extend(n for n in names if n.startswith(prefixes) and n not in NOT_SLOTS)
+    return found
+
+
+def test_no_index_constant_is_built_by_hand(tmp_path: Path) -> None:
+    """In the kernel packages every slot index comes from a table: no `A, B = range(2)`, no prefixed literal."""
+    package = Path(state_layouts.__file__).parent
+    for folder in KERNEL_PACKAGES:
+        for path in sorted((package / folder).rglob('*.py')):
+            assert _hand_built(path) == [], path
+    stray = tmp_path / 'stray.py'
+    stray.write_text('OD_X = 0\nQQ_A, QQ_B = range(2)\nXC_MAX_COMPONENTS = 8\n' + state_layouts.BEGIN +
+                     '\nPC_R = 16\n' + state_layouts.END + '\n')
+    assert _hand_built(stray) == ['OD_X', 'QQ_A', 'QQ_B']
+
+
+def test_the_docs_list_every_family() -> None:
+    """docs/estimator.md's table of layouts: one row per family, with its module, table and size."""
+    docs = Path(state_layouts.__file__).parents[1] / 'docs' / 'estimator.md'
+    rows = re.findall(r'^\| `([A-Z_]+)` \| `([^`]+)`: `([A-Z_]+)` \| .* \| (\d+) \|$', docs.read_text(), re.M)
+    package = Path(state_layouts.__file__).parent
+    expected = [(family.prefix, str(Path(str(module.__file__)).relative_to(package)), attr, str(family.size))
+                for (module, family), (_, attr) in zip(FAMILIES, state_layouts.FAMILIES)]
+    assert rows == expected
+
+
+@pytest.mark.parametrize('family', [family for _, family in FAMILIES], ids=lambda f: f.prefix)
 def test_describe_names_every_slot_exactly_once(family: state_layouts.Layout) -> None:
     """A row holding its own indices: describe() returns each index once, under the row that declares it."""
     row = np.arange(family.size, dtype=np.float64)

@@ -35,29 +35,77 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.state_layouts import Layout
 
 FF_NONE, FF_NOMINAL, FF_ADAPTIVE = 0, 1, 2
 FF_MODES = ('none', 'nominal', 'adaptive')
 
-# Adaptive state: used payload / J_t / d, EWMA mean and variance of each estimate, the estimator's
-# standard deviations, hold time left, last change count, excitation, whether stds came, fallback reason.
-FA_USED, FA_MEAN, FA_VAR, FA_STD = 0, 3, 6, 9
-FA_HOLD, FA_CHANGES, FA_EXC, FA_HAVE_STD, FA_REASON, FA_HAVE_VALUE = 12, 13, 14, 15, 16, 17
-FA_GAIN = 18  # share of the feedforward applied (1 = all, doubt_gain while the model is in doubt)
-FA_MIN_EXC = 19  # the excitation threshold for the estimator that reports (its figures differ)
-FA_SIZE = 20
+# Adaptive state; each triple is (payload, J_t, d).
+ADAPTIVE = Layout('FA_', (
+    ('FA_USED', 3, 'the values used'),
+    ('FA_MEAN', 3, 'EWMA mean of each estimate'),
+    ('FA_VAR', 3, 'EWMA variance of each estimate'),
+    ('FA_STD', 3, "the estimator's standard deviations"),
+    ('FA_HOLD', 1, 'hold time left (s)'),
+    ('FA_CHANGES', 1, 'last change count'),
+    ('FA_EXC', 1, 'excitation'),
+    ('FA_HAVE_STD', 1, 'standard deviations came (1)'),
+    ('FA_REASON', 1, 'fallback reason (REASON_*)'),
+    ('FA_HAVE_VALUE', 1, 'an estimate came (1)'),
+    ('FA_GAIN', 1, 'share of the feedforward applied (1 = all, doubt_gain while the model is in doubt)'),
+    ('FA_MIN_EXC', 1, 'the excitation threshold for the estimator that reports (its figures differ)'),
+))
 REASON_OK, REASON_NO_STD, REASON_EXCITATION, REASON_CHANGE, REASON_NO_VALUE = 0.0, 1.0, 2.0, 3.0, 4.0
 REASONS = ('estimates', 'no standard deviation yet', 'low excitation', 'payload change in progress',
            'no estimate yet')
 
-# Adaptive constants: nominal (payload 0, J_t, d), prior spread, lower and upper bounds, rate limits (each 3),
-# then the spread time constant, hold time after a change, bare robot mass, reflected rotor mass and inertia,
-# the excitation below which the estimate is not used.
-FAC_NOM, FAC_S0, FAC_LOW, FAC_HIGH, FAC_RATE = 0, 3, 6, 9, 12
-FAC_SPREAD_S, FAC_HOLD_S, FAC_ROBOT_M, FAC_EXTRA_M, FAC_EXTRA_J, FAC_MIN_EXC = 15, 16, 17, 18, 19, 20
-FAC_DOUBT_GAIN, FAC_GAIN_RATE = 21, 22  # feedforward share while in doubt, its rate of change (1/s)
-FAC_MIN_EXC_PAPER = 23  # the excitation threshold for the paper estimator's figure
+# Adaptive constants; each triple is (payload, J_t, d).
+ADAPTIVE_CONSTANTS = Layout('FAC_', (
+    ('FAC_NOM', 3, 'nominal values (payload 0)'),
+    ('FAC_S0', 3, 'prior spread'),
+    ('FAC_LOW', 3, 'lower bounds'),
+    ('FAC_HIGH', 3, 'upper bounds'),
+    ('FAC_RATE', 3, 'rate limits (per s)'),
+    ('FAC_SPREAD_S', 1, 'the spread time constant (s)'),
+    ('FAC_HOLD_S', 1, 'hold time after a change (s)'),
+    ('FAC_ROBOT_M', 1, 'bare robot mass (kg)'),
+    ('FAC_EXTRA_M', 1, 'reflected rotor mass (kg)'),
+    ('FAC_EXTRA_J', 1, 'reflected rotor inertia (kg m^2)'),
+    ('FAC_MIN_EXC', 1, 'the excitation below which the estimate is not used'),
+    ('FAC_DOUBT_GAIN', 1, 'feedforward share while in doubt'),
+    ('FAC_GAIN_RATE', 1, 'its rate of change (1/s)'),
+    ('FAC_MIN_EXC_PAPER', 1, "the excitation threshold for the paper estimator's figure"),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+FA_USED = 0  # 3 slots: the values used
+FA_MEAN = 3  # 3 slots: EWMA mean of each estimate
+FA_VAR = 6  # 3 slots: EWMA variance of each estimate
+FA_STD = 9  # 3 slots: the estimator's standard deviations
+FA_HOLD = 12  # 1 slot: hold time left (s)
+FA_CHANGES = 13  # 1 slot: last change count
+FA_EXC = 14  # 1 slot: excitation
+FA_HAVE_STD = 15  # 1 slot: standard deviations came (1)
+FA_REASON = 16  # 1 slot: fallback reason (REASON_*)
+FA_HAVE_VALUE = 17  # 1 slot: an estimate came (1)
+FA_GAIN = 18  # 1 slot: share of the feedforward applied (1 = all, doubt_gain while the model is in doubt)
+FA_MIN_EXC = 19  # 1 slot: the excitation threshold for the estimator that reports (its figures differ)
+FA_SIZE = 20
+FAC_NOM = 0  # 3 slots: nominal values (payload 0)
+FAC_S0 = 3  # 3 slots: prior spread
+FAC_LOW = 6  # 3 slots: lower bounds
+FAC_HIGH = 9  # 3 slots: upper bounds
+FAC_RATE = 12  # 3 slots: rate limits (per s)
+FAC_SPREAD_S = 15  # 1 slot: the spread time constant (s)
+FAC_HOLD_S = 16  # 1 slot: hold time after a change (s)
+FAC_ROBOT_M = 17  # 1 slot: bare robot mass (kg)
+FAC_EXTRA_M = 18  # 1 slot: reflected rotor mass (kg)
+FAC_EXTRA_J = 19  # 1 slot: reflected rotor inertia (kg m^2)
+FAC_MIN_EXC = 20  # 1 slot: the excitation below which the estimate is not used
+FAC_DOUBT_GAIN = 21  # 1 slot: feedforward share while in doubt
+FAC_GAIN_RATE = 22  # 1 slot: its rate of change (1/s)
+FAC_MIN_EXC_PAPER = 23  # 1 slot: the excitation threshold for the paper estimator's figure
 FAC_SIZE = 24
+# --- end of generated ---
 GAIN_OFFSET = 5  # the feedforward gain's index in the controller state, after m_eff (CS_FF_GAIN - CS_MEFF)
 
 

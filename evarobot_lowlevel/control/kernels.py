@@ -9,27 +9,95 @@ import numpy as np
 from evarobot_lowlevel._jit import inline_kernel
 from evarobot_lowlevel.control import feedforward as ff
 from evarobot_lowlevel.control.feedforward import feedforward_voltages
+from evarobot_lowlevel.state_layouts import Layout
 
-# Controller constant vector layout.
-# CC_AW_*: back-calculation gain 1/(K_I T_t), 0 = none.
-CC_KP_R, CC_KI_R, CC_KP_L, CC_KI_L, CC_VSUP, CC_MODE, CC_AW_R, CC_AW_L, CC_H = range(9)
-CC_R, CC_SEP = 9, 10
-# Feedforward (control/feedforward.py): on/off, R_a, eta K_b, 1/(eta K_t), eta^2 b_m.
-CC_FF, CC_RES, CC_EMF, CC_INV_KT, CC_VISC = 11, 12, 13, 14, 15
-# Per-wheel radius multipliers (right, left): a wheel's radius is CC_R x its multiplier.
-CC_K_R, CC_K_L = 16, 17
-CC_SIZE = 18
 MODE_BACK_CALCULATION, MODE_CONDITIONAL = 0.0, 1.0
-
-# Limiter constant vector layout: velocity and acceleration bounds (+-inf when disabled).
-LC_V_MIN, LC_V_MAX, LC_A_MIN, LC_A_MAX, LC_W_MIN, LC_W_MAX, LC_AW_MIN, LC_AW_MAX = range(8)
+# Controller constant vector.
+CONSTANTS = Layout('CC_', (
+    ('CC_KP_R', 1, 'proportional gain, right'),
+    ('CC_KI_R', 1, 'integral gain, right'),
+    ('CC_KP_L', 1, 'proportional gain, left'),
+    ('CC_KI_L', 1, 'integral gain, left'),
+    ('CC_VSUP', 1, 'supply voltage (V)'),
+    ('CC_MODE', 1, 'anti-windup: MODE_BACK_CALCULATION or MODE_CONDITIONAL'),
+    ('CC_AW_R', 1, 'back-calculation gain 1/(K_I T_t), right, 0 = none'),
+    ('CC_AW_L', 1, 'back-calculation gain, left'),
+    ('CC_H', 1, 'control period (s)'),
+    ('CC_R', 1, 'wheel radius (m)'),
+    ('CC_SEP', 1, 'wheel separation (m)'),
+    ('CC_FF', 1, 'feedforward (control/feedforward.py) on (1) or off (0)'),
+    ('CC_RES', 1, 'feedforward: R_a (ohm)'),
+    ('CC_EMF', 1, 'feedforward: eta K_b'),
+    ('CC_INV_KT', 1, 'feedforward: 1/(eta K_t)'),
+    ('CC_VISC', 1, 'feedforward: eta^2 b_m'),
+    ('CC_K_R', 1, "right wheel radius multiplier (its radius is CC_R x it)"),
+    ('CC_K_L', 1, 'left wheel radius multiplier'),
+))
+# Limiter constant vector: velocity and acceleration bounds (+-inf when disabled).
+LIMITS = Layout('LC_', (
+    ('LC_V_MIN', 1, 'lowest v (m/s)'),
+    ('LC_V_MAX', 1, 'highest v (m/s)'),
+    ('LC_A_MIN', 1, 'lowest acceleration (m/s^2)'),
+    ('LC_A_MAX', 1, 'highest acceleration (m/s^2)'),
+    ('LC_W_MIN', 1, 'lowest w (rad/s)'),
+    ('LC_W_MAX', 1, 'highest w (rad/s)'),
+    ('LC_AW_MIN', 1, 'lowest angular acceleration (rad/s^2)'),
+    ('LC_AW_MAX', 1, 'highest angular acceleration (rad/s^2)'),
+))
+# Controller state.
+STATE = Layout('CS_', (
+    ('CS_I_R', 1, 'integrator, right (rad)'),
+    ('CS_I_L', 1, 'integrator, left (rad)'),
+    ('CS_V', 1, 'last limited command v (m/s)'),
+    ('CS_W', 1, 'last limited command w (rad/s)'),
+    ('CS_MEFF', 1, 'feedforward model: m_eff (kg; written by control.feedforward)'),
+    ('CS_JEFF', 1, 'feedforward model: J_eff (kg m^2)'),
+    ('CS_MD', 1, 'feedforward model: m d (kg m)'),
+    ('CS_FF_R', 1, 'last feedforward voltage, right (V)'),
+    ('CS_FF_L', 1, 'last feedforward voltage, left (V)'),
+    ('CS_FF_GAIN', 1, 'share of the feedforward applied (1; adaptive mode lowers it while the model is in doubt)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+CC_KP_R = 0  # 1 slot: proportional gain, right
+CC_KI_R = 1  # 1 slot: integral gain, right
+CC_KP_L = 2  # 1 slot: proportional gain, left
+CC_KI_L = 3  # 1 slot: integral gain, left
+CC_VSUP = 4  # 1 slot: supply voltage (V)
+CC_MODE = 5  # 1 slot: anti-windup: MODE_BACK_CALCULATION or MODE_CONDITIONAL
+CC_AW_R = 6  # 1 slot: back-calculation gain 1/(K_I T_t), right, 0 = none
+CC_AW_L = 7  # 1 slot: back-calculation gain, left
+CC_H = 8  # 1 slot: control period (s)
+CC_R = 9  # 1 slot: wheel radius (m)
+CC_SEP = 10  # 1 slot: wheel separation (m)
+CC_FF = 11  # 1 slot: feedforward (control/feedforward.py) on (1) or off (0)
+CC_RES = 12  # 1 slot: feedforward: R_a (ohm)
+CC_EMF = 13  # 1 slot: feedforward: eta K_b
+CC_INV_KT = 14  # 1 slot: feedforward: 1/(eta K_t)
+CC_VISC = 15  # 1 slot: feedforward: eta^2 b_m
+CC_K_R = 16  # 1 slot: right wheel radius multiplier (its radius is CC_R x it)
+CC_K_L = 17  # 1 slot: left wheel radius multiplier
+CC_SIZE = 18
+LC_V_MIN = 0  # 1 slot: lowest v (m/s)
+LC_V_MAX = 1  # 1 slot: highest v (m/s)
+LC_A_MIN = 2  # 1 slot: lowest acceleration (m/s^2)
+LC_A_MAX = 3  # 1 slot: highest acceleration (m/s^2)
+LC_W_MIN = 4  # 1 slot: lowest w (rad/s)
+LC_W_MAX = 5  # 1 slot: highest w (rad/s)
+LC_AW_MIN = 6  # 1 slot: lowest angular acceleration (rad/s^2)
+LC_AW_MAX = 7  # 1 slot: highest angular acceleration (rad/s^2)
 LC_SIZE = 8
-
-# Controller state: integrators (rad) right/left, last limited command v/w, feedforward model
-# (m_eff, J_eff, m d; written by control.feedforward), last feedforward voltages right/left, the share
-# of the feedforward applied (1; adaptive mode lowers it while the model is in doubt).
-CS_I_R, CS_I_L, CS_V, CS_W, CS_MEFF, CS_JEFF, CS_MD, CS_FF_R, CS_FF_L, CS_FF_GAIN = range(10)
+CS_I_R = 0  # 1 slot: integrator, right (rad)
+CS_I_L = 1  # 1 slot: integrator, left (rad)
+CS_V = 2  # 1 slot: last limited command v (m/s)
+CS_W = 3  # 1 slot: last limited command w (rad/s)
+CS_MEFF = 4  # 1 slot: feedforward model: m_eff (kg; written by control.feedforward)
+CS_JEFF = 5  # 1 slot: feedforward model: J_eff (kg m^2)
+CS_MD = 6  # 1 slot: feedforward model: m d (kg m)
+CS_FF_R = 7  # 1 slot: last feedforward voltage, right (V)
+CS_FF_L = 8  # 1 slot: last feedforward voltage, left (V)
+CS_FF_GAIN = 9  # 1 slot: share of the feedforward applied (1; adaptive mode lowers it while the model is in doubt)
 CS_SIZE = 10
+# --- end of generated ---
 assert CS_FF_GAIN == CS_MEFF + ff.GAIN_OFFSET
 
 

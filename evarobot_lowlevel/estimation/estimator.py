@@ -15,7 +15,8 @@ from evarobot_lowlevel.estimation.paper import (PS_COUNT, PS_E_V, PS_E_W, PS_P, 
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.estimator import output
 from evarobot_lowlevel.estimation.robust.layout import (BS_CHANGES, BS_E_V, BS_E_W, BS_HOLDOFF, BS_SIZE, BS_USE,
-                                                        ES_SIZE, ES_SNAP, ES_SZP, RC_EQ_V, RC_EQ_W, RC_HOLDOFF)
+                                                        EQ_LAMBDA, ES_SIZE, ES_SNAP, ES_SZP, RC_EQ_V, RC_EQ_W,
+                                                        RC_HOLDOFF)
 from evarobot_lowlevel.estimation.robust.sums import initial_prior
 from evarobot_lowlevel.estimation.stamps import clock_gains
 
@@ -86,7 +87,7 @@ def excitation(params: EstimatorParams, rc: np.ndarray, snaps: np.ndarray) -> np
     ratios = []
     for eq, base in ((snaps[:, b : b + e], RC_EQ_V), (snaps[:, b + e : b + 2 * e], RC_EQ_W)):
         diag = np.abs(eq[:, ES_SZP : ES_SZP + 9][:, [0, 4, 8]])
-        ratios.append(diag / np.maximum(rc[base + 3 : base + 6], 1e-300))
+        ratios.append(diag / np.maximum(rc[base + EQ_LAMBDA : base + EQ_LAMBDA + 3], 1e-300))
     ratio = np.hstack(ratios)
     smallest = ratio[:, 0]
     for j in range(1, ratio.shape[1]):  # as Python's min over the six: a NaN is kept only where it comes first

@@ -8,15 +8,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel.estimation.params import EstimatorParams
-from evarobot_lowlevel.estimation.robust.layout import (N_RING, RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_B, RC_BLOCK_S,
-                                                        RC_CAND_MAX, RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD,
-                                                        RC_CD_GAMMA, RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS,
-                                                        RC_DISCOUNT, RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS,
-                                                        RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS,
-                                                        RC_DRIFT_GAMMA, RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA,
-                                                        RC_EARLY_W, RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
-                                                        RC_H, RC_HOLDOFF, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
-                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
+from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, N_RING, RC_ACCEPT,
+                                                        RC_ACCEPT_BLOCKS, RC_B, RC_BLOCK_S, RC_CAND_MAX,
+                                                        RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD, RC_CD_GAMMA,
+                                                        RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS, RC_DISCOUNT,
+                                                        RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS, RC_DRIFT_ALARM,
+                                                        RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS, RC_DRIFT_GAMMA,
+                                                        RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA, RC_EARLY_W, RC_EQ_V,
+                                                        RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF,
+                                                        RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RC_SEED_FADE,
+                                                        RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
 from evarobot_lowlevel.estimation.robust.relocate import CANDIDATE_MIN_S, RELOCATE_MARGIN
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
@@ -145,9 +146,9 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
         (RC_EQ_V, (c_v, md / m_eff, c_m), typical_v, spread_v),
         (RC_EQ_W, (c_w, md / j_eff, c_t), typical_w, spread_w),
     ):
-        rc[base : base + 3] = theta0
-        rc[base + 3 : base + 6] = np.asarray(typical) * params.prior_blocks
-        rc[base + 6 : base + 9] = np.asarray(spread) ** 2
+        rc[base + EQ_THETA0 : base + EQ_THETA0 + 3] = theta0
+        rc[base + EQ_LAMBDA : base + EQ_LAMBDA + 3] = np.asarray(typical) * params.prior_blocks
+        rc[base + EQ_PRIOR_VAR : base + EQ_PRIOR_VAR + 3] = np.asarray(spread) ** 2
     # Early in a run the yaw equation barely separates J_eff from c_j (both scale together: J_eff fell to
     # 0.006-0.07 kg m^2 at 2-4 s against 0.3-0.4), and m d and the noise statistics inherited that. A payload
     # moves J_eff by tens of per cent, not tenfold: the nominal J_eff and yaw friction get extra weight

@@ -29,6 +29,7 @@ from evarobot_lowlevel.estimation.paper import PS_SIZE, paper_update
 from evarobot_lowlevel.estimation.robust.estimator import robust_update
 from evarobot_lowlevel.estimation.robust.layout import BS_SIZE, ES_SNAP
 from evarobot_lowlevel.estimation.stamps import clock_step
+from evarobot_lowlevel.state_layouts import Layout
 
 if _jit.ENABLED:
     import numba
@@ -53,21 +54,76 @@ _paper_update = _own(paper_update)
 _robust_update = _own(robust_update)
 _clock_step = _own(clock_step)
 
-# Streaming state (floats): a stamp taken yet (a sample used, or positions anchored), recovered time of the last (s from the first) and period,
-# its wheel speeds and positions (left, right), the voltage sums since it and their count, smoothed
-# interval and stamp jitter variance, samples used, rejected, torque from voltage (1) or effort (0).
-(SS_HAVE, SS_T, SS_PERIOD, SS_PREV_VEL, SS_PREV_POS, SS_VOLT, SS_VOLT_N, SS_DT_MEAN, SS_JITTER_VAR, SS_SAMPLES,
- SS_REJECTED, SS_VOLTAGE) = (0, 1, 2, 3, 5, 7, 9, 10, 11, 12, 13, 14)
+# Streaming state (floats); [left, right] pairs.
+STREAM = Layout('SS_', (
+    ('SS_HAVE', 1, 'a stamp taken yet (a sample used, or positions anchored)'),
+    ('SS_T', 1, 'recovered time of the last sample (s from the first)'),
+    ('SS_PERIOD', 1, 'recovered period (s)'),
+    ('SS_PREV_VEL', 2, 'its wheel speeds (rad/s)'),
+    ('SS_PREV_POS', 2, 'its wheel positions (rad)'),
+    ('SS_VOLT', 2, 'the voltage sums since it (V)'),
+    ('SS_VOLT_N', 1, 'their count (periods)'),
+    ('SS_DT_MEAN', 1, 'smoothed interval (s)'),
+    ('SS_JITTER_VAR', 1, 'stamp jitter variance (s^2)'),
+    ('SS_SAMPLES', 1, 'samples used'),
+    ('SS_REJECTED', 1, 'samples rejected'),
+    ('SS_VOLTAGE', 1, 'torque from voltage (1) or effort (0)'),
+))
+# Stamps (int64 ns).
+STAMPS = Layout('NS_', (
+    ('NS_LAST', 1, 'of the last sample used'),
+    ('NS_FIRST', 1, 'of the first'),
+    ('NS_PERIOD', 1, 'the nominal period'),
+))
+# Constants.
+CONSTANTS = Layout('SK_', (
+    ('SK_ROBUST', 1, 'mode: 1 robust, 0 paper'),
+    ('SK_GAMMA', 1, 'forgetting factor'),
+    ('SK_PERIOD', 1, 'nominal period (s)'),
+    ('SK_INV_PERIOD', 1, 'its inverse (1/s)'),
+    ('SK_ALPHA', 1, 'clock tracker gain alpha'),
+    ('SK_BETA', 1, 'clock tracker gain beta'),
+    ('SK_R', 1, 'wheel radius (m)'),
+    ('SK_SEP', 1, 'wheel separation (m)'),
+    ('SK_TORQUE_PER_A', 1, 'motor model: torque per ampere (N m/A)'),
+    ('SK_EMF', 1, 'motor model: EMF per wheel speed (V s/rad)'),
+    ('SK_RESISTANCE', 1, 'motor model: resistance (ohm)'),
+    ('SK_K_L', 1, 'left wheel radius multiplier (its radius is r k_l)'),
+    ('SK_K_R', 1, 'right wheel radius multiplier'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+SS_HAVE = 0  # 1 slot: a stamp taken yet (a sample used, or positions anchored)
+SS_T = 1  # 1 slot: recovered time of the last sample (s from the first)
+SS_PERIOD = 2  # 1 slot: recovered period (s)
+SS_PREV_VEL = 3  # 2 slots: its wheel speeds (rad/s)
+SS_PREV_POS = 5  # 2 slots: its wheel positions (rad)
+SS_VOLT = 7  # 2 slots: the voltage sums since it (V)
+SS_VOLT_N = 9  # 1 slot: their count (periods)
+SS_DT_MEAN = 10  # 1 slot: smoothed interval (s)
+SS_JITTER_VAR = 11  # 1 slot: stamp jitter variance (s^2)
+SS_SAMPLES = 12  # 1 slot: samples used
+SS_REJECTED = 13  # 1 slot: samples rejected
+SS_VOLTAGE = 14  # 1 slot: torque from voltage (1) or effort (0)
 SS_SIZE = 15
-# Stamps (int64 ns): of the last sample used, of the first; the nominal period.
-NS_LAST, NS_FIRST, NS_PERIOD = 0, 1, 2
+NS_LAST = 0  # 1 slot: of the last sample used
+NS_FIRST = 1  # 1 slot: of the first
+NS_PERIOD = 2  # 1 slot: the nominal period
 NS_SIZE = 3
-# Constants: mode (1 robust, 0 paper), forgetting factor, nominal period, its inverse, clock gains, wheel
-# radius and separation, motor model (torque per A, EMF per rad/s, resistance), the wheels' radius
-# multipliers (left, right: their radii are r k_l, r k_r).
-(SK_ROBUST, SK_GAMMA, SK_PERIOD, SK_INV_PERIOD, SK_ALPHA, SK_BETA, SK_R, SK_SEP, SK_TORQUE_PER_A, SK_EMF,
- SK_RESISTANCE, SK_K_L, SK_K_R) = range(13)
+SK_ROBUST = 0  # 1 slot: mode: 1 robust, 0 paper
+SK_GAMMA = 1  # 1 slot: forgetting factor
+SK_PERIOD = 2  # 1 slot: nominal period (s)
+SK_INV_PERIOD = 3  # 1 slot: its inverse (1/s)
+SK_ALPHA = 4  # 1 slot: clock tracker gain alpha
+SK_BETA = 5  # 1 slot: clock tracker gain beta
+SK_R = 6  # 1 slot: wheel radius (m)
+SK_SEP = 7  # 1 slot: wheel separation (m)
+SK_TORQUE_PER_A = 8  # 1 slot: motor model: torque per ampere (N m/A)
+SK_EMF = 9  # 1 slot: motor model: EMF per wheel speed (V s/rad)
+SK_RESISTANCE = 10  # 1 slot: motor model: resistance (ohm)
+SK_K_L = 11  # 1 slot: left wheel radius multiplier (its radius is r k_l)
+SK_K_R = 12  # 1 slot: right wheel radius multiplier
 SK_SIZE = 13
+# --- end of generated ---
 
 
 @_exact

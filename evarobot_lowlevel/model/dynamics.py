@@ -13,10 +13,39 @@ from evarobot_lowlevel.model.params import (
     mass_properties,
     reflected_rotor,
 )
+from evarobot_lowlevel.state_layouts import Layout
 
-# State vector layout shared by the continuous model, the discrete plant and the simulators.
-X, Y, YAW, V, W, I_R, I_L, TH_R, TH_L = range(9)
-STATE_SIZE = 9
+# State vector shared by the continuous model, the discrete plant and the simulators; the general plant
+# (model.plant_params) carries its windings' temperature rise after the model's nine.
+STATE = Layout('ST_', (
+    ('ST_X', 1, 'x of P (m)'),
+    ('ST_Y', 1, 'y of P (m)'),
+    ('ST_YAW', 1, 'heading (rad)'),
+    ('ST_V', 1, 'forward speed (m/s)'),
+    ('ST_W', 1, 'yaw rate (rad/s)'),
+    ('ST_I_R', 1, 'armature current, right (A)'),
+    ('ST_I_L', 1, 'armature current, left (A)'),
+    ('ST_TH_R', 1, 'wheel angle, right (rad)'),
+    ('ST_TH_L', 1, 'wheel angle, left (rad)'),
+    ('ST_TEMP_R', 1, 'general plant: winding temperature rise, right (K)'),
+    ('ST_TEMP_L', 1, 'general plant: winding temperature rise, left (K)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+ST_X = 0  # 1 slot: x of P (m)
+ST_Y = 1  # 1 slot: y of P (m)
+ST_YAW = 2  # 1 slot: heading (rad)
+ST_V = 3  # 1 slot: forward speed (m/s)
+ST_W = 4  # 1 slot: yaw rate (rad/s)
+ST_I_R = 5  # 1 slot: armature current, right (A)
+ST_I_L = 6  # 1 slot: armature current, left (A)
+ST_TH_R = 7  # 1 slot: wheel angle, right (rad)
+ST_TH_L = 8  # 1 slot: wheel angle, left (rad)
+ST_TEMP_R = 9  # 1 slot: general plant: winding temperature rise, right (K)
+ST_TEMP_L = 10  # 1 slot: general plant: winding temperature rise, left (K)
+ST_SIZE = 11
+# --- end of generated ---
+X, Y, YAW, V, W, I_R, I_L, TH_R, TH_L = ST_X, ST_Y, ST_YAW, ST_V, ST_W, ST_I_R, ST_I_L, ST_TH_R, ST_TH_L
+STATE_SIZE = ST_TEMP_R  # the model's state; the temperatures are the general plant's
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,16 +20,36 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
+from evarobot_lowlevel.state_layouts import Layout
 
 METHOD_MT, METHOD_DIFFERENCE = 0.0, 1.0
 METHOD_CODES = {'mt': METHOD_MT, 'difference': METHOD_DIFFERENCE}
 
-# Driver state of one wheel: true angle at the last sample (for edge timing), count, time of the last
-# edge, time and count of the edge the last M/T speed was taken at, last speed.
-DW_ANGLE, DW_COUNT, DW_EDGE_T, DW_MT_T, DW_MT_COUNT, DW_VEL = range(6)
+# Driver state of one wheel, and of both (one wheel's row each).
+WHEEL = Layout('DW_', (
+    ('DW_ANGLE', 1, 'true angle at the last sample, for edge timing (rad)'),
+    ('DW_COUNT', 1, 'count'),
+    ('DW_EDGE_T', 1, 'time of the last edge (s)'),
+    ('DW_MT_T', 1, 'time of the edge the last M/T speed was taken at (s)'),
+    ('DW_MT_COUNT', 1, 'count at that edge'),
+    ('DW_VEL', 1, 'last speed (rad/s)'),
+))
+DRIVER = Layout('DS_', (
+    ('DS_LEFT', WHEEL.size, 'left wheel (DW_*)'),
+    ('DS_RIGHT', WHEEL.size, 'right wheel (DW_*)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+DW_ANGLE = 0  # 1 slot: true angle at the last sample, for edge timing (rad)
+DW_COUNT = 1  # 1 slot: count
+DW_EDGE_T = 2  # 1 slot: time of the last edge (s)
+DW_MT_T = 3  # 1 slot: time of the edge the last M/T speed was taken at (s)
+DW_MT_COUNT = 4  # 1 slot: count at that edge
+DW_VEL = 5  # 1 slot: last speed (rad/s)
 DW_SIZE = 6
-DS_LEFT, DS_RIGHT = 0, DW_SIZE
-DS_SIZE = 2 * DW_SIZE
+DS_LEFT = 0  # 6 slots: left wheel (DW_*)
+DS_RIGHT = 6  # 6 slots: right wheel (DW_*)
+DS_SIZE = 12
+# --- end of generated ---
 
 
 @kernel

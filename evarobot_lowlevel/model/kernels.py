@@ -3,6 +3,9 @@
 The electrical time constant L_a/R_a (1.16 ms) is about the 1 ms period (docs/model.md), so the linear part
 (v, i_r+i_l) and (w, i_r-i_l) is discretised exactly with the matrix exponential; the small nonlinear
 terms m*d*w^2 and m*d*v*w are averaged over the step by a predictor-corrector.
+
+Over 300 lines: a third of them the plant constants' and the measurement's tables and the constants
+generated from them.
 """
 
 from __future__ import annotations
@@ -12,34 +15,132 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import inline_kernel
+from evarobot_lowlevel.model.dynamics import (
+    ST_I_L, ST_I_R, ST_TEMP_L, ST_TEMP_R, ST_TH_L, ST_TH_R, ST_V, ST_W, ST_X, ST_Y, ST_YAW,
+)
 from evarobot_lowlevel.model.encoder import DS_LEFT, DS_RIGHT, encoder_step
+from evarobot_lowlevel.state_layouts import Layout
 
-# Layout of the plant constant vector (see model.plant.plant_constants).
-PC_PHI_S, PC_GAM_S, PC_PHI_D, PC_GAM_D = 0, 4, 8, 12
-PC_R, PC_SEP, PC_M, PC_D, PC_VSUP, PC_ILIM = 16, 17, 18, 19, 20, 21
-PC_RES, PC_EMF, PC_KT, PC_H, PC_CPR, PC_MEFF, PC_JEFF, PC_VISC = 22, 23, 24, 25, 26, 27, 28, 29
-PC_INV_R = 30  # 1/r: the loop is latency-bound, multiplications beat divisions
-PC_VEL_METHOD, PC_TIMER_RES = 31, 32  # encoder speed method (model.encoder) and edge timer resolution
-PC_Q, PC_INV_Q, PC_INV_TIMER_RES = 33, 34, 35  # 2 pi / counts_per_rev, its inverse, 1 / timer resolution
-# A plant that is not the model (model.plant_params): PC_GENERAL 1 takes the general path, a 4-state exact ZOH
-# of (v, w, i_r, i_l) with inputs (e_r, e_l, force, moment) in PC_PHI4 / PC_GAM4 (row-major 4 x 4); per-wheel
-# 1/radius (PC_INV_R is the right one), wheel-side Coulomb friction, the winding temperature model.
-PC_GENERAL, PC_INV_R_L, PC_PHI4, PC_GAM4 = 36, 37, 38, 54
-PC_COUL_R, PC_COUL_L, PC_INV_COUL_W = 70, 71, 72
-PC_THERM, PC_TH_DECAY, PC_TH_RTH, PC_TH_ALPHA, PC_RES0_R, PC_RES0_L = 73, 74, 75, 76, 77, 78
-# Effort = PC_EFF_PER_A (the MODEL's eta K_t) x measured current; PC_SENSOR 1 adds offset and seeded noise.
-PC_EFF_PER_A, PC_SENSOR, PC_I_OFFSET, PC_I_NOISE, PC_NOISE_SEED, PC_INV_H = 79, 80, 81, 82, 83, 84
-# The MODEL's radius, separation and per-wheel radius multipliers (left, right): the loop's odometry and
-# measured (v, w) use them, not the plant's.
-PC_R_MODEL, PC_SEP_MODEL, PC_K_L_MODEL, PC_K_R_MODEL = 85, 86, 87, 88
+# Plant constant vector (see model.plant.plant_constants). A plant that is not the model (model.plant_params):
+# PC_GENERAL 1 takes the general path, a 4-state exact ZOH of (v, w, i_r, i_l) with inputs (e_r, e_l, force,
+# moment) in PC_PHI4 / PC_GAM4; per-wheel 1/radius (PC_INV_R is the right one), wheel-side Coulomb friction,
+# the winding temperature model. Effort = PC_EFF_PER_A (the MODEL's eta K_t) x measured current.
+PLANT = Layout('PC_', (
+    ('PC_PHI_S', 4, 'sum mode (v, i_r + i_l): ZOH state matrix (2x2, row-major)'),
+    ('PC_GAM_S', 4, 'sum mode: ZOH input matrix (2x2: voltage, force)'),
+    ('PC_PHI_D', 4, 'difference mode (w, i_r - i_l): ZOH state matrix (2x2)'),
+    ('PC_GAM_D', 4, 'difference mode: ZOH input matrix (2x2: voltage, moment)'),
+    ('PC_R', 1, 'wheel radius (m)'),
+    ('PC_SEP', 1, 'wheel separation (m)'),
+    ('PC_M', 1, 'mass with the payload (kg)'),
+    ('PC_D', 1, 'CoM offset d (m)'),
+    ('PC_VSUP', 1, 'supply voltage (V)'),
+    ('PC_ILIM', 1, 'driver current limit (A), 0 = none'),
+    ('PC_RES', 1, 'armature resistance R_a (ohm)'),
+    ('PC_EMF', 1, 'back-emf per wheel speed, eta K_b (V s/rad)'),
+    ('PC_KT', 1, 'wheel torque per ampere, eta K_t (N m/A)'),
+    ('PC_H', 1, 'control period (s)'),
+    ('PC_CPR', 1, 'encoder counts per wheel turn, 0 = ideal'),
+    ('PC_MEFF', 1, 'effective mass with the reflected rotor (kg)'),
+    ('PC_JEFF', 1, 'effective inertia with the reflected rotor (kg m^2)'),
+    ('PC_VISC', 1, 'viscous friction of the rotor at the wheel, eta^2 b_m (N m s/rad)'),
+    ('PC_INV_R', 1, '1/r: the loop is latency-bound, multiplications beat divisions'),
+    ('PC_VEL_METHOD', 1, 'encoder speed method (model.encoder)'),
+    ('PC_TIMER_RES', 1, 'edge timer resolution (s)'),
+    ('PC_Q', 1, '2 pi / counts_per_rev'),
+    ('PC_INV_Q', 1, 'its inverse'),
+    ('PC_INV_TIMER_RES', 1, '1 / timer resolution'),
+    ('PC_GENERAL', 1, '1: the general path (a plant that is not the model)'),
+    ('PC_INV_R_L', 1, '1 / radius of the left wheel'),
+    ('PC_PHI4', 16, 'general path: ZOH state matrix of (v, w, i_r, i_l) (4x4, row-major)'),
+    ('PC_GAM4', 16, 'general path: ZOH input matrix of (e_r, e_l, force, moment) (4x4)'),
+    ('PC_COUL_R', 1, 'wheel-side Coulomb friction torque, right (N m)'),
+    ('PC_COUL_L', 1, 'wheel-side Coulomb friction torque, left (N m)'),
+    ('PC_INV_COUL_W', 1, '1 / the Coulomb smoothing speed'),
+    ('PC_THERM', 1, '1: the winding temperature model is on'),
+    ('PC_TH_DECAY', 1, "temperature rise's factor per period"),
+    ('PC_TH_RTH', 1, 'thermal resistance R_th (K/W)'),
+    ('PC_TH_ALPHA', 1, "resistance's temperature coefficient (1/K)"),
+    ('PC_RES0_R', 1, 'cold resistance, right (ohm)'),
+    ('PC_RES0_L', 1, 'cold resistance, left (ohm)'),
+    ('PC_EFF_PER_A', 1, "effort per measured ampere (the MODEL's eta K_t)"),
+    ('PC_SENSOR', 1, '1: the current sensor adds offset and seeded noise'),
+    ('PC_I_OFFSET', 1, 'current sensor offset (A)'),
+    ('PC_I_NOISE', 1, 'current sensor noise std (A)'),
+    ('PC_NOISE_SEED', 1, "the sensor noise's seed"),
+    ('PC_INV_H', 1, '1 / control period'),
+    ('PC_R_MODEL', 1, "the MODEL's wheel radius (odometry and measured v, w use it, not the plant's)"),
+    ('PC_SEP_MODEL', 1, "the MODEL's wheel separation"),
+    ('PC_K_L_MODEL', 1, "the MODEL's left wheel radius multiplier"),
+    ('PC_K_R_MODEL', 1, "the MODEL's right wheel radius multiplier"),
+))
+# Measurement vector a motor driver reports.
+MEASUREMENT = Layout('MEAS_', (
+    ('MEAS_POS_L', 1, 'left encoder position (rad)'),
+    ('MEAS_POS_R', 1, 'right encoder position (rad)'),
+    ('MEAS_VEL_L', 1, 'left wheel speed (rad/s)'),
+    ('MEAS_VEL_R', 1, 'right wheel speed (rad/s)'),
+    ('MEAS_EFF_L', 1, 'left effort (N m)'),
+    ('MEAS_EFF_R', 1, 'right effort (N m)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+PC_PHI_S = 0  # 4 slots: sum mode (v, i_r + i_l): ZOH state matrix (2x2, row-major)
+PC_GAM_S = 4  # 4 slots: sum mode: ZOH input matrix (2x2: voltage, force)
+PC_PHI_D = 8  # 4 slots: difference mode (w, i_r - i_l): ZOH state matrix (2x2)
+PC_GAM_D = 12  # 4 slots: difference mode: ZOH input matrix (2x2: voltage, moment)
+PC_R = 16  # 1 slot: wheel radius (m)
+PC_SEP = 17  # 1 slot: wheel separation (m)
+PC_M = 18  # 1 slot: mass with the payload (kg)
+PC_D = 19  # 1 slot: CoM offset d (m)
+PC_VSUP = 20  # 1 slot: supply voltage (V)
+PC_ILIM = 21  # 1 slot: driver current limit (A), 0 = none
+PC_RES = 22  # 1 slot: armature resistance R_a (ohm)
+PC_EMF = 23  # 1 slot: back-emf per wheel speed, eta K_b (V s/rad)
+PC_KT = 24  # 1 slot: wheel torque per ampere, eta K_t (N m/A)
+PC_H = 25  # 1 slot: control period (s)
+PC_CPR = 26  # 1 slot: encoder counts per wheel turn, 0 = ideal
+PC_MEFF = 27  # 1 slot: effective mass with the reflected rotor (kg)
+PC_JEFF = 28  # 1 slot: effective inertia with the reflected rotor (kg m^2)
+PC_VISC = 29  # 1 slot: viscous friction of the rotor at the wheel, eta^2 b_m (N m s/rad)
+PC_INV_R = 30  # 1 slot: 1/r: the loop is latency-bound, multiplications beat divisions
+PC_VEL_METHOD = 31  # 1 slot: encoder speed method (model.encoder)
+PC_TIMER_RES = 32  # 1 slot: edge timer resolution (s)
+PC_Q = 33  # 1 slot: 2 pi / counts_per_rev
+PC_INV_Q = 34  # 1 slot: its inverse
+PC_INV_TIMER_RES = 35  # 1 slot: 1 / timer resolution
+PC_GENERAL = 36  # 1 slot: 1: the general path (a plant that is not the model)
+PC_INV_R_L = 37  # 1 slot: 1 / radius of the left wheel
+PC_PHI4 = 38  # 16 slots: general path: ZOH state matrix of (v, w, i_r, i_l) (4x4, row-major)
+PC_GAM4 = 54  # 16 slots: general path: ZOH input matrix of (e_r, e_l, force, moment) (4x4)
+PC_COUL_R = 70  # 1 slot: wheel-side Coulomb friction torque, right (N m)
+PC_COUL_L = 71  # 1 slot: wheel-side Coulomb friction torque, left (N m)
+PC_INV_COUL_W = 72  # 1 slot: 1 / the Coulomb smoothing speed
+PC_THERM = 73  # 1 slot: 1: the winding temperature model is on
+PC_TH_DECAY = 74  # 1 slot: temperature rise's factor per period
+PC_TH_RTH = 75  # 1 slot: thermal resistance R_th (K/W)
+PC_TH_ALPHA = 76  # 1 slot: resistance's temperature coefficient (1/K)
+PC_RES0_R = 77  # 1 slot: cold resistance, right (ohm)
+PC_RES0_L = 78  # 1 slot: cold resistance, left (ohm)
+PC_EFF_PER_A = 79  # 1 slot: effort per measured ampere (the MODEL's eta K_t)
+PC_SENSOR = 80  # 1 slot: 1: the current sensor adds offset and seeded noise
+PC_I_OFFSET = 81  # 1 slot: current sensor offset (A)
+PC_I_NOISE = 82  # 1 slot: current sensor noise std (A)
+PC_NOISE_SEED = 83  # 1 slot: the sensor noise's seed
+PC_INV_H = 84  # 1 slot: 1 / control period
+PC_R_MODEL = 85  # 1 slot: the MODEL's wheel radius (odometry and measured v, w use it, not the plant's)
+PC_SEP_MODEL = 86  # 1 slot: the MODEL's wheel separation
+PC_K_L_MODEL = 87  # 1 slot: the MODEL's left wheel radius multiplier
+PC_K_R_MODEL = 88  # 1 slot: the MODEL's right wheel radius multiplier
 PC_SIZE = 89
-COULOMB_SMOOTH_RAD_S = 0.1  # Coulomb friction is tau_c tanh(w / this): smooth through standstill
-# Extra plant state beyond model.dynamics' 9: winding temperature rise (K) of the right and left motor.
-ST_TEMP_R, ST_TEMP_L = 9, 10
-
-# Layout of the measurement vector a motor driver reports.
-MEAS_POS_L, MEAS_POS_R, MEAS_VEL_L, MEAS_VEL_R, MEAS_EFF_L, MEAS_EFF_R = range(6)
+MEAS_POS_L = 0  # 1 slot: left encoder position (rad)
+MEAS_POS_R = 1  # 1 slot: right encoder position (rad)
+MEAS_VEL_L = 2  # 1 slot: left wheel speed (rad/s)
+MEAS_VEL_R = 3  # 1 slot: right wheel speed (rad/s)
+MEAS_EFF_L = 4  # 1 slot: left effort (N m)
+MEAS_EFF_R = 5  # 1 slot: right effort (N m)
 MEAS_SIZE = 6
+# --- end of generated ---
+COULOMB_SMOOTH_RAD_S = 0.1  # Coulomb friction is tau_c tanh(w / this): smooth through standstill
 
 
 @inline_kernel
@@ -132,7 +233,8 @@ def plant_step_general(state: np.ndarray, e_r: float, e_l: float, dist_r: float,
     voltage drop dR i) are averaged over the step by a predictor-corrector, as in the nominal path.
     """
     h, inv_rr, inv_rl, half_sep = pc[PC_H], pc[PC_INV_R], pc[PC_INV_R_L], 0.5 * pc[PC_SEP]
-    x, y, yaw, v, w, i_r, i_l = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+    x, y, yaw, v, w = state[ST_X], state[ST_Y], state[ST_YAW], state[ST_V], state[ST_W]
+    i_r, i_l = state[ST_I_R], state[ST_I_L]
     therm = pc[PC_THERM] != 0.0
     dr_r = pc[PC_RES0_R] * pc[PC_TH_ALPHA] * state[ST_TEMP_R] if therm else 0.0
     dr_l = pc[PC_RES0_L] * pc[PC_TH_ALPHA] * state[ST_TEMP_L] if therm else 0.0
@@ -145,18 +247,18 @@ def plant_step_general(state: np.ndarray, e_r: float, e_l: float, dist_r: float,
     yaw_mid = 0.5 * (yaw + yaw1)
     v_avg = 0.5 * (v + v1)
     w_avg = 0.5 * (w + w1)
-    state[0] = x + h * v_avg * math.cos(yaw_mid)
-    state[1] = y + h * v_avg * math.sin(yaw_mid)
-    state[2] = yaw1
-    state[3] = v1
-    state[4] = w1
+    state[ST_X] = x + h * v_avg * math.cos(yaw_mid)
+    state[ST_Y] = y + h * v_avg * math.sin(yaw_mid)
+    state[ST_YAW] = yaw1
+    state[ST_V] = v1
+    state[ST_W] = w1
     if therm:
         state[ST_TEMP_R] = thermal_step(state[ST_TEMP_R], i_r, ir1, pc[PC_RES0_R], pc)
         state[ST_TEMP_L] = thermal_step(state[ST_TEMP_L], i_l, il1, pc[PC_RES0_L], pc)
-    state[5] = ir1
-    state[6] = il1
-    state[7] += h * (v_avg + half_sep * w_avg) * inv_rr
-    state[8] += h * (v_avg - half_sep * w_avg) * inv_rl
+    state[ST_I_R] = ir1
+    state[ST_I_L] = il1
+    state[ST_TH_R] += h * (v_avg + half_sep * w_avg) * inv_rr
+    state[ST_TH_L] += h * (v_avg - half_sep * w_avg) * inv_rl
 
 
 @inline_kernel
@@ -167,7 +269,8 @@ def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l:
         return
     h, inv_r, sep = pc[PC_H], pc[PC_INV_R], pc[PC_SEP]
     md = pc[PC_M] * pc[PC_D]
-    x, y, yaw, v, w, i_r, i_l = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+    x, y, yaw, v, w = state[ST_X], state[ST_Y], state[ST_YAW], state[ST_V], state[ST_W]
+    i_r, i_l = state[ST_I_R], state[ST_I_L]
     e_s, e_d = e_r + e_l, e_r - e_l
     i_s, i_d = i_r + i_l, i_r - i_l
     f_dist = (dist_r + dist_l) * inv_r
@@ -183,16 +286,16 @@ def plant_step(state: np.ndarray, e_r: float, e_l: float, dist_r: float, dist_l:
     yaw1 = yaw + 0.5 * h * (w + w1)
     yaw_mid = 0.5 * (yaw + yaw1)
     v_avg = 0.5 * (v + v1)
-    state[0] = x + h * v_avg * math.cos(yaw_mid)  # eq. (6)
-    state[1] = y + h * v_avg * math.sin(yaw_mid)
-    state[2] = yaw1
-    state[3] = v1
-    state[4] = w1
-    state[5] = 0.5 * (is1 + id1)
-    state[6] = 0.5 * (is1 - id1)
+    state[ST_X] = x + h * v_avg * math.cos(yaw_mid)  # eq. (6)
+    state[ST_Y] = y + h * v_avg * math.sin(yaw_mid)
+    state[ST_YAW] = yaw1
+    state[ST_V] = v1
+    state[ST_W] = w1
+    state[ST_I_R] = 0.5 * (is1 + id1)
+    state[ST_I_L] = 0.5 * (is1 - id1)
     w_avg = 0.5 * (w + w1)
-    state[7] += h * (v_avg + 0.5 * sep * w_avg) * inv_r
-    state[8] += h * (v_avg - 0.5 * sep * w_avg) * inv_r
+    state[ST_TH_R] += h * (v_avg + 0.5 * sep * w_avg) * inv_r
+    state[ST_TH_L] += h * (v_avg - 0.5 * sep * w_avg) * inv_r
 
 
 @inline_kernel
@@ -247,14 +350,14 @@ def measure(state: np.ndarray, meas: np.ndarray, ds: np.ndarray, pc: np.ndarray,
     if cpr > 0.0:
         h, method, res = pc[PC_H], pc[PC_VEL_METHOD], pc[PC_TIMER_RES]
         q, inv_q, inv_res = pc[PC_Q], pc[PC_INV_Q], pc[PC_INV_TIMER_RES]
-        pos_l, vel_l = encoder_step(ds, DS_LEFT, state[8], t0_s, h, q, inv_q, method, res, inv_res)
-        pos_r, vel_r = encoder_step(ds, DS_RIGHT, state[7], t0_s, h, q, inv_q, method, res, inv_res)
+        pos_l, vel_l = encoder_step(ds, DS_LEFT, state[ST_TH_L], t0_s, h, q, inv_q, method, res, inv_res)
+        pos_r, vel_r = encoder_step(ds, DS_RIGHT, state[ST_TH_R], t0_s, h, q, inv_q, method, res, inv_res)
         meas[MEAS_POS_L], meas[MEAS_VEL_L] = pos_l, vel_l
         meas[MEAS_POS_R], meas[MEAS_VEL_R] = pos_r, vel_r
     else:
-        w_r, w_l = wheel_speeds(state[3], state[4], pc)
+        w_r, w_l = wheel_speeds(state[ST_V], state[ST_W], pc)
         meas[MEAS_VEL_L] = w_l
         meas[MEAS_VEL_R] = w_r
-        meas[MEAS_POS_L] = state[8]
-        meas[MEAS_POS_R] = state[7]
-    meas[MEAS_EFF_L], meas[MEAS_EFF_R] = efforts(state[6], state[5], int(t0_s * pc[PC_INV_H] + 0.5) + 1, pc)
+        meas[MEAS_POS_L] = state[ST_TH_L]
+        meas[MEAS_POS_R] = state[ST_TH_R]
+    meas[MEAS_EFF_L], meas[MEAS_EFF_R] = efforts(state[ST_I_L], state[ST_I_R], int(t0_s * pc[PC_INV_H] + 0.5) + 1, pc)

@@ -8,10 +8,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel._jit import inline_kernel
+from evarobot_lowlevel.state_layouts import Layout
 
-# Odometry state: x, y, yaw, previous left and right encoder positions.
-OD_X, OD_Y, OD_YAW, OD_PREV_L, OD_PREV_R = range(5)
+# Odometry state.
+ODOMETRY = Layout('OD_', (
+    ('OD_X', 1, 'x (m)'),
+    ('OD_Y', 1, 'y (m)'),
+    ('OD_YAW', 1, 'heading (rad)'),
+    ('OD_PREV_L', 1, 'previous left encoder position (rad)'),
+    ('OD_PREV_R', 1, 'previous right encoder position (rad)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+OD_X = 0  # 1 slot: x (m)
+OD_Y = 1  # 1 slot: y (m)
+OD_YAW = 2  # 1 slot: heading (rad)
+OD_PREV_L = 3  # 1 slot: previous left encoder position (rad)
+OD_PREV_R = 4  # 1 slot: previous right encoder position (rad)
 OD_SIZE = 5
+# --- end of generated ---
 
 
 def odometry_state(x_m: float, y_m: float, yaw_rad: float, pos_l_rad: float, pos_r_rad: float) -> NDArray[np.float64]:

@@ -10,7 +10,12 @@ from numpy.typing import NDArray
 from evarobot_lowlevel.model import kernels as k
 from evarobot_lowlevel.model.disturbance import DisturbanceSource
 from evarobot_lowlevel.model.encoder import METHOD_CODES, initial_driver_state
-from evarobot_lowlevel.model.dynamics import STATE_SIZE, BodyConstants, steady_state_currents
+from evarobot_lowlevel.model.dynamics import (
+    ST_I_L, ST_I_R, ST_SIZE, ST_TEMP_L, ST_TEMP_R, ST_TH_L, ST_TH_R, ST_V, ST_W,
+    STATE_SIZE,
+    BodyConstants,
+    steady_state_currents,
+)
 from evarobot_lowlevel.model.params import (
     DisturbanceParams,
     EncoderParams,
@@ -214,26 +219,26 @@ def initial_state(
     if params.nominal:
         state = np.zeros(STATE_SIZE)
         state[:5] = x_m, y_m, yaw_rad, v_mps, w_radps
-        state[5], state[6] = steady_state_currents(v_mps, w_radps, params.body())
+        state[ST_I_R], state[ST_I_L] = steady_state_currents(v_mps, w_radps, params.body())
         return state
-    # The general plant carries its windings' temperature rise (model.kernels ST_TEMP_R, ST_TEMP_L).
-    state = np.zeros(k.ST_TEMP_L + 1)
+    # The general plant carries its windings' temperature rise (ST_TEMP_R, ST_TEMP_L).
+    state = np.zeros(ST_SIZE)
     state[:5] = x_m, y_m, yaw_rad, v_mps, w_radps
-    state[5], state[6] = general_steady_currents(params, v_mps, w_radps)
-    state[k.ST_TEMP_R] = state[k.ST_TEMP_L] = params.mismatch.thermal.initial_rise_k
+    state[ST_I_R], state[ST_I_L] = general_steady_currents(params, v_mps, w_radps)
+    state[ST_TEMP_R] = state[ST_TEMP_L] = params.mismatch.thermal.initial_rise_k
     return state
 
 
 def initial_measurement(state: NDArray[np.float64], pc: NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
     """Sensor reading and driver state at start: encoder positions, the true wheel speeds (moving
     before t=0), efforts."""
-    w_r, w_l = k.wheel_speeds(state[3], state[4], pc)
-    ds = initial_driver_state(state[8], state[7], w_l, w_r, pc[k.PC_CPR])
+    w_r, w_l = k.wheel_speeds(state[ST_V], state[ST_W], pc)
+    ds = initial_driver_state(state[ST_TH_L], state[ST_TH_R], w_l, w_r, pc[k.PC_CPR])
     meas = np.zeros(k.MEAS_SIZE)
-    meas[k.MEAS_POS_L] = k.quantise(state[8], pc[k.PC_CPR])
-    meas[k.MEAS_POS_R] = k.quantise(state[7], pc[k.PC_CPR])
+    meas[k.MEAS_POS_L] = k.quantise(state[ST_TH_L], pc[k.PC_CPR])
+    meas[k.MEAS_POS_R] = k.quantise(state[ST_TH_R], pc[k.PC_CPR])
     meas[k.MEAS_VEL_L], meas[k.MEAS_VEL_R] = w_l, w_r
-    meas[k.MEAS_EFF_L], meas[k.MEAS_EFF_R] = k.efforts(state[6], state[5], 0, pc)
+    meas[k.MEAS_EFF_L], meas[k.MEAS_EFF_R] = k.efforts(state[ST_I_L], state[ST_I_R], 0, pc)
     return meas, ds
 
 
@@ -262,7 +267,7 @@ class Plant:
 
     def step(self, left_v: float, right_v: float) -> NDArray[np.float64]:
         """Apply commanded voltages for one period; returns the applied [left, right] V."""
-        w_r, w_l = k.wheel_speeds(self.state[3], self.state[4], self.pc)
+        w_r, w_l = k.wheel_speeds(self.state[ST_V], self.state[ST_W], self.pc)
         e_l = k.applied_voltage(left_v, w_l, self.pc)
         e_r = k.applied_voltage(right_v, w_r, self.pc)
         dist_r, dist_l = self.disturbance.at(self.time_s)

@@ -23,16 +23,53 @@ from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_P, PS_SSE_V, PS_SSE_
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
 from evarobot_lowlevel.estimation.robust.layout import BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
+from evarobot_lowlevel.state_layouts import Layout
 from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_TARGET_STD
 
-# Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
-# feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
-EM_R, EM_SEP, EM_EXTRA_M, EM_EXTRA_J, EM_ROBOT_M, EM_H, EM_GAMMA, EM_RHO0 = range(8)
-EM_ON, EM_EVERY, EM_DIAG_EVERY = 8, 9, 10
+# Model vector: the estimator's model, then the feed's rates.
+MODEL = Layout('EM_', (
+    ('EM_R', 1, 'wheel radius (m)'),
+    ('EM_SEP', 1, 'wheel separation (m)'),
+    ('EM_EXTRA_M', 1, 'reflected rotor mass (kg)'),
+    ('EM_EXTRA_J', 1, 'reflected rotor inertia (kg m^2)'),
+    ('EM_ROBOT_M', 1, 'bare robot mass (kg)'),
+    ('EM_H', 1, 'control period (s)'),
+    ('EM_GAMMA', 1, 'paper mode: forgetting factor gamma'),
+    ('EM_RHO0', 1, 'paper mode: initial covariance rho_0'),
+    ('EM_ON', 1, 'adaptive feed on (1) or off (0)'),
+    ('EM_EVERY', 1, 'steps between estimates (the publish rate)'),
+    ('EM_DIAG_EVERY', 1, 'steps between diagnostics (1 Hz)'),
+))
+# Output of `estimate_physical`.
+OUTPUT = Layout('EO_', (
+    ('EO_PAYLOAD', 1, 'payload (kg)'),
+    ('EO_INERTIA', 1, 'J_t (kg m^2)'),
+    ('EO_D', 1, 'd (m)'),
+    ('EO_STD', 3, 'standard deviations of payload, J_t and d'),
+    ('EO_EXC', 1, 'excitation'),
+    ('EO_CHANGES', 1, 'changes detected'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+EM_R = 0  # 1 slot: wheel radius (m)
+EM_SEP = 1  # 1 slot: wheel separation (m)
+EM_EXTRA_M = 2  # 1 slot: reflected rotor mass (kg)
+EM_EXTRA_J = 3  # 1 slot: reflected rotor inertia (kg m^2)
+EM_ROBOT_M = 4  # 1 slot: bare robot mass (kg)
+EM_H = 5  # 1 slot: control period (s)
+EM_GAMMA = 6  # 1 slot: paper mode: forgetting factor gamma
+EM_RHO0 = 7  # 1 slot: paper mode: initial covariance rho_0
+EM_ON = 8  # 1 slot: adaptive feed on (1) or off (0)
+EM_EVERY = 9  # 1 slot: steps between estimates (the publish rate)
+EM_DIAG_EVERY = 10  # 1 slot: steps between diagnostics (1 Hz)
 EM_SIZE = 11
-# Output: payload, J_t, d, their standard deviations, excitation, changes detected.
-EO_PAYLOAD, EO_INERTIA, EO_D, EO_STD, EO_EXC, EO_CHANGES = 0, 1, 2, 3, 6, 7
+EO_PAYLOAD = 0  # 1 slot: payload (kg)
+EO_INERTIA = 1  # 1 slot: J_t (kg m^2)
+EO_D = 2  # 1 slot: d (m)
+EO_STD = 3  # 3 slots: standard deviations of payload, J_t and d
+EO_EXC = 6  # 1 slot: excitation
+EO_CHANGES = 7  # 1 slot: changes detected
 EO_SIZE = 8
+# --- end of generated ---
 
 
 def estimate_model(params: EstimatorParams, model: EstimatorModel, adaptive: bool,

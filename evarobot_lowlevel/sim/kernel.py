@@ -1,4 +1,8 @@
-"""The closed loop at the control period in one compiled function: reference, PI, plant, estimator."""
+"""The closed loop at the control period in one compiled function: reference, PI, plant, estimator.
+
+Over 300 lines: a third of them the five tables of the loop's arrays (log, summary, joint_states, loop
+state) and the constants generated from them.
+"""
 
 from __future__ import annotations
 
@@ -13,39 +17,143 @@ from evarobot_lowlevel.estimation.robust.estimator import robust_update
 from evarobot_lowlevel.estimation.robust.layout import BS_SIZE, ES_SNAP
 from evarobot_lowlevel.estimation.stamps import clock_step
 from evarobot_lowlevel.model import kernels as mk
-from evarobot_lowlevel.model.odometry import OD_X, OD_Y, OD_YAW, odometry_update
-from evarobot_lowlevel.sim.feed import EM_EVERY, EM_ON, EO_SIZE, excitation_gate, feed_adaptive
+from evarobot_lowlevel.model.dynamics import ST_V, ST_W, ST_X, ST_Y, ST_YAW
+from evarobot_lowlevel.model.odometry import (
+    OD_PREV_L,
+    OD_PREV_R,
+    OD_SIZE,
+    OD_X,
+    OD_Y,
+    OD_YAW,
+    ODOMETRY,
+    odometry_update,
+)
+from evarobot_lowlevel.sim.feed import EM_EVERY, EM_ON, EO_SIZE, OUTPUT, excitation_gate, feed_adaptive
+from evarobot_lowlevel.state_layouts import Layout
 from evarobot_lowlevel.trajectory import TC_SIZE, reference
 from evarobot_lowlevel.trajectory.excitation import XC_MODE, excite
 
 MODE_PAPER, MODE_ROBUST = 0, 1
-# Per-step log columns.
-L_POS, L_VEL, L_EFF, L_VOLT, L_CMD, L_REF, L_TRUE, L_ODOM, L_GATE = 0, 2, 4, 6, 8, 10, 13, 18, 23
+# Per-step log columns ([left, right] pairs).
+STEP_LOG = Layout('L_', (
+    ('L_POS', 2, 'encoder positions (rad)'),
+    ('L_VEL', 2, 'wheel speeds as the driver reports them (rad/s)'),
+    ('L_EFF', 2, 'efforts (N m)'),
+    ('L_VOLT', 2, 'applied voltages (V)'),
+    ('L_CMD', 2, 'commanded v (m/s), w (rad/s)'),
+    ('L_REF', 3, 'reference x, y, yaw'),
+    ('L_TRUE', 5, 'true x, y, yaw, v, w of P'),
+    ('L_ODOM', 5, 'wheel odometry x, y, yaw, v, w of P'),
+    ('L_GATE', 1, "the excitation's gate"),
+))
+# Summary columns (batch mode).
+SUMMARY = Layout('S_', (
+    ('S_SUMSQ', 1, 'tracking error squared, summed (m^2)'),
+    ('S_MAXERR', 1, 'its maximum (m)'),
+    ('S_SAT', 1, 'saturated steps'),
+    ('S_EXC_STEPS', 1, "steps with the excitation's gate over 0.5"),
+    ('S_EXC_SUMSQ', 1, 'tracking error squared summed over them (m^2)'),
+    ('S_GATE_SUM', 1, 'the gate summed'),
+))
+# joint_states constants.
+JOINT_CONSTANTS = Layout('JC_', (
+    ('JC_PERIOD', 1, 'nominal sample period (s)'),
+    ('JC_EFFORT', 1, 'effort published (1) or not (0)'),
+    ('JC_TAU_PER_V', 1, "torque per volt of the motor model (eq. 1-3, for no effort)"),
+    ('JC_TAU_PER_RAD_S', 1, 'torque per wheel speed of the motor model'),
+    ('JC_H_MODEL', 1, "the estimator model's nominal period (s)"),
+    ('JC_ALPHA', 1, 'gain of its stamp clock tracker (estimation.stamps)'),
+    ('JC_BETA', 1, 'the other gain of the clock tracker'),
+))
+# Per-sample joint_states log columns ([left, right] pairs).
+JOINT_LOG = Layout('J_', (
+    ('J_STAMP', 1, 'stamp (s)'),
+    ('J_POS', 2, 'position (rad)'),
+    ('J_VEL', 2, 'velocity (rad/s)'),
+    ('J_EFF', 2, 'effort (N m)'),
+    ('J_VOLT', 2, 'mean voltage since the previous sample (V)'),
+))
+# Loop state carried between steps (a resumable run, `simulate(k_start, k_stop)`).
+LOOP = Layout('LP_', (
+    ('LP_SEG', 1, 'payload segment'),
+    ('LP_NEXT_CHANGE', 1, 'step of the next change'),
+    ('LP_OD', ODOMETRY.size, 'wheel odometry (OD_*)'),
+    ('LP_E_R', 1, 'last applied voltage, right (V)'),
+    ('LP_E_L', 1, 'last applied voltage, left (V)'),
+    ('LP_JS_J', 1, 'joint_states sampler: next sample'),
+    ('LP_JS_NEXT', 1, 'joint_states sampler: its step'),
+    ('LP_HAVE_SAMPLE', 1, "estimator's clock tracker: a sample taken yet"),
+    ('LP_FIRST_STAMP', 1, 'clock tracker: first stamp (s)'),
+    ('LP_T_HAT', 1, 'clock tracker: time estimate (s)'),
+    ('LP_PERIOD_HAT', 1, 'clock tracker: period estimate (s)'),
+    ('LP_PREV_VEL_L', 1, 'left wheel speed of the last used sample (rad/s)'),
+    ('LP_PREV_VEL_R', 1, 'right wheel speed of the last used sample (rad/s)'),
+    ('LP_ACC_L', 1, 'left voltage summed since it (V)'),
+    ('LP_ACC_R', 1, 'right voltage summed since it (V)'),
+    ('LP_ACC_N', 1, 'periods summed'),
+    ('LP_SNAP_IN', 1, 'the snapshot countdown'),
+    ('LP_DIST_J', 1, 'the disturbance sample index'),
+    ('LP_NEXT_DIST_T', 1, 'time of the next disturbance sample (s)'),
+    ('LP_FEED', OUTPUT.size, "the adaptive feed's scratch (EO_*)"),
+    ('LP_GATE', 1, "the excitation's gate"),
+    ('LP_EXC_WANT', 1, 'whether the estimate wants the excitation'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+L_POS = 0  # 2 slots: encoder positions (rad)
+L_VEL = 2  # 2 slots: wheel speeds as the driver reports them (rad/s)
+L_EFF = 4  # 2 slots: efforts (N m)
+L_VOLT = 6  # 2 slots: applied voltages (V)
+L_CMD = 8  # 2 slots: commanded v (m/s), w (rad/s)
+L_REF = 10  # 3 slots: reference x, y, yaw
+L_TRUE = 13  # 5 slots: true x, y, yaw, v, w of P
+L_ODOM = 18  # 5 slots: wheel odometry x, y, yaw, v, w of P
+L_GATE = 23  # 1 slot: the excitation's gate
 L_SIZE = 24
-# Summary columns (batch mode): tracking error squared summed, its maximum, saturated steps; the
-# excitation's steps with the gate over 0.5, the tracking error squared summed over them, the gate summed.
-S_SUMSQ, S_MAXERR, S_SAT, S_EXC_STEPS, S_EXC_SUMSQ, S_GATE_SUM = 0, 1, 2, 3, 4, 5
+S_SUMSQ = 0  # 1 slot: tracking error squared, summed (m^2)
+S_MAXERR = 1  # 1 slot: its maximum (m)
+S_SAT = 2  # 1 slot: saturated steps
+S_EXC_STEPS = 3  # 1 slot: steps with the excitation's gate over 0.5
+S_EXC_SUMSQ = 4  # 1 slot: tracking error squared summed over them (m^2)
+S_GATE_SUM = 5  # 1 slot: the gate summed
 S_SIZE = 6
-# joint_states constants: nominal sample period, effort published (1/0), torque per volt and per wheel
-# speed of the motor model (eq. 1-3, for no effort), the estimator model's nominal period, the gains of
-# its stamp clock tracker (estimation.stamps).
-JC_PERIOD, JC_EFFORT, JC_TAU_PER_V, JC_TAU_PER_RAD_S, JC_H_MODEL, JC_ALPHA, JC_BETA = range(7)
+JC_PERIOD = 0  # 1 slot: nominal sample period (s)
+JC_EFFORT = 1  # 1 slot: effort published (1) or not (0)
+JC_TAU_PER_V = 2  # 1 slot: torque per volt of the motor model (eq. 1-3, for no effort)
+JC_TAU_PER_RAD_S = 3  # 1 slot: torque per wheel speed of the motor model
+JC_H_MODEL = 4  # 1 slot: the estimator model's nominal period (s)
+JC_ALPHA = 5  # 1 slot: gain of its stamp clock tracker (estimation.stamps)
+JC_BETA = 6  # 1 slot: the other gain of the clock tracker
 JC_SIZE = 7
-# Per-sample joint_states log columns: stamp (s), position, velocity, effort, mean voltage since the last.
-J_STAMP, J_POS, J_VEL, J_EFF, J_VOLT = 0, 1, 3, 5, 7
+J_STAMP = 0  # 1 slot: stamp (s)
+J_POS = 1  # 2 slots: position (rad)
+J_VEL = 3  # 2 slots: velocity (rad/s)
+J_EFF = 5  # 2 slots: effort (N m)
+J_VOLT = 7  # 2 slots: mean voltage since the previous sample (V)
 J_SIZE = 9
-# Loop state carried between steps (a resumable run, `simulate(k_start, k_stop)`): payload segment and the
-# step of the next change, wheel odometry (x, y, yaw, last wheel positions), the last applied voltages
-# [right, left], the joint_states sampler (next sample, its step), the estimator's clock tracker (a sample
-# taken yet, first stamp, time and period estimates), the wheel speeds of the last used sample, the
-# voltage accumulators since it, the snapshot countdown, the disturbance sample index and the time of the
-# next, the adaptive feed's scratch (EO_SIZE), the excitation's gate and whether the estimate wants it.
-(LP_SEG, LP_NEXT_CHANGE, LP_OD, LP_E_R, LP_E_L, LP_JS_J, LP_JS_NEXT, LP_HAVE_SAMPLE, LP_FIRST_STAMP, LP_T_HAT,
- LP_PERIOD_HAT, LP_PREV_VEL_L, LP_PREV_VEL_R, LP_ACC_L, LP_ACC_R, LP_ACC_N, LP_SNAP_IN, LP_DIST_J,
- LP_NEXT_DIST_T, LP_FEED) = (0, 1, 2, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23)
-LP_GATE = LP_FEED + EO_SIZE
-LP_EXC_WANT = LP_GATE + 1
-LP_SIZE = LP_EXC_WANT + 1
+LP_SEG = 0  # 1 slot: payload segment
+LP_NEXT_CHANGE = 1  # 1 slot: step of the next change
+LP_OD = 2  # 5 slots: wheel odometry (OD_*)
+LP_E_R = 7  # 1 slot: last applied voltage, right (V)
+LP_E_L = 8  # 1 slot: last applied voltage, left (V)
+LP_JS_J = 9  # 1 slot: joint_states sampler: next sample
+LP_JS_NEXT = 10  # 1 slot: joint_states sampler: its step
+LP_HAVE_SAMPLE = 11  # 1 slot: estimator's clock tracker: a sample taken yet
+LP_FIRST_STAMP = 12  # 1 slot: clock tracker: first stamp (s)
+LP_T_HAT = 13  # 1 slot: clock tracker: time estimate (s)
+LP_PERIOD_HAT = 14  # 1 slot: clock tracker: period estimate (s)
+LP_PREV_VEL_L = 15  # 1 slot: left wheel speed of the last used sample (rad/s)
+LP_PREV_VEL_R = 16  # 1 slot: right wheel speed of the last used sample (rad/s)
+LP_ACC_L = 17  # 1 slot: left voltage summed since it (V)
+LP_ACC_R = 18  # 1 slot: right voltage summed since it (V)
+LP_ACC_N = 19  # 1 slot: periods summed
+LP_SNAP_IN = 20  # 1 slot: the snapshot countdown
+LP_DIST_J = 21  # 1 slot: the disturbance sample index
+LP_NEXT_DIST_T = 22  # 1 slot: time of the next disturbance sample (s)
+LP_FEED = 23  # 8 slots: the adaptive feed's scratch (EO_*)
+LP_GATE = 31  # 1 slot: the excitation's gate
+LP_EXC_WANT = 32  # 1 slot: whether the estimate wants the excitation
+LP_SIZE = 33
+# --- end of generated ---
 
 
 @kernel
@@ -73,8 +181,8 @@ def init_loop(loop: np.ndarray, n_steps: int, change_steps: np.ndarray, state: n
     """The loop state before step 0 (layout LP_* above): first payload segment, odometry at the start pose."""
     loop[:] = 0.0
     loop[LP_NEXT_CHANGE] = change_steps[0] if change_steps.shape[0] > 0 else n_steps + 1
-    loop[LP_OD + OD_X], loop[LP_OD + OD_Y], loop[LP_OD + OD_YAW] = state[0], state[1], state[2]
-    loop[LP_OD + 3], loop[LP_OD + 4] = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
+    loop[LP_OD + OD_X], loop[LP_OD + OD_Y], loop[LP_OD + OD_YAW] = state[ST_X], state[ST_Y], state[ST_YAW]
+    loop[LP_OD + OD_PREV_L], loop[LP_OD + OD_PREV_R] = meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R]
     loop[LP_PERIOD_HAT] = jc[JC_H_MODEL]
     loop[LP_NEXT_DIST_T] = dist_sample_s
 
@@ -127,7 +235,7 @@ def simulate_steps(
     next_change = int(loop[LP_NEXT_CHANGE])
     log_steps = step_log.shape[0] > 0
     log_js = js_log.shape[0] > 0
-    od = loop[LP_OD : LP_OD + 5].copy()  # local copies (stored back at the end): no aliasing in the loop
+    od = loop[LP_OD : LP_OD + OD_SIZE].copy()  # local copies (stored back at the end): no aliasing in the loop
     e_r, e_l = loop[LP_E_R], loop[LP_E_L]
     js_period, effort = jc[JC_PERIOD], jc[JC_EFFORT] > 0.0
     tau_per_v, tau_per_w, h_model = jc[JC_TAU_PER_V], jc[JC_TAU_PER_RAD_S], jc[JC_H_MODEL]
@@ -216,7 +324,7 @@ def simulate_steps(
         snap_in -= 1
         if log_steps:  # wheel odometry is only needed for the step log
             odometry_update(od, meas[mk.MEAS_POS_L], meas[mk.MEAS_POS_R], r, sep, k_l, k_r)
-        ex, ey = state[0] - xr, state[1] - yr
+        ex, ey = state[ST_X] - xr, state[ST_Y] - yr
         err2 = ex * ex + ey * ey
         summary[S_SUMSQ] += err2
         if err2 > summary[S_MAXERR]:
@@ -228,7 +336,7 @@ def simulate_steps(
                 summary[S_EXC_SUMSQ] += err2
         if k < n_steps:
             cmd_r, cmd_l, _, _ = ck.control_step(vr, wr, vel_r, vel_l, cs, cc, lc)
-            w_r, w_l = mk.wheel_speeds(state[3], state[4], pc)
+            w_r, w_l = mk.wheel_speeds(state[ST_V], state[ST_W], pc)
             e_r = mk.applied_voltage(cmd_r, w_r, pc)
             e_l = mk.applied_voltage(cmd_l, w_l, pc)
             acc_l += e_l
@@ -259,7 +367,7 @@ def simulate_steps(
                 next_dist_t = (dist_j + 1) * dist_sample_s
             mk.plant_step(state, e_r, e_l, dist[dist_j, 0], dist[dist_j, 1], pc)
             mk.measure(state, meas, ds, pc, t)
-    loop[LP_OD : LP_OD + 5] = od
+    loop[LP_OD : LP_OD + OD_SIZE] = od
     loop[LP_FEED : LP_FEED + EO_SIZE] = feed_out
     loop[LP_SEG], loop[LP_NEXT_CHANGE] = seg, next_change
     loop[LP_E_R], loop[LP_E_L] = e_r, e_l

@@ -15,11 +15,34 @@ from numpy.typing import NDArray
 from evarobot_lowlevel._jit import inline_kernel, kernel
 from evarobot_lowlevel.errors import ParameterError
 from evarobot_lowlevel.parameters import Parameters, param
+from evarobot_lowlevel.state_layouts import Layout
 from evarobot_lowlevel.trajectory.excitation import EXCITATION_MODES, XC_MAX_COMPONENTS
 
 KINDS = ('eight', 'circle', 'line')
-TC_KIND, TC_X0, TC_Y0, TC_A, TC_T, TC_RADIUS, TC_SPEED, TC_HEADING, TC_SCALE = range(9)
-TC_SIZE = 9  # TC_SCALE = 1 / time stretch
+# Reference constant vector.
+REFERENCE = Layout('TC_', (
+    ('TC_KIND', 1, 'index in KINDS'),
+    ('TC_X0', 1, 'start x (m)'),
+    ('TC_Y0', 1, 'start y (m)'),
+    ('TC_A', 1, 'eight: amplitude A (m)'),
+    ('TC_T', 1, 'eight: period T (s)'),
+    ('TC_RADIUS', 1, 'circle: radius (m)'),
+    ('TC_SPEED', 1, 'circle and line: speed (m/s)'),
+    ('TC_HEADING', 1, 'circle and line: initial heading (rad)'),
+    ('TC_SCALE', 1, '1 / time stretch'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+TC_KIND = 0  # 1 slot: index in KINDS
+TC_X0 = 1  # 1 slot: start x (m)
+TC_Y0 = 2  # 1 slot: start y (m)
+TC_A = 3  # 1 slot: eight: amplitude A (m)
+TC_T = 4  # 1 slot: eight: period T (s)
+TC_RADIUS = 5  # 1 slot: circle: radius (m)
+TC_SPEED = 6  # 1 slot: circle and line: speed (m/s)
+TC_HEADING = 7  # 1 slot: circle and line: initial heading (rad)
+TC_SCALE = 8  # 1 slot: 1 / time stretch
+TC_SIZE = 9
+# --- end of generated ---
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,18 +20,19 @@ from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
 from evarobot_lowlevel.estimation.robust.layout import (BS_ALARMS, BS_CAND, BS_CHANGES, BS_DRIFT, BS_DRIFT_OVER,
                                                         BS_HOLDOFF, BS_NBLOCKS, BS_OVER, BS_STAT, BS_USE, BS_WALD,
-                                                        BS_WALD_OVER, CD_PERSIST_BLOCKS, ES_CCOV, ES_CNW, ES_COMEGA,
-                                                        ES_COMTH, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DSZP,
-                                                        ES_FROZEN, ES_G, ES_GMM, ES_GWORK, ES_H, ES_LAM, ES_LRV, ES_NW,
-                                                        ES_OCOV, ES_OMEGA, ES_OMTH, ES_OTHETA, ES_SEED_IN, ES_SIGMA2,
-                                                        ES_SSZP, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WIN, ES_WORK_A,
-                                                        ES_WORK_AINV, ES_WSZP, RC_ACCEPT, RC_ACCEPT_BLOCKS, RC_CAND_MAX,
-                                                        RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD, RC_CD_THR, RC_COMMIT,
-                                                        RC_COMMIT_BLOCKS, RC_DISCOUNT, RC_DRIFT_ACCEPT,
-                                                        RC_DRIFT_ACCEPT_BLOCKS, RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS,
-                                                        RC_DRIFT_COMMIT_BLOCKS, RC_EQ_V, RC_EQ_W, RC_HOLDOFF,
-                                                        RC_RELOCATE_SLOTS, SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT,
-                                                        SEED_IN_ESTIMATE, SEED_IN_NONE, SUMS_SIZE)
+                                                        BS_WALD_OVER, CD_PERSIST_BLOCKS, EQ_PRIOR_VAR, EQ_THETA0,
+                                                        ES_CCOV, ES_CNW, ES_COMEGA, ES_COMTH, ES_CSZP, ES_CSZY, ES_CSZZ,
+                                                        ES_CTHETA, ES_DSZP, ES_FROZEN, ES_G, ES_GMM, ES_GWORK, ES_H,
+                                                        ES_LAM, ES_LRV, ES_NW, ES_OCOV, ES_OMEGA, ES_OMTH, ES_OTHETA,
+                                                        ES_SEED_IN, ES_SIGMA2, ES_SSZP, ES_SZP, ES_SZY, ES_SZZ,
+                                                        ES_THETA, ES_WIN, ES_WORK_A, ES_WORK_AINV, ES_WSZP, RC_ACCEPT,
+                                                        RC_ACCEPT_BLOCKS, RC_CAND_MAX, RC_CAND_MIN_BLOCKS, RC_CARRY,
+                                                        RC_CARRY_CD, RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS,
+                                                        RC_DISCOUNT, RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS,
+                                                        RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS,
+                                                        RC_EQ_V, RC_EQ_W, RC_HOLDOFF, RC_RELOCATE_SLOTS,
+                                                        SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
+                                                        SEED_IN_NONE, SUMS_SIZE)
 from evarobot_lowlevel.estimation.robust.relocate import clear_ring, relocate
 from evarobot_lowlevel.estimation.robust.sums import (_sandwich, _solve, _solve_sums, gmm_scale, remove_seed,
                                                       seed_in_candidate)
@@ -66,17 +67,18 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed:
     g = es[ES_GWORK : ES_GWORK + GMM_WORK]
     if es[ES_GMM] > 0.0:  # the old estimate itself carries information from before its own change
         ok = gmm_solve(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_SZZ : ES_SZZ + 9],
-                       gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9],
-                       es[ES_OMTH : ES_OMTH + 3], g, ainv[0:3], ocov)
+                       gmm_scale(es, rc, eq), rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3],
+                       rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3],
+                       es[ES_OMEGA : ES_OMEGA + 9], es[ES_OMTH : ES_OMTH + 3], g, ainv[0:3], ocov)
     else:
-        ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], es[ES_LAM : ES_LAM + 3], rc[eq + 6 : eq + 9],
-                       scale, a, ainv, ocov)
+        ok = _sandwich(es[ES_SZP : ES_SZP + 9], es[ES_SZZ : ES_SZZ + 9], es[ES_LAM : ES_LAM + 3],
+                       rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], scale, a, ainv, ocov)
     if not ok:
         for i in range(9):
             ocov[i] = 0.0
     comega, comth = es[ES_COMEGA : ES_COMEGA + 9], es[ES_COMTH : ES_COMTH + 3]
     cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
-    carried_information(es[ES_OTHETA : ES_OTHETA + 3], ocov, rc[eq + 2], cd_std, comega, comth)
+    carried_information(es[ES_OTHETA : ES_OTHETA + 3], ocov, rc[eq + EQ_THETA0 + 2], cd_std, comega, comth)
 
 
 @kernel
@@ -90,8 +92,8 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     if rc[RC_CARRY] > 0.0:  # GMM form with the old segment's payload-independent ratios (gmm)
         # Its prior: the old estimate with the nominal prior's spread (a stronger prior measured worse).
         if not gmm_solve(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], es[ES_CSZZ : ES_CSZZ + 9],
-                         gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], es[ES_OTHETA : ES_OTHETA + 3],
-                         es[ES_COMEGA : ES_COMEGA + 9], es[ES_COMTH : ES_COMTH + 3],
+                         gmm_scale(es, rc, eq), rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3],
+                         es[ES_OTHETA : ES_OTHETA + 3], es[ES_COMEGA : ES_COMEGA + 9], es[ES_COMTH : ES_COMTH + 3],
                          es[ES_GWORK : ES_GWORK + GMM_WORK], es[ES_CTHETA : ES_CTHETA + 3], es[ES_CCOV : ES_CCOV + 9]):
             return 0.0
     elif not _solve_sums(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZY : ES_CSZY + 3], lam, es[ES_OTHETA : ES_OTHETA + 3],
@@ -101,7 +103,8 @@ def _candidate_wald(es: np.ndarray, rc: np.ndarray, eq: int) -> float:
     # Prior variance of the candidate: its prior is the old estimate, as uncertain as that is.
     # The prior's share (its wide spread) keeps P_cand large, and W small, until the data speak.
     if rc[RC_CARRY] == 0.0 and not _sandwich(es[ES_CSZP : ES_CSZP + 9], es[ES_CSZZ : ES_CSZZ + 9], lam,
-                                             rc[eq + 6 : eq + 9], scale, a, ainv, es[ES_CCOV : ES_CCOV + 9]):
+                                             rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], scale, a, ainv,
+                                             es[ES_CCOV : ES_CCOV + 9]):
         return 0.0
     for i in range(9):
         a[i] = es[ES_CCOV + i] + es[ES_OCOV + i]

@@ -33,12 +33,40 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust.layout import (ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ, ES_NW, RC_CARRY_CD,
-                                                        RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V)
+from evarobot_lowlevel.estimation.robust.layout import (EQ_PRIOR_VAR, EQ_THETA0, ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ,
+                                                        ES_NW, RC_CARRY_CD, RC_DRIFT_GAMMA, RC_DRIFT_K, RC_EQ_V)
 from evarobot_lowlevel.estimation.robust.sums import gmm_scale
+from evarobot_lowlevel.state_layouts import Layout
 
 RECENT_SHARE_MAX = 0.5  # no check while the recent data weigh more than this share of the estimate's
-DRIFT_ROW_WORK = GMM_WORK + 45  # scratch floats of `drift_row`
+# Scratch of `recent_estimate`, and of `drift_row`.
+RECENT_SCRATCH = Layout('RE_', (
+    ('RE_OMEGA', 9, 'the carried information Omega (3x3)'),
+    ('RE_OMTH', 3, 'Omega theta_c'),
+    ('RE_GMM', GMM_WORK, 'scratch of `gmm` (GM_*)'),
+    ('RE_PINV', 9, 'P_recent^-1 (3x3)'),
+    ('RE_SPARE', 9, 'unused'),
+))
+DRIFT_SCRATCH = Layout('DR_', (
+    ('DR_RECENT', 3, 'theta_recent'),
+    ('DR_D', 3, 'd = theta_recent - theta'),
+    ('DR_P_RECENT', 9, 'P_recent (3x3)'),
+    ('DR_RECENT_WORK', RECENT_SCRATCH.size, 'scratch of `recent_estimate` (RE_*)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+RE_OMEGA = 0  # 9 slots: the carried information Omega (3x3)
+RE_OMTH = 9  # 3 slots: Omega theta_c
+RE_GMM = 12  # 42 slots: scratch of `gmm` (GM_*)
+RE_PINV = 54  # 9 slots: P_recent^-1 (3x3)
+RE_SPARE = 63  # 9 slots: unused
+RE_SIZE = 72
+DR_RECENT = 0  # 3 slots: theta_recent
+DR_D = 3  # 3 slots: d = theta_recent - theta
+DR_P_RECENT = 6  # 9 slots: P_recent (3x3)
+DR_RECENT_WORK = 15  # 72 slots: scratch of `recent_estimate` (RE_*)
+DR_SIZE = 87
+# --- end of generated ---
+DRIFT_ROW_WORK = DR_SIZE  # scratch floats of `drift_row`
 
 
 @kernel
@@ -58,15 +86,16 @@ def recent_estimate(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray,
                     work: np.ndarray, theta_out: np.ndarray, cov_out: np.ndarray) -> float:
     """theta_recent, P_recent of one equation-state row; returns d' P_recent^-1 d (-1 if not solvable).
 
-    `theta`, `cov`: the estimate and its covariance; `work`: GMM_WORK + 30 floats of scratch.
+    `theta`, `cov`: the estimate and its covariance; `work`: RE_SIZE floats of scratch.
     """
-    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
+    omega, omth, g = work[RE_OMEGA : RE_OMEGA + 9], work[RE_OMTH : RE_OMTH + 3], work[RE_GMM : RE_GMM + GMM_WORK]
     cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
-    carried_information(theta, cov, rc[eq + 2], cd_std, omega, omth)
+    carried_information(theta, cov, rc[eq + EQ_THETA0 + 2], cd_std, omega, omth)
     if not gmm_solve(row[ES_DSZP : ES_DSZP + 9], row[ES_DSZY : ES_DSZY + 3], row[ES_DSZZ : ES_DSZZ + 9],
-                     gmm_scale(row, rc, eq), rc[eq + 6 : eq + 9], theta, omega, omth, g, theta_out, cov_out):
+                     gmm_scale(row, rc, eq), rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], theta, omega, omth, g,
+                     theta_out, cov_out):
         return -1.0
-    pinv = work[12 + GMM_WORK : 21 + GMM_WORK]
+    pinv = work[RE_PINV : RE_PINV + 9]
     if inv3(cov_out, pinv) == 0.0:
         return -1.0
     return quadratic3(theta_out[0] - theta[0], theta_out[1] - theta[1], theta_out[2] - theta[2], pinv)
@@ -89,8 +118,8 @@ def drift_row(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: 
     """
     if not drift_runs(row, rc) or not finite_covariance(cov):
         return 0.0
-    recent, d, p_recent = work[0:3], work[3:6], work[6:15]
-    wald = recent_estimate(row, rc, eq, theta, cov, work[15:DRIFT_ROW_WORK], recent, p_recent)
+    recent, d, p_recent = work[DR_RECENT : DR_RECENT + 3], work[DR_D : DR_D + 3], work[DR_P_RECENT : DR_P_RECENT + 9]
+    wald = recent_estimate(row, rc, eq, theta, cov, work[DR_RECENT_WORK : DR_SIZE], recent, p_recent)
     k = rc[RC_DRIFT_K]
     if not wald > k:  # also the not solvable (-1)
         return 0.0

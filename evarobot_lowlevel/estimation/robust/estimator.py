@@ -27,6 +27,8 @@ when it is clearly better supported (`change`); an alarm that was not a change c
 and the output never falls back to the prior. A change too small for the score test widens the
 interval (the drift check, `drift`) and, once the recent data disagree clearly, starts a
 candidate too (the drift alarm).
+
+Over 300 lines: the update's steps, and the table of `output_row`'s scratch with its constants.
 """
 
 from __future__ import annotations
@@ -42,17 +44,19 @@ from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW, BS_COUNT, BS_E_V,
                                                         BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SPAN, BS_START,
-                                                        BS_USE, CD_RIDGE, CLIP_SIGMAS, ES_CCOV, ES_CNW, ES_CSZP,
-                                                        ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY, ES_DSZZ,
-                                                        ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS, ES_LRV, ES_NNW, ES_NW,
-                                                        ES_RING, ES_RING_AT, ES_SIGMA2, ES_SSE, ES_STAT, ES_SZP, ES_SZY,
-                                                        ES_SZZ, ES_THETA, ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP,
-                                                        ES_WSZY, ES_WSZZ, NW_LAGS, RC_BLOCK_S, RC_CD_GAMMA,
-                                                        RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W,
-                                                        RC_GAMMA, RC_SEED_GAMMA)
+                                                        BS_USE, CD_RIDGE, CLIP_SIGMAS, EQ_PRIOR_VAR, ES_CCOV, ES_CNW,
+                                                        ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY,
+                                                        ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS, ES_LRV,
+                                                        ES_NNW, ES_NW, ES_RING, ES_RING_AT, ES_SIGMA2, ES_SSE, ES_STAT,
+                                                        ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WNW, ES_WORK_A,
+                                                        ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ, NW_LAGS, RC_BLOCK_S,
+                                                        RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W, RC_FLOOR_V,
+                                                        RC_FLOOR_W, RC_GAMMA, RC_SEED_GAMMA)
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
-from evarobot_lowlevel.estimation.robust.sums import _solve, estimate_covariance, fade_early_prior, fade_seed
+from evarobot_lowlevel.estimation.robust.sums import (COVARIANCE_SCRATCH, CW_A, CW_AINV, CW_GMM, CW_SIZE, _solve,
+                                                      estimate_covariance, fade_early_prior, fade_seed)
 from evarobot_lowlevel.estimation.robust.window import add_block_sums, push_checkpoint
+from evarobot_lowlevel.state_layouts import Layout
 
 
 @kernel
@@ -75,7 +79,7 @@ def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))
-    _covariance_rows(rows, np.ascontiguousarray(rc[eq + 6 : eq + 9]), out)
+    _covariance_rows(rows, np.ascontiguousarray(rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3]), out)
     return out
 
 
@@ -173,7 +177,17 @@ def _open_block(bs: np.ndarray, v: float, w: float, v_ref: float, w_ref: float) 
     bs[BS_START], bs[BS_START + 1], bs[BS_START + 2], bs[BS_START + 3] = v, w, v_ref, w_ref
 
 
-OUTPUT_WORK = 18 + GMM_WORK + DRIFT_ROW_WORK  # scratch floats of `output_row`
+# Scratch of `output_row`.
+OUTPUT_SCRATCH = Layout('OW_', (
+    ('OW_COVARIANCE', COVARIANCE_SCRATCH.size, 'scratch of `sums.estimate_covariance` (CW_*)'),
+    ('OW_DRIFT', DRIFT_ROW_WORK, 'scratch of `drift.drift_row` (DR_*)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+OW_COVARIANCE = 0  # 60 slots: scratch of `sums.estimate_covariance` (CW_*)
+OW_DRIFT = 60  # 87 slots: scratch of `drift.drift_row` (DR_*)
+OW_SIZE = 147
+# --- end of generated ---
+OUTPUT_WORK = OW_SIZE  # scratch floats of `output_row`
 
 
 @kernel
@@ -192,11 +206,13 @@ def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.nda
         return 0.0
     for i in range(3):
         theta[i] = es[ES_THETA + i]
-    if not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18 : 18 + GMM_WORK], cov):
+    cw = work[OW_COVARIANCE : OW_COVARIANCE + CW_SIZE]
+    if not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], cw[CW_A : CW_A + 9],
+                               cw[CW_AINV : CW_AINV + 9], cw[CW_GMM : CW_SIZE], cov):
         for i in range(9):
             cov[i] = np.nan
         return 0.0
-    return drift_row(es, rc, eq, theta, cov, work[18 + GMM_WORK : OUTPUT_WORK])
+    return drift_row(es, rc, eq, theta, cov, work[OW_DRIFT : OW_SIZE])
 
 
 @kernel

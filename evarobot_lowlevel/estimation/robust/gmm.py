@@ -21,8 +21,27 @@ import numpy as np
 
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3
+from evarobot_lowlevel.state_layouts import Layout
 
-GMM_WORK = 42  # scratch: L (9), L^-1 A (9), L^-1 b (3), M (9), M^-1 (9), rhs (3)
+# Scratch of `gmm_system` and `gmm_solve`.
+SCRATCH = Layout('GM_', (
+    ('GM_L', 9, 'Cholesky factor L of S_zz (3x3)'),
+    ('GM_X', 9, 'X = L^-1 A (3x3)'),
+    ('GM_Y', 3, 'L^-1 b'),
+    ('GM_M', 9, 'the normal matrix M (3x3)'),
+    ('GM_MINV', 9, 'M^-1 (3x3)'),
+    ('GM_RHS', 3, 'the right-hand side'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+GM_L = 0  # 9 slots: Cholesky factor L of S_zz (3x3)
+GM_X = 9  # 9 slots: X = L^-1 A (3x3)
+GM_Y = 18  # 3 slots: L^-1 b
+GM_M = 21  # 9 slots: the normal matrix M (3x3)
+GM_MINV = 30  # 9 slots: M^-1 (3x3)
+GM_RHS = 39  # 3 slots: the right-hand side
+GM_SIZE = 42
+# --- end of generated ---
+GMM_WORK = GM_SIZE  # scratch floats of `gmm_solve`
 CARRY_RATIO_REL = 0.01  # relative drift allowed of a carried friction ratio (measured: 0.2 % over 0-10 kg)
 CHOL_TOL = 1e-12  # S_zz directions below this share of its largest diagonal carry no information
 
@@ -30,14 +49,14 @@ CHOL_TOL = 1e-12  # S_zz directions below this share of its largest diagonal car
 @kernel
 def gmm_system(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, prior_var: np.ndarray,
                theta_prior: np.ndarray, omega: np.ndarray, omth: np.ndarray, g: np.ndarray) -> bool:
-    """Normal equations into g: M (g[21:30]) and rhs (g[39:42]) of the module's formula; False if no data scale.
+    """Normal equations into g: M (GM_M) and rhs (GM_RHS) of the module's formula; False if no data scale.
 
     S_zz = L L' (Cholesky); A' S_zz^-1 A = X'X with X = L^-1 A, so S_zz is never inverted. A direction
     of S_zz without weight (pivot below CHOL_TOL of its largest diagonal) contributes nothing.
     """
     if not (scale > 0.0 and math.isfinite(scale)):
         return False
-    el = g[0:9]
+    el = g[GM_L : GM_L + 9]
     top = max(szz[0], szz[4], szz[8])
     for i in range(3):
         for j in range(i + 1):
@@ -50,8 +69,8 @@ def gmm_system(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, 
                 el[3 * i + j] = acc / el[4 * j] if el[4 * j] > 0.0 else 0.0
         for j in range(i + 1, 3):
             el[3 * i + j] = 0.0
-    x = g[9:18]
-    yv = g[18:21]
+    x = g[GM_X : GM_X + 9]
+    yv = g[GM_Y : GM_Y + 3]
     for i in range(3):  # forward substitution, row i of X = L^-1 A and of L^-1 b
         for j in range(3):
             acc = szp[3 * i + j]
@@ -62,8 +81,8 @@ def gmm_system(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, 
         for k in range(i):
             acc -= el[3 * i + k] * yv[k]
         yv[i] = acc / el[4 * i] if el[4 * i] > 0.0 else 0.0
-    m = g[21:30]
-    rhs = g[39:42]
+    m = g[GM_M : GM_M + 9]
+    rhs = g[GM_RHS : GM_RHS + 3]
     for j in range(3):
         acc_b = 0.0
         for i in range(3):
@@ -85,10 +104,10 @@ def gmm_solve(szp: np.ndarray, szy: np.ndarray, szz: np.ndarray, scale: float, p
     """theta = M^-1 rhs and cov = M^-1 (`gmm_system`); False (both untouched) if singular or not finite."""
     if not gmm_system(szp, szy, szz, scale, prior_var, theta_prior, omega, omth, g):
         return False
-    mi = g[30:39]
-    if inv3(g[21:30], mi) == 0.0:
+    mi = g[GM_MINV : GM_MINV + 9]
+    if inv3(g[GM_M : GM_M + 9], mi) == 0.0:
         return False
-    rhs = g[39:42]
+    rhs = g[GM_RHS : GM_RHS + 3]
     t0 = mi[0] * rhs[0] + mi[1] * rhs[1] + mi[2] * rhs[2]
     t1 = mi[3] * rhs[0] + mi[4] * rhs[1] + mi[5] * rhs[2]
     t2 = mi[6] * rhs[0] + mi[7] * rhs[1] + mi[8] * rhs[2]

@@ -13,12 +13,10 @@ from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.state_layouts import Layout
 
 NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
-SUMS_SIZE = 22  # S_zphi (9), S_zy (3), S_zz (9) and the weight (1): one set of block sums
 # Window check (`window`): every block's sums since the start (never forgotten), checkpoints of them
 # every CP_BLOCKS blocks with the estimate as it stood (theta, covariance), and the window's sums.
 CP_BLOCKS = 50  # blocks between checkpoints (1 s at 20 ms blocks)
 N_CP = 9  # checkpoints kept: the window spans the last 8-9 s
-CP_SIZE = SUMS_SIZE + 12  # one checkpoint: the sums, theta (3), covariance (9)
 # Change time (`relocate`): the sums since the start every RING_BLOCKS blocks, the last N_RING of them.
 RING_BLOCKS = 5  # blocks between ring entries (0.1 s at 20 ms blocks)
 N_RING = 60  # entries kept: a change up to 6 s before its alarm can be located
@@ -28,6 +26,26 @@ SEED_IN_CANDIDATE_KEPT = 3.0  # a drift alarm's seed: kept in the candidate, fad
 CLIP_SIGMAS = 3.5  # residuals beyond this many sigma count only this much in the noise statistics
 CD_RIDGE = 0.1  # relative ridge on the change test's window information
 CD_PERSIST_BLOCKS = 10  # blocks in a row over the threshold before an alarm is raised
+
+# One set of block sums (the window check's, the change time's ring).
+SUMS = Layout('SUMS_', (
+    ('SUMS_ZP', 9, 'S_zphi'),
+    ('SUMS_ZY', 3, 'S_zy'),
+    ('SUMS_ZZ', 9, 'S_zz'),
+    ('SUMS_NW', 1, 'the weight'),
+))
+# One checkpoint of the window check.
+CHECKPOINT = Layout('CP_', (
+    ('CP_SUMS', SUMS.size, 'the sums since the start (SUMS_*)'),
+    ('CP_THETA', 3, 'the estimate as it stood'),
+    ('CP_COV', 9, 'its covariance'),
+))
+# An equation's configuration (RC_EQ_V, RC_EQ_W), from its offset.
+EQUATION_CONFIG = Layout('EQ_', (
+    ('EQ_THETA0', 3, 'prior mean theta0'),
+    ('EQ_LAMBDA', 3, 'prior weight, lambda diagonal'),
+    ('EQ_PRIOR_VAR', 3, 'prior variance'),
+))
 
 BLOCK = Layout('BS_', (
     ('BS_COUNT', 1, 'samples in the open block'),
@@ -111,17 +129,17 @@ EQUATION = Layout('ES_', (
     ('ES_DSZZ', 9, 'drift check: S_zz'),
     ('ES_DNW', 1, 'drift check: weight'),
     ('ES_SNAP', 0, 'a snapshot keeps an equation row up to here: all that an estimate is computed from'),
-    ('ES_TSZP', SUMS_SIZE, 'window check (`window`): sums since the start'),
+    ('ES_TSZP', SUMS.size, 'window check (`window`): sums since the start'),
     ('ES_CP_NEW', 1, 'ring slot of the newest checkpoint'),
     ('ES_CP_BLOCKS', 1, 'blocks since the newest checkpoint'),
     ('ES_CP_COUNT', 1, 'checkpoints stored since the start or the last change (at most N_CP)'),
-    ('ES_CP', N_CP * CP_SIZE, 'the ring: N_CP checkpoints of CP_SIZE'),
-    ('ES_WIN', SUMS_SIZE, "the window's sums (since the oldest checkpoint), a drift alarm's seed"),
+    ('ES_CP', N_CP * CHECKPOINT.size, 'the ring: N_CP checkpoints of CP_SIZE'),
+    ('ES_WIN', SUMS.size, "the window's sums (since the oldest checkpoint), a drift alarm's seed"),
     ('ES_WREF', 12, "a window candidate's reference: the estimate at the window's start (theta, cov)"),
     ('ES_RING_NEW', 1, 'change time (`relocate`): ring slot of the newest entry'),
     ('ES_RING_BLOCKS', 1, 'blocks since the newest entry'),
     ('ES_RING_COUNT', 1, 'entries stored since the start or the last change (at most N_RING)'),
-    ('ES_SUMS_RING', N_RING * SUMS_SIZE, 'the ring: N_RING sets of sums since the start'),
+    ('ES_SUMS_RING', N_RING * SUMS.size, 'the ring: N_RING sets of sums since the start'),
 ))
 
 CONFIG = Layout('RC_', (
@@ -132,8 +150,8 @@ CONFIG = Layout('RC_', (
     ('RC_CD_THR', 1, "the change test's chi-square threshold, 0 = off"),
     ('RC_DISCOUNT', 1, 'weight kept of old data after a change'),
     ('RC_HOLDOFF', 1, 'blocks without a change test after a change (2 s for the residual statistics to settle)'),
-    ('RC_EQ_V', 9, 'v-equation: theta0 (3), lambda diag (3), prior variance (3)'),
-    ('RC_EQ_W', 9, 'w-equation: theta0 (3), lambda diag (3), prior variance (3)'),
+    ('RC_EQ_V', EQUATION_CONFIG.size, 'v-equation (EQ_*): theta0 (3), lambda diag (3), prior variance (3)'),
+    ('RC_EQ_W', EQUATION_CONFIG.size, 'w-equation (EQ_*)'),
     ('RC_FLOOR_V', 1, 'residual variance floor of the change test, v-equation'),
     ('RC_FLOOR_W', 1, 'residual variance floor of the change test, w-equation'),
     ('RC_ACCEPT', 1, 'candidate: Wald threshold'),
@@ -258,8 +276,8 @@ RC_CD_GAMMA = 3  # 1 slot: forgetting of the change test's window per block
 RC_CD_THR = 4  # 1 slot: the change test's chi-square threshold, 0 = off
 RC_DISCOUNT = 5  # 1 slot: weight kept of old data after a change
 RC_HOLDOFF = 6  # 1 slot: blocks without a change test after a change (2 s for the residual statistics to settle)
-RC_EQ_V = 7  # 9 slots: v-equation: theta0 (3), lambda diag (3), prior variance (3)
-RC_EQ_W = 16  # 9 slots: w-equation: theta0 (3), lambda diag (3), prior variance (3)
+RC_EQ_V = 7  # 9 slots: v-equation (EQ_*): theta0 (3), lambda diag (3), prior variance (3)
+RC_EQ_W = 16  # 9 slots: w-equation (EQ_*)
 RC_FLOOR_V = 25  # 1 slot: residual variance floor of the change test, v-equation
 RC_FLOOR_W = 26  # 1 slot: residual variance floor of the change test, w-equation
 RC_ACCEPT = 27  # 1 slot: candidate: Wald threshold
@@ -287,6 +305,19 @@ RC_RELOCATE_MARGIN = 52  # 1 slot: the change time is the latest entry whose z^2
 RC_CAND_MIN_BLOCKS = 53  # 1 slot: a candidate is the output only once it holds this many blocks of data
 RC_DRIFT_ACCEPT_BLOCKS = 54  # 1 slot: blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT
 RC_SIZE = 55
+EQ_THETA0 = 0  # 3 slots: prior mean theta0
+EQ_LAMBDA = 3  # 3 slots: prior weight, lambda diagonal
+EQ_PRIOR_VAR = 6  # 3 slots: prior variance
+EQ_SIZE = 9
+SUMS_ZP = 0  # 9 slots: S_zphi
+SUMS_ZY = 9  # 3 slots: S_zy
+SUMS_ZZ = 12  # 9 slots: S_zz
+SUMS_NW = 21  # 1 slot: the weight
+SUMS_SIZE = 22
+CP_SUMS = 0  # 22 slots: the sums since the start (SUMS_*)
+CP_THETA = 22  # 3 slots: the estimate as it stood
+CP_COV = 25  # 9 slots: its covariance
+CP_SIZE = 34
 # --- end of generated ---
 
 

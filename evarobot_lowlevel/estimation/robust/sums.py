@@ -12,15 +12,30 @@ import numpy as np
 
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
-from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, gmm_solve
-from evarobot_lowlevel.estimation.robust.layout import (ES_CNW, ES_CSZP, ES_CSZY, ES_CSZZ, ES_EARLY, ES_GMM, ES_GWORK,
-                                                        ES_LAGS, ES_LAM, ES_LRV, ES_NNW, ES_NW, ES_OMEGA, ES_OMTH,
-                                                        ES_SEED_IN, ES_SIGMA2, ES_SNW, ES_SSE, ES_SSZP, ES_SSZY,
-                                                        ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WORK_A,
-                                                        ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA, RC_EARLY_V, RC_EARLY_W,
-                                                        RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W, RC_SEED_FADE,
-                                                        SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
-                                                        SEED_IN_NONE, SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, GM_MINV, gmm_solve
+from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, ES_CNW, ES_CSZP, ES_CSZY,
+                                                        ES_CSZZ, ES_EARLY, ES_GMM, ES_GWORK, ES_LAGS, ES_LAM, ES_LRV,
+                                                        ES_NNW, ES_NW, ES_OMEGA, ES_OMTH, ES_SEED_IN, ES_SIGMA2, ES_SNW,
+                                                        ES_SSE, ES_SSZP, ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ,
+                                                        ES_THETA, ES_WORK_A, ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA,
+                                                        RC_EARLY_V, RC_EARLY_W, RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W,
+                                                        RC_SEED_FADE, SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT,
+                                                        SEED_IN_ESTIMATE, SEED_IN_NONE, SUMS_SIZE)
+from evarobot_lowlevel.state_layouts import Layout
+
+# Scratch of `estimate_covariance`, for callers that pass one array.
+COVARIANCE_SCRATCH = Layout('CW_', (
+    ('CW_A', 9, '`a`'),
+    ('CW_AINV', 9, '`ainv`'),
+    ('CW_GMM', GMM_WORK, '`g` (GM_*)'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+CW_A = 0  # 9 slots: `a`
+CW_AINV = 9  # 9 slots: `ainv`
+CW_GMM = 18  # 42 slots: `g` (GM_*)
+CW_SIZE = 60
+# --- end of generated ---
+
 
 @kernel
 def _long_run(es: np.ndarray) -> float:
@@ -54,15 +69,15 @@ def fade_early_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     f = es[ES_EARLY] * rc[RC_EARLY_GAMMA]
     es[ES_EARLY] = f
     for i in range(3):
-        es[ES_LAM + i] = rc[eq + 3 + i] + f * rc[early + i]
+        es[ES_LAM + i] = rc[eq + EQ_LAMBDA + i] + f * rc[early + i]
 
 
 def initial_prior(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     """A fresh equation state: theta at the prior, the early prior at its full weight."""
     early = early_slot(eq)
-    es[ES_THETA : ES_THETA + 3] = rc[eq : eq + 3]
+    es[ES_THETA : ES_THETA + 3] = rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3]
     es[ES_EARLY] = 1.0
-    es[ES_LAM : ES_LAM + 3] = rc[eq + 3 : eq + 6] + rc[early : early + 3]
+    es[ES_LAM : ES_LAM + 3] = rc[eq + EQ_LAMBDA : eq + EQ_LAMBDA + 3] + rc[early : early + 3]
 
 
 @kernel
@@ -125,11 +140,13 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     if es[ES_GMM] > 0.0:
         g = es[ES_GWORK : ES_GWORK + GMM_WORK]
         gmm_solve(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_SZZ : ES_SZZ + 9], gmm_scale(es, rc, eq),
-                  rc[eq + 6 : eq + 9], rc[eq : eq + 3], es[ES_OMEGA : ES_OMEGA + 9], es[ES_OMTH : ES_OMTH + 3], g,
-                  es[ES_THETA : ES_THETA + 3], g[30:39])
+                  rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3],
+                  es[ES_OMEGA : ES_OMEGA + 9],
+                  es[ES_OMTH : ES_OMTH + 3], g, es[ES_THETA : ES_THETA + 3], g[GM_MINV : GM_MINV + 9])
     else:
-        _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_LAM : ES_LAM + 3], rc[eq : eq + 3],
-                    es[ES_WORK_A : ES_WORK_A + 9], es[ES_WORK_AINV : ES_WORK_AINV + 9], es[ES_THETA : ES_THETA + 3])
+        _solve_sums(es[ES_SZP : ES_SZP + 9], es[ES_SZY : ES_SZY + 3], es[ES_LAM : ES_LAM + 3],
+                    rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3], es[ES_WORK_A : ES_WORK_A + 9],
+                    es[ES_WORK_AINV : ES_WORK_AINV + 9], es[ES_THETA : ES_THETA + 3])
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     es[ES_LRV] = _long_run(es)

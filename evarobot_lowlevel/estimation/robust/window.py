@@ -25,12 +25,31 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.robust.drift import drift_runs, finite_covariance
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
-from evarobot_lowlevel.estimation.robust.layout import (CP_BLOCKS, CP_SIZE, ES_CCOV, ES_CP, ES_CP_BLOCKS, ES_CP_COUNT,
-                                                        ES_CP_NEW, ES_CTHETA, ES_THETA, ES_TSZP, ES_WIN, ES_WREF, N_CP,
-                                                        RC_CARRY_CD, RC_DRIFT_STD_R, RC_EQ_V, SUMS_SIZE)
-from evarobot_lowlevel.estimation.robust.sums import estimate_covariance, gmm_scale
+from evarobot_lowlevel.estimation.robust.layout import (CP_BLOCKS, CP_COV, CP_SIZE, CP_SUMS, CP_THETA, EQ_PRIOR_VAR,
+                                                        EQ_THETA0, ES_CCOV, ES_CP, ES_CP_BLOCKS, ES_CP_COUNT, ES_CP_NEW,
+                                                        ES_CTHETA, ES_THETA, ES_TSZP, ES_WIN, ES_WREF, N_CP,
+                                                        RC_CARRY_CD, RC_DRIFT_STD_R, RC_EQ_V, SUMS_NW, SUMS_SIZE,
+                                                        SUMS_ZP, SUMS_ZY, SUMS_ZZ)
+from evarobot_lowlevel.estimation.robust.sums import CW_A, CW_AINV, CW_GMM, CW_SIZE, estimate_covariance, gmm_scale
+from evarobot_lowlevel.state_layouts import Layout
 
-WINDOW_WORK = GMM_WORK + 24  # scratch floats of `c_m_z2` and `window_statistic`
+# Scratch of `c_m_z2` and `window_statistic`.
+SCRATCH = Layout('WZ_', (
+    ('WZ_OMEGA', 9, "the carried information Omega (3x3)"),
+    ('WZ_OMTH', 3, 'Omega theta_c'),
+    ('WZ_GMM', GMM_WORK, 'scratch of `gmm` (GM_*)'),
+    ('WZ_THETA', 3, "the window's theta"),
+    ('WZ_COV', 9, 'its covariance'),
+))
+# --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
+WZ_OMEGA = 0  # 9 slots: the carried information Omega (3x3)
+WZ_OMTH = 9  # 3 slots: Omega theta_c
+WZ_GMM = 12  # 42 slots: scratch of `gmm` (GM_*)
+WZ_THETA = 54  # 3 slots: the window's theta
+WZ_COV = 57  # 9 slots: its covariance
+WZ_SIZE = 66
+# --- end of generated ---
+WINDOW_WORK = WZ_SIZE  # scratch floats of `c_m_z2` and `window_statistic`
 C_M = 2  # theta index of c_m (both equations' input gain)
 C_MM = 3 * C_M + C_M  # c_m's variance in a flat 3x3 covariance
 
@@ -39,11 +58,11 @@ C_MM = 3 * C_M + C_M  # c_m's variance in a flat 3x3 covariance
 def add_block_sums(es: np.ndarray, y: float, p: tuple, z: tuple) -> None:
     """Add one block (output y, regressors p, instruments z) to the sums since the start."""
     for i in range(3):
-        es[ES_TSZP + 9 + i] += z[i] * y
+        es[ES_TSZP + SUMS_ZY + i] += z[i] * y
         for j in range(3):
-            es[ES_TSZP + 3 * i + j] += z[i] * p[j]
-            es[ES_TSZP + 12 + 3 * i + j] += z[i] * z[j]
-    es[ES_TSZP + 21] += 1.0
+            es[ES_TSZP + SUMS_ZP + 3 * i + j] += z[i] * p[j]
+            es[ES_TSZP + SUMS_ZZ + 3 * i + j] += z[i] * z[j]
+    es[ES_TSZP + SUMS_NW] += 1.0
 
 
 @kernel
@@ -77,12 +96,14 @@ def push_checkpoint(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
         return
     base = ES_CP + slot * CP_SIZE
     for i in range(SUMS_SIZE):
-        es[base + i] = es[ES_TSZP + i]
+        es[base + CP_SUMS + i] = es[ES_TSZP + i]
     for i in range(3):
-        es[base + SUMS_SIZE + i] = es[ES_THETA + i]
-    cov = es[base + SUMS_SIZE + 3 : base + CP_SIZE]
-    work = np.empty(18 + GMM_WORK)
-    if eq != RC_EQ_V or not estimate_covariance(es, rc[eq + 6 : eq + 9], work[0:9], work[9:18], work[18:], cov):
+        es[base + CP_THETA + i] = es[ES_THETA + i]
+    cov = es[base + CP_COV : base + CP_COV + 9]
+    work = np.empty(CW_SIZE)
+    if eq != RC_EQ_V or not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3],
+                                                work[CW_A : CW_A + 9], work[CW_AINV : CW_AINV + 9],
+                                                work[CW_GMM : CW_SIZE], cov):
         for i in range(9):
             cov[i] = np.nan
 
@@ -106,7 +127,7 @@ def window_sums(es: np.ndarray) -> int:
         return -1
     base = _oldest(es)
     for i in range(SUMS_SIZE):
-        es[ES_WIN + i] = es[ES_TSZP + i] - es[base + i]
+        es[ES_WIN + i] = es[ES_TSZP + i] - es[base + CP_SUMS + i]
     return base
 
 
@@ -115,7 +136,7 @@ def keep_window_reference(es: np.ndarray) -> None:
     """A window candidate starts: keep the estimate at the window's start (theta, covariance) in ES_WREF."""
     base = _oldest(es)
     for i in range(12):
-        es[ES_WREF + i] = es[base + SUMS_SIZE + i]
+        es[ES_WREF + i] = es[base + CP_THETA + i]
 
 
 @kernel
@@ -157,11 +178,12 @@ def c_m_z2(es: np.ndarray, rc: np.ndarray, eq: int, sums: np.ndarray, theta_ref:
     """
     if not finite_covariance(cov_ref):
         return -1.0
-    omega, omth, g = work[0:9], work[9:12], work[12 : 12 + GMM_WORK]
-    theta, cov = work[12 + GMM_WORK : 15 + GMM_WORK], work[15 + GMM_WORK : WINDOW_WORK]
+    omega, omth, g = work[WZ_OMEGA : WZ_OMEGA + 9], work[WZ_OMTH : WZ_OMTH + 3], work[WZ_GMM : WZ_GMM + GMM_WORK]
+    theta, cov = work[WZ_THETA : WZ_THETA + 3], work[WZ_COV : WZ_COV + 9]
     cd_std = rc[RC_CARRY_CD] if eq == RC_EQ_V else 0.0
-    carried_information(theta_ref, cov_ref, rc[eq + 2], cd_std, omega, omth)
-    if not gmm_solve(sums[0:9], sums[9:12], sums[12:21], gmm_scale(es, rc, eq), rc[eq + 6 : eq + 9], theta_ref,
+    carried_information(theta_ref, cov_ref, rc[eq + EQ_THETA0 + 2], cd_std, omega, omth)
+    if not gmm_solve(sums[SUMS_ZP : SUMS_ZP + 9], sums[SUMS_ZY : SUMS_ZY + 3], sums[SUMS_ZZ : SUMS_ZZ + 9],
+                     gmm_scale(es, rc, eq), rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], theta_ref,
                      omega, omth, g, theta, cov):
         return -1.0
     return _z2(theta[C_M], cov[C_MM], theta_ref[C_M], cov_ref[C_MM])
@@ -178,5 +200,5 @@ def window_statistic(es: np.ndarray, rc: np.ndarray, eq: int, work: np.ndarray) 
     base = window_sums(es)
     if base < 0:
         return -1.0
-    return c_m_z2(es, rc, eq, es[ES_WIN : ES_WIN + SUMS_SIZE], es[base + SUMS_SIZE : base + SUMS_SIZE + 3],
-                  es[base + SUMS_SIZE + 3 : base + CP_SIZE], work)
+    return c_m_z2(es, rc, eq, es[ES_WIN : ES_WIN + SUMS_SIZE], es[base + CP_THETA : base + CP_THETA + 3],
+                  es[base + CP_COV : base + CP_COV + 9], work)
