@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--seeds', type=int, default=SEEDS, help='seeds per case (default %(default)s)')
     ap.add_argument('--only', choices=('steady', 'changes', 'cost'), help='one part of the study')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                    help='scenario override for every run, e.g. estimator.change_carry=false (repeatable)')
+                    help='scenario override for every run, e.g. estimator.robust.change.carry=false (repeatable)')
     args = ap.parse_args(argv)
     SEEDS = args.seeds
     EXTRA.clear()  # a second main() in one process starts from its own --set values only
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print('== cost: 60 s offline run (10 kg), warm ==')
     base = Scenario().with_overrides({'payload.mass_kg': 10.0})
-    off = base.with_overrides({'estimator.change_threshold': 0.0})
+    off = base.with_overrides({'estimator.robust.change.threshold': 0.0})
     simulate(base)
     t_on, t_off = timed(lambda: simulate(base)), timed(lambda: simulate(off))
     print(f'  {t_on:.4f} s (target <= 0.05 s); change test off {t_off:.4f} s: ratio {t_on / t_off:.2f}')

@@ -107,37 +107,41 @@
       # mode
       mode: robust  # paper = RLS of eq. (20)-(26); robust = instrumental variables (one of robust|paper)
       # paper mode: recursive least squares
-      forgetting_factor: 0.999  # paper mode: gamma per sample (Sec. V) (range [0.5, 1.0])
-      initial_covariance: 1.0  # paper mode: rho_0 in P(0) = rho_0 I (range [1e-12, 1000000000000.0])
+      paper:
+        forgetting_factor: 0.999  # gamma per sample (Sec. V) (range [0.5, 1.0])
+        initial_covariance: 1.0  # rho_0 in P(0) = rho_0 I (range [1e-12, 1000000000000.0])
       # robust mode: blocks, memory and the nominal-robot prior
-      block_s: 0.02  # robust mode: equations are summed over blocks this long (s, range [0.002, 1.0])
-      memory_s: 120.0  # robust mode: forgetting time constant (s, range [1.0, 1000000.0])
-      prior_blocks: 1.0  # robust mode: weight of the nominal-robot prior, in blocks (range [0.0, 1000000.0])
-      early_prior_blocks: 50.0  # robust mode: extra weight of the nominal robot's J_eff and yaw friction at the start, in blocks; fades over early_prior_s (range [0.0, 1000000.0])
-      early_prior_s: 10.0  # robust mode: time constant over which the early prior's extra weight fades (s, range [0.02, 1000000.0])
-      # robust mode: change test and candidates
-      change_threshold: 10.0  # robust mode: chi-square of the score test (held 0.2 s), 0 = off (range [0.0, 1000000.0])
-      change_window_s: 3.0  # robust mode: window of the change test (s, range [0.02, 100.0])
-      change_discount: 0.0  # robust mode: weight kept of old data after a change (range [0.0, 1.0])
-      change_accept: 13.0  # robust mode: Wald chi-square(6) over which the candidate (new payload) is the output (range [0.0, 1000000.0])
-      change_accept_s: 0.2  # robust mode: the Wald statistic must stay over it this long (s, range [0.0, 100.0])
-      change_commit: 60.0  # robust mode: Wald statistic that makes the candidate replace the old estimate at once (range [0.0, 1000000.0])
-      change_commit_s: 1.0  # robust mode: the candidate also replaces the old estimate once it has been the output this long (s, range [0.0, 100.0])
-      change_seed_s: 1.0  # robust mode: a candidate starts from the data of about this long before its alarm (s, range [0.02, 100.0])
-      change_seed_fade_s: 2.0  # robust mode: a candidate's seed fades out of its data, and after a change out of the estimate's, with this time constant; 0 = kept (s, range [0.0, 1000.0])
-      change_relocate_s: 6.0  # robust mode: a change alarm looks this far back for the most likely change time and starts its candidate from the data since then (at most 6 s at 20 ms blocks); 0 = from the seed (change_seed_s) (s, range [0.0, 100.0])
-      change_candidate_s: 15.0  # robust mode: life of a candidate; replaces the old estimate then if it is the output (s, range [0.1, 1000.0])
-      change_carry: true  # robust mode: a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner and less overshoot after a change (README); false = from the data alone
-      change_carry_cd_std_m: 0.02  # robust mode: with change_carry, also keep the old c_d with this much drift allowed (m), 0 = not kept (m, range [0.0, 10.0])
-      # robust mode: drift check and drift alarm
-      drift_memory_s: 7.0  # robust mode: the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off (s, range [0.0, 1000000.0])
-      drift_threshold: 1.2  # robust mode: Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W (range [0.0, 1000000.0])
-      drift_alarm: 12.0  # robust mode: z^2 of c_m, the last 8-9 s against the estimate before them, over which, held drift_alarm_s, a candidate starts from their data (a change too small for the change test); 0 = off (range [0.0, 1000000.0])
-      drift_alarm_s: 0.5  # robust mode: the drift alarm needs z^2 over drift_alarm this long (s, range [0.0, 100.0])
-      drift_accept: 12.0  # robust mode: a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held drift_accept_s) (range [0.0, 1000000.0])
-      drift_accept_s: 1.0  # robust mode: a drift alarm's candidate must stay over drift_accept this long before it is the output (a rough floor's brief window excursions are not changes) (s, range [0.0, 100.0])
-      drift_commit_s: 1.0  # robust mode: a drift alarm's candidate replaces the old estimate once it has been the output this long (s, range [0.0, 100.0])
-      drift_max_std_kg: 0.45  # robust mode: a drift alarm's candidate is used only while its payload std is at most this (a window too noisy to resolve a small change); 0 = no limit (kg, range [0.0, 100.0])
+      robust:
+        block_s: 0.02  # equations are summed over blocks this long (s, range [0.002, 1.0])
+        memory_s: 120.0  # forgetting time constant (s, range [1.0, 1000000.0])
+        prior_blocks: 1.0  # weight of the nominal-robot prior, in blocks (range [0.0, 1000000.0])
+        early_prior_blocks: 50.0  # extra weight of the nominal robot's J_eff and yaw friction at the start, in blocks; fades over robust.early_prior_s (range [0.0, 1000000.0])
+        early_prior_s: 10.0  # time constant over which the early prior's extra weight fades (s, range [0.02, 1000000.0])
+        # robust mode: change test and candidates
+        change:
+          threshold: 10.0  # chi-square of the score test (held 0.2 s), 0 = off (range [0.0, 1000000.0])
+          window_s: 3.0  # window of the change test (s, range [0.02, 100.0])
+          discount: 0.0  # weight kept of old data after a change (range [0.0, 1.0])
+          accept: 13.0  # Wald chi-square(6) over which the candidate (new payload) is the output (range [0.0, 1000000.0])
+          accept_s: 0.2  # the Wald statistic must stay over it this long (s, range [0.0, 100.0])
+          commit: 60.0  # Wald statistic that makes the candidate replace the old estimate at once (range [0.0, 1000000.0])
+          commit_s: 1.0  # the candidate also replaces the old estimate once it has been the output this long (s, range [0.0, 100.0])
+          seed_s: 1.0  # a candidate starts from the data of about this long before its alarm (s, range [0.02, 100.0])
+          seed_fade_s: 2.0  # a candidate's seed fades out of its data, and after a change out of the estimate's, with this time constant; 0 = kept (s, range [0.0, 1000.0])
+          relocate_s: 6.0  # a change alarm looks this far back for the most likely change time and starts its candidate from the data since then (at most 6 s at 20 ms blocks); 0 = from the seed (robust.change.seed_s) (s, range [0.0, 100.0])
+          candidate_s: 15.0  # life of a candidate; replaces the old estimate then if it is the output (s, range [0.1, 1000.0])
+          carry: true  # a candidate and the estimate after a change keep the old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner and less overshoot after a change (README); false = from the data alone
+          carry_cd_std_m: 0.02  # with robust.change.carry, also keep the old c_d with this much drift allowed (m), 0 = not kept (m, range [0.0, 10.0])
+        # robust mode: drift check and drift alarm
+        drift:
+          memory_s: 7.0  # the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off (s, range [0.0, 1000000.0])
+          threshold: 1.2  # Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W (range [0.0, 1000000.0])
+          alarm: 12.0  # z^2 of c_m, the last 8-9 s against the estimate before them, over which, held robust.drift.alarm_s, a candidate starts from their data (a change too small for the change test); 0 = off (range [0.0, 1000000.0])
+          alarm_s: 0.5  # the drift alarm needs z^2 over robust.drift.alarm this long (s, range [0.0, 100.0])
+          accept: 12.0  # a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held robust.drift.accept_s) (range [0.0, 1000000.0])
+          accept_s: 1.0  # a drift alarm's candidate must stay over robust.drift.accept this long before it is the output (a rough floor's brief window excursions are not changes) (s, range [0.0, 100.0])
+          commit_s: 1.0  # a drift alarm's candidate replaces the old estimate once it has been the output this long (s, range [0.0, 100.0])
+          max_std_kg: 0.45  # a drift alarm's candidate is used only while its payload std is at most this (a window too noisy to resolve a small change); 0 = no limit (kg, range [0.0, 100.0])
       # input and output
       stamp_filter_s: 1.0  # sample times from the joint_states stamps by a clock tracker with this time constant (jittered stamps); 0 = the stamps as they are (s, range [0.0, 100.0])
       publish_rate_hz: 50.0  # estimate topics rate (node and bags) (Hz, range [0.1, 1000.0])

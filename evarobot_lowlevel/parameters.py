@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import sys
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
@@ -21,9 +22,14 @@ def param(
     high: float | None = None,
     doc: str = '',
     choices: tuple[str, ...] = (),
+    name: str = '',
 ) -> Any:
-    """Declare one parameter: default, inclusive range (or string choices) and a one-line description."""
-    meta = {'low': low, 'high': high, 'doc': doc, 'choices': choices}
+    """Declare one parameter: default, inclusive range (or string choices) and a one-line description.
+
+    `name`: its dotted name in the section when that is not the field's (a group: `robust.change.threshold`);
+    the section's flat name of the field (`estimator.change_threshold`) is then still read, as deprecated.
+    """
+    meta = {'low': low, 'high': high, 'doc': doc, 'choices': choices, 'name': name}
     return dataclasses.field(default=default, metadata=meta)
 
 
@@ -42,8 +48,17 @@ class Parameters:
 
     @classmethod
     def qualified(cls, name: str) -> str:
-        """Dotted ROS parameter name of a field, e.g. `motor.gear_ratio`."""
-        return f'{cls.section}.{name}' if cls.section else name
+        """Dotted ROS parameter name of a field, e.g. `motor.gear_ratio`, `estimator.robust.change.threshold`."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        own = fields[name].metadata.get('name') if name in fields else ''
+        rel = own or name
+        return f'{cls.section}.{rel}' if cls.section else rel
+
+    @classmethod
+    def deprecated_names(cls) -> dict[str, str]:
+        """Each deprecated name (the flat one of a field declared with a `name`) and the name it is read as."""
+        return {(f'{cls.section}.{f.name}' if cls.section else f.name): cls.qualified(f.name)
+                for f in dataclasses.fields(cls) if f.metadata.get('name')}
 
     @classmethod
     def from_flat(cls: type[T], values: dict[str, Any]) -> T:
@@ -208,6 +223,29 @@ def read_yaml(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
     if not found:
         raise ParameterError(f'{path}: no "/**: ros__parameters:" entry')
     return flat
+
+
+_NOTED: set[str] = set()  # deprecated names already noted in this process
+
+
+def current_names(flat: dict[str, Any], classes: list[type[Parameters]], origin: str) -> dict[str, Any]:
+    """`flat` with each deprecated name replaced by its name now (`Parameters.deprecated_names`), noted once per
+    process in one line on stderr; a deprecated name together with its new one is a ParameterError."""
+    renamed = {old: new for cls in classes for old, new in cls.deprecated_names().items()}
+    old_names = [name for name in flat if name in renamed]
+    if not old_names:
+        return flat
+    out = {name: value for name, value in flat.items() if name not in renamed}
+    for old in old_names:
+        new = renamed[old]
+        if new in out:
+            raise ParameterError(f'{origin}: {old} and {new} are the same parameter (the first is its deprecated '
+                                 'name): give one')
+        out[new] = flat[old]
+        if old not in _NOTED:
+            _NOTED.add(old)
+            print(f'note: {old} is deprecated, read as {new}', file=sys.stderr)
+    return out
 
 
 def check_known(flat: dict[str, Any], classes: list[type[Parameters]], origin: str) -> None:

@@ -31,15 +31,16 @@ SUFFIX_UNITS = (
     ('_ohm', 'Ohm'), ('_hz', 'Hz'), ('_kg', 'kg'), ('_nm', 'N m'), ('_m', 'm'), ('_s', 's'), ('_h', 'H'),
     ('_v', 'V'), ('_a', 'A'), ('_k', 'K'),
 )
-# Sub-groups of a core section: (title, name prefixes); every field of the section is in exactly one.
+# Sub-groups of a core section: (title, prefixes of the names in the section); every parameter of the section is
+# in exactly one, and the groups of a nested name are next to each other (the YAML opens each mapping once).
 GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     'estimator': (
         ('mode', ('mode',)),
-        ('paper mode: recursive least squares', ('forgetting_factor', 'initial_covariance')),
-        ('robust mode: blocks, memory and the nominal-robot prior', ('block_s', 'memory_s', 'prior_blocks',
-                                                                      'early_prior_')),
-        ('robust mode: change test and candidates', ('change_',)),
-        ('robust mode: drift check and drift alarm', ('drift_',)),
+        ('paper mode: recursive least squares', ('paper.',)),
+        ('robust mode: blocks, memory and the nominal-robot prior', ('robust.block_s', 'robust.memory_s',
+                                                                      'robust.prior_blocks', 'robust.early_prior_')),
+        ('robust mode: change test and candidates', ('robust.change.',)),
+        ('robust mode: drift check and drift alarm', ('robust.drift.',)),
         ('input and output', ('stamp_filter_s', 'publish_rate_hz')),
         ('excitation on demand (trajectory.excitation auto)', ('target_payload_std_kg',)),
     ),
@@ -111,8 +112,8 @@ def grouped(section: str) -> list[tuple[str, list[Entry]]]:
         return [('', entries)]
     out: list[tuple[str, list[Entry]]] = [(title, []) for title, _ in groups]
     for entry in entries:
-        field = entry.name.rsplit('.', 1)[1]
-        hits = [i for i, (_, prefixes) in enumerate(groups) if any(field.startswith(p) for p in prefixes)]
+        rel = entry.name.removeprefix(f'{cls.section}.')
+        hits = [i for i, (_, prefixes) in enumerate(groups) if any(rel.startswith(p) for p in prefixes)]
         if len(hits) != 1:
             raise ValueError(f'{entry.name}: in {len(hits)} groups of {section} (parameters_doc.GROUPS)')
         out[hits[0]][1].append(entry)
@@ -132,15 +133,21 @@ def _comment(entry: Entry) -> str:
     return f'{entry.doc} ({extra})' if extra else entry.doc
 
 
-def _yaml_tree(entries: Sequence[tuple[str, Entry]], depth: int) -> Iterator[str]:
-    """YAML lines of (relative name, entry) pairs at indent level `depth`, dotted names nested."""
+def _yaml_tree(entries: Sequence[tuple[str, Entry]], depth: int,
+               titles: Sequence[str] = ()) -> Iterator[str]:
+    """YAML lines of (relative name, entry) pairs at indent level `depth`, dotted names nested; `titles` (one per
+    entry, or none): a comment line where the title changes."""
     opened: list[str] = []  # the mappings the previous line is in
-    for rel, entry in entries:
+    shown = ''
+    for (rel, entry), title in zip(entries, titles or [''] * len(entries)):
         *parents, leaf = rel.split('.')
         common = 0
         while common < min(len(parents), len(opened)) and parents[common] == opened[common]:
             common += 1
         del opened[common:]
+        if title and title != shown:
+            yield '  ' * (depth + common) + f'# {title}'
+        shown = title
         for level in range(common, len(parents)):
             yield '  ' * (depth + level) + f'{parents[level]}:'
             opened.append(parents[level])
@@ -171,10 +178,9 @@ def yaml_text() -> str:
         parent = head
         indent = '    ' + '  ' * bool(head)
         lines.append(f'{indent}{tail}:  # {_first_line(cls)}')
-        for title, entries in grouped(section):
-            if title:
-                lines.append(f'{indent}  # {title}')
-            lines.extend(_yaml_tree([(e.name.rsplit('.', 1)[1], e) for e in entries], len(indent) // 2 + 1))
+        pairs = [(title, e) for title, entries in grouped(section) for e in entries]
+        lines.extend(_yaml_tree([(e.name.removeprefix(f'{cls.section}.'), e) for _, e in pairs],
+                                len(indent) // 2 + 1, [title for title, _ in pairs]))
     lines += ['', *NODE_SECTIONS_NOTE]
     for node, table in NODES.items():
         sections = ', '.join(COMPONENTS[s].section for s in table.sections) or 'none'
@@ -239,6 +245,15 @@ def doc_text() -> str:
                 live = ', '.join(n for n in users if NODES[n].live(e.name)) or '-'
                 out.append(f'| `{e.name}` | {e.kind} | {_md_value(e)} | {_cell(e.allowed)} | {e.unit} | {live} | '
                            f'{_cell(e.doc)} |')
+    renamed = {old: new for cls in COMPONENTS.values() for old, new in cls.deprecated_names().items()}
+    out += ['', '## Deprecated names', '',
+            'Each of these flat names is deprecated and still read wherever a name is (`--set`, `--params` and '
+            "parameter files, a node's start values), as its name now, with a one-line note on stderr. Both names "
+            "of one parameter in one file or one `--set` list are an error; among a node's start values, which "
+            'ROS merges from every file and `-p`, the deprecated one wins (a file of your own over the shipped '
+            'one). `ros2 param set` knows the names now only.', '',
+            '| Deprecated | Read as |', '|---|---|']
+    out += [f'| `{old}` | `{new}` |' for old, new in renamed.items()]
     return '\n'.join(out) + '\n'
 
 

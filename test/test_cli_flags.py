@@ -65,3 +65,18 @@ def test_help_opens_with_one_sentence_saying_what_the_tool_is() -> None:
     first = ' '.join(paragraphs[1].split())  # argparse wraps the description
     assert first.startswith('evarobot ') and first.endswith('.') and first.count('. ') == 0, first
     assert 'ROS 2' in first and 'payload' in first and 'lazily' not in out.stdout
+
+
+@pytest.mark.timeout(120)
+def test_set_takes_a_deprecated_name_with_one_note() -> None:
+    """`--set estimator.change_threshold=0` runs as `--set estimator.robust.change.threshold=0`, with one note."""
+    runs = {name: _evarobot('sim', '--duration', '0.2', '--set', f'{name}=0', '--json')
+            for name in ('estimator.change_threshold', 'estimator.robust.change.threshold')}
+    old, new = runs['estimator.change_threshold'], runs['estimator.robust.change.threshold']
+    assert old.returncode == 0 and new.returncode == 0, (old.stderr, new.stderr)
+    drop = ('wall_time_s',)
+    assert {k: v for k, v in json.loads(old.stdout).items() if k not in drop} == \
+        {k: v for k, v in json.loads(new.stdout).items() if k not in drop}
+    notes = [line for line in old.stderr.splitlines() if 'deprecated' in line]
+    assert notes == ['note: estimator.change_threshold is deprecated, read as estimator.robust.change.threshold']
+    assert 'deprecated' not in new.stderr

@@ -139,3 +139,33 @@ def test_command_line_values_win_over_the_shipped_file() -> None:
         if node is not None:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.timeout(120)
+def test_a_start_value_under_a_deprecated_name_is_the_name_nows(capfd: pytest.CaptureFixture[str]) -> None:
+    """`-p estimator.change_threshold:=3.0` over the shipped file (which has the names now) sets
+    `estimator.robust.change.threshold`; the old name is not declared."""
+    import rclpy
+    from rclpy.node import Node
+
+    from conftest import ROOT
+    from evarobot_lowlevel.nodes.ros_parameters import declare_sections
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=free_domain(), args=[
+        '--ros-args', '--params-file', str(ROOT / 'config' / 'evarobot.yaml'),
+        '-p', 'estimator.change_threshold:=3.0', '-p', 'estimator.robust.drift.alarm:=5.0'])
+    node = None
+    try:
+        node = Node('names', context=context)
+        declare_sections(node, ['estimator'])
+        assert node.get_parameter('estimator.robust.change.threshold').value == 3.0
+        assert node.get_parameter('estimator.robust.drift.alarm').value == 5.0
+        assert node.get_parameter('estimator.robust.change.window_s').value == 3.0  # the shipped default
+        assert not node.has_parameter('estimator.change_threshold')
+        assert 'estimator.change_threshold is deprecated, read as estimator.robust.change.threshold' in \
+            capfd.readouterr().err
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.shutdown(context=context)

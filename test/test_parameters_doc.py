@@ -80,7 +80,12 @@ def test_every_estimator_parameter_is_in_one_group_in_field_order() -> None:
     assert all(title and entries for title, entries in parameters_doc.grouped('estimator'))
     text = (ROOT / parameters_doc.DOC_PATH).read_text(encoding='utf-8')
     assert '#### estimator: robust mode: change test and candidates' in text
-    assert '| `estimator.change_threshold` | float | `10.0` | [0.0, 1000000.0] |  | estimator |' in text
+    assert '| `estimator.robust.change.threshold` | float | `10.0` | [0.0, 1000000.0] |  | estimator |' in text
+    deprecated = text.split('## Deprecated names', 1)[1]
+    for old, new in cls.deprecated_names().items():
+        assert f'| `{old}` | `{new}` |' in deprecated, old
+    estimator = read_yaml(ROOT / parameters_doc.YAML_PATH)
+    assert estimator['estimator.robust.drift.alarm'] == 12.0 and 'estimator.drift_alarm' not in estimator
 
 
 @pytest.mark.timeout(60)

@@ -49,3 +49,29 @@ def test_robust_defaults_are_the_ones_the_study_measured() -> None:
                'drift_max_std_kg': 0.45,
                'early_prior_blocks': 50.0, 'early_prior_s': 10.0}
     assert {name: getattr(est, name) for name in studied} == studied
+
+
+@pytest.mark.timeout(30)
+def test_a_deprecated_name_is_read_as_its_name_now(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`estimator.change_threshold` (flat, before the groups) is `estimator.robust.change.threshold`, noted once."""
+    from evarobot_lowlevel import parameters
+
+    old, new = 'estimator.change_threshold', 'estimator.robust.change.threshold'
+    assert Scenario().to_flat()[new] == 10.0 and old not in Scenario().to_flat()
+    parameters._NOTED.discard(old)  # noted once per process: start from not noted
+    assert Scenario().with_overrides({old: 3.0}) == Scenario().with_overrides({new: 3.0})
+    assert Scenario().with_overrides({old: 4.0}).estimator.change_threshold == 4.0
+    assert capsys.readouterr().err == f'note: {old} is deprecated, read as {new}\n'
+    path = tmp_path / 'old.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    estimator:\n      change_threshold: 5.0\n      drift_alarm: 0.0\n')
+    assert load_scenario(path) == Scenario().with_overrides({new: 5.0, 'estimator.robust.drift.alarm': 0.0})
+    assert capsys.readouterr().err == 'note: estimator.drift_alarm is deprecated, read as estimator.robust.drift.alarm\n'
+    path.write_text('/**:\n  ros__parameters:\n    estimator:\n      change_threshold: 5.0\n'
+                    '      robust:\n        change:\n          threshold: 6.0\n')
+    with pytest.raises(ParameterError, match=f'{old} and {new} are the same parameter'):
+        load_scenario(path)
+    with pytest.raises(ParameterError, match="unknown parameter 'estimator.change.threshold'"):
+        Scenario().with_overrides({'estimator.change.threshold': 1.0})  # a group needs its full name
+    renamed = {old: new for cls in (type(c) for c in vars(Scenario()).values()) for old, new in
+               cls.deprecated_names().items()}
+    assert len(renamed) == 28 and all(n.startswith(('estimator.paper.', 'estimator.robust.')) for n in renamed.values())

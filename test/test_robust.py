@@ -148,7 +148,7 @@ def test_candidate_wald_statistic_matches_numpy() -> None:
 
     # The IV form of the candidate (change_carry off); the GMM form with carried information is
     # checked in test_robust_carry.py.
-    rc, es, z, phi, y = candidate_sums({'estimator.change_carry': False}, seed=5)
+    rc, es, z, phi, y = candidate_sums({'estimator.robust.change.carry': False}, seed=5)
     es[rl.ES_OTHETA : rl.ES_OTHETA + 3] = (-0.1, 0.02, 0.3)
     p_old = np.diag([1e-4, 2e-4, 3e-4])
     es[rl.ES_OCOV : rl.ES_OCOV + 9] = p_old.ravel()
@@ -211,7 +211,7 @@ def test_early_prior_keeps_j_eff_and_m_d_sane_in_the_first_seconds(early_blocks:
     seeds = (7, 71)
     scs = [Scenario().with_overrides({'payload.mass_kg': 10.0, 'payload.com_x_m': -0.1, 'trajectory.period_s': 45.0,
                                       'sim.duration_s': 4.0, 'disturbance.seed': s,
-                                      'estimator.early_prior_blocks': early_blocks}) for s in seeds]
+                                      'estimator.robust.early_prior_blocks': early_blocks}) for s in seeds]
     batch = simulate_batch(scs)
     for sc, est in zip(scs, batch.estimates):
         truth = sc.plant().mass_properties()

@@ -64,8 +64,8 @@ def test_gmm_candidate_and_its_wald_statistic_match_numpy() -> None:
     assert wald == pytest.approx(d @ np.linalg.solve(p_cand + p_old, d), rel=1e-8)
 
 
-CARRY = {'estimator.change_carry': True}  # the default, named so the comparison with it off reads plainly
-NO_CARRY = {'estimator.change_carry': False}
+CARRY = {'estimator.robust.change.carry': True}  # the default, named so the comparison with it off reads plainly
+NO_CARRY = {'estimator.robust.change.carry': False}
 
 
 def _changes(overrides: dict, cases, seeds):

@@ -86,7 +86,7 @@ def test_the_widening_is_its_formula(eq: int) -> None:
 
 @pytest.mark.parametrize('case', ['candidate is the output', 'check off', 'recent data are most of it'])
 def test_cases_that_keep_the_interval(case: str) -> None:
-    rc = _rc({'estimator.drift_memory_s': 0.0} if case == 'check off' else None)
+    rc = _rc({'estimator.robust.drift.memory_s': 0.0} if case == 'check off' else None)
     rows = np.array([_row(np.random.default_rng(9), rc, rl.RC_EQ_V, 0.3)])
     if case == 'recent data are most of it':
         rows[0, rl.ES_DNW] = 1.01 * RECENT_SHARE_MAX * rows[0, rl.ES_NW]
@@ -108,8 +108,8 @@ def _small_changes(drift_s: float, seeds: range) -> tuple[float, list[np.ndarray
     """
     scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0 + (i % 5), 'sim.duration_s': 50.0,
                                             'payload.changes': f'{20 + 5 * (i % 4)}:{2.0 + (i % 5) + (-1) ** i}',
-                                            'estimator.drift_memory_s': drift_s, 'disturbance.seed': s,
-                                            'estimator.drift_alarm': 0.0})  # the widening alone
+                                            'estimator.robust.drift.memory_s': drift_s, 'disturbance.seed': s,
+                                            'estimator.robust.drift.alarm': 0.0})  # the widening alone
                  for i, s in enumerate(seeds)]
     batch = simulate_batch(scenarios)
     inside, total = 0, 0

@@ -215,7 +215,7 @@ def test_the_drift_seed_is_kept_in_the_candidate_and_fades_after_a_commit() -> N
 
 def _one_kg_changes(alarm: float, seeds: range) -> tuple[int, int]:
     """Runs (of 60 s, ±1 kg at 20-35 s) found after the change, and with final error <= 0.3 kg."""
-    scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0 + (i % 6), 'estimator.drift_alarm': alarm,
+    scenarios = [Scenario().with_overrides({'payload.mass_kg': 2.0 + (i % 6), 'estimator.robust.drift.alarm': alarm,
                                             'payload.changes': f'{20 + 5 * (i % 4)}:{2.0 + (i % 6) + (-1) ** i}',
                                             'disturbance.seed': s}) for i, s in enumerate(seeds)]
     batch = simulate_batch(scenarios)

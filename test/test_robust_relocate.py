@@ -150,7 +150,7 @@ def test_a_change_alarm_s_candidate_starts_from_the_data_since_the_change_time()
 
 def test_the_search_spans_change_relocate_s() -> None:
     for seconds, slots in ((6.0, rl.N_RING), (2.0, 20), (0.0, 0), (50.0, rl.N_RING)):
-        assert _rc({'estimator.change_relocate_s': seconds})[rl.RC_RELOCATE_SLOTS] == slots
+        assert _rc({'estimator.robust.change.relocate_s': seconds})[rl.RC_RELOCATE_SLOTS] == slots
 
 
 def test_no_candidate_is_the_output_before_it_holds_enough_data() -> None:
@@ -180,7 +180,7 @@ def _within_5_s(relocate_s: float, seeds: range) -> int:
         mass = 2.0 + (i % 3) if step > 0 else 8.0 - (i % 3)
         runs.append((20.0 + 5.0 * ((i // 4) % 4), mass, step, s))
     scenarios = [Scenario().with_overrides({'payload.mass_kg': m, 'payload.changes': f'{at}:{m + step}',
-                                            'estimator.change_relocate_s': relocate_s, 'disturbance.seed': s})
+                                            'estimator.robust.change.relocate_s': relocate_s, 'disturbance.seed': s})
                  for at, m, step, s in runs]
     batch = simulate_batch(scenarios)
     ok = 0

@@ -18,7 +18,7 @@ from evarobot_lowlevel.sim.summary import truth_at
 
 
 def _state(fade_s: float) -> tuple[np.ndarray, np.ndarray]:
-    sc = Scenario().with_overrides({'estimator.change_seed_fade_s': fade_s})
+    sc = Scenario().with_overrides({'estimator.robust.change.seed_fade_s': fade_s})
     st = EstimatorState(sc.estimator, sc.estimator_model())
     return st.rc, st.eq_v.copy()
 
@@ -90,8 +90,8 @@ def error_10_s_after(overrides: dict, seeds: range) -> np.ndarray:
 
 def test_a_fading_seed_leaves_no_lasting_bias_after_a_change_in_an_acceleration() -> None:
     seeds = range(7100, 7112)
-    seeded = {'estimator.change_relocate_s': 0.0}  # the candidate starts from the seed, not the change time
-    kept = error_10_s_after({**seeded, 'estimator.change_seed_fade_s': 0.0}, seeds)
+    seeded = {'estimator.robust.change.relocate_s': 0.0}  # the candidate starts from the seed, not the change time
+    kept = error_10_s_after({**seeded, 'estimator.robust.change.seed_fade_s': 0.0}, seeds)
     faded = error_10_s_after(seeded, seeds)  # the default fade, 2 s
     assert np.median(kept) > 0.5  # the bias this removes (0.6-1.3 kg measured)
     assert np.median(faded) <= 0.5 * np.median(kept), (np.median(faded), np.median(kept))

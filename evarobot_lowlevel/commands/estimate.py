@@ -104,7 +104,7 @@ def _many(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.params)  # a bad file or value is one error, not one per bag
     if args.forgetting is not None:
         try:
-            scenario.with_overrides({'estimator.forgetting_factor': args.forgetting})
+            scenario.with_overrides({'estimator.paper.forgetting_factor': args.forgetting})
         except ParameterError as err:
             raise ParameterError(f'--forgetting: {err}') from None
     options = EstimateOptions(args.estimator, args.forgetting, args.params)

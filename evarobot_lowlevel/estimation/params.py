@@ -1,4 +1,9 @@
-"""Parameter set of the estimator."""
+"""Parameter set of the estimator.
+
+The names are grouped: `estimator.paper.*` (the RLS), `estimator.robust.*` (blocks, memory, prior),
+`estimator.robust.change.*` (change test and candidates), `estimator.robust.drift.*` (drift check and drift
+alarm). A field's flat name (`estimator.change_threshold`) is still read, as deprecated (`param(name=...)`).
+"""
 
 from __future__ import annotations
 
@@ -14,58 +19,70 @@ class EstimatorParams(Parameters):
     section = 'estimator'
     mode: str = param('robust', doc='paper = RLS of eq. (20)-(26); robust = instrumental variables',
                       choices=('robust', 'paper'))
-    forgetting_factor: float = param(0.999, 0.5, 1.0, 'paper mode: gamma per sample (Sec. V)')
-    initial_covariance: float = param(1.0, 1e-12, 1e12, 'paper mode: rho_0 in P(0) = rho_0 I')
-    block_s: float = param(0.02, 0.002, 1.0, 'robust mode: equations are summed over blocks this long')
-    memory_s: float = param(120.0, 1.0, 1e6, 'robust mode: forgetting time constant')
-    prior_blocks: float = param(1.0, 0.0, 1e6, 'robust mode: weight of the nominal-robot prior, in blocks')
-    early_prior_blocks: float = param(50.0, 0.0, 1e6, "robust mode: extra weight of the nominal robot's J_eff and "
-                                      'yaw friction at the start, in blocks; fades over early_prior_s')
-    early_prior_s: float = param(10.0, 0.02, 1e6, "robust mode: time constant over which the early prior's extra "
-                                 'weight fades')
-    change_threshold: float = param(10.0, 0.0, 1e6, 'robust mode: chi-square of the score test (held 0.2 s), 0 = off')
-    change_window_s: float = param(3.0, 0.02, 100.0, 'robust mode: window of the change test')
-    change_discount: float = param(0.0, 0.0, 1.0, 'robust mode: weight kept of old data after a change')
-    change_accept: float = param(13.0, 0.0, 1e6, 'robust mode: Wald chi-square(6) over which the candidate '
-                                 '(new payload) is the output')
-    change_accept_s: float = param(0.2, 0.0, 100.0, 'robust mode: the Wald statistic must stay over it this long')
-    change_commit: float = param(60.0, 0.0, 1e6, 'robust mode: Wald statistic that makes the candidate replace '
-                                 'the old estimate at once')
-    change_commit_s: float = param(1.0, 0.0, 100.0, 'robust mode: the candidate also replaces the old estimate '
-                                   'once it has been the output this long')
-    change_seed_s: float = param(1.0, 0.02, 100.0, 'robust mode: a candidate starts from the data of about this '
-                                 'long before its alarm')
-    change_seed_fade_s: float = param(2.0, 0.0, 1000.0, "robust mode: a candidate's seed fades out of its data, and "
-                                      "after a change out of the estimate's, with this time constant; 0 = kept")
-    change_relocate_s: float = param(6.0, 0.0, 100.0, 'robust mode: a change alarm looks this far back for the most '
-                                     'likely change time and starts its candidate from the data since then '
-                                     '(at most 6 s at 20 ms blocks); 0 = from the seed (change_seed_s)')
-    change_candidate_s: float = param(15.0, 0.1, 1000.0, 'robust mode: life of a candidate; replaces the old '
-                                      'estimate then if it is the output')
-    change_carry: bool = param(True, doc='robust mode: a candidate and the estimate after a change keep the '
-                               "old segment's payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); "
-                               'sooner and less overshoot after a change (README); false = from the data alone')
-    change_carry_cd_std_m: float = param(0.02, 0.0, 10.0, "robust mode: with change_carry, also keep the old c_d "
-                                       'with this much drift allowed (m), 0 = not kept')
-    drift_memory_s: float = param(7.0, 0.0, 1e6, 'robust mode: the drift check compares the estimate with the data '
-                                  'of about this long (a change too small for the alarm widens the interval); 0 = off')
-    drift_threshold: float = param(1.2, 0.0, 1e6, "robust mode: Wald statistic of that comparison (one equation's "
-                                   'chi-square(3)) W below which the interval is not widened; share 1 - this/W')
-    drift_alarm: float = param(12.0, 0.0, 1e6, "robust mode: z^2 of c_m, the last 8-9 s against the estimate "
-                               'before them, over which, held drift_alarm_s, a candidate starts from their data '
-                               '(a change too small for the change test); 0 = off')
-    drift_alarm_s: float = param(0.5, 0.0, 100.0, 'robust mode: the drift alarm needs z^2 over drift_alarm this long')
-    drift_accept: float = param(12.0, 0.0, 1e6, "robust mode: a drift alarm's candidate is the output while its "
-                                'z^2 of c_m against the estimate before the window stays over this '
-                                '(held drift_accept_s)')
-    drift_accept_s: float = param(1.0, 0.0, 100.0, "robust mode: a drift alarm's candidate must stay over "
-                                  'drift_accept this long before it is the output (a rough floor\'s brief window '
-                                  'excursions are not changes)')
-    drift_commit_s: float = param(1.0, 0.0, 100.0, "robust mode: a drift alarm's candidate replaces the old estimate "
-                                  'once it has been the output this long')
-    drift_max_std_kg: float = param(0.45, 0.0, 100.0, "robust mode: a drift alarm's candidate is used only while its "
-                                    'payload std is at most this (a window too noisy to resolve a small change); '
-                                    '0 = no limit')
+    forgetting_factor: float = param(0.999, 0.5, 1.0, 'gamma per sample (Sec. V)', name='paper.forgetting_factor')
+    initial_covariance: float = param(1.0, 1e-12, 1e12, 'rho_0 in P(0) = rho_0 I', name='paper.initial_covariance')
+    block_s: float = param(0.02, 0.002, 1.0, 'equations are summed over blocks this long', name='robust.block_s')
+    memory_s: float = param(120.0, 1.0, 1e6, 'forgetting time constant', name='robust.memory_s')
+    prior_blocks: float = param(1.0, 0.0, 1e6, 'weight of the nominal-robot prior, in blocks',
+                                name='robust.prior_blocks')
+    early_prior_blocks: float = param(50.0, 0.0, 1e6, "extra weight of the nominal robot's J_eff and yaw friction "
+                                      'at the start, in blocks; fades over robust.early_prior_s',
+                                      name='robust.early_prior_blocks')
+    early_prior_s: float = param(10.0, 0.02, 1e6, "time constant over which the early prior's extra weight fades",
+                                 name='robust.early_prior_s')
+    change_threshold: float = param(10.0, 0.0, 1e6, 'chi-square of the score test (held 0.2 s), 0 = off',
+                                    name='robust.change.threshold')
+    change_window_s: float = param(3.0, 0.02, 100.0, 'window of the change test', name='robust.change.window_s')
+    change_discount: float = param(0.0, 0.0, 1.0, 'weight kept of old data after a change',
+                                   name='robust.change.discount')
+    change_accept: float = param(13.0, 0.0, 1e6, 'Wald chi-square(6) over which the candidate (new payload) is the '
+                                 'output', name='robust.change.accept')
+    change_accept_s: float = param(0.2, 0.0, 100.0, 'the Wald statistic must stay over it this long',
+                                   name='robust.change.accept_s')
+    change_commit: float = param(60.0, 0.0, 1e6, 'Wald statistic that makes the candidate replace the old estimate '
+                                 'at once', name='robust.change.commit')
+    change_commit_s: float = param(1.0, 0.0, 100.0, 'the candidate also replaces the old estimate once it has been '
+                                   'the output this long', name='robust.change.commit_s')
+    change_seed_s: float = param(1.0, 0.02, 100.0, 'a candidate starts from the data of about this long before its '
+                                 'alarm', name='robust.change.seed_s')
+    change_seed_fade_s: float = param(2.0, 0.0, 1000.0, "a candidate's seed fades out of its data, and after a "
+                                      "change out of the estimate's, with this time constant; 0 = kept",
+                                      name='robust.change.seed_fade_s')
+    change_relocate_s: float = param(6.0, 0.0, 100.0, 'a change alarm looks this far back for the most likely '
+                                     'change time and starts its candidate from the data since then (at most 6 s '
+                                     'at 20 ms blocks); 0 = from the seed (robust.change.seed_s)',
+                                     name='robust.change.relocate_s')
+    change_candidate_s: float = param(15.0, 0.1, 1000.0, 'life of a candidate; replaces the old estimate then if it '
+                                      'is the output', name='robust.change.candidate_s')
+    change_carry: bool = param(True, doc="a candidate and the estimate after a change keep the old segment's "
+                               'payload-independent friction ratios c_v/c_m, c_w/c_t (GMM form); sooner and less '
+                               'overshoot after a change (README); false = from the data alone',
+                               name='robust.change.carry')
+    change_carry_cd_std_m: float = param(0.02, 0.0, 10.0, 'with robust.change.carry, also keep the old c_d with '
+                                         'this much drift allowed (m), 0 = not kept',
+                                         name='robust.change.carry_cd_std_m')
+    drift_memory_s: float = param(7.0, 0.0, 1e6, 'the drift check compares the estimate with the data of about this '
+                                  'long (a change too small for the alarm widens the interval); 0 = off',
+                                  name='robust.drift.memory_s')
+    drift_threshold: float = param(1.2, 0.0, 1e6, "Wald statistic of that comparison (one equation's chi-square(3)) "
+                                   'W below which the interval is not widened; share 1 - this/W',
+                                   name='robust.drift.threshold')
+    drift_alarm: float = param(12.0, 0.0, 1e6, 'z^2 of c_m, the last 8-9 s against the estimate before them, over '
+                               'which, held robust.drift.alarm_s, a candidate starts from their data (a change too '
+                               'small for the change test); 0 = off', name='robust.drift.alarm')
+    drift_alarm_s: float = param(0.5, 0.0, 100.0, 'the drift alarm needs z^2 over robust.drift.alarm this long',
+                                 name='robust.drift.alarm_s')
+    drift_accept: float = param(12.0, 0.0, 1e6, "a drift alarm's candidate is the output while its z^2 of c_m "
+                                'against the estimate before the window stays over this (held '
+                                'robust.drift.accept_s)', name='robust.drift.accept')
+    drift_accept_s: float = param(1.0, 0.0, 100.0, "a drift alarm's candidate must stay over robust.drift.accept "
+                                  "this long before it is the output (a rough floor's brief window excursions are "
+                                  'not changes)', name='robust.drift.accept_s')
+    drift_commit_s: float = param(1.0, 0.0, 100.0, "a drift alarm's candidate replaces the old estimate once it has "
+                                  'been the output this long', name='robust.drift.commit_s')
+    drift_max_std_kg: float = param(0.45, 0.0, 100.0, "a drift alarm's candidate is used only while its payload std "
+                                    'is at most this (a window too noisy to resolve a small change); 0 = no limit',
+                                    name='robust.drift.max_std_kg')
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')

@@ -29,8 +29,8 @@ def sensor_report(encoder: EncoderParams, joint_states: JointStatesParams, estim
                             f'{1e3 * q * wheel_radius_m / 0.1:.0f} ms, the driver speed holds in between')
     rate = measured_rate_hz if measured_rate_hz > 0.0 else 1.0 / max(joint_states.period_s, control_period_s)
     if 1.0 / rate > estimator.block_s * 1.5:
-        warnings.append(f'joint_states at {rate:.3g} Hz is slower than estimator.block_s = {estimator.block_s:g} s: '
-                        f'blocks of {1.0 / rate:.3g} s, change detection slows')
+        warnings.append(f'joint_states at {rate:.3g} Hz is slower than estimator.robust.block_s = '
+                        f'{estimator.block_s:g} s: blocks of {1.0 / rate:.3g} s, change detection slows')
     if rate < LOW_RATE_HZ * 0.95:
         warnings.append(f'joint_states at {rate:.3g} Hz (< {LOW_RATE_HZ:g} Hz): coarse for J_t and d in the turns '
                         '(J_t errors up to about 25 % at 20 Hz)')

@@ -69,11 +69,11 @@ def reestimate(src: Path, options: EstimateOptions, *, copy: bool, bar: Bar = No
             overrides['joint_states.rate_hz'] = rate
             rate_note = f'joint_states.rate_hz = {rate:g} from the bag\'s stamps'
     if options.forgetting is not None:
-        overrides['estimator.forgetting_factor'] = options.forgetting
+        overrides['estimator.paper.forgetting_factor'] = options.forgetting
     try:
         scenario = scenario.with_overrides(overrides)
     except ParameterError as err:
-        if str(err).startswith('estimator.forgetting_factor') and options.forgetting is not None:
+        if str(err).startswith('estimator.paper.forgetting_factor') and options.forgetting is not None:
             raise ParameterError(f'--forgetting: {err}') from None
         raise
     checked = check_bag(bag, require_wheels=True)

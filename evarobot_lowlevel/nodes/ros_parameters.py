@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from evarobot_lowlevel.errors import EvarobotError, ParameterError
 from evarobot_lowlevel.nodes.parameter_table import NodeParam, matches
-from evarobot_lowlevel.parameters import describe_range
+from evarobot_lowlevel.parameters import current_names, describe_range
 from evarobot_lowlevel.sim.params import COMPONENTS, Scenario
 
 
@@ -104,7 +104,8 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
     """Declare every field of the given core sections as a ROS parameter (descriptor, range, doc).
 
     `runtime`: names (or `section.` prefixes) the node applies while running; every other one is declared
-    read-only. None: all may change.
+    read-only. None: all may change. A start value given under a deprecated name (`--ros-args -p`, a parameter
+    file) is the value of the name now (`parameters.current_names`).
     """
     changeable = None if runtime is None else tuple(runtime)
     types: dict[str, type] = {}
@@ -112,6 +113,7 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
     for section in sections:
         cls = COMPONENTS[section]
         defaults = cls()
+        given = start_values(node, cls)
         for field in dataclasses.fields(cls):
             name = cls.qualified(field.name)
             meta = field.metadata
@@ -122,14 +124,25 @@ def declare_sections(node: Node, sections: Iterable[str], runtime: Iterable[str]
             desc = descriptor(meta.get('doc', ''), describe_range(field),
                               low=low if numeric else None, high=high if numeric else None,
                               integer=ftype is int, read_only=fixed)
-            default = ftype(getattr(defaults, field.name))
-            node.declare_parameter(name, default, desc)
+            default = given.get(name, ftype(getattr(defaults, field.name)))
+            node.declare_parameter(name, default, desc, ignore_override=name in given)
             types[name] = ftype
     wrong = [reason for name, kind in types.items()
              if (reason := type_error(name, kind, node.get_parameter(name).value))]
     if wrong:
         raise ParameterError('; '.join(wrong))
     node.add_on_set_parameters_callback(_type_check(types))
+
+
+def start_values(node: Node, cls: type) -> dict[str, Any]:
+    """Start values the node was given under a deprecated name of `cls`, by the name now (noted once).
+
+    They win over a start value of the name now: rclpy merges every file and `-p` into one mapping, and a
+    shipped file with the names now under a user's own one with the old names must not hide the user's.
+    """
+    overrides = node._parameter_overrides  # noqa: SLF001 - rclpy keeps its start values (-p, files) only here
+    old = {name: overrides[name].value for name in cls.deprecated_names() if name in overrides}
+    return current_names(old, [cls], node.get_name()) if old else {}
 
 
 def lock_use_sim_time(node: Node) -> None:

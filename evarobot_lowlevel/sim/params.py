@@ -29,7 +29,7 @@ from evarobot_lowlevel.model.plant_params import (
     PlantRobotParams,
     PlantThermalParams,
 )
-from evarobot_lowlevel.parameters import Parameters, check_known, config_dir, param, read_yaml
+from evarobot_lowlevel.parameters import Parameters, check_known, config_dir, current_names, param, read_yaml
 from evarobot_lowlevel.trajectory import TrajectoryParams
 
 
@@ -82,7 +82,8 @@ class Scenario:
 
     @classmethod
     def from_flat(cls, flat: dict[str, Any]) -> Scenario:
-        """From dotted names (unknown names are an error)."""
+        """From dotted names (unknown names are an error; deprecated ones are read as their names now)."""
+        flat = current_names(flat, list(COMPONENTS.values()), 'parameters')
         check_known(flat, list(COMPONENTS.values()), 'parameters')
         return cls(**{name: kind.from_flat(flat) for name, kind in COMPONENTS.items()})
 
@@ -96,7 +97,7 @@ class Scenario:
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
         """Copy with some dotted parameters changed (validated)."""
         flat = self.to_flat()
-        flat.update(overrides)
+        flat.update(current_names(overrides, list(COMPONENTS.values()), 'parameters'))
         return Scenario.from_flat(flat)
 
     def mismatch(self) -> PlantMismatch:
@@ -135,7 +136,7 @@ def load_scenario(path: str | Path | None = None, overrides: dict[str, Any] | No
     """Scenario from a ROS-style YAML file (defaults if None) plus dotted overrides."""
     flat: dict[str, Any] = {}
     if path is not None:
-        flat = read_yaml(path)
+        flat = current_names(read_yaml(path), list(COMPONENTS.values()), str(path))
         check_known(flat, list(COMPONENTS.values()), str(path))
-    flat.update(overrides or {})
+    flat.update(current_names(overrides or {}, list(COMPONENTS.values()), 'parameters'))
     return Scenario.from_flat(flat)
