@@ -154,3 +154,48 @@ def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
     assert np.array_equal(pieces.cmd_vel, whole.cmd_vel)
     assert np.array_equal(pieces.estimates.payload_kg, whole.estimates.payload_kg)
     assert run.loop[sk.LP_GATE] == whole.excitation_gate[-1]
+
+
+@pytest.mark.timeout(300)
+def test_auto_asks_on_the_estimates_own_std_and_on_the_recent_windows_with_hysteresis() -> None:
+    from evarobot_lowlevel.estimation.robust.layout import BS_CAND
+    from evarobot_lowlevel.sim.feed import EO_SIZE, EO_STD, estimate_physical, excitation_wanted, recent_payload_std
+    from evarobot_lowlevel.trajectory.excitation import XC_RECENT_STD, XC_TARGET_STD
+    sc = Scenario().with_overrides({'sim.duration_s': 40.0, 'trajectory.excitation': 'off',
+                                    'disturbance.std_nm': 0.1, 'payload.mass_kg': 3.0, 'disturbance.seed': 3})
+    run = Stepper(sc, log_steps=False)
+    st, em, xc = run.prep.est, run.prep.em, run.prep.tc[TC_SIZE:].copy()
+    out, work = np.zeros(EO_SIZE), np.zeros(EO_SIZE)
+    widened = 0
+    for s in range(10, 41):
+        run.advance(s * 1000)
+        assert estimate_physical(False, st.paper, st.block, st.eq_v, st.eq_w, st.rc, em, True, out)
+        own, recent = recent_payload_std(st.block, st.eq_v, st.rc, em)
+        assert 0.0 < own <= out[EO_STD] * (1.0 + 1e-12) and 0.0 < recent < 1.0
+        widened += out[EO_STD] > 1.01 * own  # the drift check's widening, which the rule does not read
+        if st.block[BS_CAND] > 0.0:
+            continue
+
+        def wanted(target: float, on: float, off: float, was: bool) -> bool:
+            xc[XC_TARGET_STD], xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1] = target, on, off
+            return excitation_wanted(False, st.paper, st.block, st.eq_v, st.eq_w, st.rc, em, xc, was, work)
+
+        assert wanted(own * 0.99, 0.0, 0.0, False) and not wanted(own * 1.01, 0.0, 0.0, True)
+        assert wanted(own * 1.01, recent * 0.99, 0.0, False) and not wanted(own * 1.01, recent * 1.01, 0.0, False)
+        assert wanted(own * 1.01, recent * 1.01, recent * 0.99, True)  # hysteresis: on while it was
+        assert not wanted(own * 1.01, recent * 1.01, recent * 1.001, True)
+    assert widened >= 1  # the check widened the published interval at least once in these 30 s
+
+
+@pytest.mark.timeout(300)
+def test_auto_stays_off_at_the_default_disturbance_and_on_at_a_high_one() -> None:
+    active_after_10_s = []
+    for std_nm in (0.05, 0.1):
+        sc = Scenario().with_overrides({'sim.duration_s': 60.0, 'trajectory.excitation': 'auto',
+                                        'disturbance.std_nm': std_nm, 'payload.mass_kg': 5.0, 'disturbance.seed': 4})
+        gate = simulate(sc).excitation_gate
+        active_after_10_s.append(float(np.mean(gate[10000:] > 0.5)))
+    low, high = active_after_10_s
+    # The recent window's std: about 0.17 kg at 0.05 N m without excitation (under the 0.25 kg that
+    # switches it on), about 0.34 kg at 0.1 N m (over it), and 0.15 with it on (over the 0.12 kg to stay on).
+    assert low < 0.05 and high > 0.8

@@ -69,5 +69,12 @@ class EstimatorParams(Parameters):
     stamp_filter_s: float = param(1.0, 0.0, 100.0, 'sample times from the joint_states stamps by a clock '
                                   'tracker with this time constant (jittered stamps); 0 = the stamps as they are')
     publish_rate_hz: float = param(50.0, 0.1, 1000.0, 'estimate topics rate (node and bags)')
-    target_payload_std_kg: float = param(0.15, 0.0, 100.0, 'trajectory.excitation auto: the excitation is on while '
-                                         'the payload std is above this (or a change is being confirmed)')
+    target_payload_std_kg: float = param(0.15, 0.0, 100.0, "trajectory.excitation auto: on while the estimate's "
+                                         'own payload std (its interval without the drift check\'s widening) is '
+                                         'above this, or a change is being confirmed')
+    target_recent_std_kg: float = param(0.25, 0.0, 100.0, 'trajectory.excitation auto (robust mode): also on while '
+                                        'the payload std of the last drift_memory_s alone is above this (a change '
+                                        'would be resolved that slowly), staying on down to recent_off_std_kg; '
+                                        '0 = not used')
+    recent_off_std_kg: float = param(0.12, 0.0, 100.0, 'trajectory.excitation auto (robust mode): once on, the '
+                                     'excitation stays on while the recent payload std is above this')

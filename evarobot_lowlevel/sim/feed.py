@@ -21,9 +21,11 @@ from evarobot_lowlevel.estimation.extract import md_of_both
 from evarobot_lowlevel.estimation.model import EstimatorModel
 from evarobot_lowlevel.estimation.paper import PS_COUNT, PS_P, PS_SSE_V, PS_SSE_W, PS_THETA
 from evarobot_lowlevel.estimation.params import EstimatorParams
+from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, recent_estimate
 from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
-from evarobot_lowlevel.estimation.robust.layout import BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_EQ_V, RC_EQ_W
-from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_TARGET_STD
+from evarobot_lowlevel.estimation.robust.layout import (BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_DRIFT_GAMMA, RC_EQ_V,
+                                                        RC_EQ_W)
+from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_RECENT_STD, XC_TARGET_STD
 
 # Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
 # feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
@@ -132,14 +134,53 @@ def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.n
         ff.adapt_values(fa, fac, cs, CS_MEFF, math.nan, math.nan, math.nan, dt)
 
 
+@kernel
+def recent_payload_std(bs: np.ndarray, esv: np.ndarray, rc: np.ndarray, em: np.ndarray) -> tuple[float, float]:
+    """Robust mode: the payload std (kg) of the estimate's own interval and of the last drift_memory_s alone.
+
+    Own: the estimate's covariance without the drift check's widening (the old estimate's: the caller
+    asks while no candidate is open). Recent: the drift check's re-estimate from the recent sums (`drift.recent_estimate`), the
+    information a change would be resolved with; inf where it cannot be solved.
+    """
+    r = em[EM_R]
+    theta, cov = np.empty(3), np.empty(9)
+    work = np.empty(OUTPUT_WORK)
+    own_rc = rc.copy()
+    own_rc[RC_DRIFT_GAMMA] = 0.0  # the drift check off: the interval as the estimate's data make it
+    output_row(False, esv, own_rc, RC_EQ_V, theta, cov, work)
+    c_m = theta[2]
+    if not (c_m > 0.0 and math.isfinite(cov[8])):
+        return math.inf, math.inf
+    own = math.sqrt(max(cov[8], 0.0)) / (r * c_m * c_m)
+    recent, p_recent = np.empty(3), np.empty(9)
+    if rc[RC_DRIFT_GAMMA] <= 0.0 or recent_estimate(esv, rc, RC_EQ_V, theta, cov, work[:DRIFT_ROW_WORK], recent,
+                                                    p_recent) < 0.0:
+        return own, math.inf
+    return own, math.sqrt(max(p_recent[8], 0.0)) / (r * c_m * c_m)
+
+
 @cold_kernel  # at the diagnostics rate only: not inlined into the 1 kHz loop
 def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
-                      rc: np.ndarray, em: np.ndarray, xc: np.ndarray, work: np.ndarray) -> bool:
-    """auto: whether the estimate wants the excitation (no physical estimate, a payload std of 0 (no data
-    yet: paper mode's at the start) or over the target, or a change candidate open); `work`: EO_SIZE scratch."""
+                      rc: np.ndarray, em: np.ndarray, xc: np.ndarray, was: bool, work: np.ndarray) -> bool:
+    """auto: whether the estimate wants the excitation; `was`: the wish before; `work`: EO_SIZE scratch.
+
+    Wanted with no physical estimate, a payload std of 0 (no data yet: paper mode's at the start) or
+    over XC_TARGET_STD, or a change candidate open. In robust mode the std is the estimate's own
+    (`recent_payload_std`: a drift check's brief widening is no lack of information), and with
+    XC_RECENT_STD set it is also wanted while the last drift_memory_s alone give a payload std over
+    XC_RECENT_STD, or over XC_RECENT_STD + 1 while it was wanted before: the data a change would be
+    resolved with are lacking (a high disturbance), not the estimate.
+    """
     ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, True, work)
-    std = work[EO_STD]
-    return not ok or not 0.0 < std <= xc[XC_TARGET_STD] or (not paper and bs[BS_CAND] > 0.0)
+    if paper:
+        return not ok or not 0.0 < work[EO_STD] <= xc[XC_TARGET_STD]
+    if not ok or not work[EO_STD] > 0.0 or bs[BS_CAND] > 0.0:
+        return True
+    own, recent = recent_payload_std(bs, esv, rc, em)
+    if not own <= xc[XC_TARGET_STD]:
+        return True
+    on, off = xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1]
+    return on > 0.0 and (recent > on or (was and recent > off))
 
 
 @kernel
@@ -155,7 +196,7 @@ def excitation_gate(k: int, gate: float, want: bool, xc: np.ndarray, paper: bool
     if xc[XC_MODE] == 1.0:
         return 1.0, True
     if k % int(em[EM_DIAG_EVERY]) == 0:
-        want = excitation_wanted(paper, ps, bs, esv, esw, rc, em, xc, work)
+        want = excitation_wanted(paper, ps, bs, esv, esw, rc, em, xc, want, work)
     if want:
         return 1.0, True
     if gate <= 0.0:

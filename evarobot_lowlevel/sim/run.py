@@ -70,8 +70,9 @@ def prepare(scenario: Scenario) -> Prepared:
     steps = int(round(scenario.sim.duration_s / period))
     plant = scenario.plant()
     traj, check = scaled_trajectory(scenario)
-    tc = np.concatenate([traj.tc, excitation_constants(scenario.trajectory, scenario.limits,
-                                                       scenario.estimator.target_payload_std_kg, period)])
+    est = scenario.estimator
+    tc = np.concatenate([traj.tc, excitation_constants(scenario.trajectory, scenario.limits, est.target_payload_std_kg,
+                                                       period, (est.target_recent_std_kg, est.recent_off_std_kg))])
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
     pc, change_steps, truth = payload_schedule(scenario, steps)

@@ -5,9 +5,9 @@ runs in pieces stay reproducible. Each channel (v, w) has `excitation_components
 frequencies are consecutive multiples of one base frequency over the band, v taking the even and w the
 odd ones, so the two channels share no frequency. Each channel is scaled so that its peak over one
 period is its amplitude, and clipped to it. A gate in [0, 1] (sim/feed.py `excitation_gate`) scales
-it: 0 with `off` (nothing changes), 1 with `always`, and in `auto` 1 while the estimate needs it, then
-fading out with `excitation_fade_s`. Where the reference is near a velocity limit the sum is cut at
-`limit_margin` of the limit (never the reference itself).
+it: 0 with `off` (nothing changes), 1 with `always`, and in `auto` 1 while the estimate needs it
+(sim/feed.py `excitation_wanted`), then fading out with `excitation_fade_s`. Where the reference is
+near a velocity limit the sum is cut at `limit_margin` of the limit (never the reference itself).
 """
 
 from __future__ import annotations
@@ -39,6 +39,8 @@ CONSTANTS = Layout('XC_', (
     ('XC_W_OMEGA', XC_MAX_COMPONENTS, 'w channel: angular frequencies (rad/s)'),
     ('XC_W_PHASE', XC_MAX_COMPONENTS, 'w channel: phases (rad)'),
     ('XC_W_AMP', XC_MAX_COMPONENTS, 'w channel: amplitudes (rad/s)'),
+    ('XC_RECENT_STD', 2, "auto: the recent window's payload std (kg) over which it switches on, and under which "
+     'it may switch off (0: not used)'),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -55,7 +57,8 @@ XC_V_AMP = 26  # 8 slots: v channel: amplitudes (m/s)
 XC_W_OMEGA = 34  # 8 slots: w channel: angular frequencies (rad/s)
 XC_W_PHASE = 42  # 8 slots: w channel: phases (rad)
 XC_W_AMP = 50  # 8 slots: w channel: amplitudes (rad/s)
-XC_SIZE = 58
+XC_RECENT_STD = 58  # 2 slots: auto: the recent window's payload std (kg) over which it switches on, and under which it may switch off (0: not used)
+XC_SIZE = 60
 # --- end of generated ---
 
 
@@ -85,13 +88,15 @@ def _channel(freqs_hz: NDArray[np.float64], amplitude: float) -> tuple[NDArray[n
     return omega, phase, np.full(len(freqs_hz), amplitude / peak if peak > 0.0 else 0.0)
 
 
-def excitation_constants(params, limits, target_payload_std_kg: float, control_period_s: float) -> NDArray[np.float64]:
-    """The XC_ vector of `params` (TrajectoryParams), the command limits (LimitParams) and the auto threshold."""
+def excitation_constants(params, limits, target_payload_std_kg: float, control_period_s: float,
+                         recent_std_kg: tuple[float, float] = (0.0, 0.0)) -> NDArray[np.float64]:
+    """The XC_ vector of `params` (TrajectoryParams), the command limits (LimitParams) and the auto thresholds."""
     xc = np.zeros(CONSTANTS.size)
     xc[XC_MODE] = float(EXCITATION_MODES.index(params.excitation))
     n = params.excitation_components
     xc[XC_N] = float(n)
     xc[XC_TARGET_STD] = target_payload_std_kg
+    xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1] = recent_std_kg
     xc[XC_DECAY] = math.exp(-control_period_s / params.excitation_fade_s)
     margin = params.limit_margin
     for at, on, low, high in ((XC_V_LIM, limits.linear_has_velocity_limits, limits.linear_min_velocity_mps,
