@@ -81,10 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--change-kg', type=float, default=0.0, metavar='KG',
                         help='a payload change of +-KG kg at --change-at (0: none)')
     parser.add_argument('--change-at', type=float, default=30.0, metavar='S', help='time of the change')
+    parser.add_argument('--from', dest='from_s', type=float, default=FROM_S, metavar='S',
+                        help='without --change-kg: within counts from this time')
     parser.add_argument('--after', type=float, default=5.0, metavar='S',
                         help='with --change-kg: within counts from this long after the change')
     args = parser.parse_args(argv)
-    from_s = args.change_at + args.after if args.change_kg else FROM_S
+    from_s = args.change_at + args.after if args.change_kg else args.from_s
     common = Scenario().with_overrides(dict(item.split('=', 1) for item in args.set))
     t0 = time.perf_counter()
     rows = []
@@ -117,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.change_kg:
         sets += f' --change-kg {args.change_kg:g} --change-at {args.change_at:g}'
         sets += f' --after {args.after:g}' if args.after != 5.0 else ''
+    elif args.from_s != FROM_S:
+        sets += f' --from {args.from_s:g}'
     print(f'`python bench/bench_excitation.py --seeds {args.seeds} --first-seed {args.first_seed}{sets}` '
           f'(within from {from_s:g} s; seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, payload 0-10 kg, 60 s eight, robust)\n')
     print(f'| disturbance | excitation | runs | within +-0.5 kg from {from_s:g} s (% of runs) | tracking RMS (mm) | '

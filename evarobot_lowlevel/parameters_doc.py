@@ -41,7 +41,7 @@ GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ('robust mode: change test and candidates', ('change_',)),
         ('robust mode: drift check and drift alarm', ('drift_',)),
         ('input and output', ('stamp_filter_s', 'publish_rate_hz')),
-        ('excitation on demand (trajectory.excitation auto)', ('target_payload_std_kg',)),
+        ('excitation on demand (trajectory.excitation auto)', ('target_',)),
     ),
     'trajectory': (
         ('reference shape', ('kind', 'x0_m', 'y0_m', 'amplitude_m', 'period_s', 'radius_m', 'speed_mps',

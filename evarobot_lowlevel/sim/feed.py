@@ -25,7 +25,8 @@ from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, recent_est
 from evarobot_lowlevel.estimation.robust.estimator import OUTPUT_WORK, output_row
 from evarobot_lowlevel.estimation.robust.layout import (BS_CAND, BS_CHANGES, BS_USE, ES_SZP, RC_DRIFT_GAMMA, RC_EQ_V,
                                                         RC_EQ_W)
-from evarobot_lowlevel.trajectory.excitation import XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_RECENT_STD, XC_TARGET_STD
+from evarobot_lowlevel.trajectory.excitation import (XC_CAND_BLOCKS, XC_DECAY, XC_GATE_FLOOR, XC_MODE, XC_RECENT_STD,
+                                                     XC_TARGET_STD)
 
 # Model vector: geometry, reflected rotor, bare robot mass, period, paper-mode gamma and rho_0; then the
 # feed: adaptive on/off, steps between estimates (publish rate) and between diagnostics (1 Hz).
@@ -165,7 +166,8 @@ def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     """auto: whether the estimate wants the excitation; `was`: the wish before; `work`: EO_SIZE scratch.
 
     Wanted with no physical estimate, a payload std of 0 (no data yet: paper mode's at the start) or
-    over XC_TARGET_STD, or a change candidate open. In robust mode the std is the estimate's own
+    over XC_TARGET_STD, or a change candidate open (robust mode: in its first XC_CAND_BLOCKS blocks, a
+    true change's is accepted within a few seconds). In robust mode the std is the estimate's own
     (`recent_payload_std`: a drift check's brief widening is no lack of information), and with
     XC_RECENT_STD set it is also wanted while the last drift_memory_s alone give a payload std over
     XC_RECENT_STD, or over XC_RECENT_STD + 1 while it was wanted before: the data a change would be
@@ -174,7 +176,8 @@ def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, True, work)
     if paper:
         return not ok or not 0.0 < work[EO_STD] <= xc[XC_TARGET_STD]
-    if not ok or not work[EO_STD] > 0.0 or bs[BS_CAND] > 0.0:
+    cand_blocks = xc[XC_CAND_BLOCKS]
+    if not ok or not work[EO_STD] > 0.0 or (bs[BS_CAND] > 0.0 and (cand_blocks <= 0.0 or bs[BS_CAND] <= cand_blocks)):
         return True
     own, recent = recent_payload_std(bs, esv, rc, em)
     if not own <= xc[XC_TARGET_STD]:

@@ -71,8 +71,9 @@ def prepare(scenario: Scenario) -> Prepared:
     plant = scenario.plant()
     traj, check = scaled_trajectory(scenario)
     est = scenario.estimator
-    tc = np.concatenate([traj.tc, excitation_constants(scenario.trajectory, scenario.limits, est.target_payload_std_kg,
-                                                       period, (est.target_recent_std_kg, est.recent_off_std_kg))])
+    tc = np.concatenate([traj.tc, excitation_constants(
+        scenario.trajectory, scenario.limits, est.target_payload_std_kg, period,
+        (est.target_recent_std_kg, est.target_recent_off_std_kg), round(est.target_candidate_s / est.block_s))])
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
     pc, change_steps, truth = payload_schedule(scenario, steps)

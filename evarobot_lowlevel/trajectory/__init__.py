@@ -42,12 +42,13 @@ class TrajectoryParams(Parameters):
     voltage_margin: float = param(0.8, 0.05, 1.0, 'share of the supply voltage the reference may need; the '
                                   'rest is left for the PI')
     excitation: str = param('off', doc='a small multisine added to v_ref and w_ref for the estimator '
-                            '(trajectory/excitation.py): off; always; auto = while the payload std is above '
-                            'estimator.target_payload_std_kg or a change is being confirmed, fading out after',
+                            '(trajectory/excitation.py): off; always; auto = while the estimate\'s own payload std is above '
+                            'estimator.target_payload_std_kg, a change is being confirmed or the recent data lack '
+                            'information (estimator.target_recent_std_kg), fading out after',
                             choices=EXCITATION_MODES)
     excitation_type: str = param('multisine', doc='excitation signal: sines at fixed frequencies, Schroeder '
                                  'phases', choices=('multisine',))
-    excitation_v_mps: float = param(0.03, 0.0, 1.0, 'excitation: peak added to v_ref')
+    excitation_v_mps: float = param(0.05, 0.0, 1.0, 'excitation: peak added to v_ref')
     excitation_w_radps: float = param(0.0, 0.0, 3.0, 'excitation: peak added to w_ref (0: v only; a heading turned by w stays when the gate closes)')
     excitation_band_low_hz: float = param(2.0, 0.01, 100.0, 'excitation: lowest frequency (the band the wheel '
                                           'loop follows)')

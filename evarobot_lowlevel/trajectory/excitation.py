@@ -41,6 +41,7 @@ CONSTANTS = Layout('XC_', (
     ('XC_W_AMP', XC_MAX_COMPONENTS, 'w channel: amplitudes (rad/s)'),
     ('XC_RECENT_STD', 2, "auto: the recent window's payload std (kg) over which it switches on, and under which "
      'it may switch off (0: not used)'),
+    ('XC_CAND_BLOCKS', 1, "auto: blocks of a change candidate's life during which it asks for it (0: all)"),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -58,7 +59,8 @@ XC_W_OMEGA = 34  # 8 slots: w channel: angular frequencies (rad/s)
 XC_W_PHASE = 42  # 8 slots: w channel: phases (rad)
 XC_W_AMP = 50  # 8 slots: w channel: amplitudes (rad/s)
 XC_RECENT_STD = 58  # 2 slots: auto: the recent window's payload std (kg) over which it switches on, and under which it may switch off (0: not used)
-XC_SIZE = 60
+XC_CAND_BLOCKS = 60  # 1 slot: auto: blocks of a change candidate's life during which it asks for it (0: all)
+XC_SIZE = 61
 # --- end of generated ---
 
 
@@ -89,7 +91,8 @@ def _channel(freqs_hz: NDArray[np.float64], amplitude: float) -> tuple[NDArray[n
 
 
 def excitation_constants(params, limits, target_payload_std_kg: float, control_period_s: float,
-                         recent_std_kg: tuple[float, float] = (0.0, 0.0)) -> NDArray[np.float64]:
+                         recent_std_kg: tuple[float, float] = (0.0, 0.0), candidate_blocks: float = 0.0
+                         ) -> NDArray[np.float64]:
     """The XC_ vector of `params` (TrajectoryParams), the command limits (LimitParams) and the auto thresholds."""
     xc = np.zeros(CONSTANTS.size)
     xc[XC_MODE] = float(EXCITATION_MODES.index(params.excitation))
@@ -97,6 +100,7 @@ def excitation_constants(params, limits, target_payload_std_kg: float, control_p
     xc[XC_N] = float(n)
     xc[XC_TARGET_STD] = target_payload_std_kg
     xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1] = recent_std_kg
+    xc[XC_CAND_BLOCKS] = candidate_blocks
     xc[XC_DECAY] = math.exp(-control_period_s / params.excitation_fade_s)
     margin = params.limit_margin
     for at, on, low, high in ((XC_V_LIM, limits.linear_has_velocity_limits, limits.linear_min_velocity_mps,
