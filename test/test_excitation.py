@@ -75,7 +75,7 @@ def test_the_multisine_is_in_its_band_at_its_peak() -> None:
                                             'trajectory.excitation_w_radps': 0.1})).tc[TC_SIZE:]
     period = 1.0 / (f_w[1] - f_w[0]) * 2.0  # the channels' common period
     ex = np.array([multisine(t, xc) for t in np.linspace(0.0, period, 20001)])
-    assert np.max(np.abs(ex[:, 0])) == pytest.approx(0.03, rel=1e-3)
+    assert np.max(np.abs(ex[:, 0])) == pytest.approx(params.excitation_v_mps, rel=1e-3)
     assert np.max(np.abs(ex[:, 1])) == pytest.approx(0.1, rel=1e-3)
     assert abs(np.mean(ex[:, 0])) < 1e-6 and abs(np.mean(ex[:, 1])) < 1e-6  # zero mean: no drift along the path
     with pytest.raises(ParameterError, match='excitation_band_low_hz'):
@@ -92,7 +92,8 @@ def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
     assert np.max(np.abs(v_only.cmd_vel[:, 1] - reference_velocities(sc, v_only.time_s)[:, 1])) <= 1e-12
     assert np.array_equal(v_only.cmd_vel[:, 0], log.cmd_vel[:, 0])  # the v channel does not depend on w
     assert np.all(log.excitation_gate == 1.0)
-    assert 0.95 * 0.03 < np.max(np.abs(extra[:, 0])) <= 0.03 + 1e-12
+    peak_v = sc.trajectory.excitation_v_mps
+    assert 0.95 * peak_v < np.max(np.abs(extra[:, 0])) <= peak_v + 1e-12
     assert 0.95 * 0.1 < np.max(np.abs(extra[:, 1])) <= 0.1 + 1e-12
     off = simulate(sc.with_overrides({'trajectory.excitation': 'off'}))
     assert not np.array_equal(log.estimates.payload_kg, off.estimates.payload_kg)
@@ -103,7 +104,7 @@ def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
     # below the reference.
     line = sc.with_overrides({'trajectory.kind': 'line', 'trajectory.speed_mps': 1.89, 'payload.changes': ''})
     v = simulate(line).cmd_vel[:, 0]
-    assert np.max(v) == pytest.approx(1.9, abs=1e-12) and np.min(v) == pytest.approx(1.86, abs=2e-3)
+    assert np.max(v) == pytest.approx(1.9, abs=1e-12) and np.min(v) == pytest.approx(1.89 - peak_v, abs=2e-3)
 
 
 @pytest.mark.timeout(300)

@@ -96,11 +96,16 @@ def paper_theta0(model: EstimatorModel) -> NDArray[np.float64]:
     return theta
 
 
+def robust_block_s(params: EstimatorParams, model: EstimatorModel) -> float:
+    """Length of the robust estimator's blocks (s): `block_s` rounded to whole sample periods."""
+    return max(1, round(params.block_s / model.period_s)) * model.period_s
+
+
 def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[np.float64]:
     """Configuration vector of the robust kernel: block size, forgetting, change test and prior."""
     h, r, sep = model.period_s, model.wheel_radius_m, model.wheel_separation_m
     blocks = max(1, round(params.block_s / h))
-    block_s = blocks * h
+    block_s = robust_block_s(params, model)
     rc = np.zeros(RC_SIZE)
     rc[RC_B] = blocks
     rc[RC_H] = h
