@@ -54,7 +54,8 @@ def one_run(sc: Scenario, from_s: float = FROM_S) -> dict[str, float]:
     mask = (est.time_s >= from_s - 1e-9) & (ticks == np.round(ticks))
     err = np.abs(est.payload_kg[mask] - truth_at(log.true_inertia, est.time_s[mask]))
     h = sc.sim.control_period_s
-    return {'within': float(np.all(err <= WITHIN_KG)), 'changes': float(est.changes[-1]), 'rms_m': float(np.sqrt(run.summary[sk.S_SUMSQ] / (run.steps + 1))),
+    return {'within': float(np.all(err <= WITHIN_KG)), 'changes': float(est.changes[-1]),
+            'rms_m': float(np.sqrt(run.summary[sk.S_SUMSQ] / (run.steps + 1))),
             'active_s': float(run.summary[sk.S_EXC_STEPS] * h),
             'active_after_s': float((run.summary[sk.S_EXC_STEPS] - active_before) * h)}
 

@@ -139,9 +139,10 @@ def feed_adaptive(k: int, paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.n
 def recent_payload_std(bs: np.ndarray, esv: np.ndarray, rc: np.ndarray, em: np.ndarray) -> tuple[float, float]:
     """Robust mode: the payload std (kg) of the estimate's own interval and of the last drift_memory_s alone.
 
-    Own: the estimate's covariance without the drift check's widening (the old estimate's: the caller
-    asks while no candidate is open). Recent: the drift check's re-estimate from the recent sums (`drift.recent_estimate`), the
-    information a change would be resolved with; inf where it cannot be solved.
+    Own: the estimate's covariance without the drift check's widening (the old estimate's, also while a
+    candidate is open). Recent: the drift check's re-estimate from the recent sums
+    (`drift.recent_estimate`), the information a change would be resolved with; inf where it cannot be
+    solved.
     """
     r = em[EM_R]
     theta, cov = np.empty(3), np.empty(9)
@@ -177,7 +178,8 @@ def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarr
     if paper:
         return not ok or not 0.0 < work[EO_STD] <= xc[XC_TARGET_STD]
     cand_blocks = xc[XC_CAND_BLOCKS]
-    if not ok or not work[EO_STD] > 0.0 or (bs[BS_CAND] > 0.0 and (cand_blocks <= 0.0 or bs[BS_CAND] <= cand_blocks)):
+    young_candidate = bs[BS_CAND] > 0.0 and (cand_blocks <= 0.0 or bs[BS_CAND] <= cand_blocks)
+    if not ok or not work[EO_STD] > 0.0 or young_candidate:
         return True
     own, recent = recent_payload_std(bs, esv, rc, em)
     if not own <= xc[XC_TARGET_STD]:
