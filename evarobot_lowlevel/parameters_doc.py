@@ -42,7 +42,7 @@ GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ('robust mode: change test and candidates', ('robust.change.',)),
         ('robust mode: drift check and drift alarm', ('robust.drift.',)),
         ('input and output', ('stamp_filter_s', 'publish_rate_hz')),
-        ('excitation on demand (trajectory.excitation auto)', ('target_payload_std_kg',)),
+        ('excitation on demand (trajectory.excitation auto)', ('target_',)),
     ),
     'trajectory': (
         ('reference shape', ('kind', 'x0_m', 'y0_m', 'amplitude_m', 'period_s', 'radius_m', 'speed_mps',

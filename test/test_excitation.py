@@ -75,7 +75,7 @@ def test_the_multisine_is_in_its_band_at_its_peak() -> None:
                                             'trajectory.excitation_w_radps': 0.1})).tc[TC_SIZE:]
     period = 1.0 / (f_w[1] - f_w[0]) * 2.0  # the channels' common period
     ex = np.array([multisine(t, xc) for t in np.linspace(0.0, period, 20001)])
-    assert np.max(np.abs(ex[:, 0])) == pytest.approx(0.03, rel=1e-3)
+    assert np.max(np.abs(ex[:, 0])) == pytest.approx(params.excitation_v_mps, rel=1e-3)
     assert np.max(np.abs(ex[:, 1])) == pytest.approx(0.1, rel=1e-3)
     assert abs(np.mean(ex[:, 0])) < 1e-6 and abs(np.mean(ex[:, 1])) < 1e-6  # zero mean: no drift along the path
     with pytest.raises(ParameterError, match='excitation_band_low_hz'):
@@ -92,7 +92,8 @@ def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
     assert np.max(np.abs(v_only.cmd_vel[:, 1] - reference_velocities(sc, v_only.time_s)[:, 1])) <= 1e-12
     assert np.array_equal(v_only.cmd_vel[:, 0], log.cmd_vel[:, 0])  # the v channel does not depend on w
     assert np.all(log.excitation_gate == 1.0)
-    assert 0.95 * 0.03 < np.max(np.abs(extra[:, 0])) <= 0.03 + 1e-12
+    peak_v = sc.trajectory.excitation_v_mps
+    assert 0.95 * peak_v < np.max(np.abs(extra[:, 0])) <= peak_v + 1e-12
     assert 0.95 * 0.1 < np.max(np.abs(extra[:, 1])) <= 0.1 + 1e-12
     off = simulate(sc.with_overrides({'trajectory.excitation': 'off'}))
     assert not np.array_equal(log.estimates.payload_kg, off.estimates.payload_kg)
@@ -103,7 +104,7 @@ def test_always_adds_the_stated_amplitude_within_the_limits() -> None:
     # below the reference.
     line = sc.with_overrides({'trajectory.kind': 'line', 'trajectory.speed_mps': 1.89, 'payload.changes': ''})
     v = simulate(line).cmd_vel[:, 0]
-    assert np.max(v) == pytest.approx(1.9, abs=1e-12) and np.min(v) == pytest.approx(1.86, abs=2e-3)
+    assert np.max(v) == pytest.approx(1.9, abs=1e-12) and np.min(v) == pytest.approx(1.89 - peak_v, abs=2e-3)
 
 
 @pytest.mark.timeout(300)
@@ -154,3 +155,54 @@ def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
     assert np.array_equal(pieces.cmd_vel, whole.cmd_vel)
     assert np.array_equal(pieces.estimates.payload_kg, whole.estimates.payload_kg)
     assert run.loop[sk.LP_GATE] == whole.excitation_gate[-1]
+
+
+@pytest.mark.timeout(300)
+def test_auto_asks_on_the_estimates_own_std_the_recent_windows_with_hysteresis_and_a_young_candidate() -> None:
+    from evarobot_lowlevel.estimation.robust.layout import BS_CAND
+    from evarobot_lowlevel.sim.feed import EO_SIZE, EO_STD, estimate_physical, excitation_wanted, recent_payload_std
+    from evarobot_lowlevel.trajectory.excitation import XC_CAND_BLOCKS, XC_RECENT_STD, XC_TARGET_STD
+    sc = Scenario().with_overrides({'sim.duration_s': 40.0, 'trajectory.excitation': 'off', 'disturbance.seed': 3,
+                                    'disturbance.std_nm': 0.1, 'payload.mass_kg': 3.0, 'payload.changes': '25:6'})
+    run = Stepper(sc, log_steps=False)
+    st, em, xc = run.prep.est, run.prep.em, run.prep.tc[TC_SIZE:].copy()
+    out, work = np.zeros(EO_SIZE), np.zeros(EO_SIZE)
+
+    def wanted(target: float, on: float, off: float, was: bool, cand_blocks: float = 0.0) -> bool:
+        xc[XC_TARGET_STD], xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1] = target, on, off
+        xc[XC_CAND_BLOCKS] = cand_blocks
+        return excitation_wanted(False, st.paper, st.block, st.eq_v, st.eq_w, st.rc, em, xc, was, work)
+
+    widened = candidates = 0
+    for s in range(10, 41):
+        run.advance(s * 1000)
+        assert estimate_physical(False, st.paper, st.block, st.eq_v, st.eq_w, st.rc, em, True, out)
+        own, recent = recent_payload_std(st.block, st.eq_v, st.rc, em)
+        assert 0.0 < own < 1.0 and 0.0 < recent < 1.0
+        age = st.block[BS_CAND]
+        if age > 0.0:  # a young candidate asks, an old one not (the stds' thresholds out of reach)
+            candidates += 1
+            assert wanted(1e3, 0.0, 0.0, False) and wanted(1e3, 0.0, 0.0, False, age)
+            assert not wanted(1e3, 0.0, 0.0, False, age - 1.0)
+            continue
+        assert own <= out[EO_STD] * (1.0 + 1e-12)  # the published interval: own, or wider by the drift check
+        widened += out[EO_STD] > 1.01 * own
+        assert wanted(own * 0.99, 0.0, 0.0, False) and not wanted(own * 1.01, 0.0, 0.0, True)
+        assert wanted(own * 1.01, recent * 0.99, 0.0, False) and not wanted(own * 1.01, recent * 1.01, 0.0, False)
+        assert wanted(own * 1.01, recent * 1.01, recent * 0.99, True)  # hysteresis: on while it was
+        assert not wanted(own * 1.01, recent * 1.01, recent * 1.001, True)
+    assert widened >= 1 and candidates >= 1  # the drift check widened the interval; the change opened a candidate
+
+
+@pytest.mark.timeout(300)
+def test_auto_stays_off_at_the_default_disturbance_and_on_at_a_high_one() -> None:
+    active_after_10_s = []
+    for std_nm in (0.05, 0.1):
+        sc = Scenario().with_overrides({'sim.duration_s': 60.0, 'trajectory.excitation': 'auto',
+                                        'disturbance.std_nm': std_nm, 'payload.mass_kg': 5.0, 'disturbance.seed': 4})
+        gate = simulate(sc).excitation_gate
+        active_after_10_s.append(float(np.mean(gate[10000:] > 0.5)))
+    low, high = active_after_10_s
+    # The recent window's std: about 0.17 kg at 0.05 N m without excitation (under the 0.25 kg that
+    # switches it on), about 0.34 kg at 0.1 N m (over it), and 0.15 with it on (over the 0.12 kg to stay on).
+    assert low < 0.05 and high > 0.8

@@ -65,7 +65,7 @@ def test_always_is_one_and_applies_the_core_excitation() -> None:
 
 
 @pytest.mark.timeout(60)
-def test_the_estimators_wish_is_the_offline_rule() -> None:
+def test_the_published_estimate_rule() -> None:
     from evarobot_lowlevel.estimation.estimator import Estimator
     from evarobot_lowlevel.nodes.excitation import wants_excitation
     from evarobot_lowlevel.sim.params import Scenario
@@ -92,7 +92,8 @@ def paper_estimator(sse: float):
 
 
 def loop_wish(sc, est, target_kg: float) -> bool:
-    """The closed loop's wish (sim/feed.py `excitation_wanted`, compiled) on the estimator's state."""
+    """The closed loop's wish (sim/feed.py `excitation_wanted`, compiled) on the estimator's state, not
+    wanted before, with the scenario's thresholds but the payload std target `target_kg`."""
     import numpy as np
 
     from evarobot_lowlevel.sim.feed import EO_SIZE, estimate_model, excitation_wanted
@@ -101,11 +102,12 @@ def loop_wish(sc, est, target_kg: float) -> bool:
     s = est.state
     em = estimate_model(sc.estimator, sc.estimator_model(), adaptive=False)
     xc = excitation_constants(sc.trajectory, sc.limits, target_kg, sc.sim.control_period_s)
-    return bool(excitation_wanted(True, s.paper, s.block, s.eq_v, s.eq_w, s.rc, em, xc, np.empty(EO_SIZE)))
+    return bool(excitation_wanted(True, s.paper, s.block, s.eq_v, s.eq_w, s.rc, em, xc, False, np.empty(EO_SIZE)))
 
 
 @pytest.mark.timeout(120)
-def test_node_and_loop_wish_agree_also_on_a_held_estimate() -> None:
+def test_published_estimate_rule_is_the_loops_in_paper_mode_also_on_a_held_estimate() -> None:
+    """Paper mode's rule needs only the published estimate: what the bags' wants_excitation applies."""
     from evarobot_lowlevel.estimation.paper import PS_THETA
     from evarobot_lowlevel.nodes.excitation import wants_excitation
 
@@ -126,17 +128,37 @@ def test_node_and_loop_wish_agree_also_on_a_held_estimate() -> None:
         assert [wants_excitation(held, t) for t in targets] == [loop_wish(sc, est, t) for t in targets] == [True] * 5
 
 
-@pytest.mark.timeout(120)
-def test_the_rule_compiled_is_the_rule_in_python() -> None:
-    import itertools
+@pytest.mark.timeout(180)
+def test_the_live_wish_is_the_loops_kernel_with_its_hysteresis() -> None:
+    """EstimatorWish (the estimator node's) on a robust estimator's state equals the loop's kernel called
+    with the wish before; fresh, it wants excitation (no data); settled at a low disturbance it does not."""
+    import numpy as np
 
-    from evarobot_lowlevel.estimation.wish import excitation_wish
-    from evarobot_lowlevel.sim.feed import _excitation_wish
+    from evarobot_lowlevel.estimation.estimator import Estimator
+    from evarobot_lowlevel.estimation.wish import EstimatorWish
+    from evarobot_lowlevel.sim.feed import EO_SIZE, excitation_wanted
+    from evarobot_lowlevel.sim.params import Scenario
 
-    stds = (math.nan, -1.0, 0.0, 1e-300, 0.1, 0.15, 0.2, math.inf)
-    grid = list(itertools.product((True, False), stds, (0.0, 0.15, math.inf), (True, False)))
-    assert [excitation_wish(*row) for row in grid] == [bool(_excitation_wish(*row)) for row in grid]
-    assert excitation_wish(True, 0.15, 0.15, False) is False and excitation_wish(False, 0.1, 0.15, False) is True
+    sc = Scenario().with_overrides({'trajectory.excitation': 'auto'})
+    est = Estimator(sc.estimator, sc.estimator_model())
+    wish = EstimatorWish(sc)
+    assert wish(est.state)  # no data yet
+    rng = np.random.default_rng(3)
+    was, seen = True, []
+    for k in range(1, 20001):  # 20 s of a wheel pair spun up and down, torques from a noisy model
+        t = k * 1e-3
+        w = 5.0 * math.sin(0.7 * t) + 2.0 * math.sin(2.3 * t)
+        a = 5.0 * 0.7 * math.cos(0.7 * t) + 2.0 * 2.3 * math.cos(2.3 * t)
+        tau = 0.35 * a + 0.02 * w + rng.normal(0.0, 0.002)
+        est.update(w, w, tau, tau, 0.1 * w, 0.0, stamp_ns=k * 1_000_000)
+        if k % 1000 == 0:
+            s = est.state
+            expected = bool(excitation_wanted(False, s.paper, s.block, s.eq_v, s.eq_w, s.rc, wish.em, wish.xc, was,
+                                              np.empty(EO_SIZE)))
+            was = wish(s)
+            assert was == expected, k
+            seen.append(was)
+    assert seen[0] and not all(seen), seen
 
 
 @pytest.mark.timeout(120)

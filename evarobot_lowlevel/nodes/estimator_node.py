@@ -10,8 +10,8 @@ and the motor model). Publishes
 estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/prediction_error (e_v in
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate, the warnings of estimation.sensors and whether the
-estimate wants the excitation (`wants_excitation`, estimation/wish.py; the trajectory node's gate in
-trajectory.excitation auto). Service
+estimate wants the excitation (`wants_excitation`: the offline loop's rule on this estimator's state,
+estimation/wish.py `EstimatorWish`; the trajectory node's gate in trajectory.excitation auto). Service
 estimator/reset.
 
 The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
@@ -38,6 +38,7 @@ from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
+from evarobot_lowlevel.estimation.wish import EstimatorWish
 from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.model_check.live import LiveCheck
 from evarobot_lowlevel.model_check.signals import model_armature, torque_per_a
@@ -45,7 +46,7 @@ from evarobot_lowlevel.nodes import messages, process, ros_parameters, wire
 from evarobot_lowlevel.nodes.qos import SLOW_QOS
 from evarobot_lowlevel.nodes.guard import JointStatesGuard
 from evarobot_lowlevel.nodes.controller_node import CmdVelBuffer, cmd_vel_subscription
-from evarobot_lowlevel.nodes.excitation import WANTS_KEY, wants_excitation
+from evarobot_lowlevel.nodes.excitation import WANTS_KEY
 from evarobot_lowlevel.nodes.free_time import FreeTime
 from evarobot_lowlevel.nodes.input_loss import BEHIND_QOS, InputSilence, LostInput
 from evarobot_lowlevel.nodes.parameter_table import ESTIMATOR, NODES
@@ -114,6 +115,9 @@ class EstimatorNode(Node):
         self.estimator = Estimator(sc.estimator, sc.estimator_model())
         self.model_check = LiveCheck(model_armature(sc), torque_per_a(sc))  # the armature against the model
         warm_estimator(sc)  # load the compiled kernels now
+        self.wish = EstimatorWish(sc)  # the closed loop's excitation wish on this estimator's state
+        self.wish(self.estimator.state)  # its kernel loaded now too (the fresh state: no wish kept)
+        self.wish.wanted = False
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
         self.js_period_ns = 1e9 * sc.joint_states_period_s()
@@ -312,7 +316,7 @@ class EstimatorNode(Node):
             'changes_detected': str(est.changes), 'robot_mass_kg': _fmt(est.mass_kg - est.payload_kg),
             'candidate': str(int(est.candidate)), 'mass_drift_share': _fmt(est.mass_drift_share),
             'inertia_drift_share': _fmt(est.inertia_drift_share),
-            WANTS_KEY: str(int(wants_excitation(est, sc.estimator.target_payload_std_kg))),
+            WANTS_KEY: str(int(self.wish(self.estimator.state))),
             'samples': str(est.samples), 'rejected': str(est.rejected),
             'velocity_method': sensors['velocity_method'], 'input_rate_hz': _fmt(sensors['input_rate_hz']),
             'stamp_jitter_s': _fmt(self.estimator.stamp_jitter_s), 'torque_source': sensors['torque_source'],
