@@ -25,6 +25,7 @@ interval's time-coverage pooled over the runs, and tracking RMS against the nomi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import tempfile
@@ -113,8 +114,9 @@ TRUTH_KEYS = {'plant.motor.resistance_ohm': M.resistance_ohm, 'plant.motor.induc
               'plant.robot.wheel_radius_m': RB.wheel_radius_m, 'plant.robot.wheel_separation_m': RB.wheel_separation_m}
 
 
-def calibrated_model(overrides: dict[str, float], seed: int, folder: Path) -> Scenario:
-    """The model `evarobot calibrate` makes from one calibration bag (seed `seed`) of the plant `overrides`."""
+def calibrated_model(overrides: dict[str, float], seed: int, folder: Path, model_gains: bool = False) -> Scenario:
+    """The model `evarobot calibrate` makes from one calibration bag (seed `seed`) of the plant `overrides`;
+    `model_gains`: with the recording model's PI gains instead of the re-derived ones."""
     from evarobot_lowlevel.calibration.output import params_yaml
     from evarobot_lowlevel.sim.params import load_scenario
 
@@ -123,7 +125,8 @@ def calibrated_model(overrides: dict[str, float], seed: int, folder: Path) -> Sc
     write_sim_bag_streaming(bag, sc)
     params = bag.with_suffix('.yaml')
     params.write_text(params_yaml(calibrate_bags([str(bag)], NOMINAL, '/ground_truth')))
-    return load_scenario(params)
+    calibrated = load_scenario(params)
+    return dataclasses.replace(calibrated, controller=NOMINAL.controller) if model_gains else calibrated
 
 
 def selected(rows: list[str] | None, names: tuple[str, ...] | None = None) -> list[tuple[str, dict[str, float]]]:
@@ -171,31 +174,36 @@ def after(seeds: int, folder: Path, markdown: bool, rows: list[str] | None = Non
             sys.stdout.flush()
 
 
-def _scores(scenarios: list) -> dict[str, np.ndarray]:  # noqa: ANN001 - Scenarios
-    """Per run of one batch: all samples within +-0.5 kg from 20 s, J_t within 20 % at the end, the 95 %
-    interval's hits and samples from 20 s, tracking RMS (m)."""
+def _scores(groups: list[list]) -> dict[str, np.ndarray]:  # noqa: ANN001 - Scenarios
+    """Per run, one batch per group (a batch shares one controller and one model's wheel geometry): all
+    samples within +-0.5 kg from 20 s, J_t within 20 % at the end, the 95 % interval's hits and samples
+    from 20 s, tracking RMS (m)."""
     from evarobot_lowlevel.sim.batch import simulate_batch
 
-    batch = simulate_batch(scenarios)
-    within, jt, hits, samples = [], [], [], []
-    for sc, e, truth in zip(scenarios, batch.estimates, batch.true_inertia):
-        late = e.time_s >= 20.0
-        d = e.payload_kg[late] - sc.payload.mass_kg
-        within.append(bool(np.all(np.abs(d) <= 0.5)))
-        jt.append(abs(e.inertia_kg_m2[-1] / truth[-1].inertia_kg_m2 - 1.0) <= 0.2)
-        hits.append(int(np.sum(np.abs(d) <= 1.96 * e.mass_std_kg[late])))
-        samples.append(int(np.sum(late)))
+    within, jt, hits, samples, rms = [], [], [], [], []
+    for scenarios in groups:
+        batch = simulate_batch(scenarios)
+        rms.extend(batch.tracking_rms_m)
+        for sc, e, truth in zip(scenarios, batch.estimates, batch.true_inertia):
+            late = e.time_s >= 20.0
+            d = e.payload_kg[late] - sc.payload.mass_kg
+            within.append(bool(np.all(np.abs(d) <= 0.5)))
+            jt.append(abs(e.inertia_kg_m2[-1] / truth[-1].inertia_kg_m2 - 1.0) <= 0.2)
+            hits.append(int(np.sum(np.abs(d) <= 1.96 * e.mass_std_kg[late])))
+            samples.append(int(np.sum(late)))
     return {'within': np.array(within), 'jt': np.array(jt), 'hits': np.array(hits), 'samples': np.array(samples),
-            'rms': np.asarray(batch.tracking_rms_m)}
+            'rms': np.asarray(rms)}
 
 
 def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool,
-                  rows: list[str] | None = None) -> None:
+                  rows: list[str] | None = None, model_gains: bool = False) -> None:
     """Issue 29's after-calibration targets: per row `calibrations` calibration bags, each model estimating
-    `runs_per` runs (payloads 0 / 5 / 10 kg in turn, held-out seeds), with and without effort."""
+    `runs_per` runs (payloads 0 / 5 / 10 kg in turn, held-out seeds), with and without effort;
+    `model_gains`: the calibrated models keep the recording model's PI gains."""
     n = calibrations * runs_per
     print(f'{calibrations} calibration bags per row (seeds {FIRST_SEED}..), each model on {runs_per} runs: {n} runs '
-          f'per row, payloads 0/5/10 kg, 60 s, seeds {FIRST_SEED + 2000}..{FIRST_SEED + 2000 + n - 1}')
+          f'per row, payloads 0/5/10 kg, 60 s, seeds {FIRST_SEED + 2000}..{FIRST_SEED + 2000 + n - 1}; PI gains: '
+          + ("the model's" if model_gains else 're-derived for the calibrated wheels'))
     head = ('row', 'effort', 'within ±0.5 kg from 20 s (≥ 95)', 'J_t within ±20 % at 60 s', 'coverage (90–99 %)',
             'tracking RMS / nominal robot (≤ 1.2): median, max', 'before: within ±0.5 kg')
     print(('| ' + ' | '.join(head) + ' |\n|' + '---|' * len(head)) if markdown else ' ; '.join(head))
@@ -203,17 +211,19 @@ def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool
         truth = {**TRUTH_KEYS, **overrides}
         runs: dict[bool, tuple[list, list, list]] = {True: ([], [], []), False: ([], [], [])}
         for c in range(calibrations):
-            calibrated = calibrated_model(overrides, FIRST_SEED + c, folder)
+            calibrated = calibrated_model(overrides, FIRST_SEED + c, folder, model_gains)
+            for effort in (True, False):
+                runs[effort][1].append([])  # one batch per calibrated model
             for r in range(runs_per):
                 i = c * runs_per + r
                 for effort in (True, False):
                     test = {'payload.mass_kg': (0.0, 5.0, 10.0)[i % 3], 'disturbance.seed': FIRST_SEED + 2000 + i,
                             'joint_states.effort': effort}
                     runs[effort][0].append(NOMINAL.with_overrides({**truth, **test}))
-                    runs[effort][1].append(calibrated.with_overrides({**truth, **test}))
+                    runs[effort][1][-1].append(calibrated.with_overrides({**truth, **test}))
                     runs[effort][2].append(NOMINAL.with_overrides(test))
         for effort, (before, after_, nominal) in runs.items():
-            b, a, nom = _scores(before), _scores(after_), _scores(nominal)
+            b, a, nom = _scores([before]), _scores(after_), _scores([nominal])
             ratio = a['rms'] / nom['rms']
             cells = (name, 'yes' if effort else 'no', f'{int(a["within"].sum())}/{n}', f'{int(a["jt"].sum())}/{n}',
                      f'{100 * a["hits"].sum() / a["samples"].sum():.1f} %',
@@ -235,12 +245,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="issue 29's after-calibration targets with this many calibration bags per row, "
                         'each model on --runs-per runs')
     parser.add_argument('--runs-per', type=int, default=10, help='runs per calibrated model with --targets')
+    parser.add_argument('--model-gains', action='store_true', help="with --targets: the calibrated models keep the "
+                        "recording model's PI gains (not the ones `evarobot calibrate` re-derives)")
     parser.add_argument('--row', action='append', metavar='TEXT',
                         help='only the rows whose name contains TEXT (repeat for several; default every row)')
     args = parser.parse_args(argv)
     if args.targets:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
-            after_targets(args.targets, args.runs_per, Path(tmp), args.markdown, args.row)
+            after_targets(args.targets, args.runs_per, Path(tmp), args.markdown, args.row, args.model_gains)
         return 0
     if args.after:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 
 from evarobot_lowlevel.calibration.fit import Calibration
+from evarobot_lowlevel.calibration.gains import calibrated_gains
 
 HEADER = '# evarobot calibrate'  # how a params file of this command starts (--overwrite replaces only those)
+GAINS_HOW = "the model's gain re-derived for this wheel: the model's wheel-loop poles (docs/calibration.md)"
 
 
 def _mean_std(a: float, sa: float, b: float, sb: float) -> tuple[float, float]:
@@ -97,19 +99,21 @@ def _g(x: float) -> str:
 
 def params_yaml(cal: Calibration) -> str:
     """The params file: `/**: ros__parameters:` with the calibrated motor.* / robot.*, the rest as comments."""
-    values = model_values(cal)
+    values, gains = model_values(cal), calibrated_gains(cal)
     lines = [f'{HEADER} from {len(cal.bags)} bag(s): ' + ', '.join(cal.bags),
              '# Load with `evarobot sim --params FILE` or `--ros-args --params-file FILE`. The model has one',
              '# motor for both wheels: its values are the means of the wheels; a wheel\'s radius is',
              '# wheel_radius_m (their mean) x its multiplier (each wheel and every standard deviation below,',
              '# as comments).',
              '/**:', '  ros__parameters:']
-    if not values:
+    if not values and not gains:
         lines[-1] += ' {}'
     sections: dict[str, list[str]] = {}
     for name, (value, std, how) in values.items():
         section, key = name.split('.', 1)
         sections.setdefault(section, []).append(f'      {key}: {float(value)!r}  # std {_g(std)} ({how})')
+    for key, value in gains.items():
+        sections.setdefault('controller', []).append(f'      {key}: {float(value)!r}  # {GAINS_HOW}')
     for section, rows in sections.items():
         lines.append(f'    {section}:')
         lines.extend(rows)
@@ -147,6 +151,14 @@ def report_text(cal: Calibration) -> str:
         g, s = cal.geometry.value, cal.geometry.std
         lines.append(f'  {"wheel_separation_m":40s} {"m":10s} {_g(cal.model.robot.wheel_separation_m):>11s} '
                      f'{_g(g.separation_m):>11s} {_g(s.separation_m):>9s}')
+    gains = calibrated_gains(cal)
+    if gains:
+        pi = cal.model.controller
+        lines.append('  PI gains keeping the model\'s wheel-loop poles (model -> calibrated):')
+        for side in ('left', 'right'):
+            kp, ki = f'kp_{side}_v_s_per_rad', f'ki_{side}_v_per_rad'
+            lines.append(f'    {side}: K_P {_g(getattr(pi, kp))} -> {_g(gains[kp])} V s/rad, '
+                         f'K_I {_g(getattr(pi, ki))} -> {_g(gains[ki])} V/rad')
     lines.append('  residual RMS before -> after calibration:')
     if cal.armature:
         for fit in cal.armature:
