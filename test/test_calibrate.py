@@ -14,6 +14,8 @@ import pytest
 from conftest import evarobot as run_evarobot
 from evarobot_lowlevel.sim.output.stream import write_sim_bag_streaming
 from evarobot_lowlevel.calibration.fit import calibrate_bags
+from evarobot_lowlevel.calibration.electrical import ArmatureValues
+from evarobot_lowlevel.calibration.gains import drive, keep_poles, model_drive
 from evarobot_lowlevel.calibration.output import HEADER
 from evarobot_lowlevel.commands.common import CALIBRATION_EIGHT
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
@@ -63,6 +65,27 @@ def _truth() -> dict[str, tuple[float, float]]:
             'radius': (left.radius_m, right.radius_m), 'sep': (sep, sep)}
 
 
+def _true_gains() -> dict[str, float]:
+    """The gains that keep the model's wheel-loop poles on the plant's true wheels (left, right)."""
+    sc = NOMINAL.with_overrides(ALL)
+    right, left = sc.plant().wheels()
+    pi, model = NOMINAL.controller, model_drive(NOMINAL)
+    out = {}
+    for side, w in (('left', left), ('right', right)):
+        truth = drive(w.torque_per_a, ArmatureValues(w.resistance_ohm, w.emf_per_rad_s, w.inductance_h), w.wheel_viscous)
+        kp, ki = keep_poles(getattr(pi, f'kp_{side}_v_s_per_rad'), getattr(pi, f'ki_{side}_v_per_rad'), model, truth)
+        out[f'kp_{side}_v_s_per_rad'], out[f'ki_{side}_v_per_rad'] = kp, ki
+    return out
+
+
+def _assert_gains(sc: Scenario, bound: float) -> None:
+    """The loaded params' PI gains are within `bound` (share) of _true_gains and far from the nominal ones."""
+    for key, want in _true_gains().items():
+        got = getattr(sc.controller, key)
+        assert abs(got / want - 1.0) <= bound, (key, got, want)
+        assert got > 1.3 * getattr(NOMINAL.controller, key), (key, got)  # torque per volt 0.72x
+
+
 @pytest.mark.parametrize('name', ['cli', *(f'seed{s}' for s in SEEDS[1:])])
 def test_calibration_recovers_the_plant(bags: dict[str, Path], name: str) -> None:
     cal = calibrate_bags([str(bags[name])], NOMINAL, '/ground_truth')
@@ -97,6 +120,8 @@ def test_params_file_loads_and_sim_runs_with_it(bags: dict[str, Path], tmp_path:
         assert abs(got / want - 1) < 0.002, (radii, truth['radius'])
     right, left = sc.plant().wheels()  # loaded without plant.*: the simulated robot has the calibrated wheels
     assert (left.radius_m, right.radius_m) == radii
+    assert 'PI gains keeping the model' in proc.stdout and 'controller:' in text
+    _assert_gains(sc, 0.02)
     run = evarobot('sim', '--params', out, '--duration', 1)
     assert run.returncode == 0, run.stderr
     again = evarobot('calibrate', bags['cli'], '--out', out, '--figure', fig)  # ours: refused without --overwrite
@@ -145,6 +170,7 @@ def test_bag_without_effort_fits_what_it_can(bags: dict[str, Path], tmp_path: Pa
     assert 'torque_per_volt' in proc.stdout
     sc = load_scenario(out)
     assert sc.motor == NOMINAL.motor  # no motor.* without current
+    _assert_gains(sc, 0.03)  # from s / R_a and the total damping, which need no current
     assert abs(sc.robot.wheel_separation_m / (1.03 * RB.wheel_separation_m) - 1) < 0.005
     cal = calibrate_bags([str(bags['no_effort'])], NOMINAL, '/ground_truth')
     assert cal.armature is None and all(t.per_volt for t in cal.torque)

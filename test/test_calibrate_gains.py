@@ -7,15 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.calibration.electrical import ArmatureFit, ArmatureValues
+from evarobot_lowlevel.calibration.electrical import ArmatureFit
 from evarobot_lowlevel.calibration.fit import Calibration, model_armature, model_torque
-from evarobot_lowlevel.calibration.gains import calibrated_gains, drive, keep_poles
+from evarobot_lowlevel.calibration.gains import calibrated_gains, keep_poles, model_drive
 from evarobot_lowlevel.calibration.mechanical import TorqueFit
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 
 NOMINAL = Scenario()
-M, RB = NOMINAL.motor, NOMINAL.robot
+M = NOMINAL.motor
 WEAKER = {'resistance_ohm': 1.25 * M.resistance_ohm, 'torque_constant_nm_per_a': 0.9 * M.torque_constant_nm_per_a,
           'viscous_friction_nm_s_per_rad': 2.0 * M.viscous_friction_nm_s_per_rad}
 EMPTY = np.zeros(0)
@@ -45,13 +45,9 @@ def test_the_models_motor_gives_the_models_gains_bit_for_bit(per_volt: bool, mod
 
 @pytest.mark.timeout(120)
 def test_a_weaker_drive_with_the_rederived_gains_tracks_like_the_nominal_robot() -> None:
-    eta = M.gear_ratio
-    model = drive(eta * M.torque_constant_nm_per_a, model_armature(NOMINAL), eta**2 * M.viscous_friction_nm_s_per_rad)
     weak = NOMINAL.with_overrides({f'motor.{k}': v for k, v in WEAKER.items()})  # the model equal to the robot
-    weaker = drive(eta * weak.motor.torque_constant_nm_per_a, model_armature(weak),
-                   eta**2 * weak.motor.viscous_friction_nm_s_per_rad)
     pi = NOMINAL.controller
-    kp, ki = keep_poles(pi.kp_left_v_s_per_rad, pi.ki_left_v_per_rad, model, weaker)
+    kp, ki = keep_poles(pi.kp_left_v_s_per_rad, pi.ki_left_v_per_rad, model_drive(NOMINAL), model_drive(weak))
     gains = {f'controller.{k}_{side}_{unit}': v for side in ('left', 'right')
              for k, unit, v in (('kp', 'v_s_per_rad', kp), ('ki', 'v_per_rad', ki))}
     assert kp > 1.3 * pi.kp_left_v_s_per_rad and ki > 1.3 * pi.ki_left_v_per_rad  # torque per volt 0.72x

@@ -15,9 +15,13 @@ For the model's own motor the gains are the model's, bit for bit.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from evarobot_lowlevel.calibration.electrical import ArmatureValues
 from evarobot_lowlevel.calibration.fit import Calibration, model_armature, model_torque
+
+if TYPE_CHECKING:
+    from evarobot_lowlevel.sim.params import Scenario
 
 @dataclasses.dataclass(frozen=True)
 class WheelDrive:
@@ -42,10 +46,10 @@ def drive(torque_scale_nm_per_a: float, armature: ArmatureValues, viscous_nm_s_p
     return WheelDrive(k, k * armature.emf_v_s_per_rad + viscous_nm_s_per_rad)
 
 
-def model_drive(cal: Calibration) -> WheelDrive:
-    """The recording model's wheel drive (both wheels alike: the model has one motor)."""
-    torque = model_torque(cal.model, per_volt=False)
-    return drive(torque.scale, model_armature(cal.model), torque.viscous_nm_s_per_rad)
+def model_drive(model: Scenario) -> WheelDrive:
+    """A model's wheel drive (both wheels alike: the model has one motor)."""
+    torque = model_torque(model, per_volt=False)
+    return drive(torque.scale, model_armature(model), torque.viscous_nm_s_per_rad)
 
 
 def calibrated_drives(cal: Calibration) -> tuple[WheelDrive, WheelDrive] | None:
@@ -68,7 +72,7 @@ def calibrated_gains(cal: Calibration) -> dict[str, float]:
     drives = calibrated_drives(cal)
     if drives is None:
         return {}
-    pi, model = cal.model.controller, model_drive(cal)
+    pi, model = cal.model.controller, model_drive(cal.model)
     out: dict[str, float] = {}
     for side, wheel in zip(('left', 'right'), drives):
         kp, ki = keep_poles(getattr(pi, f'kp_{side}_v_s_per_rad'), getattr(pi, f'ki_{side}_v_per_rad'), model, wheel)
