@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from evarobot_lowlevel.calibration.gains import keep_poles, model_drive
 from evarobot_lowlevel.sim.params import Scenario, load_scenario
 
 from test_nodes_harness import dds_env
@@ -42,6 +43,13 @@ def test_calibrate_a_live_bag(tmp_path: Path) -> None:
     assert abs(motor.viscous_friction_nm_s_per_rad / NOMINAL.motor.viscous_friction_nm_s_per_rad - 1) < 0.2
     assert abs(robot.wheel_radius_m / NOMINAL.robot.wheel_radius_m - 1) < 0.002
     assert abs(robot.wheel_separation_m / NOMINAL.robot.wheel_separation_m - 1) < 0.005
+    hot = NOMINAL.with_overrides({'motor.resistance_ohm': R_HOT})  # the PI gains re-derived for the hot motor
+    kp, ki = keep_poles(NOMINAL.controller.kp_left_v_s_per_rad, NOMINAL.controller.ki_left_v_per_rad,
+                        model_drive(NOMINAL), model_drive(hot))
+    for side in ('left', 'right'):
+        assert abs(getattr(sc.controller, f'kp_{side}_v_s_per_rad') / kp - 1) < 0.02, (sc.controller, kp)
+        assert abs(getattr(sc.controller, f'ki_{side}_v_per_rad') / ki - 1) < 0.02, (sc.controller, ki)
+    assert ki > 1.2 * NOMINAL.controller.ki_left_v_per_rad
     sim = subprocess.run([*EVAROBOT, 'sim', '--params', str(out), '--duration', '1'], env=dds_env(free_domain()),
                          capture_output=True, text=True, timeout=120)
     assert sim.returncode == 0, sim.stderr
