@@ -4,6 +4,8 @@ where the nominal gains leave it 1.28x behind."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from evarobot_lowlevel.calibration.electrical import ArmatureFit
 from evarobot_lowlevel.calibration.fit import Calibration, model_armature, model_torque
 from evarobot_lowlevel.calibration.gains import calibrated_gains, keep_poles, model_drive
 from evarobot_lowlevel.calibration.mechanical import TorqueFit
+from evarobot_lowlevel.calibration.output import params_yaml
 from evarobot_lowlevel.sim.batch import simulate_batch
 from evarobot_lowlevel.sim.params import Scenario
 
@@ -57,3 +60,14 @@ def test_a_weaker_drive_with_the_rederived_gains_tracks_like_the_nominal_robot()
     nominal_gains, rederived = rms[1] / rms[0], rms[2] / rms[0]
     assert nominal_gains > 1.2, rms  # the weaker drive's speed lag with the nominal gains
     assert rederived < 1.05, rms
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize('scale', [0.0, -0.1, float('nan')])
+def test_no_gains_from_a_drive_without_torque_per_volt(scale: float) -> None:
+    cal = _calibration(NOMINAL, per_volt=True)
+    bad = dataclasses.replace(cal.torque[0], value=dataclasses.replace(cal.torque[0].value, scale=scale))
+    cal = dataclasses.replace(cal, torque=[bad, cal.torque[1]])
+    assert calibrated_gains(cal) == {}
+    assert 'controller:' not in params_yaml(cal)
+    assert calibrated_gains(_calibration(NOMINAL, per_volt=True))  # the same calibration, sound: gains

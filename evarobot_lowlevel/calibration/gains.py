@@ -15,6 +15,7 @@ For the model's own motor the gains are the model's, bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import TYPE_CHECKING
 
 from evarobot_lowlevel.calibration.electrical import ArmatureValues
@@ -22,6 +23,7 @@ from evarobot_lowlevel.calibration.fit import Calibration, model_armature, model
 
 if TYPE_CHECKING:
     from evarobot_lowlevel.sim.params import Scenario
+
 
 @dataclasses.dataclass(frozen=True)
 class WheelDrive:
@@ -68,9 +70,11 @@ def calibrated_drives(cal: Calibration) -> tuple[WheelDrive, WheelDrive] | None:
 
 
 def calibrated_gains(cal: Calibration) -> dict[str, float]:
-    """controller.* gains (left, right) re-derived for the calibrated wheels by keep_poles; {} without a torque fit."""
+    """controller.* gains (left, right) re-derived for the calibrated wheels by keep_poles; {} without a torque
+    fit or when a fitted torque per volt is not a positive number (no loop to keep)."""
     drives = calibrated_drives(cal)
-    if drives is None:
+    if drives is None or not all(math.isfinite(d.torque_per_volt_nm_per_v) and d.torque_per_volt_nm_per_v > 0.0
+                                 and math.isfinite(d.damping_nm_s_per_rad) for d in drives):
         return {}
     pi, model = cal.model.controller, model_drive(cal.model)
     out: dict[str, float] = {}
