@@ -159,8 +159,8 @@ def after(seeds: int, folder: Path, markdown: bool, rows: list[str] | None = Non
                 runs[effort][1].append(calibrated.with_overrides(test))
         for effort, (before, after_) in runs.items():
             figs = []
-            for scs in (before, after_):
-                est = simulate_batch(scs).estimates
+            for groups in ([before], [[sc] for sc in after_]):  # a batch shares one controller: one per model
+                est = [e for scs in groups for e in simulate_batch(scs).estimates]
                 err, cov = [], []
                 for e in est:
                     late = e.time_s >= 20.0
