@@ -138,19 +138,17 @@ def test_the_live_wish_is_the_loops_kernel_with_its_hysteresis() -> None:
     from evarobot_lowlevel.estimation.wish import EstimatorWish
     from evarobot_lowlevel.sim.feed import EO_SIZE, excitation_wanted
     from evarobot_lowlevel.sim.params import Scenario
+    from evarobot_lowlevel.sim.run import simulate
 
-    sc = Scenario().with_overrides({'trajectory.excitation': 'auto'})
+    sc = Scenario().with_overrides({'trajectory.excitation': 'auto', 'sim.duration_s': 20.0})
+    log = simulate(sc)  # the samples a live estimator would get, excitation auto in the loop
     est = Estimator(sc.estimator, sc.estimator_model())
     wish = EstimatorWish(sc)
     assert wish(est.state)  # no data yet
-    rng = np.random.default_rng(3)
     was, seen = True, []
-    for k in range(1, 20001):  # 20 s of a wheel pair spun up and down, torques from a noisy model
-        t = k * 1e-3
-        w = 5.0 * math.sin(0.7 * t) + 2.0 * math.sin(2.3 * t)
-        a = 5.0 * 0.7 * math.cos(0.7 * t) + 2.0 * 2.3 * math.cos(2.3 * t)
-        tau = 0.35 * a + 0.02 * w + rng.normal(0.0, 0.002)
-        est.update(w, w, tau, tau, 0.1 * w, 0.0, stamp_ns=k * 1_000_000)
+    for k in range(1, len(log.time_s)):
+        (vl, vr), (el, er), (v, w) = log.joint_vel_rad_s[k], log.joint_effort_nm[k], log.cmd_vel[k]
+        est.update(vl, vr, el, er, v, w, stamp_ns=k * 1_000_000)
         if k % 1000 == 0:
             s = est.state
             expected = bool(excitation_wanted(False, s.paper, s.block, s.eq_v, s.eq_w, s.rc, wish.em, wish.xc, was,

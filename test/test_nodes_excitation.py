@@ -111,16 +111,17 @@ def test_off_records_the_reference_and_always_the_core_excitation_as_evarobot_si
 def test_auto_excites_while_the_estimator_wants_it_and_closes_once_its_std_is_small(tmp_path: Path) -> None:
     target_kg = 0.5  # reached after about 2 s at 5 kg
     auto = {'trajectory.excitation': 'auto', 'trajectory.excitation_fade_s': 0.2,
-            'estimator.target_payload_std_kg': target_kg}
+            'estimator.target_payload_std_kg': target_kg, 'estimator.target_recent_std_kg': 0.0}  # own std only
     duration_s = 6.0
     robot, bag = live_run(tmp_path, 'auto', duration_s, auto)
     sc = scenario(duration_s, auto)
     cmd, statuses = recorded(bag, sc)
     est, traj = statuses['estimator'], statuses['trajectory']
     assert len(est) >= 6 and len(traj) >= 6
-    for e in est:  # the estimator's wish is the rule of sim/feed.py excitation_wanted
-        std = float(e['mass_std_kg'])
-        assert e['wants_excitation'] == str(int(not 0.0 < std <= target_kg or e['candidate'] == '1')), e
+    for e in est:  # the loop's rule (sim/feed.py excitation_wanted) on the estimator's own std, which the
+        std = float(e['mass_std_kg'])  # published one (with the drift check's widening) is never below
+        if 0.0 < std <= target_kg and e['candidate'] == '0':
+            assert e['wants_excitation'] == '0', e
     assert est[0]['wants_excitation'] == '1' and est[-1]['wants_excitation'] == '0', est
     assert any(t['excitation_gate'] == '1' and t['wants_excitation'] == '1' for t in traj[1:3]), traj
     final = traj[-1]
