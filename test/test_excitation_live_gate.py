@@ -135,7 +135,7 @@ def test_the_live_wish_is_the_loops_kernel_with_its_hysteresis() -> None:
     import numpy as np
 
     from evarobot_lowlevel.estimation.estimator import Estimator
-    from evarobot_lowlevel.estimation.wish import EstimatorWish
+    from evarobot_lowlevel.sim.wish import EstimatorWish
     from evarobot_lowlevel.sim.feed import EO_SIZE, excitation_wanted
     from evarobot_lowlevel.sim.params import Scenario
     from evarobot_lowlevel.sim.run import simulate

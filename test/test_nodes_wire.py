@@ -82,3 +82,50 @@ def test_voltage_cmd_round_trip() -> None:
     volt = wire.multi_array_encoder('wheel', 2).encode(0.25, 0.5)
     msg = deserialize_message(volt, Float64MultiArray)
     assert list(msg.data) == [0.25, 0.5] and msg.layout.dim[0].label == 'wheel' and msg.layout.dim[0].size == 2
+
+
+@pytest.mark.timeout(60)
+def test_the_every_step_shortcuts_give_what_rclpy_gives() -> None:
+    """The publisher count, the clock reader and the raw publish of the live step's fast paths agree with
+    rclpy's public calls: counts as publishers come, the clock's nanoseconds, bytes a subscriber reads."""
+    import os
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from dds_domains import free_domain
+    from evarobot_lowlevel.nodes.guard import publisher_counter
+    from evarobot_lowlevel.nodes.qos import STEP_QOS
+
+    context = rclpy.Context()
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    rclpy.init(context=context, domain_id=free_domain())
+    try:
+        node = rclpy.create_node('shortcuts', namespace='/robot7', context=context)
+        count = publisher_counter(node, 'wheel_voltage_cmd')
+        assert count() == node.count_publishers('wheel_voltage_cmd') == 0
+        pubs = [node.create_publisher(Float64MultiArray, 'wheel_voltage_cmd', STEP_QOS) for _ in range(2)]
+        node.create_publisher(Float64MultiArray, '/wheel_voltage_cmd', STEP_QOS)  # another namespace's topic
+        assert count() == node.count_publishers('wheel_voltage_cmd') == 2
+        now_ns = messages.clock_ns_reader(node.get_clock())
+        before = node.get_clock().now().nanoseconds
+        mine = now_ns()
+        assert before <= mine <= node.get_clock().now().nanoseconds
+        got: list[bytes] = []
+        node.create_subscription(Float64MultiArray, 'wheel_voltage_cmd', got.append, STEP_QOS, raw=True)
+        encoder = wire.Encoder(wire.multi_array_layout(messages.VOLTAGE_CMD_LABEL, 4), [('data',)])
+        raw = encoder.encode(1.5, -2.5, 3.0, 4.0)
+        publish = wire.raw_publisher(pubs[0])
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 10.0
+        while not got and time.monotonic() < deadline:
+            publish(raw)
+            executor.spin_once(timeout_sec=0.05)
+        assert got and got[0] == raw
+        assert list(deserialize_message(got[0], Float64MultiArray).data) == [1.5, -2.5, 3.0, 4.0]
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -11,7 +11,7 @@ estimator/inertia (m, com.x = -d, izz = J_t), estimator/payload_mass, estimator/
 linear.x, e_w in angular.z) every 1/estimator.publish_rate_hz of stamp time and /diagnostics once a
 second, with the velocity method, the input rate, the warnings of estimation.sensors and whether the
 estimate wants the excitation (`wants_excitation`: the offline loop's rule on this estimator's state,
-estimation/wish.py `EstimatorWish`; the trajectory node's gate in trajectory.excitation auto). Service
+sim/wish.py `EstimatorWish`; the trajectory node's gate in trajectory.excitation auto). Service
 estimator/reset.
 
 The estimator is outside the lockstep loop and may fall behind its input: its every-step subscriptions
@@ -38,7 +38,7 @@ from std_srvs.srv import Trigger
 
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.estimation.estimator import Estimate, Estimator
-from evarobot_lowlevel.estimation.wish import EstimatorWish
+from evarobot_lowlevel.sim.wish import EstimatorWish
 from evarobot_lowlevel.estimation.sensors import sensor_report
 from evarobot_lowlevel.model_check.live import LiveCheck
 from evarobot_lowlevel.model_check.signals import model_armature, torque_per_a

@@ -2,7 +2,7 @@
 
 The estimator says in its /diagnostics status whether its estimate wants the excitation
 (`wants_excitation`: the offline loop's kernel sim/feed.py `excitation_wanted` on its estimator's state,
-estimation/wish.py `EstimatorWish`; `wants_excitation` here is the part a published estimate shows). The
+sim/wish.py `EstimatorWish`; `wants_excitation` here is the part a published estimate shows). The
 trajectory node keeps the gate as sim/feed.py `excitation_gate` keeps the offline one, one control period
 per cmd_vel it publishes: 1 with `always`; in `auto` 1 while the newest wish heard asks for it, else
 fading by XC_DECAY a period and 0 below XC_GATE_FLOOR. A wish older than `stale_s` of stamp time (or none

@@ -16,7 +16,7 @@ from evarobot_lowlevel.control.controller import (
 from evarobot_lowlevel.control.feedforward import initial_adaptive_state
 from evarobot_lowlevel.estimation.estimator import EstimatorState, candidate_rows, excitation, physical
 from evarobot_lowlevel.estimation.extract import Physical, is_physical, sanitise
-from evarobot_lowlevel.estimation.model import EstimatorModel, robust_block_s, robust_constants
+from evarobot_lowlevel.estimation.model import EstimatorModel, robust_constants
 from evarobot_lowlevel.estimation.paper import PS_E_V, PS_E_W
 from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.layout import BS_CHANGES, BS_E_V, BS_E_W
@@ -32,7 +32,7 @@ from evarobot_lowlevel.sim.feed import estimate_model
 from evarobot_lowlevel.sim.log import EstimateLog, SimLog, TrueInertia
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.trajectory import reference
-from evarobot_lowlevel.trajectory.excitation import excitation_constants
+from evarobot_lowlevel.sim.wish import auto_constants
 from evarobot_lowlevel.trajectory.scaling import Feasibility, scaled_trajectory
 
 Array = NDArray[np.float64]
@@ -71,11 +71,7 @@ def prepare(scenario: Scenario) -> Prepared:
     steps = int(round(scenario.sim.duration_s / period))
     plant = scenario.plant()
     traj, check = scaled_trajectory(scenario)
-    est = scenario.estimator
-    tc = np.concatenate([traj.tc, excitation_constants(
-        scenario.trajectory, scenario.limits, est.target_payload_std_kg, period,
-        (est.target_recent_std_kg, est.target_recent_off_std_kg),
-        round(est.target_candidate_s / robust_block_s(est, scenario.estimator_model())))])
+    tc = np.concatenate([traj.tc, auto_constants(scenario)])
     x0, y0, yaw0, v0, w0 = reference(0.0, tc)
     state = initial_state(plant, x0, y0, yaw0, v0, w0)
     pc, change_steps, truth = payload_schedule(scenario, steps)
