@@ -157,18 +157,22 @@ def test_auto_without_an_estimator_keeps_the_gate_closed_and_says_so_once(tmp_pa
     statuses: list[tuple[int, dict[str, str]]] = []
     cmd: list[tuple[int, float, float]] = []
     try:
-        probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+        diag_sub = probe.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
             (s.level, {kv.key: kv.value for kv in s.values}) for s in m.status
             if s.name == contract.status_name('', contract.TRAJECTORY_NODE)), SLOW_QOS)
-        probe.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmd.append(
+        cmd_sub = probe.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: cmd.append(
             (messages.ns_of(m.header.stamp), m.twist.linear.x, m.twist.angular.z)),
-                                       STEP_QOS)
+                                                 STEP_QOS)
         params = {'use_sim_time': True, 'sim.duration_s': 3.0, 'payload.mass_kg': PAYLOAD_KG,
                   'trajectory.excitation': 'auto', 'excitation_stale_s': 0.5}
         for exe in ('controller_node', 'trajectory_node'):
             nodes.start(exe, params)
+        # The 0 s status is published once, on a volatile topic: the probe must have matched the
+        # trajectory node's publishers (and the controller's /diagnostics) before the plant's clock starts.
+        assert probe.spin_until(lambda: diag_sub.get_publisher_count() >= 2 and cmd_sub.get_publisher_count() >= 1,
+                                60), nodes.log('trajectory_node')
         nodes.start('plant_node', {**params, 'wait_for_subscribers': 2})
-        assert probe.spin_until(lambda: len(statuses) >= 4, 90), nodes.log('trajectory_node')  # 0, 1, 2, 3 s
+        assert probe.spin_until(lambda: len(statuses) >= 4, 90), (statuses, nodes.log('trajectory_node'))  # 0-3 s
     finally:
         nodes.stop()
         probe.close()
