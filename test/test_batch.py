@@ -34,3 +34,18 @@ def test_batch_refuses_robots_that_do_not_share_the_loop() -> None:
     b = Scenario().with_overrides({'controller.kp_left_v_s_per_rad': 10.0})
     with pytest.raises(ParameterError, match='share the controller'):
         simulate_batch([a, b])
+
+
+@pytest.mark.parametrize('override', [{'robot.wheel_radius_m': 0.09}, {'robot.wheel_separation_m': 0.33},
+                                      {'motor.resistance_ohm': 0.8}])
+def test_batch_refuses_robots_whose_model_differs(override: dict) -> None:
+    # The kernel holds one copy of the model's constants: a second model would run with the first's.
+    with pytest.raises(ParameterError, match='share the controller constants'):
+        simulate_batch([Scenario(), Scenario().with_overrides(override)])
+
+
+def test_batch_takes_robots_whose_plant_alone_differs() -> None:
+    # A plant that is not the model is per robot (the model, which the loop uses, is the same).
+    a = Scenario().with_overrides({'sim.duration_s': 0.01})
+    b = a.with_overrides({'plant.right.wheel_radius_m': 0.085})
+    assert len(simulate_batch([a, b]).estimates) == 2

@@ -31,6 +31,16 @@ class BatchResult:
     reference_time_stretch: float = 1.0
 
 
+_SHARED_ARRAYS = (
+    ('controller constants (PI gains, wheel radii, separation, motor model)', lambda p: p.cc),
+    ('velocity and voltage limits', lambda p: p.lc),
+    ('joint_states sensor constants', lambda p: p.jc),
+    ('feedforward constants', lambda p: p.fac),
+    ('estimator model (wheel radii, separation, motor model)', lambda p: p.em),
+    ('estimator constants', lambda p: p.est.rc),
+)
+
+
 def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> BatchResult:
     """Run robots that share timing, controller, limits, reference and estimator settings.
 
@@ -50,6 +60,12 @@ def simulate_batch(scenarios: list[Scenario], log_rate_hz: float = 10.0) -> Batc
     if any(not np.array_equal(p.tc, p0.tc) for p in preps[1:]):
         raise ParameterError('batch: every robot must get the same reference (time scaling differs with the '
                              'payload: set trajectory.time_scaling off or run one batch per payload)')
+    # The kernel takes one copy of the controller's, limits', sensors', feedforward's and estimator's
+    # constants (they hold the wheel radii, separation and motor values the model gives): every robot must
+    # have the same, or it would silently run with the first robot's.
+    for label, get in _SHARED_ARRAYS:
+        if any(not np.array_equal(get(p), get(p0), equal_nan=True) for p in preps[1:]):
+            raise ParameterError(f'batch: every robot must share the {label} (run one batch per model)')
     mode = mode_code(first.estimator)
     n = len(scenarios)
     stack = lambda name: np.ascontiguousarray(np.stack([getattr(p, name) for p in preps]))  # noqa: E731
