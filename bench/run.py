@@ -71,9 +71,10 @@ def python_control_time(duration_s: float) -> float:
 
 
 def batch_inlining(robots: int = 16, pairs: int = 4) -> None:
-    """Batch mode with the resumable kernel inlined into its prange loop (now) against calling it as a
-    function per robot (as from the resumable kernel's first version until this was fixed), alternated,
-    CPU time of one thread (robust to the machine's load)."""
+    """Batch mode's prange body three ways, alternated, CPU time of one thread (robust to the machine's
+    load): calling `simulate_robot` per robot (the loop inlined there with its logs empty: now), calling
+    `simulate` per robot with empty logs passed in, and the loop inlined into the prange body itself (until
+    its parallel compile was cut). The two local variants are compiled here (not cached, a minute or two)."""
     from evarobot_lowlevel import _jit
     from evarobot_lowlevel.sim import batch as sb
     from evarobot_lowlevel.sim import kernel as sk
@@ -93,30 +94,43 @@ def batch_inlining(robots: int = 16, pairs: int = 4) -> None:
                         state[i], meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc,
                         est_every, est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)
 
+    @numba.njit(parallel=True, fastmath=_jit.FASTMATH, nogil=True)
+    def inlined(n_steps, pcs, change_steps, cc, lc, tc, dist, dist_sample_s, state, meas, ds, cs, jc, jitter, mode,
+                gamma, ps, bs, esv, esw, rc, est_every, est_log, summary, fa, fac, em):  # noqa: ANN001
+        empty, empty_js = np.zeros((0, sk.L_SIZE)), np.zeros((0, sk.J_SIZE))
+        for i in numba.prange(state.shape[0]):
+            loop = np.zeros(sk.LP_SIZE)
+            sk.init_loop(loop, n_steps, change_steps[i], state[i], meas[i], dist_sample_s, jc)
+            sk.simulate_steps((n_steps, 0, n_steps + 1), pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s,
+                              state[i], meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i],
+                              esw[i], rc, est_every, est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)
+
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
+    variants = {'simulate_robot': sk.simulate_batch, 'simulate called': called, 'loop inlined': inlined}
     try:
         for mode in ('robust', 'paper'):
             scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'disturbance.seed': s, 'estimator.mode': mode})
                          for p, s in zip(np.linspace(0, 10, robots), range(robots))]
-            inlined = sk.simulate_batch
-            times: dict[str, list[float]] = {'inlined': [], 'called': []}
+            times: dict[str, list[float]] = {name: [] for name in variants}
             results = {}
-            for i in range(2 * pairs + 2):
-                name = 'inlined' if i % 2 == 0 else 'called'
-                sk.simulate_batch = inlined if name == 'inlined' else called
-                try:
-                    start = time.process_time()
-                    batch = sb.simulate_batch(scenarios)
-                    if i >= 2:  # the first pair compiles / loads
-                        times[name].append(time.process_time() - start)
-                finally:
-                    sk.simulate_batch = inlined
-                results[name] = np.concatenate([e.payload_kg for e in batch.estimates] + [batch.tracking_rms_m])
-            same = results['inlined'].tobytes() == results['called'].tobytes()
-            a, b = min(times['inlined']), min(times['called'])
-            print(f'  {mode:6s}: {robots} robots x 60 s, CPU s of one thread, best of {pairs} alternated: kernel '
-                  f'inlined {a:.3f} s, called per robot {b:.3f} s, ratio {a / b:.3f} (bit for bit the same: {same})')
+            for i in range(pairs + 1):
+                for name in (list(variants) if i % 2 == 0 else list(variants)[::-1]):
+                    sk.simulate_batch = variants[name]
+                    try:
+                        start = time.process_time()
+                        batch = sb.simulate_batch(scenarios)
+                        if i >= 1:  # the first round compiles / loads
+                            times[name].append(time.process_time() - start)
+                    finally:
+                        sk.simulate_batch = variants['simulate_robot']
+                    results[name] = np.concatenate([e.payload_kg for e in batch.estimates] + [batch.tracking_rms_m])
+            now = min(times['simulate_robot'])
+            cells = ', '.join(f'{name} {min(t):.3f} s (ratio {now / min(t):.3f}, same bits: '
+                              f'{results[name].tobytes() == results["simulate_robot"].tobytes()})'
+                              for name, t in times.items() if name != 'simulate_robot')
+            print(f'  {mode:6s}: {robots} robots x 60 s, CPU s of one thread, best of {pairs} alternated: '
+                  f'simulate_robot {now:.3f} s; {cells}', flush=True)
     finally:
         numba.set_num_threads(threads)
 

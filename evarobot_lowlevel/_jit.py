@@ -77,8 +77,8 @@ def inline_kernel(func: F) -> F:
     Where the results depend on it: `FASTMATH` contracts a multiply and an add into one rounding only
     within one function, so what the closed loop (sim/kernel.py) computes from the reference, the
     excitation and the estimators' updates is bit for bit the same only with them inlined into it. The
-    small plant, PI, odometry and stamp-clock steps it runs every period are inlined too, and
-    `simulate_steps` into batch mode's parallel loop (docs/performance.md, "First run").
+    small plant, PI, odometry and stamp-clock steps it runs every period are inlined too
+    (docs/performance.md, "First run").
     """
     if ENABLED:
         return numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline='always')(func)  # type: ignore[no-any-return]
@@ -86,6 +86,15 @@ def inline_kernel(func: F) -> F:
 
 
 cold_kernel = kernel  # the same as `kernel`; marks one that must stay a function of its own (rare or large paths)
+
+
+def prange_body_kernel(func: F) -> F:
+    """Like `kernel`, with numpy's error model (a float division by zero gives inf or NaN), as numba
+    compiles the body of a prange loop: for the function such a loop calls per item, so that it computes
+    what its code inlined into the loop computed (sim/kernel.py `simulate_robot`)."""
+    if ENABLED:
+        return numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model='numpy')(func)  # type: ignore[no-any-return]
+    return func
 
 
 def parallel_kernel(func: F) -> F:

@@ -12,16 +12,17 @@ from evarobot_lowlevel.sim.run import simulate
 from evarobot_lowlevel.sim.summary import summarise
 
 
-@pytest.mark.parametrize('mode', ['robust', 'paper'])
-def test_batch_equals_single_runs(mode: str) -> None:
+@pytest.mark.parametrize('overrides', [{'estimator.mode': 'robust'}, {'estimator.mode': 'paper'},
+                                       {'controller.feedforward': 'adaptive'}])
+def test_batch_equals_single_runs(overrides: dict) -> None:
     scenarios = [Scenario().with_overrides({'payload.mass_kg': p, 'disturbance.seed': s, 'sim.duration_s': 4.0,
-                                            'estimator.mode': mode}) for p, s in ((0.0, 1), (7.0, 2), (10.0, 3))]
+                                            **overrides}) for p, s in ((0.0, 1), (7.0, 2), (10.0, 3))]
     batch = simulate_batch(scenarios, log_rate_hz=50.0)
     for i, sc in enumerate(scenarios):
         single = simulate(sc)
         est = batch.estimates[i]
-        assert np.allclose(est.payload_kg, single.estimates.payload_kg, rtol=1e-12, atol=1e-12)
-        assert np.allclose(est.inertia_std_kg_m2, single.estimates.inertia_std_kg_m2, rtol=1e-12)
+        for name in ('payload_kg', 'mass_std_kg', 'inertia_kg_m2', 'inertia_std_kg_m2'):  # bit for bit
+            assert np.array_equal(getattr(est, name), getattr(single.estimates, name), equal_nan=True), name
         summary = summarise(single, sc.motor.supply_voltage_v)
         assert batch.tracking_rms_m[i] == pytest.approx(summary['tracking_rms_m'], rel=1e-9)
         assert batch.tracking_max_m[i] == pytest.approx(summary['tracking_max_m'], rel=1e-9)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from evarobot_lowlevel._jit import cold_kernel, inline_kernel, kernel, parallel_kernel, prange
+from evarobot_lowlevel._jit import cold_kernel, inline_kernel, kernel, parallel_kernel, prange, prange_body_kernel
 from evarobot_lowlevel.control import kernels as ck
 from evarobot_lowlevel.estimation.paper import PS_SIZE, paper_update
 from evarobot_lowlevel.estimation.robust.estimator import robust_update
@@ -187,7 +187,7 @@ def init_loop(loop: np.ndarray, n_steps: int, change_steps: np.ndarray, state: n
     loop[LP_NEXT_DIST_T] = dist_sample_s
 
 
-@inline_kernel  # inlined into simulate_batch's prange loop, so that the batch keeps its specialisation
+@inline_kernel  # inlined into the offline loop's `simulate` and batch mode's `simulate_robot`
 def simulate_steps(
     steps: tuple[int, int, int], pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray,
     lc: np.ndarray, tc: np.ndarray, dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray,
@@ -199,9 +199,9 @@ def simulate_steps(
     """Run steps k_start <= k < k_stop of an n_steps-period run in place (all of it: 0, n_steps + 1);
     `steps` = (n_steps, k_start, k_stop).
 
-    Inlined into `simulate_batch`'s prange loop: called as a function of its own (`simulate`) it cost
-    batch mode several per cent (bench/run.py); one tuple for the three step counts keeps the call
-    under 31 arguments, beyond which Python passes them as *args, which numba cannot inline.
+    Inlined into `simulate` (the offline loop, in pieces, with its logs) and `simulate_robot` (batch
+    mode's robot, whole, without). One tuple for the three step counts keeps the call under 31
+    arguments, beyond which Python passes them as *args, which numba cannot inline.
 
     Resumable: everything the loop carries from one step to the next lives in the state arrays (`loop`,
     layout LP_*, set up by `init_loop`), so runs in consecutive ranges give bit for bit what one call
@@ -397,6 +397,28 @@ def simulate(
                    summary, fa, fac, em, loop)
 
 
+@prange_body_kernel  # batch mode's per-robot entry (its prange loop calls it)
+def simulate_robot(
+    n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
+    dist: np.ndarray, dist_sample_s: float, state: np.ndarray, meas: np.ndarray, ds: np.ndarray, cs: np.ndarray,
+    jc: np.ndarray, jitter: np.ndarray,
+    mode: int, gamma: float, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray,
+    est_every: int, est_log: np.ndarray, summary: np.ndarray, fa: np.ndarray, fac: np.ndarray, em: np.ndarray,
+) -> None:
+    """A whole run of one robot without step logs: `simulate_steps` inlined with its logs empty.
+
+    A function of its own, not inlined into `simulate_batch`, so numba's parallel passes never see the
+    loop (they took half of the first batch call's compile). The empty logs are made here, so the
+    compiler drops the logging and the step-log odometry: calling `simulate` with empty logs instead
+    made batch mode about 10 % slower (docs/performance.md, "First run").
+    """
+    loop = np.zeros(LP_SIZE)
+    init_loop(loop, n_steps, change_steps, state, meas, dist_sample_s, jc)
+    simulate_steps((n_steps, 0, n_steps + 1), pcs, change_steps, cc, lc, tc, dist, dist_sample_s, state, meas, ds,
+                   cs, jc, jitter, mode, gamma, ps, bs, esv, esw, rc, est_every, est_log, np.zeros((0, L_SIZE)),
+                   np.zeros((0, J_SIZE)), summary, fa, fac, em, loop)
+
+
 @parallel_kernel
 def simulate_batch(
     n_steps: int, pcs: np.ndarray, change_steps: np.ndarray, cc: np.ndarray, lc: np.ndarray, tc: np.ndarray,
@@ -406,11 +428,7 @@ def simulate_batch(
     est_every: int, est_log: np.ndarray, summary: np.ndarray, fa: np.ndarray, fac: np.ndarray, em: np.ndarray,
 ) -> None:
     """Many independent robots (first axis of every per-robot array), in parallel, without step logs."""
-    empty = np.zeros((0, L_SIZE))
-    empty_js = np.zeros((0, J_SIZE))
     for i in prange(state.shape[0]):
-        loop = np.zeros(LP_SIZE)
-        init_loop(loop, n_steps, change_steps[i], state[i], meas[i], dist_sample_s, jc)
-        simulate_steps((n_steps, 0, n_steps + 1), pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s,
-                       state[i], meas[i], ds[i], cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc,
-                       est_every, est_log[i], empty, empty_js, summary[i], fa[i], fac, em, loop)
+        simulate_robot(n_steps, pcs[i], change_steps[i], cc, lc, tc, dist[i], dist_sample_s, state[i], meas[i], ds[i],
+                       cs[i], jc, jitter[i], mode, gamma, ps[i], bs[i], esv[i], esw[i], rc, est_every, est_log[i],
+                       summary[i], fa[i], fac, em)
