@@ -12,6 +12,7 @@ near a velocity limit the sum is cut at `limit_margin` of the limit (never the r
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -79,14 +80,26 @@ def schroeder_phases(n: int) -> NDArray[np.float64]:
     return -math.pi * i * (i - 1.0) / n
 
 
+@functools.lru_cache(maxsize=64)
+def _unit_peak(freqs_hz: tuple[float, ...]) -> float:
+    """The peak over one period of the unit-amplitude multisine on `freqs_hz` (Schroeder phases).
+
+    Kept per frequency set: it is the same for every robot of a batch, and 20 000 samples of n sines
+    cost about a millisecond, a fifth of batch mode's set-up when computed per robot.
+    """
+    freqs = np.array(freqs_hz)
+    omega = 2.0 * math.pi * freqs
+    base = float(np.min(np.diff(freqs))) / 2.0 if len(freqs) > 1 else float(freqs[0])
+    t = np.arange(PEAK_SAMPLES) / (PEAK_SAMPLES * base)
+    return float(np.max(np.abs(np.sin(np.outer(t, omega) + schroeder_phases(len(freqs))).sum(axis=1))))
+
+
 def _channel(freqs_hz: NDArray[np.float64], amplitude: float) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                                         NDArray[np.float64]]:
     """Angular frequencies, phases and amplitudes of one channel with its peak over one period at `amplitude`."""
     omega = 2.0 * math.pi * freqs_hz
     phase = schroeder_phases(len(freqs_hz))
-    base = float(np.min(np.diff(freqs_hz))) / 2.0 if len(freqs_hz) > 1 else float(freqs_hz[0])
-    t = np.arange(PEAK_SAMPLES) / (PEAK_SAMPLES * base)
-    peak = float(np.max(np.abs(np.sin(np.outer(t, omega) + phase).sum(axis=1))))
+    peak = _unit_peak(tuple(float(f) for f in freqs_hz))
     return omega, phase, np.full(len(freqs_hz), amplitude / peak if peak > 0.0 else 0.0)
 
 
