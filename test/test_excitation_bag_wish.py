@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import json
+
 from dds_domains import free_domain
 
 from pathlib import Path
@@ -37,3 +39,11 @@ def test_sim_and_estimate_bags_say_what_the_estimate_wants(tmp_path: Path) -> No
     res = evarobot('estimate', sim, '--out', again, domain=free_domain(), timeout=240)
     assert res.returncode == 0, res.stderr
     np.testing.assert_array_equal(wishes(again)['wants_excitation'], wish)
+    # evarobot analyze: the seconds asked (each report holding until the next) and the figure of them.
+    res = evarobot('analyze', sim, '--out', tmp_path / 'ana', domain=free_domain(), timeout=240)
+    assert res.returncode == 0, res.stderr
+    bag_metrics = json.loads((tmp_path / 'ana' / 'metrics.json').read_text())['bags'][0]
+    t = d['stamp_ns'] / 1e9
+    asked_s = sum(t[i + 1] - t[i] for i in range(len(t) - 1) if wish[i] == 1.0)
+    assert bag_metrics['excitation']['asked_s'] == pytest.approx(asked_s, abs=1e-9) and asked_s > 1.0
+    assert 'payload_std.png' in bag_metrics['figures'] and (tmp_path / 'ana' / 'payload_std.png').stat().st_size > 1000

@@ -10,7 +10,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from evarobot_lowlevel.analysis.series import Estimate  # noqa: E402
+from evarobot_lowlevel.analysis.series import Estimate, spans  # noqa: E402
 
 DPI = 110
 MAX_POINTS = 4000  # a line with more samples is drawn through its min/max envelope (same picture, faster)
@@ -52,6 +52,23 @@ def _estimate(ax: plt.Axes, est: Estimate, label: str = 'estimate', color: str |
     ax.grid(alpha=0.3)
 
 
+def _excitation_figure(wish: dict[str, np.ndarray], path: Path) -> Path:
+    """The payload std against time, the spans the estimator asked for the excitation shaded."""
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(wish['t_s'], wish['payload_std_kg'], lw=1.0, label='payload std (estimator /diagnostics)')
+    for i, (start, end) in enumerate(spans(wish['t_s'], wish['asked'])):
+        ax.axvspan(start, end, color='C1', alpha=0.2, lw=0, label='excitation asked (wants_excitation)' if i == 0 else None)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('payload std (kg)')
+    finite = wish['payload_std_kg'][np.isfinite(wish['payload_std_kg'])]
+    if finite.size and finite.min() > 0.0:
+        ax.set_yscale('log')
+    ax.grid(alpha=0.3)
+    ax.legend(loc='best')
+    ax.set_title('Payload standard deviation and the excitation')
+    return _save(fig, path)
+
+
 def bag_figures(series: dict[str, object], out: Path, prefix: str = '') -> list[Path]:
     """Write the figures the series allow into `out`; returns their paths."""
     paths: list[Path] = []
@@ -76,6 +93,9 @@ def bag_figures(series: dict[str, object], out: Path, prefix: str = '') -> list[
         ax.set_title('Payload estimate')
         ax.legend(loc='best')
         paths.append(_save(fig, out / f'{prefix}payload.png'))
+    wish = series.get('excitation')
+    if wish is not None and wish['asked'] is not None:
+        paths.append(_excitation_figure(wish, out / f'{prefix}payload_std.png'))
     inertia = [ests[k] for k in ('inertia_kg_m2', 'inertia_with_d_kg_m2') if k in ests]
     if inertia or 'd_m' in ests:
         fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))

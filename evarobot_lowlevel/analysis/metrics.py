@@ -8,7 +8,7 @@ import numpy as np
 
 from evarobot_lowlevel.interfaces import contract
 from evarobot_lowlevel.bag.reader import BagData
-from evarobot_lowlevel.analysis.series import Estimate, estimates, tracking
+from evarobot_lowlevel.analysis.series import Estimate, estimates, excitation_wish, spans, tracking
 
 CONVERGENCE_TOLERANCE = 0.05  # relative
 PAYLOAD_TOLERANCE_FLOOR_KG = 1.0  # 5 % of at least this, so a zero payload has a tolerance
@@ -110,6 +110,11 @@ def bag_metrics(bag: BagData) -> tuple[dict[str, object], dict[str, object]]:
     else:
         notes.append('no /wheel_voltage: no saturation share')
     metrics['estimates'] = {key: estimate_metrics(est) for key, est in ests.items()}
+    wish = excitation_wish(bag)
+    if wish is not None and wish['asked'] is not None:
+        asked = spans(wish['t_s'], wish['asked'])
+        metrics['excitation'] = {'source': f'/diagnostics {contract.WANTS_KEY}',
+                                 'asked_s': _num(sum(end - start for start, end in asked)), 'asked_spans': len(asked)}
     metrics['notes'] = notes
     return metrics, {'estimates': ests, 'tracking': track, 'prediction_error': pred,
-                     'voltage': bag.get('/wheel_voltage')}
+                     'voltage': bag.get('/wheel_voltage'), 'excitation': wish}

@@ -109,3 +109,29 @@ def tracking(bag: BagData) -> tuple[dict[str, Array] | None, str]:
     err = np.hypot(pose.cols['x'][idx] - ref.cols['x'], pose.cols['y'][idx] - ref.cols['y'])
     return {'t_s': ref.t_ns / 1e9, 'error_m': err, 'x': pose.cols['x'], 'y': pose.cols['y'],
             'ref_x': ref.cols['x'], 'ref_y': ref.cols['y']}, pose.name
+
+
+def spans(t_s: Array, flags: Array) -> list[tuple[float, float]]:
+    """Runs of consecutive True reports as (start, end) seconds, each report holding until the next."""
+    out: list[tuple[float, float]] = []
+    start = None
+    for i, flag in enumerate(flags):
+        if flag and start is None:
+            start = float(t_s[i])
+        if not flag and start is not None:
+            out.append((start, float(t_s[i])))
+            start = None
+    if start is not None:
+        out.append((start, float(t_s[-1])))
+    return out
+
+
+def excitation_wish(bag: BagData) -> dict[str, Array] | None:
+    """The estimator's payload std (its /diagnostics, once a second) and, where the bag holds it, whether it
+    asked for the excitation at each report (`wants_excitation`, trajectory.excitation auto); None without."""
+    diag = bag.get('/diagnostics')
+    if diag is None or 'mass_std_kg' not in diag.cols or len(diag.cols['stamp_ns']) == 0:
+        return None
+    wants = diag.cols.get(contract.WANTS_KEY)
+    asked = None if wants is None else np.nan_to_num(wants) > 0.5
+    return {'t_s': diag.cols['stamp_ns'] / 1e9, 'payload_std_kg': diag.cols['mass_std_kg'], 'asked': asked}
