@@ -52,6 +52,7 @@ from evarobot_lowlevel.nodes.warm import plant_start_state, start_reference, war
 
 OWN_TICK_S = 0.01  # while a stranger publishes, the plant steps on its own this often (the steps due)
 OWN_MAX_STEPS = 10  # ... at most this many per tick
+START_SETTLE_NS = 250_000_000  # the subscriber count holds this long (steady time) before step 0
 TABLE = NODES['plant']  # parameters: node-local, core sections, which core names may change while running
 
 
@@ -151,6 +152,7 @@ class PlantNode(Node):
         self.diag_timer = None
         self.start_timer = None
         self._wait_said = False
+        self._matched_ns: int | None = None  # steady time the subscriber count first reached its target
         if self.autostart:
             self.start_timer = self.create_timer(0.05, self._try_start, clock=self.steady)
 
@@ -161,9 +163,21 @@ class PlantNode(Node):
         count = self.pub_js.get_subscription_count()
         if self.pub_driver is not None:
             count += self.pub_driver.get_subscription_count()
-        if count >= self.wait_for_subscribers:
+        if count < self.wait_for_subscribers:
+            self._matched_ns = None
+        elif self.wait_for_subscribers == 0:
             self.start()
-        elif not self._wait_said:
+            return
+        else:
+            # The plant's writers match a reader before that reader matches them, and a volatile reader drops
+            # what comes in between: the count must hold for START_SETTLE_NS, or step 0 can miss a recorder.
+            now_ns = self.steady.now().nanoseconds
+            if self._matched_ns is None:
+                self._matched_ns = now_ns
+            if now_ns - self._matched_ns >= START_SETTLE_NS:
+                self.start()
+            return
+        if not self._wait_said:
             self._wait_said = True
             self.get_logger().info(f'waiting for {self.wait_for_subscribers} subscribers of joint_states '
                                    f'(the controller, the estimator, ...; {count} so far) before step 0 '
