@@ -55,9 +55,9 @@ def test_the_documented_commands_start_the_graph_record_it_and_set_a_parameter(t
                                  stderr=subprocess.STDOUT, start_new_session=True)
     try:
         end = time.monotonic() + 120
-        # The plant says it waits only when its four readers are not all there yet: either line will do.
-        while not any(line in log.read_text() for line in ('waiting for 4 subscribers', 'started in lockstep')) \
-                and time.monotonic() < end:
+        # The parameter is set once the plant runs, so the bag records the change (set before step 0, the
+        # payload would be 5 kg from the start: a CI run did that while the plant waited for its readers).
+        while 'started in lockstep' not in log.read_text() and time.monotonic() < end:
             assert graph.poll() is None, log.read_text()
             time.sleep(0.2)
         setter = subprocess.run([sys.executable, '-c', _python_block()], env=dict(
