@@ -18,10 +18,12 @@ FAST := not ros and not slow and not packaging
 
 install: $(STAMP)
 
+# --no-compile: Python writes the bytecode of the modules a run imports when it first imports them (pip's
+# compile of every installed module was 20 of a fresh install's 55 s).
 $(STAMP): setup.py requirements-ros.txt requirements-dev.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements-ros.txt -r requirements-dev.txt -e .
+	$(PY) -m pip install --quiet --no-compile -r requirements-ros.txt -r requirements-dev.txt -e .
 	touch $(STAMP)
 
 demo: install

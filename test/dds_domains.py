@@ -7,44 +7,25 @@ domains whose Fast DDS ports stay below Linux's ephemeral range are used (1-101,
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
-from pathlib import Path
 
-CANDIDATES = [*range(1, 102), *range(215, 233)]
+from evarobot_lowlevel.commands.domains import CANDIDATES, env_domain, lock_domain
+
 _held: dict[int, int] = {}  # domain -> file descriptor of its lock
 _kept: set[int] = set()  # domains held for the whole process (module-level environments)
 
 
-def _own_domain() -> int | None:
-    """The ROS_DOMAIN_ID this test process was started with (its children avoid it)."""
-    try:
-        return int(os.environ.get('ROS_DOMAIN_ID', ''))
-    except ValueError:
-        return None
-
-
 def free_domain(keep: bool = False) -> int:
     """Lock and return a DDS domain that no other process on this machine holds (`keep`: past this test)."""
-    own = _own_domain()
-    lock_dir = Path(tempfile.gettempdir())
-    start = os.getpid() % len(CANDIDATES)
-    for i in range(len(CANDIDATES)):
-        domain = CANDIDATES[(start + i) % len(CANDIDATES)]
-        if domain == own or domain in _held:
-            continue
-        fd = os.open(lock_dir / f'evarobot-dds-domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        _held[domain] = fd
-        if keep:
-            _kept.add(domain)
-        return domain
-    raise RuntimeError('no free DDS domain on this machine')
+    own = env_domain()  # the domain this test process was started with: its children avoid it
+    try:
+        domain, fd = lock_domain({own, *_held}, start=os.getpid() % len(CANDIDATES))
+    except OSError as err:
+        raise RuntimeError(str(err)) from None
+    _held[domain] = fd
+    if keep:
+        _kept.add(domain)
+    return domain
 
 
 def release_all() -> None:

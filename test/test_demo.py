@@ -39,3 +39,18 @@ def test_demo_writes_bags_figures_and_metrics(tmp_path: Path, extra: list[str], 
     refused = subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(foreign), '--offline'],
                              capture_output=True, text=True, env=ros_env(domain), cwd=ROOT, timeout=60)
     assert refused.returncode == 2 and 'is not a demo folder' in refused.stderr
+
+
+def test_a_live_case_that_fails_stops_the_other_and_says_which(tmp_path: Path) -> None:
+    """The live cases run side by side: the first one failing (a DDS domain Fast DDS refuses) ends the demo
+    with one line naming it, and the second one's child is stopped, not left running its 30 s."""
+    out = tmp_path / 'demo'
+    done = subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(out), '--duration', '30'],
+                          capture_output=True, text=True, env=ros_env(250), cwd=ROOT, timeout=120)
+    assert done.returncode != 0
+    lines = done.stderr.strip().splitlines()
+    assert lines and 'live run of payload_0kg_robust failed' in lines[-1], done.stderr
+    assert 'Traceback' not in done.stderr
+    left = subprocess.run(['pgrep', '-f', str(out)], capture_output=True, text=True)
+    assert left.stdout.strip() == '', f'a live case still runs: {left.stdout}'
+    assert not (out / 'summary.json').exists()

@@ -11,9 +11,11 @@ import argparse
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from evarobot_lowlevel.commands.paths import nonempty
@@ -49,20 +51,68 @@ def _fresh(out: Path) -> None:
         raise EvarobotError(f'--out {out}: cannot create the demo folder: {err.strerror or err}') from None
 
 
-def _live(name: str, payload: float, mode: str, args: argparse.Namespace, bag: Path, out: Path) -> dict:
-    """One case on the live graph, in a child `evarobot run` (its own process, DDS on localhost)."""
-    summary_file = out / f'{name}.live.json'
-    cmd = [sys.executable, '-m', 'evarobot_lowlevel', 'run', '--payload', str(payload), '--estimator', mode,
-           '--seed', str(args.seed), '--duration', str(args.duration), '--bag', str(bag),
-           '--storage', args.storage, '--json', str(summary_file), '--quiet']
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
-    if done.returncode != 0:
-        tail = (done.stderr.strip().splitlines() or ['no output'])[-1]
-        raise EvarobotError(f'live run of {name} failed (exit {done.returncode}): {tail}')
-    print(done.stdout.rstrip())
-    return json.loads(summary_file.read_text())
+class _LiveCase:
+    """One case on the live graph in a child `evarobot run` (its own process, DDS on localhost), started now."""
+
+    def __init__(self, name: str, payload: float, mode: str, args: argparse.Namespace, bag: Path, out: Path,
+                 domain: int | None, lock_fd: int | None) -> None:
+        """Start the child; `domain`: its ROS_DOMAIN_ID (None: this process's), held by `lock_fd` until stop."""
+        self.name, self.summary_file, self.lock_fd = name, out / f'{name}.live.json', lock_fd
+        cmd = [sys.executable, '-m', 'evarobot_lowlevel', 'run', '--payload', str(payload), '--estimator', mode,
+               '--seed', str(args.seed), '--duration', str(args.duration), '--bag', str(bag),
+               '--storage', args.storage, '--json', str(self.summary_file), '--quiet']
+        env = dict(os.environ)
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        if domain is not None:
+            env['ROS_DOMAIN_ID'] = str(domain)
+        self.stdout, self.stderr = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')
+        self.child = subprocess.Popen(cmd, env=env, stdout=self.stdout, stderr=self.stderr, text=True)
+
+    def finish(self) -> tuple[str, dict]:
+        """Wait for the child: (what it printed, its summary); EvarobotError naming the case if it failed."""
+        code = self.child.wait()
+        self.stdout.seek(0)
+        self.stderr.seek(0)
+        printed, errors = self.stdout.read().rstrip(), self.stderr.read().strip()
+        self.stdout.close()
+        self.stderr.close()
+        if code != 0:
+            tail = re.sub(r'\x1b\[[0-9;]*m', '', (errors.splitlines() or ['no output'])[-1])  # no colour codes
+            raise EvarobotError(f'live run of {self.name} failed (exit {code}): {tail}')
+        return printed, json.loads(self.summary_file.read_text())
+
+    def stop(self) -> None:
+        """End the child if it still runs (another case failed, or the demo was interrupted)."""
+        if self.child.poll() is None:
+            self.child.terminate()
+            try:
+                self.child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.child.kill()
+                self.child.wait()
+        if self.lock_fd is not None:
+            os.close(self.lock_fd)
+            self.lock_fd = None
+
+
+def _start_live(cases: list[tuple[str, float, str, Path]], args: argparse.Namespace, out: Path) -> list[_LiveCase]:
+    """Start every live case side by side: the first on this process's DDS domain, each other one on a free
+    domain of its own (held by its lock until the demo ends), since two lockstep graphs on one domain fight."""
+    from evarobot_lowlevel.commands.domains import env_domain, lock_domain
+
+    own = env_domain()
+    started: list[_LiveCase] = []
+    for index, (name, payload, mode, bag) in enumerate(cases):
+        domain = lock_fd = None
+        if index > 0:
+            try:
+                domain, lock_fd = lock_domain({own} if own is not None else (), start=os.getpid() + index)
+            except OSError as err:
+                for case in started:
+                    case.stop()
+                raise EvarobotError(f'live case {name}: {err}') from None
+        started.append(_LiveCase(name, payload, mode, args, bag, out, domain, lock_fd))
+    return started
 
 
 _SHORT = ("from evarobot_lowlevel.sim.params import Scenario\n"
@@ -98,21 +148,35 @@ def run(args: argparse.Namespace) -> int:
         if cold:  # compiled here, where it is said: a live case's child process would compile silently
             _compile_kernels(live)
     summaries: dict[str, dict] = {}
-    bags = []
+    bags, printed, offline_logs, live_cases = [], {}, {}, []
     for name, payload, mode, live_case in CASES:
         scenario = Scenario().with_overrides({'payload.mass_kg': payload, 'estimator.mode': mode,
                                               'disturbance.seed': args.seed, 'sim.duration_s': args.duration})
         log = simulate(scenario)
-        offline = summarise(log, scenario.motor.supply_voltage_v)
-        bag = out / 'bags' / name
-        print(f'== {name} (disturbance {scenario.disturbance.std_nm} N m, seed {args.seed})')
+        summaries[name] = {'offline': summarise(log, scenario.motor.supply_voltage_v)}
+        bags.append(out / 'bags' / name)
+        printed[name] = f'== {name} (disturbance {scenario.disturbance.std_nm} N m, seed {args.seed})'
         if live and live_case:
-            summaries[name] = {'live': _live(name, payload, mode, args, bag, out), 'offline': offline}
+            live_cases.append((name, payload, mode, bags[-1]))
         else:
-            write_sim_bag(bag, log, storage=args.storage)
-            summaries[name] = {'offline': offline}
-            print(format_summary(offline))
-        bags.append(bag)
+            offline_logs[name] = log
+    children = _start_live(live_cases, args, out) if live_cases else []
+    if children:
+        print(f'running {len(children)} live case{"s" if len(children) > 1 else ""} side by side (lockstep, about '
+              f'{max(10, round(0.75 * args.duration))} s) ...', flush=True)
+    try:
+        for name, log in offline_logs.items():  # while the live cases run
+            write_sim_bag(out / 'bags' / name, log, storage=args.storage)
+            printed[name] += '\n' + format_summary(summaries[name]['offline'])
+        for child in children:
+            text, live_summary = child.finish()
+            printed[child.name] += '\n' + text
+            summaries[child.name] = {'live': live_summary, **summaries[child.name]}
+    finally:
+        for child in children:
+            child.stop()
+    for name, *_ in CASES:
+        print(printed[name])
     (out / 'summary.json').write_text(json.dumps(summaries, indent=2) + '\n')
     analyze_bags(bags, out / 'analysis', progress=False)
     where = 'live ROS 2 graph (lockstep) and offline' if live else 'offline simulator'
