@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from evarobot_lowlevel.model_check.check import REL_TOL, Z_FLAG, ModelArmature
+from evarobot_lowlevel.model_check.check import FLAGGED_STD_MARGIN, REL_TOL, Z_FLAG, ModelArmature
 from evarobot_lowlevel.model_check.signals import ArmatureRows, check_rows
 
 R_OHM, EMF, L_H, H_S = 0.621532, 14 * 0.018344, 0.72e-3, 1e-3
@@ -67,14 +67,19 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 @pytest.mark.timeout(120)
 def test_sim_summary_flags_a_hot_motor_with_effort_and_not_the_nominal_one() -> None:
-    """`evarobot sim --json -`, 12 s: R_a +25 % flagged (both wheels, about +25 %), the nominal plant not."""
+    """`evarobot sim --json -`, 12 s: R_a +25 % flagged (both wheels, about +25 %) and its payload std widened
+    by the margin; the nominal plant not flagged and not widened."""
     hot = json.loads(_cli('sim', '--set', 'sim.duration_s=12', '--set', 'plant.motor.resistance_ohm=0.776915',
                           '--json', '-').stdout)
     assert hot['model_mismatch_flagged'] is True, hot['model_mismatch']
     rel = [p['relative'] for p in hot['model_mismatch']['parameters'] if p['parameter'] == 'R_a']
     assert len(rel) == 2 and all(abs(r - 0.25) < 0.01 for r in rel), rel
+    # R_a does not enter the torque from effort: widened by the margin alone
+    assert FLAGGED_STD_MARGIN > 1.0
+    assert hot['payload_std_kg'] == pytest.approx(FLAGGED_STD_MARGIN * hot['payload_std_noise_only_kg'], rel=1e-9)
     nominal = json.loads(_cli('sim', '--set', 'sim.duration_s=12', '--json', '-').stdout)
     assert nominal['model_mismatch_flagged'] is False, nominal['model_mismatch']
+    assert 'payload_std_noise_only_kg' not in nominal  # an unflagged run's std is never changed
     assert 'fits the model' in nominal['model_mismatch']['message']
 
 
@@ -135,6 +140,9 @@ def test_the_live_check_finds_the_error_with_voltages_on_time_or_one_sample_late
                 live.add(vel[j, 0], vel[j, 1], per_a * cur[j, 0], per_a * cur[j, 1], (e[0], e[1], 1))
             chk = live.check()
             assert chk.flagged is flagged, (late, chk.message)
+            _, values = live.diagnostic_values(20.0, 0.2, 0.3, 0.01)  # R_a: widened by the margin alone
+            assert float(values.get('mass_std_kg', 0.2)) == pytest.approx(0.2 * (FLAGGED_STD_MARGIN if flagged else 1))
+            assert ('inertia_std_kg_m2' in values) is flagged
             for p in chk.parameters:
                 want = resistance / R_OHM - 1.0 if p.parameter == 'R_a' else 0.0
                 assert abs(p.relative - want) < 1e-6, (late, p)

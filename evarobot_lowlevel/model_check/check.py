@@ -21,6 +21,10 @@ Z_FLAG = NormalDist().inv_cdf(1.0 - FALSE_ALARM / 2.0)  # 4.89 standard deviatio
 REL_TOL = 0.05  # and at least 5 % off the model's value
 MIN_ROWS = 1000  # no verdict from fewer samples (10 s at 100 Hz)
 EQUATION = 'armature'  # the equation tested: e = R_a i + L_a di/dt + eta K_b w
+# A flagged run's noise-only std is multiplied by this: it rests on the model that the check found wrong.
+# Chosen on training seeds 7000-7099 as the smallest of 1.2 / 1.3 / 1.5 with every flagged run's interval
+# holding the truth at least 80 % of the time (docs/plant_mismatch.md, "The flag").
+FLAGGED_STD_MARGIN = 1.5
 PARAMETERS = (('R_a', 'resistance_ohm', 'resistance_std_ohm'), ('K_b', 'emf_v_s_per_rad', 'emf_std_v_s_per_rad'))
 
 
@@ -119,6 +123,6 @@ def check_armature(fits: dict[str, ArmatureEstimate | None], model: ModelArmatur
 
 
 def widened_std(std: float, estimate: float, torque_error: float) -> float:
-    """`std` with |torque_error| x `estimate` added in quadrature (a torque scale error rho changes the
-    estimated total mass, and J_t, by about rho)."""
-    return math.hypot(std, torque_error * estimate)
+    """A flagged run's std: `std` x FLAGGED_STD_MARGIN with |torque_error| x `estimate` added in quadrature (a
+    torque scale error rho changes the estimated total mass, and J_t, by about rho)."""
+    return math.hypot(FLAGGED_STD_MARGIN * std, torque_error * estimate)

@@ -48,11 +48,11 @@ class LiveCheck:
     def diagnostic_values(self, mass_kg: float, mass_std_kg: float, inertia_kg_m2: float,
                           inertia_std_kg_m2: float) -> tuple[ModelCheck, dict[str, str]]:
         """The check and its /diagnostics values: model_mismatch_flagged, model_mismatch, and when flagged
-        mass_std_kg and inertia_std_kg_m2 widened by the implied misfit (torque from effort)."""
+        mass_std_kg and inertia_std_kg_m2 widened (`widened_std`, torque from effort)."""
         chk = self.check()
         values = {'model_mismatch_flagged': str(chk.flagged).lower(), 'model_mismatch': chk.message}
         rho = chk.torque_scale_error('effort')
-        if rho:
+        if chk.flagged:
             values['mass_std_kg'] = repr(widened_std(mass_std_kg, mass_kg, rho))
             values['inertia_std_kg_m2'] = repr(widened_std(inertia_std_kg_m2, inertia_kg_m2, rho))
         return chk, values

@@ -1,5 +1,5 @@
 """The check in a run's summary and a re-estimate: `model_mismatch_flagged`, its details, and the payload and
-J_t standard deviations widened by the payload error the flagged misfit implies (docs/plant_mismatch.md,
+J_t standard deviations widened where the check flags (check.widened_std; docs/plant_mismatch.md,
 "Noticing a wrong model")."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from evarobot_lowlevel.model_check.check import ModelCheck, widened_std
+from evarobot_lowlevel.model_check.check import FLAGGED_STD_MARGIN, ModelCheck, widened_std
 from evarobot_lowlevel.model_check.signals import (ArmatureRows, best_timing, check_rows, checks_over_time,
                                                    model_armature, rows_of_inputs, rows_of_log)
 
@@ -25,10 +25,11 @@ def torque_source(scenario: Scenario) -> str:
 
 
 def widened_log(est: EstimateLog, checks: list[ModelCheck], source: str) -> EstimateLog:
-    """`est` with mass (payload) and J_t stds widened at each row by the misfit its check implies."""
+    """`est` with mass (payload) and J_t stds widened at each row its check flags (`widened_std`)."""
     rho = np.array([c.torque_scale_error(source) for c in checks])
-    return dataclasses.replace(est, mass_std_kg=np.hypot(est.mass_std_kg, rho * est.mass_kg),
-                               inertia_std_kg_m2=np.hypot(est.inertia_std_kg_m2, rho * est.inertia_kg_m2))
+    margin = np.where([c.flagged for c in checks], FLAGGED_STD_MARGIN, 1.0)
+    return dataclasses.replace(est, mass_std_kg=np.hypot(margin * est.mass_std_kg, rho * est.mass_kg),
+                               inertia_std_kg_m2=np.hypot(margin * est.inertia_std_kg_m2, rho * est.inertia_kg_m2))
 
 
 def run_summary(log: SimLog, scenario: Scenario) -> dict[str, Any]:
@@ -59,7 +60,7 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
         return []
     lines = [f"  model     {check['message']}" + (' (FLAGGED)' if s['model_mismatch_flagged'] else '')]
     if s['model_mismatch_flagged']:
-        lines.append(f"  model     payload std widened by the misfit: {s['payload_std_noise_only_kg']:.3f} -> "
+        lines.append(f"  model     payload std widened for the flagged model: {s['payload_std_noise_only_kg']:.3f} -> "
                      f"{s['payload_std_kg']:.3f} kg; coverage {100 * s['payload_coverage_noise_only']:.1f} -> "
                      f"{100 * s['payload_coverage']:.1f} %")
     return lines
@@ -88,5 +89,5 @@ def widened_estimates(estimates: list[Estimate], t_ns: np.ndarray, stamp0_ns: in
         rho = chk.torque_scale_error('effort')
         out.append(dataclasses.replace(est, mass_std_kg=widened_std(est.mass_std_kg, est.mass_kg, rho),
                                        inertia_std_kg_m2=widened_std(est.inertia_std_kg_m2, est.inertia_kg_m2, rho))
-                   if rho else est)
+                   if chk.flagged else est)
     return out
