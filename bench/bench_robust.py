@@ -122,14 +122,15 @@ def change_row(name: str, step: float, within_s: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the study's tables and the cost."""
-    global SEEDS
+    global SEEDS, SEED0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=SEEDS, help='seeds per case (default %(default)s)')
+    ap.add_argument('--seed0', type=int, default=SEED0, help='first seed (default %(default)s)')
     ap.add_argument('--only', choices=('steady', 'changes', 'cost'), help='one part of the study')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                     help='scenario override for every run, e.g. estimator.robust.change.carry=false (repeatable)')
     args = ap.parse_args(argv)
-    SEEDS = args.seeds
+    SEEDS, SEED0 = args.seeds, args.seed0
     EXTRA.clear()  # a second main() in one process starts from its own --set values only
     for item in args.set:
         key, _, value = item.partition('=')
