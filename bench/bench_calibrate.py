@@ -9,6 +9,7 @@ the mean calibrated value, the mean and worst |error| in % over the seeds, and h
 the issue's target; and the time to calibrate one 60 s bag (read + fit).
 
     .venv/bin/python bench/bench_calibrate.py [--seeds 10] [--duration 60] [--paper-eight] [--markdown] [--row TEXT]
+        [--first-seed N]
 
 --after: the estimator before and after calibration instead. Per row and seed a calibration bag as above,
 calibrated; then the paper's run (payload 5 kg, figure eight, 60 s, seed + 1000) of the same plant (every
@@ -234,6 +235,7 @@ def after_targets(calibrations: int, runs_per: int, folder: Path, markdown: bool
 
 def main(argv: list[str] | None = None) -> int:
     """Print the table."""
+    global FIRST_SEED
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=10, help='seeds per row (default 10)')
     parser.add_argument('--duration', type=float, default=60.0, help='bag length, s (default 60)')
@@ -249,7 +251,9 @@ def main(argv: list[str] | None = None) -> int:
                         "recording model's PI gains (not the ones `evarobot calibrate` re-derives)")
     parser.add_argument('--row', action='append', metavar='TEXT',
                         help='only the rows whose name contains TEXT (repeat for several; default every row)')
+    parser.add_argument('--first-seed', type=int, default=FIRST_SEED, help='first seed (default %(default)s)')
     args = parser.parse_args(argv)
+    FIRST_SEED = args.first_seed
     if args.targets:
         with tempfile.TemporaryDirectory(prefix='bench_calibrate_') as tmp:
             after_targets(args.targets, args.runs_per, Path(tmp), args.markdown, args.row, args.model_gains)
