@@ -39,17 +39,17 @@ def cpu_best(func, repeat: int) -> float:
     return best
 
 
+def loop_cpu(scenario: Scenario, log_steps: bool) -> float:
+    """CPU seconds of one run's closed loop alone (`Stepper.advance`; its set-up not counted)."""
+    run = Stepper(scenario, log_steps)
+    start = time.process_time()
+    run.advance(run.steps + 1)
+    return time.process_time() - start
+
+
 def parts(scenario: Scenario, log_steps: bool, repeat: int) -> dict[str, float]:
     """CPU seconds (best of `repeat`) of each of PARTS for one scenario."""
-    def closed_loop() -> None:
-        run = Stepper(scenario, log_steps)  # allocation and prepare are timed apart
-        start = time.process_time()
-        run.advance(run.steps + 1)
-        loop_times.append(time.process_time() - start)
-
-    loop_times: list[float] = []
-    for _ in range(repeat):
-        closed_loop()
+    loop_best = min(loop_cpu(scenario, log_steps) for _ in range(repeat))
     run = Stepper(scenario, log_steps)
     run.advance(run.steps + 1)
     params, model = scenario.estimator, scenario.estimator_model()
@@ -58,7 +58,7 @@ def parts(scenario: Scenario, log_steps: bool, repeat: int) -> dict[str, float]:
     return {
         'prepare': cpu_best(lambda: prepare(scenario), repeat),
         'set-up, prepare included': cpu_best(lambda: Stepper(scenario, log_steps), repeat),
-        'closed loop': min(loop_times),
+        'closed loop': loop_best,
         'build_log': cpu_best(lambda: build_log(scenario, run.prep, run.est_log, run.step_log, run.summary), repeat),
         'of it: estimator output': cpu_best(lambda: physical(params, model, rc, run.est_log, share), repeat),
         'whole simulate': cpu_best(lambda: simulate(scenario, log_steps), repeat),

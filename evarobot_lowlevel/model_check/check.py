@@ -96,6 +96,14 @@ class ModelCheck:
                 worst = max(worst, abs(p.relative / (1.0 + p.relative)))
         return worst
 
+    def widened_std(self, std: float, estimate: float, torque_source: str) -> float:
+        """The std of an estimate made with the checked model: `std` itself unless the check flags; when it
+        flags, `std` x FLAGGED_STD_MARGIN with |torque_scale_error| x `estimate` added in quadrature (a torque
+        scale error rho changes the estimated total mass, and J_t, by about rho)."""
+        if not self.flagged:
+            return std
+        return math.hypot(FLAGGED_STD_MARGIN * std, self.torque_scale_error(torque_source) * estimate)
+
 
 def no_verdict(note: str) -> ModelCheck:
     """A check that could not be made (no current, too few samples): never flagged."""
@@ -120,9 +128,3 @@ def check_armature(fits: dict[str, ArmatureEstimate | None], model: ModelArmatur
             checks.append(ParameterCheck(wheel, name, rel, sd / abs(ref), z, flagged))
     return ModelCheck(any(c.flagged for c in checks), tuple(checks), rows,
                       tuple(f.noise_v for f in fits.values() if f is not None))
-
-
-def widened_std(std: float, estimate: float, torque_error: float) -> float:
-    """A flagged run's std: `std` x FLAGGED_STD_MARGIN with |torque_error| x `estimate` added in quadrature (a
-    torque scale error rho changes the estimated total mass, and J_t, by about rho)."""
-    return math.hypot(FLAGGED_STD_MARGIN * std, torque_error * estimate)

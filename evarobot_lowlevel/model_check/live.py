@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from evarobot_lowlevel.model_check.check import ModelArmature, ModelCheck, check_armature, widened_std
+from evarobot_lowlevel.model_check.check import ModelArmature, ModelCheck, check_armature
 from evarobot_lowlevel.model_check.electrical import RunningArmature
 from evarobot_lowlevel.model_check.signals import WHEELS
 
@@ -48,11 +48,10 @@ class LiveCheck:
     def diagnostic_values(self, mass_kg: float, mass_std_kg: float, inertia_kg_m2: float,
                           inertia_std_kg_m2: float) -> tuple[ModelCheck, dict[str, str]]:
         """The check and its /diagnostics values: model_mismatch_flagged, model_mismatch, and when flagged
-        mass_std_kg and inertia_std_kg_m2 widened (`widened_std`, torque from effort)."""
+        mass_std_kg and inertia_std_kg_m2 widened (`ModelCheck.widened_std`, torque from effort)."""
         chk = self.check()
         values = {'model_mismatch_flagged': str(chk.flagged).lower(), 'model_mismatch': chk.message}
-        rho = chk.torque_scale_error('effort')
         if chk.flagged:
-            values['mass_std_kg'] = repr(widened_std(mass_std_kg, mass_kg, rho))
-            values['inertia_std_kg_m2'] = repr(widened_std(inertia_std_kg_m2, inertia_kg_m2, rho))
+            values['mass_std_kg'] = repr(chk.widened_std(mass_std_kg, mass_kg, 'effort'))
+            values['inertia_std_kg_m2'] = repr(chk.widened_std(inertia_std_kg_m2, inertia_kg_m2, 'effort'))
         return chk, values

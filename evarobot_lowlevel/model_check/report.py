@@ -1,5 +1,5 @@
 """The check in a run's summary and a re-estimate: `model_mismatch_flagged`, its details, and the payload and
-J_t standard deviations widened where the check flags (check.widened_std; docs/plant_mismatch.md,
+J_t standard deviations widened where the check flags (`ModelCheck.widened_std`; docs/plant_mismatch.md,
 "Noticing a wrong model")."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from evarobot_lowlevel.model_check.check import FLAGGED_STD_MARGIN, ModelCheck, widened_std
+from evarobot_lowlevel.model_check.check import ModelCheck
 from evarobot_lowlevel.model_check.signals import (ArmatureRows, best_timing, check_rows, checks_over_time,
                                                    model_armature, rows_of_inputs, rows_of_log)
 
@@ -25,11 +25,13 @@ def torque_source(scenario: Scenario) -> str:
 
 
 def widened_log(est: EstimateLog, checks: list[ModelCheck], source: str) -> EstimateLog:
-    """`est` with mass (payload) and J_t stds widened at each row its check flags (`widened_std`)."""
-    rho = np.array([c.torque_scale_error(source) for c in checks])
-    margin = np.where([c.flagged for c in checks], FLAGGED_STD_MARGIN, 1.0)
-    return dataclasses.replace(est, mass_std_kg=np.hypot(margin * est.mass_std_kg, rho * est.mass_kg),
-                               inertia_std_kg_m2=np.hypot(margin * est.inertia_std_kg_m2, rho * est.inertia_kg_m2))
+    """`est` with mass (payload) and J_t stds widened at each row its check flags (`ModelCheck.widened_std`)."""
+    def widened(std: np.ndarray, value: np.ndarray) -> np.ndarray:
+        rows = zip(checks, std.tolist(), value.tolist(), strict=True)
+        return np.array([c.widened_std(s, v, source) for c, s, v in rows], np.float64)
+
+    return dataclasses.replace(est, mass_std_kg=widened(est.mass_std_kg, est.mass_kg),
+                               inertia_std_kg_m2=widened(est.inertia_std_kg_m2, est.inertia_kg_m2))
 
 
 def run_summary(log: SimLog, scenario: Scenario) -> dict[str, Any]:
@@ -86,8 +88,8 @@ def widened_estimates(estimates: list[Estimate], t_ns: np.ndarray, stamp0_ns: in
     checks = checks_over_time(rows, model_armature(scenario), (np.asarray(t_ns, np.int64) - stamp0_ns) / 1e9)
     out = []
     for est, chk in zip(estimates, checks):
-        rho = chk.torque_scale_error('effort')
-        out.append(dataclasses.replace(est, mass_std_kg=widened_std(est.mass_std_kg, est.mass_kg, rho),
-                                       inertia_std_kg_m2=widened_std(est.inertia_std_kg_m2, est.inertia_kg_m2, rho))
+        out.append(dataclasses.replace(est, mass_std_kg=chk.widened_std(est.mass_std_kg, est.mass_kg, 'effort'),
+                                       inertia_std_kg_m2=chk.widened_std(est.inertia_std_kg_m2, est.inertia_kg_m2,
+                                                                         'effort'))
                    if chk.flagged else est)
     return out
