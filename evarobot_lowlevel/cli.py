@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from evarobot_lowlevel.errors import EvarobotError
-from evarobot_lowlevel.interrupts import forget_handled_interrupt
+from evarobot_lowlevel.interrupts import follow_parent, forget_handled_interrupt
 
 DESCRIPTION = ('evarobot simulates, runs (as a live ROS 2 graph) and analyses a differential-drive robot '
                'whose controller estimates its payload online, and records and replays its rosbag2 bags.')
@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse, run, turn our errors into one line on stderr and exit code 2."""
+    follow_parent()  # a live case of `evarobot demo` ends with the demo
     try:
         return _main(argv)
     finally:  # Ctrl-C handled anywhere below (here, or in `run`) ends with our exit code, not SIGINT

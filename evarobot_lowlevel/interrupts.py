@@ -1,12 +1,18 @@
 """Exit codes after a handled Ctrl-C that stay what the code returns, under `python -m` too; a hard
-deadline for a teardown that hangs inside the DDS layer."""
+deadline for a teardown that hangs inside the DDS layer; a child process that ends with its parent."""
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
 import os
+import signal
 import sys
+
+# Set by a process of ours for the children that must not outlive it: `evarobot run --processes separate`
+# for its node processes, `evarobot demo` for its live cases' `evarobot run`.
+PARENT_PID_ENV = 'EVAROBOT_PARENT_PID'
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def forget_handled_interrupt() -> None:
@@ -28,6 +34,20 @@ def quiet_exit(code: int) -> None:
         except (OSError, ValueError, RuntimeError):  # closed, or a flush already under way (reentrant)
             pass
     os._exit(code)
+
+
+def follow_parent() -> None:
+    """A child started with $EVAROBOT_PARENT_PID gets SIGTERM when that process dies, even by SIGKILL: it
+    closes as on Ctrl-C instead of running on. Linux only; elsewhere, or with the variable unset, a no-op."""
+    parent = os.environ.get(PARENT_PID_ENV)
+    if not parent or not sys.platform.startswith('linux'):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if str(os.getppid()) != parent:  # it died before the request was made
+        quiet_exit(0)
 
 
 # struct sigevent of Linux (64 bytes): sigev_value, sigev_signo, sigev_notify, then for SIGEV_THREAD the

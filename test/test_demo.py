@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
 import subprocess
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -54,3 +58,82 @@ def test_a_live_case_that_fails_stops_the_other_and_says_which(tmp_path: Path) -
     left = subprocess.run(['pgrep', '-f', str(out)], capture_output=True, text=True)
     assert left.stdout.strip() == '', f'a live case still runs: {left.stdout}'
     assert not (out / 'summary.json').exists()
+
+
+def _running(out: Path) -> list[str]:
+    """Command lines of the processes that write under `out` (the demo's live cases)."""
+    found = subprocess.run(['pgrep', '-af', str(out / 'bags')], capture_output=True, text=True)
+    return found.stdout.strip().splitlines()
+
+
+@contextlib.contextmanager
+def _few_inodes(folder: Path, files: int) -> Iterator[Path]:
+    """A tmpfs at `folder` with room for `files` files, whatever their size (skip where it cannot be mounted)."""
+    folder.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size=1m,nr_inodes={files + 1}', 'tmpfs', str(folder)],
+                          capture_output=True, text=True)
+    if done.returncode:
+        pytest.skip(f'cannot mount a tmpfs: {done.stderr.strip()}')
+    try:
+        made = 0
+        with contextlib.suppress(OSError):
+            for made in range(files + 2):
+                (folder / f'probe{made}').touch()
+            made += 1
+        for probe in folder.glob('probe*'):
+            probe.unlink()
+        if made != files:
+            pytest.skip(f'a tmpfs of nr_inodes={files + 1} holds {made} files here, not {files}')
+        yield folder
+    finally:
+        subprocess.run(['umount', '-l', str(folder)], check=False)
+
+
+@pytest.mark.timeout(180)
+def test_a_live_case_that_cannot_start_stops_the_one_started(tmp_path: Path) -> None:
+    """The second live case's process cannot be started (no room for a file in the temp folder, which the
+    first case's output files took): one line naming it, exit 2, and the first case's child stopped, not left
+    running its 30 s after the demo has ended."""
+    out = tmp_path / 'demo'
+    with _few_inodes(tmp_path / 'tmp', 3) as tmp:  # the first case's two output files, the second's domain lock
+        done = subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(out), '--duration', '30'],
+                              capture_output=True, text=True, env=ros_env(free_domain(), TMPDIR=str(tmp)), cwd=ROOT,
+                              timeout=150)
+        assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'live case payload_10kg_robust: cannot start' in lines[0], done.stderr
+        assert _running(out) == [], 'the first live case still runs'
+
+
+@pytest.mark.timeout(180)
+def test_a_killed_demo_takes_its_live_cases_with_it(tmp_path: Path) -> None:
+    """SIGKILL leaves the demo no chance to stop its children: they end on their own (the parent's death is
+    their SIGTERM) and close their bags, readable, instead of running on the graph for the rest of the run."""
+    out = tmp_path / 'demo'
+    demo = subprocess.Popen([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(out), '--duration', '60'],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ros_env(free_domain()),
+                            cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_running(out)) < 2 and demo.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.5)
+        assert len(_running(out)) == 2, f'the live cases did not start: {demo.stderr.read() if demo.poll() else ""}'
+        bags = [out / 'bags' / name for name in ('payload_0kg_robust', 'payload_10kg_robust')]
+        while not all(any(b.glob('*.mcap')) for b in bags) and time.monotonic() < deadline:  # recording
+            time.sleep(0.5)
+        time.sleep(3)
+        demo.send_signal(signal.SIGKILL)
+        demo.wait(timeout=10)
+        gone = time.monotonic() + 20
+        while _running(out) and time.monotonic() < gone:
+            time.sleep(0.2)
+        assert _running(out) == [], 'a live case outlived the killed demo'
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+        demo.wait()
+        demo.stderr.close()
+    for bag in bags:
+        with AnyReader([bag]) as reader:
+            states = sum(1 for c in reader.connections if c.topic == '/joint_states' for _ in reader.messages([c]))
+        assert states > 100, (bag, states)

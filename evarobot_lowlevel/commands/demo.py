@@ -20,6 +20,7 @@ from pathlib import Path
 
 from evarobot_lowlevel.commands.paths import nonempty
 from evarobot_lowlevel.errors import EvarobotError
+from evarobot_lowlevel.interrupts import PARENT_PID_ENV
 
 MARKER = '.evarobot-demo'
 # (name, payload kg, estimator, live when ROS is there)
@@ -61,12 +62,19 @@ class _LiveCase:
         cmd = [sys.executable, '-m', 'evarobot_lowlevel', 'run', '--payload', str(payload), '--estimator', mode,
                '--seed', str(args.seed), '--duration', str(args.duration), '--bag', str(bag),
                '--storage', args.storage, '--json', str(self.summary_file), '--quiet']
-        env = dict(os.environ)
+        env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})  # it ends with the demo, even a killed one
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         if domain is not None:
             env['ROS_DOMAIN_ID'] = str(domain)
-        self.stdout, self.stderr = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')
-        self.child = subprocess.Popen(cmd, env=env, stdout=self.stdout, stderr=self.stderr, text=True)
+        self.stdout = self.stderr = None
+        try:
+            self.stdout, self.stderr = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')
+            self.child = subprocess.Popen(cmd, env=env, stdout=self.stdout, stderr=self.stderr, text=True)
+        except OSError:
+            for stream in (self.stdout, self.stderr):
+                if stream is not None:
+                    stream.close()
+            raise
 
     def finish(self) -> tuple[str, dict]:
         """Wait for the child: (what it printed, its summary); EvarobotError naming the case if it failed."""
@@ -111,7 +119,14 @@ def _start_live(cases: list[tuple[str, float, str, Path]], args: argparse.Namesp
                 for case in started:
                     case.stop()
                 raise EvarobotError(f'live case {name}: {err}') from None
-        started.append(_LiveCase(name, payload, mode, args, bag, out, domain, lock_fd))
+        try:
+            started.append(_LiveCase(name, payload, mode, args, bag, out, domain, lock_fd))
+        except OSError as err:  # no process or no temp file for its output (a full temp folder)
+            if lock_fd is not None:
+                os.close(lock_fd)
+            for case in started:
+                case.stop()
+            raise EvarobotError(f'live case {name}: cannot start its evarobot run: {err.strerror or err}') from None
     return started
 
 

@@ -182,7 +182,7 @@ def run_separate(scenario: Scenario, args: argparse.Namespace, namespaces: list[
     from std_srvs.srv import Trigger
 
     from evarobot_lowlevel.nodes.process import Shutdown
-    from evarobot_lowlevel.nodes.entry import PARENT_PID_ENV
+    from evarobot_lowlevel.interrupts import PARENT_PID_ENV
 
     stop = Shutdown()  # a request, checked between spins
     procs: list[subprocess.Popen] = []

@@ -8,33 +8,12 @@ rclpy, numpy and numba ends it quietly (exit 0) instead of with a KeyboardInterr
 from __future__ import annotations
 
 import importlib
-import os
 import signal
 import sys
 
-from evarobot_lowlevel.interrupts import forget_handled_interrupt, quiet_exit
+from evarobot_lowlevel.interrupts import follow_parent, forget_handled_interrupt, quiet_exit
 
 NODES = ('plant_node', 'controller_node', 'estimator_node', 'trajectory_node', 'recorder_node')
-PARENT_PID_ENV = 'EVAROBOT_PARENT_PID'  # set by `evarobot run --processes separate` for its node processes
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def follow_parent() -> None:
-    """A node process of `evarobot run` ($EVAROBOT_PARENT_PID) gets SIGTERM when that process dies, even
-    by SIGKILL: it closes as on Ctrl-C instead of staying on the graph. Linux only; elsewhere a no-op."""
-    parent = os.environ.get(PARENT_PID_ENV)
-    if not parent or not sys.platform.startswith('linux'):
-        return
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    except (OSError, AttributeError):
-        return
-    if str(os.getppid()) != parent:  # it died before the request was made
-        quiet_exit(0)
-
-
 def _exit_now(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
     quiet_exit(0)  # nothing to clean up yet; no finalizer of a half-imported module runs
 
