@@ -146,3 +146,45 @@ def test_the_live_check_finds_the_error_with_voltages_on_time_or_one_sample_late
             for p in chk.parameters:
                 want = resistance / R_OHM - 1.0 if p.parameter == 'R_a' else 0.0
                 assert abs(p.relative - want) < 1e-6, (late, p)
+
+
+@pytest.mark.timeout(180)
+def test_estimate_widens_the_stds_from_when_the_check_flags_by_the_margin_and_the_misfit(tmp_path) -> None:
+    """The re-estimate of a bag of a robot whose motor constant is 10 % low (K_t and K_b, effort recorded):
+    each estimate's payload and J_t std is the estimator's own until the running check flags, then
+    hypot(FLAGGED_STD_MARGIN x own, |rho| x estimate) with that moment's check (rho: the K_b misfit, the
+    torque scale error); the last one with the bag's whole check."""
+    from evarobot_lowlevel.many_bags.estimate import EstimateOptions, reestimate
+    from evarobot_lowlevel.model_check.report import bag_check, model_armature
+    from evarobot_lowlevel.model_check.signals import checks_over_time
+    from evarobot_lowlevel.replay.checks import check_bag, estimate_segments
+    from evarobot_lowlevel.replay.estimate import run_estimator
+    from evarobot_lowlevel.replay.inputs import estimator_inputs
+
+    bag = tmp_path / 'weak'
+    sim = _cli('sim', '--set', 'sim.duration_s=6', '--set', 'plant.motor.torque_constant_nm_per_a=0.0165141',
+               '--set', 'plant.motor.back_emf_constant_v_s_per_rad=0.0165096', '--bag', str(bag))
+    assert sim.returncode == 0, sim.stderr
+    done = reestimate(bag, EstimateOptions(), copy=False)
+    own = estimate_segments(done.bag, done.scenario, check_bag(done.bag, require_wheels=True), run_estimator).estimates
+    assert done.check.flagged and len(own) == len(done.result.estimates) > 100
+    inp = estimator_inputs(done.bag)
+    _, rows = bag_check(inp, done.scenario)
+    t_s = (np.asarray(done.result.t_ns, np.int64) - int(inp['stamp_ns'][0])) / 1e9
+    checks = checks_over_time(rows, model_armature(done.scenario), t_s)
+    flagged = [chk.flagged for chk in checks]
+    assert not flagged[0] and flagged[-1] and 0 < flagged.index(True) < len(flagged) - 10, flagged.index(True)
+    for est, raw, chk in zip(done.result.estimates, own, checks):
+        rho = abs(chk.torque_scale_error('effort'))
+        if not chk.flagged:
+            assert (est.mass_std_kg, est.inertia_std_kg_m2) == (raw.mass_std_kg, raw.inertia_std_kg_m2)
+            continue
+        assert 0.07 < rho < 0.13, rho  # about the 10 % the motor constant is off
+        assert est.mass_std_kg == pytest.approx(math.hypot(FLAGGED_STD_MARGIN * raw.mass_std_kg, rho * raw.mass_kg),
+                                                rel=1e-12)
+        assert est.inertia_std_kg_m2 == pytest.approx(
+            math.hypot(FLAGGED_STD_MARGIN * raw.inertia_std_kg_m2, rho * raw.inertia_kg_m2), rel=1e-12)
+    last = done.result.estimates[-1]
+    whole = abs(done.check.torque_scale_error('effort'))
+    assert last.mass_std_kg == pytest.approx(math.hypot(FLAGGED_STD_MARGIN * own[-1].mass_std_kg,
+                                                        whole * own[-1].mass_kg), rel=1e-6)
