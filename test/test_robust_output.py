@@ -1,6 +1,6 @@
 """The offline feed to adaptive feedforward reads the estimator's output as estimator_node publishes it.
 
-`sim.feed.estimate_physical` (inside the simulator's loop) and `extract.from_robust(robust.output(...))`
+`sim.feed.estimate_physical` (inside the simulator's loop) and `extract.from_robust(robust.output(rows))`
 (the node, bags, the sim's log) on the same state rows: the candidate while it is the output, the
 estimate's interval widened by the drift check, the same payload and standard deviation.
 """
@@ -36,7 +36,7 @@ def test_the_feed_gives_what_the_node_publishes_through_a_change() -> None:
         rc = robust_constants(sc.estimator, model)
         b, e = rl.BS_SIZE, rl.ES_SNAP
         bs_rows, esv_rows, esw_rows = snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e]
-        phys = from_robust(model, *rb.output(bs_rows, esv_rows, esw_rows, rc))
+        phys = from_robust(model, *rb.output(snaps, rc))
         plain = from_robust(model, esv_rows[:, rl.ES_THETA : rl.ES_THETA + 3], esw_rows[:, rl.ES_THETA : rl.ES_THETA + 3],
                             rb.covariance(esv_rows, rc, rl.RC_EQ_V), rb.covariance(esw_rows, rc, rl.RC_EQ_W))
         em = feed.estimate_model(sc.estimator, model, adaptive=True)

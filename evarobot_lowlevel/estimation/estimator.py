@@ -107,8 +107,7 @@ def physical(params: EstimatorParams, model: EstimatorModel, rc: np.ndarray, sna
         sse = snaps[:, [PS_SSE_V, PS_SSE_W]]
         return from_paper(model, snaps[:, PS_THETA : PS_THETA + 12], p_diag, sse,
                           np.ascontiguousarray(snaps[:, PS_COUNT]), params.forgetting_factor)
-    b, e = BS_SIZE, ES_SNAP
-    return from_robust(model, *output(snaps[:, :b], snaps[:, b : b + e], snaps[:, b + e : b + 2 * e], rc, share))
+    return from_robust(model, *output(snaps, rc, share))
 
 
 def candidate_rows(params: EstimatorParams, snaps: np.ndarray) -> np.ndarray:

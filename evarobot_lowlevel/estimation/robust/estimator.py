@@ -43,15 +43,15 @@ from evarobot_lowlevel.estimation.robust.change import change_test
 from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW, BS_COUNT, BS_E_V,
-                                                        BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SPAN, BS_START,
-                                                        BS_USE, CD_RIDGE, CLIP_SIGMAS, EQ_PRIOR_VAR, ES_CCOV, ES_CNW,
-                                                        ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY,
-                                                        ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS, ES_LRV,
-                                                        ES_NNW, ES_NW, ES_RING, ES_RING_AT, ES_SIGMA2, ES_SSE, ES_STAT,
-                                                        ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WNW, ES_WORK_A,
-                                                        ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ, NW_LAGS, RC_BLOCK_S,
-                                                        RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W, RC_FLOOR_V,
-                                                        RC_FLOOR_W, RC_GAMMA, RC_SEED_GAMMA)
+                                                        BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SIZE, BS_SPAN,
+                                                        BS_START, BS_USE, CD_RIDGE, CLIP_SIGMAS, EQ_PRIOR_VAR, ES_CCOV,
+                                                        ES_CNW, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP,
+                                                        ES_DSZY, ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS,
+                                                        ES_LRV, ES_NNW, ES_NW, ES_RING, ES_RING_AT, ES_SIGMA2, ES_SNAP,
+                                                        ES_SSE, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WNW,
+                                                        ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ, NW_LAGS,
+                                                        RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
+                                                        RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_SEED_GAMMA)
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
 from evarobot_lowlevel.estimation.robust.sums import (COVARIANCE_SCRATCH, CW_A, CW_AINV, CW_GMM, CW_SIZE, _solve,
                                                       estimate_covariance, fade_early_prior, fade_seed)
@@ -216,34 +216,36 @@ def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.nda
 
 
 @kernel
-def _output_rows(use: np.ndarray, rows: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: np.ndarray,
-                 pi: np.ndarray) -> None:
-    """`output_row` for every row."""
+def _output_rows(snaps: np.ndarray, rc: np.ndarray, theta_v: np.ndarray, theta_w: np.ndarray, cov_v: np.ndarray,
+                 cov_w: np.ndarray, share: np.ndarray) -> None:
+    """`output_row` of both equations for every snapshot row (block state, then the v and w rows)."""
     work = np.empty(OUTPUT_WORK)
-    for n in range(rows.shape[0]):
-        pi[n] = output_row(use[n], rows[n], rc, eq, theta[n], cov[n], work)
+    v0, w0 = BS_SIZE, BS_SIZE + ES_SNAP
+    for n in range(snaps.shape[0]):
+        row = snaps[n]
+        use = row[BS_USE] > 0.0
+        share[n, 0] = output_row(use, row[v0 : v0 + ES_SNAP], rc, RC_EQ_V, theta_v[n], cov_v[n], work)
+        share[n, 1] = output_row(use, row[w0 : w0 + ES_SNAP], rc, RC_EQ_W, theta_w[n], cov_w[n], work)
 
 
-def output(block_rows: np.ndarray, esv_rows: np.ndarray, esw_rows: np.ndarray, rc: np.ndarray,
+def output(snaps: np.ndarray, rc: np.ndarray,
            share: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per row.
+    """theta_v, theta_w (n, 3) and their covariances (n, 9) of the better-supported hypothesis per snapshot row.
 
-    The old estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's
-    covariance widened as far as the recent data disagree with it (`drift`). Row by row as
-    `output_row`, which the offline simulator's feed to the controller uses. `share` (n, 2), if given,
-    receives each row's drift share pi of the v- and w-equation (0: the interval is the estimate's own).
+    `snaps`: rows of the block state, then the v- and w-equation rows up to ES_SNAP (`snapshot`). The old
+    estimate, or the candidate while its Wald statistic holds (BS_USE); the old estimate's covariance
+    widened as far as the recent data disagree with it (`drift`). Row by row as `output_row`, which the
+    offline simulator's feed to the controller uses. `share` (n, 2), if given, receives each row's drift
+    share pi of the v- and w-equation (0: the interval is the estimate's own).
     """
-    use = np.ascontiguousarray(np.atleast_2d(block_rows)[:, BS_USE] > 0.0)
-    rcc = np.ascontiguousarray(rc, dtype=np.float64)
-    out = []
-    for k, (rows, eq) in enumerate(((esv_rows, RC_EQ_V), (esw_rows, RC_EQ_W))):
-        rows = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
-        theta, cov, pi = np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 9)), np.empty(rows.shape[0])
-        _output_rows(use, rows, rcc, eq, theta, cov, pi)
-        if share is not None:
-            share[:, k] = pi
-        out.extend((theta, cov))
-    return out[0], out[2], out[1], out[3]
+    rows = np.ascontiguousarray(np.atleast_2d(snaps), dtype=np.float64)  # no copy of a C-ordered log
+    n = rows.shape[0]
+    theta_v, theta_w, cov_v, cov_w = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 9)), np.empty((n, 9))
+    pi = np.empty((n, 2))
+    _output_rows(rows, np.ascontiguousarray(rc, dtype=np.float64), theta_v, theta_w, cov_v, cov_w, pi)
+    if share is not None:
+        share[:] = pi
+    return theta_v, theta_w, cov_v, cov_w
 
 
 @inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
