@@ -18,12 +18,18 @@ FAST := not ros and not slow and not packaging
 
 install: $(STAMP)
 
-# --no-compile: Python writes the bytecode of the modules a run imports when it first imports them (pip's
-# compile of every installed module was 20 of a fresh install's 55 s).
+# Bytecode: with PYTHONDONTWRITEBYTECODE set (many container images set it) no .pyc is ever written, and
+# every process compiles each module it imports from source again: about 2 s of each process start here
+# (numba, numpy, scipy, rclpy, ...). The install compiles the environment and the package itself once,
+# on every core (about 13 s on 2; pip's own compile, one module at a time, took 20), and what make runs
+# may write what is missing.
+unexport PYTHONDONTWRITEBYTECODE
+
 $(STAMP): setup.py requirements-ros.txt requirements-dev.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet --no-compile -r requirements-ros.txt -r requirements-dev.txt -e .
+	$(PY) -m compileall -q -j 0 $$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') evarobot_lowlevel > /dev/null
 	touch $(STAMP)
 
 demo: install
