@@ -6,7 +6,9 @@ Writes a `--duration-s` bag and a 0.1 s bag with `evarobot sim --bag`, then time
 round so each sees the same load: `estimate BAG` (writes BAG_estimate, the input's topics copied),
 `estimate BAG --csv`, `analyze BAG`, a plain rosbags read and deserialise of every message of BAG
 (`AnyReader`), and the floors: the same two commands on the 0.1 s bag (the process start, the imports
-and loading the compiled kernels from the cache, with almost no data) and `python -c "import numba"`.
+and loading the compiled kernels from the cache, with almost no data), `python -c "import numba"`, and numba
+with one of the package's cached kernels loaded and called (`ONE_KERNEL`: the first load in a process
+also loads numba's typing registries), below which no process that runs a numba kernel starts.
 Each figure is the median of the rounds, wall and CPU (user + system) of the whole process. The issue's
 targets: analyze at most 0.5x the rosbags read, estimate at most 1.0 s; a floor above a target shows
 what no work on the bag's path can reach.
@@ -32,6 +34,13 @@ from rosbags.highlevel import AnyReader
 with AnyReader([Path(sys.argv[1])]) as reader:
     for conn, _t, raw in reader.messages():
         reader.deserialize(raw, conn.msgtype)
+'''
+
+
+ONE_KERNEL = '''
+import numpy as np
+from evarobot_lowlevel.estimation.linalg import inv3
+inv3(np.eye(3).ravel(), np.empty(9))
 '''
 
 
@@ -69,6 +78,7 @@ def main() -> int:
             'floor: estimate, 0.1 s bag': lambda: [*cli, 'estimate', str(tiny)],
             'floor: analyze, 0.1 s bag': lambda: [*cli, 'analyze', str(tiny), '--out', str(tmp / 'an_tiny')],
             'floor: python -c "import numba"': lambda: [py, '-c', 'import numba'],
+            'floor: numba and one cached kernel called': lambda: [py, '-c', ONE_KERNEL],
         }
         times: dict[str, list[tuple[float, float]]] = {k: [] for k in cases}
         load0 = os.getloadavg()[0]

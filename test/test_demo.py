@@ -89,7 +89,6 @@ def _few_inodes(folder: Path, files: int) -> Iterator[Path]:
         subprocess.run(['umount', '-l', str(folder)], check=False)
 
 
-@pytest.mark.timeout(180)
 def test_a_live_case_that_cannot_start_stops_the_one_started(tmp_path: Path) -> None:
     """The second live case's process cannot be started (no room for a file in the temp folder, which the
     first case's output files took): one line naming it, exit 2, and the first case's child stopped, not left
@@ -105,7 +104,6 @@ def test_a_live_case_that_cannot_start_stops_the_one_started(tmp_path: Path) -> 
         assert _running(out) == [], 'the first live case still runs'
 
 
-@pytest.mark.timeout(180)
 def test_a_killed_demo_takes_its_live_cases_with_it(tmp_path: Path) -> None:
     """SIGKILL leaves the demo no chance to stop its children: they end on their own (the parent's death is
     their SIGTERM) and close their bags, readable, instead of running on the graph for the rest of the run."""
