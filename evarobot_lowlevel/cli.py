@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 from collections.abc import Sequence
 
@@ -40,27 +41,41 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message}\n')
 
 
-def available() -> dict[str, object]:
-    """Subcommand modules that exist in this install."""
-    found = {}
-    for name in COMMANDS:
-        try:
-            found[name] = importlib.import_module(f'evarobot_lowlevel.commands.{name}')
-        except ModuleNotFoundError as err:
-            if err.name != f'evarobot_lowlevel.commands.{name}':
-                raise
-    return found
+def load_command(name: str) -> object | None:
+    """The module of subcommand `name` (commands/<name>.py), None where this install lacks it."""
+    try:
+        return importlib.import_module(f'evarobot_lowlevel.commands.{name}')
+    except ModuleNotFoundError as err:
+        if err.name != f'evarobot_lowlevel.commands.{name}':
+            raise
+        return None
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Parser with every available subcommand."""
+def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
+    """Parser with every subcommand this install has, with the arguments of `selected` (None: of every one).
+
+    Only the selected command's module is imported: `evarobot info` or `evarobot --help` (`selected` no
+    command) do not import what `sim` needs (numba: about half a second of a process start).
+    """
     parser = _Parser(prog='evarobot', description=DESCRIPTION)
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
-    for name, module in available().items():
-        cmd = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])
-        module.add_arguments(cmd)  # type: ignore[attr-defined]
-        cmd.set_defaults(_module=module)
+    for name, text in COMMANDS.items():
+        if selected is None or name == selected:
+            module = load_command(name)
+            if module is None:
+                continue
+            cmd = sub.add_parser(name, help=text, description=text)
+            module.add_arguments(cmd)  # type: ignore[attr-defined]
+            cmd.set_defaults(_module=module)
+        elif importlib.util.find_spec(f'evarobot_lowlevel.commands.{name}') is not None:
+            sub.add_parser(name, help=text, description=text)  # listed; never parsed in this process
     return parser
+
+
+def _selected(argv: Sequence[str] | None) -> str:
+    """The subcommand named on the command line ('' when none is: `evarobot --help`)."""
+    words = sys.argv[1:] if argv is None else argv
+    return next((w for w in words if not w.startswith('-')), '')
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -75,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     """`main` without the interrupt bookkeeping."""
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(_selected(argv)).parse_args(argv)
     except KeyboardInterrupt:  # Ctrl-C while the subcommands are being imported
         print('evarobot: interrupted', file=sys.stderr)
         return 130

@@ -80,3 +80,33 @@ def test_set_takes_a_deprecated_name_with_one_note() -> None:
     notes = [line for line in old.stderr.splitlines() if 'deprecated' in line]
     assert notes == ['note: estimator.change_threshold is deprecated, read as estimator.robust.change.threshold']
     assert 'deprecated' not in new.stderr
+
+
+_IMPORTS = '''
+import sys
+from evarobot_lowlevel.cli import main
+try:
+    code = main(sys.argv[1:])
+except SystemExit as end:
+    code = end.code
+print('CODE', code, 'NUMBA', 'numba' in sys.modules, 'SIM', 'evarobot_lowlevel.commands.sim' in sys.modules)
+'''
+
+
+@pytest.mark.timeout(60)
+def test_only_the_named_command_is_imported() -> None:
+    """`evarobot --help` lists every command and `evarobot info` reads its arguments without importing
+    another command's module or numba (half a second of a start); `evarobot sim --help` has sim's flags."""
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([PYTHON, '-c', _IMPORTS, *args], capture_output=True, text=True, timeout=50, cwd=ROOT)
+
+    top = run('--help')
+    assert top.stdout.strip().endswith('CODE 0 NUMBA False SIM False'), top.stdout[-300:] + top.stderr
+    from evarobot_lowlevel.cli import COMMANDS
+    assert all(name in top.stdout for name in COMMANDS)
+    info = run('info', str(ROOT / 'no_such_bag'))
+    assert 'no such file or folder' in info.stderr and 'CODE 2 NUMBA False SIM False' in info.stdout, info.stdout
+    sim = run('sim', '--help')
+    assert '--payload' in sim.stdout and 'CODE 0 NUMBA True SIM True' in sim.stdout, sim.stdout[-300:]
+    unknown = run('bogus')
+    assert "invalid choice: 'bogus'" in unknown.stderr and 'CODE 2' in unknown.stdout, unknown.stderr

@@ -57,7 +57,7 @@ class _Interrupted:
         except KeyboardInterrupt:
             return 130
 
-cli.available = lambda: {'sim': _Interrupted}
+cli.load_command = lambda name: _Interrupted
 sys.exit(cli.main(['sim']))
 '''
     (tmp_path / 'interrupted_cli.py').write_text(script)
