@@ -40,6 +40,7 @@ WITHIN_KG = 0.5
 FROM_S = 20.0
 SAMPLE_S = 0.1
 AFTER_S = 10.0  # active share counted after this
+OVER_SHARE = 0.15  # the issue's bound on the share of a run after AFTER_S that `auto` is active
 
 
 def one_run(sc: Scenario, from_s: float = FROM_S) -> dict[str, float]:
@@ -90,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     from_s = args.change_at + args.after if args.change_kg else args.from_s
     common = Scenario().with_overrides(dict(item.split('=', 1) for item in args.set))
     t0 = time.perf_counter()
-    rows = []
+    rows, over = [], []
     for case, overrides in CASES.items():
         res: dict[str, list[dict[str, float]]] = {}
         for mode, variant in VARIANTS.items():
@@ -115,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
                          f'{np.max(diff):+.2f}',
                          np.mean([r['active_s'] for r in rs]), 100.0 * np.mean(after), 100.0 * np.max(after),
                          np.mean([r['changes'] for r in rs])))
+            if mode != 'off' and 'always' not in mode:
+                over.append(f'{case} {mode} {int(np.sum(after >= OVER_SHARE))} of {len(rs)}')
     cost = {mode: warm_cost_s(common.to_flat() | VARIANTS[mode]) for mode in ('off', 'auto')}
     sets = ''.join(f' --set {item}' for item in args.set)
     if args.change_kg:
@@ -131,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     for case, mode, n, within, rms, diff, active, after_mean, after_max, changes in rows:
         print(f'| {case} | {mode} | {n} | {within:.0f} | {rms:.3f} | {diff} | {active:.1f} | '
               f'{after_mean:.1f} / {after_max:.1f} | {changes:.2f} |')
+    print(f'\nRuns active at least {100 * OVER_SHARE:.0f} % of the run after {AFTER_S:g} s: ' + '; '.join(over) + '.')
     print(f'\nOne 60 s run with step logs, warm: off {cost["off"]:.3f} s, auto {cost["auto"]:.3f} s. '
           f'Bench wall time {time.perf_counter() - t0:.0f} s.')
     return 0
