@@ -68,7 +68,8 @@ class _LiveCase:
             env['ROS_DOMAIN_ID'] = str(domain)
         self.stdout = self.stderr = None
         try:
-            self.stdout, self.stderr = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')
+            self.stdout = tempfile.TemporaryFile('w+')
+            self.stderr = tempfile.TemporaryFile('w+')
             self.child = subprocess.Popen(cmd, env=env, stdout=self.stdout, stderr=self.stderr, text=True)
         except OSError:
             for stream in (self.stdout, self.stderr):
