@@ -87,9 +87,8 @@ def widened_estimates(estimates: list[Estimate], t_ns: np.ndarray, stamp0_ns: in
         return estimates
     checks = checks_over_time(rows, model_armature(scenario), (np.asarray(t_ns, np.int64) - stamp0_ns) / 1e9)
     out = []
-    for est, chk in zip(estimates, checks):
+    for est, chk in zip(estimates, checks):  # widened_std keeps a std where its check does not flag
         out.append(dataclasses.replace(est, mass_std_kg=chk.widened_std(est.mass_std_kg, est.mass_kg, 'effort'),
                                        inertia_std_kg_m2=chk.widened_std(est.inertia_std_kg_m2, est.inertia_kg_m2,
-                                                                         'effort'))
-                   if chk.flagged else est)
+                                                                         'effort')))
     return out
