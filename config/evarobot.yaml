@@ -148,7 +148,7 @@
       # excitation on demand (trajectory.excitation auto)
       target_payload_std_kg: 0.15  # trajectory.excitation auto: on while the estimate's own payload std (its interval without the drift check's widening) is above this, or a change is being confirmed (kg, range [0.0, 100.0])
       target_recent_std_kg: 0.25  # trajectory.excitation auto (robust mode): also on while the payload std of the last drift_memory_s alone is above this (a change would be resolved that slowly), staying on down to target_recent_off_std_kg; 0 = not used (kg, range [0.0, 100.0])
-      target_recent_off_std_kg: 0.07  # trajectory.excitation auto (robust mode): once on, it stays on while the recent payload std is above this (under the std the excitation itself leaves at a high disturbance) (kg, range [0.0, 100.0])
+      target_recent_off_std_kg: 0.07  # trajectory.excitation auto (robust mode): once the recent std has switched it on, it stays on while that std is above this (under the std the excitation itself leaves at a high disturbance); the other reasons end with their cause (kg, range [0.0, 100.0])
       target_candidate_s: 5.0  # trajectory.excitation auto (robust mode): a change candidate asks for it during its first this many seconds (a true change's is accepted within a few; one without a change lives change_candidate_s); 0 = for its whole life (s, range [0.0, 1000.0])
     sim:  # Timing of a run
       control_period_s: 0.001  # controller and plant period (paper: 1 ms) (s, range [1e-05, 0.1])

@@ -160,7 +160,8 @@ def test_batch_and_runs_in_pieces_equal_one_run_with_excitation() -> None:
 @pytest.mark.timeout(300)
 def test_auto_asks_on_the_estimates_own_std_the_recent_windows_with_hysteresis_and_a_young_candidate() -> None:
     from evarobot_lowlevel.estimation.robust.layout import BS_CAND
-    from evarobot_lowlevel.sim.feed import EO_SIZE, EO_STD, estimate_physical, excitation_wanted, recent_payload_std
+    from evarobot_lowlevel.sim.feed import (EO_SIZE, EO_STD, WISH_OFF, WISH_ON, WISH_RECENT, estimate_physical,
+                                            excitation_wanted, recent_payload_std)
     from evarobot_lowlevel.trajectory.excitation import XC_CAND_BLOCKS, XC_RECENT_STD, XC_TARGET_STD
     sc = Scenario().with_overrides({'sim.duration_s': 40.0, 'trajectory.excitation': 'off', 'disturbance.seed': 3,
                                     'disturbance.std_nm': 0.1, 'payload.mass_kg': 3.0, 'payload.changes': '25:6'})
@@ -168,7 +169,7 @@ def test_auto_asks_on_the_estimates_own_std_the_recent_windows_with_hysteresis_a
     st, em, xc = run.prep.est, run.prep.em, run.prep.tc[TC_SIZE:].copy()
     out, work = np.zeros(EO_SIZE), np.zeros(EO_SIZE)
 
-    def wanted(target: float, on: float, off: float, was: bool, cand_blocks: float = 0.0) -> bool:
+    def wanted(target: float, on: float, off: float, was: float, cand_blocks: float = 0.0) -> float:
         xc[XC_TARGET_STD], xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1] = target, on, off
         xc[XC_CAND_BLOCKS] = cand_blocks
         return excitation_wanted(False, st.paper, st.block, st.eq_v, st.eq_w, st.rc, em, xc, was, work)
@@ -182,15 +183,21 @@ def test_auto_asks_on_the_estimates_own_std_the_recent_windows_with_hysteresis_a
         age = st.block[BS_CAND]
         if age > 0.0:  # a young candidate asks, an old one not (the stds' thresholds out of reach)
             candidates += 1
-            assert wanted(1e3, 0.0, 0.0, False) and wanted(1e3, 0.0, 0.0, False, age)
-            assert not wanted(1e3, 0.0, 0.0, False, age - 1.0)
+            assert wanted(1e3, 0.0, 0.0, WISH_OFF) == wanted(1e3, 0.0, 0.0, WISH_OFF, age) == WISH_ON
+            assert wanted(1e3, 0.0, 0.0, WISH_OFF, age - 1.0) == WISH_OFF
+            # the recent window's hysteresis holds through a candidate, and a candidate's wish is no hold
+            assert wanted(1e3, recent * 1.01, recent * 0.99, WISH_RECENT, age - 1.0) == WISH_RECENT
+            assert wanted(1e3, recent * 1.01, recent * 0.99, WISH_ON, age - 1.0) == WISH_OFF
             continue
         assert own <= out[EO_STD] * (1.0 + 1e-12)  # the published interval: own, or wider by the drift check
         widened += out[EO_STD] > 1.01 * own
-        assert wanted(own * 0.99, 0.0, 0.0, False) and not wanted(own * 1.01, 0.0, 0.0, True)
-        assert wanted(own * 1.01, recent * 0.99, 0.0, False) and not wanted(own * 1.01, recent * 1.01, 0.0, False)
-        assert wanted(own * 1.01, recent * 1.01, recent * 0.99, True)  # hysteresis: on while it was
-        assert not wanted(own * 1.01, recent * 1.01, recent * 1.001, True)
+        assert wanted(own * 0.99, 0.0, 0.0, WISH_OFF) == WISH_ON and wanted(own * 1.01, 0.0, 0.0, WISH_ON) == WISH_OFF
+        assert wanted(own * 1.01, recent * 0.99, 0.0, WISH_OFF) == WISH_RECENT
+        assert wanted(own * 1.01, recent * 1.01, 0.0, WISH_OFF) == WISH_OFF
+        # hysteresis: on while the recent window's rule wanted it before, not while another rule did
+        assert wanted(own * 1.01, recent * 1.01, recent * 0.99, WISH_RECENT) == WISH_RECENT
+        assert wanted(own * 1.01, recent * 1.01, recent * 0.99, WISH_ON) == WISH_OFF
+        assert wanted(own * 1.01, recent * 1.01, recent * 1.001, WISH_RECENT) == WISH_OFF
     assert widened >= 1 and candidates >= 1  # the drift check widened the interval; the change opened a candidate
 
 

@@ -102,7 +102,7 @@ def loop_wish(sc, est, target_kg: float) -> bool:
     s = est.state
     em = estimate_model(sc.estimator, sc.estimator_model(), adaptive=False)
     xc = excitation_constants(sc.trajectory, sc.limits, target_kg, sc.sim.control_period_s)
-    return bool(excitation_wanted(True, s.paper, s.block, s.eq_v, s.eq_w, s.rc, em, xc, False, np.empty(EO_SIZE)))
+    return bool(excitation_wanted(True, s.paper, s.block, s.eq_v, s.eq_w, s.rc, em, xc, 0.0, np.empty(EO_SIZE)))
 
 
 @pytest.mark.timeout(120)
@@ -145,17 +145,17 @@ def test_the_live_wish_is_the_loops_kernel_with_its_hysteresis() -> None:
     est = Estimator(sc.estimator, sc.estimator_model())
     wish = EstimatorWish(sc)
     assert wish(est.state)  # no data yet
-    was, seen = True, []
+    was, seen = wish.wanted, []
     for k in range(1, len(log.time_s)):
         (vl, vr), (el, er), (v, w) = log.joint_vel_rad_s[k], log.joint_effort_nm[k], log.cmd_vel[k]
         est.update(vl, vr, el, er, v, w, stamp_ns=k * 1_000_000)
         if k % 1000 == 0:
             s = est.state
-            expected = bool(excitation_wanted(False, s.paper, s.block, s.eq_v, s.eq_w, s.rc, wish.em, wish.xc, was,
-                                              np.empty(EO_SIZE)))
-            was = wish(s)
-            assert was == expected, k
-            seen.append(was)
+            expected = excitation_wanted(False, s.paper, s.block, s.eq_v, s.eq_w, s.rc, wish.em, wish.xc, was,
+                                         np.empty(EO_SIZE))
+            assert wish(s) == (expected > 0.0) and wish.wanted == expected, k
+            was = wish.wanted  # the wish and its rule: the next call's hysteresis
+            seen.append(expected > 0.0)
     assert seen[0] and not all(seen), seen
 
 

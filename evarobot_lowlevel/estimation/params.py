@@ -93,9 +93,10 @@ class EstimatorParams(Parameters):
                                         'the payload std of the last drift_memory_s alone is above this (a change '
                                         'would be resolved that slowly), staying on down to '
                                         'target_recent_off_std_kg; 0 = not used')
-    target_recent_off_std_kg: float = param(0.07, 0.0, 100.0, 'trajectory.excitation auto (robust mode): once on, '
-                                            'it stays on while the recent payload std is above this (under the '
-                                            'std the excitation itself leaves at a high disturbance)')
+    target_recent_off_std_kg: float = param(0.07, 0.0, 100.0, 'trajectory.excitation auto (robust mode): once '
+                                            'the recent std has switched it on, it stays on while that std is '
+                                            'above this (under the std the excitation itself leaves at a high '
+                                            'disturbance); the other reasons end with their cause')
     target_candidate_s: float = param(5.0, 0.0, 1000.0, 'trajectory.excitation auto (robust mode): a change '
                                       'candidate asks for it during its first this many seconds (a true change\'s '
                                       'is accepted within a few; one without a change lives change_candidate_s); '

@@ -117,7 +117,7 @@ class EstimatorNode(Node):
         warm_estimator(sc)  # load the compiled kernels now
         self.wish = EstimatorWish(sc)  # the closed loop's excitation wish on this estimator's state
         self.wish(self.estimator.state)  # its kernel loaded now too (the fresh state: no wish kept)
-        self.wish.wanted = False
+        self.wish.reset()
         # Estimates every publish period of stamp time (the first sample's included), and at the run's end.
         period_s = sc.sim.control_period_s
         self.js_period_ns = 1e9 * sc.joint_states_period_s()

@@ -198,50 +198,58 @@ def recent_payload_std(bs: np.ndarray, esv: np.ndarray, rc: np.ndarray, em: np.n
     return own, math.sqrt(max(p_recent[8], 0.0)) / (r * c_m * c_m)
 
 
+# What `excitation_wanted` returns: the wish and the rule it came from (the recent window's keeps its hysteresis).
+WISH_OFF = 0.0
+WISH_ON = 1.0  # wanted: no physical estimate, the own std, or a young candidate
+WISH_RECENT = 2.0  # wanted by the recent window's std
+
+
 @cold_kernel  # at the diagnostics rate only: not inlined into the 1 kHz loop
 def excitation_wanted(paper: bool, ps: np.ndarray, bs: np.ndarray, esv: np.ndarray, esw: np.ndarray,
-                      rc: np.ndarray, em: np.ndarray, xc: np.ndarray, was: bool, work: np.ndarray) -> bool:
-    """auto: whether the estimate wants the excitation; `was`: the wish before; `work`: EO_SIZE scratch.
+                      rc: np.ndarray, em: np.ndarray, xc: np.ndarray, was: float, work: np.ndarray) -> float:
+    """auto: whether the estimate wants the excitation (WISH_*, > 0: wanted); `was`: the one before; `work`:
+    EO_SIZE scratch.
 
     Wanted with no physical estimate, a payload std of 0 (no data yet: paper mode's at the start) or
     over XC_TARGET_STD, or a change candidate open (robust mode: in its first XC_CAND_BLOCKS blocks, a
     true change's is accepted within a few seconds). In robust mode the std is the estimate's own
     (`recent_payload_std`: a drift check's brief widening is no lack of information), and with
     XC_RECENT_STD set it is also wanted while the last drift_memory_s alone give a payload std over
-    XC_RECENT_STD, or over XC_RECENT_STD + 1 while it was wanted before: the data a change would be
-    resolved with are lacking (a high disturbance), not the estimate.
+    XC_RECENT_STD, or over XC_RECENT_STD + 1 while that rule wanted it before (WISH_RECENT): the data a
+    change would be resolved with are lacking (a high disturbance), not the estimate. The hysteresis is
+    that rule's alone: a wish of a young candidate or of the own std ends with its cause.
     """
     ok = estimate_physical(paper, ps, bs, esv, esw, rc, em, True, work)
     if paper:
-        return not ok or not 0.0 < work[EO_STD] <= xc[XC_TARGET_STD]
+        return WISH_ON if not ok or not 0.0 < work[EO_STD] <= xc[XC_TARGET_STD] else WISH_OFF
+    if not ok or not work[EO_STD] > 0.0:
+        return WISH_ON
+    own, recent = recent_payload_std(bs, esv, rc, em)
+    on, off = xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1]
+    if on > 0.0 and (recent > on or (was == WISH_RECENT and recent > off)):
+        return WISH_RECENT
     cand_blocks = xc[XC_CAND_BLOCKS]
     young_candidate = bs[BS_CAND] > 0.0 and (cand_blocks <= 0.0 or bs[BS_CAND] <= cand_blocks)
-    if not ok or not work[EO_STD] > 0.0 or young_candidate:
-        return True
-    own, recent = recent_payload_std(bs, esv, rc, em)
-    if not own <= xc[XC_TARGET_STD]:
-        return True
-    on, off = xc[XC_RECENT_STD], xc[XC_RECENT_STD + 1]
-    return on > 0.0 and (recent > on or (was and recent > off))
+    return WISH_ON if young_candidate or not own <= xc[XC_TARGET_STD] else WISH_OFF
 
 
 @kernel
-def excitation_gate(k: int, gate: float, want: bool, xc: np.ndarray, paper: bool, ps: np.ndarray, bs: np.ndarray,
+def excitation_gate(k: int, gate: float, want: float, xc: np.ndarray, paper: bool, ps: np.ndarray, bs: np.ndarray,
                     esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, em: np.ndarray,
-                    work: np.ndarray) -> tuple[float, bool]:
-    """The excitation's gate at step k and whether the estimate wants it (trajectory/excitation.py).
+                    work: np.ndarray) -> tuple[float, float]:
+    """The excitation's gate at step k and the estimate's wish (WISH_*, > 0: wanted; trajectory/excitation.py).
 
     always: 1. auto: the wish (`excitation_wanted`) is renewed at the diagnostics rate, what the live
     controller learns from /diagnostics; the gate is 1 while wished, else it fades by XC_DECAY a step
     and is 0 below XC_GATE_FLOOR.
     """
     if xc[XC_MODE] == 1.0:
-        return 1.0, True
+        return 1.0, WISH_ON
     if k % int(em[EM_DIAG_EVERY]) == 0:
         want = excitation_wanted(paper, ps, bs, esv, esw, rc, em, xc, want, work)
-    if want:
-        return 1.0, True
+    if want > 0.0:
+        return 1.0, want
     if gate <= 0.0:
-        return 0.0, False
+        return 0.0, WISH_OFF
     gate *= xc[XC_DECAY]
-    return (gate if gate >= XC_GATE_FLOOR else 0.0), False
+    return (gate if gate >= XC_GATE_FLOOR else 0.0), WISH_OFF

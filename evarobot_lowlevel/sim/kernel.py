@@ -96,7 +96,7 @@ LOOP = Layout('LP_', (
     ('LP_NEXT_DIST_T', 1, 'time of the next disturbance sample (s)'),
     ('LP_FEED', OUTPUT.size, "the adaptive feed's scratch (EO_*)"),
     ('LP_GATE', 1, "the excitation's gate"),
-    ('LP_EXC_WANT', 1, 'whether the estimate wants the excitation'),
+    ('LP_EXC_WANT', 1, "the estimate's excitation wish and its rule (feed.WISH_*)"),
 ))
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
 L_POS = 0  # 2 slots: encoder positions (rad)
@@ -151,7 +151,7 @@ LP_DIST_J = 21  # 1 slot: the disturbance sample index
 LP_NEXT_DIST_T = 22  # 1 slot: time of the next disturbance sample (s)
 LP_FEED = 23  # 8 slots: the adaptive feed's scratch (EO_*)
 LP_GATE = 31  # 1 slot: the excitation's gate
-LP_EXC_WANT = 32  # 1 slot: whether the estimate wants the excitation
+LP_EXC_WANT = 32  # 1 slot: the estimate's excitation wish and its rule (feed.WISH_*)
 LP_SIZE = 33
 # --- end of generated ---
 
@@ -257,7 +257,7 @@ def simulate_steps(
     feed_out = loop[LP_FEED : LP_FEED + EO_SIZE].copy()
     xc = tc[TC_SIZE:]
     excitation = xc.shape[0] > 0 and xc[XC_MODE] != 0.0
-    gate, exc_want = loop[LP_GATE], loop[LP_EXC_WANT] != 0.0
+    gate, exc_want = loop[LP_GATE], loop[LP_EXC_WANT]
     exc_work = np.empty(EO_SIZE)
     for k in range(k_start, k_stop):
         if k == next_change:
@@ -377,7 +377,7 @@ def simulate_steps(
     loop[LP_PREV_VEL_L], loop[LP_PREV_VEL_R] = prev_vel_l, prev_vel_r
     loop[LP_ACC_L], loop[LP_ACC_R], loop[LP_ACC_N] = acc_l, acc_r, acc_n
     loop[LP_SNAP_IN], loop[LP_DIST_J], loop[LP_NEXT_DIST_T] = snap_in, dist_j, next_dist_t
-    loop[LP_GATE], loop[LP_EXC_WANT] = gate, 1.0 if exc_want else 0.0
+    loop[LP_GATE], loop[LP_EXC_WANT] = gate, exc_want
     if k_start < k_stop and k_stop == n_steps + 1:
         summary[S_MAXERR] = math.sqrt(summary[S_MAXERR])
 

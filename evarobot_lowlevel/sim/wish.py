@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evarobot_lowlevel.estimation.model import robust_block_s
-from evarobot_lowlevel.sim.feed import EO_SIZE, estimate_model, excitation_wanted
+from evarobot_lowlevel.sim.feed import EO_SIZE, WISH_OFF, estimate_model, excitation_wanted
 from evarobot_lowlevel.sim.params import Scenario
 from evarobot_lowlevel.trajectory.excitation import excitation_constants
 
@@ -34,10 +34,14 @@ class EstimatorWish:
         self.em = estimate_model(scenario.estimator, scenario.estimator_model(), False)
         self.xc = auto_constants(scenario)
         self.work = np.zeros(EO_SIZE)
-        self.wanted = False
+        self.wanted = WISH_OFF  # the last wish and its rule (feed.WISH_*)
+
+    def reset(self) -> None:
+        """Forget the last wish (a fresh estimator)."""
+        self.wanted = WISH_OFF
 
     def __call__(self, state) -> bool:
         """The wish for `state` (an EstimatorState), called once per diagnostics as the loop decides."""
-        self.wanted = bool(excitation_wanted(self.paper, state.paper, state.block, state.eq_v, state.eq_w, state.rc,
-                                             self.em, self.xc, self.wanted, self.work))
-        return self.wanted
+        self.wanted = float(excitation_wanted(self.paper, state.paper, state.block, state.eq_v, state.eq_w, state.rc,
+                                              self.em, self.xc, self.wanted, self.work))
+        return self.wanted > WISH_OFF
