@@ -4,9 +4,7 @@ Each test mounts a small tmpfs (root only; skipped where mounting is not permitt
 
 from __future__ import annotations
 
-import contextlib
 import subprocess
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -18,19 +16,7 @@ from evarobot_lowlevel.bag.chunked import ChunkedBagWriter, contract_topics
 from evarobot_lowlevel.bag.reader import read_bag
 from evarobot_lowlevel.bag.recover import recover
 from evarobot_lowlevel.errors import BagError, DiskFullError
-
-
-@contextlib.contextmanager
-def tmpfs(folder: Path, size: str) -> Iterator[Path]:
-    """A tmpfs of `size` at `folder` for the block (skip the test if it cannot be mounted)."""
-    folder.mkdir(exist_ok=True)
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(folder)], capture_output=True)
-    if done.returncode:
-        pytest.skip(f'cannot mount a tmpfs: {done.stderr.decode().strip()}')
-    try:
-        yield folder
-    finally:
-        subprocess.run(['umount', '-l', str(folder)], check=False)
+from small_disks import tmpfs
 
 
 def _grow(folder: Path, size: str) -> None:
