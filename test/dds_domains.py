@@ -1,6 +1,6 @@
 """Free DDS domains for tests: never hard-coded, so parallel runs (make test, colcon test, CI) don't meet.
 
-A domain is taken by locking `evarobot-dds-domain-N.lock` in the temp folder (fcntl, released when the
+A domain is taken by locking `evarobot-dds-domain-N.lock` in the machine's lock folder (fcntl, released when the
 holder exits or the test ends), so two test processes on one machine never share a domain. Only the
 domains whose Fast DDS ports stay below Linux's ephemeral range are used (1-101, 215-232).
 """

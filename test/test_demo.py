@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import signal
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -15,6 +13,7 @@ from rosbags.highlevel import AnyReader
 
 from conftest import PYTHON, ROOT, ros_env
 from dds_domains import free_domain
+from small_disks import tmpfs
 
 
 @pytest.mark.parametrize(('extra', 'domain', 'live'), [(['--offline'], None, False), ([], None, True)])
@@ -66,35 +65,12 @@ def _running(out: Path) -> list[str]:
     return found.stdout.strip().splitlines()
 
 
-@contextlib.contextmanager
-def _few_inodes(folder: Path, files: int) -> Iterator[Path]:
-    """A tmpfs at `folder` with room for `files` files, whatever their size (skip where it cannot be mounted)."""
-    folder.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size=1m,nr_inodes={files + 1}', 'tmpfs', str(folder)],
-                          capture_output=True, text=True)
-    if done.returncode:
-        pytest.skip(f'cannot mount a tmpfs: {done.stderr.strip()}')
-    try:
-        made = 0
-        with contextlib.suppress(OSError):
-            for made in range(files + 2):
-                (folder / f'probe{made}').touch()
-            made += 1
-        for probe in folder.glob('probe*'):
-            probe.unlink()
-        if made != files:
-            pytest.skip(f'a tmpfs of nr_inodes={files + 1} holds {made} files here, not {files}')
-        yield folder
-    finally:
-        subprocess.run(['umount', '-l', str(folder)], check=False)
-
-
 def test_a_live_case_that_cannot_start_stops_the_one_started(tmp_path: Path) -> None:
     """The second live case's process cannot be started (no room for a file in the temp folder, which the
     first case's output files took): one line naming it, exit 2, and the first case's child stopped, not left
     running its 30 s after the demo has ended."""
     out = tmp_path / 'demo'
-    with _few_inodes(tmp_path / 'tmp', 3) as tmp:  # the first case's two output files, the second's domain lock
+    with tmpfs(tmp_path / 'tmp', '1m', files=2) as tmp:  # room for the first case's two output files
         done = subprocess.run([PYTHON, '-m', 'evarobot_lowlevel', 'demo', '--out', str(out), '--duration', '30'],
                               capture_output=True, text=True, env=ros_env(free_domain(), TMPDIR=str(tmp)), cwd=ROOT,
                               timeout=150)

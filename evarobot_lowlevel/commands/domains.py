@@ -1,7 +1,9 @@
 """Free DDS domains on this machine, taken by a lock file so processes started side by side never meet.
 
-A domain is held by an exclusive `flock` on `evarobot-dds-domain-N.lock` in the temp folder, released when the
-holder closes it or exits. Only domains whose Fast DDS ports stay below Linux's ephemeral range are offered.
+A domain is held by an exclusive `flock` on `evarobot-dds-domain-N.lock`, released when the holder closes it or
+exits. DDS domains are the machine's, not a user's or a shell's, so the locks live in the machine's lock folder
+(`lock_folder`), whatever TMPDIR says; a lock file this process may not open counts as taken. Only domains whose
+Fast DDS ports stay below Linux's ephemeral range are offered.
 """
 
 from __future__ import annotations
@@ -13,6 +15,15 @@ from collections.abc import Collection
 from pathlib import Path
 
 CANDIDATES = (*range(1, 102), *range(215, 233))
+LOCK_FOLDERS = ('/run/lock', '/tmp')  # machine-wide and writable by everyone where they exist (FHS)
+
+
+def lock_folder() -> Path:
+    """The folder of the domain locks: the first of LOCK_FOLDERS this process may write in, else the temp folder."""
+    for folder in LOCK_FOLDERS:
+        if os.path.isdir(folder) and os.access(folder, os.W_OK | os.X_OK):
+            return Path(folder)
+    return Path(tempfile.gettempdir())
 
 
 def lock_domain(avoid: Collection[int] = (), start: int = 0) -> tuple[int, int]:
@@ -21,19 +32,22 @@ def lock_domain(avoid: Collection[int] = (), start: int = 0) -> tuple[int, int]:
     The search begins at index `start` of CANDIDATES (a process id spreads concurrent callers); close the
     descriptor to release the domain. Raises OSError when every candidate is taken.
     """
-    lock_dir = Path(tempfile.gettempdir())
+    lock_dir = lock_folder()
     for i in range(len(CANDIDATES)):
         domain = CANDIDATES[(start + i) % len(CANDIDATES)]
         if domain in avoid:
             continue
-        fd = os.open(lock_dir / f'evarobot-dds-domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:  # another user's lock file (0644 by their umask), or no such file allowed: taken
+            fd = os.open(lock_dir / f'evarobot-dds-domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        except OSError:
+            continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             os.close(fd)
             continue
         return domain, fd
-    raise OSError('no free DDS domain on this machine (every lock in the temp folder is held)')
+    raise OSError(f'no free DDS domain on this machine (every lock in {lock_dir} is held)')
 
 
 def env_domain() -> int | None:
