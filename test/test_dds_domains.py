@@ -46,17 +46,62 @@ def test_processes_with_different_temp_folders_take_different_domains(tmp_path: 
 
 @pytest.mark.timeout(60)
 def test_a_lock_file_that_cannot_be_opened_counts_as_taken() -> None:
-    """A folder where the last candidate's lock file would be (as root, no file mode keeps this process out):
-    the search skips that domain instead of failing."""
+    """The last candidate's lock path a link into a folder that does not exist (as root, no file mode keeps this
+    process out): the search skips that domain instead of failing."""
+    import fcntl
+
     last = CANDIDATES[-1]
     blocker = lock_folder() / f'evarobot-dds-domain-{last}.lock'
-    try:
-        blocker.mkdir()
-    except FileExistsError:
-        pytest.skip(f'{blocker} exists: another process uses that domain')
+    # An earlier holder's file stays: swap it for the link while holding its lock, so no one takes the domain.
+    old = None
+    if blocker.exists():
+        old = os.open(blocker, os.O_RDONLY)
+        try:
+            fcntl.flock(old, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(old)
+            pytest.skip(f'another process holds domain {last}')
+        blocker.unlink()
+    blocker.symlink_to('/nonexistent-evarobot-folder/lock')
     try:
         domain, fd = lock_domain(start=len(CANDIDATES) - 1)
         os.close(fd)
         assert domain != last
     finally:
-        blocker.rmdir()
+        blocker.unlink()
+        if old is not None:
+            os.close(old)
+
+
+OTHER_USER = '''
+import fcntl, sys
+exec(open(sys.argv[1]).read())  # domains.py on its own (stdlib only): this user cannot reach the environment
+fd = _open_lock(Path(sys.argv[2]))
+fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+print('locked')
+'''
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.skipif(os.geteuid() != 0 or not Path('/usr/bin/python3').exists(),
+                    reason='needs root to run a child as another user, and a system python3 that user can start')
+def test_another_users_lock_file_locks_read_only() -> None:
+    """A lock file made by one user (0644, their umask) is opened and locked by another: read-only, which is all
+    flock needs, so one user's stale lock files never keep another user's processes from those domains."""
+    import tempfile
+
+    import evarobot_lowlevel.commands.domains as domains
+
+    folder = Path(tempfile.mkdtemp(dir='/tmp'))
+    try:
+        folder.chmod(0o755)
+        path = folder / 'evarobot-dds-domain-1.lock'
+        path.touch()
+        path.chmod(0o644)
+        done = subprocess.run(['/usr/bin/python3', '-c', OTHER_USER, domains.__file__, str(path)], capture_output=True,
+                              text=True, cwd='/', preexec_fn=lambda: os.setuid(65534), timeout=30)
+        assert done.returncode == 0 and done.stdout.strip() == 'locked', done.stderr[-1000:]
+    finally:
+        for child in folder.iterdir():
+            child.unlink()
+        folder.rmdir()

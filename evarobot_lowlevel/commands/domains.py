@@ -2,8 +2,9 @@
 
 A domain is held by an exclusive `flock` on `evarobot-dds-domain-N.lock`, released when the holder closes it or
 exits. DDS domains are the machine's, not a user's or a shell's, so the locks live in the machine's lock folder
-(`lock_folder`), whatever TMPDIR says; a lock file this process may not open counts as taken. Only domains whose
-Fast DDS ports stay below Linux's ephemeral range are offered.
+(`lock_folder`), whatever TMPDIR says; the files are opened read-only, so one user's lock file serves
+another's process, and a lock file that cannot be opened counts as taken. Only domains whose Fast DDS ports stay
+below Linux's ephemeral range are offered.
 """
 
 from __future__ import annotations
@@ -26,6 +27,15 @@ def lock_folder() -> Path:
     return Path(tempfile.gettempdir())
 
 
+def _open_lock(path: Path) -> int:
+    """A descriptor to flock `path` on, the file made if missing. Read-only: flock needs no write access, so a
+    lock file another user made (with their umask) serves everyone."""
+    try:
+        return os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        return os.open(path, os.O_RDONLY | os.O_CREAT, 0o444)
+
+
 def lock_domain(avoid: Collection[int] = (), start: int = 0) -> tuple[int, int]:
     """Lock a domain outside `avoid` that no other process here holds: (domain, lock file descriptor).
 
@@ -37,9 +47,9 @@ def lock_domain(avoid: Collection[int] = (), start: int = 0) -> tuple[int, int]:
         domain = CANDIDATES[(start + i) % len(CANDIDATES)]
         if domain in avoid:
             continue
-        try:  # another user's lock file (0644 by their umask), or no such file allowed: taken
-            fd = os.open(lock_dir / f'evarobot-dds-domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        except OSError:
+        try:
+            fd = _open_lock(lock_dir / f'evarobot-dds-domain-{domain}.lock')
+        except OSError:  # no such file allowed there (or another user's, where the kernel refuses to open it)
             continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
