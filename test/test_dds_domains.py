@@ -46,31 +46,19 @@ def test_processes_with_different_temp_folders_take_different_domains(tmp_path: 
 
 @pytest.mark.timeout(60)
 def test_a_lock_file_that_cannot_be_opened_counts_as_taken() -> None:
-    """The last candidate's lock path a link into a folder that does not exist (as root, no file mode keeps this
-    process out): the search skips that domain instead of failing."""
-    import fcntl
-
-    last = CANDIDATES[-1]
-    blocker = lock_folder() / f'evarobot-dds-domain-{last}.lock'
-    # An earlier holder's file stays: swap it for the link while holding its lock, so no one takes the domain.
-    old = None
-    if blocker.exists():
-        old = os.open(blocker, os.O_RDONLY)
-        try:
-            fcntl.flock(old, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(old)
-            pytest.skip(f'another process holds domain {last}')
-        blocker.unlink()
+    """A free domain's lock path swapped for a link into a folder that does not exist (as root, no file mode keeps
+    this process out), its old file's lock held meanwhile: the search skips that domain instead of failing."""
+    domain, held = lock_domain(start=len(CANDIDATES) - 1)  # no one takes it while this lock is held
+    blocker = lock_folder() / f'evarobot-dds-domain-{domain}.lock'
+    blocker.unlink()
     blocker.symlink_to('/nonexistent-evarobot-folder/lock')
     try:
-        domain, fd = lock_domain(start=len(CANDIDATES) - 1)
+        other, fd = lock_domain(start=CANDIDATES.index(domain))
         os.close(fd)
-        assert domain != last
+        assert other != domain
     finally:
         blocker.unlink()
-        if old is not None:
-            os.close(old)
+        os.close(held)
 
 
 OTHER_USER = '''
