@@ -110,13 +110,14 @@
       paper:
         forgetting_factor: 0.999  # gamma per sample (Sec. V) (range [0.5, 1.0])
         initial_covariance: 1.0  # rho_0 in P(0) = rho_0 I (range [1e-12, 1000000000000.0])
-      # robust mode: blocks, memory and the nominal-robot prior
+      # robust mode: blocks, memory, the nominal-robot prior and the noise statistics
       robust:
         block_s: 0.02  # equations are summed over blocks this long (s, range [0.002, 1.0])
         memory_s: 120.0  # forgetting time constant (s, range [1.0, 1000000.0])
         prior_blocks: 1.0  # weight of the nominal-robot prior, in blocks (range [0.0, 1000000.0])
         early_prior_blocks: 50.0  # extra weight of the nominal robot's J_eff and yaw friction at the start, in blocks; fades over robust.early_prior_s (range [0.0, 1000000.0])
         early_prior_s: 10.0  # time constant over which the early prior's extra weight fades (s, range [0.02, 1000000.0])
+        noise_start_s: 10.0  # the published interval takes the residuals of the run's first this long at the estimate of its end (the climb from the nominal robot is no noise); an alarm before then ends it early; 0 = each residual as it came (s, range [0.0, 1000000.0])
         # robust mode: change test and candidates
         change:
           threshold: 10.0  # chi-square of the score test (held 0.2 s), 0 = off (range [0.0, 1000000.0])

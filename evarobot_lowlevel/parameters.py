@@ -23,13 +23,15 @@ def param(
     doc: str = '',
     choices: tuple[str, ...] = (),
     name: str = '',
+    flat_alias: bool = True,
 ) -> Any:
     """Declare one parameter: default, inclusive range (or string choices) and a one-line description.
 
     `name`: its dotted name in the section when that is not the field's (a group: `robust.change.threshold`);
-    the section's flat name of the field (`estimator.change_threshold`) is then still read, as deprecated.
+    the section's flat name of the field (`estimator.change_threshold`) is then still read, as deprecated,
+    unless `flat_alias` is False (a parameter that never had a flat name).
     """
-    meta = {'low': low, 'high': high, 'doc': doc, 'choices': choices, 'name': name}
+    meta = {'low': low, 'high': high, 'doc': doc, 'choices': choices, 'name': name, 'flat_alias': flat_alias}
     return dataclasses.field(default=default, metadata=meta)
 
 
@@ -58,7 +60,7 @@ class Parameters:
     def deprecated_names(cls) -> dict[str, str]:
         """Each deprecated name (the flat one of a field declared with a `name`) and the name it is read as."""
         return {(f'{cls.section}.{f.name}' if cls.section else f.name): cls.qualified(f.name)
-                for f in dataclasses.fields(cls) if f.metadata.get('name')}
+                for f in dataclasses.fields(cls) if f.metadata.get('name') and f.metadata.get('flat_alias', True)}
 
     @classmethod
     def from_flat(cls: type[T], values: dict[str, Any]) -> T:

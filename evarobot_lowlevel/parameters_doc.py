@@ -37,8 +37,8 @@ GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     'estimator': (
         ('mode', ('mode',)),
         ('paper mode: recursive least squares', ('paper.',)),
-        ('robust mode: blocks, memory and the nominal-robot prior', ('robust.block_s', 'robust.memory_s',
-                                                                      'robust.prior_blocks', 'robust.early_prior_')),
+        ('robust mode: blocks, memory, the nominal-robot prior and the noise statistics',
+         ('robust.block_s', 'robust.memory_s', 'robust.prior_blocks', 'robust.early_prior_', 'robust.noise_')),
         ('robust mode: change test and candidates', ('robust.change.',)),
         ('robust mode: drift check and drift alarm', ('robust.drift.',)),
         ('input and output', ('stamp_filter_s', 'publish_rate_hz')),

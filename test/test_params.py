@@ -75,3 +75,5 @@ def test_a_deprecated_name_is_read_as_its_name_now(tmp_path: Path, capsys: pytes
     renamed = {old: new for cls in (type(c) for c in vars(Scenario()).values()) for old, new in
                cls.deprecated_names().items()}
     assert len(renamed) == 28 and all(n.startswith(('estimator.paper.', 'estimator.robust.')) for n in renamed.values())
+    with pytest.raises(ParameterError, match="unknown parameter 'estimator.noise_start_s'"):
+        Scenario().with_overrides({'estimator.noise_start_s': 1.0})  # new in its group: no flat name to keep

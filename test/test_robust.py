@@ -129,20 +129,6 @@ def test_settled_samples_and_false_changes_follow_their_definitions() -> None:
     assert figures['payload_coverage'] == 1.0
 
 
-def test_long_run_factor_is_newey_west_of_the_residuals() -> None:
-    """Kernel against the readable formulation: 1 + 2 sum_k (1 - k/(K+1)) r_k over the residuals given."""
-    rng = np.random.default_rng(3)
-    e = np.repeat(rng.standard_normal(400), 5)[:1500]  # held 5 blocks: strongly coloured
-    es = np.zeros(rl.ES_SIZE)
-    for x in e:
-        rb._add_residual(es, 1.0, x)
-    K = rl.NW_LAGS
-    r = np.array([np.dot(e[k:], e[:-k]) for k in range(1, K + 1)]) / np.dot(e, e)
-    expected = 1.0 + 2.0 * np.sum((1.0 - np.arange(1, K + 1) / (K + 1)) * r)
-    assert rs._long_run(es) == pytest.approx(expected, rel=1e-12)
-    assert 3.0 < expected < 6.0  # near the held process's long-run factor (5)
-
-
 def test_candidate_wald_statistic_matches_numpy() -> None:
     from conftest import candidate_sums
 

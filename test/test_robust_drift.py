@@ -41,6 +41,7 @@ def _row(rng: np.random.Generator, rc: np.ndarray, eq: int, shift: float) -> np.
         es[slots[3]] = share * 300
     es[rl.ES_THETA : rl.ES_THETA + 3] = theta
     es[rl.ES_SIGMA2], es[rl.ES_LRV] = 2.5e-3, 1.3
+    es[rl.ES_SIGMA2_OUT], es[rl.ES_LRV_OUT] = 2.5e-3, 1.3  # published: the same (no start left in the sums)
     es[rl.ES_LAM : rl.ES_LAM + 3] = rc[eq + 3 : eq + 6]
     return es
 

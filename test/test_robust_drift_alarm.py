@@ -62,7 +62,7 @@ def _windowed(rc: np.ndarray, eq: int, shift: float, seed: int) -> np.ndarray:
     """A row whose window (the drift slots of `_row`) is at theta (1 + shift), its checkpoints at theta."""
     es = _row(np.random.default_rng(seed), rc, eq, shift)
     es[rl.ES_TSZP : rl.ES_TSZP + S] = es[rl.ES_DSZP : rl.ES_DSZP + S]
-    cov = rb.covariance(es[None, :], rc, eq)[0]
+    cov = rb.covariance(es[None, :], rc, eq, published=False)[0]  # the tests' noise statistics
     for slot in range(rl.N_CP):
         base = rl.ES_CP + slot * rl.CP_SIZE
         es[base : base + S] = 0.0
@@ -79,7 +79,7 @@ def test_the_statistic_is_the_z2_of_c_m_against_the_checkpoint(eq: int) -> None:
         es = _windowed(rc, eq, shift, 11 + eq)
         stat = rw.window_statistic(es, rc, eq, np.empty(rw.WINDOW_WORK))
         theta_ref = es[rl.ES_THETA : rl.ES_THETA + 3].copy()
-        cov_ref = rb.covariance(es[None, :], rc, eq)[0]
+        cov_ref = rb.covariance(es[None, :], rc, eq, published=False)[0]
         omega, omth, theta, cov = np.empty(9), np.empty(3), np.empty(3), np.empty(9)
         carried_information(theta_ref, cov_ref, rc[eq + 2], rc[rl.RC_CARRY_CD] if eq == rl.RC_EQ_V else 0.0,
                             omega, omth)

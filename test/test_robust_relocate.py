@@ -103,7 +103,7 @@ def test_the_change_time_is_the_latest_within_the_margin() -> None:
     k_max = rr.change_time(esv, rc)
     z2 = np.full(rl.N_RING, -1.0)
     sums = np.empty(S)
-    cov = rb.covariance(esv[None, :], rc, rl.RC_EQ_V)[0]
+    cov = rb.covariance(esv[None, :], rc, rl.RC_EQ_V, published=False)[0]  # the tests' noise statistics
     for k in range(rl.N_RING):
         if rr.entry_age_blocks(esv, k) >= rr.RELOCATE_MIN_BLOCKS:
             rr._since(esv, k, sums)

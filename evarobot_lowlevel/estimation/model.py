@@ -16,8 +16,8 @@ from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR,
                                                         RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS, RC_DRIFT_GAMMA,
                                                         RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA, RC_EARLY_W, RC_EQ_V,
                                                         RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF,
-                                                        RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RC_SEED_FADE,
-                                                        RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
+                                                        RC_NOISE_START_BLOCKS, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
+                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
 from evarobot_lowlevel.estimation.robust.relocate import CANDIDATE_MIN_S, RELOCATE_MARGIN
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
@@ -131,6 +131,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[RC_RELOCATE_SLOTS] = min(N_RING, round(params.change_relocate_s / (RING_BLOCKS * block_s)))
     rc[RC_RELOCATE_MARGIN] = RELOCATE_MARGIN
     rc[RC_CAND_MIN_BLOCKS] = round(CANDIDATE_MIN_S / block_s)
+    rc[RC_NOISE_START_BLOCKS] = round(params.noise_start_s / block_s)
     rc[RC_ACCEPT_BLOCKS] = max(1, round(params.change_accept_s / block_s))
     rc[RC_CAND_MAX] = max(1, round(params.change_candidate_s / block_s))
     rc[RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual

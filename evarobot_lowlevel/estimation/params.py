@@ -30,6 +30,10 @@ class EstimatorParams(Parameters):
                                       name='robust.early_prior_blocks')
     early_prior_s: float = param(10.0, 0.02, 1e6, "time constant over which the early prior's extra weight fades",
                                  name='robust.early_prior_s')
+    noise_start_s: float = param(10.0, 0.0, 1e6, "the published interval takes the residuals of the run's first "
+                                 'this long at the estimate of its end (the climb from the nominal robot is no noise); '
+                                 'an alarm before then ends it early; 0 = each residual as it came',
+                                 name='robust.noise_start_s', flat_alias=False)
     change_threshold: float = param(10.0, 0.0, 1e6, 'chi-square of the score test (held 0.2 s), 0 = off',
                                     name='robust.change.threshold')
     change_window_s: float = param(3.0, 0.02, 100.0, 'window of the change test', name='robust.change.window_s')

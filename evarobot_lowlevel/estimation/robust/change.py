@@ -33,6 +33,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ALARMS, BS_CAND, BS_C
                                                         RC_EQ_V, RC_EQ_W, RC_HOLDOFF, RC_RELOCATE_SLOTS,
                                                         SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
                                                         SEED_IN_NONE, SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.noise import end_noise_start
 from evarobot_lowlevel.estimation.robust.relocate import clear_ring, relocate
 from evarobot_lowlevel.estimation.robust.sums import (_sandwich, _solve, _solve_sums, gmm_scale, remove_seed,
                                                       seed_in_candidate)
@@ -62,6 +63,7 @@ def _start_candidate(es: np.ndarray, rc: np.ndarray, eq: int, source: int, seed:
         es[ES_SSZP + i] = es[source + i] if seed != SEED_IN_NONE else 0.0
     es[ES_SEED_IN] = seed
     es[ES_FROZEN] = 1.0
+    end_noise_start(es, False)  # the noise statistics stay as they are while the candidate is open
     scale = es[ES_SIGMA2] * es[ES_LRV]
     ocov = es[ES_OCOV : ES_OCOV + 9]
     g = es[ES_GWORK : ES_GWORK + GMM_WORK]

@@ -15,7 +15,8 @@ instead of winding up. At the start the yaw equation's J_eff and friction get ex
 fades over `early_prior_s` (`fade_early_prior`): the first seconds barely separate J_eff from c_j.
 
 Noise: the residuals' level (sigma^2, from sums with residuals clipped at CLIP_SIGMAS) and colour
-(long-run variance factor, Newey-West over NW_LAGS lags) are estimated online, so a rougher floor
+(long-run variance factor, Newey-West over NW_LAGS lags) at the current theta (`noise`) are estimated
+online, so a rougher floor
 raises the variances instead of an alarm. Covariances (`covariance`) are the IV sandwich scaled by
 both, plus the prior's share.
 
@@ -44,14 +45,15 @@ from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW, BS_COUNT, BS_E_V,
                                                         BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SIZE, BS_SPAN,
-                                                        BS_START, BS_USE, CD_RIDGE, CLIP_SIGMAS, EQ_PRIOR_VAR, ES_CCOV,
-                                                        ES_CNW, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP,
-                                                        ES_DSZY, ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LAGS,
-                                                        ES_LRV, ES_NNW, ES_NW, ES_RING, ES_RING_AT, ES_SIGMA2, ES_SNAP,
-                                                        ES_SSE, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WNW,
-                                                        ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ, NW_LAGS,
+                                                        BS_START, BS_USE, CD_RIDGE, EQ_PRIOR_VAR, ES_CCOV, ES_CNW,
+                                                        ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY,
+                                                        ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
+                                                        ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
+                                                        ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
-                                                        RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_SEED_GAMMA)
+                                                        RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_NOISE_START_BLOCKS,
+                                                        RC_SEED_GAMMA)
+from evarobot_lowlevel.estimation.robust.noise import add_noise_row
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
 from evarobot_lowlevel.estimation.robust.sums import (COVARIANCE_SCRATCH, CW_A, CW_AINV, CW_GMM, CW_SIZE, _solve,
                                                       estimate_covariance, fade_early_prior, fade_seed)
@@ -60,26 +62,27 @@ from evarobot_lowlevel.state_layouts import Layout
 
 
 @kernel
-def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray) -> None:
+def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray, published: bool) -> None:
     """Fill `out` (n, 9) with the covariance of each equation-state row (see `covariance`)."""
     a = np.empty(9)
     ainv = np.empty(9)
     g = np.empty(GMM_WORK)
     for n in range(rows.shape[0]):
-        if not estimate_covariance(rows[n], prior_var, a, ainv, g, out[n]):
+        if not estimate_covariance(rows[n], prior_var, a, ainv, g, out[n], published):
             out[n, :] = np.nan
 
 
-def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int) -> np.ndarray:
+def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int, published: bool = True) -> np.ndarray:
     """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SNAP or more): IV sandwich + prior share.
 
     cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
-    with lrv the residuals' long-run variance factor (`_long_run`); after a change that carried
-    information (ES_GMM) the inverse of the GMM normal matrix (`gmm`).
+    with sigma^2, lrv the published ones (ES_SIGMA2_OUT, ES_LRV_OUT: `noise`); after a change that carried
+    information (ES_GMM) the inverse of the GMM normal matrix (`gmm`). `published` False: with the tests'
+    sigma^2 and lrv (ES_SIGMA2, ES_LRV), as the change time and the window check take it.
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))
-    _covariance_rows(rows, np.ascontiguousarray(rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3]), out)
+    _covariance_rows(rows, np.ascontiguousarray(rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3]), out, published)
     return out
 
 
@@ -146,25 +149,9 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     push_checkpoint(es, rc, eq)
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour
-        _add_residual(es, gamma, e_post)
+        add_noise_row(es, gamma, rc[RC_NOISE_START_BLOCKS], y, p0, p1, p2, e_post)
+        es[ES_EPREV] = e_post
     return stat
-
-
-@kernel
-def _add_residual(es: np.ndarray, gamma: float, e: float) -> None:
-    """Residual sums of the noise level (sum e^2) and colour (sum e_t e_{t-k}, k = 1..NW_LAGS)."""
-    if es[ES_NNW] > 50.0 and es[ES_SIGMA2] > 0.0:  # a change's misfit must not inflate the noise level
-        lim = CLIP_SIGMAS * math.sqrt(es[ES_SIGMA2])
-        e = min(max(e, -lim), lim)
-    es[ES_NNW] = gamma * es[ES_NNW] + 1.0
-    es[ES_SSE] = gamma * es[ES_SSE] + e * e
-    at = int(es[ES_RING_AT])
-    for k in range(NW_LAGS):  # ring slot (at - k) holds e_{t-1-k}
-        es[ES_LAGS + k] = gamma * es[ES_LAGS + k] + e * es[ES_RING + (at - k) % NW_LAGS]
-    at = (at + 1) % NW_LAGS
-    es[ES_RING + at] = e
-    es[ES_RING_AT] = at
-    es[ES_EPREV] = e
 
 
 @kernel
@@ -208,7 +195,7 @@ def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.nda
         theta[i] = es[ES_THETA + i]
     cw = work[OW_COVARIANCE : OW_COVARIANCE + CW_SIZE]
     if not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], cw[CW_A : CW_A + 9],
-                               cw[CW_AINV : CW_AINV + 9], cw[CW_GMM : CW_SIZE], cov):
+                               cw[CW_AINV : CW_AINV + 9], cw[CW_GMM : CW_SIZE], cov, True):
         for i in range(9):
             cov[i] = np.nan
         return 0.0

@@ -13,6 +13,9 @@ from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.state_layouts import Layout
 
 NW_LAGS = 32  # Newey-West lags of the residuals' long-run variance (0.64 s at 20 ms blocks)
+# The noise statistics' sums per lag k (`noise`): y_t y_{t-k} (1), p_t y_{t-k} (3), y_t p_{t-k} (3), p_t p_{t-k}' (9).
+NQ_LAG = 16
+NROW = 5  # floats per block in the noise statistics' ring: y, p (3), e
 # Window check (`window`): every block's sums since the start (never forgotten), checkpoints of them
 # every CP_BLOCKS blocks with the estimate as it stood (theta, covariance), and the window's sums.
 CP_BLOCKS = 50  # blocks between checkpoints (1 s at 20 ms blocks)
@@ -79,7 +82,7 @@ EQUATION = Layout('ES_', (
     ('ES_SZY', 3, 'S_zy: instrument x output'),
     ('ES_SZZ', 9, 'S_zz: instrument x instrument'),
     ('ES_THETA', 3, 'the estimate theta'),
-    ('ES_SSE', 1, 'forgetting sum of squared residuals'),
+    ('ES_SSE', 1, 'forgetting sum of squared residuals (`noise`)'),
     ('ES_NW', 1, 'weight of the sums (blocks)'),
     ('ES_NNW', 1, 'weight of the noise statistics (SSE, lags)'),
     ('ES_EPREV', 1, 'last residual'),
@@ -93,8 +96,7 @@ EQUATION = Layout('ES_', (
     ('ES_WORK_HINV', 9, "scratch: 3x3 H^-1 of the change test"),
     ('ES_WORK_SPARE', 3, 'scratch: unused'),
     ('ES_LAGS', NW_LAGS, 'forgetting-weighted sums e_t e_{t-k}, k = 1..NW_LAGS'),
-    ('ES_RING', NW_LAGS, 'the last NW_LAGS residuals, newest at ES_RING_AT'),
-    ('ES_RING_AT', 1, 'ring slot of the newest residual'),
+    ('ES_RING_AT', 1, "ring slot of the newest block's row in ES_NROWS"),
     ('ES_WSZP', 9, 'recent data (`change_seed_s`): S_zphi'),
     ('ES_WSZY', 3, 'recent data: S_zy'),
     ('ES_WSZZ', 9, 'recent data: S_zz'),
@@ -128,6 +130,8 @@ EQUATION = Layout('ES_', (
     ('ES_DSZY', 3, 'drift check: S_zy'),
     ('ES_DSZZ', 9, 'drift check: S_zz'),
     ('ES_DNW', 1, 'drift check: weight'),
+    ('ES_SIGMA2_OUT', 1, "the published covariance's sigma^2 (`noise`: the start at the theta of its end)"),
+    ('ES_LRV_OUT', 1, "the published covariance's long-run variance factor, likewise"),
     ('ES_SNAP', 0, 'a snapshot keeps an equation row up to here: all that an estimate is computed from'),
     ('ES_TSZP', SUMS.size, 'window check (`window`): sums since the start'),
     ('ES_CP_NEW', 1, 'ring slot of the newest checkpoint'),
@@ -140,6 +144,14 @@ EQUATION = Layout('ES_', (
     ('ES_RING_BLOCKS', 1, 'blocks since the newest entry'),
     ('ES_RING_COUNT', 1, 'entries stored since the start or the last change (at most N_RING)'),
     ('ES_SUMS_RING', N_RING * SUMS.size, 'the ring: N_RING sets of sums since the start'),
+    # Noise statistics (`noise`): over the start the blocks' rows are kept in sums too, so that at its end the
+    # published covariance's residual sums can be those at the theta of then.
+    ('ES_NQ0', 13, "the start's noise sums, lag 0: y^2 (1), p y (3), p p' (9)"),
+    ('ES_NQL', NW_LAGS * NQ_LAG, "the start's noise sums per lag k = 1..NW_LAGS, NQ_LAG floats each"),
+    ('ES_NROWS', NW_LAGS * NROW, "the last NW_LAGS blocks' (y, p, e) as added, newest at ES_RING_AT"),
+    ('ES_NCOUNT', 1, "blocks in the start's noise sums"),
+    ('ES_NAFTER', 1, '1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)'),
+    ('ES_NDIFF', 1 + NW_LAGS, "the start's residual sums at the theta of its end less those as they came (forgetting)"),
 ))
 
 CONFIG = Layout('RC_', (
@@ -178,6 +190,7 @@ CONFIG = Layout('RC_', (
     ('RC_RELOCATE_MARGIN', 1, 'the change time is the latest entry whose z^2 is within this of the largest'),
     ('RC_CAND_MIN_BLOCKS', 1, 'a candidate is the output only once it holds this many blocks of data'),
     ('RC_DRIFT_ACCEPT_BLOCKS', 1, "blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT"),
+    ('RC_NOISE_START_BLOCKS', 1, 'blocks over which the noise statistics are those at the current theta (`noise`)'),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -210,7 +223,7 @@ ES_SZP = 0  # 9 slots: S_zphi: forgetting sums of instrument x regressor
 ES_SZY = 9  # 3 slots: S_zy: instrument x output
 ES_SZZ = 12  # 9 slots: S_zz: instrument x instrument
 ES_THETA = 21  # 3 slots: the estimate theta
-ES_SSE = 24  # 1 slot: forgetting sum of squared residuals
+ES_SSE = 24  # 1 slot: forgetting sum of squared residuals (`noise`)
 ES_NW = 25  # 1 slot: weight of the sums (blocks)
 ES_NNW = 26  # 1 slot: weight of the noise statistics (SSE, lags)
 ES_EPREV = 27  # 1 slot: last residual
@@ -224,51 +237,58 @@ ES_WORK_AINV = 52  # 9 slots: scratch: 3x3 A^-1
 ES_WORK_HINV = 61  # 9 slots: scratch: 3x3 H^-1 of the change test
 ES_WORK_SPARE = 70  # 3 slots: scratch: unused
 ES_LAGS = 73  # 32 slots: forgetting-weighted sums e_t e_{t-k}, k = 1..NW_LAGS
-ES_RING = 105  # 32 slots: the last NW_LAGS residuals, newest at ES_RING_AT
-ES_RING_AT = 137  # 1 slot: ring slot of the newest residual
-ES_WSZP = 138  # 9 slots: recent data (`change_seed_s`): S_zphi
-ES_WSZY = 147  # 3 slots: recent data: S_zy
-ES_WSZZ = 150  # 9 slots: recent data: S_zz
-ES_WNW = 159  # 1 slot: recent data: weight
-ES_CSZP = 160  # 9 slots: candidate: data since the alarm (seeded with the recent window): S_zphi
-ES_CSZY = 169  # 3 slots: candidate: S_zy
-ES_CSZZ = 172  # 9 slots: candidate: S_zz
-ES_CNW = 181  # 1 slot: candidate: weight
-ES_CTHETA = 182  # 3 slots: candidate's theta
-ES_OTHETA = 185  # 3 slots: old hypothesis at the alarm: theta
-ES_OCOV = 188  # 9 slots: old hypothesis at the alarm: covariance
-ES_CCOV = 197  # 9 slots: candidate covariance
-ES_FROZEN = 206  # 1 slot: 1 while a candidate is open: the noise statistics keep their pre-alarm values
-ES_OMEGA = 207  # 9 slots: carried information Omega (`gmm`)
-ES_OMTH = 216  # 3 slots: carried Omega theta_c
-ES_COMEGA = 219  # 9 slots: the open candidate's Omega
-ES_COMTH = 228  # 3 slots: the open candidate's Omega theta_c
-ES_GMM = 231  # 1 slot: 1 once a change carried information: theta solves the GMM normal equations
-ES_GWORK = 232  # 42 slots: scratch of `gmm`
-ES_LAM = 274  # 3 slots: the prior's weight Lambda (diagonal) now: the nominal one + the fading early one
-ES_EARLY = 277  # 1 slot: share left of the early prior's weight (1 at the start, x RC_EARLY_GAMMA a block)
-ES_SSZP = 278  # 9 slots: seed left: S_zphi
-ES_SSZY = 287  # 3 slots: seed left: S_zy
-ES_SSZZ = 290  # 9 slots: seed left: S_zz
-ES_SNW = 299  # 1 slot: seed left: weight
-ES_SEED_IN = 300  # 1 slot: where the seed sits (SEED_IN_*)
-ES_DSZP = 301  # 9 slots: drift check: S_zphi
-ES_DSZY = 310  # 3 slots: drift check: S_zy
-ES_DSZZ = 313  # 9 slots: drift check: S_zz
-ES_DNW = 322  # 1 slot: drift check: weight
-ES_SNAP = 323  # a position: a snapshot keeps an equation row up to here: all that an estimate is computed from
-ES_TSZP = 323  # 22 slots: window check (`window`): sums since the start
-ES_CP_NEW = 345  # 1 slot: ring slot of the newest checkpoint
-ES_CP_BLOCKS = 346  # 1 slot: blocks since the newest checkpoint
-ES_CP_COUNT = 347  # 1 slot: checkpoints stored since the start or the last change (at most N_CP)
-ES_CP = 348  # 306 slots: the ring: N_CP checkpoints of CP_SIZE
-ES_WIN = 654  # 22 slots: the window's sums (since the oldest checkpoint), a drift alarm's seed
-ES_WREF = 676  # 12 slots: a window candidate's reference: the estimate at the window's start (theta, cov)
-ES_RING_NEW = 688  # 1 slot: change time (`relocate`): ring slot of the newest entry
-ES_RING_BLOCKS = 689  # 1 slot: blocks since the newest entry
-ES_RING_COUNT = 690  # 1 slot: entries stored since the start or the last change (at most N_RING)
-ES_SUMS_RING = 691  # 1320 slots: the ring: N_RING sets of sums since the start
-ES_SIZE = 2011
+ES_RING_AT = 105  # 1 slot: ring slot of the newest block's row in ES_NROWS
+ES_WSZP = 106  # 9 slots: recent data (`change_seed_s`): S_zphi
+ES_WSZY = 115  # 3 slots: recent data: S_zy
+ES_WSZZ = 118  # 9 slots: recent data: S_zz
+ES_WNW = 127  # 1 slot: recent data: weight
+ES_CSZP = 128  # 9 slots: candidate: data since the alarm (seeded with the recent window): S_zphi
+ES_CSZY = 137  # 3 slots: candidate: S_zy
+ES_CSZZ = 140  # 9 slots: candidate: S_zz
+ES_CNW = 149  # 1 slot: candidate: weight
+ES_CTHETA = 150  # 3 slots: candidate's theta
+ES_OTHETA = 153  # 3 slots: old hypothesis at the alarm: theta
+ES_OCOV = 156  # 9 slots: old hypothesis at the alarm: covariance
+ES_CCOV = 165  # 9 slots: candidate covariance
+ES_FROZEN = 174  # 1 slot: 1 while a candidate is open: the noise statistics keep their pre-alarm values
+ES_OMEGA = 175  # 9 slots: carried information Omega (`gmm`)
+ES_OMTH = 184  # 3 slots: carried Omega theta_c
+ES_COMEGA = 187  # 9 slots: the open candidate's Omega
+ES_COMTH = 196  # 3 slots: the open candidate's Omega theta_c
+ES_GMM = 199  # 1 slot: 1 once a change carried information: theta solves the GMM normal equations
+ES_GWORK = 200  # 42 slots: scratch of `gmm`
+ES_LAM = 242  # 3 slots: the prior's weight Lambda (diagonal) now: the nominal one + the fading early one
+ES_EARLY = 245  # 1 slot: share left of the early prior's weight (1 at the start, x RC_EARLY_GAMMA a block)
+ES_SSZP = 246  # 9 slots: seed left: S_zphi
+ES_SSZY = 255  # 3 slots: seed left: S_zy
+ES_SSZZ = 258  # 9 slots: seed left: S_zz
+ES_SNW = 267  # 1 slot: seed left: weight
+ES_SEED_IN = 268  # 1 slot: where the seed sits (SEED_IN_*)
+ES_DSZP = 269  # 9 slots: drift check: S_zphi
+ES_DSZY = 278  # 3 slots: drift check: S_zy
+ES_DSZZ = 281  # 9 slots: drift check: S_zz
+ES_DNW = 290  # 1 slot: drift check: weight
+ES_SIGMA2_OUT = 291  # 1 slot: the published covariance's sigma^2 (`noise`: the start at the theta of its end)
+ES_LRV_OUT = 292  # 1 slot: the published covariance's long-run variance factor, likewise
+ES_SNAP = 293  # a position: a snapshot keeps an equation row up to here: all that an estimate is computed from
+ES_TSZP = 293  # 22 slots: window check (`window`): sums since the start
+ES_CP_NEW = 315  # 1 slot: ring slot of the newest checkpoint
+ES_CP_BLOCKS = 316  # 1 slot: blocks since the newest checkpoint
+ES_CP_COUNT = 317  # 1 slot: checkpoints stored since the start or the last change (at most N_CP)
+ES_CP = 318  # 306 slots: the ring: N_CP checkpoints of CP_SIZE
+ES_WIN = 624  # 22 slots: the window's sums (since the oldest checkpoint), a drift alarm's seed
+ES_WREF = 646  # 12 slots: a window candidate's reference: the estimate at the window's start (theta, cov)
+ES_RING_NEW = 658  # 1 slot: change time (`relocate`): ring slot of the newest entry
+ES_RING_BLOCKS = 659  # 1 slot: blocks since the newest entry
+ES_RING_COUNT = 660  # 1 slot: entries stored since the start or the last change (at most N_RING)
+ES_SUMS_RING = 661  # 1320 slots: the ring: N_RING sets of sums since the start
+ES_NQ0 = 1981  # 13 slots: the start's noise sums, lag 0: y^2 (1), p y (3), p p' (9)
+ES_NQL = 1994  # 512 slots: the start's noise sums per lag k = 1..NW_LAGS, NQ_LAG floats each
+ES_NROWS = 2506  # 160 slots: the last NW_LAGS blocks' (y, p, e) as added, newest at ES_RING_AT
+ES_NCOUNT = 2666  # 1 slot: blocks in the start's noise sums
+ES_NAFTER = 2667  # 1 slot: 1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)
+ES_NDIFF = 2668  # 33 slots: the start's residual sums at the theta of its end less those as they came (forgetting)
+ES_SIZE = 2701
 RC_B = 0  # 1 slot: control periods per block
 RC_H = 1  # 1 slot: the model's period h (s)
 RC_GAMMA = 2  # 1 slot: forgetting per block
@@ -304,7 +324,8 @@ RC_RELOCATE_SLOTS = 51  # 1 slot: ring entries a change alarm searches for the c
 RC_RELOCATE_MARGIN = 52  # 1 slot: the change time is the latest entry whose z^2 is within this of the largest
 RC_CAND_MIN_BLOCKS = 53  # 1 slot: a candidate is the output only once it holds this many blocks of data
 RC_DRIFT_ACCEPT_BLOCKS = 54  # 1 slot: blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT
-RC_SIZE = 55
+RC_NOISE_START_BLOCKS = 55  # 1 slot: blocks over which the noise statistics are those at the current theta (`noise`)
+RC_SIZE = 56
 EQ_THETA0 = 0  # 3 slots: prior mean theta0
 EQ_LAMBDA = 3  # 3 slots: prior weight, lambda diagonal
 EQ_PRIOR_VAR = 6  # 3 slots: prior variance

@@ -74,7 +74,7 @@ def change_time(esv: np.ndarray, rc: np.ndarray) -> int:
     n = min(int(rc[RC_RELOCATE_SLOTS]), int(esv[ES_RING_COUNT]))
     cov, sums, work = np.empty(9), np.empty(SUMS_SIZE), np.empty(WINDOW_WORK)
     if n < 1 or not estimate_covariance(esv, rc[RC_EQ_V + EQ_PRIOR_VAR : RC_EQ_V + EQ_PRIOR_VAR + 3], np.empty(9),
-                                        np.empty(9), np.empty(GMM_WORK), cov):
+                                        np.empty(9), np.empty(GMM_WORK), cov, False):
         return -1
     z2 = np.full(n, -1.0)
     best = 0.0

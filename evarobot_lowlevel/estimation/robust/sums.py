@@ -15,12 +15,13 @@ from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, GM_MINV, gmm_solve
 from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, ES_CNW, ES_CSZP, ES_CSZY,
                                                         ES_CSZZ, ES_EARLY, ES_GMM, ES_GWORK, ES_LAGS, ES_LAM, ES_LRV,
-                                                        ES_NNW, ES_NW, ES_OMEGA, ES_OMTH, ES_SEED_IN, ES_SIGMA2, ES_SNW,
-                                                        ES_SSE, ES_SSZP, ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ,
-                                                        ES_THETA, ES_WORK_A, ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA,
-                                                        RC_EARLY_V, RC_EARLY_W, RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W,
-                                                        RC_SEED_FADE, SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT,
-                                                        SEED_IN_ESTIMATE, SEED_IN_NONE, SUMS_SIZE)
+                                                        ES_LRV_OUT, ES_NDIFF, ES_NNW, ES_NW, ES_OMEGA, ES_OMTH,
+                                                        ES_SEED_IN, ES_SIGMA2, ES_SIGMA2_OUT, ES_SNW, ES_SSE, ES_SSZP,
+                                                        ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WORK_A,
+                                                        ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA, RC_EARLY_V, RC_EARLY_W,
+                                                        RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W, RC_SEED_FADE,
+                                                        SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
+                                                        SEED_IN_NONE, SUMS_SIZE)
 from evarobot_lowlevel.state_layouts import Layout
 
 # Scratch of `estimate_covariance`, for callers that pass one array.
@@ -38,18 +39,20 @@ CW_SIZE = 60
 
 
 @kernel
-def _long_run(es: np.ndarray) -> float:
+def _long_run(es: np.ndarray, published: bool) -> float:
     """Long-run variance factor of the residuals (Newey-West, Bartlett weights over NW_LAGS lags).
 
     lrv = 1 + 2 sum_k (1 - k/(K+1)) r_k, r_k = sum e_t e_{t-k} / sum e_t^2: the variance of a sum of
-    n correlated residuals is n sigma^2 lrv. Bounded to [0.5, K + 1].
+    n correlated residuals is n sigma^2 lrv. Bounded to [0.5, K + 1]. `published`: of the sums with the
+    start at the theta of its end (ES_NDIFF, `noise`), else of the residuals as they came.
     """
-    sse = es[ES_SSE]
+    d = 1.0 if published else 0.0
+    sse = es[ES_SSE] + d * es[ES_NDIFF]
     if sse <= 0.0:
         return 1.0
     acc = 0.0
     for k in range(NW_LAGS):
-        acc += (1.0 - (k + 1.0) / (NW_LAGS + 1.0)) * es[ES_LAGS + k]
+        acc += (1.0 - (k + 1.0) / (NW_LAGS + 1.0)) * (es[ES_LAGS + k] + d * es[ES_NDIFF + 1 + k])
     return min(max(1.0 + 2.0 * acc / sse, 0.5), NW_LAGS + 1.0)
 
 
@@ -149,19 +152,24 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
                     es[ES_WORK_AINV : ES_WORK_AINV + 9], es[ES_THETA : ES_THETA + 3])
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
-    es[ES_LRV] = _long_run(es)
+    es[ES_LRV] = _long_run(es, False)
+    es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof if dof > 1.0 else 0.0
+    es[ES_LRV_OUT] = _long_run(es, True)
 
 
 
 @kernel
 def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, a: np.ndarray, ainv: np.ndarray, g: np.ndarray,
-                        out: np.ndarray) -> bool:
+                        out: np.ndarray, published: bool) -> bool:
     """out = covariance of the estimate's theta in an equation-state row (`estimator.covariance`); False if singular.
 
+    `published`: with the published noise statistics (ES_SIGMA2_OUT, ES_LRV_OUT), else with the tests' ones.
     `a`, `ainv`: 9 floats of scratch each; `g`: GMM_WORK floats.
     """
+    sigma2 = row[ES_SIGMA2_OUT] if published else row[ES_SIGMA2]
+    lrv = row[ES_LRV_OUT] if published else row[ES_LRV]
     if row[ES_GMM] > 0.0:  # after a change that carried information: M^-1 of gmm
-        floor_scale = max(row[ES_SIGMA2], 1e-300) * row[ES_LRV]
+        floor_scale = max(sigma2, 1e-300) * lrv
         no_theta = ainv[0:3]  # M^-1 does not depend on the prior's mean
         for i in range(3):
             no_theta[i] = 0.0
@@ -169,7 +177,7 @@ def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, a: np.ndarray, a
                      prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out):
             return True
     return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var,
-                     row[ES_SIGMA2] * row[ES_LRV], a, ainv, out)
+                     sigma2 * lrv, a, ainv, out)
 
 
 @kernel
