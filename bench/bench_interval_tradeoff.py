@@ -32,6 +32,7 @@ from evarobot_lowlevel.estimation.model import robust_constants  # noqa: E402
 from evarobot_lowlevel.estimation.robust import layout  # noqa: E402
 from evarobot_lowlevel.estimation.robust.estimator import covariance, output  # noqa: E402
 from evarobot_lowlevel.sim.batch import simulate_batch  # noqa: E402
+from evarobot_lowlevel.sim.params import Scenario  # noqa: E402
 from evarobot_lowlevel.sim.run import Stepper  # noqa: E402
 from evarobot_lowlevel.sim.summary import truth_at  # noqa: E402
 
@@ -147,12 +148,12 @@ def decompose(name: str, seeds: int) -> None:
             published = output(snaps[k : k + 1], rc)[2][0, 8]
             own = covariance(row, rc, layout.RC_EQ_V)[0, 8]
             white = row.copy()
-            white[layout.ES_LRV] = 1.0
+            white[layout.ES_LRV_OUT] = 1.0  # the published covariance's factor
             # after a change that carried information the prior enters the GMM normal matrix, not as a term
             prior_free = np.nan if row[layout.ES_GMM] > 0.0 else covariance(row, no_prior, layout.RC_EQ_V)[0, 8]
             parts = (covariance(white, rc, layout.RC_EQ_V)[0, 8], prior_free)
             shares[t].append([1.0 - np.sqrt(c / own) for c in parts] + [1.0 - np.sqrt(own / published)])
-            lrv[t][0 if sc.payload.mass_kg <= 1.0 else 1].append(row[layout.ES_LRV]) if (
+            lrv[t][0 if sc.payload.mass_kg <= 1.0 else 1].append(row[layout.ES_LRV_OUT]) if (
                 sc.payload.mass_kg <= 1.0 or sc.payload.mass_kg >= 9.0) else None
     for t in at_s:
         table_t = np.array(shares[t])
@@ -162,6 +163,28 @@ def decompose(name: str, seeds: int) -> None:
         light, heavy = (float(np.median(x)) for x in lrv[t])
         print(f'| {name} | {t:g} s | {100 * a[0]:.0f} % (factor: 0-1 kg {light:.2f}, 9-10 kg {heavy:.2f}) | '
               f'{100 * a[1]:.0f} % | {100 * np.mean(widened):.0f} % of the runs, by {100 * by:.0f} % |', flush=True)
+
+
+def fixed_payloads(seeds: int, seed0: int) -> None:
+    """Published payload std over the RMS error at fixed 1 and 10 kg payloads (default disturbance), at 20 and
+    60 s, with the start's residuals at the estimate of its end (the default) and with every one as it came."""
+    print('| residuals of the start | payload | std / RMS error at 20 s | at 60 s |')
+    print('|---|---|---|---|')
+    for label, extra in (('at the estimate of its end (default)', {}),
+                         ('as they came (`robust.noise_start_s` 0)', {'estimator.robust.noise_start_s': 0.0})):
+        for kg in (1.0, 10.0):
+            scenarios = [Scenario().with_overrides({'payload.mass_kg': kg, 'disturbance.seed': seed0 + i,
+                                                          **extra}) for i in range(seeds)]
+            batch = simulate_batch(scenarios)
+            times = batch.estimates[0].time_s
+            cells = []
+            for t in bound.DEFAULT_AT_S:
+                k = int(np.argmin(np.abs(times - t)))
+                err = [est.payload_kg[k] - truth_at(truth, times)[k]
+                       for est, truth in zip(batch.estimates, batch.true_inertia)]
+                std = np.median([est.mass_std_kg[k] for est in batch.estimates])
+                cells.append(f'{std / np.sqrt(np.mean(np.square(err))):.2f}')
+            print(f'| {label} | {kg:g} kg | {cells[0]} | {cells[1]} |', flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -192,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     print('|---|---|---|---|---|')
     for name in (STEADY[0], bound.SLOW):
         decompose(name, args.seeds)
+    print()
+    print(f'== fixed payloads: the published std against the errors, {min(args.seeds, 40)} runs each ==')
+    fixed_payloads(min(args.seeds, 40), args.seed0)
     print(f'({time.perf_counter() - start:.0f} s)')
     return 0
 
