@@ -12,7 +12,7 @@ half-width over the oracle's spread at the efficiency times, every case's covera
 The oracle's spread is computed once per steady case with the default settings (it depends on the
 reference and the draws, not on the estimator); the estimator runs in batch mode per setting.
 
-    python bench/bench_interval_tradeoff.py [--seeds 100] [--seed0 5000] [--thresholds 1.2,2,3,5,8]
+    python bench/bench_interval_tradeoff.py [--seeds 100] [--seed0 5000] [--thresholds 1.0,1.2,2,3,5,8]
 """
 
 from __future__ import annotations
@@ -192,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=study.SEEDS, help='runs per case (default %(default)s)')
     ap.add_argument('--seed0', type=int, default=study.SEED0, help='first seed (default %(default)s)')
-    ap.add_argument('--thresholds', default='1.2,2,3,5,8', help='robust.drift.threshold values (default %(default)s)')
+    ap.add_argument('--thresholds', default='1.0,1.2,2,3,5,8',
+                    help='robust.drift.threshold values (default %(default)s)')
     args = ap.parse_args(argv)
     study.SEED0 = args.seed0
     start = time.perf_counter()
