@@ -62,13 +62,10 @@ def oracle_spreads(seeds: int) -> dict[str, dict[float, float]]:
 
 
 def coverage(estimates, truths, masks) -> float:
-    """% of the masked samples whose 95 % interval holds the truth, pooled over runs."""
-    inside = total = 0
-    for est, truth, mask in zip(estimates, truths, masks):
-        err = np.abs(est.payload_kg - truth_at(truth, est.time_s))
-        inside += int(np.sum((err <= 1.96 * est.mass_std_kg) & mask))
-        total += int(np.sum(mask))
-    return 100.0 * inside / total
+    """% of the masked samples whose 95 % interval holds the truth, pooled over runs (`bound.pooled_coverage`)."""
+    err = np.array([est.payload_kg - truth_at(truth, est.time_s) for est, truth in zip(estimates, truths)])
+    half = np.array([1.96 * est.mass_std_kg for est in estimates])
+    return bound.pooled_coverage(err, half, np.array(masks))
 
 
 def score(setting: dict, seeds: int, spreads: dict[str, dict[float, float]]) -> dict[str, object]:
@@ -82,10 +79,9 @@ def score(setting: dict, seeds: int, spreads: dict[str, dict[float, float]]) -> 
         times = batch.estimates[0].time_s
         settled = [(times >= study.STEADY[name][1]) & (times <= bound.STUDY_END_S + 1e-9)] * seeds
         ratios = []
-        for t, s in spreads[name].items():
-            k = int(np.argmin(np.abs(times - t)))
-            half = float(np.median([1.96 * e.mass_std_kg[k] for e in batch.estimates]))
-            ratios.append(half / (1.96 * s))
+        for t, s in spreads[name].items():  # median 95 % half-width / (1.96 s) = median std / s
+            k = bound.nearest(times, t)
+            ratios.append(float(np.median([e.mass_std_kg[k] for e in batch.estimates])) / s)
         row[name] = (coverage(batch.estimates, batch.true_inertia, settled), ratios)
     for name in CHANGES:
         scenarios, at = study.change_scenarios(study.CHANGES[name][0], seeds)
@@ -143,7 +139,7 @@ def decompose(name: str, seeds: int) -> None:
         no_prior[layout.RC_EQ_V + layout.EQ_PRIOR_VAR : layout.RC_EQ_V + layout.EQ_PRIOR_VAR + 3] = 0.0
         times = np.arange(len(snaps)) * run.prep.est_every * sc.sim.control_period_s
         for t in at_s:
-            k = int(np.argmin(np.abs(times - t)))
+            k = bound.nearest(times, t)
             row = snaps[k, v0 : v0 + layout.ES_SNAP].copy()
             published = output(snaps[k : k + 1], rc)[2][0, 8]
             own = covariance(row, rc, layout.RC_EQ_V)[0, 8]
@@ -179,7 +175,7 @@ def fixed_payloads(seeds: int, seed0: int) -> None:
             times = batch.estimates[0].time_s
             cells = []
             for t in bound.DEFAULT_AT_S:
-                k = int(np.argmin(np.abs(times - t)))
+                k = bound.nearest(times, t)
                 err = [est.payload_kg[k] - truth_at(truth, times)[k]
                        for est, truth in zip(batch.estimates, batch.true_inertia)]
                 std = np.median([est.mass_std_kg[k] for est in batch.estimates])

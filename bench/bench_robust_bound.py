@@ -178,9 +178,19 @@ def passes(case: Case, err: np.ndarray) -> int:
     return sum(within(e, case.times_s, f, case.tol_kg, STUDY_END_S) for e, f in zip(err, case.from_s))
 
 
+def nearest(times_s: np.ndarray, t_s: float) -> int:
+    """Index of the log sample nearest `t_s`."""
+    return int(np.argmin(np.abs(times_s - t_s)))
+
+
 def sample(case: Case, t_s: float) -> int:
-    """Index of the log sample at `t_s`."""
-    return int(np.argmin(np.abs(case.times_s - t_s)))
+    """Index of the log sample of `case` at `t_s`."""
+    return nearest(case.times_s, t_s)
+
+
+def pooled_coverage(err: np.ndarray, half: np.ndarray, settled: np.ndarray) -> float:
+    """% of the settled samples (runs, samples) whose 95 % half-width `half` holds the error `err`, pooled."""
+    return float(100.0 * np.sum((np.abs(err) <= half) & settled) / np.sum(settled))
 
 
 def spread_at(case: Case, t_s: float) -> float:
@@ -221,7 +231,7 @@ def targets(all_cases: list[Case]) -> int:
           '(<= 1.1) | median 95 % half-width / (1.96 x spread) (<= 1.1) |')
     print('|---|---|---|---|---|')
     for c in all_cases:
-        inside = 100.0 * np.sum((np.abs(c.est_err) <= c.est_half) & c.settled) / np.sum(c.settled)
+        inside = pooled_coverage(c.est_err, c.est_half, c.settled)
         ok = COVERAGE[0] <= inside <= COVERAGE[1]
         missed += not ok
         cover = f'{inside:.2f} % {verdict(ok)}'

@@ -4,9 +4,9 @@ The change test, the candidates and the drift check scale by sigma^2 lrv, from t
 ES_SSE = sum e_t^2 and ES_LAGS = sum e_t e_{t-k} (k = 1..NW_LAGS) of the residuals e_t = y_t - p_t' theta_t,
 each taken at the estimate of its time. Over the start the estimate climbs from the nominal robot (for
 seconds with a heavy payload): the residuals of that climb are one-sided and correlated, and sums forgotten
-over minutes keep them, so the published interval was 1.3x too wide at 10 kg, 20 s. Over the start
-(`robust.noise_start_s`) the blocks' rows (y, p) are kept in sums too; when it ends, those give the start's
-residual sums at the theta of then,
+over minutes keep them (taken so, the payload std at 20 s is 1.4x the RMS error at 10 kg, 1.1x at 1 kg).
+Over the start (`robust.noise_start_s`) the blocks' rows (y, p) are kept in sums too; when it ends, those
+give the start's residual sums at the theta of then,
 
     sum e_t(theta)^2       = S_yy - 2 theta' S_py + theta' S_pp theta
     sum e_t e_{t-k}(theta) = S_yy,k - theta' S_py,k - theta' S_yp,k + theta' S_pp,k theta
