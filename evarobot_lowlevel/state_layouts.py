@@ -29,6 +29,7 @@ FAMILIES: tuple[tuple[str, str], ...] = (
     ('evarobot_lowlevel.estimation.robust.layout', 'EQUATION_CONFIG'),
     ('evarobot_lowlevel.estimation.robust.layout', 'SUMS'),
     ('evarobot_lowlevel.estimation.robust.layout', 'CHECKPOINT'),
+    ('evarobot_lowlevel.estimation.robust.layout', 'NOISE_CP'),
     ('evarobot_lowlevel.estimation.robust.gmm', 'SCRATCH'),
     ('evarobot_lowlevel.estimation.robust.sums', 'COVARIANCE_SCRATCH'),
     ('evarobot_lowlevel.estimation.robust.window', 'SCRATCH'),

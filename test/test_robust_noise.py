@@ -172,3 +172,95 @@ def test_a_heavy_payload_is_stated_as_precise_as_a_light_one() -> None:
     assert median_std(10.0, {}) / median_std(1.0, {}) < 1.1
     came = {'estimator.robust.noise_start_s': 0.0}  # every residual as it came: the climb counts
     assert median_std(10.0, came) / median_std(1.0, came) > 1.1
+
+
+def uniform_rows(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n blocks whose residuals at the true theta (set in the row) never reach the clip: uniform, held 5 blocks."""
+    rng = np.random.default_rng(seed)
+    p = rng.standard_normal((n, 3))
+    e = np.repeat(rng.uniform(-0.1, 0.1, n // 5 + 1), 5)[:n]
+    return p, e
+
+
+def fed_with_ring(p: np.ndarray, e: np.ndarray, gamma: float) -> np.ndarray:
+    """A row fed as `estimator._equation_block` does: `relocate`'s ring, the noise row, the noise ring entry."""
+    from evarobot_lowlevel.estimation.robust.relocate import push_ring
+
+    es = np.zeros(rl.ES_SIZE)
+    es[rl.ES_THETA : rl.ES_THETA + 3] = (0.8, -0.2, 0.05)
+    for pt, et in zip(p, e):
+        push_ring(es)
+        noise.add_noise_row(es, gamma, 50.0, pt @ es[rl.ES_THETA : rl.ES_THETA + 3] + et, *pt, et)
+        noise.push_noise_ring(es)
+    return es
+
+
+def weighted_sums(e: np.ndarray, gamma: float, rows: slice) -> np.ndarray:
+    """[weight, sum e_t^2, sum e_t e_{t-k}] over the rows t in `rows` (forgetting from the last row of `e`)."""
+    n = len(e)
+    t = np.arange(n)[rows]
+    w = gamma ** (n - 1 - t)
+    out = [np.sum(w), np.sum(w * e[t] ** 2)]
+    out += [np.sum(w[t >= k] * e[t[t >= k]] * e[t[t >= k] - k]) for k in range(1, K + 1)]
+    return np.array(out)
+
+
+def published_weighted(es: np.ndarray) -> np.ndarray:
+    """The published noise statistics' [weight, sum e^2, lag sums]."""
+    return np.concatenate([[es[rl.ES_NNW] + es[rl.ES_NDIFF_W]], stated(es) + es[rl.ES_NDIFF : rl.ES_NDIFF + 1 + K]])
+
+
+@pytest.mark.parametrize('k', [0, 3, 17])
+def test_the_span_since_a_ring_entry_is_that_of_its_rows(k: int) -> None:
+    """`noise_span_since`: the weight and residual sums of the rows after the k-th newest entry (lags across it too)."""
+    gamma, n = 0.995, 1003
+    p, e = uniform_rows(n, 11)
+    es = fed_with_ring(p, e, gamma)
+    noise.noise_span_since(es, k, gamma)
+    first = n - n % rl.RING_BLOCKS - rl.RING_BLOCKS * k  # the newest entry holds the rows up to block 1000
+    span = es[rl.ES_NSPAN : rl.ES_NSPAN + rl.NC_SIZE]
+    assert span[rl.NC_BLOCKS] == 1.0
+    assert span[rl.NC_NNW:] == pytest.approx(weighted_sums(e, gamma, slice(first, None)), rel=1e-9, abs=1e-12)
+
+
+def test_a_commit_takes_the_span_out_and_rescales_by_the_torque_gain() -> None:
+    """`commit_noise`: the published sums are (g_new / g_old)^2 those of the rows before the span; a drop keeps them."""
+    gamma, n, k = 0.995, 1003, 12
+    p, e = uniform_rows(n, 12)
+    es = fed_with_ring(p, e, gamma)
+    first = n - n % rl.RING_BLOCKS - rl.RING_BLOCKS * k
+    noise.noise_span_since(es, k, gamma)
+    dropped = es.copy()
+    noise.drop_noise_span(dropped)
+    noise.commit_noise(dropped)  # no span any more, and the gain did not change: nothing moves
+    assert published_weighted(dropped) == pytest.approx(published_weighted(es), rel=1e-12)
+    es[rl.ES_OTHETA + 2] = 0.05
+    es[rl.ES_THETA + 2] = 0.025  # the torque's gain halved: a payload about twice the mass
+    noise.commit_noise(es)
+    before = weighted_sums(e, gamma, slice(0, first))
+    assert published_weighted(es)[0] == pytest.approx(before[0], rel=1e-9)
+    assert published_weighted(es)[1:] == pytest.approx(0.25 * before[1:], rel=1e-9, abs=1e-12)
+    assert es[rl.ES_NSPAN + rl.NC_BLOCKS] == 0.0
+
+
+def test_after_a_change_a_heavier_payload_is_stated_as_precise_as_a_lighter_one() -> None:
+    """10-15 s after a 6 kg change the published std is the same up (2 -> 8 kg) as down (8 -> 2 kg).
+
+    The oracle's spread does not depend on the payload or the direction. Over these 12 seeds the median std
+    up is 0.99 times down's; with the change's misfit until its alarm in the noise statistics, and the old
+    payload's noise level, 1.53 (the misfit's colour inflates both, and the lighter old payload's noise
+    the heavier new one's).
+    """
+    from evarobot_lowlevel.sim.batch import simulate_batch
+    from evarobot_lowlevel.sim.params import Scenario
+
+    def median_std(before_kg: float, after_kg: float) -> float:
+        scenarios = [Scenario().with_overrides({'payload.mass_kg': before_kg, 'payload.changes': f'20:{after_kg}',
+                                                'disturbance.seed': 9000 + i, 'sim.duration_s': 36.0})
+                     for i in range(12)]
+        batch = simulate_batch(scenarios)
+        t = batch.estimates[0].time_s
+        assert all(est.changes[-1] == 1 for est in batch.estimates)
+        return float(np.median([est.mass_std_kg[(t >= 30.0) & (t <= 35.0)] for est in batch.estimates]))
+
+    assert 0.8 < median_std(2.0, 8.0) / median_std(8.0, 2.0) < 1.25

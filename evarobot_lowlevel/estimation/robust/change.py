@@ -33,7 +33,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ALARMS, BS_CAND, BS_C
                                                         RC_EQ_V, RC_EQ_W, RC_HOLDOFF, RC_RELOCATE_SLOTS,
                                                         SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
                                                         SEED_IN_NONE, SUMS_SIZE)
-from evarobot_lowlevel.estimation.robust.noise import end_noise_start
+from evarobot_lowlevel.estimation.robust.noise import commit_noise, drop_noise_span, end_noise_start
 from evarobot_lowlevel.estimation.robust.relocate import clear_ring, relocate
 from evarobot_lowlevel.estimation.robust.sums import (_sandwich, _solve, _solve_sums, gmm_scale, remove_seed,
                                                       seed_in_candidate)
@@ -153,6 +153,8 @@ def _commit(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) ->
     """The candidate replaces the old estimate (a detected change)."""
     _discount(esv, rc[RC_DISCOUNT], rc[RC_CARRY] > 0.0)
     _discount(esw, rc[RC_DISCOUNT], rc[RC_CARRY] > 0.0)
+    commit_noise(esv)  # the new payload's noise statistics (`noise`)
+    commit_noise(esw)
     _solve(esv, rc, RC_EQ_V)
     _solve(esw, rc, RC_EQ_W)
     bs[BS_CHANGES] += 1.0
@@ -207,6 +209,7 @@ def change_test(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray
             esv[ES_FROZEN] = 0.0
             esw[ES_FROZEN] = 0.0
             for es in (esv, esw):
+                drop_noise_span(es)
                 if seed_in_candidate(es):
                     es[ES_SEED_IN] = SEED_IN_NONE  # a dropped candidate's seed went with it
             bs[BS_CAND] = 0.0

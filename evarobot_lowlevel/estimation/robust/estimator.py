@@ -53,7 +53,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
                                                         RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_NOISE_START_BLOCKS,
                                                         RC_SEED_GAMMA)
-from evarobot_lowlevel.estimation.robust.noise import add_noise_row
+from evarobot_lowlevel.estimation.robust.noise import add_noise_row, push_noise_ring
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
 from evarobot_lowlevel.estimation.robust.sums import (COVARIANCE_SCRATCH, CW_A, CW_AINV, CW_GMM, CW_SIZE, _solve,
                                                       estimate_covariance, fade_early_prior, fade_seed)
@@ -151,6 +151,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour
         add_noise_row(es, gamma, rc[RC_NOISE_START_BLOCKS], y, p0, p1, p2, e_post)
         es[ES_EPREV] = e_post
+    push_noise_ring(es)  # beside `relocate`'s ring entry of this block, if it made one
     return stat
 
 

@@ -43,6 +43,13 @@ CHECKPOINT = Layout('CP_', (
     ('CP_THETA', 3, 'the estimate as it stood'),
     ('CP_COV', 9, 'its covariance'),
 ))
+# The noise statistics as they stood at one ring entry of `relocate` (`noise`).
+NOISE_CP = Layout('NC_', (
+    ('NC_BLOCKS', 1, 'noise rows added since the start (ES_NBLOCKS); in ES_NSPAN: 1 if it holds a span'),
+    ('NC_NNW', 1, 'ES_NNW'),
+    ('NC_SSE', 1, 'ES_SSE'),
+    ('NC_LAGS', NW_LAGS, 'ES_LAGS'),
+))
 # An equation's configuration (RC_EQ_V, RC_EQ_W), from its offset.
 EQUATION_CONFIG = Layout('EQ_', (
     ('EQ_THETA0', 3, 'prior mean theta0'),
@@ -152,6 +159,11 @@ EQUATION = Layout('ES_', (
     ('ES_NCOUNT', 1, "blocks in the start's noise sums"),
     ('ES_NAFTER', 1, '1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)'),
     ('ES_NDIFF', 1 + NW_LAGS, "the start's residual sums at the theta of its end less those as they came (forgetting)"),
+    # At a commit the published noise statistics drop the change's misfit, from its change time to its alarm.
+    ('ES_NBLOCKS', 1, 'noise rows added since the start'),
+    ('ES_NDIFF_W', 1, "the published noise statistics' weight less ES_NNW (forgetting)"),
+    ('ES_NSPAN', NOISE_CP.size, "an alarm's span since its change time: the noise sums over it as they came (NC_*)"),
+    ('ES_NOISE_RING', N_RING * NOISE_CP.size, "the noise statistics at each of `relocate`'s ring entries (NC_*)"),
 ))
 
 CONFIG = Layout('RC_', (
@@ -288,7 +300,11 @@ ES_NROWS = 2506  # 160 slots: the last NW_LAGS blocks' (y, p, e) as added, newes
 ES_NCOUNT = 2666  # 1 slot: blocks in the start's noise sums
 ES_NAFTER = 2667  # 1 slot: 1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)
 ES_NDIFF = 2668  # 33 slots: the start's residual sums at the theta of its end less those as they came (forgetting)
-ES_SIZE = 2701
+ES_NBLOCKS = 2701  # 1 slot: noise rows added since the start
+ES_NDIFF_W = 2702  # 1 slot: the published noise statistics' weight less ES_NNW (forgetting)
+ES_NSPAN = 2703  # 35 slots: an alarm's span since its change time: the noise sums over it as they came (NC_*)
+ES_NOISE_RING = 2738  # 2100 slots: the noise statistics at each of `relocate`'s ring entries (NC_*)
+ES_SIZE = 4838
 RC_B = 0  # 1 slot: control periods per block
 RC_H = 1  # 1 slot: the model's period h (s)
 RC_GAMMA = 2  # 1 slot: forgetting per block
@@ -339,6 +355,11 @@ CP_SUMS = 0  # 22 slots: the sums since the start (SUMS_*)
 CP_THETA = 22  # 3 slots: the estimate as it stood
 CP_COV = 25  # 9 slots: its covariance
 CP_SIZE = 34
+NC_BLOCKS = 0  # 1 slot: noise rows added since the start (ES_NBLOCKS); in ES_NSPAN: 1 if it holds a span
+NC_NNW = 1  # 1 slot: ES_NNW
+NC_SSE = 2  # 1 slot: ES_SSE
+NC_LAGS = 3  # 32 slots: ES_LAGS
+NC_SIZE = 35
 # --- end of generated ---
 
 

@@ -19,6 +19,14 @@ a change the test has not found yet moves theta: minutes of old rows re-weighed 
 change's misfit for noise colour. An alarm during the start ends it with no difference (its theta may be
 mid-climb or the start of a change). A row whose residual is beyond CLIP_SIGMAS sigma counts scaled down to
 that size, in both sums.
+
+A commit makes the published statistics the new payload's (`commit_noise`). The residuals from the change
+to its alarm were taken at the old estimate: one-sided and correlated, they doubled lrv (0.93 -> 2.2) for
+as long as the sums remember. Beside each of `relocate`'s ring entries the noise sums are kept
+(`push_noise_ring`); the alarm takes those since the change time it found (`noise_span_since`), and the
+commit takes them out. What is left is all of the old payload, and is rescaled by (g_new / g_old)^2 with
+g = theta[2], the torque's gain: the floor's disturbance is a torque and enters through that gain
+(sigma^2 / g^2 is the same for payloads 0-10 kg within 2 %). The tests keep theirs here too.
 """
 
 from __future__ import annotations
@@ -28,9 +36,14 @@ import math
 import numpy as np
 
 from evarobot_lowlevel._jit import kernel
-from evarobot_lowlevel.estimation.robust.layout import (CLIP_SIGMAS, ES_LAGS, ES_NAFTER, ES_NCOUNT, ES_NDIFF, ES_NNW,
-                                                        ES_NQ0, ES_NQL, ES_NROWS, ES_RING_AT, ES_SIGMA2, ES_SSE,
-                                                        ES_THETA, NQ_LAG, NROW, NW_LAGS)
+from evarobot_lowlevel.estimation.robust.layout import (CLIP_SIGMAS, ES_LAGS, ES_NAFTER, ES_NBLOCKS, ES_NCOUNT,
+                                                        ES_NDIFF, ES_NDIFF_W, ES_NNW, ES_NOISE_RING, ES_NQ0, ES_NQL,
+                                                        ES_NROWS, ES_NSPAN, ES_OTHETA, ES_RING_AT, ES_RING_BLOCKS,
+                                                        ES_RING_COUNT, ES_RING_NEW, ES_SIGMA2, ES_SSE, ES_THETA,
+                                                        N_RING, NC_BLOCKS, NC_LAGS, NC_NNW, NC_SIZE, NC_SSE, NQ_LAG,
+                                                        NROW, NW_LAGS)
+
+RATIO2_MAX = 16.0  # the noise's rescaling at a commit, bounded to [1/16, 16]
 
 
 @kernel
@@ -111,11 +124,13 @@ def add_noise_row(es: np.ndarray, gamma: float, start_blocks: float, y: float, p
     at = int(es[ES_RING_AT])
     for k in range(NW_LAGS):  # ring slot (at - k) holds block t-1-k
         es[ES_LAGS + k] = gamma * es[ES_LAGS + k] + e * es[ES_NROWS + NROW * ((at - k) % NW_LAGS) + 4]
+    es[ES_NBLOCKS] += 1.0
     if es[ES_NAFTER] == 0.0:
         _add_start_row(es, gamma, y, p, at)
     else:
         for c in range(1 + NW_LAGS):
             es[ES_NDIFF + c] *= gamma
+        es[ES_NDIFF_W] *= gamma
     at = (at + 1) % NW_LAGS
     r = ES_NROWS + NROW * at
     es[r] = y
@@ -123,3 +138,58 @@ def add_noise_row(es: np.ndarray, gamma: float, start_blocks: float, y: float, p
         es[r + 1 + i] = p[i]
     es[r + 4] = e
     es[ES_RING_AT] = at
+
+
+@kernel
+def push_noise_ring(es: np.ndarray) -> None:
+    """After a block that made a `relocate` ring entry: the noise statistics as they stand, beside it (NC_*)."""
+    if es[ES_RING_BLOCKS] != 0.0 or es[ES_RING_COUNT] == 0.0:
+        return
+    base = ES_NOISE_RING + int(es[ES_RING_NEW]) * NC_SIZE
+    es[base + NC_BLOCKS] = es[ES_NBLOCKS]
+    es[base + NC_NNW] = es[ES_NNW]
+    es[base + NC_SSE] = es[ES_SSE]
+    for k in range(NW_LAGS):
+        es[base + NC_LAGS + k] = es[ES_LAGS + k]
+
+
+@kernel
+def noise_span_since(es: np.ndarray, k: int, gamma: float) -> None:
+    """An alarm whose change time is the k-th newest ring entry: ES_NSPAN = the noise sums since then as they came.
+
+    Since the entry (n noise rows ago): S_now - gamma^n S_then for the weight, sum e^2 and each lag's sum.
+    """
+    base = ES_NOISE_RING + ((int(es[ES_RING_NEW]) - k) % N_RING) * NC_SIZE
+    f = gamma ** (es[ES_NBLOCKS] - es[base + NC_BLOCKS])
+    es[ES_NSPAN + NC_BLOCKS] = 1.0
+    es[ES_NSPAN + NC_NNW] = es[ES_NNW] - f * es[base + NC_NNW]
+    es[ES_NSPAN + NC_SSE] = es[ES_SSE] - f * es[base + NC_SSE]
+    for i in range(NW_LAGS):
+        es[ES_NSPAN + NC_LAGS + i] = es[ES_LAGS + i] - f * es[base + NC_LAGS + i]
+
+
+@kernel
+def commit_noise(es: np.ndarray) -> None:
+    """A commit: the published noise statistics of the new payload (theta the candidate's, ES_OTHETA the old).
+
+    The alarm's span (the change's misfit as it came, `noise_span_since`) leaves them, and what is left,
+    all from the old payload, is rescaled by (g_new / g_old)^2 with g = theta[2], the torque's gain: the
+    floor's disturbance is a torque and enters through the same gain (sigma^2 / g^2 is the same for
+    payloads 0-10 kg within 2 %).
+    """
+    g_old, g_new = es[ES_OTHETA + 2], es[ES_THETA + 2]
+    ratio2 = (g_new / g_old) ** 2 if g_old != 0.0 and math.isfinite(g_new / g_old) else 1.0
+    ratio2 = min(max(ratio2, 1.0 / RATIO2_MAX), RATIO2_MAX)
+    span = 1.0 if es[ES_NSPAN + NC_BLOCKS] > 0.0 else 0.0
+    es[ES_NDIFF_W] -= span * es[ES_NSPAN + NC_NNW]
+    es[ES_NDIFF] = ratio2 * (es[ES_SSE] + es[ES_NDIFF] - span * es[ES_NSPAN + NC_SSE]) - es[ES_SSE]
+    for i in range(NW_LAGS):
+        es[ES_NDIFF + 1 + i] = (ratio2 * (es[ES_LAGS + i] + es[ES_NDIFF + 1 + i] - span * es[ES_NSPAN + NC_LAGS + i])
+                                - es[ES_LAGS + i])
+    es[ES_NSPAN + NC_BLOCKS] = 0.0
+
+
+@kernel
+def drop_noise_span(es: np.ndarray) -> None:
+    """A dropped candidate: its alarm's span was no change, and stays."""
+    es[ES_NSPAN + NC_BLOCKS] = 0.0

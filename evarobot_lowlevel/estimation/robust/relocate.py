@@ -29,7 +29,9 @@ from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust.layout import (EQ_PRIOR_VAR, ES_RING_BLOCKS, ES_RING_COUNT, ES_RING_NEW,
                                                         ES_SUMS_RING, ES_THETA, ES_TSZP, ES_WIN, N_RING, RC_EQ_V,
-                                                        RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RING_BLOCKS, SUMS_SIZE)
+                                                        RC_GAMMA, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RING_BLOCKS,
+                                                        SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.noise import noise_span_since
 from evarobot_lowlevel.estimation.robust.sums import estimate_covariance
 from evarobot_lowlevel.estimation.robust.window import WINDOW_WORK, c_m_z2, ring_advance, ring_clear
 
@@ -100,4 +102,6 @@ def relocate(esv: np.ndarray, esw: np.ndarray, rc: np.ndarray) -> bool:
         return False
     _since(esv, k, esv[ES_WIN : ES_WIN + SUMS_SIZE])
     _since(esw, k, esw[ES_WIN : ES_WIN + SUMS_SIZE])
+    noise_span_since(esv, k, rc[RC_GAMMA])  # the change's misfit, taken out of the published noise at a commit
+    noise_span_since(esw, k, rc[RC_GAMMA])
     return True

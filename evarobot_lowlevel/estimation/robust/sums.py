@@ -15,11 +15,11 @@ from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, GM_MINV, gmm_solve
 from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, ES_CNW, ES_CSZP, ES_CSZY,
                                                         ES_CSZZ, ES_EARLY, ES_GMM, ES_GWORK, ES_LAGS, ES_LAM, ES_LRV,
-                                                        ES_LRV_OUT, ES_NDIFF, ES_NNW, ES_NW, ES_OMEGA, ES_OMTH,
-                                                        ES_SEED_IN, ES_SIGMA2, ES_SIGMA2_OUT, ES_SNW, ES_SSE, ES_SSZP,
-                                                        ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_THETA, ES_WORK_A,
-                                                        ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA, RC_EARLY_V, RC_EARLY_W,
-                                                        RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W, RC_SEED_FADE,
+                                                        ES_LRV_OUT, ES_NDIFF, ES_NDIFF_W, ES_NNW, ES_NW, ES_OMEGA,
+                                                        ES_OMTH, ES_SEED_IN, ES_SIGMA2, ES_SIGMA2_OUT, ES_SNW, ES_SSE,
+                                                        ES_SSZP, ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
+                                                        ES_WORK_A, ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA, RC_EARLY_V,
+                                                        RC_EARLY_W, RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W, RC_SEED_FADE,
                                                         SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
                                                         SEED_IN_NONE, SUMS_SIZE)
 from evarobot_lowlevel.state_layouts import Layout
@@ -153,7 +153,8 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     es[ES_LRV] = _long_run(es, False)
-    es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof if dof > 1.0 else 0.0
+    dof_out = dof + es[ES_NDIFF_W]
+    es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof_out if dof_out > 1.0 else 0.0
     es[ES_LRV_OUT] = _long_run(es, True)
 
 
