@@ -136,7 +136,7 @@
         # robust mode: drift check and drift alarm
         drift:
           memory_s: 7.0  # the drift check compares the estimate with the data of about this long (a change too small for the alarm widens the interval); 0 = off (s, range [0.0, 1000000.0])
-          threshold: 1.2  # Wald statistic of that comparison (one equation's chi-square(3)) W below which the interval is not widened; share 1 - this/W (range [0.0, 1000000.0])
+          threshold: 0.6  # z^2 of that comparison in the torque's gain (c_m, c_t; a chi-square(1)) below which the interval is not widened; share 1 - this/z^2 (range [0.0, 1000000.0])
           alarm: 12.0  # z^2 of c_m, the last 8-9 s against the estimate before them, over which, held robust.drift.alarm_s, a candidate starts from their data (a change too small for the change test); 0 = off (range [0.0, 1000000.0])
           alarm_s: 0.5  # the drift alarm needs z^2 over robust.drift.alarm this long (s, range [0.0, 100.0])
           accept: 12.0  # a drift alarm's candidate is the output while its z^2 of c_m against the estimate before the window stays over this (held robust.drift.accept_s) (range [0.0, 1000000.0])

@@ -44,7 +44,7 @@ def test_robust_defaults_are_the_ones_the_study_measured() -> None:
     studied = {'memory_s': 120.0, 'change_threshold': 10.0, 'change_window_s': 3.0, 'change_accept': 13.0,
                'change_accept_s': 0.2, 'change_commit': 60.0, 'change_commit_s': 1.0, 'change_seed_s': 1.0,
                'change_relocate_s': 6.0, 'change_seed_fade_s': 2.0, 'change_candidate_s': 15.0, 'change_carry': True,
-               'change_carry_cd_std_m': 0.02, 'drift_memory_s': 7.0, 'drift_threshold': 1.2, 'drift_alarm': 12.0,
+               'change_carry_cd_std_m': 0.02, 'drift_memory_s': 7.0, 'drift_threshold': 0.6, 'drift_alarm': 12.0,
                'drift_alarm_s': 0.5, 'drift_accept': 12.0, 'drift_accept_s': 1.0, 'drift_commit_s': 1.0,
                'drift_max_std_kg': 0.45,
                'early_prior_blocks': 50.0, 'early_prior_s': 10.0}

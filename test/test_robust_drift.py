@@ -60,7 +60,7 @@ def _widened(rows: np.ndarray, rc: np.ndarray, eq: int, use: bool = False) -> tu
 
 @pytest.mark.parametrize('eq', EQS)
 def test_the_widening_is_its_formula(eq: int) -> None:
-    """P_out = P + pi (P_recent + d d'), pi = max(0, 1 - k / W), W = d' P_recent^-1 d; never below P."""
+    """P_out = P + pi (P_recent + d d'), pi = max(0, 1 - k / z^2), z^2 = d_2^2 / P_recent,22; never below P."""
     rc = _rc()
     k = rc[rl.RC_DRIFT_K]
     rng = np.random.default_rng(3 + eq)
@@ -74,7 +74,7 @@ def test_the_widening_is_its_formula(eq: int) -> None:
         wald = recent_estimate(rows[n], rc, eq, theta.copy(), cov[n].copy(), np.empty(200), recent, p_recent)
         d = recent - theta
         assert wald == pytest.approx(d @ np.linalg.solve(p_recent.reshape(3, 3), d), rel=1e-9)
-        expected_pi = max(0.0, 1.0 - k / wald)
+        expected_pi = max(0.0, 1.0 - k / (d[2] ** 2 / p_recent[8]))  # the torque's gain alone
         assert pi[n] == pytest.approx(expected_pi, abs=1e-12)
         expected = cov[n] + expected_pi * (p_recent + np.outer(d, d).ravel())
         assert out[n] == pytest.approx(expected, rel=1e-9, abs=1e-300)

@@ -68,8 +68,8 @@ class EstimatorParams(Parameters):
     drift_memory_s: float = param(7.0, 0.0, 1e6, 'the drift check compares the estimate with the data of about this '
                                   'long (a change too small for the alarm widens the interval); 0 = off',
                                   name='robust.drift.memory_s')
-    drift_threshold: float = param(1.2, 0.0, 1e6, "Wald statistic of that comparison (one equation's chi-square(3)) "
-                                   'W below which the interval is not widened; share 1 - this/W',
+    drift_threshold: float = param(0.6, 0.0, 1e6, "z^2 of that comparison in the torque's gain (c_m, c_t; a "
+                                   'chi-square(1)) below which the interval is not widened; share 1 - this/z^2',
                                    name='robust.drift.threshold')
     drift_alarm: float = param(12.0, 0.0, 1e6, 'z^2 of c_m, the last 8-9 s against the estimate before them, over '
                                'which, held robust.drift.alarm_s, a candidate starts from their data (a change too '

@@ -6,11 +6,15 @@ truth for tens of seconds. The drift check re-estimates each equation's theta fr
 alone (the sums of `estimator._equation_block` over `drift_memory_s`, in the GMM form of `gmm`
 with the estimate's friction ratios carried, as a candidate has them) and compares:
 
-    d = theta_recent - theta,  W = d' P_recent^-1 d
+    d = theta_recent - theta,  z^2 = d_g^2 / P_recent,gg
 
-W stays small while nothing changed (the recent data are part of the estimate's). With the share
-pi = max(0, 1 - k / W) (k = `drift_threshold`) of the recent hypothesis, the output's covariance is
-the mixture's second moment about the estimate:
+with g = theta[2], the torque's gain (c_m, c_t: the payload's mass and inertia). z^2 stays small while
+nothing changed (the recent data are part of the estimate's). The recent estimate borrows the estimate's
+friction ratios and c_d, so d in their directions is noise, not a change. With the Wald statistic of all
+three, d' P_recent^-1 d, the intervals after 1 kg changes held the truth in 94-95 % of the samples at a
+steady 60 s half-width of 1.52 times the bound's; with z^2 of g, at 1.05 (`bench/bench_interval_tradeoff.py`,
+seeds 5000). With the share pi = max(0, 1 - k / z^2) (k = `drift_threshold`)
+of the recent hypothesis, the output's covariance is the mixture's second moment about the estimate:
 
     P_out = (1 - pi) P + pi (P + P_recent + d d') = P + pi (P_recent + d d')
 
@@ -120,11 +124,14 @@ def drift_row(row: np.ndarray, rc: np.ndarray, eq: int, theta: np.ndarray, cov: 
         return 0.0
     recent, d, p_recent = work[DR_RECENT : DR_RECENT + 3], work[DR_D : DR_D + 3], work[DR_P_RECENT : DR_P_RECENT + 9]
     wald = recent_estimate(row, rc, eq, theta, cov, work[DR_RECENT_WORK : DR_SIZE], recent, p_recent)
-    k = rc[RC_DRIFT_K]
-    if not wald > k:  # also the not solvable (-1)
+    if not wald >= 0.0 or not p_recent[8] > 0.0:  # not solvable (-1)
         return 0.0
-    pi = 1.0 - k / wald
     for i in range(3):
         d[i] = recent[i] - theta[i]
+    z2 = d[2] * d[2] / p_recent[8]  # of the torque's gain alone (module docstring)
+    k = rc[RC_DRIFT_K]
+    if not z2 > k:
+        return 0.0
+    pi = 1.0 - k / z2
     _widen(cov, d, p_recent, pi)
     return pi
