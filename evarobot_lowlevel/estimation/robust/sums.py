@@ -153,6 +153,10 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     dof = es[ES_NNW] - 3.0
     es[ES_SIGMA2] = es[ES_SSE] / dof if dof > 1.0 else 0.0
     es[ES_LRV] = _long_run(es, False)
+    if es[ES_NDIFF] == 0.0 and es[ES_NDIFF_W] == 0.0:  # no difference (yet): the same statistics, bit for bit
+        es[ES_SIGMA2_OUT] = es[ES_SIGMA2]
+        es[ES_LRV_OUT] = es[ES_LRV]
+        return
     dof_out = dof + es[ES_NDIFF_W]
     es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof_out if dof_out > 1.0 else 0.0
     es[ES_LRV_OUT] = _long_run(es, True)
