@@ -264,3 +264,28 @@ def test_after_a_change_a_heavier_payload_is_stated_as_precise_as_a_lighter_one(
         return float(np.median([est.mass_std_kg[(t >= 30.0) & (t <= 35.0)] for est in batch.estimates]))
 
     assert 0.8 < median_std(2.0, 8.0) / median_std(8.0, 2.0) < 1.25
+
+
+def test_the_published_statistics_never_move_the_estimate() -> None:
+    """The start's and a commit's published noise statistics, and the drift check, change intervals only.
+
+    The same runs (changes committed and none) with the start's residuals as they came and a drift
+    threshold out of reach give the same estimates and detections to the last bit, and other intervals.
+    """
+    from evarobot_lowlevel.sim.batch import simulate_batch
+    from evarobot_lowlevel.sim.params import Scenario
+
+    cases = [({'payload.mass_kg': 2.0, 'payload.changes': '20:8'}, 9100), ({'payload.mass_kg': 7.0,
+              'payload.changes': '25:4'}, 9101), ({'payload.mass_kg': 10.0}, 9102)]
+
+    def run(extra: dict):
+        return simulate_batch([Scenario().with_overrides({**case, 'disturbance.seed': seed, 'sim.duration_s': 40.0,
+                                                          **extra}) for case, seed in cases]).estimates
+
+    default = run({})
+    other = run({'estimator.robust.noise_start_s': 0.0, 'estimator.robust.drift.threshold': 1e5})
+    assert [int(est.changes[-1]) for est in default] == [1, 1, 0]
+    for a, b in zip(default, other):
+        assert np.array_equal(a.payload_kg, b.payload_kg) and np.array_equal(a.changes, b.changes)
+        assert np.array_equal(a.inertia_kg_m2, b.inertia_kg_m2)
+        assert not np.allclose(a.mass_std_kg, b.mass_std_kg, rtol=1e-3)
