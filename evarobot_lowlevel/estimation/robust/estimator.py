@@ -47,7 +47,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SIZE, BS_SPAN,
                                                         BS_START, BS_USE, CD_RIDGE, EQ_PRIOR_VAR, ES_CCOV, ES_CNW,
                                                         ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY,
-                                                        ES_DSZZ, ES_EPREV, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
+                                                        ES_DSZZ, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
                                                         ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
                                                         ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
@@ -150,7 +150,6 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     e_post = y - (p0 * th[0] + p1 * th[1] + p2 * th[2])
     if es[ES_FROZEN] == 0.0:  # a change's misfit is neither noise level nor colour
         add_noise_row(es, gamma, rc[RC_NOISE_START_BLOCKS], y, p0, p1, p2, e_post)
-        es[ES_EPREV] = e_post
     push_noise_ring(es)  # beside `relocate`'s ring entry of this block, if it made one
     return stat
 

@@ -92,7 +92,7 @@ EQUATION = Layout('ES_', (
     ('ES_SSE', 1, 'forgetting sum of squared residuals (`noise`)'),
     ('ES_NW', 1, 'weight of the sums (blocks)'),
     ('ES_NNW', 1, 'weight of the noise statistics (SSE, lags)'),
-    ('ES_EPREV', 1, 'last residual'),
+    ('ES_EPREV', 1, 'unused (read nowhere; kept so the slots after it keep their places)'),
     ('ES_G', 3, "change test's score g = sum z e over the recent window"),
     ('ES_H', 9, "change test's H = sum z z' over the recent window"),
     ('ES_STAT', 1, 'change-test statistic of the last block'),
@@ -238,7 +238,7 @@ ES_THETA = 21  # 3 slots: the estimate theta
 ES_SSE = 24  # 1 slot: forgetting sum of squared residuals (`noise`)
 ES_NW = 25  # 1 slot: weight of the sums (blocks)
 ES_NNW = 26  # 1 slot: weight of the noise statistics (SSE, lags)
-ES_EPREV = 27  # 1 slot: last residual
+ES_EPREV = 27  # 1 slot: unused (read nowhere; kept so the slots after it keep their places)
 ES_G = 28  # 3 slots: change test's score g = sum z e over the recent window
 ES_H = 31  # 9 slots: change test's H = sum z z' over the recent window
 ES_STAT = 40  # 1 slot: change-test statistic of the last block
