@@ -45,9 +45,9 @@ from evarobot_lowlevel.estimation.robust.drift import DRIFT_ROW_WORK, drift_row
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
 from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS_ACC_ZV, BS_ACC_ZW, BS_COUNT, BS_E_V,
                                                         BS_E_W, BS_HAVE, BS_PREV, BS_PREV_REF, BS_SIZE, BS_SPAN,
-                                                        BS_START, BS_USE, CD_RIDGE, EQ_PRIOR_VAR, ES_CCOV, ES_CNW,
-                                                        ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP, ES_DSZY,
-                                                        ES_DSZZ, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
+                                                        BS_START, BS_USE, CD_RIDGE, EQ_PRIOR_VAR, EQ_THETA0, ES_CCOV,
+                                                        ES_CNW, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP,
+                                                        ES_DSZY, ES_DSZZ, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
                                                         ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
                                                         ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
@@ -62,13 +62,14 @@ from evarobot_lowlevel.state_layouts import Layout
 
 
 @kernel
-def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, out: np.ndarray, published: bool) -> None:
+def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, out: np.ndarray,
+                     published: bool) -> None:
     """Fill `out` (n, 9) with the covariance of each equation-state row (see `covariance`)."""
     a = np.empty(9)
     ainv = np.empty(9)
     g = np.empty(GMM_WORK)
     for n in range(rows.shape[0]):
-        if not estimate_covariance(rows[n], prior_var, a, ainv, g, out[n], published):
+        if not estimate_covariance(rows[n], prior_var, theta0, a, ainv, g, out[n], published):
             out[n, :] = np.nan
 
 
@@ -82,7 +83,8 @@ def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int, published: bool = T
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))
-    _covariance_rows(rows, np.ascontiguousarray(rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3]), out, published)
+    _covariance_rows(rows, np.ascontiguousarray(rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3]),
+                     np.ascontiguousarray(rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3]), out, published)
     return out
 
 
@@ -194,7 +196,8 @@ def output_row(use: bool, es: np.ndarray, rc: np.ndarray, eq: int, theta: np.nda
     for i in range(3):
         theta[i] = es[ES_THETA + i]
     cw = work[OW_COVARIANCE : OW_COVARIANCE + CW_SIZE]
-    if not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3], cw[CW_A : CW_A + 9],
+    if not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3],
+                               rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3], cw[CW_A : CW_A + 9],
                                cw[CW_AINV : CW_AINV + 9], cw[CW_GMM : CW_SIZE], cov, True):
         for i in range(9):
             cov[i] = np.nan

@@ -27,10 +27,10 @@ import numpy as np
 
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK
-from evarobot_lowlevel.estimation.robust.layout import (EQ_PRIOR_VAR, ES_RING_BLOCKS, ES_RING_COUNT, ES_RING_NEW,
-                                                        ES_SUMS_RING, ES_THETA, ES_TSZP, ES_WIN, N_RING, RC_EQ_V,
-                                                        RC_GAMMA, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RING_BLOCKS,
-                                                        SUMS_SIZE)
+from evarobot_lowlevel.estimation.robust.layout import (EQ_PRIOR_VAR, EQ_THETA0, ES_RING_BLOCKS, ES_RING_COUNT,
+                                                        ES_RING_NEW, ES_SUMS_RING, ES_THETA, ES_TSZP, ES_WIN, N_RING,
+                                                        RC_EQ_V, RC_GAMMA, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
+                                                        RING_BLOCKS, SUMS_SIZE)
 from evarobot_lowlevel.estimation.robust.noise import noise_span_since
 from evarobot_lowlevel.estimation.robust.sums import estimate_covariance
 from evarobot_lowlevel.estimation.robust.window import WINDOW_WORK, c_m_z2, ring_advance, ring_clear
@@ -75,7 +75,8 @@ def change_time(esv: np.ndarray, rc: np.ndarray) -> int:
     """The change time: k of the latest ring entry whose z^2 is within RELOCATE_MARGIN of the largest; -1 if none."""
     n = min(int(rc[RC_RELOCATE_SLOTS]), int(esv[ES_RING_COUNT]))
     cov, sums, work = np.empty(9), np.empty(SUMS_SIZE), np.empty(WINDOW_WORK)
-    if n < 1 or not estimate_covariance(esv, rc[RC_EQ_V + EQ_PRIOR_VAR : RC_EQ_V + EQ_PRIOR_VAR + 3], np.empty(9),
+    if n < 1 or not estimate_covariance(esv, rc[RC_EQ_V + EQ_PRIOR_VAR : RC_EQ_V + EQ_PRIOR_VAR + 3],
+                                        rc[RC_EQ_V + EQ_THETA0 : RC_EQ_V + EQ_THETA0 + 3], np.empty(9),
                                         np.empty(9), np.empty(GMM_WORK), cov, False):
         return -1
     z2 = np.full(n, -1.0)

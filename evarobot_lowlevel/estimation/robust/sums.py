@@ -164,12 +164,43 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
 
 
 @kernel
-def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, a: np.ndarray, ainv: np.ndarray, g: np.ndarray,
-                        out: np.ndarray, published: bool) -> bool:
+def pulled_prior_var(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, scale: float, a: np.ndarray,
+                     ainv: np.ndarray, out: np.ndarray) -> None:
+    """The prior's variance as the published interval states it: the squared pull the data show, at most Sigma_0.
+
+    The prior's share of the covariance is the spread of the prior's bias A^-1 Lambda (theta0 - theta_true).
+    With the data's own estimate theta_u = S_zphi^-1 S_zy (no prior) and its variance
+    V = scale S_zphi^-1 S_zz S_zphi^-T, out_p = min(Sigma_0,p, (theta0_p - theta_u,p)^2 + V_pp): the distance
+    the data put theta0 at, and its own uncertainty (about twice it: E (theta0 - theta_u)^2 already holds V
+    once). Sigma_0 (`prior_var`) where S_zphi is singular or a value not finite: before the data speak.
+    `a`, `ainv`: 9 floats of scratch each.
+    """
+    for i in range(9):
+        a[i] = row[ES_SZP + i]
+    ok = inv3(a, ainv) != 0.0
+    for p in range(3):
+        out[p] = prior_var[p]
+        if not ok:
+            continue
+        theta_u = 0.0
+        var = 0.0
+        for q in range(3):
+            theta_u += ainv[3 * p + q] * row[ES_SZY + q]
+            for r in range(3):
+                var += ainv[3 * p + q] * row[ES_SZZ + 3 * q + r] * ainv[3 * p + r]
+        pull2 = (theta0[p] - theta_u) ** 2 + scale * var
+        if math.isfinite(pull2) and pull2 < prior_var[p]:
+            out[p] = pull2
+
+
+@kernel
+def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, a: np.ndarray, ainv: np.ndarray,
+                        g: np.ndarray, out: np.ndarray, published: bool) -> bool:
     """out = covariance of the estimate's theta in an equation-state row (`estimator.covariance`); False if singular.
 
-    `published`: with the published noise statistics (ES_SIGMA2_OUT, ES_LRV_OUT), else with the tests' ones.
-    `a`, `ainv`: 9 floats of scratch each; `g`: GMM_WORK floats.
+    `published`: with the published noise statistics (ES_SIGMA2_OUT, ES_LRV_OUT) and the prior's share at the
+    pull the data show (`pulled_prior_var`), else with the tests' statistics and Sigma_0 (`prior_var`).
+    `theta0`: the prior's mean. `a`, `ainv`: 9 floats of scratch each; `g`: GMM_WORK floats.
     """
     sigma2 = row[ES_SIGMA2_OUT] if published else row[ES_SIGMA2]
     lrv = row[ES_LRV_OUT] if published else row[ES_LRV]
@@ -181,7 +212,13 @@ def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, a: np.ndarray, a
         if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
                      prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out):
             return True
-    return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var,
+    share_var = g[0:3]
+    if published:
+        pulled_prior_var(row, prior_var, theta0, sigma2 * lrv, a, ainv, share_var)
+    else:
+        for p in range(3):
+            share_var[p] = prior_var[p]
+    return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], share_var,
                      sigma2 * lrv, a, ainv, out)
 
 

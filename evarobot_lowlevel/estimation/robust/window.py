@@ -102,8 +102,8 @@ def push_checkpoint(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     cov = es[base + CP_COV : base + CP_COV + 9]
     work = np.empty(CW_SIZE)
     if eq != RC_EQ_V or not estimate_covariance(es, rc[eq + EQ_PRIOR_VAR : eq + EQ_PRIOR_VAR + 3],
-                                                work[CW_A : CW_A + 9], work[CW_AINV : CW_AINV + 9],
-                                                work[CW_GMM : CW_SIZE], cov, False):
+                                                rc[eq + EQ_THETA0 : eq + EQ_THETA0 + 3], work[CW_A : CW_A + 9],
+                                                work[CW_AINV : CW_AINV + 9], work[CW_GMM : CW_SIZE], cov, False):
         for i in range(9):
             cov[i] = np.nan
 
