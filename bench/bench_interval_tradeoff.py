@@ -120,8 +120,8 @@ def decompose(name: str, seeds: int) -> None:
     """Where a steady case's c_m standard deviation comes from, at its efficiency times (v-equation rows).
 
     Per run: the published std against the same row's covariance with the long-run variance factor set to 1,
-    without the nominal prior's variance term (A^-1 Lambda Sigma_0 Lambda A^-T), and before the drift check's
-    widening (rows after a change that carried information have no such term and are left out of its
+    without the nominal prior's variance term (A^-1 Lambda Sigma Lambda A^-T, Sigma the pull the data show),
+    and before the drift check's widening (rows after a change that carried information have no such term and are left out of its
     column); printed as the median share of the std each accounts for (the drift check: in how many runs it
     widens, and the median share where it does), and the median factor itself for the light (0-1 kg) and
     heavy (9-10 kg) payloads.

@@ -203,7 +203,7 @@ def main() -> int:
               f'{z_m.std():.2f}, J_t {z_j.std():.2f} (1 = calibrated); {elapsed:.2f} s for 100 runs')
 
     for extra in ('bench_sensors.py', 'bench_robust.py', 'bench_robust_information.py', 'bench_robust_detection.py',
-                  'bench_robust_bound.py', 'bench_interval_tradeoff.py',
+                  'bench_robust_bound.py', 'bench_interval_tradeoff.py', 'bench_prior_share.py',
                   'bench_adaptive.py', 'bench_bag.py', 'bench_crash.py', 'bench_graph.py'):
         path = HERE / extra
         if path.exists():

@@ -64,6 +64,9 @@ def test_without_data_the_pull_is_the_prior_spread() -> None:
     row[rl.ES_SZP : rl.ES_SZP + 9] = 0.0
     rs.pulled_prior_var(row, SIGMA0, THETA0, 1.0, np.empty(9), np.empty(9), out)
     np.testing.assert_array_equal(out, SIGMA0)
+    row = _row(5000, 12, THETA0)  # data enough, but no noise level yet (sigma^2 is 0 until 2 degrees of freedom)
+    rs.pulled_prior_var(row, SIGMA0, THETA0, 0.0, np.empty(9), np.empty(9), out)
+    np.testing.assert_array_equal(out, SIGMA0)
 
 
 def _sandwich(row: np.ndarray, var: np.ndarray, scale: float) -> np.ndarray:

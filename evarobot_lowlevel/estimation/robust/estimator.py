@@ -18,7 +18,7 @@ Noise: the residuals' level (sigma^2, from sums with residuals clipped at CLIP_S
 (long-run variance factor, Newey-West over NW_LAGS lags) at the current theta (`noise`) are estimated
 online, so a rougher floor
 raises the variances instead of an alarm. Covariances (`covariance`) are the IV sandwich scaled by
-both, plus the prior's share.
+both, plus the prior's share at the pull the data show (`sums.pulled_prior_var`).
 
 Payload changes: a score test on the recent window (scaled by the same noise level and colour)
 raises an alarm; the current estimate is kept as the old hypothesis and a candidate is estimated
@@ -76,10 +76,11 @@ def _covariance_rows(rows: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray
 def covariance(eq_rows: np.ndarray, rc: np.ndarray, eq: int, published: bool = True) -> np.ndarray:
     """Covariance rows (n, 9) of theta from equation-state rows (n, ES_SNAP or more): IV sandwich + prior share.
 
-    cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma_0 Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
-    with sigma^2, lrv the published ones (ES_SIGMA2_OUT, ES_LRV_OUT: `noise`); after a change that carried
-    information (ES_GMM) the inverse of the GMM normal matrix (`gmm`). `published` False: with the tests'
-    sigma^2 and lrv (ES_SIGMA2, ES_LRV), as the change time and the window check take it.
+    cov = sigma^2 lrv A^-1 S_zz A^-T + A^-1 Lambda Sigma Lambda A^-T,  A = S_zphi + Lambda (the row's ES_LAM),
+    with sigma^2, lrv the published ones (ES_SIGMA2_OUT, ES_LRV_OUT: `noise`) and Sigma the prior's pull the
+    data show (`sums.pulled_prior_var`, at most Sigma_0); after a change that carried information (ES_GMM)
+    the inverse of the GMM normal matrix (`gmm`). `published` False: with the tests' sigma^2 and lrv
+    (ES_SIGMA2, ES_LRV) and Sigma_0, as the change time and the window check take it.
     """
     rows = np.ascontiguousarray(np.atleast_2d(eq_rows), dtype=np.float64)
     out = np.empty((rows.shape[0], 9))

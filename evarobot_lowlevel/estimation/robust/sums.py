@@ -172,12 +172,12 @@ def pulled_prior_var(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray,
     With the data's own estimate theta_u = S_zphi^-1 S_zy (no prior) and its variance
     V = scale S_zphi^-1 S_zz S_zphi^-T, out_p = min(Sigma_0,p, (theta0_p - theta_u,p)^2 + V_pp): the distance
     the data put theta0 at, and its own uncertainty (about twice it: E (theta0 - theta_u)^2 already holds V
-    once). Sigma_0 (`prior_var`) where S_zphi is singular or a value not finite: before the data speak.
-    `a`, `ainv`: 9 floats of scratch each.
+    once). Sigma_0 (`prior_var`) before the data speak: while there is no noise level yet (`scale` 0, so no V),
+    where S_zphi is singular, or a value is not finite. `a`, `ainv`: 9 floats of scratch each.
     """
     for i in range(9):
         a[i] = row[ES_SZP + i]
-    ok = inv3(a, ainv) != 0.0
+    ok = scale > 0.0 and inv3(a, ainv) != 0.0
     for p in range(3):
         out[p] = prior_var[p]
         if not ok:
