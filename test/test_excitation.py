@@ -22,12 +22,13 @@ BASE = {'sim.duration_s': 5.0, 'payload.mass_kg': 4.0, 'payload.changes': '3.0:7
 # the summary's tracking sums, a hash of the true state, cmd_vel and the payload estimate and std; batch
 # mode (seeds 1, 2): final payloads, tracking RMS and a hash of the estimates and tracking figures. The
 # robust std (and so the single run's hash) taken again when its prior share became the data's pull
-# (sums.pulled_prior_var): every other figure is the one before excitation existed.
+# (sums.pulled_prior_var) and its score variance took the instruments' lags (hac): every other figure is
+# the one before excitation existed.
 BEFORE = {
     'paper': ((24.89174140682126, 3.3670679682168703, 0.7643180711704223), '7a1eab59aa00138f',
               (28.435392364968827, 31.98810423698253), (0.0013959584569795277, 0.0013899182062148021),
               '93e41f73dd6edc66'),
-    'robust': ((7.42089801467438, 0.9251067032558827, 0.2877999910495692), '8c2d78a6b67144f8',
+    'robust': ((7.42089801467438, 0.8953591281678489, 0.2877999910495692), '6b395c7327250947',
                (7.190642644592961, 6.362276400582436), (0.0013959584569795277, 0.0013899182062148021),
                '239959c10e74714f'),
 }

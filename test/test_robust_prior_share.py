@@ -49,7 +49,7 @@ def test_the_pull_is_the_data_estimates_distance_and_spread(n: int) -> None:
     theta = np.array([-0.6, 0.02, 0.6])  # c_m about 0.23 off the prior's: a payload
     row, out = _row(n, 3 + n, theta), np.empty(3)
     scale = 0.02**2
-    rs.pulled_prior_var(row, SIGMA0, THETA0, scale, np.empty(9), np.empty(9), out)
+    rs.pulled_prior_var(row, row[rl.ES_SZZ : rl.ES_SZZ + 9], SIGMA0, THETA0, scale, np.empty(9), np.empty(9), out)
     np.testing.assert_allclose(out, _numpy_pull(row, scale), rtol=1e-9)
     if n == 5000:  # plenty of data: c_m's share is its distance, far under the prior's spread
         assert out[2] == pytest.approx((THETA0[2] - theta[2]) ** 2, rel=0.05)
@@ -58,21 +58,21 @@ def test_the_pull_is_the_data_estimates_distance_and_spread(n: int) -> None:
 
 def test_without_data_the_pull_is_the_prior_spread() -> None:
     out = np.empty(3)
-    rs.pulled_prior_var(np.zeros(rl.ES_SIZE), SIGMA0, THETA0, 1.0, np.empty(9), np.empty(9), out)
+    rs.pulled_prior_var(np.zeros(rl.ES_SIZE), np.zeros(9), SIGMA0, THETA0, 1.0, np.empty(9), np.empty(9), out)
     np.testing.assert_array_equal(out, SIGMA0)
     row = _row(2, 11, THETA0)  # two blocks for three parameters: singular
     row[rl.ES_SZP : rl.ES_SZP + 9] = 0.0
-    rs.pulled_prior_var(row, SIGMA0, THETA0, 1.0, np.empty(9), np.empty(9), out)
+    rs.pulled_prior_var(row, row[rl.ES_SZZ : rl.ES_SZZ + 9], SIGMA0, THETA0, 1.0, np.empty(9), np.empty(9), out)
     np.testing.assert_array_equal(out, SIGMA0)
     row = _row(5000, 12, THETA0)  # data enough, but no noise level yet (sigma^2 is 0 until 2 degrees of freedom)
-    rs.pulled_prior_var(row, SIGMA0, THETA0, 0.0, np.empty(9), np.empty(9), out)
+    rs.pulled_prior_var(row, row[rl.ES_SZZ : rl.ES_SZZ + 9], SIGMA0, THETA0, 0.0, np.empty(9), np.empty(9), out)
     np.testing.assert_array_equal(out, SIGMA0)
 
 
-def _sandwich(row: np.ndarray, var: np.ndarray, scale: float) -> np.ndarray:
+def _sandwich(row: np.ndarray, var: np.ndarray, scale: float, szz: np.ndarray) -> np.ndarray:
     lam = np.diag(row[rl.ES_LAM : rl.ES_LAM + 3])
     ainv = np.linalg.inv(row[rl.ES_SZP : rl.ES_SZP + 9].reshape(3, 3) + lam)
-    data = scale * ainv @ row[rl.ES_SZZ : rl.ES_SZZ + 9].reshape(3, 3) @ ainv.T
+    data = scale * ainv @ szz.reshape(3, 3) @ ainv.T
     return data + ainv @ lam @ np.diag(var) @ lam @ ainv.T
 
 
@@ -87,12 +87,13 @@ def test_the_published_interval_takes_the_pull_and_the_tests_the_prior() -> None
     eq = rl.RC_EQ_V
     sigma0 = rc[eq + rl.EQ_PRIOR_VAR : eq + rl.EQ_PRIOR_VAR + 3]
     theta0 = rc[eq + rl.EQ_THETA0 : eq + rl.EQ_THETA0 + 3]
-    published = row[rl.ES_SIGMA2_OUT] * row[rl.ES_LRV_OUT]
+    s_eff = row[rl.ES_SZZ_EFF : rl.ES_SZZ_EFF + 9]  # the score's S_zz with the instruments' lags (`hac`)
     pull = np.empty(3)
-    rs.pulled_prior_var(row, sigma0, theta0, published, np.empty(9), np.empty(9), pull)
+    rs.pulled_prior_var(row, s_eff, sigma0, theta0, row[rl.ES_SIGMA2_OUT], np.empty(9), np.empty(9), pull)
     assert pull[2] < 0.5 * sigma0[2]  # 8 kg on the slow eight: the data place c_m well inside the prior's spread
-    np.testing.assert_allclose(rb.covariance(row, rc, eq)[0], _sandwich(row, pull, published).ravel(), rtol=1e-9)
+    published = _sandwich(row, pull, row[rl.ES_SIGMA2_OUT], s_eff).ravel()
+    np.testing.assert_allclose(rb.covariance(row, rc, eq)[0], published, rtol=1e-9)
     tests = row[rl.ES_SIGMA2] * row[rl.ES_LRV]
-    np.testing.assert_allclose(rb.covariance(row, rc, eq, published=False)[0], _sandwich(row, sigma0, tests).ravel(),
-                               rtol=1e-9)
+    np.testing.assert_allclose(rb.covariance(row, rc, eq, published=False)[0],
+                               _sandwich(row, sigma0, tests, row[rl.ES_SZZ : rl.ES_SZZ + 9]).ravel(), rtol=1e-9)
     assert rb.covariance(row, rc, eq)[0, 8] < rb.covariance(row, rc, eq, published=False)[0, 8]

@@ -18,6 +18,7 @@ import numpy as np
 from evarobot_lowlevel._jit import cold_kernel, kernel
 from evarobot_lowlevel.estimation.linalg import inv3, quadratic3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, carried_information, gmm_solve
+from evarobot_lowlevel.estimation.robust.hac import discount_lags
 from evarobot_lowlevel.estimation.robust.layout import (BS_ALARMS, BS_CAND, BS_CHANGES, BS_DRIFT, BS_DRIFT_OVER,
                                                         BS_HOLDOFF, BS_NBLOCKS, BS_OVER, BS_STAT, BS_USE, BS_WALD,
                                                         BS_WALD_OVER, CD_PERSIST_BLOCKS, EQ_PRIOR_VAR, EQ_THETA0,
@@ -133,6 +134,7 @@ def _discount(es: np.ndarray, kappa: float, carry: bool) -> None:
         es[ES_G + i] = 0.0
         es[ES_THETA + i] = es[ES_CTHETA + i]
     es[ES_NW] = kappa * es[ES_NW] + es[ES_CNW]
+    discount_lags(es, kappa)
     clear_checkpoints(es)
     clear_ring(es)
     for i in range(SUMS_SIZE):  # the drift check starts again from the new estimate's data

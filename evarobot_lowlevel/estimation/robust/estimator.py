@@ -53,6 +53,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EQ_V, RC_EQ_W,
                                                         RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_NOISE_START_BLOCKS,
                                                         RC_SEED_GAMMA)
+from evarobot_lowlevel.estimation.robust.hac import add_lags
 from evarobot_lowlevel.estimation.robust.noise import add_noise_row, push_noise_ring
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
 from evarobot_lowlevel.estimation.robust.sums import (COVARIANCE_SCRATCH, CW_A, CW_AINV, CW_GMM, CW_SIZE, _solve,
@@ -145,6 +146,7 @@ def _equation_block(es: np.ndarray, rc: np.ndarray, eq: int, floor: float, y: fl
     es[ES_DNW] = dg * es[ES_DNW] + 1.0
     es[ES_CNW] += 1.0
     add_block_sums(es, y, p, z)
+    add_lags(es, gamma, z0, z1, z2)
     push_ring(es)
     fade_seed(es, rc, gamma)
     fade_early_prior(es, rc, eq)

@@ -139,6 +139,7 @@ EQUATION = Layout('ES_', (
     ('ES_DNW', 1, 'drift check: weight'),
     ('ES_SIGMA2_OUT', 1, "the published covariance's sigma^2 (`noise`: the start at the theta of its end)"),
     ('ES_LRV_OUT', 1, "the published covariance's long-run variance factor, likewise"),
+    ('ES_SZZ_EFF', 9, "the published covariance's S_zz with the instruments' lags (`hac`)"),
     ('ES_SNAP', 0, 'a snapshot keeps an equation row up to here: all that an estimate is computed from'),
     ('ES_TSZP', SUMS.size, 'window check (`window`): sums since the start'),
     ('ES_CP_NEW', 1, 'ring slot of the newest checkpoint'),
@@ -164,6 +165,11 @@ EQUATION = Layout('ES_', (
     ('ES_NDIFF_W', 1, "the published noise statistics' weight less ES_NNW (forgetting)"),
     ('ES_NSPAN', NOISE_CP.size, "an alarm's span since its change time: the noise sums over it as they came (NC_*)"),
     ('ES_NOISE_RING', N_RING * NOISE_CP.size, "the noise statistics at each of `relocate`'s ring entries (NC_*)"),
+    # The instruments' lag sums (`hac`), for the published covariance's score variance.
+    ('ES_ZRING', NW_LAGS * 3, 'the last NW_LAGS instruments z, newest at ES_ZRING_AT'),
+    ('ES_ZRING_AT', 1, 'ring slot of the newest z'),
+    ('ES_ZRING_COUNT', 1, 'instruments in the ring (at most NW_LAGS)'),
+    ('ES_TZZ', NW_LAGS * 9, 'T_k = sum g^(2(n-t)+k) z_t z_{t-k}\' for k = 1..NW_LAGS, 9 floats each'),
 ))
 
 CONFIG = Layout('RC_', (
@@ -282,29 +288,34 @@ ES_DSZZ = 281  # 9 slots: drift check: S_zz
 ES_DNW = 290  # 1 slot: drift check: weight
 ES_SIGMA2_OUT = 291  # 1 slot: the published covariance's sigma^2 (`noise`: the start at the theta of its end)
 ES_LRV_OUT = 292  # 1 slot: the published covariance's long-run variance factor, likewise
-ES_SNAP = 293  # a position: a snapshot keeps an equation row up to here: all that an estimate is computed from
-ES_TSZP = 293  # 22 slots: window check (`window`): sums since the start
-ES_CP_NEW = 315  # 1 slot: ring slot of the newest checkpoint
-ES_CP_BLOCKS = 316  # 1 slot: blocks since the newest checkpoint
-ES_CP_COUNT = 317  # 1 slot: checkpoints stored since the start or the last change (at most N_CP)
-ES_CP = 318  # 306 slots: the ring: N_CP checkpoints of CP_SIZE
-ES_WIN = 624  # 22 slots: the window's sums (since the oldest checkpoint), a drift alarm's seed
-ES_WREF = 646  # 12 slots: a window candidate's reference: the estimate at the window's start (theta, cov)
-ES_RING_NEW = 658  # 1 slot: change time (`relocate`): ring slot of the newest entry
-ES_RING_BLOCKS = 659  # 1 slot: blocks since the newest entry
-ES_RING_COUNT = 660  # 1 slot: entries stored since the start or the last change (at most N_RING)
-ES_SUMS_RING = 661  # 1320 slots: the ring: N_RING sets of sums since the start
-ES_NQ0 = 1981  # 13 slots: the start's noise sums, lag 0: y^2 (1), p y (3), p p' (9)
-ES_NQL = 1994  # 512 slots: the start's noise sums per lag k = 1..NW_LAGS, NQ_LAG floats each
-ES_NROWS = 2506  # 160 slots: the last NW_LAGS blocks' (y, p, e) as added, newest at ES_RING_AT
-ES_NCOUNT = 2666  # 1 slot: blocks in the start's noise sums
-ES_NAFTER = 2667  # 1 slot: 1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)
-ES_NDIFF = 2668  # 33 slots: the start's residual sums at the theta of its end less those as they came (forgetting)
-ES_NBLOCKS = 2701  # 1 slot: noise rows added since the start
-ES_NDIFF_W = 2702  # 1 slot: the published noise statistics' weight less ES_NNW (forgetting)
-ES_NSPAN = 2703  # 35 slots: an alarm's span since its change time: the noise sums over it as they came (NC_*)
-ES_NOISE_RING = 2738  # 2100 slots: the noise statistics at each of `relocate`'s ring entries (NC_*)
-ES_SIZE = 4838
+ES_SZZ_EFF = 293  # 9 slots: the published covariance's S_zz with the instruments' lags (`hac`)
+ES_SNAP = 302  # a position: a snapshot keeps an equation row up to here: all that an estimate is computed from
+ES_TSZP = 302  # 22 slots: window check (`window`): sums since the start
+ES_CP_NEW = 324  # 1 slot: ring slot of the newest checkpoint
+ES_CP_BLOCKS = 325  # 1 slot: blocks since the newest checkpoint
+ES_CP_COUNT = 326  # 1 slot: checkpoints stored since the start or the last change (at most N_CP)
+ES_CP = 327  # 306 slots: the ring: N_CP checkpoints of CP_SIZE
+ES_WIN = 633  # 22 slots: the window's sums (since the oldest checkpoint), a drift alarm's seed
+ES_WREF = 655  # 12 slots: a window candidate's reference: the estimate at the window's start (theta, cov)
+ES_RING_NEW = 667  # 1 slot: change time (`relocate`): ring slot of the newest entry
+ES_RING_BLOCKS = 668  # 1 slot: blocks since the newest entry
+ES_RING_COUNT = 669  # 1 slot: entries stored since the start or the last change (at most N_RING)
+ES_SUMS_RING = 670  # 1320 slots: the ring: N_RING sets of sums since the start
+ES_NQ0 = 1990  # 13 slots: the start's noise sums, lag 0: y^2 (1), p y (3), p p' (9)
+ES_NQL = 2003  # 512 slots: the start's noise sums per lag k = 1..NW_LAGS, NQ_LAG floats each
+ES_NROWS = 2515  # 160 slots: the last NW_LAGS blocks' (y, p, e) as added, newest at ES_RING_AT
+ES_NCOUNT = 2675  # 1 slot: blocks in the start's noise sums
+ES_NAFTER = 2676  # 1 slot: 1 once the start is over (RC_NOISE_START_BLOCKS blocks or an alarm)
+ES_NDIFF = 2677  # 33 slots: the start's residual sums at the theta of its end less those as they came (forgetting)
+ES_NBLOCKS = 2710  # 1 slot: noise rows added since the start
+ES_NDIFF_W = 2711  # 1 slot: the published noise statistics' weight less ES_NNW (forgetting)
+ES_NSPAN = 2712  # 35 slots: an alarm's span since its change time: the noise sums over it as they came (NC_*)
+ES_NOISE_RING = 2747  # 2100 slots: the noise statistics at each of `relocate`'s ring entries (NC_*)
+ES_ZRING = 4847  # 96 slots: the last NW_LAGS instruments z, newest at ES_ZRING_AT
+ES_ZRING_AT = 4943  # 1 slot: ring slot of the newest z
+ES_ZRING_COUNT = 4944  # 1 slot: instruments in the ring (at most NW_LAGS)
+ES_TZZ = 4945  # 288 slots: T_k = sum g^(2(n-t)+k) z_t z_{t-k}' for k = 1..NW_LAGS, 9 floats each
+ES_SIZE = 5233
 RC_B = 0  # 1 slot: control periods per block
 RC_H = 1  # 1 slot: the model's period h (s)
 RC_GAMMA = 2  # 1 slot: forgetting per block

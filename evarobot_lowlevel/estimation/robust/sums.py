@@ -13,13 +13,15 @@ import numpy as np
 from evarobot_lowlevel._jit import kernel
 from evarobot_lowlevel.estimation.linalg import inv3
 from evarobot_lowlevel.estimation.robust.gmm import GMM_WORK, GM_MINV, gmm_solve
+from evarobot_lowlevel.estimation.robust.hac import effective_szz
 from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, ES_CNW, ES_CSZP, ES_CSZY,
                                                         ES_CSZZ, ES_EARLY, ES_GMM, ES_GWORK, ES_LAGS, ES_LAM, ES_LRV,
                                                         ES_LRV_OUT, ES_NDIFF, ES_NDIFF_W, ES_NNW, ES_NW, ES_OMEGA,
                                                         ES_OMTH, ES_SEED_IN, ES_SIGMA2, ES_SIGMA2_OUT, ES_SNW, ES_SSE,
-                                                        ES_SSZP, ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
-                                                        ES_WORK_A, ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA, RC_EARLY_V,
-                                                        RC_EARLY_W, RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W, RC_SEED_FADE,
+                                                        ES_SSZP, ES_SSZY, ES_SSZZ, ES_SZP, ES_SZY, ES_SZZ, ES_SZZ_EFF,
+                                                        ES_THETA, ES_WORK_A, ES_WORK_AINV, NW_LAGS, RC_EARLY_GAMMA,
+                                                        RC_EARLY_V, RC_EARLY_W, RC_EQ_V, RC_FLOOR_V, RC_FLOOR_W,
+                                                        RC_SEED_FADE,
                                                         SEED_IN_CANDIDATE, SEED_IN_CANDIDATE_KEPT, SEED_IN_ESTIMATE,
                                                         SEED_IN_NONE, SUMS_SIZE)
 from evarobot_lowlevel.state_layouts import Layout
@@ -156,23 +158,25 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     if es[ES_NDIFF] == 0.0 and es[ES_NDIFF_W] == 0.0:  # no difference (yet): the same statistics, bit for bit
         es[ES_SIGMA2_OUT] = es[ES_SIGMA2]
         es[ES_LRV_OUT] = es[ES_LRV]
-        return
-    dof_out = dof + es[ES_NDIFF_W]
-    es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof_out if dof_out > 1.0 else 0.0
-    es[ES_LRV_OUT] = _long_run(es, True)
+    else:
+        dof_out = dof + es[ES_NDIFF_W]
+        es[ES_SIGMA2_OUT] = max(es[ES_SSE] + es[ES_NDIFF], 0.0) / dof_out if dof_out > 1.0 else 0.0
+        es[ES_LRV_OUT] = _long_run(es, True)
+    effective_szz(es)
 
 
 
 @kernel
-def pulled_prior_var(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, scale: float, a: np.ndarray,
-                     ainv: np.ndarray, out: np.ndarray) -> None:
+def pulled_prior_var(row: np.ndarray, szz: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, scale: float,
+                     a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> None:
     """The prior's variance as the published interval states it: the squared pull the data show, at most Sigma_0.
 
     The prior's share of the covariance is the spread of the prior's bias A^-1 Lambda (theta0 - theta_true).
     With the data's own estimate theta_u = S_zphi^-1 S_zy (no prior) and its variance
-    V = scale S_zphi^-1 S_zz S_zphi^-T, out_p = min(Sigma_0,p, (theta0_p - theta_u,p)^2 + V_pp): the distance
-    the data put theta0 at, and its own uncertainty (about twice it: E (theta0 - theta_u)^2 already holds V
-    once). Sigma_0 (`prior_var`) before the data speak: while there is no noise level yet (`scale` 0, so no V),
+    V = scale S_zphi^-1 S_zz S_zphi^-T (`szz` the score's S_zz),
+    out_p = min(Sigma_0,p, (theta0_p - theta_u,p)^2 + V_pp): the distance the data put theta0 at, and its
+    own uncertainty (about twice it: E (theta0 - theta_u)^2 already holds V once). Sigma_0 (`prior_var`)
+    before the data speak: while there is no noise level yet (`scale` 0, so no V),
     where S_zphi is singular, or a value is not finite. `a`, `ainv`: 9 floats of scratch each.
     """
     for i in range(9):
@@ -187,7 +191,7 @@ def pulled_prior_var(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray,
         for q in range(3):
             theta_u += ainv[3 * p + q] * row[ES_SZY + q]
             for r in range(3):
-                var += ainv[3 * p + q] * row[ES_SZZ + 3 * q + r] * ainv[3 * p + r]
+                var += ainv[3 * p + q] * szz[3 * q + r] * ainv[3 * p + r]
         pull2 = (theta0[p] - theta_u) ** 2 + scale * var
         if math.isfinite(pull2) and pull2 < prior_var[p]:
             out[p] = pull2
@@ -213,13 +217,14 @@ def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarr
                      prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out):
             return True
     share_var = g[0:3]
-    if published:
-        pulled_prior_var(row, prior_var, theta0, sigma2 * lrv, a, ainv, share_var)
-    else:
+    if not published:
         for p in range(3):
             share_var[p] = prior_var[p]
-    return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], share_var,
-                     sigma2 * lrv, a, ainv, out)
+        return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], share_var,
+                         sigma2 * lrv, a, ainv, out)
+    szz = row[ES_SZZ_EFF : ES_SZZ_EFF + 9]  # the instruments' lags in it (`hac`): lrv S_zz for slow ones
+    pulled_prior_var(row, szz, prior_var, theta0, sigma2, a, ainv, share_var)
+    return _sandwich(row[ES_SZP : ES_SZP + 9], szz, row[ES_LAM : ES_LAM + 3], share_var, sigma2, a, ainv, out)
 
 
 @kernel
