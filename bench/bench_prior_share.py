@@ -54,8 +54,9 @@ def sigma0_ratio(rows: np.ndarray, rc: np.ndarray, cov_pub: np.ndarray) -> np.nd
     for n, row in enumerate(rows):
         if row[rl.ES_GMM] > 0.0 or not cov_pub[n, 8] > 0.0:
             continue  # after a change that carried information the prior is inside the GMM normal matrix
-        scale = row[rl.ES_SIGMA2_OUT] * row[rl.ES_LRV_OUT]
-        rs.pulled_prior_var(np.ascontiguousarray(row), sigma0, theta0, scale, a, ainv, pull)
+        row = np.ascontiguousarray(row)
+        rs.pulled_prior_var(row, row[rl.ES_SZZ_EFF : rl.ES_SZZ_EFF + 9], sigma0, theta0, row[rl.ES_SIGMA2_OUT], a,
+                            ainv, pull)
         lam = row[rl.ES_LAM : rl.ES_LAM + 3]
         inv = np.linalg.inv(row[rl.ES_SZP : rl.ES_SZP + 9].reshape(3, 3) + np.diag(lam))
         extra = float(np.sum(inv[2] ** 2 * lam**2 * (sigma0 - pull)))  # [A^-1 Lambda (S0 - v) Lambda A^-T]_cm,cm
