@@ -23,7 +23,12 @@ def test_batch_equals_single_runs(overrides: dict) -> None:
         est = batch.estimates[i]
         for name in ('payload_kg', 'mass_std_kg', 'inertia_kg_m2', 'inertia_std_kg_m2'):
             got, want = getattr(est, name), getattr(single.estimates, name)
-            if 'controller.feedforward' in overrides:
+            if name.endswith('_std_kg') or name.endswith('_std_kg_m2'):
+                # The published stds come from the snapshots through kernels whose machine code depends on
+                # the order they are compiled in: a fresh process and one that loads the cache differ in
+                # the last bits (the loop's results do not; test_excitation.py).
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0, equal_nan=True, err_msg=name)
+            elif 'controller.feedforward' in overrides:
                 # Batch mode's loop links the feed's kernels, called, not inlined: once, with the cache
                 # filled by three processes side by side (a CI run), its estimates came out 1e-13 apart.
                 np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, equal_nan=True, err_msg=name)

@@ -19,16 +19,17 @@ from evarobot_lowlevel.trajectory.excitation import frequencies_hz, multisine
 
 BASE = {'sim.duration_s': 5.0, 'payload.mass_kg': 4.0, 'payload.changes': '3.0:7.0'}
 # Taken from the loop without excitation (before it existed), 5 s of BASE: final payload, its std and J_t,
-# the summary's tracking sums, a hash of the true state, cmd_vel and the payload estimate and std; batch
-# mode (seeds 1, 2): final payloads, tracking RMS and a hash of the estimates and tracking figures. The
-# robust std (and so the single run's hash) taken again when its prior share became the data's pull
-# (sums.pulled_prior_var) and its score variance took the instruments' lags (hac): every other figure is
-# the one before excitation existed.
+# the summary's tracking sums, a hash of the true state, cmd_vel and the payload estimate; batch mode (seeds
+# 1, 2): final payloads, tracking RMS and a hash of the estimates and tracking figures. The robust std taken
+# again when its prior share became the data's pull (sums.pulled_prior_var) and its score variance took the
+# instruments' lags (hac). The std is compared to 1e-12, not in the hash: it is computed from the loop's
+# snapshots by kernels whose machine code depends on the order they are compiled in (a fresh process and
+# one that loads the cache differ in its last bits; the loop's own results do not).
 BEFORE = {
-    'paper': ((24.89174140682126, 3.3670679682168703, 0.7643180711704223), '7a1eab59aa00138f',
+    'paper': ((24.89174140682126, 3.3670679682168703, 0.7643180711704223), '865541b73b52b56a',
               (28.435392364968827, 31.98810423698253), (0.0013959584569795277, 0.0013899182062148021),
               '93e41f73dd6edc66'),
-    'robust': ((7.42089801467438, 0.8953591281678489, 0.2877999910495692), '6b395c7327250947',
+    'robust': ((7.42089801467438, 0.8953591281678489, 0.2877999910495692), '3822b78545b7e4aa',
                (7.190642644592961, 6.362276400582436), (0.0013959584569795277, 0.0013899182062148021),
                '239959c10e74714f'),
 }
@@ -56,9 +57,10 @@ def test_off_reproduces_the_loop_without_excitation_bit_for_bit(mode: str) -> No
     assert sc.trajectory.excitation == 'off'  # the default
     log = simulate(sc)
     e = log.estimates
-    assert (float(e.payload_kg[-1]), float(e.mass_std_kg[-1]), float(e.inertia_kg_m2[-1])) == final
+    assert (float(e.payload_kg[-1]), float(e.inertia_kg_m2[-1])) == (final[0], final[2])
+    assert float(e.mass_std_kg[-1]) == pytest.approx(final[1], rel=1e-12)
     assert log.scenario['summary_raw'][:3] == SUMS_BEFORE
-    assert digest([log.true_state, log.cmd_vel, e.payload_kg, e.mass_std_kg]) == single_hash
+    assert digest([log.true_state, log.cmd_vel, e.payload_kg]) == single_hash
     assert not np.any(log.excitation_gate)
     b = simulate_batch([sc.with_overrides({'disturbance.seed': s}) for s in (1, 2)])
     assert tuple(float(x.payload_kg[-1]) for x in b.estimates) == batch_payload
