@@ -53,7 +53,9 @@ def test_flags_follow_the_output_row_by_row() -> None:
         assert ((share >= 0.0) & (share < 1.0)).all()
         assert not (share[use] > 0.0).any()  # no widening while the candidate is the output
         quiet, widened = ~use & (share[:, 0] == 0.0), ~use & (share[:, 0] > 0.0)
-        np.testing.assert_array_equal(raw.mass_std_kg[quiet], own.mass_std_kg[quiet])  # the estimate's own interval
+        # the estimate's own interval; to 1e-12, as `output` and `covariance` are two callers of the covariance
+        # kernel that the compiler may fuse differently (their last bits differ, test_batch.py)
+        np.testing.assert_allclose(raw.mass_std_kg[quiet], own.mass_std_kg[quiet], rtol=1e-12, atol=0.0)
         assert (raw.mass_std_kg[widened] > own.mass_std_kg[widened]).all()
         wide_w = ~use & (share[:, 1] > 0.0)
         assert (raw.inertia_std_kg_m2[wide_w] > own.inertia_std_kg_m2[wide_w]).all()
