@@ -165,7 +165,6 @@ def _solve(es: np.ndarray, rc: np.ndarray, eq: int) -> None:
     effective_szz(es)
 
 
-
 @kernel
 def pulled_prior_var(row: np.ndarray, szz: np.ndarray, prior_var: np.ndarray, theta0: np.ndarray, scale: float,
                      a: np.ndarray, ainv: np.ndarray, out: np.ndarray) -> None:
@@ -216,12 +215,10 @@ def estimate_covariance(row: np.ndarray, prior_var: np.ndarray, theta0: np.ndarr
         if gmm_solve(row[ES_SZP : ES_SZP + 9], row[ES_SZY : ES_SZY + 3], row[ES_SZZ : ES_SZZ + 9], floor_scale,
                      prior_var, no_theta, row[ES_OMEGA : ES_OMEGA + 9], row[ES_OMTH : ES_OMTH + 3], g, a, out):
             return True
-    share_var = g[0:3]
     if not published:
-        for p in range(3):
-            share_var[p] = prior_var[p]
-        return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], share_var,
+        return _sandwich(row[ES_SZP : ES_SZP + 9], row[ES_SZZ : ES_SZZ + 9], row[ES_LAM : ES_LAM + 3], prior_var,
                          sigma2 * lrv, a, ainv, out)
+    share_var = g[0:3]
     szz = row[ES_SZZ_EFF : ES_SZZ_EFF + 9]  # the instruments' lags in it (`hac`): lrv S_zz for slow ones
     pulled_prior_var(row, szz, prior_var, theta0, sigma2, a, ainv, share_var)
     return _sandwich(row[ES_SZP : ES_SZP + 9], szz, row[ES_LAM : ES_LAM + 3], share_var, sigma2, a, ainv, out)
