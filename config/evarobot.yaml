@@ -118,6 +118,7 @@
         early_prior_blocks: 50.0  # extra weight of the nominal robot's J_eff and yaw friction at the start, in blocks; fades over robust.early_prior_s (range [0.0, 1000000.0])
         early_prior_s: 10.0  # time constant over which the early prior's extra weight fades (s, range [0.02, 1000000.0])
         noise_start_s: 10.0  # the published interval takes the residuals of the run's first this long at the estimate of its end (the climb from the nominal robot is no noise); an alarm before then ends it early; 0 = each residual as it came (s, range [0.0, 1000000.0])
+        effort_lead_s: 0.0  # each measured torque counts this much later in the block integrals: about h^2 R / (12 L) for a driver that holds its voltage over the control period h and samples the current at the update (`estimation.model.effort_lead_s`; 71e-6 for the simulated motor at 1 ms); 0 = the trapezoid rule on the samples (s, range [0.0, 0.01])
         # robust mode: change test and candidates
         change:
           threshold: 10.0  # chi-square of the score test (held 0.2 s), 0 = off (range [0.0, 1000000.0])

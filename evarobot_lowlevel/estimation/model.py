@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +15,8 @@ from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR,
                                                         RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS, RC_DISCOUNT,
                                                         RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS, RC_DRIFT_ALARM,
                                                         RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS, RC_DRIFT_GAMMA,
-                                                        RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA, RC_EARLY_W, RC_EQ_V,
+                                                        RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA, RC_EARLY_W,
+                                                        RC_EFFORT_LEAD, RC_EQ_V,
                                                         RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF,
                                                         RC_NOISE_START_BLOCKS, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
                                                         RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
@@ -97,6 +99,23 @@ def paper_theta0(model: EstimatorModel) -> NDArray[np.float64]:
     return theta
 
 
+def effort_lead_s(motor: MotorParams, voltage_period_s: float) -> float:
+    """`estimator.robust.effort_lead_s` for a driver that holds its voltage over `voltage_period_s` h and samples
+    the current at each update: h (coth(x / 2) / 2 - 1 / x) with x = h R / L, about h^2 R / (12 L).
+
+    Between updates the current relaxes as exp(-R t / L) toward its steady value (eq. 1, the wheel speed held),
+    and the trapezoid rule on its samples misses that curvature: over one period the integral of i is
+    h (i_k + i_k+1) / 2 + lead (i_k+1 - i_k) exactly, the trapezoid of samples taken `lead` later. 0 for a period
+    of 0.
+    """
+    if motor.inductance_h <= 0.0 or voltage_period_s <= 0.0:
+        return 0.0
+    x = voltage_period_s * motor.resistance_ohm / motor.inductance_h
+    if x < 1e-4:
+        return voltage_period_s * x / 12.0
+    return voltage_period_s * (0.5 / math.tanh(0.5 * x) - 1.0 / x)
+
+
 def robust_block_s(params: EstimatorParams, model: EstimatorModel) -> float:
     """Length of the robust estimator's blocks (s): `block_s` rounded to whole sample periods."""
     return max(1, round(params.block_s / model.period_s)) * model.period_s
@@ -137,6 +156,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[RC_FLOOR_V] = 0.002**2  # (m/s^2)^2, ~1/10 of the default disturbance's block residual
     rc[RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
     rc[RC_BLOCK_S] = block_s
+    rc[RC_EFFORT_LEAD] = params.effort_lead_s
     rc[RC_CARRY] = 1.0 if params.change_carry else 0.0
     rc[RC_CARRY_CD] = params.change_carry_cd_std_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2

@@ -34,6 +34,12 @@ class EstimatorParams(Parameters):
                                  'this long at the estimate of its end (the climb from the nominal robot is no noise); '
                                  'an alarm before then ends it early; 0 = each residual as it came',
                                  name='robust.noise_start_s', flat_alias=False)
+    effort_lead_s: float = param(0.0, 0.0, 0.01, 'each measured torque counts this much later in the block '
+                                 'integrals: about h^2 R / (12 L) for a driver that holds its voltage over the control '
+                                 'period h and samples the current at the update (`estimation.model.effort_lead_s`; '
+                                 '71e-6 for the simulated motor at 1 ms); '
+                                 '0 = the trapezoid rule on the samples', name='robust.effort_lead_s',
+                                 flat_alias=False)
     change_threshold: float = param(10.0, 0.0, 1e6, 'chi-square of the score test (held 0.2 s), 0 = off',
                                     name='robust.change.threshold')
     change_window_s: float = param(3.0, 0.02, 100.0, 'window of the change test', name='robust.change.window_s')

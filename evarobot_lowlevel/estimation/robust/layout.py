@@ -209,6 +209,7 @@ CONFIG = Layout('RC_', (
     ('RC_CAND_MIN_BLOCKS', 1, 'a candidate is the output only once it holds this many blocks of data'),
     ('RC_DRIFT_ACCEPT_BLOCKS', 1, "blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT"),
     ('RC_NOISE_START_BLOCKS', 1, 'blocks over which the noise statistics are those at the current theta (`noise`)'),
+    ('RC_EFFORT_LEAD', 1, 'lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)'),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -352,7 +353,8 @@ RC_RELOCATE_MARGIN = 52  # 1 slot: the change time is the latest entry whose z^2
 RC_CAND_MIN_BLOCKS = 53  # 1 slot: a candidate is the output only once it holds this many blocks of data
 RC_DRIFT_ACCEPT_BLOCKS = 54  # 1 slot: blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT
 RC_NOISE_START_BLOCKS = 55  # 1 slot: blocks over which the noise statistics are those at the current theta (`noise`)
-RC_SIZE = 56
+RC_EFFORT_LEAD = 56  # 1 slot: lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)
+RC_SIZE = 57
 EQ_THETA0 = 0  # 3 slots: prior mean theta0
 EQ_LAMBDA = 3  # 3 slots: prior weight, lambda diagonal
 EQ_PRIOR_VAR = 6  # 3 slots: prior variance
