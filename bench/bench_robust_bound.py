@@ -24,6 +24,11 @@ Assumptions: the held forces are independent from hold to hold and of the refere
 instrument and the spread's formula holds to first order in 1/holds); the equation is exact over a hold
 (the oracle's F_k is the true force); nothing but the payload changes at a change.
 
+With the excitation on (`--set trajectory.excitation=auto`) z is the commanded speed's acceleration, the
+excitation in it, as the estimator's instruments have it. `auto`'s gate follows the estimate, so z then
+depends on earlier holds' forces, never on the current one's: it stays a valid instrument (sum z_k f_k a
+martingale), and the spread's formula holds to the same order.
+
 What it bounds: estimators that take the disturbance as white noise at the scale of their blocks and use
 the reference as instrument. It is no Cramer-Rao bound of the simulator: inside a held slot the
 disturbance is constant, so differencing the 1 ms steps of one 10 ms hold cancels it exactly, and one
@@ -37,6 +42,9 @@ The targets (issue 30, item 2), measured on the estimator in batch mode, 100 run
   20 s and 60 s (30 s and 120 s on the 120 s eight, run for 120 s), and the median 95 % half-width at most
   1.1 x 1.96 x that spread; cases where the oracle bounds something;
 - a 3 kg change at the default disturbance within +-0.5 kg from 5 s after it in at least 88 of 100 runs.
+Last, per case, the share of the settled samples the oracle's own 95 % interval holds the truth in.
+
+    python bench/bench_robust_bound.py [--seeds 100] [--seed0 5000] [--set trajectory.excitation=auto]
 """
 
 from __future__ import annotations
@@ -81,7 +89,8 @@ class Holds:
 
 def holds(scenario: Scenario) -> Holds:
     """The oracle's data of one run of `scenario`: simulated for the true accelerations, the held force
-    regenerated from the disturbance's seed, the reference's acceleration from the trajectory."""
+    regenerated from the disturbance's seed, the reference's acceleration from the trajectory (with the
+    excitation on, from the commanded speed, which holds it)."""
     log = simulate(scenario)
     hold_s = scenario.disturbance.sample_time_s
     per_hold = max(1, round(hold_s / log.period_s))
@@ -89,7 +98,10 @@ def holds(scenario: Scenario) -> Holds:
     count = (len(log.time_s) - 1) // per_hold
     edges_s = np.arange(count + 1) * hold_s
     a = np.diff(log.true_state[::per_hold, 3][:count + 1]) / hold_s
-    z = np.diff(velocities(edges_s, scaled_trajectory(scenario)[0].tc)[:, 0]) / hold_s
+    if scenario.trajectory.excitation == 'off':
+        z = np.diff(velocities(edges_s, scaled_trajectory(scenario)[0].tc)[:, 0]) / hold_s
+    else:  # the commanded speed, the excitation in it: the reference the estimator's instruments see
+        z = np.diff(log.cmd_vel[::per_hold, 0][:count + 1]) / hold_s
     tau = DisturbanceSource(scenario.disturbance).for_duration(scenario.sim.duration_s)[:count]
     r = scenario.robot.wheel_radius_m
     sigma_f = np.sqrt(2.0) * scenario.disturbance.effective_std_nm / r
@@ -259,6 +271,20 @@ def targets(all_cases: list[Case]) -> int:
     return missed
 
 
+def coverages(all_cases: list[Case]) -> None:
+    """Per case, the share of the settled samples that the oracle's 95 % interval (1.96 x its stated spread)
+    holds the truth in, beside the estimator's on the same samples: where the data put the calibration
+    target. The samples are those the oracle speaks at: all settled ones, after the change on change rows."""
+    print('| case | samples | the oracle\'s 95 % interval holds the truth | the estimator\'s |')
+    print('|---|---|---|---|')
+    for c in all_cases:
+        scored = c.settled & np.isfinite(c.orc_err)
+        orc = pooled_coverage(c.orc_err, 1.96 * c.orc_spread, scored)
+        mark = '' if c.bounded else ' (hold > block: bounds nothing)'
+        which = 'settled' if c.name in study.STEADY else 'settled, after the change'
+        print(f'| {c.name} | {which} | {orc:.2f} %{mark} | {pooled_coverage(c.est_err, c.est_half, scored):.2f} % |')
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the study's cases, print the oracle beside the estimator, then the targets."""
     import argparse
@@ -266,8 +292,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=study.SEEDS, help='runs per case (default %(default)s)')
     ap.add_argument('--seed0', type=int, default=study.SEED0, help='first seed (default %(default)s)')
+    ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                    help='scenario override for every run, e.g. trajectory.excitation=auto (repeatable)')
     args = ap.parse_args(argv)
     study.SEED0 = args.seed0
+    study.EXTRA.clear()
+    for item in args.set:
+        key, _, value = item.partition('=')
+        study.EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
     start = time.perf_counter()
     print(f'== the oracle beside the estimator, {args.seeds} runs per case (seeds {study.SEED0}-'
           f'{study.SEED0 + args.seeds - 1}), scored as bench_robust scores the estimator ==')
@@ -277,6 +309,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f'== targets from the bound, {args.seeds} runs per case ==')
     missed = targets(all_cases)
     print(f'{missed} target(s) missed ({time.perf_counter() - start:.0f} s)')
+    print()
+    print(f'== calibration: the oracle\'s interval beside the estimator\'s, {args.seeds} runs per case ==')
+    coverages(all_cases)
     return 0
 
 

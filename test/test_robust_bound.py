@@ -116,3 +116,17 @@ def test_the_holds_are_the_runs_own_accelerations_reference_and_held_force(bound
     assert np.sum(h.z * 0.01) == pytest.approx(traj.at(3.0)[3] - traj.at(0.0)[3], abs=1e-12)
     assert np.corrcoef(h.a - h.z, h.f)[0, 1] > 0.5
     assert abs(np.corrcoef(h.a[:-1] - h.z[:-1], h.f[1:])[0, 1]) < 0.2
+
+
+@pytest.mark.timeout(120)
+def test_with_the_excitation_on_the_instrument_is_the_commanded_speed_with_it(bound):
+    """A 3 s run with the excitation always on: z integrates to the commanded speed's change, and it holds
+    the excitation (it differs from the trajectory's own acceleration by more than the excitation's size)."""
+    sc = Scenario().with_overrides({'sim.duration_s': 3.0, 'trajectory.excitation': 'always', 'disturbance.seed': 7})
+    h = bound.holds(sc)
+    from evarobot_lowlevel.sim.run import simulate
+    from evarobot_lowlevel.trajectory import Trajectory
+    cmd = simulate(sc).cmd_vel[:, 0]
+    assert np.sum(h.z * 0.01) == pytest.approx(cmd[3000] - cmd[0], abs=1e-12)
+    plain = np.diff([Trajectory(sc.trajectory).at(t)[3] for t in np.arange(301) * 0.01]) / 0.01
+    assert np.max(np.abs(h.z - plain)) > 0.3  # the excitation's accelerations reach 0.93 m/s^2
