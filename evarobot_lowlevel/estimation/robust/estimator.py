@@ -50,8 +50,8 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         ES_DSZY, ES_DSZZ, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
                                                         ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
                                                         ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
-                                                        RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EFFORT_LEAD, RC_EQ_V,
-                                                        RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
+                                                        RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EFFORT_LEAD,
+                                                        RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
                                                         RC_NOISE_START_BLOCKS, RC_SEED_GAMMA)
 from evarobot_lowlevel.estimation.robust.hac import add_lags
 from evarobot_lowlevel.estimation.robust.noise import add_noise_row, push_noise_ring
@@ -276,7 +276,7 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
             bs[BS_ACC_PW + 2] += dt * tau_diff
             pts, ptd = tau_sum, tau_diff  # the interval's torque drives this prediction
         else:
-            # Trapezoid rule; with a lead L the integral of tau(t + L): + L (tau_k - tau_k-1) per interval.
+            # Trapezoid rule; with a lead the integral of tau(t + lead): + lead (tau_k - tau_k-1) per interval.
             lead = rc[RC_EFFORT_LEAD]
             bs[BS_ACC_PV + 2] += a * (pts + tau_sum) + lead * (tau_sum - pts)
             bs[BS_ACC_PW + 2] += a * (ptd + tau_diff) + lead * (tau_diff - ptd)
