@@ -40,7 +40,8 @@ def noise_free_rows() -> list[str]:
             for lead in (0.0, LEAD_S):
                 sc = Scenario().with_overrides({'disturbance.std_nm': 0.0, 'trajectory.excitation': excitation,
                                                 'payload.mass_kg': kg, 'sim.duration_s': 30.0, KEY: lead})
-                est, truth = (lambda b: (b.estimates[0], b.true_inertia[0]))(simulate_batch([sc]))
+                batch = simulate_batch([sc])
+                est, truth = batch.estimates[0], batch.true_inertia[0]
                 errors.append(est.payload_kg[-1] - truth_at(truth, est.time_s[-1:])[0])
             rows.append(f'| noise-free, excitation {excitation}, {kg:.0f} kg | error at 30 s | '
                         f'{errors[0]:+.4f} kg | {errors[1]:+.4f} kg |')
@@ -60,8 +61,7 @@ def noisy_rows(seeds: int) -> list[str]:
     rows = []
     steady, change = [], []
     for lead in (0.0, LEAD_S):
-        bench_robust.EXTRA.clear()
-        bench_robust.EXTRA.update({KEY: lead, 'trajectory.excitation': 'always'})
+        bench_robust.set_extra([f'{KEY}={lead!r}', 'trajectory.excitation=always'])
         scenarios = bench_robust.steady_scenarios({}, seeds)
         batch = simulate_batch(scenarios)
         steady.append(scored(batch.estimates, batch.true_inertia, [e.time_s >= 20.0 for e in batch.estimates]))
@@ -71,7 +71,7 @@ def noisy_rows(seeds: int) -> list[str]:
         change.append(scored(batch.estimates, batch.true_inertia,
                              [bench_robust.change_settled(e.time_s, a) & (e.time_s >= a)
                               for e, a in zip(batch.estimates, at)]))
-    bench_robust.EXTRA.clear()
+    bench_robust.set_extra([])
     rows.append(f'| default disturbance, excitation always, 0-10 kg | coverage from 20 s | {steady[0]} | {steady[1]} |')
     rows.append(f'| +6 kg changes, `auto` | coverage from 10 s after | {change[0]} | {change[1]} |')
     return rows

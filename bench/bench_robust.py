@@ -47,6 +47,14 @@ CHANGE_TIMES_S = (20.0, 25.0, 30.0, 35.0)  # run i changes at CHANGE_TIMES_S[i %
 EXTRA: dict = {}  # --set overrides, applied to every scenario
 
 
+def set_extra(items: list[str]) -> None:
+    """EXTRA from --set KEY=VALUE items, and nothing else (a second main() in one process starts afresh)."""
+    EXTRA.clear()
+    for item in items:
+        key, _, value = item.partition('=')
+        EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
+
+
 def steady_scenarios(overrides: dict, seeds: int | None = None) -> list[Scenario]:
     """The runs of one steady case: seeds SEED0 on, payloads 0-10 kg in steps of 1 kg (cycling by 11)."""
     count = SEEDS if seeds is None else seeds
@@ -131,10 +139,7 @@ def main(argv: list[str] | None = None) -> int:
                     help='scenario override for every run, e.g. estimator.robust.change.carry=false (repeatable)')
     args = ap.parse_args(argv)
     SEEDS, SEED0 = args.seeds, args.seed0
-    EXTRA.clear()  # a second main() in one process starts from its own --set values only
-    for item in args.set:
-        key, _, value = item.partition('=')
-        EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
+    set_extra(args.set)
     start = time.perf_counter()
     simulate_batch([Scenario().with_overrides({'sim.duration_s': 1.0})])  # compile
     print(f'== robust estimator, {SEEDS} seeds per case (seeds {SEED0}-{SEED0 + SEEDS - 1}), payloads 0-10 kg ==')

@@ -296,10 +296,7 @@ def main(argv: list[str] | None = None) -> int:
                     help='scenario override for every run, e.g. trajectory.excitation=auto (repeatable)')
     args = ap.parse_args(argv)
     study.SEED0 = args.seed0
-    study.EXTRA.clear()
-    for item in args.set:
-        key, _, value = item.partition('=')
-        study.EXTRA[key] = {'true': True, 'false': False}.get(value.lower(), value)
+    study.set_extra(args.set)
     start = time.perf_counter()
     print(f'== the oracle beside the estimator, {args.seeds} runs per case (seeds {study.SEED0}-'
           f'{study.SEED0 + args.seeds - 1}), scored as bench_robust scores the estimator ==')
