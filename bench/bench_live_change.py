@@ -6,7 +6,8 @@ Runs `test/test_nodes_behaviour.py::test_payload_change_tracked_by_estimator` (0
 parameter service at 18 s of a lockstep graph of real node processes; the estimate 9-10 s after the change
 within 1 kg of 10 kg, and 10 s after it within 0.5 kg of `simulate()` with the change at the live change's
 stamp) as a fresh pytest process each time, with `--busy` CPU-bound loops pinned one per core (taskset)
-while it runs. Prints one line per run with the test's figures, the pass count, and how far the live
+while it runs (`--test` another live test: test_estimator_that_falls_behind_says_what_it_lost prints its
+counts too). Prints one line per run with the test's figures, the pass count, and how far the live
 estimate was from the offline one (median, max, and how many runs within 0.05 kg); exit 1 if any run failed.
 """
 
@@ -38,6 +39,7 @@ def start_busy(count: int) -> list[subprocess.Popen]:
     return procs
 
 
+FIGURE_LINES = ('live change:', 'falls behind:')  # the figures the live tests print (pytest -s)
 FIGURES = re.compile(r'live (-?[\d.]+) kg, offline (-?[\d.]+) kg')
 
 
@@ -53,7 +55,7 @@ def one_run(test: str, timeout_s: float) -> tuple[bool, float, str, str, float |
     except subprocess.TimeoutExpired as exc:
         ok, out = False, f'timed out after {timeout_s:g} s\n{exc.stdout or ""}'
     tail = '' if ok else '\n'.join(line for line in out.splitlines() if line.startswith(('E ', 'FAILED')))[-2000:]
-    figures = next((line.strip() for line in out.splitlines() if line.startswith('live change:')), '')
+    figures = next((line.strip() for line in out.splitlines() if line.startswith(FIGURE_LINES)), '')
     found = FIGURES.search(figures)
     gap = abs(float(found.group(1)) - float(found.group(2))) if found else None
     return ok, time.perf_counter() - t0, tail, figures, gap

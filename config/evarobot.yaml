@@ -237,7 +237,7 @@
 #   ros__parameters:
 #     use_stamped_cmd_vel: true  # cmd_vel is TwistStamped (else Twist)
 #     max_pending: 20000  # at most this many samples wait for their cmd_vel (a memory bound); then the oldest is left out (counted in reference_late) (range [1, 100000])
-#     reference_wait_s: 0.5  # a sample waits for the cmd_vel of its stamp until it has waited this wall time with no cmd_vel coming (time outside this node's callbacks, its process running), then it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: outside commands, each sample used at once with the newest (s, range [0.0, 60.0])
+#     reference_wait_s: 4.0  # a sample waits for the cmd_vel of its stamp until it has waited this wall time with no cmd_vel coming (time outside this node's callbacks, its process running), then it is left out and counted in reference_late (a backlog after a stall brings its cmd_vel late: a reliable reader's lost messages come again at its writer's next heartbeat, every 3 s in Fast DDS); 0: outside commands, each sample used at once with the newest (s, range [0.0, 60.0])
 #     joint_states_silence_s: 2.0  # an error is logged when no joint_states came for this wall time while cmd_vel still comes (s, range [0.1, 3600.0])
 #     diagnostics_rate_hz: 1.0  # /diagnostics rate (samples) (Hz, range [0.01, 100.0])
 #     guard:

@@ -303,20 +303,29 @@ def test_estimator_that_falls_behind_says_what_it_lost(graph) -> None:
             + int(diags[-1]['joint_states_missing']) < end_ns // 1_000_000 + 1:
         pytest.xfail('the stopped estimator lost its joint_states for good before the plant ended (known limit)')
     final = diags[-1]
+    counts = {k: final[k] for k in ('joint_states_first_stamp_ns', 'samples', 'rejected', 'joint_states_missing',
+                                    'lost_joint_states', 'reference_late', 'cmd_vel_timed_by_arrival')}
+    print(f'\nfalls behind: {counts}', flush=True)  # one line for bench/bench_live_change.py (pytest -s)
     lost = int(final['lost_joint_states'])
     assert lost > 0 and final['level'] == DiagnosticStatus.WARN, final
     assert 'messages lost' in final['message'] and 'joint_states' in final['message'], final['message']
-    # Every sample is used or counted missing by the stamps; lost_joint_states is that count (the nodes no
-    # longer use DDS's message_lost event, whose handling can deadlock: nodes/input_loss.py).
+    # Every sample from the first one read is used or counted missing by the stamps; lost_joint_states is that
+    # count (the nodes no longer use DDS's message_lost event, whose handling can deadlock: nodes/input_loss.py).
+    # The first read need not be step 0's: the plant starts on its writer's subscriber count, and a reader that
+    # matches the writer after that never gets the samples before.
     missing = int(final['joint_states_missing'])
-    assert int(final['samples']) + int(final['rejected']) + missing == end_ns // 1_000_000 + 1, final
+    first_ns = int(final['joint_states_first_stamp_ns'])
+    assert 0 <= first_ns < stop_ns, counts
+    assert int(final['samples']) + int(final['rejected']) + missing == (end_ns - first_ns) // 1_000_000 + 1, counts
     assert 0 < lost == missing and 'missing by their stamps' in final['message'], final
     log = nodes.log('estimator_node')
     assert 'joint_states: ' in log and 'messages lost before they reached estimator' in log, log
     # After the stall the backlog it reads is seconds behind the plant: cmd_vel stamps are judged against the
     # clock and against the joint_states being read, so the backlog is paired by stamp.
     # The backlog's joint_states come ahead of its cmd_vel: each sample waits for its own (reference_wait_s
-    # of free time, nodes/free_time.py; a wait on wall time paired 1110 late in a loaded CI run). With the old 200-sample wait, 618 samples were paired with cmd_vel up to 0.74 s old,
+    # of free time, nodes/free_time.py; a wait on wall time paired 1110 late in a loaded CI run). The wait
+    # outlasts a DDS repair (the writer's heartbeat, 3 s): at 0.5 s, 1149 were left out in one of four runs
+    # beside two busy loops. With the old 200-sample wait, 618 samples were paired with cmd_vel up to 0.74 s old,
     # and a 2 -> 8 kg change after such a stall went unseen for over 10 s.
     assert final['reference_late'] == '0', final
     # The first cmd_vel after the hole can come before the clock or the joint_states read have caught up:

@@ -15,7 +15,8 @@ from evarobot_lowlevel.commands.common import no_trajectory
 from evarobot_lowlevel.sim.params import Scenario
 
 NODE_NAMES = ('plant', 'controller', 'estimator', 'trajectory', 'recorder')
-ESTIMATE_WAIT_S = 5.0  # after the plants finished, wall time to wait for the estimators' last estimates
+ESTIMATE_WAIT_S = 10.0  # after the plants finished, wall time to wait for the estimators' last estimates (a sample
+# whose cmd_vel never comes waits estimator reference_wait_s, 4 s)
 
 
 def wants_trajectory(args: argparse.Namespace) -> bool:

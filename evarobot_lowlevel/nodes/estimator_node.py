@@ -18,7 +18,8 @@ The estimator is outside the lockstep loop and may fall behind its input: its ev
 keep every sample received, and what is lost is counted per topic (`lost_<topic>` in /diagnostics, a
 WARN and a logged error; nodes/input_loss.py, without DDS's sample-lost event). `joint_states_missing`, and
 with it `lost_joint_states`, counts the samples missing by their stamps at joint_states.rate_hz (the rate
-the core's stamp filter assumes too): exact for a regular stream; a wrong rate_hz or stamps jittered by more than about a
+the core's stamp filter assumes too) from the first sample read (`joint_states_first_stamp_ns`; a reader
+that matched its writer late never sees the samples before it): exact for a regular stream; a wrong rate_hz or stamps jittered by more than about a
 third of a period make it count samples that were never sent. joint_states that stop while cmd_vel still
 comes (`joint_states_silence_s` of wall time) are a logged error and count in `joint_states_silences`: DDS
 reports nothing when it stops delivering a reader's input (README, Known limits).
@@ -86,6 +87,7 @@ class EstimatorNode(Node):
         self.last_stamp_ns = 0
         self.arrival_timed = 0  # cmd_vel without a usable stamp, timed by arrival
         self.prev_js_ns: int | None = None
+        self.first_js_ns: int | None = None  # the stamp of the first joint_states sample read (the count's start)
         self.js_missing = 0
 
         self.pub_inertia = self.create_publisher(InertiaStamped, 'estimator/inertia', SLOW_QOS)
@@ -207,6 +209,8 @@ class EstimatorNode(Node):
             return
         if self.prev_js_ns is not None:  # samples missing by the stamps, at the nominal rate
             self.js_missing += max(int((t_ns - self.prev_js_ns) / self.js_period_ns + 0.5) - 1, 0)
+        else:
+            self.first_js_ns = t_ns
         self.prev_js_ns = t_ns
         volts = tuple(self.volt)
         self.volt = [0.0, 0.0, 0]
@@ -326,6 +330,7 @@ class EstimatorNode(Node):
             'cmd_vel_timed_by_arrival': str(self.arrival_timed),
             'reference_late': str(self.reference_late),
             'joint_states_missing': str(self.js_missing),
+            'joint_states_first_stamp_ns': str(self.first_js_ns if self.first_js_ns is not None else -1),
             'joint_states_silences': str(self.silence.silences),
         }
         check, checked = self.model_check.diagnostic_values(est.mass_kg, est.mass_std_kg, est.inertia_kg_m2,

@@ -119,9 +119,10 @@ ESTIMATOR = _by_name(
     NodeParam('use_stamped_cmd_vel', True, 'cmd_vel is TwistStamped (else Twist)'),
     NodeParam('max_pending', 20000, 'at most this many samples wait for their cmd_vel (a memory bound); then the '
               'oldest is left out (counted in reference_late)', low=1, high=100000),
-    NodeParam('reference_wait_s', 0.5, "a sample waits for the cmd_vel of its stamp until it has waited this wall "
+    NodeParam('reference_wait_s', 4.0, "a sample waits for the cmd_vel of its stamp until it has waited this wall "
               "time with no cmd_vel coming (time outside this node's callbacks, its process running), then it is "
-              'left out and counted in reference_late (a backlog after a stall brings its cmd_vel late); 0: outside '
+              'left out and counted in reference_late (a backlog after a stall brings its cmd_vel late: a reliable '
+              "reader's lost messages come again at its writer's next heartbeat, every 3 s in Fast DDS); 0: outside "
               'commands, each sample used at once with the newest', low=0.0, high=60.0, unit='s'),
     NodeParam('joint_states_silence_s', 2.0, 'an error is logged when no joint_states came for this wall time while '
               'cmd_vel still comes', low=0.1, high=3600.0, unit='s'),
