@@ -223,8 +223,8 @@ def test_a_condition_that_lasts_150_s_is_logged_at_most_five_times() -> None:
 
 @pytest.mark.timeout(240)
 def test_idle_robot_says_cmd_vel_timed_out_once_then_rarely(tmp_path: Path) -> None:
-    """One command, then idle (lockstep, 12 s of plant time): "cmd_vel timed out" twice at most (at once,
-    then 10 s later with its count), not once a second; the plant says when its scenario ends."""
+    """One command, then idle (lockstep paced to the wall clock, 12 s): "cmd_vel timed out" twice at most (at
+    once, then 10 s later with its count), not once a second; the plant says when its scenario ends."""
     import signal
 
     from geometry_msgs.msg import Twist
@@ -232,13 +232,17 @@ def test_idle_robot_says_cmd_vel_timed_out_once_then_rarely(tmp_path: Path) -> N
     from test_nodes_harness import Probe, wait_for_plant_start
 
     domain = free_domain()
-    proc = subprocess.Popen([*EVAROBOT, 'run', '--trajectory', 'none', '--duration', '12'],
+    proc = subprocess.Popen([*EVAROBOT, 'run', '--trajectory', 'none', '--duration', '12', '--mode', 'realtime'],
                             env=dds_env(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     probe = Probe(domain)
     try:
-        wait_for_plant_start(proc)
+        # The publisher first, so that the run's nodes match it while they start, and the plant paced: unpaced,
+        # 12 s of plant time took 2 s, and in one loaded CI run a publisher made once the plant ran was not
+        # matched before the run ended.
         pub = probe.node.create_publisher(Twist, 'cmd_vel_unstamped', 10)
-        assert probe.spin_until(lambda: pub.get_subscription_count() >= 2, 30)
+        wait_for_plant_start(proc)
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 2 or proc.poll() is not None, 30)
+        assert pub.get_subscription_count() >= 2, 'the run ended before the probe was matched'
         msg = Twist()
         msg.linear.x = 0.2
         pub.publish(msg)
