@@ -1,4 +1,5 @@
-"""The measured torques' lead in the block integrals (`estimator.robust.effort_lead_s`): the bias it removes.
+"""The torques' timing in the block integrals: the measured torques' lead (`estimator.robust.effort_lead_s`) and
+the current's lag behind the torques formed from the voltage (the model's L / R): the bias each removes.
 
 The simulated driver holds each voltage over the 1 ms control period and samples the current at the update.
 Between updates the current relaxes exponentially (L / R = 1.16 ms), and the trapezoid rule on its samples is
@@ -8,6 +9,11 @@ Rows: the payload error at 30 s noise-free (excitation off and always); then per
 0-10 kg, seeds from --seed0, the default disturbance), the share of the settled samples whose 95 % interval
 holds the truth, the mean error and the median std over the RMS error: steady with the excitation always on
 (from 20 s) and +6 kg changes with `auto` (bench_robust.py's runs, from 10 s after the change).
+
+A second table takes the same rows without effort (`joint_states.effort: false`: the torques formed from
+the mean voltage, `EstimatorModel.torque_from_voltage`), whose current lags them by L / R (1.16 ms): the
+measured torques (lead 0) beside the formed ones with the model's inductance at its floor (1e-7 H: no lag
+taken off; the plant keeps 0.72 mH through `plant.motor.inductance_h`) and at the motor's (the default).
 
     python bench/bench_effort_lead.py [--seeds 100] [--seed0 5000]
 """
@@ -29,22 +35,27 @@ from evarobot_lowlevel.sim.summary import truth_at
 
 LEAD_S = effort_lead_s(MotorParams(), 0.001)
 KEY = 'estimator.robust.effort_lead_s'
+LEADS = ({KEY: 0.0}, {KEY: LEAD_S})  # the columns of the first table
+# The second table's: measured torques; formed from the voltage without the lag (the model's L at its floor, the
+# plant's the motor's); formed from the voltage with the model's L / R.
+VOLTAGE = ({}, {'joint_states.effort': False, 'motor.inductance_h': 1e-7,
+                'plant.motor.inductance_h': MotorParams().inductance_h}, {'joint_states.effort': False})
 
 
-def noise_free_rows() -> list[str]:
-    """Payload error at 30 s without disturbance, per excitation and payload, lead 0 against LEAD_S."""
+def noise_free_rows(columns: tuple[dict, ...]) -> list[str]:
+    """Payload error at 30 s without disturbance, per excitation and payload, one column per override set."""
     rows = []
     for excitation in ('off', 'always'):
         for kg in (1.0, 5.0, 9.0):
             errors = []
-            for lead in (0.0, LEAD_S):
+            for extra in columns:
                 sc = Scenario().with_overrides({'disturbance.std_nm': 0.0, 'trajectory.excitation': excitation,
-                                                'payload.mass_kg': kg, 'sim.duration_s': 30.0, KEY: lead})
+                                                'payload.mass_kg': kg, 'sim.duration_s': 30.0, **extra})
                 batch = simulate_batch([sc])
                 est, truth = batch.estimates[0], batch.true_inertia[0]
                 errors.append(est.payload_kg[-1] - truth_at(truth, est.time_s[-1:])[0])
             rows.append(f'| noise-free, excitation {excitation}, {kg:.0f} kg | error at 30 s | '
-                        f'{errors[0]:+.4f} kg | {errors[1]:+.4f} kg |')
+                        + ' | '.join(f'{e:+.4f} kg' for e in errors) + ' |')
     return rows
 
 
@@ -56,12 +67,12 @@ def scored(estimates: list, truths: list, masks: list) -> str:
     return f'{np.mean(np.abs(err) <= 1.96 * std):.1%}, mean {err.mean():+.3f} kg, std / RMS {np.median(std) / rms:.2f}'
 
 
-def noisy_rows(seeds: int) -> list[str]:
-    """Steady runs with the excitation always on, and +6 kg changes with `auto`, lead 0 against LEAD_S."""
+def noisy_rows(seeds: int, columns: tuple[dict, ...]) -> list[str]:
+    """Steady runs with the excitation always on, and +6 kg changes with `auto`, one column per override set."""
     rows = []
     steady, change = [], []
-    for lead in (0.0, LEAD_S):
-        bench_robust.set_extra([f'{KEY}={lead!r}', 'trajectory.excitation=always'])
+    for extra in columns:
+        bench_robust.set_extra([f'{k}={v!r}' for k, v in extra.items()] + ['trajectory.excitation=always'])
         scenarios = bench_robust.steady_scenarios({}, seeds)
         batch = simulate_batch(scenarios)
         steady.append(scored(batch.estimates, batch.true_inertia, [e.time_s >= 20.0 for e in batch.estimates]))
@@ -72,8 +83,8 @@ def noisy_rows(seeds: int) -> list[str]:
                              [bench_robust.change_settled(e.time_s, a) & (e.time_s >= a)
                               for e, a in zip(batch.estimates, at)]))
     bench_robust.set_extra([])
-    rows.append(f'| default disturbance, excitation always, 0-10 kg | coverage from 20 s | {steady[0]} | {steady[1]} |')
-    rows.append(f'| +6 kg changes, `auto` | coverage from 10 s after | {change[0]} | {change[1]} |')
+    rows.append('| default disturbance, excitation always, 0-10 kg | coverage from 20 s | ' + ' | '.join(steady) + ' |')
+    rows.append('| +6 kg changes, `auto` | coverage from 10 s after | ' + ' | '.join(change) + ' |')
     return rows
 
 
@@ -89,7 +100,13 @@ def main(argv: list[str] | None = None) -> int:
           ' ==', flush=True)
     print(f'| case | figure | effort_lead_s 0 | effort_lead_s {LEAD_S * 1e6:.1f} us |')
     print('|---|---|---|---|')
-    for row in noise_free_rows() + noisy_rows(args.seeds):
+    for row in noise_free_rows(LEADS) + noisy_rows(args.seeds, LEADS):
+        print(row, flush=True)
+    print(f'\n== the torques formed from the voltage: the current lags them by L / R, '
+          f'{MotorParams().inductance_h / MotorParams().resistance_ohm * 1e3:.2f} ms ==', flush=True)
+    print('| case | figure | measured torques | formed, no lag (model L 1e-7 H) | formed, lag L / R |')
+    print('|---|---|---|---|---|')
+    for row in noise_free_rows(VOLTAGE) + noisy_rows(args.seeds, VOLTAGE):
         print(row, flush=True)
     print(f'({time.perf_counter() - start:.1f} s, compile included)')
     return 0

@@ -19,7 +19,8 @@ from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR,
                                                         RC_EFFORT_LEAD, RC_EQ_V,
                                                         RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF,
                                                         RC_NOISE_START_BLOCKS, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
-                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RING_BLOCKS)
+                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RC_VOLTAGE_LAG,
+                                                        RING_BLOCKS)
 from evarobot_lowlevel.estimation.robust.relocate import CANDIDATE_MIN_S, RELOCATE_MARGIN
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
@@ -41,6 +42,7 @@ class EstimatorModel:
     torque_per_a: float = 0.0  # eta K_t at the wheel (N m / A)
     emf_per_rad_s: float = 0.0  # eta K_b at the wheel (V s / rad)
     resistance_ohm: float = 1.0  # R_a
+    inductance_h: float = 0.0  # L_a: the current lags the voltage-formed torque by L_a / R_a
     left_wheel_radius_multiplier: float = 1.0  # the left wheel's radius is wheel_radius_m x this
     right_wheel_radius_multiplier: float = 1.0  # the right wheel's
 
@@ -61,6 +63,7 @@ class EstimatorModel:
             torque_per_a=motor.gear_ratio * motor.torque_constant_nm_per_a,
             emf_per_rad_s=motor.gear_ratio * motor.back_emf_constant_v_s_per_rad,
             resistance_ohm=motor.resistance_ohm,
+            inductance_h=motor.inductance_h,
             left_wheel_radius_multiplier=robot.left_wheel_radius_multiplier,
             right_wheel_radius_multiplier=robot.right_wheel_radius_multiplier,
         )
@@ -69,9 +72,16 @@ class EstimatorModel:
         """Wheel torque eta K_t i over an interval from its mean armature voltage and mean wheel speed.
 
         Eq. (1)-(3): L di/dt = E - R i - eta K_b w, integrated over the interval: the mean current is
-        (E - eta K_b w) / R up to L (i_end - i_start) / (R T), which the block sums average out.
+        (E - eta K_b w) / R less L (i_end - i_start) / (R T). Over a block that term sums to L / R times the
+        current's change, a lag of L / R (1.16 ms for the simulated motor) that the reference instruments read
+        as payload: the robust estimator takes it off (`voltage_lag_s`, RC_VOLTAGE_LAG).
         """
         return self.torque_per_a * (volts - self.emf_per_rad_s * wheel_speed_rad_s) / self.resistance_ohm
+
+    @property
+    def voltage_lag_s(self) -> float:
+        """L_a / R_a: how far the current lags the torque formed from the voltage (`torque_from_voltage`)."""
+        return self.inductance_h / self.resistance_ohm if self.resistance_ohm > 0.0 else 0.0
 
     @property
     def nominal_mass_eff_kg(self) -> float:
@@ -157,6 +167,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[RC_FLOOR_W] = 0.01**2  # (rad/s^2)^2
     rc[RC_BLOCK_S] = block_s
     rc[RC_EFFORT_LEAD] = params.effort_lead_s
+    rc[RC_VOLTAGE_LAG] = model.voltage_lag_s
     rc[RC_CARRY] = 1.0 if params.change_carry else 0.0
     rc[RC_CARRY_CD] = params.change_carry_cd_std_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2

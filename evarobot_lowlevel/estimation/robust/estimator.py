@@ -52,7 +52,7 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
                                                         RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EFFORT_LEAD,
                                                         RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
-                                                        RC_NOISE_START_BLOCKS, RC_SEED_GAMMA)
+                                                        RC_NOISE_START_BLOCKS, RC_SEED_GAMMA, RC_VOLTAGE_LAG)
 from evarobot_lowlevel.estimation.robust.hac import add_lags
 from evarobot_lowlevel.estimation.robust.noise import add_noise_row, push_noise_ring
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
@@ -251,7 +251,7 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
     Every signal is integrated over the block by the trapezoid rule on the samples' own times
     (int f dt ~ sum 0.5 dt_i (f_i-1 + f_i)); with `tau_mean` the torques are already the means over
     the interval since the previous sample (formed from the applied voltage) and are integrated as
-    tau dt. The block's equations use the integrals divided by its span; a block closes at the first
+    tau dt less the current's lag behind them (RC_VOLTAGE_LAG, L / R, times the change of tau). The block's equations use the integrals divided by its span; a block closes at the first
     sample whose span is within half an interval of `block_s`, so any rate and irregular stamps work.
     """
     if not math.isfinite(v + w + tau_sum + tau_diff + v_ref + w_ref):  # NaN or inf anywhere (one test)
@@ -272,8 +272,11 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
         bs[BS_ACC_PW] += a * (pw + w)
         bs[BS_ACC_PW + 1] += a * (pv * pw + x_vw)
         if tau_mean:
-            bs[BS_ACC_PV + 2] += dt * tau_sum
-            bs[BS_ACC_PW + 2] += dt * tau_diff
+            # Eq. (1) over the interval: int i dt = dt (E - eta K_b w) / R - (L / R) (i_k - i_k-1), the change of
+            # the current taken as the change of the formed torque (the current lags it by L / R).
+            lag = rc[RC_VOLTAGE_LAG]
+            bs[BS_ACC_PV + 2] += dt * tau_sum - lag * (tau_sum - pts)
+            bs[BS_ACC_PW + 2] += dt * tau_diff - lag * (tau_diff - ptd)
             pts, ptd = tau_sum, tau_diff  # the interval's torque drives this prediction
         else:
             # Trapezoid rule; with a lead the integral of tau(t + lead): + lead (tau_k - tau_k-1) per interval.

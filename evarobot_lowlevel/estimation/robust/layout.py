@@ -210,6 +210,7 @@ CONFIG = Layout('RC_', (
     ('RC_DRIFT_ACCEPT_BLOCKS', 1, "blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT"),
     ('RC_NOISE_START_BLOCKS', 1, 'blocks over which the noise statistics are those at the current theta (`noise`)'),
     ('RC_EFFORT_LEAD', 1, 'lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)'),
+    ('RC_VOLTAGE_LAG', 1, "lag (s) of the current behind the torques formed from the voltage: the model's L/R"),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -354,7 +355,8 @@ RC_CAND_MIN_BLOCKS = 53  # 1 slot: a candidate is the output only once it holds 
 RC_DRIFT_ACCEPT_BLOCKS = 54  # 1 slot: blocks in a row a drift alarm's candidate must stay over RC_DRIFT_ACCEPT
 RC_NOISE_START_BLOCKS = 55  # 1 slot: blocks over which the noise statistics are those at the current theta (`noise`)
 RC_EFFORT_LEAD = 56  # 1 slot: lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)
-RC_SIZE = 57
+RC_VOLTAGE_LAG = 57  # 1 slot: lag (s) of the current behind the torques formed from the voltage: the model's L/R
+RC_SIZE = 58
 EQ_THETA0 = 0  # 3 slots: prior mean theta0
 EQ_LAMBDA = 3  # 3 slots: prior weight, lambda diagonal
 EQ_PRIOR_VAR = 6  # 3 slots: prior variance
