@@ -119,6 +119,7 @@
         early_prior_s: 10.0  # time constant over which the early prior's extra weight fades (s, range [0.02, 1000000.0])
         noise_start_s: 10.0  # the published interval takes the residuals of the run's first this long at the estimate of its end (the climb from the nominal robot is no noise); an alarm before then ends it early; 0 = each residual as it came (s, range [0.0, 1000000.0])
         effort_lead_s: 0.0  # each measured torque counts this much later in the block integrals: about h^2 R / (12 L) for a driver that holds its voltage over the control period h and samples the current at the update (`estimation.model.effort_lead_s`; 71e-6 for the simulated motor at 1 ms); 0 = the trapezoid rule on the samples (s, range [0.0, 0.01])
+        curvature_correction: false  # the block integrals of the sampled signals take the trapezoid rule's end correction -(h^2/12)(f'(end) - f'(start)) from the samples' differences: the rule alone reads the excitation at joint_states under about 500 Hz as a lighter payload (-0.07 kg at 9 kg, 100 Hz)
         # robust mode: change test and candidates
         change:
           threshold: 10.0  # chi-square of the score test (held 0.2 s), 0 = off (range [0.0, 1000000.0])

@@ -38,7 +38,7 @@ GROUPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ('mode', ('mode',)),
         ('paper mode: recursive least squares', ('paper.',)),
         ('robust mode: blocks, memory, the nominal-robot prior and the noise statistics',
-         ('robust.block_s', 'robust.effort_lead_s', 'robust.memory_s', 'robust.prior_blocks', 'robust.early_prior_',
+         ('robust.block_s', 'robust.effort_lead_s', 'robust.curvature_correction', 'robust.memory_s', 'robust.prior_blocks', 'robust.early_prior_',
           'robust.noise_')),
         ('robust mode: change test and candidates', ('robust.change.',)),
         ('robust mode: drift check and drift alarm', ('robust.drift.',)),

@@ -24,12 +24,14 @@ BASE = {'sim.duration_s': 5.0, 'payload.mass_kg': 4.0, 'payload.changes': '3.0:7
 # again when its prior share became the data's pull (sums.pulled_prior_var) and its score variance took the
 # instruments' lags (hac). The std is compared to 1e-12, not in the hash: it is computed from the loop's
 # snapshots by kernels whose machine code depends on the order they are compiled in (a fresh process and
-# one that loads the cache differ in its last bits; the loop's own results do not).
+# one that loads the cache differ in its last bits; the loop's own results do not). The robust hash taken again
+# when `robust.curvature_correction` entered the estimator's update (off: its code in the inlined update moved
+# the last bits of the published payload at 2 of the 251 estimates; the final payload, J_t and the sums stay).
 BEFORE = {
     'paper': ((24.89174140682126, 3.3670679682168703, 0.7643180711704223), '865541b73b52b56a',
               (28.435392364968827, 31.98810423698253), (0.0013959584569795277, 0.0013899182062148021),
               '93e41f73dd6edc66'),
-    'robust': ((7.42089801467438, 0.8953591281678489, 0.2877999910495692), '3822b78545b7e4aa',
+    'robust': ((7.42089801467438, 0.8953591281678489, 0.2877999910495692), 'a093fe789248f05f',
                (7.190642644592961, 6.362276400582436), (0.0013959584569795277, 0.0013899182062148021),
                '239959c10e74714f'),
 }

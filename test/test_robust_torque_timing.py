@@ -10,6 +10,9 @@ The current's lag behind the torques formed from the voltage (no effort): the fo
 L di/dt, so the current lags it by L/R (1.16 ms for the simulated motor), which the instruments read as
 payload (0.14 kg high at 9 kg, noise-free, excitation on). The estimator takes L/R times the change of the
 formed torque off each interval (RC_VOLTAGE_LAG, the model's L and R).
+
+The trapezoid rule's curvature (`estimator.robust.curvature_correction`): at 100 Hz samples the rule shrinks the
+excitation's 2-4 Hz by (2 pi f h)^2 / 12 in the regressors and not in the velocity change they explain.
 """
 
 from __future__ import annotations
@@ -99,3 +102,20 @@ def test_the_lag_removes_the_mass_bias_of_the_voltage_formed_torques() -> None:
     no_lag = _errors_from_20_s({'joint_states.effort': False, 'motor.inductance_h': 1e-7,
                                 'plant.motor.inductance_h': MotorParams().inductance_h})
     assert np.all(no_lag > 0.1), no_lag.min()
+
+
+@pytest.mark.timeout(300)
+def test_the_curvature_correction_removes_the_bias_of_the_trapezoid_at_100_hz() -> None:
+    """Noise-free, excitation always, 9 kg, joint_states at 100 Hz: the trapezoid rule alone shrinks the
+    excitation in the regressors and reads it as a lighter payload (0.04 kg or more low from 20 s); with
+    `estimator.robust.curvature_correction` within 0.025 kg; at 1 kHz it moves the estimate by under 0.002 kg."""
+    key = 'estimator.robust.curvature_correction'
+    rate = {'joint_states.rate_hz': 100.0}
+    alone = _errors_from_20_s({**rate, key: False})
+    corrected = _errors_from_20_s({**rate, key: True})
+    print(f'\n100 Hz: trapezoid {alone.min():+.4f}..{alone.max():+.4f} kg, corrected '
+          f'{corrected.min():+.4f}..{corrected.max():+.4f} kg')
+    assert np.all(alone < -0.04), alone.max()
+    assert np.max(np.abs(corrected)) < 0.025, corrected
+    at_1_khz = _errors_from_20_s({key: True}) - _errors_from_20_s({key: False})
+    assert np.max(np.abs(at_1_khz)) < 0.002 and np.any(at_1_khz != 0.0)  # (2 pi f h)^2 / 12 is 100 x smaller

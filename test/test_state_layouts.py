@@ -111,7 +111,7 @@ def test_the_constants_are_the_ones_written_by_hand_before() -> None:
     before ES_SNAP, so the slots from there are 2 higher; the start's sums came at the row's end. The
     published S_zz with the instruments' lags (`hac`, ES_SZZ_EFF, 9 slots) came before ES_SNAP too, so the
     slots from there are 9 higher again; its lag sums came at the row's end. The configuration gained two
-    slots at its end, then a third.
+    slots at its end, then a third and a fourth.
     """
     for module, text in ((layout, BEFORE), (paper, BEFORE_PAPER)):
         before = _values(text)
@@ -120,7 +120,7 @@ def test_the_constants_are_the_ones_written_by_hand_before() -> None:
             for name in [n for n, v in before.items() if n.startswith('ES_') and v > ring and n != 'ES_SIZE']:
                 before[name] += -layout.NW_LAGS + (2 + 9 if before[name] >= snap else 0)
             before['ES_SIZE'] += -layout.NW_LAGS + 2 + 9 + layout.ES_SIZE - layout.ES_NQ0  # the start's sums at the end
-            before['RC_SIZE'] += 3  # RC_NOISE_START_BLOCKS, RC_EFFORT_LEAD, RC_VOLTAGE_LAG at the configuration's end
+            before['RC_SIZE'] += 4  # RC_NOISE_START_BLOCKS, RC_EFFORT_LEAD, RC_VOLTAGE_LAG, RC_CURVATURE at its end
         now = {name: float(v) for name, v in vars(module).items() if name.isupper() and isinstance(v, (int, float))}
         gone = set(before) - set(now)
         assert gone == ({'ES_WORK', 'ES_RING'} if module is layout else set())

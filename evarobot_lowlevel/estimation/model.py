@@ -12,15 +12,14 @@ from evarobot_lowlevel.estimation.params import EstimatorParams
 from evarobot_lowlevel.estimation.robust.layout import (EQ_LAMBDA, EQ_PRIOR_VAR, EQ_THETA0, N_RING, RC_ACCEPT,
                                                         RC_ACCEPT_BLOCKS, RC_B, RC_BLOCK_S, RC_CAND_MAX,
                                                         RC_CAND_MIN_BLOCKS, RC_CARRY, RC_CARRY_CD, RC_CD_GAMMA,
-                                                        RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS, RC_DISCOUNT,
-                                                        RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS, RC_DRIFT_ALARM,
-                                                        RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS, RC_DRIFT_GAMMA,
-                                                        RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA, RC_EARLY_W,
-                                                        RC_EFFORT_LEAD, RC_EQ_V,
-                                                        RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF,
-                                                        RC_NOISE_START_BLOCKS, RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS,
-                                                        RC_SEED_FADE, RC_SEED_GAMMA, RC_SIZE, RC_VOLTAGE_LAG,
-                                                        RING_BLOCKS)
+                                                        RC_CD_THR, RC_COMMIT, RC_COMMIT_BLOCKS, RC_CURVATURE,
+                                                        RC_DISCOUNT, RC_DRIFT_ACCEPT, RC_DRIFT_ACCEPT_BLOCKS,
+                                                        RC_DRIFT_ALARM, RC_DRIFT_ALARM_BLOCKS, RC_DRIFT_COMMIT_BLOCKS,
+                                                        RC_DRIFT_GAMMA, RC_DRIFT_K, RC_DRIFT_STD_R, RC_EARLY_GAMMA,
+                                                        RC_EARLY_W, RC_EFFORT_LEAD, RC_EQ_V, RC_EQ_W, RC_FLOOR_V,
+                                                        RC_FLOOR_W, RC_GAMMA, RC_H, RC_HOLDOFF, RC_NOISE_START_BLOCKS,
+                                                        RC_RELOCATE_MARGIN, RC_RELOCATE_SLOTS, RC_SEED_FADE,
+                                                        RC_SEED_GAMMA, RC_SIZE, RC_VOLTAGE_LAG, RING_BLOCKS)
 from evarobot_lowlevel.estimation.robust.relocate import CANDIDATE_MIN_S, RELOCATE_MARGIN
 from evarobot_lowlevel.model.params import MotorParams, RobotParams, reflected_rotor
 
@@ -168,6 +167,7 @@ def robust_constants(params: EstimatorParams, model: EstimatorModel) -> NDArray[
     rc[RC_BLOCK_S] = block_s
     rc[RC_EFFORT_LEAD] = params.effort_lead_s
     rc[RC_VOLTAGE_LAG] = model.voltage_lag_s
+    rc[RC_CURVATURE] = 1.0 if params.curvature_correction else 0.0
     rc[RC_CARRY] = 1.0 if params.change_carry else 0.0
     rc[RC_CARRY_CD] = params.change_carry_cd_std_m
     m_eff, j_eff = model.nominal_mass_eff_kg, model.nominal_inertia_eff_kg_m2

@@ -40,6 +40,11 @@ class EstimatorParams(Parameters):
                                  '71e-6 for the simulated motor at 1 ms); '
                                  '0 = the trapezoid rule on the samples', name='robust.effort_lead_s',
                                  flat_alias=False)
+    curvature_correction: bool = param(False, doc="the block integrals of the sampled signals take the trapezoid "
+                                       "rule's end correction -(h^2/12)(f'(end) - f'(start)) from the samples' "
+                                       'differences: the rule alone reads the excitation at joint_states under about '
+                                       '500 Hz as a lighter payload (-0.07 kg at 9 kg, 100 Hz)',
+                                       name='robust.curvature_correction', flat_alias=False)
     change_threshold: float = param(10.0, 0.0, 1e6, 'chi-square of the score test (held 0.2 s), 0 = off',
                                     name='robust.change.threshold')
     change_window_s: float = param(3.0, 0.02, 100.0, 'window of the change test', name='robust.change.window_s')

@@ -48,11 +48,12 @@ from evarobot_lowlevel.estimation.robust.layout import (BS_ACC_PV, BS_ACC_PW, BS
                                                         BS_START, BS_USE, CD_RIDGE, EQ_PRIOR_VAR, EQ_THETA0, ES_CCOV,
                                                         ES_CNW, ES_CSZP, ES_CSZY, ES_CSZZ, ES_CTHETA, ES_DNW, ES_DSZP,
                                                         ES_DSZY, ES_DSZZ, ES_FROZEN, ES_G, ES_H, ES_LRV, ES_NW,
-                                                        ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY, ES_SZZ, ES_THETA,
-                                                        ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP, ES_WSZY, ES_WSZZ,
-                                                        RC_BLOCK_S, RC_CD_GAMMA, RC_DRIFT_GAMMA, RC_EFFORT_LEAD,
-                                                        RC_EQ_V, RC_EQ_W, RC_FLOOR_V, RC_FLOOR_W, RC_GAMMA,
-                                                        RC_NOISE_START_BLOCKS, RC_SEED_GAMMA, RC_VOLTAGE_LAG)
+                                                        ES_PREV_DX, ES_SIGMA2, ES_SNAP, ES_STAT, ES_SZP, ES_SZY,
+                                                        ES_SZZ, ES_THETA, ES_WNW, ES_WORK_A, ES_WORK_HINV, ES_WSZP,
+                                                        ES_WSZY, ES_WSZZ, RC_BLOCK_S, RC_CD_GAMMA, RC_CURVATURE,
+                                                        RC_DRIFT_GAMMA, RC_EFFORT_LEAD, RC_EQ_V, RC_EQ_W, RC_FLOOR_V,
+                                                        RC_FLOOR_W, RC_GAMMA, RC_NOISE_START_BLOCKS, RC_SEED_GAMMA,
+                                                        RC_VOLTAGE_LAG)
 from evarobot_lowlevel.estimation.robust.hac import add_lags
 from evarobot_lowlevel.estimation.robust.noise import add_noise_row, push_noise_ring
 from evarobot_lowlevel.estimation.robust.relocate import push_ring
@@ -241,6 +242,38 @@ def output(snaps: np.ndarray, rc: np.ndarray,
     return theta_v, theta_w, cov_v, cov_w
 
 
+@inline_kernel
+def _curvature_step(es: np.ndarray, c: float, dx0: float, dx1: float, dx2: float, torque: bool) -> tuple:
+    """One equation's share of `_curvature_correction`: c (dx - dx_prev) for its three regressors' changes dx
+    over this interval (ES_PREV_DX keeps the previous interval's); the torque's only when `torque`."""
+    p0, p1, p2 = es[ES_PREV_DX], es[ES_PREV_DX + 1], es[ES_PREV_DX + 2]
+    es[ES_PREV_DX], es[ES_PREV_DX + 1], es[ES_PREV_DX + 2] = dx0, dx1, dx2
+    return c * (dx0 - p0), c * (dx1 - p1), (c * (dx2 - p2) if torque else 0.0)
+
+
+@inline_kernel
+def _curvature_correction(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, dt: float, v: float, w: float,
+                          tau_sum: float, tau_diff: float, tau_mean: bool) -> None:
+    """The trapezoid rule's end correction of the block integrals, one interval's share.
+
+    Euler-Maclaurin: int f dt = trapezoid - (h^2 / 12) (f'(end) - f'(start)) + O(h^4). With f' from the samples'
+    backward differences, each interval adds -(dt / 12) ((f_k - f_k-1) - (f_k-1 - f_k-2)), which sums over the
+    block to that term. The rule alone shrinks a signal of frequency f by (2 pi f h)^2 / 12: the excitation's
+    2-4 Hz at 100 Hz samples by 0.3 %, in the regressors and not in the velocity change they explain. Torques
+    formed from the voltage are interval means, integrated exactly, and take no correction.
+    """
+    pv, pw, pts, ptd = bs[BS_PREV], bs[BS_PREV + 1], bs[BS_PREV + 2], bs[BS_PREV + 3]
+    c = -dt / 12.0
+    a0, a1, a2 = _curvature_step(esv, c, v - pv, w * w - pw * pw, tau_sum - pts, not tau_mean)
+    bs[BS_ACC_PV] += a0
+    bs[BS_ACC_PV + 1] -= a1
+    bs[BS_ACC_PV + 2] += a2
+    b0, b1, b2 = _curvature_step(esw, c, w - pw, v * w - pv * pw, tau_diff - ptd, not tau_mean)
+    bs[BS_ACC_PW] += b0
+    bs[BS_ACC_PW + 1] += b1
+    bs[BS_ACC_PW + 2] += b2
+
+
 @inline_kernel  # inlined: the loop's contracted arithmetic reaches across the call (_jit.inline_kernel)
 def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarray, dt: float,
                   v: float, w: float, tau_sum: float, tau_diff: float, v_ref: float, w_ref: float,
@@ -251,8 +284,10 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
     Every signal is integrated over the block by the trapezoid rule on the samples' own times
     (int f dt ~ sum 0.5 dt_i (f_i-1 + f_i)); with `tau_mean` the torques are already the means over
     the interval since the previous sample (formed from the applied voltage) and are integrated as
-    tau dt less the current's lag behind them (RC_VOLTAGE_LAG, L / R, times the change of tau). The block's equations use the integrals divided by its span; a block closes at the first
-    sample whose span is within half an interval of `block_s`, so any rate and irregular stamps work.
+    tau dt less the current's lag behind them (RC_VOLTAGE_LAG, L / R, times the change of tau). With
+    RC_CURVATURE the sampled signals' integrals take the rule's end correction (`_curvature_correction`).
+    The block's equations use the integrals divided by its span; a block closes at the first sample whose
+    span is within half an interval of `block_s`, so any rate and irregular stamps work.
     """
     if not math.isfinite(v + w + tau_sum + tau_diff + v_ref + w_ref):  # NaN or inf anywhere (one test)
         return False
@@ -287,6 +322,8 @@ def robust_update(bs: np.ndarray, esv: np.ndarray, esw: np.ndarray, rc: np.ndarr
         bs[BS_ACC_ZV + 1] -= a * (pwr * pwr + wr2)
         bs[BS_ACC_ZW] += a * (pwr + w_ref)
         bs[BS_ACC_ZW + 1] += a * (pvr * pwr + x_ref)
+        if rc[RC_CURVATURE] != 0.0:
+            _curvature_correction(bs, esv, esw, dt, v, w, tau_sum, tau_diff, tau_mean)
         bs[BS_COUNT] += 1.0
         bs[BS_SPAN] += dt
         span = bs[BS_SPAN]

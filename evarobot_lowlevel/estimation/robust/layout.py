@@ -170,6 +170,7 @@ EQUATION = Layout('ES_', (
     ('ES_ZRING_AT', 1, 'ring slot of the newest z'),
     ('ES_ZRING_COUNT', 1, 'instruments in the ring (at most NW_LAGS)'),
     ('ES_TZZ', NW_LAGS * 9, 'T_k = sum g^(2(n-t)+k) z_t z_{t-k}\' for k = 1..NW_LAGS, 9 floats each'),
+    ('ES_PREV_DX', 3, "the regressors' changes over the previous interval (`robust.curvature_correction`)"),
 ))
 
 CONFIG = Layout('RC_', (
@@ -211,6 +212,7 @@ CONFIG = Layout('RC_', (
     ('RC_NOISE_START_BLOCKS', 1, 'blocks over which the noise statistics are those at the current theta (`noise`)'),
     ('RC_EFFORT_LEAD', 1, 'lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)'),
     ('RC_VOLTAGE_LAG', 1, "lag (s) of the current behind the torques formed from the voltage: the model's L/R"),
+    ('RC_CURVATURE', 1, "1 = the block integrals take the trapezoid's end correction (`robust.curvature_correction`)"),
 ))
 
 # --- generated from the table above by `python -m evarobot_lowlevel.state_layouts`: do not edit ---
@@ -317,7 +319,8 @@ ES_ZRING = 4847  # 96 slots: the last NW_LAGS instruments z, newest at ES_ZRING_
 ES_ZRING_AT = 4943  # 1 slot: ring slot of the newest z
 ES_ZRING_COUNT = 4944  # 1 slot: instruments in the ring (at most NW_LAGS)
 ES_TZZ = 4945  # 288 slots: T_k = sum g^(2(n-t)+k) z_t z_{t-k}' for k = 1..NW_LAGS, 9 floats each
-ES_SIZE = 5233
+ES_PREV_DX = 5233  # 3 slots: the regressors' changes over the previous interval (`robust.curvature_correction`)
+ES_SIZE = 5236
 RC_B = 0  # 1 slot: control periods per block
 RC_H = 1  # 1 slot: the model's period h (s)
 RC_GAMMA = 2  # 1 slot: forgetting per block
@@ -356,7 +359,8 @@ RC_DRIFT_ACCEPT_BLOCKS = 54  # 1 slot: blocks in a row a drift alarm's candidate
 RC_NOISE_START_BLOCKS = 55  # 1 slot: blocks over which the noise statistics are those at the current theta (`noise`)
 RC_EFFORT_LEAD = 56  # 1 slot: lead (s) of the measured torques in the block integrals (`robust.effort_lead_s`)
 RC_VOLTAGE_LAG = 57  # 1 slot: lag (s) of the current behind the torques formed from the voltage: the model's L/R
-RC_SIZE = 58
+RC_CURVATURE = 58  # 1 slot: 1 = the block integrals take the trapezoid's end correction (`robust.curvature_correction`)
+RC_SIZE = 59
 EQ_THETA0 = 0  # 3 slots: prior mean theta0
 EQ_LAMBDA = 3  # 3 slots: prior weight, lambda diagonal
 EQ_PRIOR_VAR = 6  # 3 slots: prior variance
